@@ -1,0 +1,75 @@
+"""Actions and compass directions shared by every foraging policy and world.
+
+Numbering follows the dissertation's code (spec ``foraging.md`` §2.1): directions are numbered
+counter-clockwise in 45° steps starting at East, with North = +y, and move action *k* moves in
+direction *k*.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum, unique
+
+__all__ = ["Action", "Direction", "DELTAS", "MOVE_ACTIONS", "chebyshev", "move_toward"]
+
+
+@unique
+class Direction(IntEnum):
+    """Compass direction; also the value of a heading (0 = unset)."""
+
+    NONE = 0
+    E = 1
+    NE = 2
+    N = 3
+    NW = 4
+    W = 5
+    SW = 6
+    S = 7
+    SE = 8
+
+
+@unique
+class Action(IntEnum):
+    """The 11 actions of the foraging worlds."""
+
+    STAY = 0
+    MOVE_E = 1
+    MOVE_NE = 2
+    MOVE_N = 3
+    MOVE_NW = 4
+    MOVE_W = 5
+    MOVE_SW = 6
+    MOVE_S = 7
+    MOVE_SE = 8
+    GRAB = 9
+    DROP = 10
+
+
+#: (dx, dy) of each direction code 0..8.
+DELTAS: tuple[tuple[int, int], ...] = (
+    (0, 0),
+    (1, 0),
+    (1, 1),
+    (0, 1),
+    (-1, 1),
+    (-1, 0),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+)
+
+MOVE_ACTIONS: tuple[Action, ...] = tuple(Action(k) for k in range(1, 9))
+
+# Direction code for (sign dx + 1, sign dy + 1).
+_DIR_OF_SIGN = {(dx + 1, dy + 1): k for k, (dx, dy) in enumerate(DELTAS)}
+
+
+def chebyshev(ax: int, ay: int, bx: int, by: int) -> int:
+    """Chebyshev distance max(|dx|, |dy|) between two cells."""
+    return max(abs(ax - bx), abs(ay - by))
+
+
+def move_toward(x: int, y: int, gx: int, gy: int) -> int:
+    """Move-to-goal helper: the action moving by (sign(gx - x), sign(gy - y)); STAY when there."""
+    sx = (gx > x) - (gx < x)
+    sy = (gy > y) - (gy < y)
+    return _DIR_OF_SIGN[(sx + 1, sy + 1)]

@@ -1,0 +1,264 @@
+"""A lean MCAP writer for many small files (one per trial).
+
+``mcap.writer.Writer`` spends most of a small episode's write time on per-message Python objects
+and on creating a zstd compressor per chunk. This writer produces the same structure — chunked,
+zstd-compressed, CRCs on chunks, data section and summary, message / chunk / attachment /
+metadata indexes, statistics, summary offsets — serialising every record with ``mcap.records``
+except the messages inside a chunk, which are packed directly. Its files are checked in the
+tests by ``mcap``'s own reader and by the TypeScript ``@mcap/core`` reader.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from typing import BinaryIO
+
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+__all__ = ["McapFile"]
+
+MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+_ZSTD = zstandard.ZstdCompressor(level=3)
+
+
+class McapFile:
+    """Write one MCAP file to ``stream``.
+
+    Args:
+        stream: a binary stream positioned at 0.
+        library: the Header's library string.
+        chunk_size: uncompressed bytes after which a chunk is closed.
+    """
+
+    def __init__(self, stream: BinaryIO, *, library: str, chunk_size: int = 32 * 1024) -> None:
+        self._stream = stream
+        self._library = library
+        self._chunk_size = chunk_size
+        self._pos = 0
+        self._crc = 0
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._channel_counts: dict[int, int] = defaultdict(int)
+        self._message_count = 0
+        self._start_time: int | None = None
+        self._end_time = 0
+        # the open chunk
+        self._chunk: list[bytes] = []
+        self._chunk_len = 0
+        self._chunk_index: dict[int, list[tuple[int, int]]] = {}
+        self._chunk_start: int | None = None
+        self._chunk_end = 0
+        self._chunk_messages = 0
+
+    # -- raw output -----------------------------------------------------------------------------
+    def _emit(self, data: bytes) -> None:
+        self._stream.write(data)
+        self._crc = zlib.crc32(data, self._crc)
+        self._pos += len(data)
+
+    @staticmethod
+    def _record(record: object) -> bytes:
+        builder = RecordBuilder()
+        record.write(builder)  # type: ignore[attr-defined]
+        return builder.end()
+
+    # -- records ----------------------------------------------------------------------------------
+    def start(self, profile: str = "") -> None:
+        self._emit(MAGIC)
+        self._emit(self._record(Header(profile=profile, library=self._library)))
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record in the data section (closes the open chunk first)."""
+        self.flush()
+        body = self._record(Metadata(name=name, metadata=data))
+        self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(body), name=name))
+        self._emit(body)
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, *, log_time: int = 0,
+                       create_time: int = 0) -> None:
+        self.flush()
+        body = self._record(
+            Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
+        )
+        self._attachment_indexes.append(
+            AttachmentIndex(
+                offset=self._pos,
+                length=len(body),
+                log_time=log_time,
+                create_time=create_time,
+                data_size=len(data),
+                name=name,
+                media_type=media_type,
+            )
+        )
+        self._emit(body)
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        self._chunk_append(self._record(schema))
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        channel = Channel(
+            id=len(self._channels) + 1,
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata={},
+        )
+        self._channels.append(channel)
+        self._chunk_append(self._record(channel))
+        return channel.id
+
+    def _chunk_append(self, data: bytes) -> None:
+        self._chunk.append(data)
+        self._chunk_len += len(data)
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
+        """Append a message (publish time = log time) to the open chunk."""
+        index = self._chunk_index.get(channel_id)
+        if index is None:
+            index = self._chunk_index[channel_id] = []
+        index.append((log_time, self._chunk_len))
+        record = _MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, 0, log_time, log_time)
+        self._chunk.append(record)
+        self._chunk.append(data)
+        self._chunk_len += len(record) + len(data)
+        self._channel_counts[channel_id] += 1
+        self._message_count += 1
+        if self._chunk_messages == 0:
+            self._chunk_start = log_time
+        elif log_time < self._chunk_start:  # type: ignore[operator]
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        self._chunk_messages += 1
+        if self._chunk_len > self._chunk_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk (if it holds a message) and write it with its message indexes."""
+        if self._chunk_messages == 0:
+            return
+        raw = b"".join(self._chunk)
+        compressed = _ZSTD.compress(raw)
+        start, end = self._chunk_start or 0, self._chunk_end
+        chunk = self._record(
+            Chunk(
+                compression="zstd",
+                data=compressed,
+                message_start_time=start,
+                message_end_time=end,
+                uncompressed_crc=zlib.crc32(raw),
+                uncompressed_size=len(raw),
+            )
+        )
+        chunk_offset = self._pos
+        self._emit(chunk)
+        index_offsets: dict[int, int] = {}
+        index_start = self._pos
+        parts = []
+        offset = index_start
+        for channel_id, records in self._chunk_index.items():
+            body = self._record(MessageIndex(channel_id=channel_id, records=records))
+            index_offsets[channel_id] = offset
+            offset += len(body)
+            parts.append(body)
+        indexes = b"".join(parts)
+        self._emit(indexes)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_offset,
+                chunk_length=len(chunk),
+                message_index_offsets=index_offsets,
+                message_index_length=len(indexes),
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(raw),
+            )
+        )
+        if self._start_time is None or start < self._start_time:
+            self._start_time = start
+        self._end_time = max(self._end_time, end)
+        self._chunk = []
+        self._chunk_len = 0
+        self._chunk_index = {}
+        self._chunk_messages = 0
+        self._chunk_end = 0
+
+    def finish(self) -> None:
+        """Close the data section and write the summary section, footer and closing magic."""
+        self.flush()
+        self._emit(self._record(DataEnd(data_section_crc=self._crc)))
+        summary_start = self._pos
+        groups: list[tuple[Opcode, list[object]]] = [
+            (Opcode.SCHEMA, list(self._schemas)),
+            (Opcode.CHANNEL, list(self._channels)),
+            (
+                Opcode.STATISTICS,
+                [
+                    Statistics(
+                        message_count=self._message_count,
+                        schema_count=len(self._schemas),
+                        channel_count=len(self._channels),
+                        attachment_count=len(self._attachment_indexes),
+                        metadata_count=len(self._metadata_indexes),
+                        chunk_count=len(self._chunk_indexes),
+                        message_start_time=self._start_time or 0,
+                        message_end_time=self._end_time,
+                        channel_message_counts=dict(self._channel_counts),
+                    )
+                ],
+            ),
+            (Opcode.CHUNK_INDEX, list(self._chunk_indexes)),
+            (Opcode.ATTACHMENT_INDEX, list(self._attachment_indexes)),
+            (Opcode.METADATA_INDEX, list(self._metadata_indexes)),
+        ]
+        summary_parts: list[bytes] = []
+        offsets: list[SummaryOffset] = []
+        position = summary_start
+        for opcode, records in groups:
+            if not records:
+                continue
+            body = b"".join(self._record(r) for r in records)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=position, group_length=len(body)))
+            summary_parts.append(body)
+            position += len(body)
+        summary_offset_start = position
+        summary_parts.extend(self._record(o) for o in offsets)
+        summary = b"".join(summary_parts)
+        footer_prefix = struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start)
+        summary_crc = zlib.crc32(footer_prefix, zlib.crc32(summary))
+        footer = self._record(
+            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc)
+        )
+        self._stream.write(summary)
+        self._stream.write(footer)
+        self._stream.write(MAGIC)

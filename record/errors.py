@@ -1,0 +1,82 @@
+"""Errors raised by :mod:`record`: bad configuration, bad maps, bad or incomplete episodes.
+
+Every message says what was expected, what was found and where (file, key or topic and time),
+so the CLI can print it as it is, without a traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "EpisodeError",
+    "IncompleteEpisodeError",
+    "MapError",
+    "RecordError",
+    "UnsupportedFormatError",
+]
+
+
+class RecordError(Exception):
+    """Base class of every error raised by :mod:`record`."""
+
+
+class ConfigError(RecordError):
+    """A study or scenario file is invalid.
+
+    Args:
+        path: the file.
+        detail: what is wrong, naming the key and the expected type.
+    """
+
+    def __init__(self, path: object, detail: str) -> None:
+        self.path = str(path)
+        self.detail = detail
+        super().__init__(f"{self.path}: {detail}")
+
+
+class MapError(RecordError):
+    """A text map is malformed."""
+
+    def __init__(self, source: object, detail: str) -> None:
+        self.source = str(source)
+        self.detail = detail
+        super().__init__(f"{self.source}: {detail}")
+
+
+class EpisodeError(RecordError):
+    """An episode file fails validation.
+
+    Args:
+        path: the episode file.
+        detail: what is wrong.
+        topic: the topic of the offending message, if any.
+        log_time: its log time in nanoseconds, if any.
+    """
+
+    def __init__(
+        self,
+        path: object,
+        detail: str,
+        *,
+        topic: str | None = None,
+        log_time: int | None = None,
+    ) -> None:
+        self.path = str(path)
+        self.detail = detail
+        self.topic = topic
+        self.log_time = log_time
+        where = ""
+        if topic is not None:
+            where = f" topic {topic}"
+            if log_time is not None:
+                where += f" at t={log_time / 1e9:g} s (log_time {log_time})"
+            where += ":"
+        super().__init__(f"{self.path}:{where} {detail}")
+
+
+class IncompleteEpisodeError(EpisodeError):
+    """The episode has no ``summary`` record: the trial did not finish (or the file is cut)."""
+
+
+class UnsupportedFormatError(EpisodeError):
+    """The episode (or one of its schemas) has a format version this reader does not read."""

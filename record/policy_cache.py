@@ -1,0 +1,130 @@
+"""Solved MDP policies, cached on disk and keyed by a hash of the model and solver settings.
+
+Solving one 5x5 model takes well under a second, so nothing solved is committed: the first trial
+that needs a policy solves it, and every later one (in any process) loads it from
+``$GROUNDHOG_CACHE/policies/<key>.npz`` (default ``~/.cache/groundhog``). Files are plain numpy
+archives read with ``allow_pickle=False``; a file that does not load is solved again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from policies import FullMapKnowledge, FullMapMDP, Solution, policy_iteration, value_iteration
+
+__all__ = ["PolicyCache", "default_cache_dir"]
+
+_MODEL_VERSION = "fullmap-mdp/1"
+
+
+def default_cache_dir() -> Path:
+    env = os.environ.get("GROUNDHOG_CACHE")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "groundhog"
+
+
+class PolicyCache:
+    """Solve-or-load for full-map MDP policies.
+
+    Args:
+        root: cache directory (default :func:`default_cache_dir`).
+    """
+
+    def __init__(self, root: Path | None = None) -> None:
+        self.root = Path(root) if root is not None else default_cache_dir()
+        self._memory: dict[str, tuple[FullMapMDP, Solution]] = {}
+
+    @staticmethod
+    def key(
+        knowledge: FullMapKnowledge,
+        grab_probs: tuple[float, float],
+        *,
+        reward_fallthrough: float,
+        solver: str,
+        gamma: float,
+        epsilon: float,
+        max_iterations: int,
+    ) -> str:
+        spec = {
+            "model": _MODEL_VERSION,
+            "knowledge": {k: v for k, v in asdict(knowledge).items() if not k.startswith("_")},
+            "grab_probs": list(grab_probs),
+            "reward_fallthrough": reward_fallthrough,
+            "solver": solver,
+            "gamma": gamma,
+            "epsilon": epsilon,
+            "max_iterations": max_iterations,
+        }
+        # init_pos does not change the MDP; keep it out so every start cell shares a policy.
+        spec["knowledge"].pop("init_pos", None)
+        blob = json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()
+        return hashlib.sha256(blob).hexdigest()[:32]
+
+    def solve(
+        self,
+        knowledge: FullMapKnowledge,
+        grab_probs: tuple[float, float],
+        *,
+        reward_fallthrough: float = 0.0,
+        solver: str = "value-iteration",
+        gamma: float = 0.9,
+        epsilon: float = 1.0,
+        max_iterations: int = 10000,
+    ) -> tuple[FullMapMDP, Solution]:
+        """The MDP and its solution, from memory, disk, or solved now (and stored)."""
+        key = self.key(
+            knowledge,
+            grab_probs,
+            reward_fallthrough=reward_fallthrough,
+            solver=solver,
+            gamma=gamma,
+            epsilon=epsilon,
+            max_iterations=max_iterations,
+        )
+        hit = self._memory.get(key)
+        if hit is not None:
+            return hit
+        mdp = FullMapMDP(knowledge, grab_probs, reward_fallthrough=reward_fallthrough)
+        path = self.root / "policies" / f"{key}.npz"
+        solution = self._load(path, mdp.num_states)
+        if solution is None:
+            if solver == "value-iteration":
+                solution = value_iteration(mdp, gamma=gamma, epsilon=epsilon, max_iterations=max_iterations)
+            elif solver == "policy-iteration":
+                solution = policy_iteration(mdp, gamma=gamma, max_iterations=max_iterations)
+            else:
+                raise ValueError(f"unknown solver {solver!r}")
+            self._store(path, solution)
+        self._memory[key] = (mdp, solution)
+        return mdp, solution
+
+    @staticmethod
+    def _load(path: Path, num_states: int) -> Solution | None:
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                sol = Solution(pi=f["pi"], V=f["V"], Q=f["Q"], iterations=int(f["iterations"]))
+        except (OSError, KeyError, ValueError):
+            return None
+        if sol.pi.shape != (num_states,) or sol.Q.shape[0] != num_states:
+            return None
+        return sol
+
+    @staticmethod
+    def _store(path: Path, sol: Solution) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, pi=sol.pi, V=sol.V, Q=sol.Q, iterations=np.int64(sol.iterations))
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise

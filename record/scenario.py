@@ -1,0 +1,143 @@
+"""Scenario (one arm) configuration: typed, frozen, validated; decoded from TOML, never executed.
+
+A scenario is what one trial runs: a world, a map, the hidden ambiguity (true model), a policy and
+its parameters, and the number of steps. Study files (:mod:`record.study`) build scenarios by
+layering ``[defaults]``, a column and a group; the fully resolved scenario is attached to every
+episode as ``scenario.toml``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any, Literal, Union
+
+import msgspec
+
+__all__ = [
+    "FSMPolicy",
+    "FullMapScenario",
+    "MDPPolicy",
+    "MultiModelMDPPolicy",
+    "PolicySpec",
+    "SCENARIO_TYPES",
+    "Scenario",
+    "patch_type",
+    "scenario_sha256",
+    "scenario_toml",
+]
+
+_DEFAULT_MODELS = ["T0", "T1", "T2", "T3", "T4"]
+
+
+class _Config(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    pass
+
+
+class FSMPolicy(_Config, tag="fsm", tag_field="kind", kw_only=True):
+    """FSM baseline (§3.2). ``selection``: ``weighted`` (personality 1) or ``nearest`` (0)."""
+
+    selection: Literal["weighted", "nearest"] = "weighted"
+
+
+class _Solver(_Config, kw_only=True):
+    solver: Literal["value-iteration", "policy-iteration"] = "value-iteration"
+    gamma: float = 0.9
+    epsilon: float = 1.0
+    max_iterations: int = 10000
+    t2_west_grab: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
+        if self.epsilon <= 0.0:
+            raise ValueError(f"epsilon must be positive, got {self.epsilon}")
+        if not 0.0 <= self.t2_west_grab <= 1.0:
+            raise ValueError(f"t2_west_grab must be a probability, got {self.t2_west_grab}")
+
+
+class MDPPolicy(_Solver, tag="mdp", tag_field="kind", kw_only=True):
+    """Single MDP robot (§3.3) playing the solved policy of ``model``."""
+
+    model: Literal["T0", "T1", "T2", "T3", "T4"] = "T0"
+
+
+class MultiModelMDPPolicy(_Solver, tag="mm-mdp", tag_field="kind", kw_only=True):
+    """Multi-model MDP (§3.4): one solved policy per model, BUM, and an arbitration rule."""
+
+    arbitration: Literal["mv", "wmv", "hp", "whp"]
+    models: list[Literal["T0", "T1", "T2", "T3", "T4"]] = msgspec.field(
+        default_factory=lambda: list(_DEFAULT_MODELS)
+    )
+
+
+PolicySpec = Union[FSMPolicy, MDPPolicy, MultiModelMDPPolicy]
+
+
+class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True):
+    """A full-map foraging trial (the 5x5 single-robot studies).
+
+    Attributes:
+        map: a map name in ``data/maps`` (without ``.txt``) or a path to a text map.
+        true_model: label of the hidden ambiguity the map encodes (e.g. ``T2^t``).
+        steps: world steps per trial.
+        battery_size: battery levels B (full = B − 1).
+        heading: hidden true heading of every robot (1 = E).
+        policy: the decision-maker.
+        reward_fallthrough: reward of the table's "anything else" row (0 HEAD, −10000 April 2022).
+    """
+
+    map: str
+    policy: PolicySpec
+    true_model: str = ""
+    steps: int = 100
+    battery_size: int = 10
+    heading: int = 1
+    reward_fallthrough: int = 0
+
+    def __post_init__(self) -> None:
+        if self.steps <= 0:
+            raise ValueError(f"steps must be positive, got {self.steps}")
+        if self.battery_size < 2:
+            raise ValueError(f"battery_size must be at least 2, got {self.battery_size}")
+        if not 1 <= self.heading <= 8:
+            raise ValueError(f"heading must be 1..8, got {self.heading}")
+
+
+Scenario = FullMapScenario
+
+#: world name → scenario type.
+SCENARIO_TYPES: dict[str, Any] = {"foraging-fullmap": FullMapScenario}
+
+
+def patch_type(scenario_type: Any) -> Any:
+    """A struct with the fields of ``scenario_type``, every one optional (for study layers)."""
+    cached = _PATCHES.get(scenario_type)
+    if cached is not None:
+        return cached
+    fields = []
+    for f in msgspec.structs.fields(scenario_type):
+        if f.name == "world":
+            continue
+        fields.append((f.name, Union[f.type, msgspec.UnsetType], msgspec.UNSET))
+    patch = msgspec.defstruct(
+        f"{scenario_type.__name__}Patch",
+        fields,
+        kw_only=True,
+        frozen=True,
+        forbid_unknown_fields=True,
+        module=__name__,
+    )
+    _PATCHES[scenario_type] = patch
+    return patch
+
+
+_PATCHES: dict[Any, Any] = {}
+
+
+def scenario_toml(scenario: Scenario) -> str:
+    """The resolved scenario as TOML (the ``scenario.toml`` attachment)."""
+    return msgspec.toml.encode(scenario).decode("utf-8")
+
+
+def scenario_sha256(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -1,0 +1,265 @@
+"""Every message type of the episode format, declared once (format ``groundhog.episode/1``).
+
+Each type is a frozen, keyword-only ``msgspec.Struct`` that forbids unknown fields. The JSON Schema
+embedded in every episode is generated from these declarations (:func:`json_schema`), so the
+code and the files cannot drift. Schema names are versioned: ``groundhog.<world>.<Type>/<n>``.
+
+Evolution rules (msgspec's): a new field gets a default; a field's type never changes; a change
+that breaks either rule bumps the schema version, and readers refuse versions they do not know.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal, Union
+
+import msgspec
+
+__all__ = [
+    "EPISODE_FORMAT",
+    "SUMMARY_FORMAT",
+    "AgentStep",
+    "AgentSummary",
+    "ArbitrationMsg",
+    "BatteryDiedEvent",
+    "DeliveryEvent",
+    "EpisodeInfo",
+    "EpisodeSummary",
+    "Event",
+    "GrabEvent",
+    "MessageType",
+    "SCHEMAS",
+    "Step",
+    "TOPICS",
+    "json_schema",
+    "schema_name",
+]
+
+EPISODE_FORMAT = "groundhog.episode/1"
+SUMMARY_FORMAT = "groundhog.summary/1"
+
+
+class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Base of every logged message."""
+
+
+class AgentStep(_Message):
+    """One agent in one world step: its state *before* the step, the action it chose, its reward.
+
+    Attributes:
+        id: stable agent id (robot id of the map).
+        x, y: cell at the start of the step.
+        has_food: carrying food at the start of the step.
+        battery: battery level at the start of the step (0 = dead).
+        heading: hidden true heading 1..8 (for analysis only; policies never see it).
+        task: FSM task the action was emitted from, or null for non-FSM policies.
+        action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP).
+        reward: reward r(s, a, s') of this step.
+        virtual: true for a replayed (Groundhog Day) agent, false for a real one.
+    """
+
+    id: int
+    x: int
+    y: int
+    has_food: bool
+    battery: int
+    heading: int
+    task: Union[str, None]
+    action: int
+    reward: int
+    virtual: bool = False
+
+
+class Step(_Message):
+    """Topic ``/step``: one message per world step, holding every agent (log time = step s)."""
+
+    step: int
+    agents: list[AgentStep]
+
+
+class GrabEvent(_Message, tag="grab", tag_field="kind"):
+    """A GRAB action: success or failure, the cell and the heading of the food there (null: none)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+    success: bool
+    food_heading: Union[int, None]
+
+
+class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
+    """Food dropped at home (delivered)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
+    """The battery reached 0 in this step (charged -1000 once)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+#: Topic ``/events``: any of the event kinds, told apart by ``kind``.
+Event = Union[GrabEvent, DeliveryEvent, BatteryDiedEvent]
+
+
+class ArbitrationMsg(_Message):
+    """Topic ``/arbitration``: how a multi-model decision-maker chose its action.
+
+    Attributes:
+        step, agent: when and who.
+        method: ``mv``, ``wmv``, ``hp`` or ``whp``.
+        models: the model names, in vote order.
+        votes: the action each model proposed.
+        weights: belief of the uncertainty model after this step's update.
+        scores: the tally of every action 0..10.
+        chosen: the action played.
+    """
+
+    step: int
+    agent: int
+    method: str
+    models: list[str]
+    votes: list[int]
+    weights: list[float]
+    scores: list[float]
+    chosen: int
+
+
+#: Topic → (schema name, message type) of every topic of format version 1.
+TOPICS: dict[str, tuple[str, Any]] = {
+    "/step": ("groundhog.foraging.Step/1", Step),
+    "/events": ("groundhog.foraging.Event/1", Event),
+    "/arbitration": ("groundhog.foraging.Arbitration/1", ArbitrationMsg),
+}
+
+#: Schema name → message type.
+SCHEMAS: dict[str, Any] = {name: typ for name, typ in TOPICS.values()}
+
+MessageType = Union[Step, GrabEvent, DeliveryEvent, BatteryDiedEvent, ArbitrationMsg]
+
+
+def schema_name(topic: str) -> str:
+    """The versioned schema name of ``topic``."""
+    return TOPICS[topic][0]
+
+
+def json_schema(typ: Any, *, title: str | None = None) -> bytes:
+    """The JSON Schema (draft 2020-12) of a message type, as canonical UTF-8 JSON bytes."""
+    key = (typ, title)
+    cached = _SCHEMA_CACHE.get(key)
+    if cached is None:
+        cached = _SCHEMA_CACHE[key] = _build_schema(typ, title)
+    return cached
+
+
+_SCHEMA_CACHE: dict[tuple[Any, str | None], bytes] = {}
+
+
+def _build_schema(typ: Any, title: str | None) -> bytes:
+    schema = msgspec.json.schema(typ)
+    schema = {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
+    if title is not None:
+        schema["title"] = title
+    return msgspec.json.encode(schema, order="sorted")
+
+
+# -- metadata records ----------------------------------------------------------------------------
+
+
+class _Meta(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Base of the metadata records (stored as MCAP metadata: a map of strings)."""
+
+
+class EpisodeInfo(_Meta):
+    """Metadata record ``episode`` — the first record after the header.
+
+    Attributes:
+        format: ``groundhog.episode/1``.
+        episode_id: stable id ``<study>/<arm>/<trial:06d>``.
+        study, arm: where the episode belongs; ``group`` and ``column`` are the arm's row group and
+            table column in the study's comparison tables.
+        world: the world kind (e.g. ``foraging-fullmap``).
+        policy: the decision-maker (e.g. ``fsm``, ``mdp``, ``mm-mdp``).
+        true_model: the label of the hidden ambiguity setting (e.g. ``T2^t``).
+        trial: trial index within the arm.
+        seed_entropy: root entropy of ``numpy.random.SeedSequence``.
+        spawn_key: the trial's spawn key ``(arm index, trial)``; the world draws from child 0 and
+            agent *i* from child ``i + 1``.
+        steps: number of world steps the trial runs.
+        agents: number of agents.
+        code_version: version of the groundhog package that wrote the file.
+        scenario_sha256: sha256 of the ``scenario.toml`` attachment.
+        replayed: ids and sha256 of replayed prior episodes (empty unless Groundhog Day).
+    """
+
+    format: str
+    episode_id: str
+    study: str
+    arm: str
+    group: str
+    column: str
+    world: str
+    policy: str
+    true_model: str
+    trial: int
+    seed_entropy: int
+    spawn_key: list[int]
+    steps: int
+    agents: int
+    code_version: str
+    scenario_sha256: str
+    replayed: list[str] = []
+
+
+class AgentSummary(_Meta):
+    """Per-agent outcome of a trial (spec §2.12).
+
+    Attributes:
+        id: agent id.
+        U: accumulated reward, the sum of the rewards of every step.
+        food_delivered: food dropped at home.
+        failed_grabs: GRAB actions that did not end with food in hand.
+        battery_died: the battery reached 0 at least once (even if later recharged).
+        home_visits: entries into home from outside.
+        distance: steps in which the agent's cell changed.
+        final_x, final_y, final_has_food, final_battery: state after the last step.
+    """
+
+    id: int
+    U: float
+    food_delivered: int
+    failed_grabs: int
+    battery_died: bool
+    home_visits: int
+    distance: int
+    final_x: int
+    final_y: int
+    final_has_food: bool
+    final_battery: int
+
+
+class EpisodeSummary(_Meta):
+    """Metadata record ``summary`` — the last record; its absence marks an unfinished trial.
+
+    Attributes:
+        format: ``groundhog.summary/1``.
+        steps_run: world steps completed.
+        agents: one :class:`AgentSummary` per agent, in id order.
+        U_total: sum of U over agents.
+        food_delivered_total: food delivered by all agents.
+        salvaged: true when rebuilt from the complete steps of a crashed recording.
+    """
+
+    format: str
+    steps_run: int
+    agents: list[AgentSummary]
+    U_total: float
+    food_delivered_total: int
+    salvaged: bool = False
