@@ -1,8 +1,8 @@
 """Strict reading, validation and salvage of episode files.
 
-Every function here makes one linear pass over the file with ``mcap.stream_reader.StreamReader``
-(CRCs of chunks and of the data section checked), so it reads a file from a dataset, a pipe or a
-crashed recording the same way:
+Every function here makes one linear pass over the file (:mod:`record._mcap_scan`: every CRC the
+file carries is checked — chunks, attachments, data section, summary), so it reads a file from a
+dataset, a pipe or a crashed recording the same way:
 
 * :func:`read_episode` — the episode's records, typed, refusing unknown format or schema versions
   and reporting a file without ``summary`` as incomplete;
@@ -13,19 +13,15 @@ crashed recording the same way:
 
 from __future__ import annotations
 
-import io
-import struct
-import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgspec
-from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap.records import Attachment, Channel, Metadata, Schema
 
+from ._mcap_scan import ScanResult, scan
 from .errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .metadata import decode_metadata
 from .schema import (
@@ -52,13 +48,15 @@ NS_PER_STEP = 1_000_000_000
 _DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
     name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()
 }
+_LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
+    name: msgspec.json.Decoder(list[typ]) for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
+}
 _EXPECTED_SCHEMAS: dict[str, bytes] = {
     name: json_schema(typ, title=name) for name, typ in SCHEMAS.items()
 }
 
 
-@dataclass(frozen=True)
-class RawMessage:
+class RawMessage(NamedTuple):
     """An undecoded message: topic, log time (ns) and JSON bytes."""
 
     topic: str
@@ -77,7 +75,6 @@ class Episode:
         summary: the ``summary`` record, or None for an incomplete episode.
         attachments: name → bytes (``scenario.toml``, ``map.txt``).
         topics: topic → schema name.
-        raw: every message in file order, undecoded.
     """
 
     path: Path
@@ -86,7 +83,19 @@ class Episode:
     summary: EpisodeSummary | None
     attachments: dict[str, bytes]
     topics: dict[str, str]
-    raw: list[RawMessage] = field(repr=False)
+    _messages: list[tuple[int, int, bytes]] = field(repr=False)
+    _channel_topics: dict[int, str] = field(repr=False)
+
+    @property
+    def raw(self) -> list[RawMessage]:
+        """Every message in file order, undecoded."""
+        topic_of = self._channel_topics
+        return [RawMessage(topic_of[c], t, d) for c, t, d in self._messages]
+
+    def payloads(self, topic: str) -> list[bytes]:
+        """The JSON payloads of ``topic`` in file order."""
+        ids = {c for c, t in self._channel_topics.items() if t == topic}
+        return [d for c, _t, d in self._messages if c in ids]
 
     @property
     def complete(self) -> bool:
@@ -115,8 +124,20 @@ class Episode:
             ) from None
 
     def steps(self) -> list[Step]:
-        """Every ``/step`` message, decoded, in time order."""
-        return [msg for _, _, msg in self.messages(("/step",))]
+        """Every ``/step`` message, decoded, in file (= time) order."""
+        return self.decode_all("/step")
+
+    def decode_all(self, topic: str) -> list[Any]:
+        """Every message of ``topic``, decoded strictly in one pass (fast path for analysis)."""
+        payloads = self.payloads(topic)
+        if not payloads:
+            return []
+        name = self.topics[topic]
+        try:
+            return _LIST_DECODERS[name].decode(b"[" + b",".join(payloads) + b"]")
+        except (msgspec.ValidationError, msgspec.DecodeError):
+            # Decode one by one to name the offending message.
+            return [self.decode(m) for m in self.raw if m.topic == topic]
 
     def scenario_text(self) -> str:
         return self.attachments["scenario.toml"].decode("utf-8")
@@ -150,36 +171,6 @@ class Salvage:
 # -- scanning --------------------------------------------------------------------------------------
 
 
-@dataclass
-class _Scan:
-    header: Header | None = None
-    records: list[Any] = field(default_factory=list)
-    footer: Footer | None = None
-    error: str | None = None
-
-
-def _scan(data: bytes, *, stop_on_error: bool) -> _Scan:
-    scan = _Scan()
-    reader = StreamReader(io.BytesIO(data), validate_crcs=True, emit_chunks=False)
-    try:
-        for record in reader.records:
-            if isinstance(record, Header):
-                scan.header = record
-            elif isinstance(record, Footer):
-                scan.footer = record
-            else:
-                scan.records.append(record)
-    except CRCValidationError as exc:
-        scan.error = f"CRC mismatch: {exc}"
-    except (McapError, EOFError, struct.error, ValueError, zlib.error, OverflowError) as exc:
-        scan.error = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-    except Exception as exc:  # zstd errors and the like surface as library-specific types
-        scan.error = f"{type(exc).__name__}: {exc}"
-    if scan.error is not None and not stop_on_error:
-        return scan
-    return scan
-
-
 def _read_bytes(path: Path) -> bytes:
     try:
         return Path(path).read_bytes()
@@ -187,19 +178,14 @@ def _read_bytes(path: Path) -> bytes:
         raise EpisodeError(path, f"cannot read the file: {exc.strerror}") from None
 
 
-def _describe_scan_error(error: str, data: bytes) -> str:
-    if error.startswith("CRC mismatch"):
-        return f"corrupted data: {error}"
-    if not data.startswith(b"\x89MCAP0\r\n"):
-        return "not an MCAP file (bad magic)"
-    return f"truncated or corrupted file ({error}); run `groundhog datasets validate --salvage` to recover complete steps"
-
-
 def _episode_info(path: Path, record: Any) -> EpisodeInfo:
     if not isinstance(record, Metadata) or record.name != "episode":
-        found = (
-            f"metadata {record.name!r}" if isinstance(record, Metadata) else type(record).__name__
-        )
+        if isinstance(record, Metadata):
+            found = f"metadata {record.name!r}"
+        elif isinstance(record, tuple):
+            found = "a message"
+        else:
+            found = type(record).__name__
         raise EpisodeError(path, f"the first record must be metadata 'episode', found {found}")
     fmt = record.metadata.get("format")
     if fmt != EPISODE_FORMAT:
@@ -222,27 +208,34 @@ def _check_schema(path: Path, schema: Schema) -> None:
             )
         raise EpisodeError(path, f"unknown schema {schema.name!r}")
     if schema.encoding != "jsonschema":
-        raise EpisodeError(path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'")
-    if schema.data != _EXPECTED_SCHEMAS[schema.name]:
         raise EpisodeError(
-            path, f"embedded schema {schema.name!r} differs from the one this reader declares"
+            path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'"
         )
+    if schema.data != _EXPECTED_SCHEMAS[schema.name]:
+        raise EpisodeError(path, f"embedded schema {schema.name!r} differs from the one this reader declares")
 
 
-def _collect(path: Path, scan: _Scan, *, partial: bool) -> tuple[
-    EpisodeInfo, dict[str, bytes], dict[str, str], list[RawMessage], EpisodeSummary | None
+def _collect(path: Path, scan: ScanResult, *, partial: bool) -> tuple[
+    EpisodeInfo,
+    dict[str, bytes],
+    dict[str, str],
+    list[tuple[int, int, bytes]],
+    dict[int, str],
+    EpisodeSummary | None,
 ]:
-    if scan.header is None or not scan.records:
+    if scan.header is None or not (scan.records or scan.messages):
         raise EpisodeError(path, "the file holds no records after the header")
-    info = _episode_info(path, scan.records[0])
+    if not scan.records or scan.records[0][0] != 0:
+        raise EpisodeError(path, "the first record must be metadata 'episode', found a message")
+    info = _episode_info(path, scan.records[0][1])
     schemas: dict[int, Schema] = {}
-    channels: dict[int, tuple[str, str]] = {}
+    channels: dict[int, str] = {}
+    channel_start: dict[int, int] = {}
+    topics: dict[str, str] = {}
     attachments: dict[str, bytes] = {}
-    messages: list[RawMessage] = []
+    messages = scan.messages
     summary_record: Metadata | None = None
-    for record in scan.records[1:]:
-        if isinstance(record, DataEnd):
-            break  # what follows is the summary section (repeated schemas, indexes)
+    for before, record in scan.records[1:]:
         if summary_record is not None:
             raise EpisodeError(
                 path, f"metadata 'summary' must be the last record, found {type(record).__name__} after it"
@@ -260,22 +253,30 @@ def _collect(path: Path, scan: _Scan, *, partial: bool) -> tuple[
                     path, f"topic {record.topic} carries schema {schema.name!r}, expected {expected!r}"
                 )
             if record.message_encoding != "json":
-                raise EpisodeError(path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'")
-            channels[record.id] = (record.topic, schema.name)
-        elif isinstance(record, Message):
-            try:
-                topic = channels[record.channel_id][0]
-            except KeyError:
-                raise EpisodeError(path, f"message on unknown channel {record.channel_id}") from None
-            messages.append(RawMessage(topic, record.log_time, record.data))
+                raise EpisodeError(
+                    path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'"
+                )
+            channels[record.id] = record.topic
+            channel_start[record.id] = before
+            topics[record.topic] = schema.name
         elif isinstance(record, Attachment):
             attachments[record.name] = record.data
         elif isinstance(record, Metadata):
             if record.name != "summary":
                 raise EpisodeError(path, f"unexpected metadata record {record.name!r}")
+            if before != len(messages):
+                raise EpisodeError(path, "metadata 'summary' must be the last record, found messages after it")
             summary_record = record
-        elif isinstance(record, Chunk):
-            pass
+    # Every message must be on a channel declared before it.
+    first_seen: dict[int, int] = {}
+    for k, (channel_id, _t, _d) in enumerate(messages):
+        if channel_id not in first_seen:
+            first_seen[channel_id] = k
+    for channel_id, k in first_seen.items():
+        if channel_id not in channels or k < channel_start[channel_id]:
+            raise EpisodeError(
+                path, f"message on undeclared channel {channel_id}", log_time=messages[k][1]
+            )
     summary = None
     if summary_record is not None:
         fmt = summary_record.metadata.get("format")
@@ -291,8 +292,7 @@ def _collect(path: Path, scan: _Scan, *, partial: bool) -> tuple[
         for name in ("scenario.toml", "map.txt"):
             if name not in attachments:
                 raise EpisodeError(path, f"attachment {name!r} is missing")
-    topics = {topic: name for topic, name in channels.values()}
-    return info, attachments, topics, messages, summary
+    return info, attachments, topics, messages, channels, summary
 
 
 def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
@@ -309,30 +309,22 @@ def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
     """
     path = Path(path)
     data = _read_bytes(path)
-    scan = _scan(data, stop_on_error=True)
-    if scan.error is not None:
+    result = scan(data)
+    if result.error is not None:
         # A readable prefix may still tell us the format version: refuse that first.
-        if scan.records:
-            _episode_info(path, scan.records[0])
-        raise EpisodeError(path, _describe_scan_error(scan.error, data))
-    info, attachments, topics, messages, summary = _collect(path, scan, partial=False)
+        if result.records and result.records[0][0] == 0:
+            _episode_info(path, result.records[0][1])
+        hint = ""
+        if not result.data_end and path.name.endswith(".partial"):
+            hint = "; `groundhog datasets validate --salvage` recovers its complete steps"
+        raise EpisodeError(path, result.error + hint)
+    info, attachments, topics, messages, channels, summary = _collect(path, result, partial=False)
     if summary is None and not allow_incomplete:
         raise IncompleteEpisodeError(
             path, "the episode is incomplete: it has no 'summary' record (the trial did not finish)"
         )
-    library = scan.header.library if scan.header is not None else ""
-    return Episode(path, library, info, summary, attachments, topics, messages)
-
-
-def _check_summary_crc(path: Path, data: bytes, footer: Footer) -> None:
-    if footer.summary_crc == 0 or footer.summary_start == 0:
-        return
-    end = len(data) - 8 - 4  # magic and the CRC field itself
-    computed = zlib.crc32(data[footer.summary_start : end])
-    if computed != footer.summary_crc:
-        raise EpisodeError(
-            path, f"corrupted summary section: CRC {computed:#010x} != recorded {footer.summary_crc:#010x}"
-        )
+    library = result.header.library if result.header is not None else ""
+    return Episode(path, library, info, summary, attachments, topics, messages, channels)
 
 
 def check_episode(path: Path) -> Episode:
@@ -343,10 +335,6 @@ def check_episode(path: Path) -> Episode:
     """
     path = Path(path)
     episode = read_episode(path)
-    data = _read_bytes(path)
-    scan_footer = _scan(data, stop_on_error=True).footer
-    if scan_footer is not None:
-        _check_summary_crc(path, data, scan_footer)
     info = episode.info
     expected_step = 0
     ids: list[int] | None = None
@@ -397,9 +385,10 @@ def salvage_episode(path: Path) -> Salvage:
     """
     path = Path(path)
     data = _read_bytes(path)
-    scan = _scan(data, stop_on_error=False)
-    detail = scan.error or "the file is complete"
-    info, attachments, topics, messages, _summary = _collect(path, scan, partial=True)
+    result = scan(data)
+    detail = result.error or "the file is complete"
+    info, attachments, topics, tuples, channels, _summary = _collect(path, result, partial=True)
+    messages = [RawMessage(channels[c], t, d) for c, t, d in tuples]
     step_times = [m.log_time for m in messages if m.topic == "/step"]
     # Steps 0..n-1 have /step messages; step k's outcome is known once step k+1 was recorded.
     n = 0

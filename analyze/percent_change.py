@@ -1,0 +1,95 @@
+"""Percent-change tables of a method against a baseline (dissertation tables; spec §8).
+
+``pct(x, base) = (x − base) / |base| × 100``. The absolute value keeps the sign meaning
+"better/worse" for negative baselines; a zero baseline gives ±∞ (0 against 0 gives NaN).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from .stats import STATISTIC_LABELS, STATISTICS
+
+__all__ = [
+    "CSV_COLUMNS",
+    "PercentChangeRow",
+    "format_percent",
+    "percent_change",
+    "write_csv",
+    "write_markdown",
+]
+
+CSV_COLUMNS = ("comparison", "column", "statistic", "baseline", "method", "percent_change")
+
+
+def percent_change(x: float, base: float) -> float:
+    """``(x − base) / |base| × 100``; ±inf for a zero baseline, NaN for 0 against 0."""
+    if base == 0.0:
+        if x == 0.0:
+            return math.nan
+        return math.inf if x > 0 else -math.inf
+    return (x - base) / abs(base) * 100.0
+
+
+def format_percent(value: float) -> str:
+    """Two decimals with a sign; ∞ for infinities."""
+    if math.isnan(value):
+        return "nan"
+    if math.isinf(value):
+        return "∞" if value > 0 else "−∞"
+    return f"{value:+.2f}%"
+
+
+@dataclass(frozen=True)
+class PercentChangeRow:
+    """One cell of a percent-change table, with the values it compares."""
+
+    comparison: str
+    column: str
+    statistic: str
+    baseline: float
+    method: float
+    percent_change: float
+
+
+def write_csv(rows: Sequence[PercentChangeRow], path: Path) -> None:
+    """Long format: one line per (comparison, column, statistic)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            w.writerow([r.comparison, r.column, r.statistic, repr(r.baseline), repr(r.method), repr(r.percent_change)])
+
+
+def write_markdown(
+    rows: Sequence[PercentChangeRow],
+    *,
+    comparisons: Sequence[tuple[str, str]],
+    columns: Sequence[tuple[str, str]],
+) -> str:
+    """The dissertation's layout: per comparison, statistics down, columns across.
+
+    Args:
+        rows: the cells.
+        comparisons: ``(key, title)`` of each comparison, in order.
+        columns: ``(key, label)`` of each column, in order.
+    """
+    cell = {(r.comparison, r.column, r.statistic): r for r in rows}
+    out: list[str] = []
+    for key, title in comparisons:
+        out.append(f"### {title}\n")
+        out.append("| Statistic | " + " | ".join(label for _, label in columns) + " |")
+        out.append("|---|" + "---:|" * len(columns))
+        for stat in STATISTICS:
+            values = []
+            for col, _ in columns:
+                r = cell.get((key, col, stat))
+                values.append(format_percent(r.percent_change) if r else "—")
+            out.append(f"| {STATISTIC_LABELS[stat]} | " + " | ".join(values) + " |")
+        out.append("")
+    return "\n".join(out)

@@ -1,0 +1,248 @@
+"""Analyse a recorded study: episodes → tables → statistics → percent-change tables and figures.
+
+Everything is derived from the episode files under ``OUT/<study>/episodes`` (through the Parquet
+cache of :mod:`analyze.export`); nothing is simulated. Outputs go to ``OUT/<study>/reports``:
+
+* ``percent_change.md`` and ``percent_change.csv`` — one table per comparison and method;
+* ``statistics.md`` and ``statistics.csv`` — the statistics of every arm;
+* ``figures/ecdf_<group>.{png,svg}``, ``figures/box_<group>.{png,svg}`` — per group, one curve or
+  box per column (the original's layout), and ``figures/ecdf_column-<column>.{png,svg}``,
+  ``figures/box_column-<column>.{png,svg}`` — per column, baseline against methods;
+* ``summary.json`` — counts, missing and incomplete trials, and where everything is.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from record.study import Study
+from record.version import CODE_VERSION
+
+from .errors import NoEpisodesError
+from .export import ArmExport, export_arm
+from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
+from .plots import box_plot, ecdf_plot, shared_xlim
+from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics, arm_statistics, trial_values
+
+__all__ = ["StudyAnalysis", "analyze_study"]
+
+
+@dataclass
+class StudyAnalysis:
+    """What :func:`analyze_study` produced.
+
+    Attributes:
+        study: the study name; ``reports`` the report directory.
+        arms: per arm, the export result (episodes found, incomplete, invalid).
+        statistics: per arm, its statistics.
+        percent_change: every cell of every percent-change table.
+        files: the files written.
+        missing: per arm, how many of the expected trials have no complete episode.
+    """
+
+    study: str
+    reports: Path
+    arms: dict[str, ArmExport] = field(default_factory=dict)
+    statistics: dict[str, ArmStatistics] = field(default_factory=dict)
+    percent_change: list[PercentChangeRow] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+    missing: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+def _comparison_key(method: str, baseline: str) -> str:
+    return f"{method} vs {baseline}"
+
+
+def analyze_study(study: Study, *, out: Path, trials: int | None = None, figures: bool = True) -> StudyAnalysis:
+    """Analyse the episodes of ``study`` recorded under ``OUT/<study>``.
+
+    Args:
+        study: the decoded study.
+        out: output root (the same as for ``record``).
+        trials: trials expected per arm, for the missing-trial report (default: the study's).
+        figures: also draw the figures.
+
+    Raises:
+        NoEpisodesError: an arm of a comparison has no complete episode.
+    """
+    started = time.perf_counter()
+    sdir = Path(out) / study.name
+    episodes_dir = sdir / "episodes"
+    tables = sdir / "tables"
+    reports = sdir / "reports"
+    result = StudyAnalysis(study=study.name, reports=reports)
+    expected = study.trials if trials is None else trials
+    for arm in study.arms:
+        exp = export_arm(arm.name, episodes_dir / arm.name, tables)
+        result.arms[arm.name] = exp
+        present = {t for t in exp.trials if t < expected}
+        result.missing[arm.name] = expected - len(present)
+    recorded = [a for a in study.arms if result.arms[a.name].episodes > 0]
+    needed = {
+        study.arm_for(g, c).name
+        for comp in study.comparisons
+        for g in (comp.baseline, *comp.methods)
+        for c in study.column_labels
+    }
+    empty = sorted(n for n in needed if result.arms[n].episodes == 0)
+    if empty:
+        raise NoEpisodesError(
+            f"study {study.name}: no complete episode for arm(s) {', '.join(empty)} under {episodes_dir}; "
+            f"run `groundhog record {study.path}` first"
+        )
+    frames = [
+        pl.read_parquet(tables / "episodes" / f"arm={a.name}" / "part-0.parquet").with_columns(
+            pl.lit(a.name).alias("arm")
+        )
+        for a in recorded
+    ]
+    episodes = pl.concat(frames)
+    result.statistics = arm_statistics(episodes)
+    per_trial = trial_values(episodes)
+    samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
+
+    # Percent-change tables.
+    comparison_titles: list[tuple[str, str]] = []
+    for comp in study.comparisons:
+        for method in comp.methods:
+            key = _comparison_key(method, comp.baseline)
+            title = f"{study.group_labels[method]} against {study.group_labels[comp.baseline]}"
+            if comp.name:
+                title = f"{comp.name}: {title}"
+            comparison_titles.append((key, title))
+            for column in study.column_labels:
+                base = result.statistics[study.arm_for(comp.baseline, column).name]
+                meth = result.statistics[study.arm_for(method, column).name]
+                for stat in STATISTICS:
+                    b, m = base.values[stat], meth.values[stat]
+                    result.percent_change.append(
+                        PercentChangeRow(key, column, stat, b, m, percent_change(m, b))
+                    )
+    reports.mkdir(parents=True, exist_ok=True)
+    columns = list(study.column_labels.items())
+    pct_md = reports / "percent_change.md"
+    header = _header(study, result)
+    pct_md.write_text(
+        header + "\n## Percent change against the baseline\n\n"
+        + write_markdown(result.percent_change, comparisons=comparison_titles, columns=columns),
+        encoding="utf-8",
+    )
+    pct_csv = reports / "percent_change.csv"
+    write_csv(result.percent_change, pct_csv)
+    stats_md, stats_csv = _write_statistics(study, result, reports, header)
+    result.files += [pct_md, pct_csv, stats_md, stats_csv]
+
+    if figures:
+        result.files += _figures(study, result, samples, reports / "figures")
+    result.seconds = time.perf_counter() - started
+    summary = reports / "summary.json"
+    summary.write_text(json.dumps(_summary(study, result), indent=2) + "\n", encoding="utf-8")
+    result.files.append(summary)
+    return result
+
+
+def _header(study: Study, result: StudyAnalysis) -> str:
+    n = sum(e.episodes for e in result.arms.values())
+    lines = [
+        f"# {study.title}",
+        "",
+        f"Study `{study.name}` — reproduces {study.reproduces}. "
+        f"{n} episodes; study file sha256 `{study.sha256[:16]}`; {CODE_VERSION}.",
+        "",
+    ]
+    problems = [
+        f"* arm `{arm}`: {result.missing[arm]} of the expected trials missing"
+        + (f", {len(e.incomplete)} incomplete (.partial)" if e.incomplete else "")
+        + (f", {len(e.invalid)} invalid" if e.invalid else "")
+        for arm, e in result.arms.items()
+        if result.missing[arm] or e.incomplete or e.invalid
+    ]
+    if problems:
+        lines += ["**Not every trial is present:**", "", *problems, ""]
+    return "\n".join(lines)
+
+
+def _write_statistics(study: Study, result: StudyAnalysis, reports: Path, header: str) -> tuple[Path, Path]:
+    md = [header, "## Statistics of U per arm", ""]
+    cols = ["Arm", "Group", "Column", "n", *(STATISTIC_LABELS[s] for s in STATISTICS),
+            "Food delivered", "Battery died %", "Distance", "Home visits"]
+    md.append("| " + " | ".join(cols) + " |")
+    md.append("|---|---|---|" + "---:|" * (len(cols) - 3))
+    csv_path = reports / "statistics.csv"
+    with open(csv_path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(["arm", "group", "column", "n", *STATISTICS, "food_delivered_mean",
+                    "battery_died_percent", "distance_mean", "home_visits_mean"])
+        for arm in study.arms:
+            s = result.statistics.get(arm.name)
+            if s is None:
+                continue
+            vals = [s.values[k] for k in STATISTICS]
+            extra = [s.food_delivered_mean, s.battery_died_percent, s.distance_mean, s.home_visits_mean]
+            w.writerow([arm.name, arm.group, arm.column, s.n, *map(repr, vals), *map(repr, extra)])
+            md.append(
+                f"| {arm.name} | {arm.group_label} | {arm.column_label} | {s.n} | "
+                + " | ".join(f"{v:.2f}" for v in vals)
+                + " | " + " | ".join(f"{v:.2f}" for v in extra) + " |"
+            )
+    md_path = reports / "statistics.md"
+    md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
+    return md_path, csv_path
+
+
+def _figures(study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray], fig_dir: Path) -> list[Path]:
+    present = [s for s in samples.values() if len(s)]
+    xlim = shared_xlim(present)
+    files: list[Path] = []
+    for group, glabel in study.group_labels.items():
+        series = [
+            (clabel, samples[study.arm_for(group, col).name])
+            for col, clabel in study.column_labels.items()
+            if study.arm_for(group, col).name in samples
+        ]
+        if not series:
+            continue
+        files += ecdf_plot(series, title=glabel, xlim=xlim, path_stem=fig_dir / f"ecdf_{group}")
+        files += box_plot(series, title=glabel, xlim=xlim, path_stem=fig_dir / f"box_{group}")
+    groups_in_comparisons: list[str] = []
+    for comp in study.comparisons:
+        for g in (comp.baseline, *comp.methods):
+            if g not in groups_in_comparisons:
+                groups_in_comparisons.append(g)
+    for col, clabel in study.column_labels.items():
+        series = [
+            (study.group_labels[g], samples[study.arm_for(g, col).name])
+            for g in groups_in_comparisons
+            if study.arm_for(g, col).name in samples
+        ]
+        files += ecdf_plot(series, title=clabel, xlim=xlim, path_stem=fig_dir / f"ecdf_column-{col}")
+        files += box_plot(series, title=clabel, xlim=xlim, path_stem=fig_dir / f"box_column-{col}")
+    return files
+
+
+def _summary(study: Study, result: StudyAnalysis) -> dict:
+    return {
+        "study": study.name,
+        "reproduces": study.reproduces,
+        "study_sha256": study.sha256,
+        "code_version": CODE_VERSION,
+        "arms": {
+            arm: {
+                "episodes": e.episodes,
+                "missing": result.missing[arm],
+                "incomplete": [str(p) for p in e.incomplete],
+                "invalid": [[str(p), r] for p, r in e.invalid],
+            }
+            for arm, e in result.arms.items()
+        },
+        "files": [str(p.relative_to(result.reports)) for p in result.files],
+        "seconds": round(result.seconds, 3),
+    }

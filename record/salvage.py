@@ -1,0 +1,65 @@
+"""Rewrite the recoverable part of a crashed recording as a complete episode marked ``salvaged``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .maps import parse_map
+from .reader import Salvage, salvage_episode
+from .schema import SCHEMAS, EpisodeInfo, Step
+from .summary import summarize
+from .writer import EpisodeWriter
+
+__all__ = ["salvage_to_episode"]
+
+
+def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Salvage]:
+    """Recover the complete steps of ``partial`` into ``out`` (default: the name without ``.partial``).
+
+    The new episode keeps the original ``episode`` record (with ``steps`` set to the number of
+    complete steps), the attachments and every message of the complete steps; its summary is
+    recomputed from them and marked ``salvaged``.
+
+    Raises:
+        record.errors.EpisodeError: not even the ``episode`` record is readable.
+        FileExistsError: ``out`` exists.
+    """
+    salvage = salvage_episode(partial)
+    if out is None:
+        name = partial.name[: -len(".partial")] if partial.name.endswith(".partial") else partial.name + ".salvaged.mcap"
+        out = partial.with_name(name)
+    if out.exists():
+        raise FileExistsError(f"{out} exists; not overwriting it")
+    import msgspec
+
+    decoded = []
+    for m in salvage.messages:
+        typ = SCHEMAS[salvage.topics[m.topic]]
+        decoded.append((m.topic, m.log_time, msgspec.json.decode(m.data, type=typ)))
+    n = salvage.steps
+    steps: list[Step] = [msg for topic, _t, msg in decoded if topic == "/step"]
+    final_step = steps[n] if len(steps) > n else None
+    steps = steps[:n]
+    events = [msg for topic, t, msg in decoded if topic == "/events" and t < n * 1_000_000_000]
+    if final_step is not None:
+        final = [(a.x, a.y, a.has_food, a.battery) for a in final_step.agents]
+    elif steps:
+        final = [(a.x, a.y, a.has_food, a.battery) for a in steps[-1].agents]
+    else:
+        final = []
+    grid = parse_map(salvage.attachments.get("map.txt", b"H\n").decode())
+    home = set(grid.home)
+    xs, ys = {c[0] for c in home}, {c[1] for c in home}
+    summary = summarize(steps, events, final, lambda x, y: x in xs and y in ys, salvaged=True)
+    info = msgspec.structs.replace(salvage.info, steps=n)
+    assert isinstance(info, EpisodeInfo)
+    attachments = {
+        name: ("application/toml" if name.endswith(".toml") else "text/plain", data)
+        for name, data in salvage.attachments.items()
+    }
+    with EpisodeWriter(out, info, attachments=attachments) as writer:
+        for topic, t, msg in decoded:
+            if t < n * 1_000_000_000:
+                writer.write(topic, msg, t // 1_000_000_000)
+        writer.finish(summary)
+    return out, salvage
