@@ -193,8 +193,21 @@ def export_arm(arm: str, arm_dir: Path, tables_dir: Path) -> ArmExport:
 
 def _step_rows(episode_id: str, trial: int, steps: list) -> list[tuple]:
     return [
-        (episode_id, trial, s.step, a.id, a.x, a.y, a.has_food, a.battery, a.heading, a.task, a.action,
-         a.reward, a.virtual)
+        (
+            episode_id,
+            trial,
+            s.step,
+            a.id,
+            a.x,
+            a.y,
+            a.has_food,
+            a.battery,
+            a.heading,
+            a.task,
+            a.action,
+            a.reward,
+            a.virtual,
+        )
         for s in steps
         for a in s.agents
     ]
@@ -204,9 +217,11 @@ def _flush(writer: pq.ParquetWriter, rows: list[tuple]) -> int:
     n = len(rows)
     if n:
         columns = list(zip(*rows, strict=True))
-        writer.write_table(pa.Table.from_arrays(
-            [pa.array(col, type=f.type) for col, f in zip(columns, STEPS_SCHEMA, strict=True)],
-            schema=STEPS_SCHEMA,
-        ))
+        writer.write_table(
+            pa.Table.from_arrays(
+                [pa.array(col, type=f.type) for col, f in zip(columns, STEPS_SCHEMA, strict=True)],
+                schema=STEPS_SCHEMA,
+            )
+        )
         rows.clear()
     return n

@@ -63,7 +63,16 @@ def write_csv(rows: Sequence[PercentChangeRow], path: Path) -> None:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(CSV_COLUMNS)
         for r in rows:
-            w.writerow([r.comparison, r.column, r.statistic, repr(r.baseline), repr(r.method), repr(r.percent_change)])
+            w.writerow(
+                [
+                    r.comparison,
+                    r.column,
+                    r.statistic,
+                    repr(r.baseline),
+                    repr(r.method),
+                    repr(r.percent_change),
+                ]
+            )
 
 
 def write_markdown(

@@ -15,10 +15,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-__all__ = ["box_plot", "ecdf_points", "ecdf_plot", "shared_xlim"]
+__all__ = ["box_plot", "ecdf_plot", "ecdf_points", "shared_xlim"]
 
 _STYLE = {"font.size": 12, "font.weight": "bold", "axes.labelweight": "bold", "svg.hashsalt": "groundhog"}
 
@@ -92,7 +92,13 @@ def box_plot(
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.7 * len(series)))
         data = [np.asarray(u, dtype=float) for _, u in series]
-        ax.boxplot(data, orientation="horizontal", notch=True, patch_artist=True, tick_labels=[lbl for lbl, _ in series])
+        ax.boxplot(
+            data,
+            orientation="horizontal",
+            notch=True,
+            patch_artist=True,
+            tick_labels=[lbl for lbl, _ in series],
+        )
         ax.set_xlim(*xlim)
         ax.set_xlabel(xlabel)
         ax.set_title(title)

@@ -123,15 +123,14 @@ def analyze_study(study: Study, *, out: Path, trials: int | None = None, figures
                 meth = result.statistics[study.arm_for(method, column).name]
                 for stat in STATISTICS:
                     b, m = base.values[stat], meth.values[stat]
-                    result.percent_change.append(
-                        PercentChangeRow(key, column, stat, b, m, percent_change(m, b))
-                    )
+                    result.percent_change.append(PercentChangeRow(key, column, stat, b, m, percent_change(m, b)))
     reports.mkdir(parents=True, exist_ok=True)
     columns = list(study.column_labels.items())
     pct_md = reports / "percent_change.md"
     header = _header(study, result)
     pct_md.write_text(
-        header + "\n## Percent change against the baseline\n\n"
+        header
+        + "\n## Percent change against the baseline\n\n"
         + write_markdown(result.percent_change, comparisons=comparison_titles, columns=columns),
         encoding="utf-8",
     )
@@ -172,15 +171,35 @@ def _header(study: Study, result: StudyAnalysis) -> str:
 
 def _write_statistics(study: Study, result: StudyAnalysis, reports: Path, header: str) -> tuple[Path, Path]:
     md = [header, "## Statistics of U per arm", ""]
-    cols = ["Arm", "Group", "Column", "n", *(STATISTIC_LABELS[s] for s in STATISTICS),
-            "Food delivered", "Battery died %", "Distance", "Home visits"]
+    cols = [
+        "Arm",
+        "Group",
+        "Column",
+        "n",
+        *(STATISTIC_LABELS[s] for s in STATISTICS),
+        "Food delivered",
+        "Battery died %",
+        "Distance",
+        "Home visits",
+    ]
     md.append("| " + " | ".join(cols) + " |")
     md.append("|---|---|---|" + "---:|" * (len(cols) - 3))
     csv_path = reports / "statistics.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(["arm", "group", "column", "n", *STATISTICS, "food_delivered_mean",
-                    "battery_died_percent", "distance_mean", "home_visits_mean"])
+        w.writerow(
+            [
+                "arm",
+                "group",
+                "column",
+                "n",
+                *STATISTICS,
+                "food_delivered_mean",
+                "battery_died_percent",
+                "distance_mean",
+                "home_visits_mean",
+            ]
+        )
         for arm in study.arms:
             s = result.statistics.get(arm.name)
             if s is None:
@@ -191,7 +210,9 @@ def _write_statistics(study: Study, result: StudyAnalysis, reports: Path, header
             md.append(
                 f"| {arm.name} | {arm.group_label} | {arm.column_label} | {s.n} | "
                 + " | ".join(f"{v:.2f}" for v in vals)
-                + " | " + " | ".join(f"{v:.2f}" for v in extra) + " |"
+                + " | "
+                + " | ".join(f"{v:.2f}" for v in extra)
+                + " |"
             )
     md_path = reports / "statistics.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")

@@ -31,7 +31,12 @@ DEFAULT_OUT = Path("out")
 
 def _add_study(p: argparse.ArgumentParser) -> None:
     p.add_argument("study", help="a study file (.toml) or the name of a bundled study (see `groundhog studies`)")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root; the study goes to OUT/<study> (default: out)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_OUT,
+        help="output root; the study goes to OUT/<study> (default: out)",
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -75,8 +80,11 @@ def _parser() -> argparse.ArgumentParser:
         "summary records, contiguous steps and consistent agents. Prints one line per bad file; exits 1 if any.",
     )
     v.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="episode files or directories")
-    v.add_argument("--salvage", action="store_true",
-                   help="rewrite recoverable .partial files into complete episodes marked salvaged")
+    v.add_argument(
+        "--salvage",
+        action="store_true",
+        help="rewrite recoverable .partial files into complete episodes marked salvaged",
+    )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
 
     p = sub.add_parser("studies", help="list the bundled studies")
@@ -163,7 +171,10 @@ def _record(args: argparse.Namespace) -> int:
     )
     print(line)
     if report.interrupted:
-        print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
+        print(
+            "interrupted: every finished episode is intact; run the same command again to resume",
+            file=sys.stderr,
+        )
         return 130
     return 0
 
@@ -216,8 +227,10 @@ def _validate(args: argparse.Namespace) -> int:
                     print(f"{path}: incomplete; salvaged {s.steps} complete steps into {out}")
                 else:
                     s = salvage_episode(path)
-                    print(f"{path}: incomplete (unfinished recording); {s.steps} complete steps recoverable "
-                          "with --salvage")
+                    print(
+                        f"{path}: incomplete (unfinished recording); {s.steps} complete steps recoverable "
+                        "with --salvage"
+                    )
             except (EpisodeError, FileExistsError) as exc:
                 print(f"{path}: incomplete and not recoverable: {exc}")
             bad += 1

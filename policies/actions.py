@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import IntEnum, unique
 
-__all__ = ["Action", "Direction", "DELTAS", "MOVE_ACTIONS", "chebyshev", "move_toward"]
+__all__ = ["DELTAS", "MOVE_ACTIONS", "Action", "Direction", "chebyshev", "move_toward"]
 
 
 @unique

@@ -121,9 +121,7 @@ class FullMapMDP:
     # -- encoding -------------------------------------------------------------------------
     def index(self, x: int, y: int, has_food: bool, battery: int, mask: int) -> int:
         """State index of ``(x, y, has_food, battery, mask)``."""
-        return (
-            ((x * self.height + y) * 2 + int(has_food)) * self.battery_size + battery
-        ) * self.num_masks + mask
+        return (((x * self.height + y) * 2 + int(has_food)) * self.battery_size + battery) * self.num_masks + mask
 
     def decode(self, s: int) -> tuple[int, int, bool, int, int]:
         """Inverse of :meth:`index`."""
@@ -200,10 +198,7 @@ class FullMapMDP:
             moved = (nx != x) | (ny != y)
             nb = np.where(at_home(nx, ny), full, np.maximum(b - moved, 0))
             next1[:, a] = encode(nx, ny, h, nb, mask)
-            if a == 0:
-                reward = np.zeros(S)
-            else:
-                reward = np.full(S, -1.0)
+            reward = np.zeros(S) if a == 0 else np.full(S, -1.0)
             reward = np.where((nb == 0) & (b > 0), -1000.0, reward)
             reward = np.where((nb == 0) & (b == 0), 0.0, reward)
             r1[:, a] = reward
@@ -214,7 +209,7 @@ class FullMapMDP:
             food_index[(x == fx) & (y == fy)] = i
         has_bit = (food_index >= 0) & (((mask >> np.maximum(food_index, 0)) & 1) == 1)
         can_grab = (h == 0) & (b > 0) & has_bit
-        cluster = np.array(k.food_clusters + (0,), dtype=np.int64)[food_index]
+        cluster = np.array((*k.food_clusters, 0), dtype=np.int64)[food_index]
         p_success = np.where(cluster == 0, self.grab_probs[0], self.grab_probs[1])
         grab_mask = np.where(can_grab, mask & ~(1 << np.maximum(food_index, 0)), mask)
         g = Action.GRAB

@@ -44,8 +44,7 @@ class FullMapKnowledge:
             raise ValueError(f"grid size must be positive, got {self.width}x{self.height}")
         if len(self.food_cells) != len(self.food_clusters):
             raise ValueError(
-                f"food_cells and food_clusters differ in length: "
-                f"{len(self.food_cells)} != {len(self.food_clusters)}"
+                f"food_cells and food_clusters differ in length: {len(self.food_cells)} != {len(self.food_clusters)}"
             )
         if self.battery_size < 2:
             raise ValueError(f"battery_size must be at least 2, got {self.battery_size}")

@@ -67,7 +67,8 @@ def value_iteration(
     Q = np.zeros((S, A))
     pi = np.zeros(S, dtype=np.int64)
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    while iterations < max_iterations:
+        iterations += 1
         Q_all = _q_values(out, V, gamma)
         best, greedy_pi = _greedy(Q_all, admissible)
         V_new = np.where(live, best, 0.0)
@@ -93,14 +94,15 @@ def policy_iteration(
     out = mdp.outcomes()
     admissible = mdp.admissible()
     live = ~mdp.terminal()
-    S, A = admissible.shape
+    S, _A = admissible.shape
     rows = np.arange(S)
     # Start from the first admissible action of every state.
     pi = np.argmax(admissible, axis=1).astype(np.int64)
     pi[~live] = 0
     V = np.zeros(S)
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    while iterations < max_iterations:
+        iterations += 1
         n1, n2 = out.next1[rows, pi], out.next2[rows, pi]
         q1, q2 = out.p1[rows, pi], out.p2[rows, pi]
         live_f = live.astype(float)

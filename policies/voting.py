@@ -90,9 +90,7 @@ class MultiModelMDP:
         s = self._encoder.index(obs.x, obs.y, obs.has_food, obs.battery, obs.food_mask)
         if self._prev_state < 0:
             self._prev_state = s  # the initial state is the stored previous state
-        likelihoods = [
-            out.probability(self._prev_state, self._prev_action, s) for out in self._outcomes
-        ]
+        likelihoods = [out.probability(self._prev_state, self._prev_action, s) for out in self._outcomes]
         self._weights = bum_update(self._weights, likelihoods)
         votes = tuple(pi[s] for pi in self._pis)
         scores = [0.0] * _NUM_ACTIONS

@@ -98,8 +98,9 @@ class McapFile:
         self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(body), name=name))
         self._emit(body)
 
-    def add_attachment(self, name: str, media_type: str, data: bytes, *, log_time: int = 0,
-                       create_time: int = 0) -> None:
+    def add_attachment(
+        self, name: str, media_type: str, data: bytes, *, log_time: int = 0, create_time: int = 0
+    ) -> None:
         self.flush()
         body = self._record(
             Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
@@ -151,9 +152,7 @@ class McapFile:
         self._chunk_len += len(record) + len(data)
         self._channel_counts[channel_id] += 1
         self._message_count += 1
-        if self._chunk_messages == 0:
-            self._chunk_start = log_time
-        elif log_time < self._chunk_start:  # type: ignore[operator]
+        if self._chunk_messages == 0 or log_time < self._chunk_start:
             self._chunk_start = log_time
         if log_time > self._chunk_end:
             self._chunk_end = log_time
@@ -257,7 +256,11 @@ class McapFile:
         footer_prefix = struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start)
         summary_crc = zlib.crc32(footer_prefix, zlib.crc32(summary))
         footer = self._record(
-            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc)
+            Footer(
+                summary_start=summary_start,
+                summary_offset_start=summary_offset_start,
+                summary_crc=summary_crc,
+            )
         )
         self._stream.write(summary)
         self._stream.write(footer)

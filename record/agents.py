@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from policies import FullMapKnowledge, ForagingFSM, MDPAgent, MultiModelMDP, SolvedModel, grab_model
+from policies import ForagingFSM, FullMapKnowledge, MDPAgent, MultiModelMDP, SolvedModel, grab_model
 
 from .policy_cache import PolicyCache
 from .scenario import FSMPolicy, MDPPolicy, MultiModelMDPPolicy, PolicySpec
@@ -21,8 +21,13 @@ def policy_name(spec: PolicySpec) -> str:
     return f"fsm/{spec.selection}"
 
 
-def _solve(spec: MDPPolicy | MultiModelMDPPolicy, knowledge: FullMapKnowledge, model: str,
-           cache: PolicyCache, reward_fallthrough: int) -> SolvedModel:
+def _solve(
+    spec: MDPPolicy | MultiModelMDPPolicy,
+    knowledge: FullMapKnowledge,
+    model: str,
+    cache: PolicyCache,
+    reward_fallthrough: int,
+) -> SolvedModel:
     mdp, sol = cache.solve(
         knowledge,
         grab_model(model, t2_west=spec.t2_west_grab),
@@ -35,8 +40,9 @@ def _solve(spec: MDPPolicy | MultiModelMDPPolicy, knowledge: FullMapKnowledge, m
     return SolvedModel(name=model, mdp=mdp, pi=sol.pi, Q=sol.Q)
 
 
-def prepare_policy(spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache,
-                   *, reward_fallthrough: int = 0) -> None:
+def prepare_policy(
+    spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache, *, reward_fallthrough: int = 0
+) -> None:
     """Solve (and cache) whatever ``spec`` needs, so worker processes only load."""
     if isinstance(spec, MDPPolicy):
         _solve(spec, knowledge, spec.model, cache, reward_fallthrough)
@@ -45,8 +51,9 @@ def prepare_policy(spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyC
             _solve(spec, knowledge, m, cache, reward_fallthrough)
 
 
-def build_policy(spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache,
-                 *, reward_fallthrough: int = 0) -> Any:
+def build_policy(
+    spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache, *, reward_fallthrough: int = 0
+) -> Any:
     """A fresh decision-maker for one robot (call ``reset(rng=...)`` before use)."""
     if isinstance(spec, FSMPolicy):
         return ForagingFSM(knowledge, selection=spec.selection)

@@ -97,9 +97,7 @@ def parse_map(text: str, *, name: str = "<map>") -> GridMap:
     robots: dict[int, tuple[int, int]] = {}
     for row_index, (lineno, row) in enumerate(rows):
         if len(row) != width:
-            raise MapError(
-                name, f"line {lineno}: expected {width} cells like the first row, got {len(row)}"
-            )
+            raise MapError(name, f"line {lineno}: expected {width} cells like the first row, got {len(row)}")
         y = height - 1 - row_index
         for x, ch in enumerate(row):
             if ch == ".":
@@ -118,8 +116,7 @@ def parse_map(text: str, *, name: str = "<map>") -> GridMap:
             else:
                 raise MapError(
                     name,
-                    f"line {lineno}, column {x + 1}: unknown cell {ch!r} "
-                    "(expected one of . H # 1-8 a-z)",
+                    f"line {lineno}, column {x + 1}: unknown cell {ch!r} (expected one of . H # 1-8 a-z)",
                 )
     if sorted(robots) != list(range(len(robots))):
         raise MapError(name, f"robot ids must be a, b, c, ... without gaps, got {sorted(robots)}")

@@ -45,15 +45,12 @@ __all__ = [
 ]
 
 NS_PER_STEP = 1_000_000_000
-_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
-    name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()
-}
+_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()}
 _LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
-    name: msgspec.json.Decoder(list[typ]) for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
+    name: msgspec.json.Decoder(list[typ])
+    for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
 }
-_EXPECTED_SCHEMAS: dict[str, bytes] = {
-    name: json_schema(typ, title=name) for name, typ in SCHEMAS.items()
-}
+_EXPECTED_SCHEMAS: dict[str, bytes] = {name: json_schema(typ, title=name) for name, typ in SCHEMAS.items()}
 
 
 class RawMessage(NamedTuple):
@@ -208,14 +205,14 @@ def _check_schema(path: Path, schema: Schema) -> None:
             )
         raise EpisodeError(path, f"unknown schema {schema.name!r}")
     if schema.encoding != "jsonschema":
-        raise EpisodeError(
-            path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'"
-        )
+        raise EpisodeError(path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'")
     if schema.data != _EXPECTED_SCHEMAS[schema.name]:
         raise EpisodeError(path, f"embedded schema {schema.name!r} differs from the one this reader declares")
 
 
-def _collect(path: Path, scan: ScanResult, *, partial: bool) -> tuple[
+def _collect(
+    path: Path, scan: ScanResult, *, partial: bool
+) -> tuple[
     EpisodeInfo,
     dict[str, bytes],
     dict[str, str],
@@ -249,9 +246,7 @@ def _collect(path: Path, scan: ScanResult, *, partial: bool) -> tuple[
                 raise EpisodeError(path, f"channel {record.topic} refers to unknown schema {record.schema_id}")
             expected = TOPICS.get(record.topic, (None,))[0]
             if expected != schema.name:
-                raise EpisodeError(
-                    path, f"topic {record.topic} carries schema {schema.name!r}, expected {expected!r}"
-                )
+                raise EpisodeError(path, f"topic {record.topic} carries schema {schema.name!r}, expected {expected!r}")
             if record.message_encoding != "json":
                 raise EpisodeError(
                     path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'"
@@ -274,9 +269,7 @@ def _collect(path: Path, scan: ScanResult, *, partial: bool) -> tuple[
             first_seen[channel_id] = k
     for channel_id, k in first_seen.items():
         if channel_id not in channels or k < channel_start[channel_id]:
-            raise EpisodeError(
-                path, f"message on undeclared channel {channel_id}", log_time=messages[k][1]
-            )
+            raise EpisodeError(path, f"message on undeclared channel {channel_id}", log_time=messages[k][1])
     summary = None
     if summary_record is not None:
         fmt = summary_record.metadata.get("format")
@@ -362,7 +355,10 @@ def check_episode(path: Path) -> Episode:
                     )
             elif step_ids != ids:
                 raise EpisodeError(
-                    path, f"agents changed: expected ids {ids}, found {step_ids}", topic=m.topic, log_time=m.log_time
+                    path,
+                    f"agents changed: expected ids {ids}, found {step_ids}",
+                    topic=m.topic,
+                    log_time=m.log_time,
                 )
             expected_step += 1
     assert episode.summary is not None

@@ -10,6 +10,7 @@ finished episode is intact.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -96,6 +97,8 @@ def _existing_status(path: Path, ctx: TrialContext, trial: int) -> str:
     except EpisodeError:
         return "broken"
     info = ep.info
+    if ep.summary is None or ep.summary.salvaged or ep.summary.steps_run != ctx.arm.scenario.steps:
+        return "broken"  # a salvaged or short episode is recorded again in full
     if (
         info.episode_id != episode_id(ctx.study, ctx.arm.name, trial)
         or info.seed_entropy != ctx.root_seed
@@ -122,9 +125,7 @@ def _run_batch(arm: str, trials: list[int]) -> int:
     episodes: Path = _WORKER["episodes"]  # type: ignore[assignment]
     cache: PolicyCache = _WORKER["cache"]  # type: ignore[assignment]
     ctx = contexts[arm]
-    partials = [
-        run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in trials
-    ]
+    partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in trials]
     commit_episodes(partials)
     return len(partials)
 
@@ -244,9 +245,7 @@ def _run_inline(todo, contexts, episodes, cache, bar, report) -> None:
         ctx = contexts[arm]
         for k in range(0, len(trials), batch):
             chunk = trials[k : k + batch]
-            partials = [
-                run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in chunk
-            ]
+            partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in chunk]
             commit_episodes(partials)
             report.recorded += len(partials)
             if bar is not None:
@@ -283,10 +282,8 @@ def _run_pool(todo, contexts, episodes, cache, n_workers, bar, report) -> None:
             fut.cancel()
         for fut in pending:
             if not fut.cancelled():
-                try:
+                with contextlib.suppress(Exception):
                     report.recorded += fut.result()
-                except Exception:
-                    pass
         executor.shutdown(wait=True, cancel_futures=True)
         raise
     executor.shutdown(wait=True)

@@ -18,7 +18,7 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
 
     The new episode keeps the original ``episode`` record (with ``steps`` set to the number of
     complete steps), the attachments and every message of the complete steps; its summary is
-    recomputed from them and marked ``salvaged``.
+    recomputed from them and marked ``salvaged``. The ``.partial`` file is left as it is.
 
     Raises:
         record.errors.EpisodeError: not even the ``episode`` record is readable.
@@ -26,7 +26,9 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
     """
     salvage = salvage_episode(partial)
     if out is None:
-        name = partial.name[: -len(".partial")] if partial.name.endswith(".partial") else partial.name + ".salvaged.mcap"
+        name = (
+            partial.name[: -len(".partial")] if partial.name.endswith(".partial") else partial.name + ".salvaged.mcap"
+        )
         out = partial.with_name(name)
     if out.exists():
         raise FileExistsError(f"{out} exists; not overwriting it")
@@ -57,7 +59,8 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
         name: ("application/toml" if name.endswith(".toml") else "text/plain", data)
         for name, data in salvage.attachments.items()
     }
-    with EpisodeWriter(out, info, attachments=attachments) as writer:
+    temp = out.with_name(out.name + ".salvage-tmp")
+    with EpisodeWriter(out, info, attachments=attachments, partial=temp) as writer:
         for topic, t, msg in decoded:
             if t < n * 1_000_000_000:
                 writer.write(topic, msg, t // 1_000_000_000)

@@ -9,17 +9,17 @@ episode as ``scenario.toml``.
 from __future__ import annotations
 
 import hashlib
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 import msgspec
 
 __all__ = [
+    "SCENARIO_TYPES",
     "FSMPolicy",
     "FullMapScenario",
     "MDPPolicy",
     "MultiModelMDPPolicy",
     "PolicySpec",
-    "SCENARIO_TYPES",
     "Scenario",
     "patch_type",
     "scenario_sha256",
@@ -65,12 +65,10 @@ class MultiModelMDPPolicy(_Solver, tag="mm-mdp", tag_field="kind", kw_only=True)
     """Multi-model MDP (§3.4): one solved policy per model, BUM, and an arbitration rule."""
 
     arbitration: Literal["mv", "wmv", "hp", "whp"]
-    models: list[Literal["T0", "T1", "T2", "T3", "T4"]] = msgspec.field(
-        default_factory=lambda: list(_DEFAULT_MODELS)
-    )
+    models: list[Literal["T0", "T1", "T2", "T3", "T4"]] = msgspec.field(default_factory=lambda: list(_DEFAULT_MODELS))
 
 
-PolicySpec = Union[FSMPolicy, MDPPolicy, MultiModelMDPPolicy]
+PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy
 
 
 class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True):
@@ -118,7 +116,7 @@ def patch_type(scenario_type: Any) -> Any:
     for f in msgspec.structs.fields(scenario_type):
         if f.name == "world":
             continue
-        fields.append((f.name, Union[f.type, msgspec.UnsetType], msgspec.UNSET))
+        fields.append((f.name, f.type | msgspec.UnsetType, msgspec.UNSET))
     patch = msgspec.defstruct(
         f"{scenario_type.__name__}Patch",
         fields,

@@ -10,13 +10,15 @@ that breaks either rule bumps the schema version, and readers refuse versions th
 
 from __future__ import annotations
 
-from typing import Any, Literal, Union
+from typing import Any
 
 import msgspec
 
 __all__ = [
     "EPISODE_FORMAT",
+    "SCHEMAS",
     "SUMMARY_FORMAT",
+    "TOPICS",
     "AgentStep",
     "AgentSummary",
     "ArbitrationMsg",
@@ -27,9 +29,7 @@ __all__ = [
     "Event",
     "GrabEvent",
     "MessageType",
-    "SCHEMAS",
     "Step",
-    "TOPICS",
     "json_schema",
     "schema_name",
 ]
@@ -63,7 +63,7 @@ class AgentStep(_Message):
     has_food: bool
     battery: int
     heading: int
-    task: Union[str, None]
+    task: str | None
     action: int
     reward: int
     virtual: bool = False
@@ -84,7 +84,7 @@ class GrabEvent(_Message, tag="grab", tag_field="kind"):
     x: int
     y: int
     success: bool
-    food_heading: Union[int, None]
+    food_heading: int | None
 
 
 class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
@@ -106,7 +106,7 @@ class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
 
 
 #: Topic ``/events``: any of the event kinds, told apart by ``kind``.
-Event = Union[GrabEvent, DeliveryEvent, BatteryDiedEvent]
+Event = GrabEvent | DeliveryEvent | BatteryDiedEvent
 
 
 class ArbitrationMsg(_Message):
@@ -142,7 +142,7 @@ TOPICS: dict[str, tuple[str, Any]] = {
 #: Schema name → message type.
 SCHEMAS: dict[str, Any] = {name: typ for name, typ in TOPICS.values()}
 
-MessageType = Union[Step, GrabEvent, DeliveryEvent, BatteryDiedEvent, ArbitrationMsg]
+MessageType = Step | GrabEvent | DeliveryEvent | BatteryDiedEvent | ArbitrationMsg
 
 
 def schema_name(topic: str) -> str:

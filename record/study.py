@@ -194,7 +194,11 @@ def load_study(path: Path) -> Study:
                 )
             scenario_type = SCENARIO_TYPES[world]
             patch = patch_type(scenario_type)
-            for where, layer in (("defaults", top.defaults), (f"columns.{column}", cl), (f"groups.{group}", gl)):
+            for where, layer in (
+                ("defaults", top.defaults),
+                (f"columns.{column}", cl),
+                (f"groups.{group}", gl),
+            ):
                 _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
             merged = {**top.defaults, **cl, **gl, "world": world}
             scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")

@@ -8,7 +8,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from .schema import SUMMARY_FORMAT, AgentSummary, BatteryDiedEvent, DeliveryEvent, EpisodeSummary, GrabEvent, Step
+from .schema import (
+    SUMMARY_FORMAT,
+    AgentSummary,
+    BatteryDiedEvent,
+    DeliveryEvent,
+    EpisodeSummary,
+    GrabEvent,
+    Step,
+)
 
 __all__ = ["FinalState", "summarize"]
 
@@ -32,10 +40,7 @@ def summarize(
         at_home: the world's home test.
         salvaged: mark a summary rebuilt from a crashed recording.
     """
-    if steps:
-        ids = [a.id for a in steps[0].agents]
-    else:
-        ids = list(range(len(final)))
+    ids = [a.id for a in steps[0].agents] if steps else list(range(len(final)))
     index = {agent_id: k for k, agent_id in enumerate(ids)}
     n = len(ids)
     U = [0] * n

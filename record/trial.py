@@ -68,9 +68,7 @@ def episode_info(ctx: TrialContext, trial: int) -> EpisodeInfo:
     )
 
 
-def run_trial(
-    ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, defer_commit: bool = False
-) -> Path:
+def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, defer_commit: bool = False) -> Path:
     """Simulate trial ``trial`` of ``ctx.arm`` and write it to ``path`` (atomically).
 
     With ``defer_commit`` the finished file is left as ``.partial`` and that path is returned, for

@@ -23,7 +23,6 @@ import msgspec
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ._mcap_file import McapFile
-
 from .metadata import encode_metadata
 from .schema import TOPICS, EpisodeInfo, EpisodeSummary, json_schema
 from .version import CODE_VERSION
@@ -55,6 +54,7 @@ class EpisodeWriter:
         chunk_size: bytes of messages per chunk (smaller chunks lose less on a crash).
         flush_every_step: close a chunk after every step, so a crash loses at most the
             unfinished step (for live recording; costs compression).
+        partial: where to write until the episode is complete (default ``NAME.mcap.partial``).
     """
 
     def __init__(
@@ -65,9 +65,10 @@ class EpisodeWriter:
         attachments: Mapping[str, tuple[str, bytes]],
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         flush_every_step: bool = False,
+        partial: Path | None = None,
     ) -> None:
         self.path = Path(path)
-        self.partial = partial_path(self.path)
+        self.partial = Path(partial) if partial is not None else partial_path(self.path)
         self.info = info
         self._attachments = dict(attachments)
         self._chunk_size = chunk_size
@@ -119,9 +120,7 @@ class EpisodeWriter:
         except KeyError:
             raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
         if not isinstance(message, _allowed_types(typ)):
-            raise TypeError(
-                f"topic {topic} carries {name}, got a {type(message).__name__} message"
-            )
+            raise TypeError(f"topic {topic} carries {name}, got a {type(message).__name__} message")
         assert self._writer is not None, "open() the writer first"
         schema_id = self._writer.register_schema(
             name=name, encoding=SchemaEncoding.JSONSchema, data=json_schema(typ, title=name)
@@ -142,9 +141,7 @@ class EpisodeWriter:
         """
         channel_id = self._channel(topic, message)
         if not isinstance(message, self._types[topic]):
-            raise TypeError(
-                f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message"
-            )
+            raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
         t = step * NS_PER_STEP
         assert self._writer is not None
         self._writer.add_message(channel_id, t, self._encoder.encode(message))

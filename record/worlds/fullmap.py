@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from policies import Action, DELTAS, FullMapKnowledge, FullMapObservation
+from policies import DELTAS, Action, FullMapKnowledge, FullMapObservation
 
 from ..maps import GridMap
 from ..schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
@@ -62,7 +62,7 @@ def fullmap_knowledge(grid: GridMap, *, battery_size: int, robot: int) -> FullMa
 
 
 class _Robot:
-    __slots__ = ("x", "y", "has_food", "battery", "heading")
+    __slots__ = ("battery", "has_food", "heading", "x", "y")
 
     def __init__(self, x: int, y: int, battery: int, heading: int) -> None:
         self.x = x
@@ -93,9 +93,7 @@ class FullMapWorld:
         reward_fallthrough: int = 0,
     ) -> None:
         if len(headings) != len(grid.robots):
-            raise ValueError(
-                f"map {grid.name} has {len(grid.robots)} robots, got {len(headings)} headings"
-            )
+            raise ValueError(f"map {grid.name} has {len(grid.robots)} robots, got {len(headings)} headings")
         for h in headings:
             if not 1 <= h <= 8:
                 raise ValueError(f"robot headings must be 1..8, got {h}")
@@ -111,9 +109,7 @@ class FullMapWorld:
         self.food_headings = tuple(h for _, _, h in grid.food)
         self._food_index = {cell: i for i, cell in enumerate(self.food_cells)}
         self.food_mask = (1 << len(self.food_cells)) - 1
-        self.robots = [
-            _Robot(x, y, battery_size - 1, h) for (x, y), h in zip(grid.robots, headings, strict=True)
-        ]
+        self.robots = [_Robot(x, y, battery_size - 1, h) for (x, y), h in zip(grid.robots, headings, strict=True)]
         self.delivered = 0
 
     def at_home(self, x: int, y: int) -> bool:
@@ -158,9 +154,7 @@ class FullMapWorld:
             if i >= 0 and (self.food_mask >> i) & 1:
                 heading = self.food_headings[i]
                 success = self.rng.random() < true_grab_probability(r.heading, heading)
-                events.append(
-                    GrabEvent(step=step, agent=robot, x=r.x, y=r.y, success=success, food_heading=heading)
-                )
+                events.append(GrabEvent(step=step, agent=robot, x=r.x, y=r.y, success=success, food_heading=heading))
                 if success:
                     r.has_food = True
                     self.food_mask &= ~(1 << i)

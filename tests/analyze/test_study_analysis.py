@@ -1,0 +1,104 @@
+"""Analysing a recorded study: tables, CSV, figures, cache rebuilds — from episode files only."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+
+import numpy as np
+import polars as pl
+import pytest
+
+from analyze.errors import NoEpisodesError
+from analyze.percent_change import CSV_COLUMNS, percent_change
+from analyze.study import analyze_study
+from record.reader import read_episode
+
+
+@pytest.fixture(scope="module")
+def analysed(recorded_fsm_vs_mdp, fsm_vs_mdp, tmp_path_factory):
+    out = tmp_path_factory.mktemp("analysis")
+    shutil.copytree(recorded_fsm_vs_mdp / "single-fsm-vs-mdp", out / "single-fsm-vs-mdp")
+    return out, analyze_study(fsm_vs_mdp, out=out, trials=40)
+
+
+def test_writes_tables_csv_and_figures(analysed):
+    out, result = analysed
+    reports = out / "single-fsm-vs-mdp" / "reports"
+    md = (reports / "percent_change.md").read_text()
+    assert "| Statistic | T0^t | T1^t | T2^t |" in md
+    assert "Table 4.5.2" in md
+    for stem in ("ecdf_fsm", "box_fsm", "ecdf_mdp", "box_mdp", "ecdf_column-T2", "box_column-T0"):
+        for ext in ("png", "svg"):
+            path = reports / "figures" / f"{stem}.{ext}"
+            assert path.exists() and path.stat().st_size > 1000, path
+    assert result.missing == {a: 0 for a in result.missing}
+
+
+def test_csv_is_long_format_and_matches_the_episodes(analysed):
+    out, _result = analysed
+    with open(out / "single-fsm-vs-mdp" / "reports" / "percent_change.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    assert len(rows) == 3 * 7  # columns × statistics, one comparison
+    median_t2 = next(r for r in rows if r["column"] == "T2" and r["statistic"] == "median")
+    assert median_t2["comparison"] == "mdp vs fsm"
+    assert float(median_t2["method"]) == -1943.0
+    # recompute the baseline median from the episode files themselves
+    files = sorted((out / "single-fsm-vs-mdp/episodes/fsm-T2").glob("*.mcap"))
+    base = float(np.median([read_episode(f).summary.agents[0].U for f in files]))
+    assert float(median_t2["baseline"]) == base
+    assert float(median_t2["percent_change"]) == pytest.approx(percent_change(-1943.0, base))
+    std_t2 = next(r for r in rows if r["column"] == "T2" and r["statistic"] == "std")
+    assert float(std_t2["percent_change"]) == -100.0 or math.isnan(float(std_t2["percent_change"]))
+
+
+def test_parquet_tables_are_hive_partitioned_and_complete(analysed):
+    out, _ = analysed
+    tables = out / "single-fsm-vs-mdp" / "tables"
+    episodes = pl.read_parquet(tables / "episodes" / "**" / "*.parquet", hive_partitioning=True)
+    assert episodes.height == 6 * 40
+    assert set(episodes["arm"].unique()) == {"fsm-T0", "fsm-T1", "fsm-T2", "mdp-T0", "mdp-T1", "mdp-T2"}
+    steps = pl.read_parquet(tables / "steps" / "arm=mdp-T2" / "part-0.parquet")
+    assert steps.height == 40 * 100
+    per_episode = steps.group_by("episode_id").agg(pl.col("reward").sum())
+    assert (per_episode["reward"] == -1943).all()
+
+
+def test_tables_rebuild_when_an_episode_changes(analysed, fsm_vs_mdp):
+    out, _ = analysed
+    arm_dir = out / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
+    again = analyze_study(fsm_vs_mdp, out=out, trials=40, figures=False)
+    assert not any(e.rebuilt for e in again.arms.values())  # up to date: nothing rebuilt
+    victim = sorted(arm_dir.glob("*.mcap"))[0]
+    saved = victim.read_bytes()
+    victim.unlink()
+    (arm_dir / "trial-000039.mcap.partial").write_bytes(b"half")
+    changed = analyze_study(fsm_vs_mdp, out=out, trials=40, figures=False)
+    assert changed.arms["fsm-T0"].rebuilt and changed.arms["fsm-T0"].episodes == 39
+    assert changed.missing["fsm-T0"] == 1
+    assert len(changed.arms["fsm-T0"].incomplete) == 1
+    assert "missing" in (out / "single-fsm-vs-mdp/reports/percent_change.md").read_text()
+    victim.write_bytes(saved)
+    (arm_dir / "trial-000039.mcap.partial").unlink()
+    restored = analyze_study(fsm_vs_mdp, out=out, trials=40, figures=False)
+    assert restored.arms["fsm-T0"].episodes == 40
+
+
+def test_invalid_episode_is_listed_not_counted(analysed, fsm_vs_mdp):
+    out, _ = analysed
+    victim = out / "single-fsm-vs-mdp" / "episodes" / "mdp-T1" / "trial-000005.mcap"
+    saved = victim.read_bytes()
+    victim.write_bytes(saved[:-30])
+    try:
+        result = analyze_study(fsm_vs_mdp, out=out, trials=40, figures=False)
+        assert result.arms["mdp-T1"].episodes == 39
+        assert [p.name for p, _ in result.arms["mdp-T1"].invalid] == ["trial-000005.mcap"]
+    finally:
+        victim.write_bytes(saved)
+
+
+def test_missing_arm_is_an_error(tmp_path, fsm_vs_mdp):
+    with pytest.raises(NoEpisodesError, match="no complete episode for arm"):
+        analyze_study(fsm_vs_mdp, out=tmp_path)

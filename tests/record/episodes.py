@@ -1,0 +1,89 @@
+"""Factory for synthetic episode files used by the format tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from record.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, GrabEvent, Step
+from record.summary import summarize
+from record.writer import EpisodeWriter
+
+MAP = "...\n.H.\na..\n"
+
+
+def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/a/000000", **over) -> EpisodeInfo:
+    fields = dict(
+        format=EPISODE_FORMAT,
+        episode_id=episode_id,
+        study="s",
+        arm="a",
+        group="g",
+        column="c",
+        world="foraging-fullmap",
+        policy="fsm/weighted",
+        true_model="T0^t",
+        trial=0,
+        seed_entropy=1,
+        spawn_key=[0, 0],
+        steps=steps,
+        agents=agents,
+        code_version="groundhog test",
+        scenario_sha256="0" * 64,
+    )
+    fields.update(over)
+    return EpisodeInfo(**fields)
+
+
+def steps(n: int, agents: int = 1) -> list[Step]:
+    return [
+        Step(
+            step=t,
+            agents=[
+                AgentStep(
+                    id=i,
+                    x=t % 3,
+                    y=i % 3,
+                    has_food=False,
+                    battery=9,
+                    heading=1,
+                    task="SEARCH",
+                    action=1,
+                    reward=-1,
+                )
+                for i in range(agents)
+            ],
+        )
+        for t in range(n)
+    ]
+
+
+def write_episode(
+    path: Path, *, n: int = 5, agents: int = 1, finish: bool = True, chunk_size: int = 32 * 1024, **info_over
+) -> Path:
+    """Write an episode with ``n`` steps; without ``finish`` leave the ``.partial`` file open-ended."""
+    ep_info = info(steps=n, agents=agents, **info_over)
+    writer = EpisodeWriter(
+        path,
+        ep_info,
+        attachments={
+            "scenario.toml": ("application/toml", b"world = 'x'\n"),
+            "map.txt": ("text/plain", MAP.encode()),
+        },
+        chunk_size=chunk_size,
+    )
+    writer.open()
+    all_steps = steps(n, agents)
+    events = []
+    for s in all_steps:
+        if s.step % 2 == 0:
+            e = GrabEvent(step=s.step, agent=0, x=0, y=0, success=False, food_heading=None)
+            events.append(e)
+            writer.write("/events", e, s.step)
+        writer.write("/step", s, s.step)
+    if not finish:
+        writer._writer.flush()  # the complete chunks reach the file; no summary
+        writer.abort()
+        return writer.partial
+    final = [(a.x, a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
+    summary = summarize(all_steps, events, final, lambda x, y: (x, y) == (1, 1))
+    return writer.finish(summary)

@@ -1,0 +1,93 @@
+"""The ``groundhog`` command line: help, clear errors, validation output."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from groundhog.cli import main
+from tests.record.episodes import write_episode
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--help"],
+        ["record", "--help"],
+        ["analyze", "--help"],
+        ["datasets", "validate", "--help"],
+        ["demo", "--help"],
+        ["bench", "--help"],
+    ],
+)
+def test_help_explains_itself(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "usage: groundhog" in out
+
+
+def test_config_error_is_one_line_without_traceback(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('reproduces = "Table 4.5.2"\ntitle = "x"\nseed = "one"\n')
+    assert main(["record", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("groundhog: error: ") and "Traceback" not in err
+    assert "bad.toml" in err and "Expected `int`, got `str` - at `$.seed`" in err
+
+
+def test_unknown_study_name(capsys):
+    assert main(["analyze", "no-such-study"]) == 2
+    assert "no study file and no bundled study" in capsys.readouterr().err
+
+
+def test_studies_lists_bundled_studies(capsys):
+    assert main(["studies"]) == 0
+    out = capsys.readouterr().out
+    assert "single-fsm-vs-mdp" in out and "Table 4.7.2" in out
+
+
+def test_validate_prints_one_line_per_bad_file(tmp_path, capsys):
+    good = write_episode(tmp_path / "good.mcap", n=5)
+    bad = tmp_path / "bad.mcap"
+    shutil.copy(good, bad)
+    bad.write_bytes(bad.read_bytes()[:-50])
+    partial = write_episode(tmp_path / "crashed.mcap", n=300, finish=False, chunk_size=512)
+    assert main(["datasets", "validate", str(tmp_path), "--quiet"]) == 1
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 3
+    assert lines[0].startswith(str(bad)) and ("truncated" in lines[0] or "ends" in lines[0])
+    assert lines[1].startswith(str(partial)) and "complete steps recoverable" in lines[1]
+    assert lines[2] == "1 valid, 2 invalid or incomplete"
+    assert main(["datasets", "validate", str(partial), "--salvage"]) == 1
+    assert "salvaged" in capsys.readouterr().out
+    assert main(["datasets", "validate", str(tmp_path / "crashed.mcap")]) == 0
+
+
+def test_record_and_analyze_from_the_command_line(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "record",
+                "single-fsm-vs-mdp",
+                "--out",
+                str(tmp_path),
+                "--trials",
+                "3",
+                "--arms",
+                "mdp",
+                "fsm",
+                "--workers",
+                "1",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert "18 recorded" in capsys.readouterr().out
+    assert main(["analyze", "single-fsm-vs-mdp", "--out", str(tmp_path), "--trials", "3", "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "percent_change.md" in out
+    assert (tmp_path / "single-fsm-vs-mdp" / "reports" / "percent_change.csv").exists()
