@@ -4,7 +4,7 @@ Reads episode files only (through :mod:`record.reader`); never runs a simulation
 """
 
 from .errors import AnalyzeError, NoEpisodesError
-from .export import EPISODES_SCHEMA, STEPS_SCHEMA, ArmExport, export_arm
+from .export import EPISODES_SCHEMA, STEPS_SCHEMA, ArmExport, export_arm, export_arms
 from .percent_change import CSV_COLUMNS, PercentChangeRow, format_percent, percent_change
 from .plots import box_plot, ecdf_plot, ecdf_points
 from .stats import STATISTICS, ArmStatistics, describe, trial_values
@@ -19,6 +19,7 @@ __all__ = [
     "EPISODES_SCHEMA",
     "STEPS_SCHEMA",
     "export_arm",
+    "export_arms",
     # statistics and tables
     "ArmStatistics",
     "CSV_COLUMNS",

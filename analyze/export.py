@@ -4,8 +4,9 @@ For every arm of a study two tables are written under ``OUT/<study>/tables/``:
 
 * ``episodes/arm=<arm>/part-0.parquet`` — one row per episode × agent: the ``summary`` record
   (U, food delivered, failed grabs, battery died, home visits, distance) with the episode's keys;
-* ``steps/arm=<arm>/part-0.parquet`` — one row per episode × step × agent: the ``/step``
-  messages (state before the step, action, reward, FSM task).
+* ``steps/arm=<arm>/part-<k>.parquet`` — one row per episode × step × agent: the ``/step``
+  messages (state before the step, action, reward, FSM task); one part per slice of up to 250
+  episodes, so the slices of every arm convert in parallel.
 
 Tables are derived data: they are rebuilt from the episode files whenever the set of files, a
 size or a modification time differs from the manifest stored beside them, and can be deleted at
@@ -17,17 +18,23 @@ from __future__ import annotations
 
 import json
 import os
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from record._gc import paused_gc
 from record.errors import EpisodeError
 from record.reader import read_episode
 from record.writer import PARTIAL_SUFFIX
 
-__all__ = ["EPISODES_SCHEMA", "STEPS_SCHEMA", "ArmExport", "export_arm"]
+__all__ = ["EPISODES_SCHEMA", "STEPS_SCHEMA", "ArmExport", "export_arm", "export_arms"]
 
 EPISODES_SCHEMA = pa.schema(
     [
@@ -108,16 +115,37 @@ def _listing(arm_dir: Path) -> tuple[list[os.DirEntry[str]], list[Path]]:
     return files, sorted(partials)
 
 
-def export_arm(arm: str, arm_dir: Path, tables_dir: Path) -> ArmExport:
-    """Convert the episodes in ``arm_dir`` into the arm's two Parquet tables (if out of date)."""
-    files, partials = _listing(arm_dir)
+@dataclass(frozen=True)
+class _Plan:
+    """An arm whose tables must be rebuilt, and the slices of files its parts are made from."""
+
+    arm: str
+    tables: Path
+    files: list[tuple[str, int, int]]  # path, size, mtime_ns
+    fingerprint: list[list]
+    result: ArmExport
+
+
+@dataclass
+class _Part:
+    episodes: dict[str, list]
+    trials: list[int]
+    invalid: list[tuple[Path, str]]
+    rows: int
+
+
+_FILES_PER_PART = 250
+
+
+def _plan(arm: str, arm_dir: Path, tables_dir: Path) -> _Plan | ArmExport:
+    """The cached result if the arm's tables are up to date, else what to rebuild."""
+    entries, partials = _listing(arm_dir)
     result = ArmExport(arm=arm, incomplete=partials)
+    stats = [e.stat() for e in entries]
+    files = [(e.path, st.st_size, st.st_mtime_ns) for e, st in zip(entries, stats, strict=True)]
+    fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(entries, stats, strict=True)]
     manifest_path = tables_dir / "_manifests" / f"{arm}.json"
-    stats = [e.stat() for e in files]
-    fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(files, stats, strict=True)]
-    episodes_file = tables_dir / "episodes" / f"arm={arm}" / "part-0.parquet"
-    steps_file = tables_dir / "steps" / f"arm={arm}" / "part-0.parquet"
-    if manifest_path.exists() and episodes_file.exists() and steps_file.exists():
+    if manifest_path.exists() and (tables_dir / "episodes" / f"arm={arm}" / "part-0.parquet").exists():
         try:
             manifest = json.loads(manifest_path.read_text())
         except (OSError, ValueError):
@@ -128,59 +156,83 @@ def export_arm(arm: str, arm_dir: Path, tables_dir: Path) -> ArmExport:
             result.invalid = [(Path(p), r) for p, r in manifest.get("invalid", [])]
             result.rows = manifest.get("rows", 0)
             return result
-    for path in (episodes_file, steps_file):
-        path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_steps = steps_file.with_name("part-0.parquet.tmp")
-    tmp_episodes = episodes_file.with_name("part-0.parquet.tmp")
+    return _Plan(arm, tables_dir, files, fingerprint, result)
+
+
+def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
+    """Read ``files`` and write their step rows to ``steps_path``; return their episode rows."""
     ep_cols: dict[str, list] = {name: [] for name in EPISODES_SCHEMA.names}
-    step_rows: list[tuple] = []
-    writer = pq.ParquetWriter(tmp_steps, STEPS_SCHEMA, compression="zstd")
-    try:
-        for entry, st in zip(files, stats, strict=True):
-            path = Path(entry.path)
-            try:
-                ep = read_episode(path)
-                steps = ep.steps()
-            except EpisodeError as exc:
-                result.invalid.append((path, exc.detail))
-                continue
-            info, summary = ep.info, ep.summary
-            assert summary is not None
-            for a in summary.agents:
-                ep_cols["episode_id"].append(info.episode_id)
-                ep_cols["study"].append(info.study)
-                ep_cols["group"].append(info.group)
-                ep_cols["column"].append(info.column)
-                ep_cols["trial"].append(info.trial)
-                ep_cols["agent"].append(a.id)
-                ep_cols["n_agents"].append(info.agents)
-                ep_cols["steps"].append(summary.steps_run)
-                ep_cols["U"].append(a.U)
-                ep_cols["food_delivered"].append(a.food_delivered)
-                ep_cols["failed_grabs"].append(a.failed_grabs)
-                ep_cols["battery_died"].append(a.battery_died)
-                ep_cols["home_visits"].append(a.home_visits)
-                ep_cols["distance"].append(a.distance)
-                ep_cols["seed_entropy"].append(info.seed_entropy)
-                ep_cols["file"].append(entry.name)
-                ep_cols["file_size"].append(st.st_size)
-            step_rows.extend(_step_rows(info.episode_id, info.trial, steps))
-            result.episodes += 1
-            result.trials.append(info.trial)
-            if len(step_rows) >= _ROW_GROUP:
-                result.rows += _flush(writer, step_rows)
-        result.rows += _flush(writer, step_rows)
-    finally:
-        writer.close()
-    pq.write_table(pa.table(ep_cols, schema=EPISODES_SCHEMA), tmp_episodes, compression="zstd")
-    os.replace(tmp_steps, steps_file)
-    os.replace(tmp_episodes, episodes_file)
+    part = _Part(episodes=ep_cols, trials=[], invalid=[], rows=0)
+    buffer = _StepBuffer()
+    tmp = steps_path.with_name(steps_path.name + ".tmp")
+    with paused_gc():
+        writer = pq.ParquetWriter(tmp, STEPS_SCHEMA, compression="zstd")
+        try:
+            for path_text, size, _mtime in files:
+                path = Path(path_text)
+                try:
+                    ep = read_episode(path)
+                    steps = ep.steps()
+                except EpisodeError as exc:
+                    part.invalid.append((path, exc.detail))
+                    continue
+                info, summary = ep.info, ep.summary
+                assert summary is not None
+                for a in summary.agents:
+                    ep_cols["episode_id"].append(info.episode_id)
+                    ep_cols["study"].append(info.study)
+                    ep_cols["group"].append(info.group)
+                    ep_cols["column"].append(info.column)
+                    ep_cols["trial"].append(info.trial)
+                    ep_cols["agent"].append(a.id)
+                    ep_cols["n_agents"].append(info.agents)
+                    ep_cols["steps"].append(summary.steps_run)
+                    ep_cols["U"].append(a.U)
+                    ep_cols["food_delivered"].append(a.food_delivered)
+                    ep_cols["failed_grabs"].append(a.failed_grabs)
+                    ep_cols["battery_died"].append(a.battery_died)
+                    ep_cols["home_visits"].append(a.home_visits)
+                    ep_cols["distance"].append(a.distance)
+                    ep_cols["seed_entropy"].append(info.seed_entropy)
+                    ep_cols["file"].append(path.name)
+                    ep_cols["file_size"].append(size)
+                buffer.add(info.episode_id, info.trial, steps)
+                part.trials.append(info.trial)
+                if len(buffer) >= _ROW_GROUP:
+                    part.rows += buffer.flush(writer)
+            part.rows += buffer.flush(writer)
+        finally:
+            writer.close()
+    os.replace(tmp, steps_path)
+    return part
+
+
+def _slices(plan: _Plan) -> list[tuple[list[tuple[str, int, int]], Path]]:
+    steps_dir = plan.tables / "steps" / f"arm={plan.arm}"
+    n = max(1, -(-len(plan.files) // _FILES_PER_PART))
+    size = -(-len(plan.files) // n) if plan.files else 0
+    return [(plan.files[k * size : (k + 1) * size], steps_dir / f"part-{k}.parquet") for k in range(n)]
+
+
+def _finish(plan: _Plan, parts: list[_Part]) -> ArmExport:
+    result = plan.result
+    episodes_dir = plan.tables / "episodes" / f"arm={plan.arm}"
+    episodes_dir.mkdir(parents=True, exist_ok=True)
+    columns = {name: [v for p in parts for v in p.episodes[name]] for name in EPISODES_SCHEMA.names}
+    tmp = episodes_dir / "part-0.parquet.tmp"
+    pq.write_table(pa.table(columns, schema=EPISODES_SCHEMA), tmp, compression="zstd")
+    os.replace(tmp, episodes_dir / "part-0.parquet")
+    result.trials = [t for p in parts for t in p.trials]
+    result.episodes = len(result.trials)
+    result.invalid = [i for p in parts for i in p.invalid]
+    result.rows = sum(p.rows for p in parts)
+    manifest_path = plan.tables / "_manifests" / f"{plan.arm}.json"
     manifest_path.parent.mkdir(parents=True, exist_ok=True)
     manifest_path.write_text(
         json.dumps(
             {
                 "version": _MANIFEST_VERSION,
-                "files": fingerprint,
+                "files": plan.fingerprint,
                 "trials": result.trials,
                 "rows": result.rows,
                 "invalid": [[str(p), r] for p, r in result.invalid],
@@ -191,37 +243,77 @@ def export_arm(arm: str, arm_dir: Path, tables_dir: Path) -> ArmExport:
     return result
 
 
-def _step_rows(episode_id: str, trial: int, steps: list) -> list[tuple]:
-    return [
-        (
-            episode_id,
-            trial,
-            s.step,
-            a.id,
-            a.x,
-            a.y,
-            a.has_food,
-            a.battery,
-            a.heading,
-            a.task,
-            a.action,
-            a.reward,
-            a.virtual,
-        )
-        for s in steps
-        for a in s.agents
-    ]
+def export_arms(arms: Sequence[tuple[str, Path, Path]], *, workers: int | None = None) -> list[ArmExport]:
+    """Bring the tables of several arms up to date, converting in parallel.
+
+    Args:
+        arms: ``(arm name, episodes directory of the arm, tables directory)`` of each arm.
+        workers: processes (default: one per core); each converts a slice of up to 250 episodes
+            into one ``part-<k>.parquet`` file of the arm's steps partition.
+    """
+    planned = [_plan(*a) for a in arms]
+    plans = [p for p in planned if isinstance(p, _Plan)]
+    jobs: list[tuple[int, list[tuple[str, int, int]], Path]] = []
+    for index, plan in enumerate(plans):
+        steps_dir = plan.tables / "steps" / f"arm={plan.arm}"
+        if steps_dir.is_dir():
+            for stale in steps_dir.glob("part-*.parquet"):
+                stale.unlink()
+        steps_dir.mkdir(parents=True, exist_ok=True)
+        jobs.extend((index, files, path) for files, path in _slices(plan))
+    n = min(len(jobs), workers if workers is not None else (os.cpu_count() or 1))
+    if n <= 1:
+        parts = [_convert(files, path) for _, files, path in jobs]
+    else:
+        context = get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
+            parts = list(pool.map(_convert, [j[1] for j in jobs], [j[2] for j in jobs]))
+    by_plan: dict[int, list[_Part]] = {}
+    for (index, _files, _path), part in zip(jobs, parts, strict=True):
+        by_plan.setdefault(index, []).append(part)
+    finished = {id(plan): _finish(plan, by_plan.get(i, [])) for i, plan in enumerate(plans)}
+    return [finished[id(p)] if isinstance(p, _Plan) else p for p in planned]
 
 
-def _flush(writer: pq.ParquetWriter, rows: list[tuple]) -> int:
-    n = len(rows)
-    if n:
-        columns = list(zip(*rows, strict=True))
-        writer.write_table(
-            pa.Table.from_arrays(
-                [pa.array(col, type=f.type) for col, f in zip(columns, STEPS_SCHEMA, strict=True)],
-                schema=STEPS_SCHEMA,
-            )
+def export_arm(arm: str, arm_dir: Path, tables_dir: Path, *, workers: int | None = 1) -> ArmExport:
+    """Convert the episodes in ``arm_dir`` into the arm's Parquet tables (if out of date)."""
+    return export_arms([(arm, arm_dir, tables_dir)], workers=workers)[0]
+
+
+class _StepBuffer:
+    """Rows of the steps table waiting to be written; the per-episode keys are kept once per episode."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple] = []
+        self.episodes: list[str] = []
+        self.trials: list[int] = []
+        self.counts: list[int] = []
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def add(self, episode_id: str, trial: int, steps: list) -> None:
+        before = len(self.rows)
+        self.rows.extend(
+            (s.step, a.id, a.x, a.y, a.has_food, a.battery, a.heading, a.task, a.action, a.reward, a.virtual)
+            for s in steps
+            for a in s.agents
         )
-        rows.clear()
-    return n
+        self.episodes.append(episode_id)
+        self.trials.append(trial)
+        self.counts.append(len(self.rows) - before)
+
+    def flush(self, writer: pq.ParquetWriter) -> int:
+        n = len(self.rows)
+        if not n:
+            return 0
+        owner = pa.array(np.repeat(np.arange(len(self.counts)), self.counts))
+        columns = [
+            pa.array(self.episodes, type=pa.string()).take(owner),
+            pa.array(self.trials, type=pa.int32()).take(owner),
+        ]
+        fields = list(STEPS_SCHEMA)[2:]
+        columns += [pa.array(col, type=f.type) for col, f in zip(zip(*self.rows, strict=True), fields, strict=True)]
+        writer.write_table(pa.Table.from_arrays(columns, schema=STEPS_SCHEMA))
+        self.__init__()
+        return n

@@ -26,7 +26,7 @@ from record.study import Study
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError
-from .export import ArmExport, export_arm
+from .export import ArmExport, export_arms
 from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics, arm_statistics, trial_values
@@ -61,7 +61,9 @@ def _comparison_key(method: str, baseline: str) -> str:
     return f"{method} vs {baseline}"
 
 
-def analyze_study(study: Study, *, out: Path, trials: int | None = None, figures: bool = True) -> StudyAnalysis:
+def analyze_study(
+    study: Study, *, out: Path, trials: int | None = None, figures: bool = True, workers: int | None = None
+) -> StudyAnalysis:
     """Analyse the episodes of ``study`` recorded under ``OUT/<study>``.
 
     Args:
@@ -69,6 +71,7 @@ def analyze_study(study: Study, *, out: Path, trials: int | None = None, figures
         out: output root (the same as for ``record``).
         trials: trials expected per arm, for the missing-trial report (default: the study's).
         figures: also draw the figures.
+        workers: processes converting arms to Parquet in parallel (default: one per core).
 
     Raises:
         NoEpisodesError: an arm of a comparison has no complete episode.
@@ -80,8 +83,8 @@ def analyze_study(study: Study, *, out: Path, trials: int | None = None, figures
     reports = sdir / "reports"
     result = StudyAnalysis(study=study.name, reports=reports)
     expected = study.trials if trials is None else trials
-    for arm in study.arms:
-        exp = export_arm(arm.name, episodes_dir / arm.name, tables)
+    exports = export_arms([(a.name, episodes_dir / a.name, tables) for a in study.arms], workers=workers)
+    for arm, exp in zip(study.arms, exports, strict=True):
         result.arms[arm.name] = exp
         present = {t for t in exp.trials if t < expected}
         result.missing[arm.name] = expected - len(present)

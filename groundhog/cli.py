@@ -105,7 +105,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Print the speed figures recorded in BENCHMARKS.md, each with its ratio to the reference "
         "the issue names, medians over repeats, and peak memory.",
     )
-    p.add_argument("what", nargs="*", choices=["vi", "record", "export", "all"], default=["all"])
+    p.add_argument("what", nargs="*", metavar="vi|record|export|all", help="what to measure (default: all)")
     p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
     p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")
@@ -131,7 +131,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "bench":
             from .bench import run_benchmarks
 
-            run_benchmarks(args.what, trials=args.trials, repeat=args.repeat, workers=args.workers)
+            unknown = sorted(set(args.what) - {"vi", "record", "export", "all"})
+            if unknown:
+                print(
+                    f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected vi, record, export or all",
+                    file=sys.stderr,
+                )
+                return 2
+            run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers)
             return 0
     except (RecordError, AnalyzeError) as exc:
         print(f"groundhog: error: {exc}", file=sys.stderr)

@@ -69,7 +69,17 @@ class MultiModelMDP:
         self.arbitration = arbitration
         self._encoder = models[0].mdp
         self._pis = [[int(a) for a in m.pi] for m in models]
-        self._outcomes = [m.mdp.outcomes() for m in models]
+        # The outcomes of every model side by side, so one lookup serves the BUM update:
+        # row [s, a] = next1 of each model, p1 of each, next2 of each, p2 of each.
+        outs = [m.mdp.outcomes() for m in models]
+        self._k = len(models)
+        self._transitions = np.concatenate(
+            [
+                np.stack([getattr(o, f) for o in outs], axis=-1).astype(np.float64)
+                for f in ("next1", "p1", "next2", "p2")
+            ],
+            axis=-1,
+        )
         self._weights: tuple[float, ...] = ()
         self._prev_state = -1
         self._prev_action = int(Action.STAY)
@@ -86,12 +96,23 @@ class MultiModelMDP:
         self._prev_state = -1
         self._prev_action = int(Action.STAY)
 
+    def _likelihoods(self, s: int, a: int, s_next: int) -> list[float]:
+        """T_k(s, a, s') of every model k (the sum over the outcomes landing in s')."""
+        row = self._transitions[s, a].tolist()
+        k = self._k
+        out = []
+        for i in range(k):
+            p = row[k + i] if row[i] == s_next else 0.0
+            if row[2 * k + i] == s_next and row[3 * k + i] > 0.0:
+                p += row[3 * k + i]
+            out.append(p)
+        return out
+
     def act(self, obs: FullMapObservation) -> Decision:
         s = self._encoder.index(obs.x, obs.y, obs.has_food, obs.battery, obs.food_mask)
         if self._prev_state < 0:
             self._prev_state = s  # the initial state is the stored previous state
-        likelihoods = [out.probability(self._prev_state, self._prev_action, s) for out in self._outcomes]
-        self._weights = bum_update(self._weights, likelihoods)
+        self._weights = bum_update(self._weights, self._likelihoods(self._prev_state, self._prev_action, s))
         votes = tuple(pi[s] for pi in self._pis)
         scores = [0.0] * _NUM_ACTIONS
         method = self.arbitration

@@ -27,7 +27,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -40,6 +39,13 @@ __all__ = ["McapFile"]
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _ZSTD = zstandard.ZstdCompressor(level=3)
+
+
+def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+    """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``, packed at once)."""
+    n = len(records)
+    flat = [v for pair in records for v in pair]
+    return struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n, *flat)
 
 
 class McapFile:
@@ -184,7 +190,7 @@ class McapFile:
         parts = []
         offset = index_start
         for channel_id, records in self._chunk_index.items():
-            body = self._record(MessageIndex(channel_id=channel_id, records=records))
+            body = _message_index(channel_id, records)
             index_offsets[channel_id] = offset
             offset += len(body)
             parts.append(body)

@@ -72,17 +72,38 @@ def _string(body: bytes, pos: int) -> tuple[str, int]:
 
 
 def _string_map(body: bytes, pos: int) -> tuple[dict[str, str], int]:
-    (n,) = _U32.unpack_from(body, pos)
+    unpack = _U32.unpack_from
+    (n,) = unpack(body, pos)
     pos += 4
     end = pos + n
+    if end > len(body):
+        raise ValueError("a string map runs past the end of its record")
     out: dict[str, str] = {}
     while pos < end:
-        key, pos = _string(body, pos)
-        value, pos = _string(body, pos)
-        out[key] = value
+        (k,) = unpack(body, pos)
+        pos += 4
+        key = body[pos : pos + k].decode("utf-8")
+        pos += k
+        (v,) = unpack(body, pos)
+        pos += 4
+        out[key] = body[pos : pos + v].decode("utf-8")
+        pos += v
     if pos != end:
         raise ValueError("a string map overruns its declared length")
     return out, pos
+
+
+def _attachment(body: bytes) -> Attachment:
+    log_time, create_time = struct.unpack_from("<QQ", body, 0)
+    name, pos = _string(body, 16)
+    media_type, pos = _string(body, pos)
+    (n,) = struct.unpack_from("<Q", body, pos)
+    pos += 8
+    if pos + n + 4 != len(body):
+        raise ValueError("attachment data does not fill its record")
+    return Attachment(
+        log_time=log_time, create_time=create_time, name=name, media_type=media_type, data=body[pos : pos + n]
+    )
 
 
 def _metadata(body: bytes) -> Metadata:
@@ -191,7 +212,7 @@ def scan(data: bytes) -> ScanResult:
                 if recorded and zlib.crc32(body[:-4]) != recorded:
                     result.error = f"CRC mismatch in the attachment at byte {pos}"
                     return result
-                records.append((len(messages), _parse(Attachment, body)))
+                records.append((len(messages), _attachment(body)))
             elif opcode == Opcode.HEADER:
                 result.header = _parse(Header, data[start:stop])
             elif opcode == Opcode.DATA_END:

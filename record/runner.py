@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
+from ._gc import paused_gc
 from .agents import prepare_policy
 from .errors import EpisodeError, RecordError
 from .policy_cache import PolicyCache
@@ -125,7 +126,8 @@ def _run_batch(arm: str, trials: list[int]) -> int:
     episodes: Path = _WORKER["episodes"]  # type: ignore[assignment]
     cache: PolicyCache = _WORKER["cache"]  # type: ignore[assignment]
     ctx = contexts[arm]
-    partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in trials]
+    with paused_gc():
+        partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in trials]
     commit_episodes(partials)
     return len(partials)
 
@@ -245,7 +247,8 @@ def _run_inline(todo, contexts, episodes, cache, bar, report) -> None:
         ctx = contexts[arm]
         for k in range(0, len(trials), batch):
             chunk = trials[k : k + batch]
-            partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in chunk]
+            with paused_gc():
+                partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in chunk]
             commit_episodes(partials)
             report.recorded += len(partials)
             if bar is not None:

@@ -38,8 +38,8 @@ EPISODE_FORMAT = "groundhog.episode/1"
 SUMMARY_FORMAT = "groundhog.summary/1"
 
 
-class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """Base of every logged message."""
+class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):
+    """Base of every logged message (acyclic by construction, so not tracked by the cyclic GC)."""
 
 
 class AgentStep(_Message):

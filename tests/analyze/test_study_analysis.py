@@ -60,7 +60,7 @@ def test_parquet_tables_are_hive_partitioned_and_complete(analysed):
     episodes = pl.read_parquet(tables / "episodes" / "**" / "*.parquet", hive_partitioning=True)
     assert episodes.height == 6 * 40
     assert set(episodes["arm"].unique()) == {"fsm-T0", "fsm-T1", "fsm-T2", "mdp-T0", "mdp-T1", "mdp-T2"}
-    steps = pl.read_parquet(tables / "steps" / "arm=mdp-T2" / "part-0.parquet")
+    steps = pl.read_parquet(tables / "steps" / "arm=mdp-T2" / "*.parquet")
     assert steps.height == 40 * 100
     per_episode = steps.group_by("episode_id").agg(pl.col("reward").sum())
     assert (per_episode["reward"] == -1943).all()

@@ -1,0 +1,199 @@
+"""``groundhog bench``: the speed and memory figures of BENCHMARKS.md, measured here and now.
+
+Each figure is the median over ``repeat`` runs and is printed with its ratio to the reference
+the issue names. References that cannot be re-run here (the dissertation's original Python code)
+are quoted from the specification and marked "quoted"; a reference measured in the same run is
+marked "measured".
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import resource
+import shutil
+import statistics
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_benchmarks"]
+
+ORIGINAL_VI_SECONDS = 9 * 60  # "the original took about 9 minutes" per model
+ORIGINAL_AGENT_STEPS = 3_900  # original single-robot simulator, no recording
+TARGET_AGENT_STEPS = 50_000  # per core, recording included
+TARGET_ROWS = 300_000  # MCAP → Parquet agent-rows/s
+
+
+def _median(fn: Callable[[], float], repeat: int) -> float:
+    return statistics.median(fn() for _ in range(repeat))
+
+
+def _peak_rss_mb() -> tuple[float, float]:
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return own, children
+
+
+def _machine() -> str:
+    return f"{platform.node()} · {platform.processor() or platform.machine()} · {os.cpu_count()} cores · Python {platform.python_version()}"
+
+
+def bench_vi(repeat: int) -> None:
+    from policies import FullMapMDP, grab_model, value_iteration
+    from record.maps import load_map
+    from record.resources import data_dir
+    from record.worlds.fullmap import fullmap_knowledge
+
+    knowledge = fullmap_knowledge(load_map(data_dir() / "maps" / "5x5-t0.txt"), battery_size=10, robot=0)
+    print("\n## Value iteration (5x5 full-map MDP, 32000 states × 11 actions, original variant)")
+    times = {}
+    for model in ("T0", "T1", "T2", "T3", "T4"):
+
+        def once(model=model) -> float:
+            t0 = time.perf_counter()
+            value_iteration(FullMapMDP(knowledge, grab_model(model)))  # includes building the model
+            return time.perf_counter() - t0
+
+        times[model] = _median(once, repeat)
+    naive = _naive_vi_seconds(knowledge)
+    for model, t in times.items():
+        print(
+            f"  {model}: {t:6.3f} s   ×{ORIGINAL_VI_SECONDS / t:,.0f} faster than the original (~540 s, quoted)"
+            f"   ×{naive / t:,.0f} faster than a pure-Python loop VI (~{naive:,.0f} s, measured)"
+        )
+
+
+def _naive_vi_seconds(knowledge, sample: int = 2000, sweeps: int = 41) -> float:
+    """Time a per-state, per-action Python backup (the original's structure) on ``sample`` states."""
+    from policies import FullMapMDP, grab_model
+
+    mdp = FullMapMDP(knowledge, grab_model("T0"))
+    out = mdp.outcomes()
+    n1, p1, r1 = out.next1.tolist(), out.p1.tolist(), out.r1.tolist()
+    n2, p2, r2 = out.next2.tolist(), out.p2.tolist(), out.r2.tolist()
+    V = [0.0] * mdp.num_states
+    states = range(0, mdp.num_states, mdp.num_states // sample)
+    t0 = time.perf_counter()
+    for s in states:
+        best = -float("inf")
+        for a in range(11):
+            q = p1[s][a] * (r1[s][a] + 0.9 * V[n1[s][a]]) + p2[s][a] * (r2[s][a] + 0.9 * V[n2[s][a]])
+            if q >= best:
+                best = q
+    per_state = (time.perf_counter() - t0) / len(states)
+    return per_state * mdp.num_states * sweeps
+
+
+def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Path]:
+    from record.resources import resolve_study
+    from record.runner import record_study
+    from record.study import load_study
+
+    print(f"\n## Trial throughput, recording included ({trials} trials of 100 steps per measurement)")
+    dirs: dict[str, Path] = {}
+    cases = [
+        ("single-fsm-vs-mdp", "mdp-T1", "MDP robot"),
+        ("single-fsm-vs-mdp", "fsm-T1", "FSM baseline"),
+        ("single-mmmdp-voting", "wmv-T1", "MM-MDP (WMV)"),
+    ]
+    for study_name, arm, label in cases:
+        study = load_study(resolve_study(study_name))
+        runs = []
+        for _ in range(repeat):
+            tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
+            t0 = time.perf_counter()
+            record_study(study, out=tmp, trials=trials, arms=[arm], workers=1, progress=False)
+            runs.append(time.perf_counter() - t0)
+            if arm in dirs:
+                shutil.rmtree(tmp)
+            else:
+                dirs[arm] = tmp / study.name / "episodes" / arm
+        t = statistics.median(runs)
+        rate = trials * 100 / t
+        print(
+            f"  {label:14s} 1 process: {rate:9,.0f} agent-steps/s  ({t / trials * 1e3:.2f} ms/trial)"
+            f"   ×{rate / ORIGINAL_AGENT_STEPS:,.1f} the original's {ORIGINAL_AGENT_STEPS:,} (quoted, no recording)"
+            f"   target {TARGET_AGENT_STEPS:,}/core: {'met' if rate >= TARGET_AGENT_STEPS else 'NOT met'}"
+        )
+    n_workers = workers or os.cpu_count() or 1
+    if n_workers > 1:
+        study = load_study(resolve_study("single-fsm-vs-mdp"))
+        runs = []
+        for _ in range(repeat):
+            tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
+            t0 = time.perf_counter()
+            record_study(study, out=tmp, trials=trials, arms=["mdp-T1"], workers=n_workers, progress=False)
+            runs.append(time.perf_counter() - t0)
+            shutil.rmtree(tmp)
+        t = statistics.median(runs)
+        print(f"  MDP robot      {n_workers} processes: {trials * 100 / t:9,.0f} agent-steps/s")
+    own, children = _peak_rss_mb()
+    print(f"  peak RSS: runner {own:,.0f} MB, largest worker {children:,.0f} MB")
+    return dirs
+
+
+def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> None:
+    from analyze.export import export_arm, export_arms
+
+    print("\n## MCAP → Parquet conversion (episodes and steps tables)")
+    for arm, arm_dir in dirs.items():
+        rows = 0
+
+        def once(arm=arm, arm_dir=arm_dir) -> float:
+            nonlocal rows
+            tables = Path(tempfile.mkdtemp(prefix="groundhog-bench-tables-"))
+            t0 = time.perf_counter()
+            result = export_arm(arm, arm_dir, tables)
+            elapsed = time.perf_counter() - t0
+            rows = result.rows
+            shutil.rmtree(tables)
+            return elapsed
+
+        t = _median(once, repeat)
+        rate = rows / t
+        print(
+            f"  {arm:8s} {rows:8,d} rows: {rate:9,.0f} agent-rows/s (1 process)   ×{rate / TARGET_ROWS:.2f} of the "
+            f"{TARGET_ROWS:,} target: {'met' if rate >= TARGET_ROWS else 'NOT met'}"
+        )
+    n_workers = workers or os.cpu_count() or 1
+    if n_workers > 1 and len(dirs) > 1:
+        total = 0
+
+        def pooled() -> float:
+            nonlocal total
+            tables = Path(tempfile.mkdtemp(prefix="groundhog-bench-tables-"))
+            t0 = time.perf_counter()
+            results = export_arms([(arm, d, tables) for arm, d in dirs.items()], workers=n_workers)
+            elapsed = time.perf_counter() - t0
+            total = sum(r.rows for r in results)
+            shutil.rmtree(tables)
+            return elapsed
+
+        t = _median(pooled, repeat)
+        rate = total / t
+        print(
+            f"  all arms {total:8,d} rows: {rate:9,.0f} agent-rows/s ({n_workers} processes, as `analyze` runs)"
+            f"   ×{rate / TARGET_ROWS:.2f} of the target: {'met' if rate >= TARGET_ROWS else 'NOT met'}"
+        )
+    own, children = _peak_rss_mb()
+    print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
+
+
+def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None) -> None:
+    """Run the selected benchmarks (``vi``, ``record``, ``export`` or ``all``) and print the figures."""
+    chosen = {"vi", "record", "export"} if "all" in what else set(what)
+    print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
+    print(f"medians of {repeat} runs; numpy {np.__version__}")
+    if "vi" in chosen:
+        bench_vi(repeat)
+    dirs: dict[str, Path] = {}
+    if "record" in chosen or "export" in chosen:
+        dirs = bench_record(trials, repeat, workers)
+    if "export" in chosen:
+        bench_export(dirs, repeat, workers)
+    for d in dirs.values():
+        shutil.rmtree(d.parents[2], ignore_errors=True)
