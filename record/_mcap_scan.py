@@ -13,13 +13,11 @@ read before — the basis of salvage.
 
 from __future__ import annotations
 
-import io
 import struct
 import zlib
 from dataclasses import dataclass, field
 
 import zstandard
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema
 
@@ -28,7 +26,7 @@ __all__ = ["MAGIC", "ScanResult", "scan"]
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")
 _MESSAGE = struct.Struct("<HIQQ")
-_RECORD_MESSAGE = struct.Struct("<BQHIQQ")
+_RECORD_MESSAGE = struct.Struct("<xQH4xQ")  # record length, channel id, log time (skipping the rest)
 _CHUNK_HEAD = struct.Struct("<QQQI")
 _FOOTER = struct.Struct("<QQI")
 _ZSTD = zstandard.ZstdDecompressor()
@@ -54,10 +52,6 @@ class ScanResult:
     data_end: bool = False
     footer: Footer | None = None
     error: str | None = None
-
-
-def _parse(cls, body: bytes):
-    return cls.read(ReadDataStream(io.BytesIO(body)))
 
 
 _U32 = struct.Struct("<I")
@@ -139,7 +133,7 @@ def _inner(result: ScanResult, raw: bytes) -> None:
     message_op = int(Opcode.MESSAGE)
     while pos < end:
         if raw[pos] == message_op and pos + 31 <= end:
-            _op, length, channel_id, _seq, log_time, _publish = unpack_message(raw, pos)
+            length, channel_id, log_time = unpack_message(raw, pos)
             stop = pos + 9 + length
             if stop > end or length < 22:
                 raise ValueError("a message inside a chunk overruns the chunk")
@@ -214,7 +208,10 @@ def scan(data: bytes) -> ScanResult:
                     return result
                 records.append((len(messages), _attachment(body)))
             elif opcode == Opcode.HEADER:
-                result.header = _parse(Header, data[start:stop])
+                body = data[start:stop]
+                profile, at = _string(body, 0)
+                library, _ = _string(body, at)
+                result.header = Header(profile=profile, library=library)
             elif opcode == Opcode.DATA_END:
                 (recorded,) = struct.unpack_from("<I", data, start)
                 if recorded and zlib.crc32(data[:pos]) != recorded:

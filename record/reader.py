@@ -263,13 +263,15 @@ def _collect(
                 raise EpisodeError(path, "metadata 'summary' must be the last record, found messages after it")
             summary_record = record
     # Every message must be on a channel declared before it.
-    first_seen: dict[int, int] = {}
-    for k, (channel_id, _t, _d) in enumerate(messages):
-        if channel_id not in first_seen:
-            first_seen[channel_id] = k
-    for channel_id, k in first_seen.items():
-        if channel_id not in channels or k < channel_start[channel_id]:
-            raise EpisodeError(path, f"message on undeclared channel {channel_id}", log_time=messages[k][1])
+    used = {m[0] for m in messages}
+    undeclared = used - channels.keys()
+    for channel_id, before in channel_start.items():
+        if before and any(m[0] == channel_id for m in messages[:before]):
+            undeclared.add(channel_id)
+    if undeclared:
+        channel_id = min(undeclared)
+        first = next(m for m in messages if m[0] == channel_id)
+        raise EpisodeError(path, f"message on undeclared channel {channel_id}", log_time=first[1])
     summary = None
     if summary_record is not None:
         fmt = summary_record.metadata.get("format")
