@@ -39,7 +39,8 @@ def _peak_rss_mb() -> tuple[float, float]:
 
 
 def _machine() -> str:
-    return f"{platform.node()} · {platform.processor() or platform.machine()} · {os.cpu_count()} cores · Python {platform.python_version()}"
+    cpu = platform.processor() or platform.machine()
+    return f"{platform.node()} · {cpu} · {os.cpu_count()} cores · Python {platform.python_version()}"
 
 
 def bench_vi(repeat: int) -> None:
