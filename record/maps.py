@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from .errors import MapError
@@ -70,7 +71,7 @@ class GridMap:
             grid[y][x] = chr(ord("a") + i)
         return "\n".join("".join(row) for row in reversed(grid)) + "\n"
 
-    @property
+    @cached_property
     def sha256(self) -> str:
         return hashlib.sha256(self.to_text().encode()).hexdigest()
 

@@ -1,5 +1,8 @@
 """Solved MDP policies, cached on disk and keyed by a hash of the model and solver settings.
 
+The cache also keeps, per process, the decision-makers built from them (see :meth:`instance`),
+so a worker converts a 32000-state policy into its lookup form once, not once per trial.
+
 Solving one 5x5 model takes well under a second, so nothing solved is committed: the first trial
 that needs a policy solves it, and every later one (in any process) loads it from
 ``$GROUNDHOG_CACHE/policies/<key>.npz`` (default ``~/.cache/groundhog``). Files are plain numpy
@@ -12,8 +15,10 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +46,14 @@ class PolicyCache:
     def __init__(self, root: Path | None = None) -> None:
         self.root = Path(root) if root is not None else default_cache_dir()
         self._memory: dict[str, tuple[FullMapMDP, Solution]] = {}
+        self._instances: dict[object, Any] = {}
+
+    def instance(self, key: object, build: Callable[[], Any]) -> Any:
+        """A decision-maker built once per cache (i.e. per process) for ``key``."""
+        hit = self._instances.get(key)
+        if hit is None:
+            hit = self._instances[key] = build()
+        return hit
 
     @staticmethod
     def key(

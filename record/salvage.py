@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
+
 from .maps import parse_map
 from .reader import Salvage, salvage_episode
 from .schema import SCHEMAS, EpisodeInfo, Step
@@ -32,8 +34,6 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
         out = partial.with_name(name)
     if out.exists():
         raise FileExistsError(f"{out} exists; not overwriting it")
-    import msgspec
-
     decoded = []
     for m in salvage.messages:
         typ = SCHEMAS[salvage.topics[m.topic]]

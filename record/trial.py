@@ -32,9 +32,6 @@ class TrialContext:
     root_seed: int
 
 
-_POLICIES: dict[tuple[str, str, str, int], object] = {}
-
-
 def episode_id(study: str, arm: str, trial: int) -> str:
     """Stable episode id ``<study>/<arm>/<trial:06d>``."""
     return f"{study}/{arm}/{trial:06d}"
@@ -55,7 +52,7 @@ def episode_info(ctx: TrialContext, trial: int) -> EpisodeInfo:
         arm=arm.name,
         group=arm.group,
         column=arm.column,
-        world=sc.world if hasattr(sc, "world") else "foraging-fullmap",
+        world=type(sc).__struct_config__.tag,
         policy=policy_name(sc.policy),
         true_model=sc.true_model,
         trial=trial,
@@ -88,12 +85,11 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
     )
     policies = []
     for i in range(n):
-        # Policies are rebuilt only when the arm changes: reset() starts a fresh trial.
-        key = (ctx.study, arm.name, arm.scenario_sha256, i)
-        p = _POLICIES.get(key)
-        if p is None:
-            p = build_policy(sc.policy, world.knowledge(i), cache, reward_fallthrough=sc.reward_fallthrough)
-            _POLICIES[key] = p
+        # A decision-maker is built once per process and arm; reset() starts a fresh trial.
+        p = cache.instance(
+            (arm.scenario_sha256, arm.grid.sha256, i),
+            lambda i=i: build_policy(sc.policy, world.knowledge(i), cache, reward_fallthrough=sc.reward_fallthrough),
+        )
         p.reset(rng=agent_rngs[i])
         policies.append(p)
     model_names = list(getattr(sc.policy, "models", []))
