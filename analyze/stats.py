@@ -3,7 +3,8 @@
 The performance of a trial is U for a single robot and the normalised Ū = Σ U / N for N agents.
 Over the trials of an arm: max, upper quartile, mean, median, lower quartile, min and the
 population standard deviation; quantiles interpolate linearly (numpy's default), as the
-original analysis did.
+original analysis did. :func:`arm_statistics` computes them with DuckDB straight from the
+hive-partitioned Parquet tables; :func:`describe` is the same for a sample in memory.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import polars as pl
 
-__all__ = ["STATISTICS", "STATISTIC_LABELS", "ArmStatistics", "describe", "trial_values"]
+__all__ = ["STATISTICS", "STATISTIC_LABELS", "ArmStatistics", "arm_statistics", "describe", "trial_values"]
 
 #: Statistic keys in table order.
 STATISTICS = ("max", "upper_quartile", "mean", "median", "lower_quartile", "min", "std")
@@ -48,6 +49,57 @@ class ArmStatistics:
     home_visits_mean: float
 
 
+_QUERY = """
+WITH trials AS (
+    SELECT arm, trial, sum(U) / any_value(n_agents) AS U
+    FROM read_parquet({source}, hive_partitioning = true)
+    GROUP BY arm, trial
+),
+agents AS (
+    SELECT arm,
+           avg(food_delivered) AS food_delivered_mean,
+           avg(CAST(battery_died AS DOUBLE)) * 100 AS battery_died_percent,
+           avg(distance) AS distance_mean,
+           avg(home_visits) AS home_visits_mean
+    FROM read_parquet({source}, hive_partitioning = true)
+    GROUP BY arm
+)
+SELECT t.arm, count(*) AS n,
+       max(U), quantile_cont(U, 0.75), avg(U), quantile_cont(U, 0.5), quantile_cont(U, 0.25), min(U),
+       stddev_pop(U),
+       any_value(food_delivered_mean), any_value(battery_died_percent), any_value(distance_mean),
+       any_value(home_visits_mean)
+FROM trials t JOIN agents a USING (arm)
+GROUP BY t.arm
+ORDER BY t.arm
+"""
+
+
+def arm_statistics(episodes_glob: str) -> dict[str, ArmStatistics]:
+    """Statistics of every arm, computed by DuckDB over the hive-partitioned episodes table.
+
+    Args:
+        episodes_glob: the episodes table's files, e.g. ``OUT/<study>/tables/episodes/*/*.parquet``
+            (a local path or, with DuckDB's httpfs extension, an object-store URL).
+    """
+    import duckdb
+
+    source = "'" + episodes_glob.replace("'", "''") + "'"
+    rows = duckdb.sql(_QUERY.format(source=source)).fetchall()
+    out: dict[str, ArmStatistics] = {}
+    for arm, n, *values in rows:
+        stats = dict(zip(STATISTICS, (float(v) for v in values[:7]), strict=True))
+        out[arm] = ArmStatistics(
+            n=int(n),
+            values=stats,
+            food_delivered_mean=float(values[7]),
+            battery_died_percent=float(values[8]),
+            distance_mean=float(values[9]),
+            home_visits_mean=float(values[10]),
+        )
+    return out
+
+
 def trial_values(episodes: pl.DataFrame) -> pl.DataFrame:
     """One row per (arm, trial): ``U`` = Σ U / number of agents."""
     return (
@@ -58,7 +110,7 @@ def trial_values(episodes: pl.DataFrame) -> pl.DataFrame:
 
 
 def describe(u: np.ndarray) -> dict[str, float]:
-    """The seven statistics of a sample (linear quantiles, population std)."""
+    """The seven statistics of an in-memory sample (linear quantiles, population std)."""
     u = np.asarray(u, dtype=float)
     if u.size == 0:
         return {k: float("nan") for k in STATISTICS}
@@ -71,21 +123,3 @@ def describe(u: np.ndarray) -> dict[str, float]:
         "min": float(np.min(u)),
         "std": float(np.std(u, ddof=0)),
     }
-
-
-def arm_statistics(episodes: pl.DataFrame) -> dict[str, ArmStatistics]:
-    """Statistics of every arm in an episodes table (one row per episode × agent)."""
-    per_trial = trial_values(episodes)
-    out: dict[str, ArmStatistics] = {}
-    for arm in sorted(episodes["arm"].unique().to_list()):
-        u = per_trial.filter(pl.col("arm") == arm)["U"].to_numpy()
-        rows = episodes.filter(pl.col("arm") == arm)
-        out[arm] = ArmStatistics(
-            n=int(u.size),
-            values=describe(u),
-            food_delivered_mean=float(rows["food_delivered"].mean()),
-            battery_died_percent=float(rows["battery_died"].cast(pl.Float64).mean() * 100.0),
-            distance_mean=float(rows["distance"].mean()),
-            home_visits_mean=float(rows["home_visits"].mean()),
-        )
-    return out

@@ -108,7 +108,7 @@ def analyze_study(
         for a in recorded
     ]
     episodes = pl.concat(frames)
-    result.statistics = arm_statistics(episodes)
+    result.statistics = arm_statistics(str(tables / "episodes" / "*" / "*.parquet"))
     per_trial = trial_values(episodes)
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
 

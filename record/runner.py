@@ -246,13 +246,17 @@ def _run_inline(todo, contexts, episodes, cache, bar, report) -> None:
     for arm, trials in todo.items():
         ctx = contexts[arm]
         for k in range(0, len(trials), batch):
-            chunk = trials[k : k + batch]
-            with paused_gc():
-                partials = [run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True) for t in chunk]
-            commit_episodes(partials)
-            report.recorded += len(partials)
-            if bar is not None:
-                bar.update(len(partials))
+            partials: list[Path] = []
+            try:
+                with paused_gc():
+                    for t in trials[k : k + batch]:
+                        partials.append(run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True))
+            finally:
+                # On Ctrl-C the trials finished so far in this batch are committed, not lost.
+                commit_episodes(partials)
+                report.recorded += len(partials)
+                if bar is not None:
+                    bar.update(len(partials))
 
 
 def _run_pool(todo, contexts, episodes, cache, n_workers, bar, report) -> None:

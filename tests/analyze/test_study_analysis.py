@@ -102,3 +102,16 @@ def test_invalid_episode_is_listed_not_counted(analysed, fsm_vs_mdp):
 def test_missing_arm_is_an_error(tmp_path, fsm_vs_mdp):
     with pytest.raises(NoEpisodesError, match="no complete episode for arm"):
         analyze_study(fsm_vs_mdp, out=tmp_path)
+
+
+def test_duckdb_statistics_match_numpy_on_the_same_trials(analysed):
+    """The SQL statistics over Parquet equal the in-memory definition (linear quantiles, population std)."""
+    from analyze.stats import describe
+
+    out, result = analysed
+    for arm, stats in result.statistics.items():
+        files = sorted((out / "single-fsm-vs-mdp" / "episodes" / arm).glob("*.mcap"))
+        expected = describe(np.array([read_episode(f).summary.agents[0].U for f in files]))
+        assert stats.n == len(files)
+        for key, value in expected.items():
+            assert stats.values[key] == pytest.approx(value, rel=1e-12, abs=1e-9), (arm, key)

@@ -137,3 +137,40 @@ def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
     assert len(resumed) == 400 and not list(arm_dir.glob("*.partial"))
     for f in resumed:
         assert f.read_bytes() == (reference / f.relative_to(out)).read_bytes()
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_keeps_finished_episodes_and_says_how_to_resume(tmp_path, workers):
+    out = tmp_path / "interrupted"
+    cmd = [
+        sys.executable,
+        "-m",
+        "groundhog",
+        "record",
+        str(STUDIES / "single-fsm-vs-mdp.toml"),
+        "--out",
+        str(out),
+        "--trials",
+        "2000",
+        "--arms",
+        "mdp-T0",
+        "--workers",
+        workers,
+        "--no-progress",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    arm_dir = out / "single-fsm-vs-mdp" / "episodes" / "mdp-T0"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(arm_dir.glob("*.mcap"))) < 60:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "run the same command again to resume" in stderr
+    assert "Traceback" not in stderr
+    finished = sorted(arm_dir.glob("*.mcap"))
+    assert 0 < len(finished) < 2000
+    for f in finished:
+        check_episode(f)
+    assert f"{len(finished)} recorded" in stdout
