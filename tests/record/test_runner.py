@@ -97,31 +97,31 @@ def test_unknown_arm_is_reported(tmp_path, fsm_vs_mdp):
         record_study(fsm_vs_mdp, out=tmp_path, trials=1, arms=["pomdp"], progress=False)
 
 
+ENV = {**os.environ, "PYTHONPATH": str(REPO)}
+
+
+def _record_command(out: Path, trials: int, arm: str, workers: str) -> list[str]:
+    study = str(STUDIES / "single-fsm-vs-mdp.toml")
+    return [sys.executable, "-m", "groundhog", "record", study, "--out", str(out), "--trials", str(trials),
+            "--arms", arm, "--workers", workers, "--no-progress"]  # fmt: skip
+
+
+def _start_and_wait(cmd: list[str], arm_dir: Path, episodes: int, **popen) -> subprocess.Popen:
+    """Start ``cmd`` and return once ``episodes`` files are committed in ``arm_dir``."""
+    proc = subprocess.Popen(cmd, env=ENV, **popen)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(arm_dir.glob("*.mcap"))) < episodes:
+        time.sleep(0.02)
+    return proc
+
+
 def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
     """SIGKILL in the middle of a run, then the same command: every file ends up valid and identical."""
     out = tmp_path / "killed"
-    cmd = [
-        sys.executable,
-        "-m",
-        "groundhog",
-        "record",
-        str(STUDIES / "single-fsm-vs-mdp.toml"),
-        "--out",
-        str(out),
-        "--trials",
-        "400",
-        "--arms",
-        "fsm-T1",
-        "--workers",
-        "1",
-        "--no-progress",
-    ]
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cmd = _record_command(out, 400, "fsm-T1", "1")
+    env = ENV
     arm_dir = out / "single-fsm-vs-mdp" / "episodes" / "fsm-T1"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(list(arm_dir.glob("*.mcap"))) < 30:
-        time.sleep(0.02)
+    proc = _start_and_wait(cmd, arm_dir, 30, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     finished = sorted(arm_dir.glob("*.mcap"))
@@ -142,28 +142,9 @@ def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_ctrl_c_keeps_finished_episodes_and_says_how_to_resume(tmp_path, workers):
     out = tmp_path / "interrupted"
-    cmd = [
-        sys.executable,
-        "-m",
-        "groundhog",
-        "record",
-        str(STUDIES / "single-fsm-vs-mdp.toml"),
-        "--out",
-        str(out),
-        "--trials",
-        "2000",
-        "--arms",
-        "mdp-T0",
-        "--workers",
-        workers,
-        "--no-progress",
-    ]
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     arm_dir = out / "single-fsm-vs-mdp" / "episodes" / "mdp-T0"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(list(arm_dir.glob("*.mcap"))) < 60:
-        time.sleep(0.02)
+    cmd = _record_command(out, 2000, "mdp-T0", workers)
+    proc = _start_and_wait(cmd, arm_dir, 60, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
