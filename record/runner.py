@@ -10,11 +10,11 @@ finished episode is intact.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -218,19 +218,46 @@ def record_study(
     total = sum(len(v) for v in todo.values())
     n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
     bar = _progress(total, study.name, progress)
+    stop = _StopRequest()
     try:
-        if total:
-            if n_workers == 1 or total <= 8:
-                _run_inline(todo, contexts, episodes, cache, bar, report)
-            else:
-                _run_pool(todo, contexts, episodes, cache, n_workers, bar, report)
+        with stop:
+            if total:
+                if n_workers == 1 or total <= 8:
+                    _run_inline(todo, contexts, episodes, cache, bar, report, stop)
+                else:
+                    _run_pool(todo, contexts, episodes, cache, n_workers, bar, report, stop)
     except KeyboardInterrupt:
-        report.interrupted = True
+        stop.requested = True
     finally:
         if bar is not None:
             bar.close()
+    report.interrupted = stop.requested
     report.seconds = time.perf_counter() - started
     return report
+
+
+class _StopRequest:
+    """Ctrl-C asks the run to stop after the trials in progress; a second Ctrl-C stops at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: object = None
+        self._installed = False
+
+    def __enter__(self) -> _StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._previous)  # type: ignore[arg-type]
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
 
 
 def _progress(total: int, name: str, enabled: bool):
@@ -241,7 +268,7 @@ def _progress(total: int, name: str, enabled: bool):
     return tqdm(total=total, desc=name, unit="trial", dynamic_ncols=True, smoothing=0.1)
 
 
-def _run_inline(todo, contexts, episodes, cache, bar, report) -> None:
+def _run_inline(todo, contexts, episodes, cache, bar, report, stop: _StopRequest) -> None:
     batch = 25
     for arm, trials in todo.items():
         ctx = contexts[arm]
@@ -251,46 +278,37 @@ def _run_inline(todo, contexts, episodes, cache, bar, report) -> None:
                 with paused_gc():
                     for t in trials[k : k + batch]:
                         partials.append(run_trial(ctx, t, episode_path(episodes, arm, t), cache, defer_commit=True))
+                        if stop.requested:
+                            break
             finally:
-                # On Ctrl-C the trials finished so far in this batch are committed, not lost.
                 commit_episodes(partials)
                 report.recorded += len(partials)
                 if bar is not None:
                     bar.update(len(partials))
+            if stop.requested:
+                return
 
 
-def _run_pool(todo, contexts, episodes, cache, n_workers, bar, report) -> None:
+def _run_pool(todo, contexts, episodes, cache, n_workers, bar, report, stop: _StopRequest) -> None:
     total = sum(len(v) for v in todo.values())
     batch = max(1, min(50, math.ceil(total / (n_workers * 8))))
     jobs = [(arm, trials[k : k + batch]) for arm, trials in todo.items() for k in range(0, len(trials), batch)]
-    executor = ProcessPoolExecutor(
+    queue = list(reversed(jobs))
+    pending: set[Future[int]] = set()
+    with ProcessPoolExecutor(
         max_workers=n_workers,
         mp_context=get_context("fork" if sys.platform.startswith("linux") else "spawn"),
         initializer=_init_worker,
         initargs=(contexts, str(episodes), str(cache.root)),
-    )
-    pending: set[Future[int]] = set()
-    queue = list(reversed(jobs))
-    try:
-        while queue or pending:
-            while queue and len(pending) < n_workers * 2:
+    ) as executor:
+        # After Ctrl-C nothing new starts; the batches already running finish and commit.
+        while pending or (queue and not stop.requested):
+            while queue and not stop.requested and len(pending) < n_workers * 2:
                 arm, trials = queue.pop()
                 pending.add(executor.submit(_run_batch, arm, trials))
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
             for fut in done:
                 n = fut.result()
                 report.recorded += n
                 if bar is not None:
                     bar.update(n)
-    except KeyboardInterrupt:
-        # Let the batches already running finish and commit; start nothing new.
-        queue.clear()
-        for fut in pending:
-            fut.cancel()
-        for fut in pending:
-            if not fut.cancelled():
-                with contextlib.suppress(Exception):
-                    report.recorded += fut.result()
-        executor.shutdown(wait=True, cancel_futures=True)
-        raise
-    executor.shutdown(wait=True)
