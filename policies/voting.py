@@ -41,12 +41,20 @@ class SolvedModel:
 
 
 def bum_update(weights: Sequence[float], likelihoods: Sequence[float]) -> tuple[float, ...]:
-    """``b'_k = b_k * l_k / sum_j b_j * l_j``; unchanged if every product is zero."""
-    products = [b * p for b, p in zip(weights, likelihoods, strict=True)]
-    total = sum(products)
+    """``b'_k = b_k * l_k / sum_j b_j * l_j``; unchanged if every product is zero.
+
+    The sum runs left to right in model order (not ``sum()``, whose float algorithm changed in
+    Python 3.12), so the belief — and every episode — is the same bit for bit on any Python.
+    """
+    if len(weights) != len(likelihoods):
+        raise ValueError(f"{len(weights)} weights but {len(likelihoods)} likelihoods")
+    products = [b * p for b, p in zip(weights, likelihoods)]  # noqa: B905 - lengths checked above
+    total = 0.0
+    for x in products:
+        total += x
     if total <= 0.0:
         return tuple(weights)
-    return tuple(p / total for p in products)
+    return tuple([x / total for x in products])
 
 
 class MultiModelMDP:
@@ -68,7 +76,8 @@ class MultiModelMDP:
         self.models = tuple(models)
         self.arbitration = arbitration
         self._encoder = models[0].mdp
-        self._pis = [[int(a) for a in m.pi] for m in models]
+        # votes[s] = the action of every model's policy in state s
+        self._votes: list[tuple[int, ...]] = list(zip(*(m.pi.tolist() for m in models), strict=True))
         # The outcomes of every model side by side, so one lookup serves the BUM update:
         # row [s, a] = next1 of each model, p1 of each, next2 of each, p2 of each.
         outs = [m.mdp.outcomes() for m in models]
@@ -113,7 +122,7 @@ class MultiModelMDP:
         if self._prev_state < 0:
             self._prev_state = s  # the initial state is the stored previous state
         self._weights = bum_update(self._weights, self._likelihoods(self._prev_state, self._prev_action, s))
-        votes = tuple(pi[s] for pi in self._pis)
+        votes = self._votes[s]
         scores = [0.0] * _NUM_ACTIONS
         method = self.arbitration
         if method == "mv":
