@@ -47,8 +47,19 @@ class Arbitration(NamedTuple):
 
 
 class Decision(NamedTuple):
-    """A policy's answer: the action, the FSM task it was emitted from, arbitration details."""
+    """A policy's answer.
+
+    Attributes:
+        action: the action to execute.
+        task: the FSM task it was emitted from (None for non-FSM policies).
+        arbitration: how a multi-model decision-maker chose it.
+        notes: what a learning policy wants recorded about this decision (AT&E: goals and
+            approach directions sampled, MPM triggers, what it heard from its neighbours).
+        memory: the memory the robot now shares with robots that perceive it (swarm robots).
+    """
 
     action: int
     task: str | None = None
     arbitration: Arbitration | None = None
+    notes: tuple = ()
+    memory: object | None = None

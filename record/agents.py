@@ -5,15 +5,22 @@ from __future__ import annotations
 from typing import Any
 
 from policies import ForagingFSM, FullMapKnowledge, MDPAgent, MultiModelMDP, SolvedModel, grab_model
+from policies.ate import ATEOptions, ATESearch, SwarmKnowledge
 
+from .maps import GridMap
 from .policy_cache import PolicyCache
-from .scenario import FSMPolicy, MDPPolicy, MultiModelMDPPolicy, PolicySpec
+from .scenario import FSMPolicy, MDPPolicy, MultiModelMDPPolicy, PolicySpec, SwarmScenario
+from .worlds.swarm import listens
 
-__all__ = ["build_policy", "policy_name", "prepare_policy"]
+__all__ = ["build_policy", "policy_name", "prepare_policy", "swarm_policies"]
 
 
-def policy_name(spec: PolicySpec) -> str:
-    """Short name of a policy for the ``episode`` record (e.g. ``mm-mdp/wmv``)."""
+def policy_name(scenario: Any) -> str:
+    """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
+    if isinstance(scenario, SwarmScenario):
+        kinds = sorted({"ate" if listens(p) else "ate-baseline" for p in scenario.personalities})
+        return "+".join(kinds)
+    spec = scenario.policy
     if isinstance(spec, MultiModelMDPPolicy):
         return f"mm-mdp/{spec.arbitration}"
     if isinstance(spec, MDPPolicy):
@@ -64,3 +71,31 @@ def build_policy(
         models = [_solve(spec, knowledge, m, cache, reward_fallthrough) for m in spec.models]
         return MultiModelMDP(models, arbitration=spec.arbitration)
     raise TypeError(f"unknown policy spec {type(spec).__name__}")
+
+
+def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:
+    """One AT&E search FSM per robot of a swarm scenario (call ``reset(rng=...)`` before use)."""
+    out = []
+    for i, personality in enumerate(scenario.personalities):
+        knowledge = SwarmKnowledge(
+            width=grid.width,
+            height=grid.height,
+            home_cells=grid.home,
+            home_pos=grid.home_pos,
+            init_pos=grid.robots[i],
+            perception_range=scenario.perception_range,
+            battery_size=scenario.battery_size,
+            personality=personality,
+            footprint=scenario.footprint,
+        )
+        options = ATEOptions(
+            listen=listens(personality),
+            theta_g=scenario.theta_g,
+            search_mpm=scenario.search_mpm,
+            listen_rule=scenario.listen_rule,
+            after_drop=scenario.after_drop,
+            reached_latch=scenario.reached_latch,
+            avoidance=scenario.avoidance,
+        )
+        out.append(ATESearch(knowledge, options))
+    return out

@@ -71,6 +71,32 @@ class GridMap:
             grid[y][x] = chr(ord("a") + i)
         return "\n".join("".join(row) for row in reversed(grid)) + "\n"
 
+    def with_robots(self, layout: GridMap) -> GridMap:
+        """This map with the robot start cells of ``layout`` (a map of the same size holding robots only).
+
+        Raises:
+            MapError: different sizes, a layout with anything but robots, or a robot on food or home.
+        """
+        if (layout.width, layout.height) != (self.width, self.height):
+            raise MapError(
+                layout.name, f"layout is {layout.width}x{layout.height}, map {self.name} is {self.width}x{self.height}"
+            )
+        if layout.food or layout.home or layout.obstacles:
+            raise MapError(layout.name, "a robot layout may hold robots only")
+        taken = {(x, y) for x, y, _ in self.food} | set(self.home) | set(self.obstacles)
+        for i, cell in enumerate(layout.robots):
+            if cell in taken:
+                raise MapError(layout.name, f"robot {chr(ord('a') + i)} starts on a food, home or obstacle cell {cell}")
+        return GridMap(
+            name=f"{self.name}+{layout.name}",
+            width=self.width,
+            height=self.height,
+            food=self.food,
+            home=self.home,
+            obstacles=self.obstacles,
+            robots=layout.robots,
+        )
+
     @cached_property
     def sha256(self) -> str:
         return hashlib.sha256(self.to_text().encode()).hexdigest()

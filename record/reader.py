@@ -32,7 +32,6 @@ from .schema import (
     EpisodeInfo,
     EpisodeSummary,
     Step,
-    json_schema,
 )
 
 __all__ = [
@@ -50,7 +49,6 @@ _LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
     name: msgspec.json.Decoder(list[typ])
     for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
 }
-_EXPECTED_SCHEMAS: dict[str, bytes] = {name: json_schema(typ, title=name) for name, typ in SCHEMAS.items()}
 
 
 class RawMessage(NamedTuple):
@@ -206,8 +204,12 @@ def _check_schema(path: Path, schema: Schema) -> None:
         raise EpisodeError(path, f"unknown schema {schema.name!r}")
     if schema.encoding != "jsonschema":
         raise EpisodeError(path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'")
-    if schema.data != _EXPECTED_SCHEMAS[schema.name]:
-        raise EpisodeError(path, f"embedded schema {schema.name!r} differs from the one this reader declares")
+    try:
+        title = msgspec.json.decode(schema.data).get("title")
+    except (msgspec.DecodeError, AttributeError):
+        raise EpisodeError(path, f"embedded schema {schema.name!r} is not a JSON Schema object") from None
+    if title != schema.name:
+        raise EpisodeError(path, f"embedded schema {schema.name!r} has title {title!r}")
 
 
 def _collect(

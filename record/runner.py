@@ -27,6 +27,7 @@ from .agents import prepare_policy
 from .errors import EpisodeError, RecordError
 from .policy_cache import PolicyCache
 from .reader import read_episode
+from .scenario import FullMapScenario
 from .study import Arm, Study
 from .trial import TrialContext, episode_id, episode_path, run_trial
 from .worlds.fullmap import fullmap_knowledge
@@ -210,7 +211,7 @@ def record_study(
 
     # Solve what the arms need once, here, so the workers only load from the cache.
     for arm in selected:
-        if arm.name in todo:
+        if arm.name in todo and isinstance(arm.scenario, FullMapScenario):
             sc = arm.scenario
             world_knowledge = fullmap_knowledge(arm.grid, battery_size=sc.battery_size, robot=0)
             prepare_policy(sc.policy, world_knowledge, cache, reward_fallthrough=sc.reward_fallthrough)

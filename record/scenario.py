@@ -101,10 +101,83 @@ class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_onl
             raise ValueError(f"heading must be 1..8, got {self.heading}")
 
 
-Scenario = FullMapScenario
+class AgentGroup(_Config, kw_only=True):
+    """``count`` robots of one personality; groups take consecutive robot ids in order.
+
+    Personalities (spec §2.4): 13, 14, 15 — AT&E search FSM without local interactions, heading
+    E, N, W; 16, 17, 18 — the same with local interactions.
+    """
+
+    count: int
+    personality: Literal[13, 14, 15, 16, 17, 18]
+
+    def __post_init__(self) -> None:
+        if self.count <= 0:
+            raise ValueError(f"count must be positive, got {self.count}")
+
+
+class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=True):
+    """An unknown-map swarm foraging trial (25x25 maps; AT&E and its baseline).
+
+    Attributes:
+        map: the food map (name in ``data/maps`` or path); ``robots``: the robot start layout map
+            (omit when the map holds the robots itself).
+        agents: the robots, as groups of a personality.
+        true_model: label of the hidden ambiguity (e.g. ``Model 1``).
+        steps, battery_size, perception_range: trial length, battery levels, perception radius.
+        food_pushing: the approach-direction ambiguity (§2.9).
+        heading_change_times, heading_change: time-varying ambiguity (§2.5; ``plus2`` or ``plus4``).
+        out_of_map: perception of cells outside the map (``obstacle`` at HEAD, ``omit`` before).
+        food_respawn, terminal: see :mod:`record.worlds.swarm`.
+        theta_g, search_mpm, listen_rule, after_drop, reached_latch, avoidance, footprint: AT&E
+            switches (see :mod:`policies.ate`).
+        reward_fallthrough: reward of the "anything else" row.
+    """
+
+    map: str
+    agents: list[AgentGroup]
+    robots: str = ""
+    true_model: str = ""
+    steps: int = 300
+    battery_size: int = 50
+    perception_range: int = 2
+    food_pushing: bool = True
+    heading_change_times: list[int] = msgspec.field(default_factory=list)
+    heading_change: Literal["plus2", "plus4"] = "plus2"
+    out_of_map: Literal["obstacle", "omit"] = "obstacle"
+    food_respawn: bool = False
+    terminal: Literal["freeze", "none"] = "freeze"
+    theta_g: Literal["code", "dissertation"] = "code"
+    search_mpm: Literal["own", "communicated"] = "own"
+    listen_rule: Literal["carrying-first", "any"] = "carrying-first"
+    after_drop: Literal["go_to_init", "search"] = "go_to_init"
+    reached_latch: bool = True
+    avoidance: Literal["original", "clean", "bug", "bug-fixed"] = "original"
+    footprint: int = 1
+    reward_fallthrough: int = 0
+
+    def __post_init__(self) -> None:
+        if self.steps <= 0:
+            raise ValueError(f"steps must be positive, got {self.steps}")
+        if self.battery_size < 2:
+            raise ValueError(f"battery_size must be at least 2, got {self.battery_size}")
+        if self.perception_range < 0:
+            raise ValueError(f"perception_range must be non-negative, got {self.perception_range}")
+        if not self.agents:
+            raise ValueError("agents must list at least one group")
+        if self.footprint < 1:
+            raise ValueError(f"footprint must be at least 1, got {self.footprint}")
+
+    @property
+    def personalities(self) -> list[int]:
+        """Personality of every robot, in id order."""
+        return [g.personality for g in self.agents for _ in range(g.count)]
+
+
+Scenario = FullMapScenario | SwarmScenario
 
 #: world name → scenario type.
-SCENARIO_TYPES: dict[str, Any] = {"foraging-fullmap": FullMapScenario}
+SCENARIO_TYPES: dict[str, Any] = {"foraging-fullmap": FullMapScenario, "foraging-swarm": SwarmScenario}
 
 
 def patch_type(scenario_type: Any) -> Any:

@@ -19,7 +19,10 @@ __all__ = [
     "SCHEMAS",
     "SUMMARY_FORMAT",
     "TOPICS",
+    "ATERecord",
     "AgentStep",
+    "ApproachMPM",
+    "ApproachSampled",
     "AgentSummary",
     "ArbitrationMsg",
     "BatteryDiedEvent",
@@ -27,7 +30,11 @@ __all__ = [
     "EpisodeInfo",
     "EpisodeSummary",
     "Event",
+    "FoodPushedEvent",
+    "GoalSampled",
     "GrabEvent",
+    "HeadingChangedEvent",
+    "Interaction",
     "MessageType",
     "Step",
     "json_schema",
@@ -40,6 +47,16 @@ SUMMARY_FORMAT = "groundhog.summary/1"
 
 class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):
     """Base of every logged message (acyclic by construction, so not tracked by the cyclic GC)."""
+
+
+class SharedMemory(_Message):
+    """An AT&E robot's memory as other robots can read it (−1 = unset)."""
+
+    last_success_x: int
+    last_success_y: int
+    last_failure_x: int
+    last_failure_y: int
+    last_approach_dir: int
 
 
 class AgentStep(_Message):
@@ -55,6 +72,8 @@ class AgentStep(_Message):
         action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP).
         reward: reward r(s, a, s') of this step.
         virtual: true for a replayed (Groundhog Day) agent, false for a real one.
+        personality: the agent's personality (swarm worlds; null in the full-map world).
+        memory: the AT&E memory the agent shares after the step (swarm worlds).
     """
 
     id: int
@@ -67,6 +86,8 @@ class AgentStep(_Message):
     action: int
     reward: int
     virtual: bool = False
+    personality: int | None = None
+    memory: SharedMemory | None = None
 
 
 class Step(_Message):
@@ -88,12 +109,15 @@ class GrabEvent(_Message, tag="grab", tag_field="kind"):
 
 
 class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
-    """Food dropped at home (delivered)."""
+    """Food dropped at home (delivered), with where the food was picked up and its heading."""
 
     step: int
     agent: int
     x: int
     y: int
+    food_x: int | None = None
+    food_y: int | None = None
+    food_heading: int | None = None
 
 
 class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
@@ -105,8 +129,77 @@ class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
     y: int
 
 
+class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind"):
+    """A robot moving onto food pushed it one cell further."""
+
+    step: int
+    agent: int
+    from_x: int
+    from_y: int
+    to_x: int
+    to_y: int
+
+
+class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind"):
+    """The hidden heading of an agent changed (time-varying ambiguity)."""
+
+    step: int
+    agent: int
+    old: int
+    new: int
+
+
 #: Topic ``/events``: any of the event kinds, told apart by ``kind``.
-Event = GrabEvent | DeliveryEvent | BatteryDiedEvent
+Event = GrabEvent | DeliveryEvent | BatteryDiedEvent | FoodPushedEvent | HeadingChangedEvent
+
+
+class Interaction(_Message):
+    """Topic ``/interactions``: a listener took a snapshot of a neighbour's memory."""
+
+    step: int
+    listener: int
+    speaker: int
+    speaker_virtual: bool
+    heard: SharedMemory
+
+
+class GoalSampled(_Message, tag="goal_sampled", tag_field="kind"):
+    """θ_G: a search goal was drawn."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind"):
+    """θ_A: an approach direction was drawn with these weights over directions 1..8."""
+
+    step: int
+    agent: int
+    direction: int
+    weights: list[float]
+
+
+class SearchMPM(_Message, tag="search_mpm", tag_field="kind"):
+    """The search MPM fired after ``empty_goals`` search goals without food."""
+
+    step: int
+    agent: int
+    empty_goals: int
+
+
+class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind"):
+    """θ_A was forgotten after a failed grab at (x, y)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+#: Topic ``/ate``: what the AT&E search sampled and when its MPMs fired.
+ATERecord = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM
 
 
 class ArbitrationMsg(_Message):
@@ -137,12 +230,14 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/step": ("groundhog.foraging.Step/1", Step),
     "/events": ("groundhog.foraging.Event/1", Event),
     "/arbitration": ("groundhog.foraging.Arbitration/1", ArbitrationMsg),
+    "/interactions": ("groundhog.foraging.Interaction/1", Interaction),
+    "/ate": ("groundhog.foraging.ATE/1", ATERecord),
 }
 
 #: Schema name → message type.
 SCHEMAS: dict[str, Any] = {name: typ for name, typ in TOPICS.values()}
 
-MessageType = Step | GrabEvent | DeliveryEvent | BatteryDiedEvent | ArbitrationMsg
+MessageType = Step | Event | ArbitrationMsg | Interaction | ATERecord
 
 
 def schema_name(topic: str) -> str:

@@ -21,7 +21,7 @@ from typing import Any
 
 import msgspec
 
-from .errors import ConfigError
+from .errors import ConfigError, MapError
 from .maps import GridMap, load_map
 from .resources import resolve_map
 from .scenario import SCENARIO_TYPES, Scenario, patch_type, scenario_sha256, scenario_toml
@@ -122,6 +122,35 @@ def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
         raise _fail(path, message) from None
 
 
+def _load_cached(path: Path, name: str, study_dir: Path, maps: dict[Path, GridMap]) -> GridMap:
+    map_path = resolve_map(name, relative_to=study_dir)
+    if map_path not in maps:
+        try:
+            maps[map_path] = load_map(map_path)
+        except Exception as exc:
+            raise _fail(path, f"map {name!r}: {exc}") from None
+    return maps[map_path]
+
+
+def _scenario_grid(path: Path, scenario: Any, study_dir: Path, maps: dict[Path, GridMap], where: str) -> GridMap:
+    grid = _load_cached(path, scenario.map, study_dir, maps)
+    layout_name = getattr(scenario, "robots", "")
+    if layout_name:
+        try:
+            grid = grid.with_robots(_load_cached(path, layout_name, study_dir, maps))
+        except MapError as exc:
+            raise _fail(path, f"{exc} - at `$.{where}`") from None
+    agents = getattr(scenario, "personalities", None)
+    if agents is not None and len(agents) != len(grid.robots):
+        raise _fail(
+            path,
+            f"the agents list {len(agents)} robots but map {grid.name} starts {len(grid.robots)} - at `$.{where}`",
+        )
+    if not grid.robots:
+        raise _fail(path, f"map {grid.name} has no robot start cell - at `$.{where}`")
+    return grid
+
+
 def load_study(path: Path) -> Study:
     """Read, decode and validate a study file.
 
@@ -202,12 +231,7 @@ def load_study(path: Path) -> Study:
                 _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
             merged = {**top.defaults, **cl, **gl, "world": world}
             scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")
-            map_path = resolve_map(scenario.map, relative_to=study_dir)
-            if map_path not in maps:
-                try:
-                    maps[map_path] = load_map(map_path)
-                except Exception as exc:
-                    raise _fail(path, f"map {scenario.map!r}: {exc}") from None
+            grid = _scenario_grid(path, scenario, study_dir, maps, f"groups.{group} + columns.{column}")
             text = scenario_toml(scenario)
             arms.append(
                 Arm(
@@ -220,7 +244,7 @@ def load_study(path: Path) -> Study:
                     scenario=scenario,
                     scenario_toml=text,
                     scenario_sha256=scenario_sha256(text),
-                    grid=maps[map_path],
+                    grid=grid,
                 )
             )
     import hashlib

@@ -10,14 +10,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .agents import build_policy, policy_name
+from policies.ate import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
+
+from . import schema as S
+from .agents import build_policy, policy_name, swarm_policies
 from .policy_cache import PolicyCache
+from .scenario import FullMapScenario, SwarmScenario
 from .schema import EPISODE_FORMAT, AgentStep, ArbitrationMsg, EpisodeInfo, Step
 from .seeding import trial_generators, trial_spawn_key
 from .study import Arm
 from .summary import summarize
 from .version import CODE_VERSION
 from .worlds.fullmap import FullMapWorld
+from .worlds.swarm import SwarmWorld, heading_of
 from .writer import EpisodeWriter
 
 __all__ = ["TrialContext", "episode_id", "episode_path", "run_trial"]
@@ -53,7 +58,7 @@ def episode_info(ctx: TrialContext, trial: int) -> EpisodeInfo:
         group=arm.group,
         column=arm.column,
         world=type(sc).__struct_config__.tag,
-        policy=policy_name(sc.policy),
+        policy=policy_name(sc),
         true_model=sc.true_model,
         trial=trial,
         seed_entropy=ctx.root_seed,
@@ -72,10 +77,24 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
     :func:`record.writer.commit_episodes` to commit with a batch.
     """
     arm = ctx.arm
-    sc = arm.scenario
+    attachments = {
+        "scenario.toml": ("application/toml", arm.scenario_toml.encode()),
+        "map.txt": ("text/plain", arm.grid.to_text().encode()),
+    }
+    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index, trial, len(arm.grid.robots))
+    with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments) as writer:
+        if isinstance(arm.scenario, SwarmScenario):
+            summary = _run_swarm(arm, arm.scenario, writer, world_rng, agent_rngs, cache)
+        else:
+            summary = _run_fullmap(arm, arm.scenario, writer, world_rng, agent_rngs, cache)
+        return writer.finish(summary, defer_commit=defer_commit)
+
+
+def _run_fullmap(
+    arm: Arm, sc: FullMapScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache
+) -> S.EpisodeSummary:
     grid = arm.grid
     n = len(grid.robots)
-    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index, trial, n)
     world = FullMapWorld(
         grid,
         battery_size=sc.battery_size,
@@ -87,65 +106,157 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
     for i in range(n):
         # A decision-maker is built once per process and arm; reset() starts a fresh trial.
         p = cache.instance(
-            (arm.scenario_sha256, arm.grid.sha256, i),
+            (arm.scenario_sha256, grid.sha256, i),
             lambda i=i: build_policy(sc.policy, world.knowledge(i), cache, reward_fallthrough=sc.reward_fallthrough),
         )
         p.reset(rng=agent_rngs[i])
         policies.append(p)
     model_names = list(getattr(sc.policy, "models", []))
-    info = episode_info(ctx, trial)
-    attachments = {
-        "scenario.toml": ("application/toml", arm.scenario_toml.encode()),
-        "map.txt": ("text/plain", grid.to_text().encode()),
-    }
     steps: list[Step] = []
     all_events: list[object] = []
     robots = world.robots
-    with EpisodeWriter(path, info, attachments=attachments) as writer:
-        for t in range(sc.steps):
-            agents = []
-            events: list[object] = []
-            for i in range(n):
-                r = robots[i]
-                x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
-                decision = policies[i].act(world.observe(i))
-                reward = world.apply(i, decision.action, t, events)
-                agents.append(
-                    AgentStep(
-                        id=i,
-                        x=x,
-                        y=y,
-                        has_food=has_food,
-                        battery=battery,
-                        heading=heading,
-                        task=decision.task,
-                        action=int(decision.action),
-                        reward=reward,
-                    )
+    for t in range(sc.steps):
+        agents = []
+        events: list[object] = []
+        for i in range(n):
+            r = robots[i]
+            x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
+            decision = policies[i].act(world.observe(i))
+            reward = world.apply(i, decision.action, t, events)
+            agents.append(
+                AgentStep(
+                    id=i,
+                    x=x,
+                    y=y,
+                    has_food=has_food,
+                    battery=battery,
+                    heading=heading,
+                    task=decision.task,
+                    action=int(decision.action),
+                    reward=reward,
                 )
-                arb = decision.arbitration
-                if arb is not None:
-                    writer.write(
-                        "/arbitration",
-                        ArbitrationMsg(
-                            step=t,
-                            agent=i,
-                            method=arb.method,
-                            models=model_names,
-                            votes=list(arb.votes),
-                            weights=list(arb.weights),
-                            scores=list(arb.scores),
-                            chosen=arb.chosen,
-                        ),
-                        t,
-                    )
-            for e in events:
-                writer.write("/events", e, t)
-            step = Step(step=t, agents=agents)
-            writer.write("/step", step, t)
-            writer.end_step()
-            steps.append(step)
-            all_events.extend(events)
-        final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
-        summary = summarize(steps, all_events, final, world.at_home)
-        return writer.finish(summary, defer_commit=defer_commit)
+            )
+            arb = decision.arbitration
+            if arb is not None:
+                writer.write(
+                    "/arbitration",
+                    ArbitrationMsg(
+                        step=t,
+                        agent=i,
+                        method=arb.method,
+                        models=model_names,
+                        votes=list(arb.votes),
+                        weights=list(arb.weights),
+                        scores=list(arb.scores),
+                        chosen=arb.chosen,
+                    ),
+                    t,
+                )
+        for e in events:
+            writer.write("/events", e, t)
+        step = Step(step=t, agents=agents)
+        writer.write("/step", step, t)
+        writer.end_step()
+        steps.append(step)
+        all_events.extend(events)
+    final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
+    return summarize(steps, all_events, final, world.at_home)
+
+
+def _shared(m) -> S.SharedMemory:
+    return S.SharedMemory(
+        last_success_x=m.last_success_x,
+        last_success_y=m.last_success_y,
+        last_failure_x=m.last_failure_x,
+        last_failure_y=m.last_failure_y,
+        last_approach_dir=m.last_approach_dir,
+    )
+
+
+def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:
+    if isinstance(note, GoalSampled):
+        return "/ate", S.GoalSampled(step=step, agent=agent, x=note.x, y=note.y)
+    if isinstance(note, ApproachSampled):
+        return "/ate", S.ApproachSampled(step=step, agent=agent, direction=note.direction, weights=list(note.weights))
+    if isinstance(note, SearchMPM):
+        return "/ate", S.SearchMPM(step=step, agent=agent, empty_goals=note.empty_goals)
+    if isinstance(note, ApproachMPM):
+        return "/ate", S.ApproachMPM(step=step, agent=agent, x=note.x, y=note.y)
+    if isinstance(note, Heard):
+        return "/interactions", S.Interaction(
+            step=step, listener=agent, speaker=note.speaker, speaker_virtual=note.virtual, heard=_shared(note.memory)
+        )
+    raise TypeError(f"unknown policy note {type(note).__name__}")
+
+
+def _run_swarm(arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache) -> S.EpisodeSummary:
+    grid = arm.grid
+    personalities = sc.personalities
+    n = len(personalities)
+    world = SwarmWorld(
+        grid,
+        battery_size=sc.battery_size,
+        personalities=personalities,
+        headings=[heading_of(p) for p in personalities],
+        perception_range=sc.perception_range,
+        rng=world_rng,
+        food_pushing=sc.food_pushing,
+        heading_change_times=sc.heading_change_times,
+        heading_change=sc.heading_change,
+        out_of_map=sc.out_of_map,
+        food_respawn=sc.food_respawn,
+        terminal=sc.terminal,
+        reward_fallthrough=sc.reward_fallthrough,
+    )
+    policies = cache.instance((arm.scenario_sha256, grid.sha256, "swarm"), lambda: swarm_policies(sc, grid))
+    for p, rng in zip(policies, agent_rngs, strict=True):
+        p.reset(rng=rng)
+    steps: list[Step] = []
+    all_events: list[object] = []
+    robots = world.robots
+    for t in range(sc.steps):
+        agents = []
+        events: list[object] = []
+        notes: list[tuple[str, object]] = []
+        for i in range(n):
+            r = robots[i]
+            if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
+                agents.append(
+                    AgentStep(id=i, x=r.x, y=r.y, has_food=r.has_food, battery=r.battery, heading=r.heading,
+                              task="FROZEN", action=0, reward=0, personality=r.personality, memory=_shared(r.memory))
+                )  # fmt: skip
+                continue
+            world.begin_turn(i, t, events)
+            x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
+            decision = policies[i].act(world.observe(i))
+            reward = world.apply(i, decision.action, t, events)
+            r.memory = decision.memory
+            for note in decision.notes:
+                notes.append(_note_message(note, t, i))
+            agents.append(
+                AgentStep(
+                    id=i,
+                    x=x,
+                    y=y,
+                    has_food=has_food,
+                    battery=battery,
+                    heading=heading,
+                    task=decision.task,
+                    action=int(decision.action),
+                    reward=reward,
+                    personality=r.personality,
+                    memory=_shared(r.memory),
+                )
+            )
+        world.end_step()
+        for topic, msg in notes:
+            writer.write(topic, msg, t)
+        for e in events:
+            writer.write("/events", e, t)
+        step = Step(step=t, agents=agents)
+        writer.write("/step", step, t)
+        writer.end_step()
+        steps.append(step)
+        all_events.extend(events)
+    final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
+    return summarize(steps, all_events, final, world.at_home)
