@@ -102,17 +102,18 @@ class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_onl
 
 
 class AgentGroup(_Config, kw_only=True):
-    """``count`` robots of one personality; groups take consecutive robot ids in order.
+    """``count`` robots of one personality; groups take consecutive robot ids in order. One group
+    may leave ``count`` out: it takes every robot of the layout the others leave.
 
     Personalities (spec §2.4): 13, 14, 15 — AT&E search FSM without local interactions, heading
     E, N, W; 16, 17, 18 — the same with local interactions.
     """
 
-    count: int
     personality: Literal[13, 14, 15, 16, 17, 18]
+    count: int | None = None
 
     def __post_init__(self) -> None:
-        if self.count <= 0:
+        if self.count is not None and self.count <= 0:
             raise ValueError(f"count must be positive, got {self.count}")
 
 
@@ -170,8 +171,25 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
 
     @property
     def personalities(self) -> list[int]:
-        """Personality of every robot, in id order."""
-        return [g.personality for g in self.agents for _ in range(g.count)]
+        """Personality of every robot, in id order (counts resolved, see :meth:`with_robots`)."""
+        if any(g.count is None for g in self.agents):
+            raise ValueError("agent counts are not resolved; call with_robots(n) first")
+        return [g.personality for g in self.agents for _ in range(g.count or 0)]
+
+    def with_robots(self, n: int) -> SwarmScenario:
+        """The scenario with the one open ``count`` set so that the groups cover ``n`` robots."""
+        open_groups = [g for g in self.agents if g.count is None]
+        fixed = sum(g.count for g in self.agents if g.count is not None)
+        if len(open_groups) > 1:
+            raise ValueError("at most one agent group may leave out its count")
+        if open_groups:
+            if fixed >= n:
+                raise ValueError(f"the agent counts already cover {fixed} of the {n} robots of the map")
+            agents = [g if g.count is not None else msgspec.structs.replace(g, count=n - fixed) for g in self.agents]
+            return msgspec.structs.replace(self, agents=agents)
+        if fixed != n:
+            raise ValueError(f"the agents list {fixed} robots but the map starts {n}")
+        return self
 
 
 Scenario = FullMapScenario | SwarmScenario

@@ -24,7 +24,7 @@ import msgspec
 from .errors import ConfigError, MapError
 from .maps import GridMap, load_map
 from .resources import resolve_map
-from .scenario import SCENARIO_TYPES, Scenario, patch_type, scenario_sha256, scenario_toml
+from .scenario import SCENARIO_TYPES, Scenario, SwarmScenario, patch_type, scenario_sha256, scenario_toml
 
 __all__ = ["Arm", "Comparison", "Study", "StudyFile", "load_study"]
 
@@ -140,12 +140,6 @@ def _scenario_grid(path: Path, scenario: Any, study_dir: Path, maps: dict[Path, 
             grid = grid.with_robots(_load_cached(path, layout_name, study_dir, maps))
         except MapError as exc:
             raise _fail(path, f"{exc} - at `$.{where}`") from None
-    agents = getattr(scenario, "personalities", None)
-    if agents is not None and len(agents) != len(grid.robots):
-        raise _fail(
-            path,
-            f"the agents list {len(agents)} robots but map {grid.name} starts {len(grid.robots)} - at `$.{where}`",
-        )
     if not grid.robots:
         raise _fail(path, f"map {grid.name} has no robot start cell - at `$.{where}`")
     return grid
@@ -231,7 +225,13 @@ def load_study(path: Path) -> Study:
                 _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
             merged = {**top.defaults, **cl, **gl, "world": world}
             scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")
-            grid = _scenario_grid(path, scenario, study_dir, maps, f"groups.{group} + columns.{column}")
+            where = f"groups.{group} + columns.{column}"
+            grid = _scenario_grid(path, scenario, study_dir, maps, where)
+            if isinstance(scenario, SwarmScenario):
+                try:
+                    scenario = scenario.with_robots(len(grid.robots))
+                except ValueError as exc:
+                    raise _fail(path, f"{exc} (map {grid.name}) - at `$.{where}.agents`") from None
             text = scenario_toml(scenario)
             arms.append(
                 Arm(
