@@ -25,7 +25,10 @@ def obs(x=11, y=8, *, has_food=False, battery=49, entries=()):
     return SwarmObservation(x, y, has_food, battery, tuple(entries))
 
 
-def neighbour(rid, *, personality=16, has_food=True, memory=Memory(4, 15, -1, -1, 7), dx=1, dy=0):
+HEARD = Memory(4, 15, -1, -1, 7)
+
+
+def neighbour(rid, *, personality=16, has_food=True, memory=HEARD, dx=1, dy=0):
     return [Entry(dx, dy, EntryKind.ROBOT, PerceivedRobot(rid, personality, has_food, 30, memory, False)),
             Entry(dx, dy, EntryKind.OBSTACLE)]  # fmt: skip
 
@@ -38,7 +41,7 @@ def test_leaky_avoidance_distribution():
 
 
 def test_blocked_directions_follow_submap_order_with_duplicates():
-    entries = neighbour(2, dx=1, dy=0) + [Entry(0, 1, EntryKind.OBSTACLE), Entry(2, 2, EntryKind.OBSTACLE)]
+    entries = [*neighbour(2, dx=1, dy=0), Entry(0, 1, EntryKind.OBSTACLE), Entry(2, 2, EntryKind.OBSTACLE)]
     assert blocked_directions(entries) == [1, 1, 3]
     rng = np.random.default_rng(0)
     assert avoid(Action.MOVE_N, [1, 1], rng) == Action.MOVE_N  # not blocked: unchanged
