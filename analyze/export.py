@@ -4,6 +4,8 @@ For every arm of a study two tables are written under ``OUT/<study>/tables/``:
 
 * ``episodes/arm=<arm>/part-0.parquet`` — one row per episode × agent: the ``summary`` record
   (U, food delivered, failed grabs, battery died, home visits, distance) with the episode's keys;
+* ``deliveries/arm=<arm>/part-0.parquet`` — swarm worlds: one row per food delivered, with the
+  agent's personality and the quadrant (cluster) the food came from;
 * ``steps/arm=<arm>/part-<k>.parquet`` — one row per episode × step × agent: the ``/step``
   messages (state before the step, action, reward, FSM task); one part per slice of up to 250
   episodes, so the slices of every arm convert in parallel.
@@ -32,9 +34,18 @@ import pyarrow.parquet as pq
 from record._gc import paused_gc
 from record.errors import EpisodeError
 from record.reader import read_episode
+from record.schema import DeliveryEvent
 from record.writer import PARTIAL_SUFFIX
 
-__all__ = ["EPISODES_SCHEMA", "STEPS_SCHEMA", "ArmExport", "export_arm", "export_arms"]
+__all__ = [
+    "DELIVERIES_SCHEMA",
+    "EPISODES_SCHEMA",
+    "STEPS_SCHEMA",
+    "ArmExport",
+    "export_arm",
+    "export_arms",
+    "food_cluster",
+]
 
 EPISODES_SCHEMA = pa.schema(
     [
@@ -55,8 +66,31 @@ EPISODES_SCHEMA = pa.schema(
         ("seed_entropy", pa.int64()),
         ("file", pa.string()),
         ("file_size", pa.int64()),
+        ("personality", pa.int32()),
     ]
 )
+
+DELIVERIES_SCHEMA = pa.schema(
+    [
+        ("episode_id", pa.string()),
+        ("trial", pa.int32()),
+        ("step", pa.int32()),
+        ("agent", pa.int32()),
+        ("personality", pa.int32()),
+        ("food_x", pa.int32()),
+        ("food_y", pa.int32()),
+        ("food_heading", pa.int32()),
+        ("cluster", pa.string()),
+    ]
+)
+
+
+def food_cluster(x: int | None, y: int | None, width: int, height: int) -> str | None:
+    """The quadrant a food came from: ``NW``, ``NE``, ``SW`` or ``SE`` (x < width/2 is west)."""
+    if x is None or y is None:
+        return None
+    return ("N" if 2 * y >= height else "S") + ("W" if 2 * x < width else "E")
+
 
 STEPS_SCHEMA = pa.schema(
     [
@@ -77,7 +111,7 @@ STEPS_SCHEMA = pa.schema(
 )
 
 _ROW_GROUP = 256 * 1024
-_MANIFEST_VERSION = 1
+_MANIFEST_VERSION = 2
 
 
 @dataclass
@@ -129,6 +163,7 @@ class _Plan:
 @dataclass
 class _Part:
     episodes: dict[str, list]
+    deliveries: dict[str, list]
     trials: list[int]
     invalid: list[tuple[Path, str]]
     rows: int
@@ -162,7 +197,8 @@ def _plan(arm: str, arm_dir: Path, tables_dir: Path) -> _Plan | ArmExport:
 def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
     """Read ``files`` and write their step rows to ``steps_path``; return their episode rows."""
     ep_cols: dict[str, list] = {name: [] for name in EPISODES_SCHEMA.names}
-    part = _Part(episodes=ep_cols, trials=[], invalid=[], rows=0)
+    dl_cols: dict[str, list] = {name: [] for name in DELIVERIES_SCHEMA.names}
+    part = _Part(episodes=ep_cols, deliveries=dl_cols, trials=[], invalid=[], rows=0)
     buffer = _StepBuffer()
     tmp = steps_path.with_name(steps_path.name + ".tmp")
     with paused_gc():
@@ -173,11 +209,26 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
                 try:
                     ep = read_episode(path)
                     steps = ep.steps()
+                    events = ep.decode_all("/events") if info_has_personalities(steps) else []
                 except EpisodeError as exc:
                     part.invalid.append((path, exc.detail))
                     continue
                 info, summary = ep.info, ep.summary
                 assert summary is not None
+                personality = {a.id: a.personality for a in steps[0].agents} if steps else {}
+                if events:
+                    width, height = _map_size(ep)
+                    for e in events:
+                        if type(e) is DeliveryEvent:
+                            dl_cols["episode_id"].append(info.episode_id)
+                            dl_cols["trial"].append(info.trial)
+                            dl_cols["step"].append(e.step)
+                            dl_cols["agent"].append(e.agent)
+                            dl_cols["personality"].append(personality.get(e.agent))
+                            dl_cols["food_x"].append(e.food_x)
+                            dl_cols["food_y"].append(e.food_y)
+                            dl_cols["food_heading"].append(e.food_heading)
+                            dl_cols["cluster"].append(food_cluster(e.food_x, e.food_y, width, height))
                 for a in summary.agents:
                     ep_cols["episode_id"].append(info.episode_id)
                     ep_cols["study"].append(info.study)
@@ -196,6 +247,7 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
                     ep_cols["seed_entropy"].append(info.seed_entropy)
                     ep_cols["file"].append(path.name)
                     ep_cols["file_size"].append(size)
+                    ep_cols["personality"].append(personality.get(a.id))
                 buffer.add(info.episode_id, info.trial, steps)
                 part.trials.append(info.trial)
                 if len(buffer) >= _ROW_GROUP:
@@ -205,6 +257,16 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
             writer.close()
     os.replace(tmp, steps_path)
     return part
+
+
+def info_has_personalities(steps: list) -> bool:
+    """Swarm episodes (agents with a personality) also feed the deliveries table."""
+    return bool(steps) and steps[0].agents[0].personality is not None
+
+
+def _map_size(ep) -> tuple[int, int]:
+    rows = [r for r in ep.map_text().splitlines() if r.strip() and not r.startswith(";")]
+    return (len(rows[0]) if rows else 0), len(rows)
 
 
 def _slices(plan: _Plan) -> list[tuple[list[tuple[str, int, int]], Path]]:
@@ -222,6 +284,12 @@ def _finish(plan: _Plan, parts: list[_Part]) -> ArmExport:
     tmp = episodes_dir / "part-0.parquet.tmp"
     pq.write_table(pa.table(columns, schema=EPISODES_SCHEMA), tmp, compression="zstd")
     os.replace(tmp, episodes_dir / "part-0.parquet")
+    deliveries_dir = plan.tables / "deliveries" / f"arm={plan.arm}"
+    deliveries_dir.mkdir(parents=True, exist_ok=True)
+    delivered = {name: [v for p in parts for v in p.deliveries[name]] for name in DELIVERIES_SCHEMA.names}
+    tmp = deliveries_dir / "part-0.parquet.tmp"
+    pq.write_table(pa.table(delivered, schema=DELIVERIES_SCHEMA), tmp, compression="zstd")
+    os.replace(tmp, deliveries_dir / "part-0.parquet")
     result.trials = [t for p in parts for t in p.trials]
     result.episodes = len(result.trials)
     result.invalid = [i for p in parts for i in p.invalid]

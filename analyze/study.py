@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from record.scenario import SwarmScenario
 from record.study import Study
 from record.version import CODE_VERSION
 
@@ -29,6 +30,7 @@ from .errors import NoEpisodesError
 from .export import ArmExport, export_arms
 from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
 from .plots import box_plot, ecdf_plot, shared_xlim
+from .specialization import specialization_table, write_specialization
 from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics, arm_statistics, trial_values
 
 __all__ = ["StudyAnalysis", "analyze_study"]
@@ -95,12 +97,12 @@ def analyze_study(
         for g in (comp.baseline, *comp.methods)
         for c in study.column_labels
     }
-    empty = sorted(n for n in needed if result.arms[n].episodes == 0)
-    if empty:
+    if all(result.arms[n].episodes == 0 for n in needed):
         raise NoEpisodesError(
-            f"study {study.name}: no complete episode for arm(s) {', '.join(empty)} under {episodes_dir}; "
+            f"study {study.name}: no complete episode for any arm under {episodes_dir}; "
             f"run `groundhog record {study.path}` first"
         )
+    # Arms without episodes are reported as missing; their table cells stay empty.
     frames = [
         pl.read_parquet(tables / "episodes" / f"arm={a.name}" / "part-0.parquet").with_columns(
             pl.lit(a.name).alias("arm")
@@ -122,8 +124,10 @@ def analyze_study(
                 title = f"{comp.name}: {title}"
             comparison_titles.append((key, title))
             for column in study.column_labels:
-                base = result.statistics[study.arm_for(comp.baseline, column).name]
-                meth = result.statistics[study.arm_for(method, column).name]
+                base = result.statistics.get(study.arm_for(comp.baseline, column).name)
+                meth = result.statistics.get(study.arm_for(method, column).name)
+                if base is None or meth is None:
+                    continue
                 for stat in STATISTICS:
                     b, m = base.values[stat], meth.values[stat]
                     result.percent_change.append(PercentChangeRow(key, column, stat, b, m, percent_change(m, b)))
@@ -144,6 +148,14 @@ def analyze_study(
 
     if figures:
         result.files += _figures(study, result, samples, reports / "figures")
+    diverse = [
+        a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
+    ]
+    if diverse:
+        rows = specialization_table(tables, diverse)
+        if rows:
+            labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}
+            result.files += write_specialization(rows, labels=labels, reports=reports)
     result.seconds = time.perf_counter() - started
     summary = reports / "summary.json"
     summary.write_text(json.dumps(_summary(study, result), indent=2) + "\n", encoding="utf-8")
@@ -247,6 +259,8 @@ def _figures(study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray]
             for g in groups_in_comparisons
             if study.arm_for(g, col).name in samples
         ]
+        if not series:
+            continue
         files += ecdf_plot(series, title=clabel, xlim=xlim, path_stem=fig_dir / f"ecdf_column-{col}")
         files += box_plot(series, title=clabel, xlim=xlim, path_stem=fig_dir / f"box_column-{col}")
     return files

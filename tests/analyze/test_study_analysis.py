@@ -100,7 +100,7 @@ def test_invalid_episode_is_listed_not_counted(analysed, fsm_vs_mdp):
 
 
 def test_missing_arm_is_an_error(tmp_path, fsm_vs_mdp):
-    with pytest.raises(NoEpisodesError, match="no complete episode for arm"):
+    with pytest.raises(NoEpisodesError, match="no complete episode for any arm"):
         analyze_study(fsm_vs_mdp, out=tmp_path)
 
 
