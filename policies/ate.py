@@ -170,6 +170,8 @@ class ATESearch:
         self._xs, self._ys = xs, ys  # [x, y] grids, flattened x-major like the original
         self._dist_cache: dict[tuple[int, int], np.ndarray] = {}
         self._factor_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._div_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._g_cache: dict[tuple, np.ndarray] = {}
         self._rng: np.random.Generator | None = None
         self.reset_state()
 
@@ -265,8 +267,12 @@ class ATESearch:
                     out.append(cell)
         return out
 
-    def _weights(self, obs: SwarmObservation) -> tuple[np.ndarray, np.ndarray]:
-        """The θ_G map g and the search weight w = g / d_robot, un-normalised."""
+    def _theta_g(self) -> np.ndarray:
+        """The θ_G map g, un-normalised; it depends only on the memories, so it is cached."""
+        key = (self.memory, tuple(self.heard.values()) if self.use_local_influence else None)
+        g = self._g_cache.get(key)
+        if g is not None:
+            return g
         k = self.knowledge
         g = np.full((k.width, k.height), 1.0 / (k.width * k.height))
         memories = [self.memory]
@@ -277,9 +283,23 @@ class ATESearch:
                 g = g / self._factor(m.last_success_x, m.last_success_y)
             if m.last_failure_x > 0 and m.last_failure_y > 0:
                 g = np.maximum(g * self._factor(m.last_failure_x, m.last_failure_y), 1e-6)
-        d_r = self._dist(obs.x, obs.y)
-        w = np.where(d_r > 0, g / np.where(d_r > 0, d_r, 1.0), g)
-        return g, w
+        if len(self._g_cache) > 512:
+            self._g_cache.clear()
+        self._g_cache[key] = g
+        return g
+
+    def _weights(self, obs: SwarmObservation) -> tuple[np.ndarray, np.ndarray]:
+        """The θ_G map g and the search weight w = g / d_robot (g where d_robot = 0), un-normalised."""
+        g = self._theta_g()
+        return g, g / self._divisor(obs.x, obs.y)
+
+    def _divisor(self, x: int, y: int) -> np.ndarray:
+        d = self._div_cache.get((x, y))
+        if d is None:
+            d = self._dist(x, y).copy()
+            d[d == 0] = 1.0
+            self._div_cache[(x, y)] = d
+        return d
 
     def _search(self, obs: SwarmObservation, notes: list) -> int | None:
         k = self.knowledge

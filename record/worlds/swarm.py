@@ -34,7 +34,7 @@ Rules (the simulator at HEAD unless an option says otherwise):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import MutableMapping, Sequence
 
 import numpy as np
 
@@ -70,6 +70,58 @@ def heading_after_change(heading: int, rule: str = "plus2") -> int:
         return h - 8 if h > 8 else h
     h = heading + 4
     return 1 if h > 8 else h
+
+
+class CellGrid(MutableMapping):
+    """A mapping cell → non-negative int kept, bit-packed, in a padded numpy grid shared by layers.
+
+    The world's food (cell → heading), occupancy (cell → robot id) and static cells (home,
+    obstacle, outside the map) share one ``int32`` grid, so the perception window is one slice of
+    one array rather than (2r+1)² dictionary look-ups. A layer stores ``value + offset`` in the
+    bits ``shift .. shift + bits``; 0 there means empty.
+    """
+
+    def __init__(self, array: np.ndarray, pad: int, *, shift: int, bits: int, offset: int = 0) -> None:
+        self.array = array
+        self.pad = pad
+        self.shift = shift
+        self.offset = offset
+        self._mask = ((1 << bits) - 1) << shift
+        self._limit = (1 << bits) - 1 - offset
+        self._cells: dict[tuple[int, int], int] = {}
+
+    def __getitem__(self, cell: tuple[int, int]) -> int:
+        return self._cells[cell]
+
+    def __setitem__(self, cell: tuple[int, int], value: int) -> None:
+        if not 0 <= value <= self._limit:
+            raise ValueError(f"value {value} does not fit the grid layer (0..{self._limit})")
+        self._cells[cell] = value
+        i, j = cell[0] + self.pad, cell[1] + self.pad
+        self.array[i, j] = (int(self.array[i, j]) & ~self._mask) | ((value + self.offset) << self.shift)
+
+    def __delitem__(self, cell: tuple[int, int]) -> None:
+        del self._cells[cell]
+        i, j = cell[0] + self.pad, cell[1] + self.pad
+        self.array[i, j] = int(self.array[i, j]) & ~self._mask
+
+    def __contains__(self, cell: object) -> bool:
+        return cell in self._cells
+
+    def get(self, cell, default=None):  # type: ignore[override]
+        return self._cells.get(cell, default)
+
+    def __iter__(self):
+        return iter(self._cells)
+
+    def __len__(self) -> int:
+        return len(self._cells)
+
+
+# Bit layout of the shared cell grid.
+_FOOD_SHIFT, _FOOD_BITS = 0, 4
+_HOME, _OBSTACLE, _OUTSIDE = 1 << 4, 1 << 5, 1 << 6
+_ROBOT_SHIFT, _ROBOT_BITS = 8, 16
 
 
 class _Robot:
@@ -139,12 +191,25 @@ class SwarmWorld:
         self._home_ys = frozenset(c[1] for c in grid.home)
         self.obstacles = frozenset(grid.obstacles)
         self.original_food = {(x, y): h for x, y, h in grid.food}
-        self.food: dict[tuple[int, int], int] = dict(self.original_food)
+        pad = max(2, perception_range)
+        self._pad = pad
+        cells = np.full((self.width + 2 * pad, self.height + 2 * pad), _OUTSIDE, dtype=np.int32)
+        cells[pad : pad + self.width, pad : pad + self.height] = 0
+        for x, y in self.home:
+            cells[x + pad, y + pad] |= _HOME
+        for x, y in self.obstacles:
+            cells[x + pad, y + pad] |= _OBSTACLE
+        self._cells = cells
+        self.food = CellGrid(cells, pad, shift=_FOOD_SHIFT, bits=_FOOD_BITS)
+        for cell, h in self.original_food.items():
+            self.food[cell] = h
         self.robots = [
             _Robot(x, y, battery_size - 1, h, p)
             for (x, y), h, p in zip(grid.robots, headings, personalities, strict=True)
         ]
-        self.occupied: dict[tuple[int, int], int] = {(r.x, r.y): i for i, r in enumerate(self.robots)}
+        self.occupied = CellGrid(cells, pad, shift=_ROBOT_SHIFT, bits=_ROBOT_BITS, offset=1)
+        for i, r in enumerate(self.robots):
+            self.occupied[(r.x, r.y)] = i
         self.delivered = 0
         #: Replayed agents (Groundhog Day): (cell, perceived state); never obstacles, never moved here.
         self.virtual: list[tuple[tuple[int, int], PerceivedRobot]] = []
@@ -162,44 +227,46 @@ class SwarmWorld:
 
     def submap(self, qx: int, qy: int, radius: int, query: int = -1) -> tuple[Entry, ...]:
         """The perception entries around (qx, qy) (§2.6); ``query`` is the perceiving robot."""
+        p = self._pad
+        if radius > p:
+            raise ValueError(f"perception radius {radius} exceeds the world's padding {p}")
+        window = self._cells[qx + p - radius : qx + p + radius + 1, qy + p - radius : qy + p + radius + 1]
+        side = 2 * radius + 1
+        codes = window.ravel().tolist()
+        nonempty = np.flatnonzero(window).tolist()
+        virtual: dict[tuple[int, int], list[PerceivedRobot]] = {}
+        if self.virtual:
+            for cell, agent in self.virtual:
+                dx, dy = cell[0] - qx, cell[1] - qy
+                if (dx or dy) and abs(dx) <= radius and abs(dy) <= radius:
+                    virtual.setdefault((dx, dy), []).append(agent)
+            nonempty = sorted(set(nonempty) | {(dx + radius) * side + dy + radius for dx, dy in virtual})
         entries: list[Entry] = []
         append = entries.append
-        food, home, obstacles, occupied = self.food, self.home, self.obstacles, self.occupied
         omit = self.out_of_map == "omit"
-        virtual: dict[tuple[int, int], list[PerceivedRobot]] = {}
-        for cell, agent in self.virtual:
-            virtual.setdefault(cell, []).append(agent)
-        for dx in range(-radius, radius + 1):
-            x = qx + dx
-            for dy in range(-radius, radius + 1):
-                y = qy + dy
-                if not (0 <= x < self.width and 0 <= y < self.height):
-                    if not omit:
-                        append(Entry(dx, dy, EntryKind.OBSTACLE))
-                    continue
-                cell = (x, y)
-                h = food.get(cell)
-                if h is not None:
-                    append(Entry(dx, dy, EntryKind.FOOD, h))
-                if cell in home:
-                    append(Entry(dx, dy, EntryKind.HOME))
-                if cell in obstacles:
+        for k in nonempty:
+            dx, dy = k // side - radius, k % side - radius
+            code = codes[k]
+            if code & _OUTSIDE:
+                if not omit:
                     append(Entry(dx, dy, EntryKind.OBSTACLE))
-                other = occupied.get(cell)
-                if other is not None and other != query:
-                    o = self.robots[other]
-                    append(
-                        Entry(
-                            dx,
-                            dy,
-                            EntryKind.ROBOT,
-                            PerceivedRobot(other, o.personality, o.has_food, o.battery, o.memory, False),
-                        )
-                    )
-                    append(Entry(dx, dy, EntryKind.OBSTACLE))
-                if virtual and cell in virtual and (dx or dy):
-                    for agent in virtual[cell]:
-                        append(Entry(dx, dy, EntryKind.ROBOT, agent))
+                continue
+            h = code & 15
+            if h:
+                append(Entry(dx, dy, EntryKind.FOOD, h))
+            if code & _HOME:
+                append(Entry(dx, dy, EntryKind.HOME))
+            if code & _OBSTACLE:
+                append(Entry(dx, dy, EntryKind.OBSTACLE))
+            other = (code >> _ROBOT_SHIFT) - 1
+            if other >= 0 and other != query:
+                o = self.robots[other]
+                seen = PerceivedRobot(other, o.personality, o.has_food, o.battery, o.memory, False)
+                append(Entry(dx, dy, EntryKind.ROBOT, seen))
+                append(Entry(dx, dy, EntryKind.OBSTACLE))
+            if virtual:
+                for agent in virtual.get((dx, dy), ()):
+                    append(Entry(dx, dy, EntryKind.ROBOT, agent))
         return tuple(entries)
 
     # -- dynamics -------------------------------------------------------------------------------------
