@@ -24,6 +24,8 @@ __all__ = ["run_benchmarks"]
 
 ORIGINAL_VI_SECONDS = 9 * 60  # "the original took about 9 minutes" per model
 ORIGINAL_AGENT_STEPS = 3_900  # original single-robot simulator, no recording
+ORIGINAL_SWARM_AGENT_STEPS = 390  # original swarm simulator: 6.2 s per 8-agent, 300-step trial
+TARGET_SWARM_AGENT_STEPS = 100_000
 TARGET_AGENT_STEPS = 50_000  # per core, recording included
 TARGET_ROWS = 300_000  # MCAP → Parquet agent-rows/s
 
@@ -137,6 +139,40 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Pat
     return dirs
 
 
+def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
+    from record.resources import resolve_study
+    from record.runner import record_study
+    from record.study import load_study
+
+    print(f"\n## Swarm trial throughput, recording included ({trials} trials of 300 steps per measurement)")
+    cases = [("swarm-both-ambiguities", "ate-b", "AT&E, 8 agents, map b"),
+             ("swarm-both-ambiguities", "baseline-b", "baseline, 8 agents, map b"),
+             ("swarm-agent-count", "ate-n12", "AT&E, 12 agents, map b")]  # fmt: skip
+    n_workers = workers or os.cpu_count() or 1
+    for study_name, arm, label in cases:
+        study = load_study(resolve_study(study_name))
+        agents = len(study.arm(arm).grid.robots)
+        for procs in sorted({1, n_workers}):
+            runs = []
+            for _ in range(repeat):
+                tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
+                t0 = time.perf_counter()
+                record_study(study, out=tmp, trials=trials, arms=[arm], workers=procs, progress=False)
+                runs.append(time.perf_counter() - t0)
+                shutil.rmtree(tmp)
+            t = statistics.median(runs)
+            rate = trials * 300 * agents / t
+            per_core = rate / procs
+            print(
+                f"  {label:26s} {procs} process{'es' if procs > 1 else '  '}: {rate:9,.0f} agent-steps/s"
+                f"  ({t / trials * 1e3:6.1f} ms/trial)   ×{per_core / ORIGINAL_SWARM_AGENT_STEPS:,.0f} the original's "
+                f"{ORIGINAL_SWARM_AGENT_STEPS}/s per core (quoted)   target {TARGET_SWARM_AGENT_STEPS:,}/core: "
+                f"{'met' if per_core >= TARGET_SWARM_AGENT_STEPS else 'NOT met'}"
+            )
+    own, children = _peak_rss_mb()
+    print(f"  peak RSS: runner {own:,.0f} MB, largest worker {children:,.0f} MB")
+
+
 def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> None:
     from analyze.export import export_arm, export_arms
 
@@ -185,8 +221,8 @@ def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> Non
 
 
 def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None) -> None:
-    """Run the selected benchmarks (``vi``, ``record``, ``export`` or ``all``) and print the figures."""
-    chosen = {"vi", "record", "export"} if "all" in what else set(what)
+    """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm`` or ``all``); print the figures."""
+    chosen = {"vi", "record", "export", "swarm"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
     if "vi" in chosen:
@@ -196,5 +232,7 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
         dirs = bench_record(trials, repeat, workers)
     if "export" in chosen:
         bench_export(dirs, repeat, workers)
+    if "swarm" in chosen:
+        bench_swarm(max(4, trials // 25), repeat, workers)
     for d in dirs.values():
         shutil.rmtree(d.parents[2], ignore_errors=True)

@@ -1,0 +1,38 @@
+"""Every bundled study records (one trial per arm), validates and analyses."""
+
+from __future__ import annotations
+
+import pytest
+
+from analyze.study import analyze_study
+from record.reader import check_episode
+from record.runner import record_study
+from record.study import load_study
+from tests.conftest import STUDIES
+
+SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if not p.stem.startswith("single-"))
+
+
+def test_every_table_of_the_swarm_chapters_has_a_study():
+    reproduces = {load_study(STUDIES / f"{name}.toml").reproduces for name in SWARM_STUDIES}
+    assert reproduces == {
+        "Table 4.14.3", "Table 4.14.5", "Table 4.14.6", "Figure 4.14.9", "Table 4.14.7", "Table 4.14.8",
+        "Table 4.14.9", "Table 4.16.1", "Table 4.16.2", "Table 4.16.3", "Table 4.16.4",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("name", SWARM_STUDIES)
+def test_study_records_validates_and_analyses(tmp_path, name):
+    study = load_study(STUDIES / f"{name}.toml")
+    for arm in study.arms:
+        assert arm.scenario.steps == 300 and arm.scenario.battery_size == 50
+    short = [a.name for a in study.arms]
+    report = record_study(study, out=tmp_path, trials=1, arms=short, workers=1, progress=False)
+    assert report.recorded == len(study.arms)
+    for f in (tmp_path / name / "episodes").rglob("*.mcap"):
+        ep = check_episode(f)
+        assert ep.info.world == "foraging-swarm" and ep.summary.steps_run == 300
+    result = analyze_study(study, out=tmp_path, trials=1, figures=False)
+    assert (result.reports / "percent_change.csv").exists()
+    if name.startswith("diverse"):
+        assert (result.reports / "specialization.csv").exists()
