@@ -23,6 +23,7 @@ from pathlib import Path
 from analyze.errors import AnalyzeError
 from record.errors import RecordError
 from record.version import __version__
+from replay.errors import ReplayError
 
 __all__ = ["main"]
 
@@ -87,6 +88,21 @@ def _parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
 
+    p = sub.add_parser("replay", help="pictures and animations of an episode")
+    rsub = p.add_subparsers(dest="replay_command", required=True, metavar="VERB")
+    r = rsub.add_parser(
+        "render",
+        help="draw an episode (PNG: one step; GIF or MP4: the whole trial)",
+        description="Draw an episode in the dissertation's colours: real robots red/blue/purple by heading (grey "
+        "when dead), virtual ones light, food green by heading, home and obstacles black.",
+    )
+    r.add_argument("episode", type=Path, help="an episode file (.mcap)")
+    r.add_argument("--out", type=Path, required=True, help="output file: .png, .gif or .mp4 (mp4 needs ffmpeg)")
+    r.add_argument("--step", type=int, help="the step to draw for .png (default: the last)")
+    r.add_argument("--fps", type=float, default=8.0, help="frames per second of an animation (default: 8)")
+    r.add_argument("--every", type=int, default=1, help="draw every N-th step of an animation (default: 1)")
+    r.add_argument("--scale", type=int, default=16, help="pixels per cell in a GIF (default: 16)")
+
     p = sub.add_parser("studies", help="list the bundled studies")
 
     p = sub.add_parser(
@@ -121,6 +137,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _analyze(args)
         if args.command == "datasets":
             return _validate(args)
+        if args.command == "replay":
+            from replay.render import render_episode
+
+            out = render_episode(args.episode, args.out, step=args.step, scale=args.scale, fps=args.fps,
+                                 every=args.every)  # fmt: skip
+            print(f"wrote {out}")
+            return 0
         if args.command == "studies":
             return _studies()
         if args.command == "demo":
@@ -134,13 +157,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             unknown = sorted(set(args.what) - {"vi", "record", "export", "swarm", "all"})
             if unknown:
                 print(
-                    f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected vi, record, export, swarm or all",
+                    f"groundhog: error: unknown benchmark {', '.join(unknown)}; "
+                    "expected vi, record, export, swarm or all",
                     file=sys.stderr,
                 )
                 return 2
             run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers)
             return 0
-    except (RecordError, AnalyzeError) as exc:
+    except (RecordError, AnalyzeError, ReplayError) as exc:
         print(f"groundhog: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

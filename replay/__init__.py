@@ -1,7 +1,8 @@
-"""Replay of recorded episodes: playback and Groundhog Day virtual agents.
-
-Reading an episode is :func:`record.reader.read_episode`; playback at a rate and the virtual
-swarm engine are built on it (see the project's issue tracker for their status).
+"""Replay of recorded episodes: pictures and animations of an episode (and, to come, playback at a
+rate and Groundhog Day virtual agents).
 """
 
-__all__: list[str] = []
+from .errors import ReplayError
+from .render import episode_frames, frame_colors, render_episode
+
+__all__ = ["ReplayError", "episode_frames", "frame_colors", "render_episode"]

@@ -1,0 +1,52 @@
+"""``groundhog replay render`` draws episodes in the dissertation's colours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from groundhog.cli import main
+from record.runner import record_study
+from record.study import load_study
+from replay.errors import ReplayError
+from replay.render import episode_frames, render_episode
+from tests.conftest import STUDIES
+
+
+@pytest.fixture(scope="module")
+def swarm_episode(tmp_path_factory):
+    out = tmp_path_factory.mktemp("render")
+    study = load_study(STUDIES / "diverse-swarm-map-d.toml")
+    record_study(study, out=out, trials=1, arms=["ate-d"], workers=1, progress=False)
+    return out / "diverse-swarm-map-d" / "episodes" / "ate-d" / "trial-000000.mcap"
+
+
+def test_frames_show_robots_food_and_home(swarm_episode):
+    episode_id, frames = episode_frames(swarm_episode)
+    assert episode_id.endswith("ate-d/000000") and len(frames) == 300
+    first = frames[0]
+    assert first.shape == (25, 25, 3)
+    # robot 0 (personality 16, heading E) starts at (13, 14): red; robot 6 (heading N) at (13, 10): blue
+    assert tuple(first[24 - 14, 13]) == (1.0, 0.0, 0.0)
+    assert tuple(first[24 - 10, 13]) == (0.0, 0.0, 1.0)
+    assert tuple(first[24 - 12, 12]) == (0.0, 0.0, 0.0)  # home
+    assert tuple(first[24 - 20, 4]) == (0.0, 1.0, 0.0)  # NW food, heading E: bright green
+    assert tuple(first[24 - 4, 20]) == (0.0, 0.4, 0.0)  # SE food, heading S: dark green
+    greens = [np.sum((f[:, :, 1] > 0) & (f[:, :, 0] == 0) & (f[:, :, 2] == 0)) for f in frames]
+    assert greens[-1] < greens[0]  # food gets collected
+
+
+def test_png_and_gif(tmp_path, swarm_episode, capsys):
+    assert main(["replay", "render", str(swarm_episode), "--out", str(tmp_path / "s.png"), "--step", "10"]) == 0
+    assert Image.open(tmp_path / "s.png").size[0] > 300
+    render_episode(swarm_episode, tmp_path / "a.gif", every=50, scale=4)
+    gif = Image.open(tmp_path / "a.gif")
+    assert gif.n_frames == 6 and gif.size == (100, 100)
+
+
+def test_bad_requests_are_clear(tmp_path, swarm_episode):
+    with pytest.raises(ReplayError, match="must end in .png, .gif or .mp4"):
+        render_episode(swarm_episode, tmp_path / "x.jpg")
+    with pytest.raises(ReplayError, match=r"step 999 is outside 0\.\.299"):
+        render_episode(swarm_episode, tmp_path / "x.png", step=999)
