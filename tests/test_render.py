@@ -46,7 +46,7 @@ def test_png_and_gif(tmp_path, swarm_episode, capsys):
 
 
 def test_bad_requests_are_clear(tmp_path, swarm_episode):
-    with pytest.raises(ReplayError, match="must end in .png, .gif or .mp4"):
+    with pytest.raises(ReplayError, match=r"must end in \.png, \.gif or \.mp4"):
         render_episode(swarm_episode, tmp_path / "x.jpg")
     with pytest.raises(ReplayError, match=r"step 999 is outside 0\.\.299"):
         render_episode(swarm_episode, tmp_path / "x.png", step=999)
