@@ -61,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--shard", metavar="i/N", help="record only the trials with trial %% N == i (for job arrays)")
     p.add_argument("--force", action="store_true", help="overwrite episodes recorded with another seed or scenario")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="also record foxglove.Grid and foxglove.SceneUpdate topics (open the episode in Foxglove)",
+    )
 
     p = sub.add_parser(
         "analyze",
@@ -194,6 +199,7 @@ def _record(args: argparse.Namespace) -> int:
         shard=parse_shard(args.shard) if args.shard else None,
         progress=not args.no_progress,
         force=args.force,
+        foxglove=args.foxglove,
     )
     line = (
         f"{report.study}: {report.recorded} recorded, {report.skipped} already present"

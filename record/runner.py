@@ -148,6 +148,7 @@ def record_study(
     progress: bool = True,
     cache_dir: Path | None = None,
     force: bool = False,
+    foxglove: bool = False,
 ) -> RecordReport:
     """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
 
@@ -162,6 +163,8 @@ def record_study(
         progress: show a progress bar on stderr.
         cache_dir: solved-policy cache (default ``$GROUNDHOG_CACHE`` or ``~/.cache/groundhog``).
         force: overwrite valid episodes recorded with another seed or scenario.
+        foxglove: also write the ``/foxglove/grid`` and ``/foxglove/scene`` topics (episodes already
+            present are kept as they are).
 
     Raises:
         RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
@@ -178,7 +181,7 @@ def record_study(
     episodes = sdir / "episodes"
     report = RecordReport(study=study.name, out=sdir, arms=[a.name for a in selected])
     cache = PolicyCache(cache_dir)
-    contexts = {a.name: TrialContext(study.name, a, root_seed) for a in selected}
+    contexts = {a.name: TrialContext(study.name, a, root_seed, foxglove) for a in selected}
 
     todo: dict[str, list[int]] = {}
     foreign: list[Path] = []

@@ -234,8 +234,24 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/ate": ("groundhog.foraging.ATE/1", ATERecord),
 }
 
+# Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).
+from .foxglove import FoxgloveGrid, FoxgloveSceneUpdate  # noqa: E402
+
+TOPICS["/foxglove/grid"] = ("foxglove.Grid", FoxgloveGrid)
+TOPICS["/foxglove/scene"] = ("foxglove.SceneUpdate", FoxgloveSceneUpdate)
+
 #: Schema name → message type.
 SCHEMAS: dict[str, Any] = {name: typ for name, typ in TOPICS.values()}
+
+
+def _foxglove_schema(name: str) -> bytes:
+    from .resources import data_dir
+
+    return (data_dir() / "foxglove" / f"{name}.json").read_bytes()
+
+
+#: Schemas embedded as they are rather than generated from the declared type.
+FOREIGN_SCHEMAS = ("foxglove.Grid", "foxglove.SceneUpdate")
 
 MessageType = Step | Event | ArbitrationMsg | Interaction | ATERecord
 
@@ -246,7 +262,10 @@ def schema_name(topic: str) -> str:
 
 
 def json_schema(typ: Any, *, title: str | None = None) -> bytes:
-    """The JSON Schema (draft 2020-12) of a message type, as canonical UTF-8 JSON bytes."""
+    """The JSON Schema embedded for a message type: generated from the declaration (draft 2020-12,
+    canonical UTF-8 JSON), or Foxglove's own schema text for the Foxglove topics."""
+    if title in FOREIGN_SCHEMAS:
+        return _foxglove_schema(title)
     key = (typ, title)
     cached = _SCHEMA_CACHE.get(key)
     if cached is None:

@@ -14,6 +14,7 @@ from policies.ate import ApproachMPM, ApproachSampled, GoalSampled, Heard, Searc
 
 from . import schema as S
 from .agents import build_policy, policy_name, swarm_policies
+from .foxglove import grid_message, scene_message
 from .policy_cache import PolicyCache
 from .scenario import FullMapScenario, SwarmScenario
 from .schema import EPISODE_FORMAT, AgentStep, ArbitrationMsg, EpisodeInfo, Step
@@ -35,6 +36,7 @@ class TrialContext:
     study: str
     arm: Arm
     root_seed: int
+    foxglove: bool = False
 
 
 def episode_id(study: str, arm: str, trial: int) -> str:
@@ -83,15 +85,29 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
     }
     world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index, trial, len(arm.grid.robots))
     with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments) as writer:
+        viz = _Foxglove(writer, arm.grid) if ctx.foxglove else None
         if isinstance(arm.scenario, SwarmScenario):
-            summary = _run_swarm(arm, arm.scenario, writer, world_rng, agent_rngs, cache)
+            summary = _run_swarm(arm, arm.scenario, writer, world_rng, agent_rngs, cache, viz)
         else:
-            summary = _run_fullmap(arm, arm.scenario, writer, world_rng, agent_rngs, cache)
+            summary = _run_fullmap(arm, arm.scenario, writer, world_rng, agent_rngs, cache, viz)
         return writer.finish(summary, defer_commit=defer_commit)
 
 
+class _Foxglove:
+    """Writes the optional Foxglove topics of a step (the state at its start)."""
+
+    def __init__(self, writer: EpisodeWriter, grid) -> None:
+        self.writer = writer
+        self.grid = grid
+
+    def step(self, t: int, food: dict, agents: list[AgentStep]) -> None:
+        g = self.grid
+        self.writer.write("/foxglove/grid", grid_message(t, g.width, g.height, g.home, g.obstacles, food), t)
+        self.writer.write("/foxglove/scene", scene_message(t, agents), t)
+
+
 def _run_fullmap(
-    arm: Arm, sc: FullMapScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache
+    arm: Arm, sc: FullMapScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache, viz: _Foxglove | None
 ) -> S.EpisodeSummary:
     grid = arm.grid
     n = len(grid.robots)
@@ -118,6 +134,11 @@ def _run_fullmap(
     for t in range(sc.steps):
         agents = []
         events: list[object] = []
+        food_at_start = (
+            {c: h for k, (c, h) in enumerate(zip(world.food_cells, world.food_headings, strict=True))
+             if (world.food_mask >> k) & 1}
+            if viz is not None else None
+        )  # fmt: skip
         for i in range(n):
             r = robots[i]
             x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
@@ -154,6 +175,8 @@ def _run_fullmap(
                 )
         for e in events:
             writer.write("/events", e, t)
+        if viz is not None:
+            viz.step(t, food_at_start, agents)
         step = Step(step=t, agents=agents)
         writer.write("/step", step, t)
         writer.end_step()
@@ -189,7 +212,9 @@ def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:
     raise TypeError(f"unknown policy note {type(note).__name__}")
 
 
-def _run_swarm(arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache) -> S.EpisodeSummary:
+def _run_swarm(
+    arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache, viz: _Foxglove | None
+) -> S.EpisodeSummary:
     grid = arm.grid
     personalities = sc.personalities
     n = len(personalities)
@@ -218,6 +243,7 @@ def _run_swarm(arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, ag
         agents = []
         events: list[object] = []
         notes: list[tuple[str, object]] = []
+        food_at_start = dict(world.food.items()) if viz is not None else None
         for i in range(n):
             r = robots[i]
             if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
@@ -253,6 +279,8 @@ def _run_swarm(arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, ag
             writer.write(topic, msg, t)
         for e in events:
             writer.write("/events", e, t)
+        if viz is not None:
+            viz.step(t, food_at_start, agents)
         step = Step(step=t, agents=agents)
         writer.write("/step", step, t)
         writer.end_step()

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from record.maps import parse_map
+from record.palette import BLACK, food_color, robot_color
 from record.reader import read_episode
 from record.schema import FoodPushedEvent, GrabEvent
 
@@ -25,33 +26,18 @@ from .errors import ReplayError
 
 __all__ = ["episode_frames", "frame_colors", "render_episode"]
 
-_WHITE = (1.0, 1.0, 1.0)
-_BLACK = (0.0, 0.0, 0.0)
-_ROBOT = {1: (1.0, 0.0, 0.0), 0: (1.0, 0.0, 0.0), 3: (0.0, 0.0, 1.0), 5: (0.5, 0.0, 0.5)}
-_ROBOT_LIGHT = {1: (1.0, 0.6, 0.6), 0: (1.0, 0.6, 0.6), 3: (0.6, 0.6, 1.0), 5: (0.8, 0.6, 0.8)}
-_OTHER, _OTHER_LIGHT = (1.0, 0.5, 0.0), (1.0, 0.8, 0.6)
-_DEAD, _DEAD_LIGHT = (0.25, 0.25, 0.25), (0.8, 0.8, 0.8)
-_FOOD = {1: (0.0, 1.0, 0.0), 3: (0.0, 0.8, 0.0), 5: (0.0, 0.6, 0.0), 7: (0.0, 0.4, 0.0)}
-_FOOD_OTHER = (0.0, 0.7, 0.0)
-
 
 def frame_colors(width: int, height: int, home, obstacles, food: dict, agents) -> np.ndarray:
     """An RGB image (rows top to bottom = y from height−1 to 0) of one state."""
     img = np.ones((height, width, 3))
     for x, y in home:
-        img[height - 1 - y, x] = _BLACK
+        img[height - 1 - y, x] = BLACK
     for (x, y), h in food.items():
-        img[height - 1 - y, x] = _FOOD.get(h, _FOOD_OTHER)
+        img[height - 1 - y, x] = food_color(h)
     for x, y in obstacles:
-        img[height - 1 - y, x] = _BLACK
+        img[height - 1 - y, x] = BLACK
     for a in agents:
-        if a.battery == 0:
-            color = _DEAD_LIGHT if a.virtual else _DEAD
-        elif a.virtual:
-            color = _ROBOT_LIGHT.get(a.heading, _OTHER_LIGHT)
-        else:
-            color = _ROBOT.get(a.heading, _OTHER)
-        img[height - 1 - a.y, a.x] = color
+        img[height - 1 - a.y, a.x] = robot_color(a.heading, a.battery, a.virtual)
     return img
 
 

@@ -1,0 +1,181 @@
+"""Optional Foxglove visualisation topics: ``/foxglove/grid`` and ``/foxglove/scene``.
+
+With ``groundhog record --foxglove`` every step also carries a ``foxglove.Grid`` (the map: home,
+obstacles and food, with the food's heading) and a ``foxglove.SceneUpdate`` (one cube per robot in
+the dissertation's colours), so an episode opens in Foxglove as an animated grid world. The
+channels embed Foxglove's own JSON Schemas unchanged (``data/foxglove/``), which is how Foxglove
+recognises them; the message types below declare the subset of fields Groundhog writes, so the
+strict reader still decodes them against a declared type.
+"""
+
+from __future__ import annotations
+
+import base64
+from typing import Any
+
+import msgspec
+
+from .palette import robot_color
+
+__all__ = ["GRID_CELL", "FoxgloveGrid", "FoxgloveSceneUpdate", "grid_message", "scene_message"]
+
+
+class _F(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):
+    pass
+
+
+class Time(_F):
+    sec: int
+    nsec: int
+
+
+class Vector3(_F):
+    x: float
+    y: float
+    z: float
+
+
+class Quaternion(_F):
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class Pose(_F):
+    position: Vector3
+    orientation: Quaternion
+
+
+class Vector2(_F):
+    x: float
+    y: float
+
+
+class PackedElementField(_F):
+    name: str
+    offset: int
+    type: int
+
+
+class FoxgloveGrid(_F):
+    """``foxglove.Grid``: cell data row-major from the map's corner (0, 0), one cell per metre."""
+
+    timestamp: Time
+    frame_id: str
+    pose: Pose
+    column_count: int
+    cell_size: Vector2
+    row_stride: int
+    cell_stride: int
+    fields: list[PackedElementField]
+    data: str
+
+
+class Color(_F):
+    r: float
+    g: float
+    b: float
+    a: float
+
+
+class CubePrimitive(_F):
+    pose: Pose
+    size: Vector3
+    color: Color
+
+
+class KeyValuePair(_F):
+    key: str
+    value: str
+
+
+class SceneEntity(_F):
+    timestamp: Time
+    frame_id: str
+    id: str
+    lifetime: Time
+    frame_locked: bool
+    metadata: list[KeyValuePair]
+    arrows: list[Any]
+    cubes: list[CubePrimitive]
+    spheres: list[Any]
+    cylinders: list[Any]
+    lines: list[Any]
+    triangles: list[Any]
+    texts: list[Any]
+    models: list[Any]
+
+
+class FoxgloveSceneUpdate(_F):
+    """``foxglove.SceneUpdate``: one entity per robot."""
+
+    deletions: list[Any]
+    entities: list[SceneEntity]
+
+
+#: Values of the grid's ``cell`` field.
+GRID_CELL = {"empty": 0, "home": 1, "obstacle": 2, "food": 3}
+
+_IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+_ORIGIN = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=_IDENTITY)
+_FIELDS = [PackedElementField(name="cell", offset=0, type=1), PackedElementField(name="food_heading", offset=1, type=1)]
+
+
+def grid_message(step: int, width: int, height: int, home, obstacles, food: dict) -> FoxgloveGrid:
+    """The map at ``step``: two bytes per cell (``cell`` code, ``food_heading``), rows by y."""
+    data = bytearray(2 * width * height)
+    for x, y in home:
+        data[2 * (y * width + x)] = GRID_CELL["home"]
+    for x, y in obstacles:
+        data[2 * (y * width + x)] = GRID_CELL["obstacle"]
+    for (x, y), h in food.items():
+        i = 2 * (y * width + x)
+        data[i] = GRID_CELL["food"]
+        data[i + 1] = h
+    return FoxgloveGrid(
+        timestamp=Time(sec=step, nsec=0),
+        frame_id="map",
+        pose=_ORIGIN,
+        column_count=width,
+        cell_size=Vector2(x=1.0, y=1.0),
+        row_stride=2 * width,
+        cell_stride=2,
+        fields=_FIELDS,
+        data=base64.b64encode(bytes(data)).decode("ascii"),
+    )
+
+
+def scene_message(step: int, agents) -> FoxgloveSceneUpdate:
+    """One cube per agent at its cell centre, coloured by heading and battery (§12)."""
+    t = Time(sec=step, nsec=0)
+    entities = []
+    for a in agents:
+        r, g, b = robot_color(a.heading, a.battery, a.virtual)
+        cube = CubePrimitive(
+            pose=Pose(position=Vector3(x=a.x + 0.5, y=a.y + 0.5, z=0.4), orientation=_IDENTITY),
+            size=Vector3(x=0.8, y=0.8, z=0.8),
+            color=Color(r=r, g=g, b=b, a=1.0),
+        )
+        entities.append(
+            SceneEntity(
+                timestamp=t,
+                frame_id="map",
+                id=f"robot-{a.id}",
+                lifetime=Time(sec=0, nsec=0),
+                frame_locked=False,
+                metadata=[
+                    KeyValuePair(key="has_food", value=str(a.has_food).lower()),
+                    KeyValuePair(key="battery", value=str(a.battery)),
+                ],
+                arrows=[],
+                cubes=[cube],
+                spheres=[],
+                cylinders=[],
+                lines=[],
+                triangles=[],
+                texts=[],
+                models=[],
+            )
+        )
+    return FoxgloveSceneUpdate(deletions=[], entities=entities)
