@@ -43,6 +43,17 @@ def test_recorded_episodes_pass(validator, tmp_path, fsm_vs_mdp, mmmdp_voting):
     assert done.stdout.strip().splitlines()[-1].startswith("48 valid, 0 invalid")
 
 
+def test_swarm_and_foxglove_episodes_pass(validator, tmp_path):
+    from record.study import load_study
+    from tests.conftest import STUDIES
+
+    study = load_study(STUDIES / "diverse-swarm-map-d.toml")
+    record_study(study, out=tmp_path, trials=1, workers=1, progress=False, foxglove=True)
+    done = run(validator, tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.strip().splitlines()[-1].startswith("2 valid, 0 invalid")
+
+
 def test_defects_are_caught(validator, tmp_path):
     good = write_episode(tmp_path / "good.mcap", n=30)
     truncated = tmp_path / "truncated.mcap"

@@ -37,7 +37,9 @@ def test_messages_validate_against_foxglove_schemas(episodes):
     for path in episodes:
         seen = set()
         with open(path, "rb") as f:
-            messages = make_reader(f).iter_messages(topics=["/foxglove/grid", "/foxglove/scene"], ending_before=40 * 10**9)
+            messages = make_reader(f).iter_messages(
+                topics=["/foxglove/grid", "/foxglove/scene"], ending_before=40 * 10**9
+            )
             for schema, channel, message in messages:
                 assert schema.data == (FOXGLOVE / f"{schema.name}.json").read_bytes()  # embedded unchanged
                 validators[schema.name].validate(json.loads(message.data))

@@ -155,3 +155,16 @@ def test_ctrl_c_keeps_finished_episodes_and_says_how_to_resume(tmp_path, workers
     for f in finished:
         check_episode(f)
     assert f"{len(finished)} recorded" in stdout
+
+
+def test_swarm_episodes_are_byte_identical_across_runs(tmp_path):
+    from record.study import load_study
+
+    study = load_study(STUDIES / "diverse-time-varying-map-d.toml")
+    a, b = tmp_path / "a", tmp_path / "b"
+    record_study(study, out=a, trials=2, workers=1, progress=False)
+    record_study(study, out=b, trials=2, workers=2, progress=False)
+    files = sorted((a / study.name).rglob("*.mcap"))
+    assert len(files) == 4
+    for f in files:
+        assert f.read_bytes() == (b / f.relative_to(a)).read_bytes(), f
