@@ -186,7 +186,8 @@ def _load(study: str):
 
 
 def _record(args: argparse.Namespace) -> int:
-    from record.runner import parse_shard, record_study
+    from record.runner import parse_shard
+    from replay.groundhog_day import record_study
 
     study = _load(args.study)
     report = record_study(
@@ -203,6 +204,7 @@ def _record(args: argparse.Namespace) -> int:
     )
     line = (
         f"{report.study}: {report.recorded} recorded, {report.skipped} already present"
+        + (f", {report.training} training episodes recorded" if report.training else "")
         + (f", {report.redone} redone" if report.redone else "")
         + f" in {report.seconds:.1f} s → {report.out / 'episodes'}"
     )

@@ -350,10 +350,11 @@ def check_episode(path: Path) -> Episode:
             step_ids = [a.id for a in msg.agents]
             if ids is None:
                 ids = step_ids
-                if len(ids) != info.agents:
+                real = sum(1 for a in msg.agents if not a.virtual)
+                if real != info.agents:
                     raise EpisodeError(
                         path,
-                        f"episode declares {info.agents} agents, step 0 holds {len(ids)}",
+                        f"episode declares {info.agents} agents, step 0 holds {real} real agents",
                         topic=m.topic,
                         log_time=m.log_time,
                     )
@@ -372,7 +373,7 @@ def check_episode(path: Path) -> Episode:
             f"episode declares {info.steps} steps; /step holds {expected_step}, "
             f"summary says {episode.summary.steps_run}",
         )
-    if ids is not None and [a.id for a in episode.summary.agents] != ids:
+    if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
         raise EpisodeError(path, "summary agents do not match the agents of /step")
     return episode
 

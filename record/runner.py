@@ -10,24 +10,28 @@ finished episode is intact.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
+
+import msgspec
 
 from ._gc import paused_gc
 from .agents import prepare_policy
 from .errors import EpisodeError, RecordError
 from .policy_cache import PolicyCache
 from .reader import read_episode
-from .scenario import FullMapScenario
+from .scenario import FullMapScenario, SwarmScenario, scenario_sha256, scenario_toml
 from .study import Arm, Study
 from .trial import TrialContext, episode_id, episode_path, run_trial
 from .worlds.fullmap import fullmap_knowledge
@@ -46,6 +50,7 @@ class RecordReport:
         recorded: trials simulated and written in this run.
         skipped: valid episodes that were already present.
         redone: broken or unfinished files that were recorded again.
+        training: Groundhog Day training episodes recorded in this run.
         seconds: wall time of the run.
         interrupted: the run was stopped by Ctrl-C (re-run to resume).
     """
@@ -56,6 +61,7 @@ class RecordReport:
     recorded: int = 0
     skipped: int = 0
     redone: int = 0
+    training: int = 0
     seconds: float = 0.0
     interrupted: bool = False
     arms: list[str] = field(default_factory=list)
@@ -149,6 +155,7 @@ def record_study(
     cache_dir: Path | None = None,
     force: bool = False,
     foxglove: bool = False,
+    virtual_swarm: Callable[..., Any] | None = None,
 ) -> RecordReport:
     """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
 
@@ -165,6 +172,8 @@ def record_study(
         force: overwrite valid episodes recorded with another seed or scenario.
         foxglove: also write the ``/foxglove/grid`` and ``/foxglove/scene`` topics (episodes already
             present are kept as they are).
+        virtual_swarm: the loader of prior episodes as virtual agents, needed by Groundhog Day arms
+            (``replay.virtual_swarm.load_virtual_swarm``; ``record`` cannot import ``replay``).
 
     Raises:
         RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
@@ -182,6 +191,16 @@ def record_study(
     report = RecordReport(study=study.name, out=sdir, arms=[a.name for a in selected])
     cache = PolicyCache(cache_dir)
     contexts = {a.name: TrialContext(study.name, a, root_seed, foxglove) for a in selected}
+    # Groundhog Day arms: record (or find) their training episodes first, then replay them.
+    for arm in selected:
+        if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
+            if virtual_swarm is None:
+                raise RecordError(
+                    f"arm {arm.name} replays prior episodes (Groundhog Day); record it with `groundhog record` "
+                    "or replay.record_study, which provide the virtual-swarm loader"
+                )
+            paths = _training(study, arm, sdir, root_seed, cache, virtual_swarm, report, force)
+            contexts[arm.name] = TrialContext(study.name, arm, root_seed, foxglove, tuple(paths), virtual_swarm)
 
     todo: dict[str, list[int]] = {}
     foreign: list[Path] = []
@@ -262,6 +281,45 @@ class _StopRequest:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
+
+
+TRAINING_STREAM = 10_000
+
+
+def training_arm(arm: Arm) -> Arm:
+    """The arm whose trials are the training episodes of a Groundhog Day arm (no replay of its own)."""
+    scenario = msgspec.structs.replace(arm.scenario, replay_mode="none")
+    text = scenario_toml(scenario)
+    return dataclasses.replace(
+        arm, name=f"{arm.name}.training", scenario=scenario, scenario_toml=text, scenario_sha256=scenario_sha256(text)
+    )
+
+
+def _training(study, arm, sdir, root_seed, cache, virtual_swarm, report, force) -> list[Path]:
+    """Record the missing training episodes of ``arm`` (sequentially; recursive ones depend on
+    the earlier ones) and return all their paths, in order."""
+    sc = arm.scenario
+    train = training_arm(arm)
+    directory = sdir / "training"
+    paths: list[Path] = []
+    for k in range(sc.replay_count):
+        prior = tuple(paths) if sc.replay_mode == "recursive" else ()
+        ctx = TrialContext(
+            study.name, train, root_seed, False, prior, virtual_swarm if prior else None, TRAINING_STREAM
+        )
+        path = episode_path(directory, train.name, k)
+        status = _existing_status(path, ctx, k) if path.exists() else "missing"
+        if status == "foreign" and not force:
+            raise RecordError(
+                f"training episode {path} was recorded with another seed or scenario; use another --out, or --force"
+            )
+        if status != "valid":
+            partial = path.with_name(path.name + PARTIAL_SUFFIX)
+            partial.unlink(missing_ok=True)
+            run_trial(ctx, k, path, cache)
+            report.training += 1
+        paths.append(path)
+    return paths
 
 
 def _progress(total: int, name: str, enabled: bool):

@@ -133,6 +133,12 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
         theta_g, search_mpm, listen_rule, after_drop, reached_latch, avoidance, footprint: AT&E
             switches (see :mod:`policies.ate`).
         reward_fallthrough: reward of the "anything else" row.
+        replay_mode: Groundhog Day — ``individual``: every trial replays ``replay_count`` training
+            episodes recorded independently; ``recursive``: training trial k replays trials
+            0..k−1; ``none`` (default): no virtual agents. Training episodes are this scenario
+            without replay (individual) or with the earlier training trials (recursive), recorded
+            under ``OUT/<study>/training/<arm>/`` before the arm itself.
+        replay_allow_short: accept prior episodes shorter than the trial.
     """
 
     map: str
@@ -156,8 +162,13 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
     avoidance: Literal["original", "clean", "bug", "bug-fixed"] = "original"
     footprint: int = 1
     reward_fallthrough: int = 0
+    replay_mode: Literal["none", "individual", "recursive"] = "none"
+    replay_count: int = 8
+    replay_allow_short: bool = False
 
     def __post_init__(self) -> None:
+        if self.replay_count <= 0:
+            raise ValueError(f"replay_count must be positive, got {self.replay_count}")
         if self.steps <= 0:
             raise ValueError(f"steps must be positive, got {self.steps}")
         if self.battery_size < 2:

@@ -36,11 +36,11 @@ def summarize(
     Args:
         steps: the ``/step`` messages, in order (pre-step states, actions, rewards).
         events: the ``/events`` messages.
-        final: each agent's state after the last step, in the agents' order of ``steps``.
+        final: each real agent's state after the last step, in id order.
         at_home: the world's home test.
         salvaged: mark a summary rebuilt from a crashed recording.
     """
-    ids = [a.id for a in steps[0].agents] if steps else list(range(len(final)))
+    ids = [a.id for a in steps[0].agents if not a.virtual] if steps else list(range(len(final)))
     index = {agent_id: k for k, agent_id in enumerate(ids)}
     n = len(ids)
     U = [0] * n
@@ -52,6 +52,8 @@ def summarize(
     prev: list[tuple[int, int] | None] = [None] * n
     for step in steps:
         for k, a in enumerate(step.agents):
+            if a.virtual:
+                continue  # replayed agents come after the real ones and are not scored
             U[k] += a.reward
             p = prev[k]
             if p is not None:

@@ -7,13 +7,16 @@ happens. Running the same trial twice gives a byte-identical file.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from policies.ate import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
 
 from . import schema as S
 from .agents import build_policy, policy_name, swarm_policies
+from .errors import RecordError
 from .foxglove import grid_message, scene_message
 from .policy_cache import PolicyCache
 from .scenario import FullMapScenario, SwarmScenario
@@ -37,6 +40,11 @@ class TrialContext:
     arm: Arm
     root_seed: int
     foxglove: bool = False
+    #: Groundhog Day: the prior episodes replayed as virtual agents, and how to open them.
+    replay: tuple[Path, ...] = ()
+    virtual_swarm: Callable[..., Any] | None = None
+    #: Spawn-key offset of the arm index (training stages draw from streams of their own).
+    stream: int = 0
 
 
 def episode_id(study: str, arm: str, trial: int) -> str:
@@ -49,7 +57,7 @@ def episode_path(episodes_dir: Path, arm: str, trial: int) -> Path:
     return episodes_dir / arm / f"trial-{trial:06d}.mcap"
 
 
-def episode_info(ctx: TrialContext, trial: int) -> EpisodeInfo:
+def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = None) -> EpisodeInfo:
     arm = ctx.arm
     sc = arm.scenario
     return EpisodeInfo(
@@ -64,11 +72,12 @@ def episode_info(ctx: TrialContext, trial: int) -> EpisodeInfo:
         true_model=sc.true_model,
         trial=trial,
         seed_entropy=ctx.root_seed,
-        spawn_key=list(trial_spawn_key(arm.index, trial)),
+        spawn_key=list(trial_spawn_key(arm.index + ctx.stream, trial)),
         steps=sc.steps,
         agents=len(arm.grid.robots),
         code_version=CODE_VERSION,
         scenario_sha256=arm.scenario_sha256,
+        replayed=replayed or [],
     )
 
 
@@ -83,11 +92,27 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
         "scenario.toml": ("application/toml", arm.scenario_toml.encode()),
         "map.txt": ("text/plain", arm.grid.to_text().encode()),
     }
-    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index, trial, len(arm.grid.robots))
-    with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments) as writer:
+    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index + ctx.stream, trial, len(arm.grid.robots))
+    swarm = None
+    if ctx.replay:
+        if ctx.virtual_swarm is None:
+            raise RecordError(f"arm {arm.name} replays prior episodes but no virtual-swarm loader was given")
+        sc = arm.scenario
+        swarm = cache.instance(
+            ("virtual", ctx.replay),
+            lambda: ctx.virtual_swarm(  # type: ignore[misc]
+                ctx.replay,
+                first_id=len(arm.grid.robots),
+                steps=sc.steps,
+                map_text=arm.grid.to_text(),
+                allow_short=getattr(sc, "replay_allow_short", False),
+            ),
+        )
+    info = episode_info(ctx, trial, swarm.sources if swarm is not None else None)
+    with EpisodeWriter(path, info, attachments=attachments) as writer:
         viz = _Foxglove(writer, arm.grid) if ctx.foxglove else None
         if isinstance(arm.scenario, SwarmScenario):
-            summary = _run_swarm(arm, arm.scenario, writer, world_rng, agent_rngs, cache, viz)
+            summary = _run_swarm(arm, arm.scenario, writer, world_rng, agent_rngs, cache, viz, swarm)
         else:
             summary = _run_fullmap(arm, arm.scenario, writer, world_rng, agent_rngs, cache, viz)
         return writer.finish(summary, defer_commit=defer_commit)
@@ -213,7 +238,14 @@ def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:
 
 
 def _run_swarm(
-    arm: Arm, sc: SwarmScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache, viz: _Foxglove | None
+    arm: Arm,
+    sc: SwarmScenario,
+    writer: EpisodeWriter,
+    world_rng,
+    agent_rngs,
+    cache,
+    viz: _Foxglove | None,
+    swarm: Any = None,
 ) -> S.EpisodeSummary:
     grid = arm.grid
     personalities = sc.personalities
@@ -244,6 +276,8 @@ def _run_swarm(
         events: list[object] = []
         notes: list[tuple[str, object]] = []
         food_at_start = dict(world.food.items()) if viz is not None else None
+        virtual = swarm.at(t) if swarm is not None else []
+        world.virtual = [(cell, seen) for cell, seen, _state in virtual]
         for i in range(n):
             r = robots[i]
             if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
@@ -274,6 +308,12 @@ def _run_swarm(
                     memory=_shared(r.memory),
                 )
             )
+        for _cell, seen, st in virtual:
+            agents.append(
+                AgentStep(id=seen.id, x=st.x, y=st.y, has_food=st.has_food, battery=st.battery, heading=st.heading,
+                          task="REPLAY", action=0, reward=0, virtual=True, personality=seen.personality,
+                          memory=_shared(st.memory))
+            )  # fmt: skip
         world.end_step()
         for topic, msg in notes:
             writer.write(topic, msg, t)

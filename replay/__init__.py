@@ -1,8 +1,19 @@
-"""Replay of recorded episodes: pictures and animations of an episode (and, to come, playback at a
-rate and Groundhog Day virtual agents).
-"""
+"""Replay of recorded episodes: Groundhog Day virtual agents, and pictures of an episode."""
 
 from .errors import ReplayError
+from .groundhog_day import record_study
 from .render import episode_frames, frame_colors, render_episode
+from .virtual_swarm import VirtualAgentState, VirtualSwarm, load_virtual_swarm
 
-__all__ = ["ReplayError", "episode_frames", "frame_colors", "render_episode"]
+__all__ = [
+    "ReplayError",
+    # Groundhog Day
+    "VirtualAgentState",
+    "VirtualSwarm",
+    "load_virtual_swarm",
+    "record_study",
+    # pictures
+    "episode_frames",
+    "frame_colors",
+    "render_episode",
+]

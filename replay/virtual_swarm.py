@@ -1,0 +1,137 @@
+"""Groundhog Day: prior episodes served as a virtual swarm (dissertation §4.19–4.20, spec §3.6).
+
+A :class:`VirtualSwarm` opens recorded episodes and, at every step t of a live trial, serves the
+recorded state of each replayed robot at step t of its own trial (time is rebased: step t meets
+step t) under a stable virtual id (``first_id + j`` for the j-th episode): its cell, has_food,
+battery, personality and the AT&E memory it shared at the start of step t (what it shared after
+step t − 1; unset at step 0). The live world perceives virtual agents like real neighbours within
+range and listens to them under the same rules, but they are a recording: never influenced back,
+they block no cell, move and take no food, and they are kept apart from the occupancy grid — the
+clean behaviour of §9 B33 (the original's shared-layer overwrite quirks are not reproduced).
+
+Prior episodes must be complete, of the swarm world, on the same map (food, home and obstacles),
+and at least as long as the live trial (``allow_short`` serves a shorter episode's last state
+after its end); anything else is refused with a message naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from policies.swarm_observation import NO_MEMORY, Memory, PerceivedRobot
+from record.errors import EpisodeError
+from record.maps import parse_map
+from record.reader import read_episode
+
+from .errors import ReplayError
+
+__all__ = ["VirtualAgentState", "VirtualSwarm", "load_virtual_swarm"]
+
+
+@dataclass(frozen=True)
+class VirtualAgentState:
+    """What a virtual agent is at one step."""
+
+    x: int
+    y: int
+    has_food: bool
+    battery: int
+    heading: int
+    memory: Memory
+
+
+class VirtualSwarm:
+    """Serve recorded robots of prior episodes, step by step, as virtual agents.
+
+    Args:
+        episodes: the prior episodes, in order (virtual id ``first_id + j`` for the j-th).
+        first_id: the id of the first virtual agent (the number of real robots).
+        steps: length of the live trial.
+        map_text: the live trial's map (``map.txt``); prior episodes must share food, home, obstacles.
+        allow_short: accept episodes shorter than ``steps`` (their last state is served after their end).
+        robot: which recorded robot of each episode to replay (Groundhog Day replays robot 0).
+
+    Raises:
+        ReplayError: naming the file that is incomplete, of another world, map or length.
+    """
+
+    def __init__(
+        self,
+        episodes: Sequence[Path],
+        *,
+        first_id: int,
+        steps: int,
+        map_text: str,
+        allow_short: bool = False,
+        robot: int = 0,
+    ) -> None:
+        live = parse_map(map_text)
+        self.first_id = first_id
+        self.sources: list[str] = []
+        self._tracks: list[list[VirtualAgentState]] = []
+        self._personalities: list[int] = []
+        for path in episodes:
+            path = Path(path)
+            try:
+                ep = read_episode(path)
+            except EpisodeError as exc:
+                raise ReplayError(f"cannot replay {path}: {exc.detail}") from None
+            if ep.info.world != "foraging-swarm":
+                raise ReplayError(f"cannot replay {path}: world {ep.info.world!r}, expected 'foraging-swarm'")
+            prior = parse_map(ep.map_text())
+            if (prior.width, prior.height, prior.food, prior.home, prior.obstacles) != (
+                live.width, live.height, live.food, live.home, live.obstacles
+            ):  # fmt: skip
+                raise ReplayError(f"cannot replay {path}: it was recorded on another map")
+            steps_recorded = ep.steps()
+            if len(steps_recorded) < steps and not allow_short:
+                raise ReplayError(
+                    f"cannot replay {path}: it has {len(steps_recorded)} steps, the live trial {steps} "
+                    "(allow shorter episodes explicitly to replay it)"
+                )
+            track: list[VirtualAgentState] = []
+            shared = NO_MEMORY
+            personality = None
+            for s in steps_recorded:
+                agent = next((a for a in s.agents if a.id == robot and not a.virtual), None)
+                if agent is None:
+                    raise ReplayError(f"cannot replay {path}: step {s.step} has no real robot {robot}")
+                personality = agent.personality
+                track.append(VirtualAgentState(agent.x, agent.y, agent.has_food, agent.battery, agent.heading, shared))
+                m = agent.memory
+                if m is not None:
+                    shared = Memory(
+                        m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y, m.last_approach_dir
+                    )
+            if not track or personality is None:
+                raise ReplayError(f"cannot replay {path}: it holds no steps")
+            self._tracks.append(track)
+            self._personalities.append(personality)
+            self.sources.append(f"{ep.info.episode_id} sha256:{hashlib.sha256(path.read_bytes()).hexdigest()}")
+
+    def __len__(self) -> int:
+        return len(self._tracks)
+
+    def state(self, j: int, t: int) -> VirtualAgentState:
+        """The state of virtual agent ``j`` at live step ``t``."""
+        track = self._tracks[j]
+        return track[t] if t < len(track) else track[-1]
+
+    def at(self, t: int) -> list[tuple[tuple[int, int], PerceivedRobot, VirtualAgentState]]:
+        """Every virtual agent at step ``t``: its cell, what a neighbour perceives, its full state."""
+        out = []
+        for j in range(len(self._tracks)):
+            s = self.state(j, t)
+            seen = PerceivedRobot(self.first_id + j, self._personalities[j], s.has_food, s.battery, s.memory, True)
+            out.append(((s.x, s.y), seen, s))
+        return out
+
+
+def load_virtual_swarm(
+    episodes: Sequence[Path], *, first_id: int, steps: int, map_text: str, allow_short: bool = False
+) -> VirtualSwarm:
+    """Factory handed to the recorder (``record`` cannot import ``replay``)."""
+    return VirtualSwarm(episodes, first_id=first_id, steps=steps, map_text=map_text, allow_short=allow_short)
