@@ -108,6 +108,25 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--every", type=int, default=1, help="draw every N-th step of an animation (default: 1)")
     r.add_argument("--scale", type=int, default=16, help="pixels per cell in a GIF (default: 16)")
 
+    pl = rsub.add_parser(
+        "play",
+        help="print an episode's messages in time order as JSON lines",
+        description="Stream the messages of an episode to stdout, one JSON object per line "
+        '({"topic", "log_time", "message"}), at --rate times simulated speed (0: as fast as possible).',
+    )
+    pl.add_argument("episode", type=Path, help="an episode file (.mcap)")
+    pl.add_argument("--rate", type=float, default=0.0, help="speed: 1 = one step per second; 0 = no waiting (default)")
+    pl.add_argument("--from", dest="start", type=int, help="first step to play")
+    pl.add_argument("--to", dest="end", type=int, help="last step to play (inclusive)")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (e.g. /step /events)")
+    ve = rsub.add_parser(
+        "verify",
+        help="re-simulate episodes from their stored scenario and seed and compare every step",
+        description="The determinism check for data you received: re-run each episode from its scenario.toml, map "
+        "and seed (and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs.",
+    )
+    ve.add_argument("paths", nargs="+", type=Path, metavar="EPISODE", help="episode files or directories")
+
     p = sub.add_parser("studies", help="list the bundled studies")
 
     p = sub.add_parser(
@@ -142,6 +161,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _analyze(args)
         if args.command == "datasets":
             return _validate(args)
+        if args.command == "replay" and args.replay_command == "play":
+            from replay.playback import play_json_lines
+
+            play_json_lines(args.episode, sys.stdout.write, rate=args.rate, start=args.start, end=args.end,
+                            topics=args.topics)  # fmt: skip
+            return 0
+        if args.command == "replay" and args.replay_command == "verify":
+            return _verify(args)
         if args.command == "replay":
             from replay.render import render_episode
 
@@ -284,6 +311,30 @@ def _validate(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"{path}: ok")
     print(f"{good} valid, {bad} invalid or incomplete")
+    return 1 if bad else 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from record.errors import EpisodeError
+    from replay.verify import verify_episode
+
+    good = bad = 0
+    for path in _iter_episode_files(args.paths):
+        if path.name.endswith(".partial"):
+            continue
+        try:
+            result = verify_episode(path)
+        except (EpisodeError, ReplayError) as exc:
+            print(f"{path}: cannot verify: {exc}")
+            bad += 1
+            continue
+        if result.ok:
+            good += 1
+            print(f"{path}: ok ({result.steps} steps re-simulated identically)")
+        else:
+            bad += 1
+            print(f"{path}: DIFFERS at {result.difference}")
+    print(f"{good} reproduced, {bad} differ or cannot be verified")
     return 1 if bad else 0
 
 

@@ -10,7 +10,7 @@ from record.runner import record_study
 from record.study import load_study
 from tests.conftest import STUDIES
 
-SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if not p.stem.startswith("single-"))
+SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem.startswith(("swarm-", "diverse-")))
 
 
 def test_every_table_of_the_swarm_chapters_has_a_study():

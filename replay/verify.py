@@ -1,0 +1,134 @@
+"""Re-simulate an episode from its stored scenario and seed and check that every step matches.
+
+This is the determinism check a user runs on data they received: the scenario comes from the
+episode's ``scenario.toml``, the map from ``map.txt``, the random streams from its seed and spawn
+key, and (Groundhog Day) the replayed episodes from the dataset it sits in, each checked against
+the sha256 the episode recorded. The re-simulated messages and summary are compared with the
+recorded ones; the first difference is reported by step, topic, agent and field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
+
+from record.maps import parse_map
+from record.policy_cache import PolicyCache
+from record.reader import read_episode
+from record.scenario import SCENARIO_TYPES, scenario_sha256, scenario_toml
+from record.study import Arm
+from record.trial import TrialContext, run_trial
+
+from .errors import ReplayError
+from .virtual_swarm import load_virtual_swarm
+
+__all__ = ["Verification", "verify_episode"]
+
+
+@dataclass(frozen=True)
+class Verification:
+    """The outcome: ``ok``, the number of steps compared, and the first difference (or None)."""
+
+    path: Path
+    ok: bool
+    steps: int
+    difference: str | None
+
+
+def _replayed_paths(path: Path, replayed: list[str]) -> list[Path]:
+    if not replayed:
+        return []
+    # OUT/<study>/episodes/<arm>/trial-N.mcap or OUT/<study>/training/<arm>/trial-N.mcap
+    root = path.resolve().parents[3]
+    out = []
+    for entry in replayed:
+        episode_id, _, digest = entry.partition(" sha256:")
+        study, arm, trial = episode_id.split("/")
+        kind = "training" if arm.endswith(".training") else "episodes"
+        candidate = root / study / kind / arm / f"trial-{trial}.mcap"
+        if not candidate.exists():
+            raise ReplayError(f"{path} replays {episode_id}, which is not at {candidate}")
+        if hashlib.sha256(candidate.read_bytes()).hexdigest() != digest:
+            raise ReplayError(f"{path} replays {episode_id}, but {candidate} has another sha256 than recorded")
+        out.append(candidate)
+    return out
+
+
+def _first_difference(a: object, b: object, where: str) -> str | None:
+    da, db = msgspec.to_builtins(a), msgspec.to_builtins(b)
+    if da == db:
+        return None
+    if isinstance(da, dict) and isinstance(db, dict):
+        for key in da:
+            if da.get(key) != db.get(key):
+                if isinstance(da.get(key), list) and isinstance(db.get(key), list):
+                    for i, (x, y) in enumerate(zip(da[key], db[key], strict=False)):
+                        if x != y:
+                            if isinstance(x, dict) and isinstance(y, dict):
+                                field = next(k for k in x if x.get(k) != y.get(k))
+                                label = f"agent {x.get('id', i)}" if key == "agents" else f"{key}[{i}]"
+                                ours, theirs = x[field], y.get(field)
+                                return f"{where}, {label}, field {field}: recorded {ours!r}, re-simulated {theirs!r}"
+                            return f"{where}, field {key}[{i}]: recorded {x!r}, re-simulated {y!r}"
+                    return f"{where}, field {key}: recorded {len(da[key])} items, re-simulated {len(db[key])}"
+                return f"{where}, field {key}: recorded {da.get(key)!r}, re-simulated {db.get(key)!r}"
+    return f"{where}: recorded {da!r}, re-simulated {db!r}"
+
+
+def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verification:
+    """Re-simulate ``path`` and compare it with what it records.
+
+    Raises:
+        ReplayError: the episode cannot be re-simulated (unknown world, missing replayed episodes).
+    """
+    path = Path(path)
+    recorded = read_episode(path)
+    info = recorded.info
+    try:
+        raw = tomllib.loads(recorded.scenario_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ReplayError(f"{path}: scenario.toml is not valid TOML: {exc}") from None
+    scenario_type = SCENARIO_TYPES.get(raw.get("world", ""))
+    if scenario_type is None:
+        raise ReplayError(f"{path}: cannot re-simulate world {raw.get('world')!r}")
+    scenario = msgspec.convert(raw, scenario_type)
+    text = scenario_toml(scenario)
+    if scenario_sha256(text) != info.scenario_sha256:
+        return Verification(path, False, 0, "scenario.toml does not match the scenario_sha256 of the episode record")
+    grid = parse_map(recorded.map_text(), name=info.arm)
+    stream = 10_000 if info.arm.endswith(".training") else 0
+    arm = Arm(
+        name=info.arm, index=info.spawn_key[0] - stream, group=info.group, column=info.column,
+        group_label=info.group, column_label=info.column, scenario=scenario, scenario_toml=text,
+        scenario_sha256=info.scenario_sha256, grid=grid,
+    )  # fmt: skip
+    replay = tuple(_replayed_paths(path, info.replayed))
+    ctx = TrialContext(
+        info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream
+    )
+    with tempfile.TemporaryDirectory(prefix="groundhog-verify-") as tmp:
+        again_path = run_trial(ctx, info.trial, Path(tmp) / "again.mcap", cache or PolicyCache())
+        again = read_episode(again_path)
+        mine = [m for m in recorded.raw if not m.topic.startswith("/foxglove/")]
+        theirs = [m for m in again.raw if not m.topic.startswith("/foxglove/")]
+        steps = 0
+        for a, b in zip(mine, theirs, strict=False):
+            if a.topic == "/step":
+                steps += 1
+            if a.topic != b.topic or a.log_time != b.log_time:
+                where = f"step {a.log_time // 1_000_000_000}"
+                return Verification(path, False, steps, f"{where}: recorded {a.topic}, re-simulated {b.topic}")
+            if a.data != b.data:  # equal bytes are equal messages; otherwise compare what they mean
+                where = f"step {a.log_time // 1_000_000_000}, topic {a.topic}"
+                diff = _first_difference(recorded.decode(a), again.decode(b), where)
+                if diff is not None:
+                    return Verification(path, False, steps, diff)
+        if len(mine) != len(theirs):
+            return Verification(path, False, steps, f"recorded {len(mine)} messages, re-simulated {len(theirs)}")
+        diff = _first_difference(recorded.summary, again.summary, "summary")
+        return Verification(path, diff is None, steps, diff)

@@ -1,0 +1,82 @@
+"""``replay verify`` reproduces episodes from their stored scenario and seed; ``replay play`` streams them."""
+
+from __future__ import annotations
+
+import json
+
+import msgspec
+import pytest
+
+from groundhog.cli import main
+from record.reader import read_episode
+from record.study import load_study
+from record.writer import EpisodeWriter
+from replay.errors import ReplayError
+from replay.groundhog_day import record_study
+from replay.playback import play
+from replay.verify import verify_episode
+from tests.conftest import STUDIES
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("verify")
+    for name, arms in (("single-mmmdp-voting", ["wmv-T2", "fsm"]), ("swarm-time-varying", ["ate-d"]),
+                       ("gd-recursive-k", ["recursive-k4"])):  # fmt: skip
+        study = load_study(STUDIES / f"{name}.toml")
+        record_study(study, out=out, trials=1, arms=[a for a in arms if a != "fsm"], workers=1, progress=False)
+    study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
+    record_study(study, out=out, trials=1, arms=["fsm"], workers=1, progress=False)
+    return out
+
+
+def test_every_recorded_episode_reproduces(recorded):
+    files = sorted(recorded.rglob("*.mcap"))
+    assert len(files) >= 10  # includes Groundhog Day training episodes and a replaying trial
+    for f in files:
+        result = verify_episode(f)
+        assert result.ok, (f, result.difference)
+        assert result.steps == read_episode(f).info.steps
+
+
+def test_an_altered_episode_names_the_first_differing_step_and_field(recorded, tmp_path):
+    source = recorded / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
+    ep = read_episode(source)
+    altered = tmp_path / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
+    attachments = {"scenario.toml": ("application/toml", ep.attachments["scenario.toml"]),
+                   "map.txt": ("text/plain", ep.attachments["map.txt"])}  # fmt: skip
+    with EpisodeWriter(altered, ep.info, attachments=attachments) as w:
+        for topic, t, msg in ep.messages():
+            if topic == "/step" and msg.step == 57:
+                agents = list(msg.agents)
+                agents[3] = msgspec.structs.replace(agents[3], battery=agents[3].battery + 1)
+                msg = msgspec.structs.replace(msg, agents=agents)
+            w.write(topic, msg, t // 1_000_000_000)
+        w.finish(ep.summary)
+    result = verify_episode(altered)
+    assert not result.ok
+    assert result.difference.startswith("step 57, topic /step, agent 3, field battery: recorded")
+
+
+def test_verify_command_reports_and_exits(recorded, capsys):
+    target = recorded / "single-fsm-vs-mdp" / "episodes" / "fsm-T1"
+    assert main(["replay", "verify", str(target)]) == 0
+    assert "1 reproduced, 0 differ" in capsys.readouterr().out
+
+
+def test_play_streams_in_time_order_with_filters(recorded, capsys):
+    path = recorded / "single-mmmdp-voting" / "episodes" / "wmv-T2" / "trial-000000.mcap"
+    played = list(play(path, start=10, end=12, topics=["/step", "/arbitration"]))
+    assert [t for _, t, _ in played] == sorted(t for _, t, _ in played)
+    assert {topic for topic, _, _ in played} == {"/step", "/arbitration"}
+    assert min(t for _, t, _ in played) == 10 * 10**9 and max(t for _, t, _ in played) == 12 * 10**9
+    waits: list[float] = []
+    list(play(path, rate=10.0, end=5, topics=["/step"], sleep=waits.append))
+    # the fake sleep does not advance the clock, so each wait runs to the message's due time
+    assert waits == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5], abs=0.02)
+    assert main(["replay", "play", str(path), "--to", "1", "--topics", "/step"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    first = json.loads(lines[0])
+    assert len(lines) == 2 and first["topic"] == "/step" and first["message"]["step"] == 0
+    with pytest.raises(ReplayError, match="no topic /nope"):
+        list(play(path, topics=["/nope"]))
