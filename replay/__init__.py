@@ -2,7 +2,9 @@
 
 from .errors import ReplayError
 from .groundhog_day import record_study
+from .playback import play, play_json_lines
 from .render import episode_frames, frame_colors, render_episode
+from .verify import Verification, verify_episode
 from .virtual_swarm import VirtualAgentState, VirtualSwarm, load_virtual_swarm
 
 __all__ = [
@@ -12,6 +14,11 @@ __all__ = [
     "VirtualSwarm",
     "load_virtual_swarm",
     "record_study",
+    # playback and checks
+    "Verification",
+    "play",
+    "play_json_lines",
+    "verify_episode",
     # pictures
     "episode_frames",
     "frame_colors",
