@@ -173,6 +173,34 @@ def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
     print(f"  peak RSS: runner {own:,.0f} MB, largest worker {children:,.0f} MB")
 
 
+def bench_replay(trials: int, repeat: int) -> None:
+    from record.resources import resolve_study
+    from record.study import load_study
+    from replay.groundhog_day import record_study
+
+    print(f"\n## Groundhog Day: live single-robot trial with 0, 4, 8, 12 virtual agents ({trials} trials, 1 process)")
+    study = load_study(resolve_study("gd-individual-k"))
+    work = Path(tempfile.mkdtemp(prefix="groundhog-bench-gd-"))
+    # training episodes first (not timed)
+    record_study(study, out=work, trials=1, arms=["individual"], workers=1, progress=False)
+    times = {}
+    for arm, k in (("baseline-k4", 0), ("individual-k4", 4), ("individual-k8", 8), ("individual-k12", 12)):
+        runs = []
+        for _ in range(repeat):
+            shutil.rmtree(work / study.name / "episodes", ignore_errors=True)
+            t0 = time.perf_counter()
+            record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
+            runs.append(time.perf_counter() - t0)
+        times[k] = statistics.median(runs)
+    base = times[0]
+    for k, t in times.items():
+        label = "no virtual agents" if k == 0 else f"{k:2d} virtual agents"
+        slowdown = t / base
+        ms = t / trials * 1e3
+        print(f"  {label:18s}: {ms:6.2f} ms/trial   slowdown ×{slowdown:.2f} ({(slowdown - 1) * 100:+.0f} %)")
+    shutil.rmtree(work, ignore_errors=True)
+
+
 def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> None:
     from analyze.export import export_arm, export_arms
 
@@ -222,7 +250,7 @@ def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> Non
 
 def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None) -> None:
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm`` or ``all``); print the figures."""
-    chosen = {"vi", "record", "export", "swarm"} if "all" in what else set(what)
+    chosen = {"vi", "record", "export", "swarm", "replay"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
     if "vi" in chosen:
@@ -234,5 +262,7 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
         bench_export(dirs, repeat, workers)
     if "swarm" in chosen:
         bench_swarm(max(4, trials // 25), repeat, workers)
+    if "replay" in chosen:
+        bench_replay(max(10, trials // 10), repeat)
     for d in dirs.values():
         shutil.rmtree(d.parents[2], ignore_errors=True)

@@ -145,7 +145,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Print the speed figures recorded in BENCHMARKS.md, each with its ratio to the reference "
         "the issue names, medians over repeats, and peak memory.",
     )
-    p.add_argument("what", nargs="*", metavar="vi|record|export|swarm|all", help="what to measure (default: all)")
+    p.add_argument(
+        "what", nargs="*", metavar="vi|record|export|swarm|replay|all", help="what to measure (default: all)"
+    )
     p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
     p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")
@@ -186,11 +188,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "bench":
             from .bench import run_benchmarks
 
-            unknown = sorted(set(args.what) - {"vi", "record", "export", "swarm", "all"})
+            unknown = sorted(set(args.what) - {"vi", "record", "export", "swarm", "replay", "all"})
             if unknown:
                 print(
                     f"groundhog: error: unknown benchmark {', '.join(unknown)}; "
-                    "expected vi, record, export, swarm or all",
+                    "expected vi, record, export, swarm, replay or all",
                     file=sys.stderr,
                 )
                 return 2

@@ -276,8 +276,10 @@ def _run_swarm(
         events: list[object] = []
         notes: list[tuple[str, object]] = []
         food_at_start = dict(world.food.items()) if viz is not None else None
-        virtual = swarm.at(t) if swarm is not None else []
-        world.virtual = [(cell, seen) for cell, seen, _state in virtual]
+        if swarm is not None:
+            world.virtual, virtual_steps = swarm.frame(t)
+        else:
+            virtual_steps = []
         for i in range(n):
             r = robots[i]
             if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
@@ -308,12 +310,7 @@ def _run_swarm(
                     memory=_shared(r.memory),
                 )
             )
-        for _cell, seen, st in virtual:
-            agents.append(
-                AgentStep(id=seen.id, x=st.x, y=st.y, has_food=st.has_food, battery=st.battery, heading=st.heading,
-                          task="REPLAY", action=0, reward=0, virtual=True, personality=seen.personality,
-                          memory=_shared(st.memory))
-            )  # fmt: skip
+        agents.extend(virtual_steps)
         world.end_step()
         for topic, msg in notes:
             writer.write(topic, msg, t)

@@ -25,6 +25,7 @@ from policies.swarm_observation import NO_MEMORY, Memory, PerceivedRobot
 from record.errors import EpisodeError
 from record.maps import parse_map
 from record.reader import read_episode
+from record.schema import AgentStep, SharedMemory
 
 from .errors import ReplayError
 
@@ -111,6 +112,30 @@ class VirtualSwarm:
             self._tracks.append(track)
             self._personalities.append(personality)
             self.sources.append(f"{ep.info.episode_id} sha256:{hashlib.sha256(path.read_bytes()).hexdigest()}")
+
+        # Everything a live step needs, built once: what the world perceives and the /step entries.
+        self._frames: list[tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]] = []
+        for t in range(steps):
+            seen_list, recorded = [], []
+            for j in range(len(self._tracks)):
+                st = self.state(j, t)
+                vid = first_id + j
+                seen = PerceivedRobot(vid, self._personalities[j], st.has_food, st.battery, st.memory, True)
+                seen_list.append(((st.x, st.y), seen))
+                recorded.append(
+                    AgentStep(id=vid, x=st.x, y=st.y, has_food=st.has_food, battery=st.battery, heading=st.heading,
+                              task="REPLAY", action=0, reward=0, virtual=True, personality=self._personalities[j],
+                              memory=SharedMemory(last_success_x=st.memory.last_success_x,
+                                                  last_success_y=st.memory.last_success_y,
+                                                  last_failure_x=st.memory.last_failure_x,
+                                                  last_failure_y=st.memory.last_failure_y,
+                                                  last_approach_dir=st.memory.last_approach_dir))
+                )  # fmt: skip
+            self._frames.append((seen_list, recorded))
+
+    def frame(self, t: int) -> tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]:
+        """At live step ``t``: (cell, perceived state) of every virtual agent, and their ``/step`` entries."""
+        return self._frames[t]
 
     def __len__(self) -> int:
         return len(self._tracks)
