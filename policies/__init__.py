@@ -6,12 +6,16 @@ policy its static knowledge at construction and an observation every step; the p
 """
 
 from .actions import DELTAS, Action, Direction, chebyshev, move_toward
+from .ate import ATESearch, SwarmTask
+from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions
 from .decision import Arbitration, Decision, FullMapObservation
 from .fsm import ForagingFSM, FSMTask
 from .fullmap_mdp import CLUSTER_GRAB_MODELS, FullMapMDP, ModelOutcomes, grab_model, policy_hash
 from .knowledge import FullMapKnowledge
 from .mdp_agent import MDPAgent
 from .sampling import weighted_index
+from .swarm_knowledge import ATEOptions, SwarmKnowledge
+from .swarm_observation import Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
 from .value_iteration import Solution, policy_iteration, value_iteration
 from .voting import ARBITRATIONS, MultiModelMDP, SolvedModel, bum_update
 
@@ -45,4 +49,17 @@ __all__ = [
     "SolvedModel",
     "bum_update",
     "weighted_index",
+    # swarm (AT&E)
+    "ATEOptions",
+    "ATESearch",
+    "AVOIDANCE_MODES",
+    "Entry",
+    "EntryKind",
+    "Memory",
+    "PerceivedRobot",
+    "SwarmKnowledge",
+    "SwarmObservation",
+    "SwarmTask",
+    "avoid",
+    "blocked_directions",
 ]

@@ -30,15 +30,15 @@ Alg. 4.6–4.9 of the dissertation (§9 B25–B30):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from enum import Enum, unique
-from typing import NamedTuple
 
 import numpy as np
 
 from .actions import DELTAS, Action, chebyshev, move_toward
-from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions, random_move
+from .ate_notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
+from .avoidance import avoid, blocked_directions, random_move
 from .decision import Decision
+from .swarm_knowledge import ATEOptions, SwarmKnowledge
 from .swarm_observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
 
 __all__ = [
@@ -61,96 +61,6 @@ class SwarmTask(Enum):
     CONFIRM_COLLECT = "CONFIRM_COLLECT"
     GO_HOME = "GO_HOME"
     GO_TO_INIT = "GO_TO_INIT"
-
-
-@dataclass(frozen=True, kw_only=True)
-class SwarmKnowledge:
-    """What an unknown-map robot knows before the trial (§3.5)."""
-
-    width: int
-    height: int
-    home_cells: tuple[tuple[int, int], ...]
-    home_pos: tuple[int, int]
-    init_pos: tuple[int, int]
-    perception_range: int
-    battery_size: int
-    personality: int
-    footprint: int = 1
-    _home_xs: frozenset[int] = field(init=False, repr=False, compare=False)
-    _home_ys: frozenset[int] = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        if self.perception_range < 0:
-            raise ValueError(f"perception_range must be non-negative, got {self.perception_range}")
-        object.__setattr__(self, "_home_xs", frozenset(c[0] for c in self.home_cells))
-        object.__setattr__(self, "_home_ys", frozenset(c[1] for c in self.home_cells))
-
-    def at_home(self, x: int, y: int) -> bool:
-        return x in self._home_xs and y in self._home_ys
-
-
-@dataclass(frozen=True, kw_only=True)
-class ATEOptions:
-    """Behaviour switches; the defaults are the code at HEAD (see the module docstring)."""
-
-    listen: bool = True
-    theta_g: str = "code"
-    search_mpm: str = "own"
-    listen_rule: str = "carrying-first"
-    after_drop: str = "go_to_init"
-    reached_latch: bool = True
-    avoidance: str = "original"
-
-    def __post_init__(self) -> None:
-        choices = {
-            "theta_g": ("code", "dissertation"),
-            "search_mpm": ("own", "communicated"),
-            "listen_rule": ("carrying-first", "any"),
-            "after_drop": ("go_to_init", "search"),
-            "avoidance": AVOIDANCE_MODES,
-        }
-        for name, allowed in choices.items():
-            value = getattr(self, name)
-            if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
-
-
-# -- what the policy reports about its decisions (recorded on /ate and /interactions) -----------
-
-
-class GoalSampled(NamedTuple):
-    """A θ_G search goal was drawn."""
-
-    x: int
-    y: int
-
-
-class ApproachSampled(NamedTuple):
-    """θ_A was drawn with these weights over directions 1..8."""
-
-    direction: int
-    weights: tuple[float, ...]
-
-
-class SearchMPM(NamedTuple):
-    """The search MPM fired after ``empty_goals`` goals without food."""
-
-    empty_goals: int
-
-
-class ApproachMPM(NamedTuple):
-    """θ_A was forgotten after a failed grab at (x, y)."""
-
-    x: int
-    y: int
-
-
-class Heard(NamedTuple):
-    """A snapshot of a neighbour's memory was taken."""
-
-    speaker: int
-    virtual: bool
-    memory: Memory
 
 
 class ATESearch:

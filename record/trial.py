@@ -131,6 +131,19 @@ class _Foxglove:
         self.writer.write("/foxglove/scene", scene_message(t, agents), t)
 
 
+def _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events) -> None:
+    """Write a finished world step: its events, the optional Foxglove topics, then ``/step``."""
+    for e in events:
+        writer.write("/events", e, t)
+    if viz is not None:
+        viz.step(t, food_at_start, agents)
+    step = Step(step=t, agents=agents)
+    writer.write("/step", step, t)
+    writer.end_step()
+    steps.append(step)
+    all_events.extend(events)
+
+
 def _run_fullmap(
     arm: Arm, sc: FullMapScenario, writer: EpisodeWriter, world_rng, agent_rngs, cache, viz: _Foxglove | None
 ) -> S.EpisodeSummary:
@@ -198,15 +211,7 @@ def _run_fullmap(
                     ),
                     t,
                 )
-        for e in events:
-            writer.write("/events", e, t)
-        if viz is not None:
-            viz.step(t, food_at_start, agents)
-        step = Step(step=t, agents=agents)
-        writer.write("/step", step, t)
-        writer.end_step()
-        steps.append(step)
-        all_events.extend(events)
+        _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events)
     final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
     return summarize(steps, all_events, final, world.at_home)
 
@@ -314,14 +319,6 @@ def _run_swarm(
         world.end_step()
         for topic, msg in notes:
             writer.write(topic, msg, t)
-        for e in events:
-            writer.write("/events", e, t)
-        if viz is not None:
-            viz.step(t, food_at_start, agents)
-        step = Step(step=t, agents=agents)
-        writer.write("/step", step, t)
-        writer.end_step()
-        steps.append(step)
-        all_events.extend(events)
+        _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events)
     final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
     return summarize(steps, all_events, final, world.at_home)
