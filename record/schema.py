@@ -16,6 +16,7 @@ import msgspec
 
 __all__ = [
     "EPISODE_FORMAT",
+    "RealPose",
     "SCHEMAS",
     "SUMMARY_FORMAT",
     "TOPICS",
@@ -225,6 +226,21 @@ class ArbitrationMsg(_Message):
     chosen: int
 
 
+class RealPose(_Message):
+    """Topic ``/real/pose``: the raw continuous poses a real trial was discretised from (metres).
+
+    Attributes:
+        step: the step (poses observed before its decision).
+        robot_x, robot_y: the robot's pose.
+        food: every visible puck's ``[x, y]``.
+    """
+
+    step: int
+    robot_x: float
+    robot_y: float
+    food: list[list[float]]
+
+
 #: Topic → (schema name, message type) of every topic of format version 1.
 TOPICS: dict[str, tuple[str, Any]] = {
     "/step": ("groundhog.foraging.Step/1", Step),
@@ -232,6 +248,7 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/arbitration": ("groundhog.foraging.Arbitration/1", ArbitrationMsg),
     "/interactions": ("groundhog.foraging.Interaction/1", Interaction),
     "/ate": ("groundhog.foraging.ATE/1", ATERecord),
+    "/real/pose": ("groundhog.foraging.RealPose/1", RealPose),
 }
 
 # Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).

@@ -150,6 +150,7 @@ class EpisodeWriter:
         """Mark the end of a world step (closes the chunk when ``flush_every_step``)."""
         if self._flush_every_step and self._writer is not None and self._stream is not None:
             self._writer.flush()
+            self._stream.flush()  # Python's buffer to the OS, then the OS's to the disk
             os.fsync(self._stream.fileno())
 
     def finish(self, summary: EpisodeSummary, *, defer_commit: bool = False) -> Path:

@@ -89,6 +89,8 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
     path = Path(path)
     recorded = read_episode(path)
     info = recorded.info
+    if info.world == "foraging-real":
+        raise ReplayError(f"{path}: a real trial cannot be re-simulated (its outcomes came from hardware)")
     try:
         raw = tomllib.loads(recorded.scenario_text())
     except tomllib.TOMLDecodeError as exc:
