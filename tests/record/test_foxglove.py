@@ -14,7 +14,8 @@ from record.runner import record_study
 from record.study import load_study
 from tests.conftest import REPO, STUDIES
 
-FOXGLOVE = REPO.parent / "shared" / "data" / "foxglove-jsonschema"
+SHARED = REPO.parent / "shared" / "data" / "foxglove-jsonschema"  # Foxglove's schemas, as distributed
+FOXGLOVE = REPO / "data" / "foxglove"  # the copy Groundhog ships and embeds
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +28,13 @@ def episodes(tmp_path_factory):
     return sorted(Path(out).rglob("*.mcap"))
 
 
-@pytest.mark.skipif(not FOXGLOVE.exists(), reason="Foxglove's schemas are not beside the checkout")
+def test_the_shipped_schemas_are_foxgloves_own():
+    for name in ("foxglove.Grid", "foxglove.SceneUpdate"):
+        assert json.loads((FOXGLOVE / f"{name}.json").read_text())["title"] == name
+        if SHARED.exists():
+            assert (FOXGLOVE / f"{name}.json").read_bytes() == (SHARED / f"{name}.json").read_bytes()
+
+
 def test_messages_validate_against_foxglove_schemas(episodes):
     validators = {
         name: jsonschema.Draft202012Validator(json.loads((FOXGLOVE / f"{name}.json").read_text()))
