@@ -204,9 +204,7 @@ class LiveTrial:
         pre = AgentStep(
             id=0, x=cell[0], y=cell[1], has_food=has_food, battery=r.battery, heading=0, task=decision.task,
             action=action, reward=0, personality=r.personality,
-            memory=SharedMemory(last_success_x=m.last_success_x, last_success_y=m.last_success_y,
-                                last_failure_x=m.last_failure_x, last_failure_y=m.last_failure_y,
-                                last_approach_dir=m.last_approach_dir),
+            memory=SharedMemory(**m._asdict()),
         )  # fmt: skip
         pose = RealPose(step=self.t, robot_x=float(robot_pose[0]), robot_y=float(robot_pose[1]),
                         food=[[float(x), float(y)] for x, y in food_poses])  # fmt: skip

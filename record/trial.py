@@ -217,13 +217,8 @@ def _run_fullmap(
 
 
 def _shared(m) -> S.SharedMemory:
-    return S.SharedMemory(
-        last_success_x=m.last_success_x,
-        last_success_y=m.last_success_y,
-        last_failure_x=m.last_failure_x,
-        last_failure_y=m.last_failure_y,
-        last_approach_dir=m.last_approach_dir,
-    )
+    """The recorded form of a policy's shared memory (same fields)."""
+    return S.SharedMemory(**m._asdict())
 
 
 def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:

@@ -123,14 +123,21 @@ class VirtualSwarm:
                 seen = PerceivedRobot(vid, self._personalities[j], st.has_food, st.battery, st.memory, True)
                 seen_list.append(((st.x, st.y), seen))
                 recorded.append(
-                    AgentStep(id=vid, x=st.x, y=st.y, has_food=st.has_food, battery=st.battery, heading=st.heading,
-                              task="REPLAY", action=0, reward=0, virtual=True, personality=self._personalities[j],
-                              memory=SharedMemory(last_success_x=st.memory.last_success_x,
-                                                  last_success_y=st.memory.last_success_y,
-                                                  last_failure_x=st.memory.last_failure_x,
-                                                  last_failure_y=st.memory.last_failure_y,
-                                                  last_approach_dir=st.memory.last_approach_dir))
-                )  # fmt: skip
+                    AgentStep(
+                        id=vid,
+                        x=st.x,
+                        y=st.y,
+                        has_food=st.has_food,
+                        battery=st.battery,
+                        heading=st.heading,
+                        task="REPLAY",
+                        action=0,
+                        reward=0,
+                        virtual=True,
+                        personality=self._personalities[j],
+                        memory=SharedMemory(**st.memory._asdict()),
+                    )
+                )
             self._frames.append((seen_list, recorded))
 
     def frame(self, t: int) -> tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]:
