@@ -53,6 +53,7 @@ _QUERY = """
 WITH trials AS (
     SELECT arm, trial, sum(U) / any_value(n_agents) AS U
     FROM read_parquet({source}, hive_partitioning = true)
+    WHERE U IS NOT NULL  -- imported episodes whose source recorded no rewards
     GROUP BY arm, trial
 ),
 agents AS (
@@ -103,7 +104,8 @@ def arm_statistics(episodes_glob: str) -> dict[str, ArmStatistics]:
 def trial_values(episodes: pl.DataFrame) -> pl.DataFrame:
     """One row per (arm, trial): ``U`` = Σ U / number of agents."""
     return (
-        episodes.group_by(["arm", "trial"])
+        episodes.filter(pl.col("U").is_not_null())
+        .group_by(["arm", "trial"])
         .agg((pl.col("U").sum() / pl.col("n_agents").first()).alias("U"))
         .sort(["arm", "trial"])
     )

@@ -16,6 +16,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -77,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, help="trials expected per arm, for the missing-trial report")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
 
-    p = sub.add_parser("datasets", help="dataset tools (validate)")
+    p = sub.add_parser("datasets", help="dataset tools (validate, import-ros2, import-npz)")
     dsub = p.add_subparsers(dest="datasets_command", required=True, metavar="VERB")
     v = dsub.add_parser(
         "validate",
@@ -92,6 +93,67 @@ def _parser() -> argparse.ArgumentParser:
         help="rewrite recoverable .partial files into complete episodes marked salvaged",
     )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
+
+    im = dsub.add_parser(
+        "import-ros2",
+        help="import real trials from ROS 2 bags (MCAP)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Discretise ROS 2 MCAP bags of the real foraging robot (motion-capture poses, force sensor, "
+        "waypoint and electromagnet commands) into foraging-real episodes under OUT/<study>/episodes/<arm>/. "
+        "Every command is a decision step; a pause longer than --trial-gap starts a new trial. Everything not "
+        "carried over is counted and printed. Needs the ros2 extra: pip install 'groundhog[ros2]'.",
+    )
+    im.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="ROS 2 bags (.mcap)")
+    im.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
+    im.add_argument("--study", default="real", help="study name of the episodes")
+    im.add_argument("--arm", default="real", help="arm name of the episodes")
+    im.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    im.add_argument("--map", default="40x20-air-hockey", help="the grid: a bundled map name or a map file")
+    im.add_argument("--battery", type=int, default=60, help="battery size of the robot")
+    im.add_argument("--perception-range", type=int, default=5, help="perception range (recorded in the scenario)")
+    im.add_argument("--personality", type=int, default=16, choices=range(13, 19), metavar="13..18",
+                    help="the robot's AT&E personality")  # fmt: skip
+    im.add_argument("--robot-topic", default="/vicon/turtle1/turtle1", help="robot pose (TransformStamped)")
+    im.add_argument("--food-topics", default=r"/vicon/food(\d+)/food\1",
+                    help="regular expression of the puck pose topics; group 1 is the puck's index")  # fmt: skip
+    im.add_argument("--force-topic", default="/turtle1/force_sensor", help="force sensor (Bool)")
+    im.add_argument("--waypoint-topic", default="/turtle1/waypoint", help="move command (Twist)")
+    im.add_argument("--magnet-topic", default="/turtle1/electromag", help="grab/drop command (Bool)")
+    im.add_argument("--cell-size", type=float, default=0.0465, help="metres per grid cell")
+    im.add_argument("--robot-y-offset", type=float, default=-0.0254, help="y offset of the robot's pose (m)")
+    im.add_argument("--food-y-offset", type=float, default=0.0, help="y offset of the pucks' poses (m)")
+    im.add_argument("--trial-gap", type=float, default=30.0, help="seconds without a command that start a new trial")
+    im.add_argument("--steps-per-trial", type=int, default=None, help="start a new trial after this many steps")
+    im.add_argument("--settle", type=float, default=6.0, help="seconds after a command at which its outcome is read")
+    im.add_argument(
+        "--off-grid",
+        choices=("error", "drop"),
+        default="error",
+        help="a robot pose off the grid stops the import (error) or drops its step, counted (drop)",
+    )
+
+    nz = dsub.add_parser(
+        "import-npz",
+        help="import the original simulator's .npz results and Groundhog Day recordings",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Results files become summary-only episodes (one per trial); Groundhog Day recordings become "
+        "states-only episodes that replay as virtual agents. Read without pickle.",
+    )
+    nz.add_argument("files", nargs="+", type=Path, metavar="NPZ", help="legacy .npz files")
+    nz.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
+    nz.add_argument("--study", default="legacy", help="study name of the episodes")
+    nz.add_argument("--arm", default=None, help="arm name (default: each file's stem)")
+    nz.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    nz.add_argument(
+        "--world",
+        default="foraging-swarm",
+        choices=("foraging-swarm", "foraging-fullmap", "foraging-real"),
+        help="the world a results file came from",
+    )
+    nz.add_argument("--steps", type=int, default=0, help="steps per trial of a results file (0: unknown)")
+    nz.add_argument("--map", default=None, help="the map a recording was made on (required for recordings)")
+    nz.add_argument("--battery", type=int, default=50, help="battery size of a recording's robots")
+    nz.add_argument("--perception-range", type=int, default=2, help="perception range of a recording's robots")
 
     p = sub.add_parser("replay", help="pictures and animations of an episode")
     rsub = p.add_subparsers(dest="replay_command", required=True, metavar="VERB")
@@ -161,6 +223,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _record(args)
         if args.command == "analyze":
             return _analyze(args)
+        if args.command == "datasets" and args.datasets_command == "import-ros2":
+            return _import_ros2(args)
+        if args.command == "datasets" and args.datasets_command == "import-npz":
+            return _import_npz(args)
         if args.command == "datasets":
             return _validate(args)
         if args.command == "replay" and args.replay_command == "play":
@@ -314,6 +380,47 @@ def _validate(args: argparse.Namespace) -> int:
             print(f"{path}: ok")
     print(f"{good} valid, {bad} invalid or incomplete")
     return 1 if bad else 0
+
+
+def _import_ros2(args: argparse.Namespace) -> int:
+    from record.ros2_bag import Ros2ImportOptions, Ros2Topics, import_ros2_bag
+    from record.worlds.real import PoseGrid
+
+    try:
+        options = Ros2ImportOptions(
+            map=args.map, study=args.study, arm=args.arm, first_trial=args.first_trial,
+            topics=Ros2Topics(args.robot_topic, args.food_topics, args.force_topic, args.waypoint_topic,
+                              args.magnet_topic),
+            poses=PoseGrid(args.cell_size, args.robot_y_offset, args.food_y_offset),
+            battery_size=args.battery, perception_range=args.perception_range, personality=args.personality,
+            trial_gap=args.trial_gap, steps_per_trial=args.steps_per_trial, settle=args.settle,
+            off_grid=args.off_grid,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"groundhog: error: {exc}", file=sys.stderr)
+        return 2
+    first = args.first_trial
+    for bag in args.bags:
+        report = import_ros2_bag(bag, args.out, dataclasses.replace(options, first_trial=first))
+        first += len(report.episodes)
+        print("\n".join(report.lines()))
+    return 0
+
+
+def _import_npz(args: argparse.Namespace) -> int:
+    from record.legacy_npz import LegacyImportOptions, import_npz
+
+    first = args.first_trial
+    for path in args.files:
+        options = LegacyImportOptions(
+            study=args.study, arm=args.arm, first_trial=first if args.arm else args.first_trial, world=args.world,
+            steps=args.steps, map=args.map, battery_size=args.battery, perception_range=args.perception_range,
+        )  # fmt: skip
+        report = import_npz(path, args.out, options)
+        if args.arm:
+            first += len(report.episodes)
+        print("\n".join(report.lines()))
+    return 0
 
 
 def _verify(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "EpisodeError",
+    "ImportSourceError",
     "IncompleteEpisodeError",
     "MapError",
     "RecordError",
@@ -70,6 +71,30 @@ class EpisodeError(RecordError):
             where = f" topic {topic}"
             if log_time is not None:
                 where += f" at t={log_time / 1e9:g} s (log_time {log_time})"
+            where += ":"
+        super().__init__(f"{self.path}:{where} {detail}")
+
+
+class ImportSourceError(RecordError):
+    """A file to import (a ROS 2 bag, a legacy ``.npz``) cannot become episodes.
+
+    Args:
+        path: the source file.
+        detail: what is wrong.
+        topic: the topic (bags) or array key (``.npz``) concerned, if any.
+        log_time: the log time in nanoseconds of the offending message, if any.
+    """
+
+    def __init__(self, path: object, detail: str, *, topic: str | None = None, log_time: int | None = None) -> None:
+        self.path = str(path)
+        self.detail = detail
+        self.topic = topic
+        self.log_time = log_time
+        where = ""
+        if topic is not None:
+            where = f" {topic}"
+            if log_time is not None:
+                where += f" at log_time {log_time} ns"
             where += ":"
         super().__init__(f"{self.path}:{where} {detail}")
 

@@ -9,12 +9,8 @@ episode format as the simulator, with ``world = "foraging-real"``, the raw poses
 ``/real/pose``, and a chunk closed and fsynced after every step, so a crash mid-trial loses at
 most the unfinished step (``groundhog datasets validate --salvage`` recovers the rest).
 
-Rules of the real interface (spec ``foraging.md`` §7): a pose becomes a cell by
-``x / cell_size`` and ``(y − robot_y_offset) / cell_size`` rounded (robot) and by rounding
-``position / cell_size`` for pucks (the original applies no offset to pucks, §9 B40 —
-``food_y_offset`` corrects that); pucks off the grid or on home are not food; the battery is
-refilled when the cell *after* the move is home and otherwise costs one per move action (unlike
-simulation model B); has_food is the force sensor. Rewards and metrics are the simulator's.
+The real interface's rules (pose → cell, battery, rewards; spec ``foraging.md`` §7) live in
+:mod:`record.worlds.real`, shared with the ROS 2 bag importer.
 
 :class:`SimulatedHardware` stands in for the robot in tests and dry runs: it moves to the commanded
 cell with Gaussian motion noise and grabs a puck under it with probability 0.9.
@@ -39,10 +35,7 @@ from .scenario import SwarmScenario, scenario_sha256, scenario_toml
 from .schema import (
     EPISODE_FORMAT,
     AgentStep,
-    BatteryDiedEvent,
-    DeliveryEvent,
     EpisodeInfo,
-    GrabEvent,
     RealPose,
     SharedMemory,
     Step,
@@ -50,13 +43,11 @@ from .schema import (
 from .seeding import trial_generators
 from .summary import summarize
 from .version import CODE_VERSION
+from .worlds.real import CELL_SIZE, ROBOT_Y_OFFSET, PoseGrid, real_outcome
 from .worlds.swarm import SwarmWorld
 from .writer import EpisodeWriter
 
 __all__ = ["LiveDecision", "LiveTrial", "SimulatedHardware", "run_live_trial"]
-
-CELL_SIZE = 0.0465
-ROBOT_Y_OFFSET = -0.0254
 
 
 @dataclass(frozen=True)
@@ -100,9 +91,7 @@ class LiveTrial:
         scenario = scenario.with_robots(1)
         self.grid = grid
         self.scenario = scenario
-        self.cell_size = cell_size
-        self.robot_y_offset = robot_y_offset
-        self.food_y_offset = food_y_offset
+        self.poses = PoseGrid(cell_size, robot_y_offset, food_y_offset)
         self.virtual_swarm = virtual_swarm
         _world_rng, agent_rngs = trial_generators(seed, 0, trial, 1)
         self.world = SwarmWorld(
@@ -159,14 +148,14 @@ class LiveTrial:
 
     # -- conversion --------------------------------------------------------------------------
     def robot_cell(self, x: float, y: float) -> tuple[int, int]:
-        return round(x / self.cell_size), round((y - self.robot_y_offset) / self.cell_size)
+        return self.poses.robot_cell(x, y)
 
     def food_cell(self, x: float, y: float) -> tuple[int, int]:
-        return round(x / self.cell_size), round((y - self.food_y_offset) / self.cell_size)
+        return self.poses.food_cell(x, y)
 
     def cell_pose(self, cell: tuple[int, int]) -> tuple[float, float]:
         """The metric waypoint of a cell centre (what the original publishes as the waypoint)."""
-        return cell[0] * self.cell_size, cell[1] * self.cell_size + self.robot_y_offset
+        return self.poses.cell_pose(cell)
 
     # -- the loop ----------------------------------------------------------------------------
     def decide(self, *, robot_pose: tuple[float, float], food_poses: Sequence[tuple[float, float]],
@@ -219,35 +208,12 @@ class LiveTrial:
         self._pending = None
         w, t = self.world, self.t
         cell = self.robot_cell(*robot_pose)
-        battery = pre.battery
-        if w.at_home(*cell):
-            new_battery = self.scenario.battery_size - 1
-        elif 1 <= action <= 8:
-            new_battery = max(battery - 1, 0)
-        else:
-            new_battery = battery
+        out = real_outcome(
+            step=t, agent=0, cell=(pre.x, pre.y), action=action, had_food=had_food, battery=pre.battery,
+            cell_after=cell, has_food_after=has_food, battery_size=self.scenario.battery_size, at_home=w.at_home,
+        )  # fmt: skip
+        reward, new_battery, events = out.reward, out.battery, out.events
         w.robots[0].battery = new_battery
-        events: list[object] = []
-        if new_battery == 0 and battery > 0:
-            reward = -1000
-            events.append(BatteryDiedEvent(step=t, agent=0, x=cell[0], y=cell[1]))
-        elif new_battery == 0:
-            reward = 0
-        elif 1 <= action <= 8:
-            reward = -1
-        elif action == Action.GRAB and not had_food:
-            success = has_food
-            events.append(
-                GrabEvent(step=t, agent=0, x=pre.x, y=pre.y, success=success, food_heading=1 if success else None)
-            )
-            reward = 20 if success else -20
-        elif action == Action.GRAB:
-            reward = 0
-        elif action == Action.DROP and had_food and not has_food and w.at_home(pre.x, pre.y):
-            reward = 100
-            events.append(DeliveryEvent(step=t, agent=0, x=pre.x, y=pre.y))
-        else:
-            reward = 0
         step_agents = [AgentStep(**{**{f: getattr(pre, f) for f in pre.__struct_fields__}, "reward": reward})]
         if self.virtual_swarm is not None:
             step_agents += self.virtual_swarm.frame(t)[1]

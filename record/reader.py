@@ -25,6 +25,7 @@ from ._mcap_scan import ScanResult, scan
 from .errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .metadata import decode_metadata
 from .schema import (
+    CONTENTS,
     EPISODE_FORMAT,
     SCHEMAS,
     SUMMARY_FORMAT,
@@ -285,7 +286,7 @@ def _collect(
             summary = decode_metadata(EpisodeSummary, summary_record.metadata, record_name="summary")
         except ValueError as exc:
             raise EpisodeError(path, str(exc)) from None
-    if not partial:
+    if not partial and info.content != "summary-only":  # a legacy results file records no configuration
         for name in ("scenario.toml", "map.txt"):
             if name not in attachments:
                 raise EpisodeError(path, f"attachment {name!r} is missing")
@@ -333,6 +334,8 @@ def check_episode(path: Path) -> Episode:
     path = Path(path)
     episode = read_episode(path)
     info = episode.info
+    if info.content not in CONTENTS:
+        raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
     expected_step = 0
     ids: list[int] | None = None
     for m in episode.raw:
@@ -365,8 +368,25 @@ def check_episode(path: Path) -> Episode:
                     topic=m.topic,
                     log_time=m.log_time,
                 )
+            if info.content == "full" and any(a.action < 0 for a in msg.agents if not a.virtual):
+                raise EpisodeError(
+                    path,
+                    "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
             expected_step += 1
     assert episode.summary is not None
+    if info.content == "summary-only":
+        if expected_step:
+            raise EpisodeError(path, f"a 'summary-only' episode holds {expected_step} /step messages")
+        if episode.summary.steps_run != info.steps:
+            raise EpisodeError(path, f"episode declares {info.steps} steps; summary says {episode.summary.steps_run}")
+        if len(episode.summary.agents) != info.agents:
+            raise EpisodeError(
+                path, f"episode declares {info.agents} agents; summary holds {len(episode.summary.agents)}"
+            )
+        return episode
     if expected_step != info.steps or episode.summary.steps_run != info.steps:
         raise EpisodeError(
             path,

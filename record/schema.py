@@ -28,6 +28,7 @@ __all__ = [
     "ArbitrationMsg",
     "BatteryDiedEvent",
     "DeliveryEvent",
+    "CONTENTS",
     "EpisodeInfo",
     "EpisodeSummary",
     "Event",
@@ -70,7 +71,8 @@ class AgentStep(_Message):
         battery: battery level at the start of the step (0 = dead).
         heading: hidden true heading 1..8 (for analysis only; policies never see it).
         task: FSM task the action was emitted from, or null for non-FSM policies.
-        action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP).
+        action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP); −1 when not recorded
+            (an imported legacy recording, ``content = "states-only"``).
         reward: reward r(s, a, s') of this step.
         virtual: true for a replayed (Groundhog Day) agent, false for a real one.
         personality: the agent's personality (swarm worlds; null in the full-map world).
@@ -328,6 +330,12 @@ class EpisodeInfo(_Meta):
         code_version: version of the groundhog package that wrote the file.
         scenario_sha256: sha256 of the ``scenario.toml`` attachment.
         replayed: ids and sha256 of replayed prior episodes (empty unless Groundhog Day).
+        content: what the file holds — ``full`` (every step, as recorded or simulated),
+            ``states-only`` (per-step states without actions or rewards: an imported legacy
+            Groundhog Day recording; actions are −1) or ``summary-only`` (no ``/step`` at all: an
+            imported legacy results file).
+        source: where an imported episode came from (``<kind>:<file name>`` and the file's
+            sha256); empty for episodes this package simulated or recorded live.
     """
 
     format: str
@@ -347,6 +355,11 @@ class EpisodeInfo(_Meta):
     code_version: str
     scenario_sha256: str
     replayed: list[str] = []
+    content: str = "full"
+    source: str = ""
+
+
+CONTENTS = ("full", "states-only", "summary-only")
 
 
 class AgentSummary(_Meta):
@@ -354,26 +367,28 @@ class AgentSummary(_Meta):
 
     Attributes:
         id: agent id.
-        U: accumulated reward, the sum of the rewards of every step.
+        U: accumulated reward, the sum of the rewards of every step (null when the source of an
+            imported episode did not record rewards).
         food_delivered: food dropped at home.
-        failed_grabs: GRAB actions that did not end with food in hand.
+        failed_grabs: GRAB actions that did not end with food in hand (null: not recorded).
         battery_died: the battery reached 0 at least once (even if later recharged).
         home_visits: entries into home from outside.
         distance: steps in which the agent's cell changed.
-        final_x, final_y, final_has_food, final_battery: state after the last step.
+        final_x, final_y, final_has_food, final_battery: state after the last step (null: not
+            recorded by the source of an imported episode).
     """
 
     id: int
-    U: float
+    U: float | None
     food_delivered: int
-    failed_grabs: int
+    failed_grabs: int | None
     battery_died: bool
     home_visits: int
     distance: int
-    final_x: int
-    final_y: int
-    final_has_food: bool
-    final_battery: int
+    final_x: int | None
+    final_y: int | None
+    final_has_food: bool | None
+    final_battery: int | None
 
 
 class EpisodeSummary(_Meta):
@@ -383,7 +398,7 @@ class EpisodeSummary(_Meta):
         format: ``groundhog.summary/1``.
         steps_run: world steps completed.
         agents: one :class:`AgentSummary` per agent, in id order.
-        U_total: sum of U over agents.
+        U_total: sum of U over agents (null when U is not recorded).
         food_delivered_total: food delivered by all agents.
         salvaged: true when rebuilt from the complete steps of a crashed recording.
     """
@@ -391,6 +406,6 @@ class EpisodeSummary(_Meta):
     format: str
     steps_run: int
     agents: list[AgentSummary]
-    U_total: float
+    U_total: float | None
     food_delivered_total: int
     salvaged: bool = False

@@ -91,6 +91,8 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
     info = recorded.info
     if info.world == "foraging-real":
         raise ReplayError(f"{path}: a real trial cannot be re-simulated (its outcomes came from hardware)")
+    if info.source:
+        raise ReplayError(f"{path}: an imported episode ({info.source}) cannot be re-simulated: it has no seed")
     try:
         raw = tomllib.loads(recorded.scenario_text())
     except tomllib.TOMLDecodeError as exc:

@@ -44,6 +44,10 @@ class VirtualAgentState:
     memory: Memory
 
 
+#: Worlds whose episodes can be replayed: simulated swarm trials and real (live or imported) ones.
+REPLAYABLE_WORLDS = ("foraging-swarm", "foraging-real")
+
+
 class VirtualSwarm:
     """Serve recorded robots of prior episodes, step by step, as virtual agents.
 
@@ -80,8 +84,12 @@ class VirtualSwarm:
                 ep = read_episode(path)
             except EpisodeError as exc:
                 raise ReplayError(f"cannot replay {path}: {exc.detail}") from None
-            if ep.info.world != "foraging-swarm":
-                raise ReplayError(f"cannot replay {path}: world {ep.info.world!r}, expected 'foraging-swarm'")
+            if ep.info.world not in REPLAYABLE_WORLDS:
+                raise ReplayError(
+                    f"cannot replay {path}: world {ep.info.world!r}, expected one of {list(REPLAYABLE_WORLDS)}"
+                )
+            if ep.info.content == "summary-only":
+                raise ReplayError(f"cannot replay {path}: it holds a summary only, no steps")
             prior = parse_map(ep.map_text())
             if (prior.width, prior.height, prior.food, prior.home, prior.obstacles) != (
                 live.width, live.height, live.food, live.home, live.obstacles

@@ -17,6 +17,8 @@ from tests.record.episodes import write_episode
         ["record", "--help"],
         ["analyze", "--help"],
         ["datasets", "validate", "--help"],
+        ["datasets", "import-ros2", "--help"],
+        ["datasets", "import-npz", "--help"],
         ["demo", "--help"],
         ["bench", "--help"],
     ],
@@ -91,3 +93,31 @@ def test_record_and_analyze_from_the_command_line(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "percent_change.md" in out
     assert (tmp_path / "single-fsm-vs-mdp" / "reports" / "percent_change.csv").exists()
+
+
+def test_import_commands(tmp_path, capsys):
+    import numpy as np
+
+    from tests.record.test_ros2_bag import _bag
+
+    bag, _, _ = _bag(tmp_path, steps=60)
+    assert main(["datasets", "import-ros2", str(bag), "--out", str(tmp_path / "out"), "--arm", "air"]) == 0
+    out = capsys.readouterr().out
+    assert "run.mcap: 1 episode(s)" in out and "trials: 1" in out
+    assert main(["datasets", "validate", str(tmp_path / "out" / "real")]) == 0
+    assert main(["datasets", "import-ros2", str(bag), "--out", str(tmp_path / "out"), "--arm", "air"]) == 2
+    assert "exists; import into another arm" in capsys.readouterr().err
+    assert main(["datasets", "import-ros2", str(bag), "--trial-gap", "1"]) == 2
+    assert "trial_gap (1.0 s) must be longer than settle" in capsys.readouterr().err
+
+    shape = (3, 1)
+    ints = np.ones(shape, int)
+    np.savez(tmp_path / "f24.npz", num_food_retrieved=ints, num_times_home_visited=ints, total_distance_traversed=ints,
+             total_reward=np.ones(shape), battery_died=np.zeros(shape, bool))  # fmt: skip
+    assert (
+        main(["datasets", "import-npz", str(tmp_path / "f24.npz"), "--out", str(tmp_path / "out"), "--steps", "300"])
+        == 0
+    )
+    assert "f24.npz: 3 episode(s)" in capsys.readouterr().out
+    assert main(["datasets", "validate", str(tmp_path / "out" / "legacy"), "--quiet"]) == 0
+    assert "3 valid, 0 invalid" in capsys.readouterr().out

@@ -63,3 +63,20 @@ def test_defects_are_caught(validator, tmp_path):
     lines = done.stdout.strip().splitlines()
     assert lines[0].startswith(str(truncated))
     assert lines[-1].startswith("1 valid, 1 invalid")
+
+
+def test_imported_episodes_pass(validator, tmp_path):
+    from record.legacy_npz import LegacyImportOptions, import_npz
+    from record.ros2_bag import import_ros2_bag
+    from tests.record.test_legacy_npz import _recording, _results
+    from tests.record.test_ros2_bag import _bag
+
+    bag, _, _ = _bag(tmp_path, steps=40)
+    import_ros2_bag(bag, tmp_path / "out")
+    _results(tmp_path / "r.npz", trials=2)
+    import_npz(tmp_path / "r.npz", tmp_path / "out")
+    _recording(tmp_path / "g.npz")
+    import_npz(tmp_path / "g.npz", tmp_path / "out", LegacyImportOptions(map="25x25-a"))
+    done = run(validator, tmp_path / "out")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.strip().splitlines()[-1].startswith("5 valid, 0 invalid")

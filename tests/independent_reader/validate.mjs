@@ -46,13 +46,18 @@ async function check(file) {
   // 2. Indexed pass: summary, indexes, metadata, attachments, messages against their schemas.
   const reader = await McapIndexedReader.Initialize({ readable: bufferReadable(buf), decompressHandlers });
   const names = [];
-  for await (const m of reader.readMetadata()) names.push(m.name);
+  let content = "full";
+  for await (const m of reader.readMetadata()) {
+    names.push(m.name);
+    if (m.name === "episode" && m.metadata.has("content")) content = m.metadata.get("content");
+  }
   for (const required of ["episode", "summary"]) {
     if (!names.includes(required)) throw new Error(`metadata '${required}' is missing`);
   }
   const attachments = [];
   for await (const a of reader.readAttachments({ validateCrcs: true })) attachments.push(a.name);
-  for (const required of ["scenario.toml", "map.txt"]) {
+  // A summary-only episode (an imported legacy results file) carries no configuration.
+  for (const required of content === "summary-only" ? [] : ["scenario.toml", "map.txt"]) {
     if (!attachments.includes(required)) throw new Error(`attachment '${required}' is missing`);
   }
   const ajv = new Ajv2020({ strict: false, allErrors: true });
