@@ -188,6 +188,8 @@ def _parser() -> argparse.ArgumentParser:
         "and seed (and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs.",
     )
     ve.add_argument("paths", nargs="+", type=Path, metavar="EPISODE", help="episode files or directories")
+    ve.add_argument("--workers", type=int, default=1, help="processes re-simulating in parallel (default 1)")
+    ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
 
     p = sub.add_parser("studies", help="list the bundled studies")
 
@@ -424,22 +426,19 @@ def _import_npz(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from record.errors import EpisodeError
-    from replay.verify import verify_episode
+    from replay.verify import verify_episodes
 
     good = bad = 0
-    for path in _iter_episode_files(args.paths):
-        if path.name.endswith(".partial"):
-            continue
-        try:
-            result = verify_episode(path)
-        except (EpisodeError, ReplayError) as exc:
-            print(f"{path}: cannot verify: {exc}")
+    paths = [p for p in _iter_episode_files(args.paths) if not p.name.endswith(".partial")]
+    for result in verify_episodes(paths, workers=args.workers):
+        path = result.path
+        if result.error is not None:
+            print(f"{path}: cannot verify: {result.error}")
             bad += 1
-            continue
-        if result.ok:
+        elif result.ok:
             good += 1
-            print(f"{path}: ok ({result.steps} steps re-simulated identically)")
+            if not args.quiet:
+                print(f"{path}: ok ({result.steps} steps re-simulated identically)")
         else:
             bad += 1
             print(f"{path}: DIFFERS at {result.difference}")

@@ -12,11 +12,13 @@ from __future__ import annotations
 import hashlib
 import tempfile
 import tomllib
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 
+from record.errors import EpisodeError
 from record.maps import parse_map
 from record.policy_cache import PolicyCache
 from record.reader import read_episode
@@ -27,7 +29,7 @@ from record.trial import TrialContext, run_trial
 from .errors import ReplayError
 from .virtual_swarm import load_virtual_swarm
 
-__all__ = ["Verification", "verify_episode"]
+__all__ = ["Verification", "verify_episode", "verify_episodes"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,41 @@ class Verification:
     ok: bool
     steps: int
     difference: str | None
+    #: Why the episode could not be re-simulated at all (set by :func:`verify_episodes` only).
+    error: str | None = None
+
+
+def _verify_one(path: Path) -> Verification:
+    try:
+        return verify_episode(path, cache=_worker_cache())
+    except (EpisodeError, ReplayError) as exc:
+        return Verification(path, False, 0, None, str(exc))
+
+
+_CACHE: list[PolicyCache] = []
+
+
+def _worker_cache() -> PolicyCache:
+    if not _CACHE:
+        _CACHE.append(PolicyCache())
+    return _CACHE[0]
+
+
+def verify_episodes(paths: Iterable[Path], *, workers: int = 1) -> Iterator[Verification]:
+    """Verify many episodes (in ``workers`` processes), yielding results in the order given.
+
+    An episode that cannot be re-simulated (unreadable, a real or imported trial, replayed
+    episodes missing) yields a failed :class:`Verification` whose ``error`` says why.
+    """
+    paths = [Path(p) for p in paths]
+    if workers <= 1 or len(paths) < 2:
+        for p in paths:
+            yield _verify_one(p)
+        return
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        yield from pool.imap(_verify_one, paths, chunksize=4)
 
 
 def _replayed_paths(path: Path, replayed: list[str]) -> list[Path]:

@@ -121,3 +121,11 @@ def test_import_commands(tmp_path, capsys):
     assert "f24.npz: 3 episode(s)" in capsys.readouterr().out
     assert main(["datasets", "validate", str(tmp_path / "out" / "legacy"), "--quiet"]) == 0
     assert "3 valid, 0 invalid" in capsys.readouterr().out
+
+
+def test_verify_a_directory_in_parallel(tmp_path, capsys, fsm_vs_mdp):
+    from record.runner import record_study
+
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, workers=1, progress=False)
+    assert main(["replay", "verify", str(tmp_path), "--workers", "2", "--quiet"]) == 0
+    assert capsys.readouterr().out.strip() == f"{3 * len(fsm_vs_mdp.arms)} reproduced, 0 differ or cannot be verified"

@@ -36,3 +36,18 @@ def test_study_records_validates_and_analyses(tmp_path, name):
     assert (result.reports / "percent_change.csv").exists()
     if name.startswith("diverse"):
         assert (result.reports / "specialization.csv").exists()
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in STUDIES.glob("*.toml")))
+def test_every_episode_of_every_study_re_simulates(tmp_path, name):
+    """Acceptance: ``replay verify`` passes on every episode (one trial per arm, training included)."""
+    from replay.groundhog_day import record_study as record_with_replay
+    from replay.verify import verify_episode
+
+    study = load_study(STUDIES / f"{name}.toml")
+    record_with_replay(study, out=tmp_path, trials=1, workers=1, progress=False)
+    episodes = sorted((tmp_path / name).rglob("*.mcap"))
+    assert len(episodes) >= len(study.arms)
+    for path in episodes:
+        result = verify_episode(path)
+        assert result.ok, f"{path}: {result.difference}"
