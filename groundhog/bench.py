@@ -17,6 +17,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -173,31 +174,52 @@ def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
     print(f"  peak RSS: runner {own:,.0f} MB, largest worker {children:,.0f} MB")
 
 
+def _unseen_swarm(*args: Any, **kwargs: Any) -> Any:
+    """A virtual swarm served and recorded as usual, but far off the map, so nobody perceives it."""
+    from replay.virtual_swarm import load_virtual_swarm
+
+    swarm = load_virtual_swarm(*args, **kwargs)
+    swarm._frames = [([((-1000, -1000), seen) for _cell, seen in frame], steps) for frame, steps in swarm._frames]
+    return swarm
+
+
 def bench_replay(trials: int, repeat: int) -> None:
     from record.resources import resolve_study
+    from record.runner import record_study as record_with
     from record.study import load_study
     from replay.groundhog_day import record_study
 
     print(f"\n## Groundhog Day: live single-robot trial with 0, 4, 8, 12 virtual agents ({trials} trials, 1 process)")
+    print("  total = the live trials as run (the robot listens to its virtual neighbours and acts differently);")
+    print("  serving = the same virtual agents served and recorded but out of everyone's sight (the engine's cost)")
     study = load_study(resolve_study("gd-individual-k"))
     work = Path(tempfile.mkdtemp(prefix="groundhog-bench-gd-"))
     # training episodes first (not timed)
     record_study(study, out=work, trials=1, arms=["individual"], workers=1, progress=False)
-    times = {}
-    for arm, k in (("baseline-k4", 0), ("individual-k4", 4), ("individual-k8", 8), ("individual-k12", 12)):
-        runs = []
-        for _ in range(repeat):
-            shutil.rmtree(work / study.name / "episodes", ignore_errors=True)
-            t0 = time.perf_counter()
-            record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
-            runs.append(time.perf_counter() - t0)
-        times[k] = statistics.median(runs)
-    base = times[0]
-    for k, t in times.items():
-        label = "no virtual agents" if k == 0 else f"{k:2d} virtual agents"
-        slowdown = t / base
-        ms = t / trials * 1e3
-        print(f"  {label:18s}: {ms:6.2f} ms/trial   slowdown ×{slowdown:.2f} ({(slowdown - 1) * 100:+.0f} %)")
+    times: dict[tuple[int, str], float] = {}
+    arms = (("baseline-k4", 0), ("individual-k4", 4), ("individual-k8", 8), ("individual-k12", 12))
+    for arm, k in arms:
+        for mode in ("total", "serving") if k else ("total",):
+            runs = []
+            for _ in range(repeat):
+                shutil.rmtree(work / study.name / "episodes", ignore_errors=True)
+                t0 = time.perf_counter()
+                if mode == "total":
+                    record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
+                else:
+                    record_with(study, out=work, trials=trials, arms=[arm], workers=1, progress=False,
+                                virtual_swarm=_unseen_swarm)  # fmt: skip
+                runs.append(time.perf_counter() - t0)
+            times[k, mode] = statistics.median(runs)
+    base = times[0, "total"]
+    print(f"  no virtual agents : {base / trials * 1e3:6.2f} ms/trial")
+    for _arm, k in arms[1:]:
+        total, serving = times[k, "total"] / base, times[k, "serving"] / base
+        print(
+            f"  {k:2d} virtual agents : total {times[k, 'total'] / trials * 1e3:6.2f} ms/trial ×{total:.2f} "
+            f"({(total - 1) * 100:+.0f} %)   serving ×{serving:.2f} ({(serving - 1) * 100:+.0f} %; target ≤ +20 %: "
+            f"{'met' if serving <= 1.2 else 'NOT met'})"
+        )
     shutil.rmtree(work, ignore_errors=True)
 
 

@@ -131,14 +131,22 @@ class _Foxglove:
         self.writer.write("/foxglove/scene", scene_message(t, agents), t)
 
 
-def _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events) -> None:
-    """Write a finished world step: its events, the optional Foxglove topics, then ``/step``."""
+def _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events, virtual=(), virtual_json=b"") -> None:
+    """Write a finished world step: its events, the optional Foxglove topics, then ``/step``.
+
+    ``virtual`` are the replayed agents' entries (after the real ones) and ``virtual_json`` the
+    same entries pre-encoded, spliced into ``/step`` without encoding them again.
+    """
     for e in events:
         writer.write("/events", e, t)
     if viz is not None:
-        viz.step(t, food_at_start, agents)
-    step = Step(step=t, agents=agents)
-    writer.write("/step", step, t)
+        viz.step(t, food_at_start, [*agents, *virtual])
+    if virtual_json:
+        writer.write_step(Step(step=t, agents=agents), t, virtual_json)
+        step = Step(step=t, agents=[*agents, *virtual])
+    else:
+        step = Step(step=t, agents=[*agents, *virtual]) if virtual else Step(step=t, agents=agents)
+        writer.write("/step", step, t)
     writer.end_step()
     steps.append(step)
     all_events.extend(events)
@@ -278,8 +286,9 @@ def _run_swarm(
         food_at_start = dict(world.food.items()) if viz is not None else None
         if swarm is not None:
             world.virtual, virtual_steps = swarm.frame(t)
+            virtual_json = swarm.frame_json(t)
         else:
-            virtual_steps = []
+            virtual_steps, virtual_json = [], b""
         for i in range(n):
             r = robots[i]
             if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
@@ -310,10 +319,9 @@ def _run_swarm(
                     memory=_shared(r.memory),
                 )
             )
-        agents.extend(virtual_steps)
         world.end_step()
         for topic, msg in notes:
             writer.write(topic, msg, t)
-        _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events)
+        _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events, virtual_steps, virtual_json)
     final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
     return summarize(steps, all_events, final, world.at_home)

@@ -24,7 +24,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ._mcap_file import McapFile
 from .metadata import encode_metadata
-from .schema import TOPICS, EpisodeInfo, EpisodeSummary, json_schema
+from .schema import TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
 from .version import CODE_VERSION
 
 __all__ = ["PARTIAL_SUFFIX", "EpisodeWriter", "commit_episodes", "partial_path"]
@@ -145,6 +145,23 @@ class EpisodeWriter:
         t = step * NS_PER_STEP
         assert self._writer is not None
         self._writer.add_message(channel_id, t, self._encoder.encode(message))
+
+    def write_step(self, step: Step, t: int, more_agents_json: bytes = b"") -> None:
+        """Log a ``/step`` message whose agent list continues with pre-encoded entries.
+
+        ``more_agents_json`` is comma-separated JSON of further :class:`AgentStep` entries (the
+        replayed agents of Groundhog Day, encoded once per frame); the bytes written are exactly
+        those of encoding the Step with every agent.
+        """
+        if not more_agents_json:
+            self.write("/step", step, t)
+            return
+        channel_id = self._channel("/step", step)
+        if not isinstance(step, Step) or not step.agents:
+            raise TypeError("write_step needs a Step with at least one agent")
+        data = self._encoder.encode(step)
+        assert data.endswith(b"]}") and self._writer is not None
+        self._writer.add_message(channel_id, t * NS_PER_STEP, data[:-2] + b"," + more_agents_json + b"]}")
 
     def end_step(self) -> None:
         """Mark the end of a world step (closes the chunk when ``flush_every_step``)."""

@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
+
 from policies.swarm_observation import NO_MEMORY, Memory, PerceivedRobot
 from record.errors import EpisodeError
 from record.maps import parse_map
@@ -147,10 +149,17 @@ class VirtualSwarm:
                     )
                 )
             self._frames.append((seen_list, recorded))
+        # Their /step entries, encoded once: every live trial of an evaluation arm writes the same bytes.
+        encode = msgspec.json.Encoder().encode
+        self._frame_json = [b",".join(encode(a) for a in recorded) for _seen, recorded in self._frames]
 
     def frame(self, t: int) -> tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]:
         """At live step ``t``: (cell, perceived state) of every virtual agent, and their ``/step`` entries."""
         return self._frames[t]
+
+    def frame_json(self, t: int) -> bytes:
+        """The ``/step`` entries of :meth:`frame` as comma-separated JSON (what the writer splices in)."""
+        return self._frame_json[t]
 
     def __len__(self) -> int:
         return len(self._tracks)

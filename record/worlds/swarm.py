@@ -236,11 +236,12 @@ class SwarmWorld:
         nonempty = np.flatnonzero(window).tolist()
         virtual: dict[tuple[int, int], list[PerceivedRobot]] = {}
         if self.virtual:
-            for cell, agent in self.virtual:
-                dx, dy = cell[0] - qx, cell[1] - qy
-                if (dx or dy) and abs(dx) <= radius and abs(dy) <= radius:
-                    virtual.setdefault((dx, dy), []).append(agent)
-            nonempty = sorted(set(nonempty) | {(dx + radius) * side + dy + radius for dx, dy in virtual})
+            x0, x1, y0, y1 = qx - radius, qx + radius, qy - radius, qy + radius
+            for (x, y), agent in self.virtual:
+                if x0 <= x <= x1 and y0 <= y <= y1 and (x != qx or y != qy):
+                    virtual.setdefault((x - qx, y - qy), []).append(agent)
+            if virtual:
+                nonempty = sorted(set(nonempty) | {(dx + radius) * side + dy + radius for dx, dy in virtual})
         entries: list[Entry] = []
         append = entries.append
         omit = self.out_of_map == "omit"
