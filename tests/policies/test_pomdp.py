@@ -1,0 +1,170 @@
+"""POMDP model, belief update, exact and point-based solvers: the Tiger oracles of the literature."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from policies.alpha_vectors import AlphaVectorPolicy
+from policies.errors import ModelError
+from policies.perseus import solve_perseus
+from policies.pomdp import POMDP, belief_update
+from policies.pomdp_exact import prune, solve_exact
+from record.pomdp_file import dumps_pomdp, read_alpha, read_pomdp, write_alpha, write_pomdp
+from record.resources import data_dir
+
+LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
+HEAR_LEFT, HEAR_RIGHT = 0, 1
+B0 = np.array([0.5, 0.5])
+
+
+def tiger() -> POMDP:
+    T = np.zeros((3, 2, 2))
+    T[0] = np.eye(2)
+    T[1] = T[2] = 0.5
+    O = np.zeros((3, 2, 2))
+    O[0] = [[0.85, 0.15], [0.15, 0.85]]
+    O[1] = O[2] = 0.5
+    R = np.array([[-1, -1], [-100, 10], [10, -100]], float)
+    return POMDP.from_arrays(T, O, R, 0.95, states=("tiger-left", "tiger-right"),
+                             actions=("listen", "open-left", "open-right"),
+                             observations=("tiger-left", "tiger-right"))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def converged():
+    return solve_exact(tiger(), tol=1e-9)
+
+
+def test_belief_update_and_its_normaliser():
+    m = tiger()
+    b, p = belief_update(m, B0, LISTEN, HEAR_LEFT)
+    assert b[0] == pytest.approx(0.85) and p == pytest.approx(0.5)
+    b2, p2 = belief_update(m, b, LISTEN, HEAR_LEFT)
+    assert b2[0] == pytest.approx(0.85**2 / (0.85**2 + 0.15**2)) and round(b2[0], 4) == 0.9698
+    assert p2 == pytest.approx(float((b @ m.T[LISTEN]) @ m.O[LISTEN, :, HEAR_LEFT]))
+    b3, _ = belief_update(m, b2, OPEN_LEFT, HEAR_RIGHT)
+    assert b3 == pytest.approx(B0)
+
+
+TIGER_FINITE = [-1.0, -1.95, 2.3098, 1.7955442187, 2.7630961931, 4.4285313150, 4.5842659676, 5.3240207765,
+                6.4236484761, 6.6933684318]  # fmt: skip
+TIGER_COUNTS = [3, 5, 9, 7, 13, 15, 19, 25, 27, 27]
+
+
+def test_exact_finite_horizon_values_and_vector_counts():
+    m = tiger()
+    for h, (value, count) in enumerate(zip(TIGER_FINITE, TIGER_COUNTS, strict=True), start=1):
+        s = solve_exact(m, horizon=h)
+        assert s.policy.value(B0) == pytest.approx(value, abs=1e-9), h
+        assert len(s.policy) == count, h
+    s20 = solve_exact(m, horizon=20)
+    assert s20.policy.value(B0) == pytest.approx(11.8795687288, abs=1e-9) and len(s20.policy) == 59
+
+
+TIGER_VECTORS = [
+    (OPEN_LEFT, -81.5972000, 28.4028000), (LISTEN, 0.6908882, 25.0049728), (LISTEN, 3.0147790, 24.6956810),
+    (LISTEN, 16.4934850, 21.5418371), (LISTEN, 19.3713684, 19.3713684), (LISTEN, 21.5418371, 16.4934850),
+    (LISTEN, 24.6956810, 3.0147790), (LISTEN, 25.0049728, 0.6908882), (OPEN_RIGHT, 28.4027999, -81.5972000),
+]  # fmt: skip
+
+
+def test_exact_infinite_horizon_reaches_the_nine_vectors(converged):
+    pol = converged.policy
+    assert converged.converged and len(pol) == 9
+    for action, tl, tr in TIGER_VECTORS:
+        d = np.abs(pol.vectors - [tl, tr]).max(axis=1)
+        k = int(np.argmin(d))
+        assert d[k] < 1e-6 and pol.actions[k] == action
+    assert pol.value(B0) == pytest.approx(19.3713684, abs=1e-6)
+    assert pol.value(np.array([0.85, 0.15])) == pytest.approx(21.443546, abs=1e-5)
+    twice = 0.85**2 / (0.85**2 + 0.15**2)  # b(TL) after hearing left twice (0.9698)
+    assert pol.value(np.array([twice, 1 - twice])) == pytest.approx(25.080652, abs=1e-5)
+
+
+def test_tiger_policy_thresholds_and_symmetry(converged):
+    pol = converged.policy
+    assert pol.action(np.array([0.9605, 0.0395])) == OPEN_RIGHT
+    assert pol.action(np.array([0.9602, 0.0398])) == LISTEN
+    assert pol.action(np.array([0.0396, 0.9604])) == OPEN_LEFT
+    assert pol.action(np.array([0.0398, 0.9602])) == LISTEN
+    for p in np.linspace(0, 1, 41):
+        b = np.array([p, 1 - p])
+        assert pol.value(b) == pytest.approx(pol.value(b[::-1]), abs=1e-6)
+
+
+def test_point_based_lower_bound(converged):
+    s = solve_perseus(tiger(), n_beliefs=300, seed=1, tol=1e-7)
+    v = s.policy.value(B0)
+    assert v <= 19.3713684 + 1e-7 and 19.3713684 - v < 1e-3
+    assert all(b <= a + 1e-9 for a, b in zip(s.history[1:], s.history[:-1], strict=False))  # monotone
+
+
+def test_prune_keeps_exactly_the_useful_vectors():
+    V = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.3, 0.3, 0.3], [0.4, 0.4, 0.4], [0.5, 0.5, -1]])
+    kept, _ = prune(V, np.zeros(len(V), dtype=int))
+    assert {tuple(v) for v in kept} == {(1, 0, 0), (0, 1, 0), (0, 0, 1), (0.4, 0.4, 0.4)}
+
+
+def test_tiger_file_parses_to_the_hand_built_model():
+    m = read_pomdp(data_dir() / "pomdp" / "tiger.95.pomdp")
+    ref = tiger()
+    assert m.discount == 0.95 and m.actions == ref.actions and m.states == ref.states
+    np.testing.assert_array_equal(m.T, ref.T)
+    np.testing.assert_array_equal(m.O, ref.O)
+    np.testing.assert_array_equal(m.R, ref.R)
+
+
+def test_pomdp_file_round_trip_and_alpha_files(tmp_path, converged):
+    path = write_pomdp(tiger(), tmp_path / "t.pomdp", comment="round trip")
+    back = read_pomdp(path)
+    for a, b in ((back.T, tiger().T), (back.O, tiger().O), (back.R, tiger().R)):
+        np.testing.assert_array_equal(a, b)
+    alpha = write_alpha(converged.policy, tmp_path / "t.alpha")
+    again = read_alpha(alpha, 2)
+    np.testing.assert_array_equal(again.vectors, converged.policy.vectors)
+    np.testing.assert_array_equal(again.actions, converged.policy.actions)
+
+
+@st.composite
+def pomdps(draw):
+    S, A, Z = draw(st.integers(1, 4)), draw(st.integers(1, 3)), draw(st.integers(1, 3))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    T = rng.dirichlet(np.ones(S), size=(A, S))
+    O = rng.dirichlet(np.ones(Z), size=(A, S))
+    R = np.round(rng.normal(0, 10, (A, S)), draw(st.integers(0, 6)))
+    start = rng.dirichlet(np.ones(S)) if draw(st.booleans()) else None
+    return POMDP.from_arrays(T, O, R, draw(st.floats(0.0, 1.0)), start=start)
+
+
+@settings(max_examples=40, deadline=None)
+@given(pomdps())
+def test_any_model_round_trips_through_the_text_format(tmp_path_factory, model):
+    path = tmp_path_factory.mktemp("rt") / "m.pomdp"
+    back = read_pomdp(write_pomdp(model, path))
+    np.testing.assert_array_equal(back.T, model.T)
+    np.testing.assert_array_equal(back.O, model.O)
+    np.testing.assert_allclose(back.R, model.R, rtol=0, atol=1e-12)  # R is re-derived as Σ T·O·R
+    assert back.discount == model.discount
+    if model.start is not None:
+        np.testing.assert_array_equal(back.start, model.start)
+
+
+def test_bad_rows_and_files_are_refused(tmp_path):
+    T = np.full((1, 2, 2), 0.6)
+    with pytest.raises(ModelError, match=r"transition table row action 0, state 0 sums to 1\.2, not 1"):
+        POMDP.from_arrays(T, np.ones((1, 2, 1)), np.zeros((1, 2)), 0.9)
+    text = dumps_pomdp(tiger()).replace("0.85 0.15\n", "0.85 0.25\n")
+    (tmp_path / "bad.pomdp").write_text(text)
+    from record.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"bad\.pomdp: observation table row action 0, next state 0 sums to 1\.1"):
+        read_pomdp(tmp_path / "bad.pomdp")
+    assert read_pomdp(tmp_path / "bad.pomdp", allow_unnormalized=True).O[0, 0, 1] == 0.25
+    (tmp_path / "syntax.pomdp").write_text("discount: 0.9\nstates: 2\nactions: 1\nobservations: 1\nT: 0 : 0 : 5 1.0\n")
+    with pytest.raises(ConfigError, match="line 5: state index 5 is out of range"):
+        read_pomdp(tmp_path / "syntax.pomdp")
+    with pytest.raises(ModelError, match="shape"):
+        AlphaVectorPolicy(np.zeros((0, 2)), np.zeros(0))
