@@ -22,7 +22,7 @@ from record.errors import EpisodeError
 from record.maps import parse_map
 from record.policy_cache import PolicyCache
 from record.reader import read_episode
-from record.scenario import SCENARIO_TYPES, scenario_sha256, scenario_toml
+from record.scenario import SCENARIO_TYPES, scenario_sha256
 from record.study import Arm
 from record.trial import TrialContext, run_trial
 
@@ -137,10 +137,16 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
     scenario_type = SCENARIO_TYPES.get(raw.get("world", ""))
     if scenario_type is None:
         raise ReplayError(f"{path}: cannot re-simulate world {raw.get('world')!r}")
-    scenario = msgspec.convert(raw, scenario_type)
-    text = scenario_toml(scenario)
-    if scenario_sha256(text) != info.scenario_sha256:
+    stored = recorded.scenario_text()
+    if scenario_sha256(stored) != info.scenario_sha256:
         return Verification(path, False, 0, "scenario.toml does not match the scenario_sha256 of the episode record")
+    try:
+        scenario = msgspec.convert(raw, scenario_type)
+    except msgspec.ValidationError as exc:
+        raise ReplayError(f"{path}: scenario.toml is not a valid {raw.get('world')} scenario: {exc}") from None
+    # Fields added to the scenario since the file was written take their defaults (the format's
+    # evolution rule), so the stored text, not its re-encoding, is what the hash covers.
+    text = stored
     grid = parse_map(recorded.map_text(), name=info.arm)
     stream = 10_000 if info.arm.endswith(".training") else 0
     arm = Arm(
