@@ -108,7 +108,14 @@ class TrafficArbitration:
 
 
 class MultiModelPOMDP:
-    """A multi-model POMDP (Alg. 4.3 / 4.4) over named (model, policy) decision-makers."""
+    """A multi-model POMDP (Alg. 4.3 / 4.4) over named (model, policy) decision-makers.
+
+    The decision-makers' beliefs are one (k, S) array and their models and α-vectors are stacked,
+    so a step costs a few batched numpy operations whatever the number of models. The vote reads
+    the stacked α-vectors in single precision (half the memory traffic, which bounds this step):
+    values agree with double precision to about 1e-6 relative, so only actions whose values tie
+    at that level can be decided differently — where either is as good as the other.
+    """
 
     def __init__(
         self,
@@ -121,24 +128,42 @@ class MultiModelPOMDP:
             raise ModelError(f"arbitration must be one of {TRAFFIC_ARBITRATIONS}, got {arbitration!r}")
         if not deciders:
             raise ModelError("a multi-model POMDP needs at least one decision-maker")
-        sizes = {m.n_states for _n, m, _p in deciders}
+        sizes = {m.n_states for _n, m, _p in deciders} | {p.n_states for _n, _m, p in deciders}
         if len(sizes) != 1:
             raise ModelError(f"decision-makers disagree on the number of states: {sorted(sizes)}")
         self.names = tuple(n for n, _m, _p in deciders)
         self.arbitration = arbitration
-        self.controllers = [POMDPController(m, p, start=start) for _n, m, p in deciders]
-        self.n_actions = deciders[0][1].n_actions
+        self.models = [m for _n, m, _p in deciders]
+        self.n_actions = self.models[0].n_actions
+        self._T = np.stack([m.T for m in self.models])  # (k, A, S, S)
+        self._O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
+        k_max = max(len(p) for _n, _m, p in deciders)
+        S = self.models[0].n_states
+        self._V = np.zeros((len(deciders), k_max, S), dtype=np.float32)
+        self._A = np.zeros((len(deciders), k_max), dtype=np.int64)
+        self._pad = np.ones((len(deciders), k_max), dtype=bool)
+        for j, (_n, _m, p) in enumerate(deciders):
+            self._V[j, : len(p)] = p.vectors
+            self._A[j, : len(p)] = p.actions
+            self._pad[j, : len(p)] = False
+        self._start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
+        self._rows = np.arange(len(deciders))
+        self._counts: tuple[int, np.ndarray] | None = None
         self.reset()
 
     def reset(self) -> None:
-        for c in self.controllers:
-            c.reset()
-        k = len(self.controllers)
+        k = len(self.models)
+        self.B = np.repeat(self._start[None, :], k, axis=0)
         self.weights: tuple[float, ...] = tuple([1.0 / k] * k)
         self.last: TrafficArbitration | None = None
 
+    def votes(self) -> tuple[int, ...]:
+        values = np.matmul(self._V, self.B.astype(np.float32)[:, :, None])[:, :, 0]
+        values[self._pad] = -np.inf
+        return tuple(self._A[self._rows, values.argmax(axis=1)].tolist())
+
     def act(self) -> int:
-        votes = tuple(c.act() for c in self.controllers)
+        votes = self.votes()
         scores = [0.0] * self.n_actions
         for v, w in zip(votes, self.weights, strict=True):
             scores[v] += w if self.arbitration == "wmv" else 1.0
@@ -147,8 +172,21 @@ class MultiModelPOMDP:
         return chosen
 
     def observe(self, action: int, observation: int) -> None:
-        likelihoods = [c.observe(action, observation) for c in self.controllers]
-        self.weights = bum_update(self.weights, likelihoods)
+        predicted = np.matmul(self.B[:, None, :], self._T[:, action])[:, 0, :]
+        joint = predicted * self._O[:, action, :, observation]
+        likelihoods = joint.sum(axis=1)
+        ok = likelihoods > 0.0  # an impossible observation leaves that model's belief as it was
+        self.B[ok] = joint[ok] / likelihoods[ok, None]
+        self.weights = bum_update(self.weights, likelihoods.tolist())
 
-    def beliefs(self) -> list[np.ndarray]:
-        return [c.belief for c in self.controllers]
+    def beliefs(self) -> np.ndarray:
+        """Every decision-maker's belief, shape (k, S)."""
+        return self.B
+
+    def queue_means(self, c_max: int) -> np.ndarray:
+        """E[m], E[n] of every decision-maker's belief, shape (k, 2)."""
+        if self._counts is None or self._counts[0] != c_max:
+            side = c_max + 1
+            idx = np.arange(self.B.shape[1]) % (side * side)
+            self._counts = (c_max, np.stack([idx // side, idx % side], axis=1).astype(float))
+        return self.B @ self._counts[1]

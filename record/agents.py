@@ -6,17 +6,35 @@ from typing import Any
 
 from policies import ForagingFSM, FullMapKnowledge, MDPAgent, MultiModelMDP, SolvedModel, grab_model
 from policies.ate import ATEOptions, ATESearch, SwarmKnowledge
+from policies.traffic_control import FixedTimeController, MultiModelPOMDP, POMDPController
 
 from .maps import GridMap
 from .policy_cache import PolicyCache
-from .scenario import FSMPolicy, MDPPolicy, MultiModelMDPPolicy, PolicySpec, SwarmScenario
+from .scenario import (
+    FixedTimePolicy,
+    FSMPolicy,
+    MDPPolicy,
+    MultiModelMDPPolicy,
+    MultiModelPOMDPPolicy,
+    PolicySpec,
+    SinglePOMDPPolicy,
+    SwarmScenario,
+    TrafficScenario,
+)
 from .worlds.swarm import listens
 
-__all__ = ["build_policy", "policy_name", "prepare_policy", "swarm_policies"]
+__all__ = ["build_policy", "policy_name", "prepare_policy", "swarm_policies", "traffic_controller"]
 
 
 def policy_name(scenario: Any) -> str:
     """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
+    if isinstance(scenario, TrafficScenario):
+        spec = scenario.policy
+        if isinstance(spec, FixedTimePolicy):
+            return "fixed-time/actuated" if spec.actuated else f"fixed-time/{spec.k}"
+        if isinstance(spec, SinglePOMDPPolicy):
+            return f"pomdp/{spec.transition}/{spec.observation}"
+        return f"mm-pomdp/{spec.arbitration}"
     if isinstance(scenario, SwarmScenario):
         kinds = sorted({"ate" if listens(p) else "ate-baseline" for p in scenario.personalities})
         return "+".join(kinds)
@@ -71,6 +89,31 @@ def build_policy(
         models = [_solve(spec, knowledge, m, cache, reward_fallthrough) for m in spec.models]
         return MultiModelMDP(models, arbitration=spec.arbitration)
     raise TypeError(f"unknown policy spec {type(spec).__name__}")
+
+
+def _traffic_decider(sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy, pair: str,
+                     cache: PolicyCache) -> tuple[str, Any, Any]:  # fmt: skip
+    t, _, o = pair.partition("/")
+    model, policy = cache.traffic_policy(
+        t, o, c_max=sc.c_max, discount=sc.discount, boundary=sc.boundary, t4=sc.t4, with_light=spec.with_light,
+        solve_observations=spec.solve_observations, beliefs=spec.beliefs, solver_seed=spec.solver_seed,
+        tolerance=spec.tolerance,
+    )  # fmt: skip
+    return pair, model, policy
+
+
+def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> Any:
+    """The signal controller of a traffic scenario (solving or loading its POMDP policies)."""
+    spec = sc.policy
+    if isinstance(spec, FixedTimePolicy):
+        return FixedTimeController(spec.k, actuated=spec.actuated)
+    pairs = [f"{spec.transition}/{spec.observation}"] if isinstance(spec, SinglePOMDPPolicy) else spec.models
+    deciders = [_traffic_decider(sc, spec, pair, cache) for pair in pairs]
+    model = deciders[0][1]
+    start = model.uniform_belief() if sc.initial_belief == "uniform" else model.start_belief()
+    if isinstance(spec, SinglePOMDPPolicy):
+        return POMDPController(model, deciders[0][2], start=start)
+    return MultiModelPOMDP(deciders, arbitration=spec.arbitration, start=start)
 
 
 def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:

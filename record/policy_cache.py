@@ -1,4 +1,4 @@
-"""Solved MDP policies, cached on disk and keyed by a hash of the model and solver settings.
+"""Solved MDP and POMDP policies, cached on disk and keyed by a hash of the model and solver settings.
 
 The cache also keeps, per process, the decision-makers built from them (see :meth:`instance`),
 so a worker converts a 32000-state policy into its lookup form once, not once per trial.
@@ -23,10 +23,15 @@ from typing import Any
 import numpy as np
 
 from policies import FullMapKnowledge, FullMapMDP, Solution, policy_iteration, value_iteration
+from policies.alpha_vectors import AlphaVectorPolicy
+from policies.perseus import sample_beliefs, solve_perseus
+from policies.pomdp import POMDP
+from policies.traffic_models import traffic_pomdp
 
 __all__ = ["PolicyCache", "default_cache_dir"]
 
 _MODEL_VERSION = "fullmap-mdp/1"
+_TRAFFIC_VERSION = "traffic-pomdp/1"
 
 
 def default_cache_dir() -> Path:
@@ -47,6 +52,7 @@ class PolicyCache:
         self.root = Path(root) if root is not None else default_cache_dir()
         self._memory: dict[str, tuple[FullMapMDP, Solution]] = {}
         self._instances: dict[object, Any] = {}
+        self._traffic: dict[str, AlphaVectorPolicy] = {}
 
     def instance(self, key: object, build: Callable[[], Any]) -> Any:
         """A decision-maker built once per cache (i.e. per process) for ``key``."""
@@ -118,6 +124,70 @@ class PolicyCache:
             self._store(path, solution)
         self._memory[key] = (mdp, solution)
         return mdp, solution
+
+    def traffic_policy(
+        self,
+        transition: str,
+        observation: str,
+        *,
+        c_max: int,
+        discount: float,
+        boundary: str = "saturate",
+        t4: str = "corrected",
+        with_light: bool = False,
+        solve_observations: str = "normalised",
+        beliefs: int = 1000,
+        solver_seed: int = 0,
+        tolerance: float = 1e-6,
+    ) -> tuple[POMDP, AlphaVectorPolicy]:
+        """A traffic decision-maker's POMDP and its Perseus policy, from memory, disk or solved now.
+
+        The belief set is half from random walks from the start state and half from the uniform
+        belief (the policy must serve both the point start and well-mixed beliefs).
+        """
+        spec = {
+            "model": _TRAFFIC_VERSION, "transition": transition, "observation": observation, "c_max": c_max,
+            "discount": discount, "boundary": boundary, "t4": t4, "with_light": with_light,
+            "solve_observations": solve_observations, "solver": "perseus", "beliefs": beliefs,
+            "solver_seed": solver_seed, "tolerance": tolerance,
+        }  # fmt: skip
+        key = hashlib.sha256(json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:32]
+        model = traffic_pomdp(
+            transition, observation, c_max=c_max, with_light=with_light, boundary=boundary,  # type: ignore[arg-type]
+            t4=t4, observations=solve_observations, discount=discount,  # type: ignore[arg-type]
+        )  # fmt: skip
+        hit = self._traffic.get(key)
+        if hit is not None:
+            return model, hit
+        path = self.root / "policies" / f"traffic-{key}.npz"
+        policy = None
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                policy = AlphaVectorPolicy(f["vectors"], f["actions"])
+            if policy.n_states != model.n_states:
+                policy = None
+        except (OSError, KeyError, ValueError):
+            policy = None
+        if policy is None:
+            rng = np.random.default_rng(solver_seed)
+            half = max(beliefs // 2, 1)
+            points = np.vstack([
+                sample_beliefs(model, half, rng, start=model.start_belief()),
+                sample_beliefs(model, beliefs - half, rng, start=model.uniform_belief()),
+            ])  # fmt: skip
+            points = np.unique(np.round(points, 12), axis=0)
+            policy = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed).policy
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            try:
+                with os.fdopen(fd, "wb") as f:
+                    np.savez(f, vectors=policy.vectors, actions=policy.actions)
+                os.replace(tmp, path)
+            except BaseException:
+                Path(tmp).unlink(missing_ok=True)
+                raise
+        self._traffic[key] = policy
+        return model, policy
 
     @staticmethod
     def _load(path: Path, num_states: int) -> Solution | None:

@@ -45,6 +45,8 @@ __all__ = [
 ]
 
 NS_PER_STEP = 1_000_000_000
+#: The topic with one message per step, for worlds whose steps are not ``/step``.
+STEP_TOPICS = {"traffic": "/traffic/step"}
 _DECODERS: dict[str, msgspec.json.Decoder[Any]] = {name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()}
 _LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
     name: msgspec.json.Decoder(list[typ])
@@ -287,7 +289,7 @@ def _collect(
         except ValueError as exc:
             raise EpisodeError(path, str(exc)) from None
     if not partial and info.content != "summary-only":  # a legacy results file records no configuration
-        for name in ("scenario.toml", "map.txt"):
+        for name in ("scenario.toml", "map.txt") if info.world != "traffic" else ("scenario.toml",):
             if name not in attachments:
                 raise EpisodeError(path, f"attachment {name!r} is missing")
     return info, attachments, topics, messages, channels, summary
@@ -337,12 +339,22 @@ def check_episode(path: Path) -> Episode:
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
     expected_step = 0
+    step_topic = STEP_TOPICS.get(info.world, "/step")
     ids: list[int] | None = None
     for m in episode.raw:
         msg = episode.decode(m)
         if m.log_time % NS_PER_STEP:
             raise EpisodeError(path, "log time is not a whole step", topic=m.topic, log_time=m.log_time)
-        if m.topic == "/step":
+        if m.topic == step_topic and step_topic != "/step":
+            if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
+                raise EpisodeError(
+                    path,
+                    f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
+            expected_step += 1
+        elif m.topic == "/step":
             if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
                 raise EpisodeError(
                     path,

@@ -27,11 +27,11 @@ from typing import Any
 import msgspec
 
 from ._gc import paused_gc
-from .agents import prepare_policy
+from .agents import prepare_policy, traffic_controller
 from .errors import EpisodeError, RecordError
 from .policy_cache import PolicyCache
 from .reader import read_episode
-from .scenario import FullMapScenario, SwarmScenario, scenario_sha256, scenario_toml
+from .scenario import FullMapScenario, SwarmScenario, TrafficScenario, scenario_sha256, scenario_toml
 from .study import Arm, Study
 from .trial import TrialContext, episode_id, episode_path, run_trial
 from .worlds.fullmap import fullmap_knowledge
@@ -237,6 +237,8 @@ def record_study(
             sc = arm.scenario
             world_knowledge = fullmap_knowledge(arm.grid, battery_size=sc.battery_size, robot=0)
             prepare_policy(sc.policy, world_knowledge, cache, reward_fallthrough=sc.reward_fallthrough)
+        elif arm.name in todo and isinstance(arm.scenario, TrafficScenario):
+            traffic_controller(arm.scenario, cache)
 
     total = sum(len(v) for v in todo.values())
     n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))

@@ -16,6 +16,11 @@ import msgspec
 __all__ = [
     "SCENARIO_TYPES",
     "FSMPolicy",
+    "FixedTimePolicy",
+    "MultiModelPOMDPPolicy",
+    "SinglePOMDPPolicy",
+    "TrafficPolicySpec",
+    "TrafficScenario",
     "FullMapScenario",
     "MDPPolicy",
     "MultiModelMDPPolicy",
@@ -203,10 +208,107 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
         return self
 
 
-Scenario = FullMapScenario | SwarmScenario
+class FixedTimePolicy(_Config, tag="fixed-time", tag_field="kind", kw_only=True):
+    """The fixed-time signal: switch every ``k`` steps (or, ``actuated``, on the sensor readings)."""
+
+    k: int = 4
+    actuated: bool = False
+
+    def __post_init__(self) -> None:
+        if self.k < 1:
+            raise ValueError(f"k must be at least 1, got {self.k}")
+
+
+class _POMDPSolver(_Config, kw_only=True):
+    """How a decision-maker's POMDP is solved (point-based Perseus; the policy cache keys on all of it)."""
+
+    solver: Literal["perseus"] = "perseus"
+    beliefs: int = 1000
+    solver_seed: int = 0
+    tolerance: float = 1e-6
+    with_light: bool = False
+    solve_observations: Literal["normalised", "as-printed"] = "normalised"
+
+    def __post_init__(self) -> None:
+        if self.beliefs < 1:
+            raise ValueError(f"beliefs must be positive, got {self.beliefs}")
+        if not self.tolerance > 0:
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+
+
+TransitionName = Literal["T0", "T1", "T2", "T3", "T4"]
+ObservationName = Literal["O0", "O1"]
+_KNOWN_PAIRS = [f"{t}/{o}" for t in ("T0", "T1", "T2", "T3") for o in ("O0", "O1")]
+
+
+class SinglePOMDPPolicy(_POMDPSolver, tag="pomdp", tag_field="kind", kw_only=True):
+    """One POMDP decision-maker for the model pair (``transition``, ``observation``)."""
+
+    transition: TransitionName = "T0"
+    observation: ObservationName = "O0"
+
+
+class MultiModelPOMDPPolicy(_POMDPSolver, tag="mm-pomdp", tag_field="kind", kw_only=True):
+    """Multi-model POMDP: one decision-maker per ``"T/O"`` pair, MV or WMV arbitration."""
+
+    arbitration: Literal["mv", "wmv"]
+    models: list[str] = msgspec.field(default_factory=lambda: list(_KNOWN_PAIRS))
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for m in self.models:
+            t, _, o = m.partition("/")
+            if t not in ("T0", "T1", "T2", "T3", "T4") or o not in ("O0", "O1"):
+                raise ValueError(f"model {m!r} is not a pair like 'T0/O0' of T0..T4 and O0..O1")
+        if not self.models:
+            raise ValueError("models must list at least one pair")
+
+
+TrafficPolicySpec = FixedTimePolicy | SinglePOMDPPolicy | MultiModelPOMDPPolicy
+
+
+class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True):
+    """A trial of the traffic-signal POMDP (dissertation Appendix A).
+
+    Attributes:
+        true_transition, true_observation: the world's hidden models (T0–T4, O0–O1).
+        policy: the signal controller.
+        c_max: largest queue per direction.
+        steps: decision steps per trial.
+        discount: γ of the decision-makers' POMDPs.
+        boundary: queues at 0 and c_max ``saturate`` (default) or ``renormalise`` the in-range moves.
+        t4: the T4 table ``corrected`` (0.40) or ``as-printed`` (0.04; refused, it does not sum to 1).
+        initial_belief: the decision-makers' belief at step 0: ``point`` (on the true start) or ``uniform``.
+    """
+
+    policy: TrafficPolicySpec
+    true_transition: TransitionName = "T0"
+    true_observation: ObservationName = "O0"
+    true_model: str = ""
+    c_max: int = 5
+    steps: int = 200
+    discount: float = 0.95
+    boundary: Literal["saturate", "renormalise"] = "saturate"
+    t4: Literal["corrected", "as-printed"] = "corrected"
+    initial_belief: Literal["point", "uniform"] = "point"
+
+    def __post_init__(self) -> None:
+        if self.c_max < 1:
+            raise ValueError(f"c_max must be at least 1, got {self.c_max}")
+        if self.steps <= 0:
+            raise ValueError(f"steps must be positive, got {self.steps}")
+        if not 0 < self.discount < 1:
+            raise ValueError(f"discount must lie in (0, 1), got {self.discount}")
+
+
+Scenario = FullMapScenario | SwarmScenario | TrafficScenario
 
 #: world name → scenario type.
-SCENARIO_TYPES: dict[str, Any] = {"foraging-fullmap": FullMapScenario, "foraging-swarm": SwarmScenario}
+SCENARIO_TYPES: dict[str, Any] = {
+    "foraging-fullmap": FullMapScenario,
+    "foraging-swarm": SwarmScenario,
+    "traffic": TrafficScenario,
+}
 
 
 def patch_type(scenario_type: Any) -> Any:

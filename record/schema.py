@@ -39,6 +39,7 @@ __all__ = [
     "Interaction",
     "MessageType",
     "Step",
+    "TrafficStep",
     "json_schema",
     "schema_name",
 ]
@@ -214,8 +215,10 @@ class ArbitrationMsg(_Message):
         models: the model names, in vote order.
         votes: the action each model proposed.
         weights: belief of the uncertainty model after this step's update.
-        scores: the tally of every action 0..10.
+        scores: the tally of every action (0..10 foraging; 0..1 traffic).
         chosen: the action played.
+        beliefs: a summary of each model's own state belief, in model order (traffic: the
+            expected queues ``[E m, E n]`` before this step's decision); null where not kept.
     """
 
     step: int
@@ -226,6 +229,29 @@ class ArbitrationMsg(_Message):
     weights: list[float]
     scores: list[float]
     chosen: int
+    beliefs: list[list[float]] | None = None
+
+
+class TrafficStep(_Message):
+    """Topic ``/traffic/step``: one decision of the traffic-signal controller (Appendix A).
+
+    Attributes:
+        step: t.
+        light: the light before the decision (0 = north–south open, 1 = east–west open).
+        m, n: cars waiting north–south and east–west before the decision.
+        action: the light set (0 or 1).
+        observation: the two sensor readings of the queues after the step, ``[north–south,
+            east–west]``, each 0 none, 1 low, 2 high.
+        reward: −(m + n).
+    """
+
+    step: int
+    light: int
+    m: int
+    n: int
+    action: int
+    observation: list[int]
+    reward: int
 
 
 class RealPose(_Message):
@@ -251,6 +277,7 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/interactions": ("groundhog.foraging.Interaction/1", Interaction),
     "/ate": ("groundhog.foraging.ATE/1", ATERecord),
     "/real/pose": ("groundhog.foraging.RealPose/1", RealPose),
+    "/traffic/step": ("groundhog.traffic.Step/1", TrafficStep),
 }
 
 # Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).

@@ -24,7 +24,15 @@ import msgspec
 from .errors import ConfigError, MapError
 from .maps import GridMap, load_map
 from .resources import resolve_map
-from .scenario import SCENARIO_TYPES, Scenario, SwarmScenario, patch_type, scenario_sha256, scenario_toml
+from .scenario import (
+    SCENARIO_TYPES,
+    Scenario,
+    SwarmScenario,
+    TrafficScenario,
+    patch_type,
+    scenario_sha256,
+    scenario_toml,
+)
 
 __all__ = ["Arm", "Comparison", "Study", "StudyFile", "load_study"]
 
@@ -64,7 +72,7 @@ class Arm:
         group, column: the names; ``group_label``, ``column_label`` as printed in tables.
         scenario: the fully resolved scenario; ``scenario_toml`` its attachment text and
             ``scenario_sha256`` that text's hash.
-        grid: the decoded map.
+        grid: the decoded map (None for a world without one: traffic).
     """
 
     name: str
@@ -76,7 +84,7 @@ class Arm:
     scenario: Scenario
     scenario_toml: str
     scenario_sha256: str
-    grid: GridMap
+    grid: GridMap | None
 
 
 @dataclass(frozen=True)
@@ -226,7 +234,11 @@ def load_study(path: Path) -> Study:
             merged = {**top.defaults, **cl, **gl, "world": world}
             scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")
             where = f"groups.{group} + columns.{column}"
-            grid = _scenario_grid(path, scenario, study_dir, maps, where)
+            grid = (
+                None
+                if isinstance(scenario, TrafficScenario)
+                else _scenario_grid(path, scenario, study_dir, maps, where)
+            )
             if isinstance(scenario, SwarmScenario):
                 try:
                     scenario = scenario.with_robots(len(grid.robots))

@@ -12,14 +12,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from policies.ate import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
+from policies.traffic_control import MultiModelPOMDP
 
 from . import schema as S
-from .agents import build_policy, policy_name, swarm_policies
+from .agents import build_policy, policy_name, swarm_policies, traffic_controller
 from .errors import RecordError
 from .foxglove import grid_message, scene_message
 from .policy_cache import PolicyCache
-from .scenario import FullMapScenario, SwarmScenario
+from .scenario import FullMapScenario, SwarmScenario, TrafficScenario
 from .schema import EPISODE_FORMAT, AgentStep, ArbitrationMsg, EpisodeInfo, Step
 from .seeding import trial_generators, trial_spawn_key
 from .study import Arm
@@ -27,6 +30,7 @@ from .summary import summarize
 from .version import CODE_VERSION
 from .worlds.fullmap import FullMapWorld
 from .worlds.swarm import SwarmWorld, heading_of
+from .worlds.traffic import TrafficWorld
 from .writer import EpisodeWriter
 
 __all__ = ["TrialContext", "episode_id", "episode_path", "run_trial"]
@@ -74,11 +78,15 @@ def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = Non
         seed_entropy=ctx.root_seed,
         spawn_key=list(trial_spawn_key(arm.index + ctx.stream, trial)),
         steps=sc.steps,
-        agents=len(arm.grid.robots),
+        agents=_n_agents(arm),
         code_version=CODE_VERSION,
         scenario_sha256=arm.scenario_sha256,
         replayed=replayed or [],
     )
+
+
+def _n_agents(arm: Arm) -> int:
+    return 1 if arm.grid is None else len(arm.grid.robots)
 
 
 def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, defer_commit: bool = False) -> Path:
@@ -88,11 +96,15 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, cache: PolicyCache, *, 
     :func:`record.writer.commit_episodes` to commit with a batch.
     """
     arm = ctx.arm
-    attachments = {
-        "scenario.toml": ("application/toml", arm.scenario_toml.encode()),
-        "map.txt": ("text/plain", arm.grid.to_text().encode()),
-    }
-    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index + ctx.stream, trial, len(arm.grid.robots))
+    attachments = {"scenario.toml": ("application/toml", arm.scenario_toml.encode())}
+    if arm.grid is not None:
+        attachments["map.txt"] = ("text/plain", arm.grid.to_text().encode())
+    world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.index + ctx.stream, trial, _n_agents(arm))
+    if isinstance(arm.scenario, TrafficScenario):
+        info = episode_info(ctx, trial)
+        with EpisodeWriter(path, info, attachments=attachments) as writer:
+            summary = _run_traffic(arm, arm.scenario, writer, world_rng, cache)
+            return writer.finish(summary, defer_commit=defer_commit)
     swarm = None
     if ctx.replay:
         if ctx.virtual_swarm is None:
@@ -325,3 +337,42 @@ def _run_swarm(
         _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events, virtual_steps, virtual_json)
     final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
     return summarize(steps, all_events, final, world.at_home)
+
+
+def _run_traffic(arm: Arm, sc: TrafficScenario, writer: EpisodeWriter, world_rng, cache) -> S.EpisodeSummary:
+    """A traffic-signal trial: ``/traffic/step`` every step, ``/arbitration`` for the multi-model controller."""
+    world = TrafficWorld(sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng,
+                         boundary=sc.boundary, t4=sc.t4)  # fmt: skip
+    controller = cache.instance((arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, cache))
+    controller.reset()
+    multi = isinstance(controller, MultiModelPOMDP)
+    names = list(controller.names) if multi else []
+    total = 0
+    for t in range(sc.steps):
+        light, m, n = world.light, world.m, world.n
+        if multi:
+            means = np.round(controller.queue_means(sc.c_max), 4).tolist()
+        action = controller.act()
+        reward, (o_ns, o_ew) = world.step(action)
+        writer.write(
+            "/traffic/step",
+            S.TrafficStep(step=t, light=light, m=m, n=n, action=action, observation=[o_ns, o_ew], reward=reward),
+            t,
+        )
+        if multi:
+            arb = controller.last
+            writer.write(
+                "/arbitration",
+                ArbitrationMsg(step=t, agent=0, method=arb.method, models=names, votes=list(arb.votes),
+                               weights=list(arb.weights), scores=list(arb.scores), chosen=arb.chosen, beliefs=means),
+                t,
+            )  # fmt: skip
+        controller.observe(action, 3 * o_ns + o_ew)
+        writer.end_step()
+        total += reward
+    agent = S.AgentSummary(
+        id=0, U=float(total), food_delivered=0, failed_grabs=None, battery_died=False, home_visits=0, distance=0,
+        final_x=None, final_y=None, final_has_food=None, final_battery=None,
+    )  # fmt: skip
+    return S.EpisodeSummary(format=S.SUMMARY_FORMAT, steps_run=sc.steps, agents=[agent], U_total=float(total),
+                            food_delivered_total=0)  # fmt: skip

@@ -147,7 +147,7 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
     # Fields added to the scenario since the file was written take their defaults (the format's
     # evolution rule), so the stored text, not its re-encoding, is what the hash covers.
     text = stored
-    grid = parse_map(recorded.map_text(), name=info.arm)
+    grid = None if info.world == "traffic" else parse_map(recorded.map_text(), name=info.arm)
     stream = 10_000 if info.arm.endswith(".training") else 0
     arm = Arm(
         name=info.arm, index=info.spawn_key[0] - stream, group=info.group, column=info.column,

@@ -102,7 +102,7 @@ def test_bum_likelihood_is_the_normaliser_of_each_models_belief_update():
     for _ in range(20):
         a = mm.act()
         o = int(rng.integers(9))
-        before = [c.belief.copy() for c in mm.controllers]
+        before = [b.copy() for b in mm.beliefs()]
         weights = np.array(mm.weights)
         mm.observe(a, o)
         norms = [belief_update(m, b, a, o)[1] for m, b in zip(models, before, strict=True)]

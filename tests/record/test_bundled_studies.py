@@ -38,7 +38,9 @@ def test_study_records_validates_and_analyses(tmp_path, name):
         assert (result.reports / "specialization.csv").exists()
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in STUDIES.glob("*.toml")))
+# The traffic study solves eight c_max = 5 POMDPs first (about a minute); tests/record/test_traffic.py
+# re-simulates its episodes at c_max = 2 instead.
+@pytest.mark.parametrize("name", sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem != "traffic-mm-pomdp"))
 def test_every_episode_of_every_study_re_simulates(tmp_path, name):
     """Acceptance: ``replay verify`` passes on every episode (one trial per arm, training included)."""
     from replay.groundhog_day import record_study as record_with_replay
