@@ -6,6 +6,7 @@ from typing import Any
 
 from policies import ForagingFSM, FullMapKnowledge, MDPAgent, MultiModelMDP, SolvedModel, grab_model
 from policies.ate import ATEOptions, ATESearch, SwarmKnowledge
+from policies.mcts import MCTSAgent, MCTSSettings
 from policies.traffic_control import FixedTimeController, MultiModelPOMDP, POMDPController
 
 from .maps import GridMap
@@ -13,6 +14,7 @@ from .policy_cache import PolicyCache
 from .scenario import (
     FixedTimePolicy,
     FSMPolicy,
+    MCTSPolicy,
     MDPPolicy,
     MultiModelMDPPolicy,
     MultiModelPOMDPPolicy,
@@ -41,6 +43,8 @@ def policy_name(scenario: Any) -> str:
     spec = scenario.policy
     if isinstance(spec, MultiModelMDPPolicy):
         return f"mm-mdp/{spec.arbitration}"
+    if isinstance(spec, MCTSPolicy):
+        return f"mcts/{spec.model}"
     if isinstance(spec, MDPPolicy):
         return f"mdp/{spec.model}"
     return f"fsm/{spec.selection}"
@@ -74,6 +78,8 @@ def prepare_policy(
     elif isinstance(spec, MultiModelMDPPolicy):
         for m in spec.models:
             _solve(spec, knowledge, m, cache, reward_fallthrough)
+    elif isinstance(spec, MCTSPolicy):
+        _solve(spec, knowledge, spec.model, cache, reward_fallthrough)
 
 
 def build_policy(
@@ -88,6 +94,14 @@ def build_policy(
     if isinstance(spec, MultiModelMDPPolicy):
         models = [_solve(spec, knowledge, m, cache, reward_fallthrough) for m in spec.models]
         return MultiModelMDP(models, arbitration=spec.arbitration)
+    if isinstance(spec, MCTSPolicy):
+        mdp, sol = cache.solve(
+            knowledge, grab_model(spec.model, t2_west=spec.t2_west_grab), reward_fallthrough=reward_fallthrough,
+            solver=spec.solver, gamma=spec.gamma, epsilon=spec.epsilon, max_iterations=spec.max_iterations,
+        )  # fmt: skip
+        settings = MCTSSettings(iterations=spec.iterations, exploration=spec.exploration, depth=spec.depth,
+                                gamma=spec.gamma, final=spec.final, rollout=spec.rollout, leaf=spec.leaf)  # fmt: skip
+        return MCTSAgent(mdp, settings, values=sol.V)
     raise TypeError(f"unknown policy spec {type(spec).__name__}")
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "TrafficPolicySpec",
     "TrafficScenario",
     "FullMapScenario",
+    "MCTSPolicy",
     "MDPPolicy",
     "MultiModelMDPPolicy",
     "PolicySpec",
@@ -73,7 +74,29 @@ class MultiModelMDPPolicy(_Solver, tag="mm-mdp", tag_field="kind", kw_only=True)
     models: list[Literal["T0", "T1", "T2", "T3", "T4"]] = msgspec.field(default_factory=lambda: list(_DEFAULT_MODELS))
 
 
-PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy
+class MCTSPolicy(_Solver, tag="mcts", tag_field="kind", kw_only=True):
+    """UCT on the decision-maker's model (an extra baseline of §3.3.4 the dissertation never ran).
+
+    ``iterations`` simulations per decision, UCB1 constant ``exploration``, maximum depth
+    ``depth``, returns discounted by ``gamma``; rollouts ``safe-random``, ``random`` or ``fsm``;
+    ``leaf = "value-iteration"`` ends each simulation in the model's own VI value.
+    """
+
+    model: Literal["T0", "T1", "T2", "T3", "T4"] = "T0"
+    iterations: int = 100
+    exploration: float = 30.0
+    depth: int = 3
+    final: Literal["mean", "visits"] = "mean"
+    rollout: Literal["safe-random", "random", "fsm"] = "safe-random"
+    leaf: Literal["none", "value-iteration"] = "value-iteration"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.iterations < 1 or self.depth < 1:
+            raise ValueError("iterations and depth must be at least 1")
+
+
+PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy | MCTSPolicy
 
 
 class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True):

@@ -40,7 +40,7 @@ def test_recorded_episodes_pass(validator, tmp_path, fsm_vs_mdp, mmmdp_voting):
     record_study(mmmdp_voting, out=tmp_path, trials=3, arms=["wmv", "hp"], workers=1, progress=False)
     done = run(validator, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.strip().splitlines()[-1].startswith("48 valid, 0 invalid")
+    assert done.stdout.strip().splitlines()[-1].startswith("63 valid, 0 invalid")
 
 
 def test_swarm_and_foxglove_episodes_pass(validator, tmp_path):

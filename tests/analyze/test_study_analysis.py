@@ -41,7 +41,9 @@ def test_csv_is_long_format_and_matches_the_episodes(analysed):
     with open(out / "single-fsm-vs-mdp" / "reports" / "percent_change.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0].keys()) == CSV_COLUMNS
-    assert len(rows) == 3 * 7  # columns × statistics, one comparison
+    assert len(rows) == 2 * 3 * 7  # comparisons (MDP, the extra MCTS arm) × columns × statistics
+    assert {r["comparison"] for r in rows} == {"mdp vs fsm", "mcts vs fsm"}
+    rows = [r for r in rows if r["comparison"] == "mdp vs fsm"]
     median_t2 = next(r for r in rows if r["column"] == "T2" and r["statistic"] == "median")
     assert median_t2["comparison"] == "mdp vs fsm"
     assert float(median_t2["method"]) == -1943.0
@@ -58,8 +60,8 @@ def test_parquet_tables_are_hive_partitioned_and_complete(analysed):
     out, _ = analysed
     tables = out / "single-fsm-vs-mdp" / "tables"
     episodes = pl.read_parquet(tables / "episodes" / "**" / "*.parquet", hive_partitioning=True)
-    assert episodes.height == 6 * 40
-    assert set(episodes["arm"].unique()) == {"fsm-T0", "fsm-T1", "fsm-T2", "mdp-T0", "mdp-T1", "mdp-T2"}
+    assert episodes.height == 9 * 40  # 3 groups (FSM, MDP, the extra MCTS) × 3 columns
+    assert set(episodes["arm"].unique()) == {f"{g}-{c}" for g in ("fsm", "mdp", "mcts") for c in ("T0", "T1", "T2")}
     steps = pl.read_parquet(tables / "steps" / "arm=mdp-T2" / "*.parquet")
     assert steps.height == 40 * 100
     per_episode = steps.group_by("episode_id").agg(pl.col("reward").sum())

@@ -31,7 +31,7 @@ def test_mdp_under_t2_scores_minus_1943_every_trial(recorded_fsm_vs_mdp):
 
 def test_every_recorded_episode_validates(recorded_fsm_vs_mdp):
     files = sorted((recorded_fsm_vs_mdp / "single-fsm-vs-mdp" / "episodes").rglob("*.mcap"))
-    assert len(files) == 6 * 40
+    assert len(files) == 9 * 40
     for f in files:
         ep = check_episode(f)
         assert ep.info.steps == 100 and ep.summary.steps_run == 100
