@@ -270,9 +270,92 @@ def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> Non
     print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
 
 
+REFERENCE_PERSEUS_SECONDS = 150  # "a reference numpy Perseus took about 2.5 minutes for one policy" (quoted)
+TARGET_TRAFFIC_SOLVE_SECONDS = 600  # the 8 traffic policies at c_max = 5, in all
+TARGET_TRAFFIC_STUDY_SECONDS = 300  # the 40,000-trial study on 2 cores
+
+
+def bench_pomdp(repeat: int) -> Path:
+    """Tiger exactly, then the eight traffic decision-makers at c_max = 5 (fresh cache each run)."""
+    from policies.pomdp_exact import solve_exact
+    from record.policy_cache import PolicyCache
+    from record.pomdp_file import read_pomdp
+    from record.resources import data_dir
+
+    print("\n## POMDP solvers")
+    tiger = read_pomdp(data_dir() / "pomdp" / "tiger.95.pomdp")
+    t0 = time.perf_counter()
+    sol = solve_exact(tiger, tol=1e-9)
+    print(f"  Tiger, exact incremental pruning to 1e-9: {time.perf_counter() - t0:.2f} s, {sol.epochs} epochs, "
+          f"{len(sol.policy)} vectors, V(b0) = {sol.policy.value(tiger.start_belief()):.7f} (19.3713684)")  # fmt: skip
+    pairs = [(t, o) for t in ("T0", "T1", "T2", "T3") for o in ("O0", "O1")]
+    print("  traffic c_max = 5, Perseus (1000 beliefs, tolerance 1e-6), one policy per decision-maker:")
+    totals = []
+    keep = Path(tempfile.mkdtemp(prefix="groundhog-bench-pomdp-"))
+    for r in range(repeat):
+        root = keep if r == repeat - 1 else Path(tempfile.mkdtemp(prefix="groundhog-bench-pomdp-"))
+        cache = PolicyCache(root)
+        total = 0.0
+        for t, o in pairs:
+            t0 = time.perf_counter()
+            model, policy = cache.traffic_policy(t, o, c_max=5, discount=0.95)
+            dt = time.perf_counter() - t0
+            total += dt
+            if r == repeat - 1:
+                print(f"    {t}/{o}: {dt:6.1f} s  {len(policy):4d} vectors  V(uniform) = "
+                      f"{policy.value(model.uniform_belief()):.4f}")  # fmt: skip
+        totals.append(total)
+        if root != keep:
+            shutil.rmtree(root, ignore_errors=True)
+    total = statistics.median(totals)
+    per = total / len(pairs)
+    print(f"  all 8: {total:.1f} s (target < {TARGET_TRAFFIC_SOLVE_SECONDS} s: "
+          f"{'met' if total < TARGET_TRAFFIC_SOLVE_SECONDS else 'NOT met'}); {per:.1f} s per policy, "
+          f"×{REFERENCE_PERSEUS_SECONDS / per:.1f} faster than the quoted reference Perseus "
+          f"({REFERENCE_PERSEUS_SECONDS} s per policy)")  # fmt: skip
+    print("  V*(uniform) of T0/O0 at c_max = 5 lies in [-25.962, -25.379] (reference solvers)")
+    return keep
+
+
+def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> None:
+    """Record the whole traffic study (policies solved beforehand, not timed)."""
+    from record.resources import resolve_study
+    from record.runner import record_study
+    from record.study import load_study
+
+    study = load_study(resolve_study("traffic-mm-pomdp"))
+    n_workers = workers or os.cpu_count() or 1
+    print(f"\n## Traffic study: {len(study.arms)} arms × {trials} trials × 200 steps, {n_workers} processes")
+    work = Path(tempfile.mkdtemp(prefix="groundhog-bench-traffic-"))
+    old = os.environ.get("GROUNDHOG_CACHE")
+    if cache_dir is not None:
+        os.environ["GROUNDHOG_CACHE"] = str(cache_dir)
+    try:
+        record_study(study, out=work, trials=1, workers=1, progress=False)  # solve (or load) the policies
+        shutil.rmtree(work / study.name / "episodes")
+        t0 = time.perf_counter()
+        record_study(study, out=work, trials=trials, workers=n_workers, progress=False)
+        dt = time.perf_counter() - t0
+    finally:
+        if cache_dir is not None:
+            if old is None:
+                os.environ.pop("GROUNDHOG_CACHE", None)
+            else:
+                os.environ["GROUNDHOG_CACHE"] = old
+    n = trials * len(study.arms)
+    scaled = dt * 1000 / trials
+    verdict = "met" if scaled < TARGET_TRAFFIC_STUDY_SECONDS else "NOT met"
+    print(f"  {n:,} trials in {dt:.1f} s ({n / dt:,.0f} trials/s); at 1000 trials per arm ≈ {scaled:.0f} s "
+          f"(target < {TARGET_TRAFFIC_STUDY_SECONDS} s on 2 cores: {verdict})")  # fmt: skip
+    own, children = _peak_rss_mb()
+    print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
+    shutil.rmtree(work, ignore_errors=True)
+
+
 def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None) -> None:
-    """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm`` or ``all``); print the figures."""
-    chosen = {"vi", "record", "export", "swarm", "replay"} if "all" in what else set(what)
+    """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
+    ``traffic`` or ``all``); print the figures."""
+    chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
     if "vi" in chosen:
@@ -286,5 +369,10 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
         bench_swarm(max(4, trials // 25), repeat, workers)
     if "replay" in chosen:
         bench_replay(max(10, trials // 10), repeat)
+    solved = bench_pomdp(repeat) if "pomdp" in chosen else None
+    if "traffic" in chosen:
+        bench_traffic(max(10, trials * 2), workers, solved)
+    if solved is not None:
+        shutil.rmtree(solved, ignore_errors=True)
     for d in dirs.values():
         shutil.rmtree(d.parents[2], ignore_errors=True)

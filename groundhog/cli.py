@@ -210,7 +210,10 @@ def _parser() -> argparse.ArgumentParser:
         "the issue names, medians over repeats, and peak memory.",
     )
     p.add_argument(
-        "what", nargs="*", metavar="vi|record|export|swarm|replay|all", help="what to measure (default: all)"
+        "what",
+        nargs="*",
+        metavar="vi|record|export|swarm|replay|pomdp|traffic|all",
+        help="what to measure (default: all)",
     )
     p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
@@ -256,11 +259,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "bench":
             from .bench import run_benchmarks
 
-            unknown = sorted(set(args.what) - {"vi", "record", "export", "swarm", "replay", "all"})
+            unknown = sorted(set(args.what) - {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "all"})
             if unknown:
                 print(
                     f"groundhog: error: unknown benchmark {', '.join(unknown)}; "
-                    "expected vi, record, export, swarm, replay or all",
+                    "expected vi, record, export, swarm, replay, pomdp, traffic or all",
                     file=sys.stderr,
                 )
                 return 2
