@@ -135,17 +135,18 @@ class MultiModelPOMDP:
         self.arbitration = arbitration
         self.models = [m for _n, m, _p in deciders]
         self.n_actions = self.models[0].n_actions
-        self._T = np.stack([m.T for m in self.models])  # (k, A, S, S)
-        self._O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
+        T = np.stack([m.T for m in self.models])  # (k, A, S, S)
+        O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
+        self._T = [np.ascontiguousarray(T[:, a]) for a in range(T.shape[1])]  # per action (k, S, S)
+        self._O = [np.ascontiguousarray(np.moveaxis(O[:, a], 2, 0)) for a in range(O.shape[1])]  # (Z, k, S)
         k_max = max(len(p) for _n, _m, p in deciders)
         S = self.models[0].n_states
-        self._V = np.zeros((len(deciders), k_max, S), dtype=np.float32)
+        # Shorter vector sets are padded with vectors worth -1e30 at every belief (never the best).
+        self._V = np.full((len(deciders), k_max, S), -1e30, dtype=np.float32)
         self._A = np.zeros((len(deciders), k_max), dtype=np.int64)
-        self._pad = np.ones((len(deciders), k_max), dtype=bool)
         for j, (_n, _m, p) in enumerate(deciders):
             self._V[j, : len(p)] = p.vectors
             self._A[j, : len(p)] = p.actions
-            self._pad[j, : len(p)] = False
         self._start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
         self._rows = np.arange(len(deciders))
         self._counts: tuple[int, np.ndarray] | None = None
@@ -159,7 +160,6 @@ class MultiModelPOMDP:
 
     def votes(self) -> tuple[int, ...]:
         values = np.matmul(self._V, self.B.astype(np.float32)[:, :, None])[:, :, 0]
-        values[self._pad] = -np.inf
         return tuple(self._A[self._rows, values.argmax(axis=1)].tolist())
 
     def act(self) -> int:
@@ -172,8 +172,8 @@ class MultiModelPOMDP:
         return chosen
 
     def observe(self, action: int, observation: int) -> None:
-        predicted = np.matmul(self.B[:, None, :], self._T[:, action])[:, 0, :]
-        joint = predicted * self._O[:, action, :, observation]
+        predicted = np.matmul(self.B[:, None, :], self._T[action])[:, 0, :]
+        joint = predicted * self._O[action][observation]
         likelihoods = joint.sum(axis=1)
         ok = likelihoods > 0.0  # an impossible observation leaves that model's belief as it was
         self.B[ok] = joint[ok] / likelihoods[ok, None]
