@@ -13,6 +13,7 @@ Random draws, in order per step: one uniform for the (Δm, Δn) cell, one per se
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from typing import Literal
 
 import numpy as np
@@ -40,16 +41,18 @@ class TrafficWorld:
         self.c_max = c_max
         self.rng = rng
         self.boundary = boundary
-        self._cum = [np.cumsum(transition_table(transition, a, t4=t4).reshape(9)) for a in (0, 1)]
+        # Cumulative tables as Python lists: bisect on a list is ~10× cheaper than numpy on 9 numbers.
+        self._cum = [np.cumsum(transition_table(transition, a, t4=t4).reshape(9)).tolist() for a in (0, 1)]
         self._probs = [transition_table(transition, a, t4=t4).reshape(9) for a in (0, 1)]
-        self._sensor = np.cumsum(observation_table(observation), axis=1)
+        self._sensor = np.cumsum(observation_table(observation), axis=1).tolist()
         self._category = [int(category(k)) for k in range(c_max + 1)]
         self.light, self.m, self.n = 0, 0, 0
 
     def _move(self, action: int) -> tuple[int, int]:
         c = self.c_max
         if self.boundary == "saturate":
-            k = int(np.searchsorted(self._cum[action], self.rng.random() * self._cum[action][-1], side="right"))
+            cum = self._cum[action]
+            k = bisect_right(cum, self.rng.random() * cum[-1])
             dm, dn = _DELTAS[min(k, 8)]
             return min(max(self.m + dm, 0), c), min(max(self.n + dn, 0), c)
         p = self._probs[action].copy()
@@ -63,7 +66,7 @@ class TrafficWorld:
 
     def _read(self, count: int) -> int:
         row = self._sensor[self._category[count]]
-        return min(int(np.searchsorted(row, self.rng.random() * row[-1], side="right")), 2)
+        return min(bisect_right(row, self.rng.random() * row[-1]), 2)
 
     def step(self, action: int) -> tuple[int, tuple[int, int]]:
         """Set the light; returns the reward −(m + n) and the sensors' readings of the new queues."""
