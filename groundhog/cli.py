@@ -78,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, help="trials expected per arm, for the missing-trial report")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
 
-    p = sub.add_parser("datasets", help="dataset tools (validate, import-ros2, import-npz)")
+    p = sub.add_parser("datasets", help="dataset tools (ls, info, validate, import-ros2, import-npz)")
     dsub = p.add_subparsers(dest="datasets_command", required=True, metavar="VERB")
     v = dsub.add_parser(
         "validate",
@@ -93,6 +93,25 @@ def _parser() -> argparse.ArgumentParser:
         help="rewrite recoverable .partial files into complete episodes marked salvaged",
     )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
+
+    ls = dsub.add_parser(
+        "ls",
+        help="list the episodes under a root (a catalog kept current)",
+        description="One row per episode file under ROOT from the catalog ROOT/.groundhog/catalog.parquet, which is "
+        "brought up to date first (new, changed and removed files; changes detected by size and mtime, confirmed by "
+        "sha256). Filter with an SQL condition over the columns path, size, mtime_ns, sha256, status, reason, "
+        "episode_id, study, arm, trial, world, policy, content, source, agents, steps, U_total, U_mean, code_version.",
+    )
+    ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
+    ls.add_argument("--where", help="SQL condition, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
+    ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    info = dsub.add_parser(
+        "info",
+        help="what one episode holds: metadata, topics, summary, provenance",
+        description="Print an episode's metadata, attachments, topics (schema and message count), summary and "
+        "provenance (replayed episodes, import source).",
+    )
+    info.add_argument("episode", type=Path, metavar="EPISODE", help="an episode file")
 
     im = dsub.add_parser(
         "import-ros2",
@@ -228,6 +247,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _record(args)
         if args.command == "analyze":
             return _analyze(args)
+        if args.command == "datasets" and args.datasets_command == "ls":
+            return _ls(args)
+        if args.command == "datasets" and args.datasets_command == "info":
+            return _info(args)
         if args.command == "datasets" and args.datasets_command == "import-ros2":
             return _import_ros2(args)
         if args.command == "datasets" and args.datasets_command == "import-npz":
@@ -385,6 +408,62 @@ def _validate(args: argparse.Namespace) -> int:
             print(f"{path}: ok")
     print(f"{good} valid, {bad} invalid or incomplete")
     return 1 if bad else 0
+
+
+def _ls(args: argparse.Namespace) -> int:
+    from analyze.catalog import ls
+
+    columns, rows = ls(args.root, where=args.where)
+    shown = rows if args.limit is None else rows[: args.limit]
+    widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
+    print("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
+    for r in shown:
+        print("  ".join(_cell(v).ljust(w) for v, w in zip(r, widths, strict=True)))
+    print(f"{len(rows)} episode(s)" + (f", {len(shown)} shown" if len(shown) != len(rows) else ""))
+    return 0
+
+
+def _cell(v: object) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+def _info(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from record.metadata import encode_metadata
+    from record.reader import read_episode
+
+    ep = read_episode(args.episode, allow_incomplete=True)
+    print(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
+    print("episode:")
+    for key, value in encode_metadata(ep.info).items():
+        if key not in ("replayed",):
+            print(f"  {key}: {value}")
+    print("attachments:")
+    for name, data in ep.attachments.items():
+        print(f"  {name}: {len(data):,} bytes")
+    counts = Counter(m.topic for m in ep.raw)
+    print("topics:")
+    for topic, schema in ep.topics.items():
+        print(f"  {topic}: {counts.get(topic, 0):,} messages, schema {schema}")
+    if ep.summary is None:
+        print("summary: none (the trial did not finish)")
+    else:
+        s = ep.summary
+        print(f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
+              + (", salvaged" if s.salvaged else ""))  # fmt: skip
+        for a in s.agents:
+            print(f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
+                  f"battery died {a.battery_died}, home visits {a.home_visits}, distance {a.distance}")  # fmt: skip
+    print("provenance:")
+    print(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
+    for r in ep.info.replayed:
+        print(f"  replayed: {r}")
+    return 0
 
 
 def _import_ros2(args: argparse.Namespace) -> int:

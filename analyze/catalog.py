@@ -1,0 +1,196 @@
+"""The dataset catalog: one row per episode file under a root, kept current, queried with DuckDB.
+
+``<root>/.groundhog/catalog.parquet`` holds, per episode file (``*.mcap`` and unfinished
+``*.mcap.partial``): its path relative to the root, size, modification time and sha256, its
+status (``ok``, ``incomplete``, ``invalid``, with the reason), and what its ``episode`` and
+``summary`` records say (id, study, arm, trial, world, policy, content, source, agents, steps,
+U total and per agent). :func:`refresh` brings it up to date: a file whose size and mtime match
+its row keeps the row; a changed one is re-read (and when its sha256 did not change, only the
+stat fields are updated); new files are added and removed ones dropped — so a listing never shows
+a stale row. The file is replaced atomically. :func:`ls` queries it with DuckDB.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from record.errors import EpisodeError, IncompleteEpisodeError
+from record.reader import read_episode
+
+from .errors import AnalyzeError
+
+__all__ = ["CATALOG_SCHEMA", "Refresh", "catalog_path", "ls", "refresh"]
+
+CATALOG_SCHEMA = pa.schema(
+    [
+        ("path", pa.string()),
+        ("size", pa.int64()),
+        ("mtime_ns", pa.int64()),
+        ("sha256", pa.string()),
+        ("status", pa.string()),
+        ("reason", pa.string()),
+        ("episode_id", pa.string()),
+        ("study", pa.string()),
+        ("arm", pa.string()),
+        ("trial", pa.int64()),
+        ("world", pa.string()),
+        ("policy", pa.string()),
+        ("content", pa.string()),
+        ("source", pa.string()),
+        ("agents", pa.int64()),
+        ("steps", pa.int64()),
+        ("U_total", pa.float64()),
+        ("U_mean", pa.float64()),
+        ("code_version", pa.string()),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class Refresh:
+    """What :func:`refresh` did: rows kept, re-read, added, dropped; and the catalog's path."""
+
+    path: Path
+    kept: int
+    reread: int
+    added: int
+    dropped: int
+
+
+def catalog_path(root: Path) -> Path:
+    return Path(root) / ".groundhog" / "catalog.parquet"
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _row(root: Path, path: Path, st: os.stat_result, sha: str | None = None) -> dict[str, Any]:
+    row: dict[str, Any] = {f.name: None for f in CATALOG_SCHEMA}
+    row.update(path=str(path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns)
+    row["sha256"] = sha if sha is not None else _sha256(path)
+    partial = path.name.endswith(".partial")
+    try:
+        ep = read_episode(path, allow_incomplete=partial)
+        row["status"] = "ok" if ep.summary is not None and not partial else "incomplete"
+        if partial:
+            row["reason"] = "an unfinished recording (.partial; `groundhog datasets validate --salvage` recovers it)"
+    except IncompleteEpisodeError as exc:
+        row.update(status="incomplete", reason=exc.detail)
+        return row
+    except EpisodeError as exc:  # a crashed recording's .partial file is cut short: incomplete
+        row.update(status="incomplete" if partial else "invalid", reason=exc.detail)
+        return row
+    info, summary = ep.info, ep.summary
+    row.update(
+        episode_id=info.episode_id, study=info.study, arm=info.arm, trial=info.trial, world=info.world,
+        policy=info.policy, content=info.content, source=info.source, agents=info.agents, steps=info.steps,
+        code_version=info.code_version,
+    )  # fmt: skip
+    if summary is not None and summary.U_total is not None:
+        row["U_total"] = summary.U_total
+        row["U_mean"] = summary.U_total / max(len(summary.agents), 1)
+    return row
+
+
+def _files(root: Path) -> dict[str, Path]:
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        dirnames[:] = [d for d in dirnames if not d.startswith(".")]
+        for name in filenames:
+            if name.endswith((".mcap", ".mcap.partial")):
+                p = Path(dirpath) / name
+                out[str(p.relative_to(root))] = p
+    return out
+
+
+def refresh(root: Path) -> Refresh:
+    """Bring ``root``'s catalog up to date with the episode files under it (see the module doc).
+
+    Raises:
+        AnalyzeError: ``root`` is not a directory.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise AnalyzeError(f"{root}: not a directory")
+    path = catalog_path(root)
+    old: dict[str, dict[str, Any]] = {}
+    if path.exists():
+        try:
+            table = pq.read_table(path)
+            if table.schema.equals(CATALOG_SCHEMA):
+                old = {r["path"]: r for r in table.to_pylist()}
+        except (OSError, pa.ArrowInvalid):
+            old = {}  # a damaged catalog is rebuilt
+    rows, kept, reread, added, touched = [], 0, 0, 0, 0
+    files = _files(root)
+    for rel, p in sorted(files.items()):
+        st = p.stat()
+        prev = old.get(rel)
+        if prev is not None and prev["size"] == st.st_size and prev["mtime_ns"] == st.st_mtime_ns:
+            rows.append(prev)
+            kept += 1
+            continue
+        if prev is not None:
+            sha = _sha256(p)
+            if sha == prev["sha256"]:  # touched, not changed: confirmed by the hash
+                rows.append({**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns})
+                kept += 1
+                touched += 1
+                continue
+            rows.append(_row(root, p, st, sha))
+            reread += 1
+        else:
+            rows.append(_row(root, p, st))
+            added += 1
+    dropped = len(set(old) - set(files))
+    if reread or added or dropped or touched or not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        table = pa.Table.from_pylist(rows, schema=CATALOG_SCHEMA)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        os.close(fd)
+        try:
+            pq.write_table(table, tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    return Refresh(path, kept, reread, added, dropped)
+
+
+_COLUMNS = "study, arm, trial, agents, steps, U_total, U_mean, size, status, path"
+
+
+def ls(root: Path, *, where: str | None = None, columns: str = _COLUMNS) -> tuple[list[str], list[tuple]]:
+    """Refresh the catalog and list its rows (filtered by the SQL ``where``), ordered by study, arm, trial.
+
+    Raises:
+        AnalyzeError: the ``where`` clause is not valid SQL over the catalog's columns.
+    """
+    import duckdb
+
+    info = refresh(root)
+    source = "'" + str(info.path).replace("'", "''") + "'"
+    query = f"SELECT {columns} FROM read_parquet({source})"
+    if where:
+        query += f" WHERE {where}"
+    query += " ORDER BY study NULLS LAST, arm, trial, path"
+    try:
+        rel = duckdb.sql(query)
+    except duckdb.Error as exc:
+        names = ", ".join(f.name for f in CATALOG_SCHEMA)
+        detail = " ".join(str(exc).split())  # DuckDB's message spans lines; the CLI prints one
+        raise AnalyzeError(f"--where {where!r}: {detail} (columns: {names})") from None
+    return list(rel.columns), rel.fetchall()

@@ -1,0 +1,63 @@
+"""The dataset catalog behind ``groundhog datasets ls``: current rows, never stale ones."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+from analyze.catalog import catalog_path, ls, refresh
+from analyze.errors import AnalyzeError
+from groundhog.cli import main
+from record.runner import record_study
+
+
+@pytest.fixture
+def root(tmp_path, fsm_vs_mdp):
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0", "mdp-T2"], workers=1, progress=False)
+    return tmp_path
+
+
+def test_ls_lists_every_episode_and_filters(root):
+    columns, rows = ls(root)
+    assert columns[:3] == ["study", "arm", "trial"] and len(rows) == 6
+    assert {r[1] for r in rows} == {"fsm-T0", "mdp-T2"} and all(r[columns.index("status")] == "ok" for r in rows)
+    _, stuck = ls(root, where="arm = 'mdp-T2' AND U_total = -1943")
+    assert len(stuck) == 3
+    with pytest.raises(AnalyzeError, match=r"--where .*columns: path, size"):
+        ls(root, where="no_such_column > 1")
+
+
+def test_the_catalog_follows_every_change(root):
+    first = refresh(root)
+    assert first.added == 6 and catalog_path(root).exists()
+    again = refresh(root)
+    assert (again.kept, again.added, again.reread, again.dropped) == (6, 0, 0, 0)
+    arm = root / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
+    files = sorted(arm.glob("*.mcap"))
+    os.utime(files[0], ns=(1, 1))  # touched, same bytes: kept after the hash confirms it
+    files[1].write_bytes(files[1].read_bytes()[:-50])  # damaged
+    files[2].unlink()  # removed
+    shutil.copy(files[0], arm / "trial-000009.mcap.partial")  # a new (unfinished) file
+    r = refresh(root)
+    assert (r.kept, r.reread, r.dropped, r.added) == (4, 1, 1, 1)
+    columns, rows = ls(root)
+    by_path = {row[columns.index("path")]: row for row in rows}
+    status = columns.index("status")
+    assert by_path[str(files[1].relative_to(root))][status] == "invalid"
+    assert str(files[2].relative_to(root)) not in by_path
+    assert by_path[str((arm / "trial-000009.mcap.partial").relative_to(root))][status] == "incomplete"
+    assert len(rows) == 6
+
+
+def test_cli_ls_and_info(root, capsys):
+    assert main(["datasets", "ls", str(root), "--where", "arm = 'fsm-T0'"]) == 0
+    out = capsys.readouterr().out
+    assert "3 episode(s)" in out and "fsm-T0" in out
+    episode = sorted((root / "single-fsm-vs-mdp" / "episodes" / "mdp-T2").glob("*.mcap"))[0]
+    assert main(["datasets", "info", str(episode)]) == 0
+    out = capsys.readouterr().out
+    assert "episode_id: single-fsm-vs-mdp/mdp-T2/000000" in out
+    assert "/step: 100 messages, schema groundhog.foraging.Step/1" in out
+    assert "U -1943.0" in out
