@@ -84,7 +84,8 @@ def _parser() -> argparse.ArgumentParser:
         "validate",
         help="strictly validate episode files",
         description="Check every episode: structure, CRCs, every message against its schema, the episode and "
-        "summary records, contiguous steps and consistent agents. Prints one line per bad file; exits 1 if any.",
+        "summary records, contiguous steps and consistent agents, and that no two files share an episode id. "
+        "Prints one line per bad file; exits 1 if any.",
     )
     v.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="episode files or directories")
     v.add_argument(
@@ -377,6 +378,7 @@ def _validate(args: argparse.Namespace) -> int:
     from record.salvage import salvage_to_episode
 
     good = bad = 0
+    seen: dict[str, Path] = {}  # episode id → the first file that holds it
     for path in _iter_episode_files(args.paths):
         if not path.exists():
             print(f"{path}: no such file")
@@ -398,9 +400,14 @@ def _validate(args: argparse.Namespace) -> int:
             bad += 1
             continue
         try:
-            check_episode(path)
+            ep = check_episode(path)
         except EpisodeError as exc:
             print(str(exc))
+            bad += 1
+            continue
+        first = seen.setdefault(ep.info.episode_id, path)
+        if first != path:
+            print(f"{path}: duplicate episode id {ep.info.episode_id!r} (also in {first})")
             bad += 1
             continue
         good += 1

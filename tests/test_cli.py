@@ -129,3 +129,72 @@ def test_verify_a_directory_in_parallel(tmp_path, capsys, fsm_vs_mdp):
     record_study(fsm_vs_mdp, out=tmp_path, trials=3, workers=1, progress=False)
     assert main(["replay", "verify", str(tmp_path), "--workers", "2", "--quiet"]) == 0
     assert capsys.readouterr().out.strip() == f"{3 * len(fsm_vs_mdp.arms)} reproduced, 0 differ or cannot be verified"
+
+
+def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkeypatch):
+    """Issue 6 acceptance 1: each deliberately broken file gets one line naming its defect."""
+    import msgspec
+    from mcap.reader import make_reader
+
+    import record.schema as schema_module
+    from record.summary import summarize
+    from record.writer import EpisodeWriter
+    from tests.record.episodes import info, steps
+
+    corpus = tmp_path / "corpus"
+    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/a/{k:06d}") for k in range(3)]
+    truncated = write_episode(corpus / "truncated.mcap", n=40, episode_id="s/b/000000")
+    truncated.write_bytes(truncated.read_bytes()[:-300])
+    bad_crc = write_episode(corpus / "bad-crc.mcap", n=40, episode_id="s/b/000001")
+    with open(bad_crc, "rb") as f:
+        start = make_reader(f).get_summary().chunk_indexes[0].chunk_start_offset
+    data = bytearray(bad_crc.read_bytes())
+    data[start + 9 + 24] ^= 0x55
+    bad_crc.write_bytes(bytes(data))
+    _name, typ = schema_module.TOPICS["/step"]
+    monkeypatch.setitem(schema_module.TOPICS, "/step", ("groundhog.foraging.Step/9", typ))
+    version = write_episode(corpus / "schema-version.mcap", n=3, episode_id="s/b/000002")
+    monkeypatch.undo()
+
+    def craft(name, episode_id, messages, *, summary=True):
+        path = corpus / name
+        ep_info = info(steps=3, episode_id=episode_id)
+        attachments = {"scenario.toml": ("a", b""), "map.txt": ("b", b"H\n")}
+        with EpisodeWriter(path, ep_info, attachments=attachments) as w:
+            for t, data in messages:
+                channel = w._channel("/step", steps(1)[0])
+                w._writer.add_message(channel, t * 1_000_000_000, data)
+            if summary:
+                all_steps = steps(3)
+                final = [(a.x, a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
+                return w.finish(summarize(all_steps, [], final, lambda x, y: False))
+            w._writer.finish()
+            w._stream.close()
+            return w.partial.rename(path)
+
+    enc = msgspec.json.encode
+    three = steps(3)
+    violating = craft("violating.mcap", "s/b/000003",
+                      [(s.step, enc(s).replace(b'"battery":9', b'"battery":"x"', 1)) for s in three])  # fmt: skip
+    no_summary = craft("no-summary.mcap", "s/b/000004", [(s.step, enc(s)) for s in three], summary=False)
+    gap = [three[0], three[1], msgspec.structs.replace(three[2], step=3)]
+    non_contiguous = craft("non-contiguous.mcap", "s/b/000005", [(k, enc(s)) for k, s in enumerate(gap)])
+    duplicate = corpus / "zz-duplicate.mcap"
+    shutil.copy(good[0], duplicate)
+
+    assert main(["datasets", "validate", str(corpus), "--quiet"]) == 1
+    lines = capsys.readouterr().out.strip().splitlines()
+    by_file = {line.split(":", 1)[0]: line for line in lines[:-1]}
+    expected = {
+        truncated: ("ends inside a record", "before its footer", "truncated"),
+        bad_crc: ("CRC mismatch",),
+        version: ("Step/9' is not supported",),
+        violating: ("Expected `int`, got `str`",),
+        no_summary: ("no 'summary' record",),
+        non_contiguous: ("steps are not contiguous",),
+        duplicate: ("duplicate episode id 's/a/000000'",),
+    }
+    assert set(by_file) == {str(p) for p in expected}, lines
+    for path, reasons in expected.items():
+        assert any(r in by_file[str(path)] for r in reasons), by_file[str(path)]
+    assert lines[-1] == "3 valid, 7 invalid or incomplete"
