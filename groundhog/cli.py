@@ -211,6 +211,21 @@ def _parser() -> argparse.ArgumentParser:
     ve.add_argument("--workers", type=int, default=1, help="processes re-simulating in parallel (default 1)")
     ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
 
+    p = sub.add_parser(
+        "reproduce",
+        help="record and analyse every bundled study, and write an index",
+        description="Run every bundled study (or those named with --only, by study name or by the table or figure it "
+        "reproduces) in the order of what they reproduce: record (skipping episodes already present and valid; "
+        "Groundhog Day studies record their training first), analyse, and write OUT/index.md and OUT/index.html "
+        "with each study's table, episode count and run times.",
+    )
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root (default: out)")
+    p.add_argument("--trials", type=int, help="trials per arm (default: each study's own)")
+    p.add_argument("--only", nargs="+", metavar="TABLE", default=(), help="e.g. 'Table 4.5.2' or gd-recursive")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+
     p = sub.add_parser("studies", help="list the bundled studies")
 
     p = sub.add_parser(
@@ -275,6 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == "studies":
             return _studies()
+        if args.command == "reproduce":
+            return _reproduce(args)
         if args.command == "demo":
             from .demo import run_demo
 
@@ -533,6 +550,21 @@ def _verify(args: argparse.Namespace) -> int:
             print(f"{path}: DIFFERS at {result.difference}")
     print(f"{good} reproduced, {bad} differ or cannot be verified")
     return 1 if bad else 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    done = reproduce(args.out, trials=args.trials, only=args.only, workers=args.workers,
+                     progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
+    for d in done:
+        print(f"{d.reproduces:14s} {d.name:32s} {d.recorded:6d} recorded, {d.skipped:6d} present  "
+              f"record {d.record_seconds:7.1f} s  analyse {d.analyze_seconds:6.1f} s")  # fmt: skip
+    print(f"index: {args.out / 'index.md'}, {args.out / 'index.html'}")
+    if done and done[-1].interrupted:
+        print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0
 
 
 def _studies() -> int:

@@ -1,0 +1,131 @@
+"""``groundhog reproduce``: every bundled study recorded, analysed and indexed in one command.
+
+Studies run one after another in the order of what they reproduce (Groundhog Day studies record
+their own training episodes before their evaluation arms). Recording skips every episode already
+present and valid, so a second run — or a run after an interruption — only does what is missing.
+The index (``OUT/index.md`` and ``OUT/index.html``) lists each study with the table or figure it
+reproduces, its episode count, its record and analysis times and links to its reports.
+"""
+
+from __future__ import annotations
+
+import html
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from analyze.study import analyze_study
+from record.errors import ConfigError
+from record.resources import data_dir
+from record.study import Study, load_study
+from record.version import CODE_VERSION
+from replay.groundhog_day import record_study
+
+__all__ = ["ReproducedStudy", "reproduce"]
+
+
+@dataclass
+class ReproducedStudy:
+    """One study's run: what it reproduces, episodes recorded and skipped, times, report directory."""
+
+    name: str
+    reproduces: str
+    title: str
+    trials: int
+    recorded: int
+    skipped: int
+    record_seconds: float
+    analyze_seconds: float
+    reports: Path
+    interrupted: bool = False
+    notes: list[str] = field(default_factory=list)
+
+
+def _order(study: Study) -> tuple:
+    kind, _, number = study.reproduces.partition(" ")
+    parts = tuple(int(p) if p.isdigit() else p for p in number.replace("A.", "99.").split("."))
+    return (kind != "Table", parts, study.name)
+
+
+def _studies(only: Sequence[str]) -> list[Study]:
+    studies = [load_study(p) for p in sorted((data_dir() / "studies").glob("*.toml"))]
+    if only:
+        wanted = set(only)
+        chosen = [s for s in studies if s.name in wanted or s.reproduces in wanted]
+        unknown = wanted - {s.name for s in chosen} - {s.reproduces for s in chosen}
+        if unknown:
+            raise ConfigError(
+                "--only", f"no bundled study reproduces or is named {', '.join(sorted(unknown))}; "
+                "see `groundhog studies`",
+            )  # fmt: skip
+        studies = chosen
+    return sorted(studies, key=_order)
+
+
+def reproduce(
+    out: Path,
+    *,
+    trials: int | None = None,
+    only: Sequence[str] = (),
+    workers: int | None = None,
+    progress: bool = True,
+    figures: bool = True,
+) -> list[ReproducedStudy]:
+    """Record and analyse the bundled studies (``only``: names or reproduced tables), write the index."""
+    out = Path(out)
+    done: list[ReproducedStudy] = []
+    for study in _studies(only):
+        n = trials if trials is not None else study.trials
+        t0 = time.perf_counter()
+        rec = record_study(study, out=out, trials=n, workers=workers, progress=progress)
+        t1 = time.perf_counter()
+        item = ReproducedStudy(study.name, study.reproduces, study.title, n, rec.recorded, rec.skipped, t1 - t0, 0.0,
+                               out / study.name / "reports", rec.interrupted)  # fmt: skip
+        done.append(item)
+        if rec.interrupted:
+            break
+        result = analyze_study(study, out=out, trials=n, workers=workers, figures=figures)
+        item.analyze_seconds = time.perf_counter() - t1
+        for arm, missing in result.missing.items():
+            if missing:
+                item.notes.append(f"arm {arm}: {missing} trials missing")
+        _write_index(out, done)
+    _write_index(out, done)
+    return done
+
+
+def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
+    total = sum(d.record_seconds + d.analyze_seconds for d in done)
+    lines = [
+        "# Reproduced studies",
+        "",
+        f"{CODE_VERSION}; {len(done)} studies; {total / 60:.1f} minutes in all.",
+        "",
+        "| reproduces | study | trials per arm | episodes recorded (already present) | record | analyse | reports |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
+    for d in done:
+        rel = d.reports.relative_to(out)
+        lines.append(
+            f"| {d.reproduces} | {d.name} — {d.title} | {d.trials} | {d.recorded} ({d.skipped}) | "
+            f"{d.record_seconds:.1f} s | {d.analyze_seconds:.1f} s | [table]({rel}/percent_change.md), "
+            f"[statistics]({rel}/statistics.md), [figures]({rel}/figures) |"
+            + (" " + "; ".join(d.notes) if d.notes else "")
+        )
+    (out / "index.md").write_text("\n".join(lines) + "\n")
+    rows = "\n".join(
+        f"<tr><td>{html.escape(d.reproduces)}</td><td>{html.escape(d.name)} — {html.escape(d.title)}</td>"
+        f"<td>{d.trials}</td><td>{d.recorded} ({d.skipped})</td><td>{d.record_seconds:.1f} s</td>"
+        f"<td>{d.analyze_seconds:.1f} s</td><td><a href='{d.reports.relative_to(out)}/percent_change.md'>table</a> · "
+        f"<a href='{d.reports.relative_to(out)}/statistics.md'>statistics</a> · "
+        f"<a href='{d.reports.relative_to(out)}/figures/'>figures</a></td></tr>"
+        for d in done
+    )
+    (out / "index.html").write_text(
+        "<!doctype html><html><head><meta charset='utf-8'><title>Reproduced studies</title>"
+        "<style>body{font-family:sans-serif}td,th{padding:4px 8px;border-bottom:1px solid #ddd}</style></head>"
+        f"<body><h1>Reproduced studies</h1><p>{html.escape(CODE_VERSION)}; {len(done)} studies; "
+        f"{total / 60:.1f} minutes in all.</p><table><tr><th>reproduces</th><th>study</th><th>trials per arm</th>"
+        f"<th>recorded (present)</th><th>record</th><th>analyse</th><th>reports</th></tr>{rows}</table></body></html>\n"
+    )
