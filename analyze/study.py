@@ -64,7 +64,13 @@ def _comparison_key(method: str, baseline: str) -> str:
 
 
 def analyze_study(
-    study: Study, *, out: Path, trials: int | None = None, figures: bool = True, workers: int | None = None
+    study: Study,
+    *,
+    out: Path,
+    trials: int | None = None,
+    figures: bool = True,
+    workers: int | None = None,
+    report: bool = False,
 ) -> StudyAnalysis:
     """Analyse the episodes of ``study`` recorded under ``OUT/<study>``.
 
@@ -74,6 +80,7 @@ def analyze_study(
         trials: trials expected per arm, for the missing-trial report (default: the study's).
         figures: also draw the figures.
         workers: processes converting arms to Parquet in parallel (default: one per core).
+        report: also write the resilience report (``report.html``, ``report.tex``; :mod:`analyze.report`).
 
     Raises:
         NoEpisodesError: an arm of a comparison has no complete episode.
@@ -148,6 +155,11 @@ def analyze_study(
 
     if figures:
         result.files += _figures(study, result, samples, reports / "figures")
+    if report:
+        from .report import write_report
+
+        n_episodes = sum(e.episodes for e in result.arms.values())
+        result.files += write_report(study, samples, result.percent_change, reports, episodes=n_episodes)
     diverse = [
         a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
     ]

@@ -77,6 +77,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_study(p)
     p.add_argument("--trials", type=int, help="trials expected per arm, for the missing-trial report")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--report",
+        action="store_true",
+        help="also write the resilience report: reports/report.html (self-contained) and reports/report.tex",
+    )
 
     p = sub.add_parser("datasets", help="dataset tools (ls, info, validate, import-ros2, import-npz)")
     dsub = p.add_subparsers(dest="datasets_command", required=True, metavar="VERB")
@@ -363,7 +368,7 @@ def _analyze(args: argparse.Namespace) -> int:
     from analyze.study import analyze_study
 
     study = _load(args.study)
-    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures)
+    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report)
     for arm, missing in result.missing.items():
         exp = result.arms[arm]
         if missing or exp.incomplete or exp.invalid:

@@ -1,0 +1,83 @@
+"""The resilience report: a self-contained HTML file and LaTeX tables with intervals, tests and verdicts."""
+
+from __future__ import annotations
+
+import base64
+import shutil
+import subprocess
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from analyze.report import bootstrap_ci, column_evidence
+from analyze.study import analyze_study
+
+
+class _Collect(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: dict[str, int] = {}
+        self.images: list[str] = []
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags[tag] = self.tags.get(tag, 0) + 1
+        if tag == "img":
+            self.images.append(dict(attrs)["src"])
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+@pytest.fixture(scope="module")
+def report(recorded_fsm_vs_mdp, fsm_vs_mdp, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    shutil.copytree(recorded_fsm_vs_mdp / "single-fsm-vs-mdp", out / "single-fsm-vs-mdp")
+    result = analyze_study(fsm_vs_mdp, out=out, trials=40, figures=False, report=True)
+    return result.reports / "report.html", result.reports / "report.tex", fsm_vs_mdp
+
+
+def test_the_html_report_holds_every_table_figure_and_verdict(report):
+    html_path, _tex, study = report
+    page = _Collect()
+    page.feed(html_path.read_text())
+    methods = sum(len(c.methods) for c in study.comparisons)
+    columns = len(study.column_labels)
+    assert page.tags["h2"] == methods
+    assert page.tags["table"] == 2 * methods  # the percent-change table and the evidence table
+    assert len(page.images) == 2 * methods * columns  # eCDF and box plot per column
+    for src in page.images:
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"  # embedded, self-contained
+    text = " ".join(page.text)
+    assert text.count("study file sha256 " + study.sha256[:16]) >= methods
+    assert "MDP is less resilient than FSM (baseline) under T2^t" in text  # stuck at -1943 every trial
+    assert "Evidence: strong" in text
+
+
+def test_latex_tables(report):
+    _html, tex, study = report
+    body = tex.read_text()
+    assert body.count("\\begin{tabular}") == sum(len(c.methods) for c in study.comparisons)
+    assert "Median 95\\,\\% CI" in body and "Mann--Whitney $p$ (FDR)" in body
+
+
+def test_intervals_and_tests_behave():
+    rng = np.random.default_rng(0)
+    base = rng.normal(100, 10, 400)
+    better = base + 20
+    e = column_evidence("c", base, better, rng)
+    assert e.median_ci[0] < e.median_pct < e.median_ci[1] and e.median_ci[0] > 0
+    assert e.mwu_p < 1e-6 and e.ks_p < 1e-6
+    same = column_evidence("c", base, rng.permutation(base), rng)
+    assert same.median_ci[0] <= 0 <= same.median_ci[1] and same.mwu_p > 0.5
+    lo, hi = bootstrap_ci(base, base, 0.25, np.random.default_rng(1))
+    assert lo <= 0 <= hi
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="headless Chromium is not installed")
+def test_the_report_renders_in_headless_chromium(report):
+    html_path, _tex, _study = report
+    done = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", html_path.as_uri()],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0 and "<img" in done.stdout
