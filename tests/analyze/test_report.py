@@ -75,9 +75,15 @@ def test_intervals_and_tests_behave():
     assert lo <= 0 <= hi
 
 
-@pytest.mark.skipif(shutil.which("chromium") is None, reason="headless Chromium is not installed")
+@pytest.mark.skipif(
+    shutil.which("chromium") is None, reason="headless Chromium is not installed (apt-get install chromium)"
+)
 def test_the_report_renders_in_headless_chromium(report):
     html_path, _tex, _study = report
     done = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", html_path.as_uri()],
                           capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert done.returncode == 0 and "<img" in done.stdout
+    source = html_path.read_text()
+    assert done.returncode == 0
+    # The rendered document keeps every table and figure (none failed to parse or load).
+    assert done.stdout.count("<table") == source.count("<table") > 0
+    assert done.stdout.count("<img") == source.count("<img") > 0
