@@ -173,8 +173,13 @@ def refresh(root: Path) -> Refresh:
 _COLUMNS = "study, arm, trial, agents, steps, U_total, U_mean, size, status, path"
 
 
-def ls(root: Path, *, where: str | None = None, columns: str = _COLUMNS) -> tuple[list[str], list[tuple]]:
+def ls(
+    root: Path, *, where: str | None = None, columns: str = _COLUMNS, split: str | None = None
+) -> tuple[list[str], list[tuple]]:
     """Refresh the catalog and list its rows (filtered by the SQL ``where``), ordered by study, arm, trial.
+
+    With ``split``, the part each episode has in that split (:func:`analyze.curation.split`) is a
+    column ``part`` (null for episodes added since).
 
     Raises:
         AnalyzeError: the ``where`` clause is not valid SQL over the catalog's columns.
@@ -184,6 +189,13 @@ def ls(root: Path, *, where: str | None = None, columns: str = _COLUMNS) -> tupl
     info = refresh(root)
     source = "'" + str(info.path).replace("'", "''") + "'"
     query = f"SELECT {columns} FROM read_parquet({source})"
+    if split is not None:
+        split_file = info.path.parent / "splits" / f"{split}.parquet"
+        if not split_file.exists():
+            raise AnalyzeError(f"{root}: no split named {split!r} (see `groundhog datasets split --help`)")
+        quoted = "'" + str(split_file).replace("'", "''") + "'"
+        query = (f"SELECT {columns}, s.part FROM read_parquet({source}) c "
+                 f"LEFT JOIN (SELECT path, part FROM read_parquet({quoted})) s USING (path)")  # fmt: skip
     if where:
         query += f" WHERE {where}"
     query += " ORDER BY study NULLS LAST, arm, trial, path"

@@ -83,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
         help="also write the resilience report: reports/report.html (self-contained) and reports/report.tex",
     )
 
-    p = sub.add_parser("datasets", help="dataset tools (ls, info, validate, import-ros2, import-npz)")
+    p = sub.add_parser("datasets", help="dataset tools (ls, info, validate, split, merge, import-ros2, import-npz)")
     dsub = p.add_subparsers(dest="datasets_command", required=True, metavar="VERB")
     v = dsub.add_parser(
         "validate",
@@ -111,6 +111,34 @@ def _parser() -> argparse.ArgumentParser:
     ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
     ls.add_argument("--where", help="SQL condition, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
     ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
+    sp = dsub.add_parser(
+        "split",
+        help="assign the episodes of a root to seeded parts (e.g. train/test)",
+        description="A seeded split of the valid episodes under ROOT, by trial index (every arm's trial k in the same "
+        "part), by episode or by arm. The assignment is stored in ROOT/.groundhog/splits/NAME.parquet and shown by "
+        "`datasets ls --split NAME`; with --out each part is materialised as hard links under OUT/<part>/. Nothing is "
+        "moved or deleted; an existing split or non-empty --out is replaced only with --force.",
+    )
+    sp.add_argument("root", type=Path, metavar="ROOT")
+    sp.add_argument("--by", choices=("trial", "episode", "arm"), default="trial", help="what stays together")
+    sp.add_argument("--ratios", default="0.8,0.2", help="comma-separated fractions summing to 1 (default 0.8,0.2)")
+    sp.add_argument("--names", help="comma-separated part names (default train,test for two parts)")
+    sp.add_argument("--seed", type=int, required=True, help="seed of the permutation")
+    sp.add_argument("--name", default="split", help="name of the split (default: split)")
+    sp.add_argument("--out", type=Path, help="materialise the parts as hard links under OUT/<part>/")
+    sp.add_argument("--force", action="store_true", help="replace an existing split / non-empty --out")
+    mg = dsub.add_parser(
+        "merge",
+        help="combine two dataset roots into a new one (hard links)",
+        description="Link the valid episodes of roots A and B into OUT. Refuses an episode id present in both with "
+        "different content, and roots of different episode format versions; identical duplicates are kept once. "
+        "Nothing is moved or deleted; a non-empty OUT is only written into with --force.",
+    )
+    mg.add_argument("a", type=Path, metavar="A")
+    mg.add_argument("b", type=Path, metavar="B")
+    mg.add_argument("--out", type=Path, required=True)
+    mg.add_argument("--force", action="store_true")
     info = dsub.add_parser(
         "info",
         help="what one episode holds: metadata, topics, summary, provenance",
@@ -272,6 +300,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _ls(args)
         if args.command == "datasets" and args.datasets_command == "info":
             return _info(args)
+        if args.command == "datasets" and args.datasets_command == "split":
+            return _split(args)
+        if args.command == "datasets" and args.datasets_command == "merge":
+            from analyze.curation import merge
+
+            r = merge(args.a, args.b, out=args.out, force=args.force)
+            print(f"{r.out}: {r.linked} episodes linked, {r.duplicates} identical duplicates kept once")
+            return 0
         if args.command == "datasets" and args.datasets_command == "import-ros2":
             return _import_ros2(args)
         if args.command == "datasets" and args.datasets_command == "import-npz":
@@ -442,13 +478,30 @@ def _validate(args: argparse.Namespace) -> int:
 def _ls(args: argparse.Namespace) -> int:
     from analyze.catalog import ls
 
-    columns, rows = ls(args.root, where=args.where)
+    columns, rows = ls(args.root, where=args.where, split=args.split)
     shown = rows if args.limit is None else rows[: args.limit]
     widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
     print("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
     for r in shown:
         print("  ".join(_cell(v).ljust(w) for v, w in zip(r, widths, strict=True)))
     print(f"{len(rows)} episode(s)" + (f", {len(shown)} shown" if len(shown) != len(rows) else ""))
+    return 0
+
+
+def _split(args: argparse.Namespace) -> int:
+    from analyze.curation import split
+
+    try:
+        ratios = [float(x) for x in args.ratios.split(",")]
+    except ValueError:
+        print(f"groundhog: error: --ratios {args.ratios!r}: expected numbers like 0.8,0.2", file=sys.stderr)
+        return 2
+    names = args.names.split(",") if args.names else None
+    counts = split(args.root, ratios=ratios, seed=args.seed, by=args.by, names=names, name=args.name, out=args.out,
+                   force=args.force)  # fmt: skip
+    print(
+        ", ".join(f"{part}: {n} episodes" for part, n in counts.items()) + f" (split {args.name!r}, seed {args.seed})"
+    )
     return 0
 
 
