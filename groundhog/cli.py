@@ -67,6 +67,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also record foxglove.Grid and foxglove.SceneUpdate topics (open the episode in Foxglove)",
     )
+    p.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="run trials in local processes (default) or as Ray tasks (RAY_ADDRESS joins a cluster; needs the ray "
+        "extra and a shared file system for OUT)",
+    )
 
     p = sub.add_parser(
         "analyze",
@@ -383,6 +390,7 @@ def _record(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         force=args.force,
         foxglove=args.foxglove,
+        engine=args.engine,
     )
     line = (
         f"{report.study}: {report.recorded} recorded, {report.skipped} already present"

@@ -139,6 +139,59 @@ def _run_batch(arm: str, trials: list[int]) -> int:
     return len(partials)
 
 
+_RAY_CACHES: dict[str, PolicyCache] = {}
+
+
+def _ray_batch(ctx: TrialContext, arm: str, trials: list[int], episodes: str, cache_dir: str) -> int:
+    """One batch of trials in a Ray worker: the same pure trial function, the same commit."""
+    cache = _RAY_CACHES.get(cache_dir)
+    if cache is None:
+        cache = _RAY_CACHES[cache_dir] = PolicyCache(Path(cache_dir))
+    with paused_gc():
+        partials = [run_trial(ctx, t, episode_path(Path(episodes), arm, t), cache, defer_commit=True) for t in trials]
+    commit_episodes(partials)
+    return len(partials)
+
+
+def _run_ray(todo, contexts, episodes, cache, n_workers, bar, report, stop: _StopRequest) -> None:
+    """Submit batches of trials to Ray (``RAY_ADDRESS`` joins a cluster; otherwise a local instance).
+
+    Workers write episodes straight to ``episodes``, so a cluster needs it on a shared file system.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise RecordError("--engine ray needs Ray: pip install 'groundhog[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        address = os.environ.get("RAY_ADDRESS")
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=n_workers, **kwargs)
+    try:
+        remote = ray.remote(_ray_batch)
+        total = sum(len(v) for v in todo.values())
+        batch = max(1, min(50, math.ceil(total / (n_workers * 8))))
+        queue = [(arm, trials[k : k + batch]) for arm, trials in todo.items() for k in range(0, len(trials), batch)]
+        queue.reverse()
+        pending: list[Any] = []
+        while pending or (queue and not stop.requested):
+            while queue and not stop.requested and len(pending) < n_workers * 2:
+                arm, trials = queue.pop()
+                pending.append(remote.remote(contexts[arm], arm, trials, str(episodes), str(cache.root)))
+            done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+            for ref in done:
+                n = ray.get(ref)
+                report.recorded += n
+                if bar is not None:
+                    bar.update(n)
+    finally:
+        if started:
+            ray.shutdown()
+
+
 # -- parent side ---------------------------------------------------------------------------------
 
 
@@ -156,6 +209,7 @@ def record_study(
     force: bool = False,
     foxglove: bool = False,
     virtual_swarm: Callable[..., Any] | None = None,
+    engine: str = "local",
 ) -> RecordReport:
     """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
 
@@ -247,7 +301,9 @@ def record_study(
     try:
         with stop:
             if total:
-                if n_workers == 1 or total <= 8:
+                if engine == "ray":
+                    _run_ray(todo, contexts, episodes, cache, n_workers, bar, report, stop)
+                elif n_workers == 1 or total <= 8:
                     _run_inline(todo, contexts, episodes, cache, bar, report, stop)
                 else:
                     _run_pool(todo, contexts, episodes, cache, n_workers, bar, report, stop)
