@@ -3,12 +3,29 @@
 Reads episode files only (through :mod:`record.reader`); never runs a simulation.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from .errors import AnalyzeError, NoEpisodesError
-from .export import EPISODES_SCHEMA, STEPS_SCHEMA, ArmExport, export_arm, export_arms
-from .percent_change import CSV_COLUMNS, PercentChangeRow, format_percent, percent_change
-from .plots import box_plot, ecdf_plot, ecdf_points
-from .stats import STATISTICS, ArmStatistics, describe, trial_values
-from .study import StudyAnalysis, analyze_study
+
+# The rest is imported on first use, so commands that need only the catalog (``datasets ls``)
+# do not pay for matplotlib and polars at start-up.
+_LAZY = {
+    "EPISODES_SCHEMA": "export", "STEPS_SCHEMA": "export", "ArmExport": "export", "export_arm": "export",
+    "export_arms": "export", "CSV_COLUMNS": "percent_change", "PercentChangeRow": "percent_change",
+    "format_percent": "percent_change", "percent_change": "percent_change", "box_plot": "plots",
+    "ecdf_plot": "plots", "ecdf_points": "plots", "STATISTICS": "stats", "ArmStatistics": "stats",
+    "describe": "stats", "trial_values": "stats", "StudyAnalysis": "study", "analyze_study": "study",
+}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'analyze' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{module}", __name__), name)
 
 __all__ = [
     # errors
