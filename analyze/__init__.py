@@ -27,6 +27,7 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module 'analyze' has no attribute {name!r}")
     return getattr(importlib.import_module(f".{module}", __name__), name)
 
+
 __all__ = [
     # errors
     "AnalyzeError",

@@ -189,6 +189,7 @@ def write_report(
             rows = [r for r in percent_rows if r.comparison == key]
             cols = [e.column for e in cells]
             body.append(_percent_table(rows, study, cols))
+            body.append(_arm_table(study, samples, baseline, method))
             body.append(_evidence_table(cells))
             body.append(
                 "<ul class='verdicts'>" + "".join(f"<li>{html.escape(e.verdict)}</li>" for e in cells) + "</ul>"
@@ -233,6 +234,23 @@ def _percent_table(rows: list, study: Study, cols: list[str]) -> str:
         cells = "".join(f"<td>{format_percent(by.get((k, stat), math.nan))}</td>" for k in keys)
         out.append(f"<tr><td>{STATISTIC_LABELS[stat]}</td>{cells}</tr>")
     return "".join(out) + "</table>"
+
+
+def _arm_table(study: Study, samples: dict[str, np.ndarray], baseline: str, method: str) -> str:
+    head = (
+        "<table><tr><th>Arm</th><th>n</th>" + "".join(f"<th>{STATISTIC_LABELS[s]}</th>" for s in STATISTICS) + "</tr>"
+    )
+    rows = []
+    for column, clabel in study.column_labels.items():
+        for group in (baseline, method):
+            u = samples.get(study.arm_for(group, column).name)
+            if u is None or not len(u):
+                continue
+            d = describe(u)
+            label = f"{study.group_labels[group]}, {clabel}"
+            rows.append(f"<tr><td>{html.escape(label)}</td><td>{len(u)}</td>"
+                        + "".join(f"<td>{d[s]:.2f}</td>" for s in STATISTICS) + "</tr>")  # fmt: skip
+    return head + "".join(rows) + "</table>"
 
 
 def _evidence_table(cells: list[ColumnEvidence]) -> str:

@@ -45,7 +45,7 @@ def test_the_html_report_holds_every_table_figure_and_verdict(report):
     methods = sum(len(c.methods) for c in study.comparisons)
     columns = len(study.column_labels)
     assert page.tags["h2"] == methods
-    assert page.tags["table"] == 2 * methods  # the percent-change table and the evidence table
+    assert page.tags["table"] == 3 * methods  # percent change, per-arm statistics, evidence
     assert len(page.images) == 2 * methods * columns  # eCDF and box plot per column
     for src in page.images:
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"  # embedded, self-contained
