@@ -12,7 +12,6 @@ a stale row. The file is replaced atomically. :func:`ls` queries it with DuckDB.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.errors import EpisodeError, IncompleteEpisodeError
+from record.importing import file_sha256
 from record.reader import read_episode
 
 from .errors import AnalyzeError
@@ -69,18 +69,10 @@ def catalog_path(root: Path) -> Path:
     return Path(root) / ".groundhog" / "catalog.parquet"
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _row(root: Path, path: Path, st: os.stat_result, sha: str | None = None) -> dict[str, Any]:
     row: dict[str, Any] = {f.name: None for f in CATALOG_SCHEMA}
     row.update(path=str(path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns)
-    row["sha256"] = sha if sha is not None else _sha256(path)
+    row["sha256"] = sha if sha is not None else file_sha256(path)
     partial = path.name.endswith(".partial")
     try:
         ep = read_episode(path, allow_incomplete=partial)
@@ -144,7 +136,7 @@ def refresh(root: Path) -> Refresh:
             kept += 1
             continue
         if prev is not None:
-            sha = _sha256(p)
+            sha = file_sha256(p)
             if sha == prev["sha256"]:  # touched, not changed: confirmed by the hash
                 rows.append({**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns})
                 kept += 1
