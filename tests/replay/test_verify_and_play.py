@@ -80,3 +80,24 @@ def test_play_streams_in_time_order_with_filters(recorded, capsys):
     assert len(lines) == 2 and first["topic"] == "/step" and first["message"]["step"] == 0
     with pytest.raises(ReplayError, match="no topic /nope"):
         list(play(path, topics=["/nope"]))
+
+
+def test_an_episode_written_before_a_scenario_field_existed_still_verifies(recorded, tmp_path):
+    """Its scenario.toml lacks a field added since (which takes its default); the stored text is what is hashed."""
+    from record.scenario import scenario_sha256
+
+    source = recorded / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
+    ep = read_episode(source)
+    old_text = ep.attachments["scenario.toml"].decode()
+    lines = [line for line in old_text.splitlines(keepends=True) if not line.startswith("replay_allow_short")]
+    assert len(lines) < len(old_text.splitlines())  # a field with a default, as if the file predated it
+    old_text = "".join(lines)
+    info = msgspec.structs.replace(ep.info, scenario_sha256=scenario_sha256(old_text))
+    older = tmp_path / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
+    attachments = {"scenario.toml": ("application/toml", old_text.encode()),
+                   "map.txt": ("text/plain", ep.attachments["map.txt"])}  # fmt: skip
+    with EpisodeWriter(older, info, attachments=attachments) as w:
+        for topic, t, msg in ep.messages():
+            w.write(topic, msg, t // 1_000_000_000)
+        w.finish(ep.summary)
+    assert verify_episode(older).ok
