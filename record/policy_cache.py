@@ -53,6 +53,8 @@ class PolicyCache:
         self._memory: dict[str, tuple[FullMapMDP, Solution]] = {}
         self._instances: dict[object, Any] = {}
         self._traffic: dict[str, AlphaVectorPolicy] = {}
+        #: Called with a line of text before and after a long solve (the CLI prints it).
+        self.announce: Callable[[str], None] | None = None
 
     def instance(self, key: object, build: Callable[[], Any]) -> Any:
         """A decision-maker built once per cache (i.e. per process) for ``key``."""
@@ -176,7 +178,13 @@ class PolicyCache:
                 sample_beliefs(model, beliefs - half, rng, start=model.uniform_belief()),
             ])  # fmt: skip
             points = np.unique(np.round(points, 12), axis=0)
-            policy = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed).policy
+            if self.announce is not None:
+                self.announce(f"solving the {transition}/{observation} POMDP (c_max {c_max}, Perseus, "
+                              f"{len(points)} beliefs); cached for later runs")  # fmt: skip
+            solution = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed)
+            policy = solution.policy
+            if self.announce is not None:
+                self.announce(f"  {len(policy)} vectors in {solution.seconds:.1f} s")
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
             try:

@@ -292,7 +292,10 @@ def record_study(
             world_knowledge = fullmap_knowledge(arm.grid, battery_size=sc.battery_size, robot=0)
             prepare_policy(sc.policy, world_knowledge, cache, reward_fallthrough=sc.reward_fallthrough)
         elif arm.name in todo and isinstance(arm.scenario, TrafficScenario):
+            if progress:
+                cache.announce = lambda line: print(line, file=sys.stderr, flush=True)
             traffic_controller(arm.scenario, cache)
+            cache.announce = None
 
     total = sum(len(v) for v in todo.values())
     n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
