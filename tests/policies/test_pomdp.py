@@ -168,3 +168,40 @@ def test_bad_rows_and_files_are_refused(tmp_path):
         read_pomdp(tmp_path / "syntax.pomdp")
     with pytest.raises(ModelError, match="shape"):
         AlphaVectorPolicy(np.zeros((0, 2)), np.zeros(0))
+
+
+def _pomdp_py_value(model: POMDP, b: np.ndarray, horizon: int) -> float:
+    """V_h(b) by pomdp-py's exact tree enumeration, on adapters over our arrays."""
+    import pomdp_py
+    from pomdp_py.algorithms.value_function import value
+
+    class T(pomdp_py.TransitionModel):
+        def probability(self, next_state, state, action):
+            return float(model.T[action, state, next_state])
+
+    class O(pomdp_py.ObservationModel):  # noqa: E742 - the standard name
+        def probability(self, observation, next_state, action):
+            return float(model.O[action, next_state, observation])
+
+    class R(pomdp_py.RewardModel):
+        def sample(self, state, action, next_state):
+            return float(model.R[action, state])
+
+    S, A, Z = list(range(model.n_states)), list(range(model.n_actions)), list(range(model.n_observations))
+    belief = {s: float(p) for s, p in zip(S, b, strict=True)}
+    return value(belief, S, A, Z, T(), O(), R(), model.discount, horizon=horizon)
+
+
+@pytest.mark.parametrize("which", ["tiger", "traffic"])
+def test_exact_finite_horizon_values_agree_with_pomdp_py(which):
+    """An independent oracle (pomdp-py's tree enumeration) at random beliefs."""
+    pytest.importorskip("pomdp_py")
+    from policies.traffic_models import traffic_pomdp
+
+    model = tiger() if which == "tiger" else traffic_pomdp(c_max=1, start="uniform")
+    rng = np.random.default_rng(0)
+    beliefs = [model.uniform_belief(), *rng.dirichlet(np.ones(model.n_states), size=3)]
+    for h in range(1, 5 if which == "tiger" else 4):
+        policy = solve_exact(model, horizon=h).policy
+        for b in beliefs:
+            assert policy.value(b) == pytest.approx(_pomdp_py_value(model, b, h), abs=1e-6), (h, b)
