@@ -108,8 +108,10 @@ def _files(root: Path) -> dict[str, Path]:
     return out
 
 
-def refresh(root: Path) -> Refresh:
+def refresh(root: Path, *, progress: bool = False) -> Refresh:
     """Bring ``root``'s catalog up to date with the episode files under it (see the module doc).
+
+    ``progress`` shows a bar on stderr while more than 200 files have to be read.
 
     Raises:
         AnalyzeError: ``root`` is not a directory.
@@ -128,7 +130,15 @@ def refresh(root: Path) -> Refresh:
             old = {}  # a damaged catalog is rebuilt
     rows, kept, reread, added, touched = [], 0, 0, 0, 0
     files = _files(root)
+    stale = sum(1 for rel in files if rel not in old)
+    bar = None
+    if progress and stale > 200:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(files), desc=f"cataloguing {root}", unit="file", dynamic_ncols=True)
     for rel, p in sorted(files.items()):
+        if bar is not None:
+            bar.update(1)
         st = p.stat()
         prev = old.get(rel)
         if prev is not None and prev["size"] == st.st_size and prev["mtime_ns"] == st.st_mtime_ns:
@@ -147,6 +157,8 @@ def refresh(root: Path) -> Refresh:
         else:
             rows.append(_row(root, p, st))
             added += 1
+    if bar is not None:
+        bar.close()
     dropped = len(set(old) - set(files))
     if reread or added or dropped or touched or not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,7 +178,12 @@ _COLUMNS = "study, arm, trial, agents, steps, U_total, U_mean, size, status, pat
 
 
 def ls(
-    root: Path, *, where: str | None = None, columns: str = _COLUMNS, split: str | None = None
+    root: Path,
+    *,
+    where: str | None = None,
+    columns: str = _COLUMNS,
+    split: str | None = None,
+    progress: bool = False,
 ) -> tuple[list[str], list[tuple]]:
     """Refresh the catalog and list its rows (filtered by the SQL ``where``), ordered by study, arm, trial.
 
@@ -178,7 +195,7 @@ def ls(
     """
     import duckdb
 
-    info = refresh(root)
+    info = refresh(root, progress=progress)
     source = "'" + str(info.path).replace("'", "''") + "'"
     query = f"SELECT {columns} FROM read_parquet({source})"
     if split is not None:

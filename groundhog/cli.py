@@ -486,7 +486,7 @@ def _validate(args: argparse.Namespace) -> int:
 def _ls(args: argparse.Namespace) -> int:
     from analyze.catalog import ls
 
-    columns, rows = ls(args.root, where=args.where, split=args.split)
+    columns, rows = ls(args.root, where=args.where, split=args.split, progress=True)
     shown = rows if args.limit is None else rows[: args.limit]
     widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
     print("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
