@@ -233,7 +233,7 @@ class SwarmWorld:
         window = self._cells[qx + p - radius : qx + p + radius + 1, qy + p - radius : qy + p + radius + 1]
         side = 2 * radius + 1
         codes = window.ravel().tolist()
-        nonempty = np.flatnonzero(window).tolist()
+        nonempty = [k for k, code in enumerate(codes) if code]  # (numpy per-call overhead on 25 cells)
         virtual: dict[tuple[int, int], list[PerceivedRobot]] = {}
         if self.virtual:
             x0, x1, y0, y1 = qx - radius, qx + radius, qy - radius, qy + radius
