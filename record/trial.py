@@ -153,14 +153,15 @@ def _end_step(writer, t, agents, events, viz, food_at_start, steps, all_events, 
         writer.write("/events", e, t)
     if viz is not None:
         viz.step(t, food_at_start, [*agents, *virtual])
+    step = Step(step=t, agents=agents)
     if virtual_json:
-        writer.write_step(Step(step=t, agents=agents), t, virtual_json)
-        step = Step(step=t, agents=[*agents, *virtual])
+        writer.write_step(step, t, virtual_json)
+    elif virtual:
+        writer.write("/step", Step(step=t, agents=[*agents, *virtual]), t)
     else:
-        step = Step(step=t, agents=[*agents, *virtual]) if virtual else Step(step=t, agents=agents)
         writer.write("/step", step, t)
     writer.end_step()
-    steps.append(step)
+    steps.append(step)  # the real agents: all the summary scores
     all_events.extend(events)
 
 
