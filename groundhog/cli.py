@@ -215,7 +215,7 @@ def _parser() -> argparse.ArgumentParser:
     nz.add_argument("--battery", type=int, default=50, help="battery size of a recording's robots")
     nz.add_argument("--perception-range", type=int, default=2, help="perception range of a recording's robots")
 
-    p = sub.add_parser("replay", help="pictures and animations of an episode")
+    p = sub.add_parser("replay", help="render, play back and re-simulate (verify) episodes")
     rsub = p.add_subparsers(dest="replay_command", required=True, metavar="VERB")
     r = rsub.add_parser(
         "render",
