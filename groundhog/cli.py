@@ -10,6 +10,9 @@ Examples:
     groundhog record single-fsm-vs-mdp --trials 1000  # record (resumable; Ctrl-C is safe)
     groundhog analyze single-fsm-vs-mdp               # percent-change tables, CSV, figures
     groundhog datasets validate out/                  # strict check of every episode
+    groundhog datasets ls out/ --where "U_mean > 0"   # the catalog of every episode
+    groundhog analyze gd-recursive --report           # + a self-contained HTML resilience report
+    groundhog reproduce --trials 100                  # every bundled study, with an index
     groundhog bench                                   # speed figures for BENCHMARKS.md
 """
 
