@@ -44,15 +44,8 @@ class MapError(RecordError):
         super().__init__(f"{self.source}: {detail}")
 
 
-class EpisodeError(RecordError):
-    """An episode file fails validation.
-
-    Args:
-        path: the episode file.
-        detail: what is wrong.
-        topic: the topic of the offending message, if any.
-        log_time: its log time in nanoseconds, if any.
-    """
+class _LocatedError(RecordError):
+    """A defect in a file, optionally at a topic (or array) and a log time."""
 
     def __init__(
         self,
@@ -66,16 +59,29 @@ class EpisodeError(RecordError):
         self.detail = detail
         self.topic = topic
         self.log_time = log_time
-        where = ""
-        if topic is not None:
-            where = f" topic {topic}"
-            if log_time is not None:
-                where += f" at t={log_time / 1e9:g} s (log_time {log_time})"
-            where += ":"
+        where = f"{self._where()}:" if topic is not None else ""
         super().__init__(f"{self.path}:{where} {detail}")
 
+    def _where(self) -> str:
+        return f" {self.topic}" + (f" at log_time {self.log_time} ns" if self.log_time is not None else "")
 
-class ImportSourceError(RecordError):
+
+class EpisodeError(_LocatedError):
+    """An episode file fails validation.
+
+    Args:
+        path: the episode file.
+        detail: what is wrong.
+        topic: the topic of the offending message, if any.
+        log_time: its log time in nanoseconds, if any.
+    """
+
+    def _where(self) -> str:
+        at = f" at t={self.log_time / 1e9:g} s (log_time {self.log_time})" if self.log_time is not None else ""
+        return f" topic {self.topic}{at}"
+
+
+class ImportSourceError(_LocatedError):
     """A file to import (a ROS 2 bag, a legacy ``.npz``) cannot become episodes.
 
     Args:
@@ -84,19 +90,6 @@ class ImportSourceError(RecordError):
         topic: the topic (bags) or array key (``.npz``) concerned, if any.
         log_time: the log time in nanoseconds of the offending message, if any.
     """
-
-    def __init__(self, path: object, detail: str, *, topic: str | None = None, log_time: int | None = None) -> None:
-        self.path = str(path)
-        self.detail = detail
-        self.topic = topic
-        self.log_time = log_time
-        where = ""
-        if topic is not None:
-            where = f" {topic}"
-            if log_time is not None:
-                where += f" at log_time {log_time} ns"
-            where += ":"
-        super().__init__(f"{self.path}:{where} {detail}")
 
 
 class IncompleteEpisodeError(EpisodeError):
