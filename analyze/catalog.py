@@ -21,9 +21,9 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from record.episode import PARTIAL_SUFFIX, file_sha256, is_episode_file, read_episode
+from record.episode import catalog_path as _catalog_file
 from record.errors import EpisodeError, IncompleteEpisodeError
-from record.importing import file_sha256
-from record.reader import read_episode
 
 from .errors import AnalyzeError
 
@@ -66,14 +66,15 @@ class Refresh:
 
 
 def catalog_path(root: Path) -> Path:
-    return Path(root) / ".groundhog" / "catalog.parquet"
+    """Where the catalog of ``root`` is kept (:func:`record.episode.catalog_path`)."""
+    return _catalog_file(root)
 
 
 def _row(root: Path, path: Path, st: os.stat_result, sha: str | None = None) -> dict[str, Any]:
     row: dict[str, Any] = {f.name: None for f in CATALOG_SCHEMA}
     row.update(path=str(path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns)
     row["sha256"] = sha if sha is not None else file_sha256(path)
-    partial = path.name.endswith(".partial")
+    partial = path.name.endswith(PARTIAL_SUFFIX)
     try:
         ep = read_episode(path, allow_incomplete=partial)
         row["status"] = "ok" if ep.summary is not None and not partial else "incomplete"
@@ -102,7 +103,7 @@ def _files(root: Path) -> dict[str, Path]:
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = [d for d in dirnames if not d.startswith(".")]
         for name in filenames:
-            if name.endswith((".mcap", ".mcap.partial")):
+            if is_episode_file(name, partial=True):
                 p = Path(dirpath) / name
                 out[str(p.relative_to(root))] = p
     return out

@@ -157,7 +157,7 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
 
 
 def _formats(sources: list[tuple[Path, list[dict]]]) -> set[str]:
-    from record.reader import read_episode
+    from record.episode import read_episode
 
     found = set()
     for root, rows in sources:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from policies.errors import GroundhogError
+
 __all__ = ["AnalyzeError", "NoEpisodesError"]
 
 
-class AnalyzeError(Exception):
+class AnalyzeError(GroundhogError):
     """Base class of every error raised by :mod:`analyze`."""
 
 

@@ -31,11 +31,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from record._gc import paused_gc
+from record.collector import paused_gc
+from record.episode import PARTIAL_SUFFIX, DeliveryEvent, read_episode
 from record.errors import EpisodeError
-from record.reader import read_episode
-from record.schema import DeliveryEvent
-from record.writer import PARTIAL_SUFFIX
 
 __all__ = [
     "DELIVERIES_SCHEMA",

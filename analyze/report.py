@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from record.study import Study
+from record.config import Study
 from record.version import CODE_VERSION
 
 from .percent_change import format_percent, percent_change

@@ -22,8 +22,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from record.scenario import SwarmScenario
-from record.study import Study
+from record.config import Study, SwarmScenario
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError

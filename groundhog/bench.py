@@ -47,10 +47,9 @@ def _machine() -> str:
 
 
 def bench_vi(repeat: int) -> None:
-    from policies import FullMapMDP, grab_model, value_iteration
-    from record.maps import load_map
-    from record.resources import data_dir
-    from record.worlds.fullmap import fullmap_knowledge
+    from policies.fullmap import FullMapMDP, grab_model, value_iteration
+    from record.config import data_dir, load_map
+    from record.worlds import fullmap_knowledge
 
     knowledge = fullmap_knowledge(load_map(data_dir() / "maps" / "5x5-t0.txt"), battery_size=10, robot=0)
     print("\n## Value iteration (5x5 full-map MDP, 32000 states × 11 actions, original variant)")
@@ -73,7 +72,7 @@ def bench_vi(repeat: int) -> None:
 
 def _naive_vi_seconds(knowledge, sample: int = 2000, sweeps: int = 41) -> float:
     """Time a per-state, per-action Python backup (the original's structure) on ``sample`` states."""
-    from policies import FullMapMDP, grab_model
+    from policies.fullmap import FullMapMDP, grab_model
 
     mdp = FullMapMDP(knowledge, grab_model("T0"))
     out = mdp.outcomes()
@@ -93,9 +92,8 @@ def _naive_vi_seconds(knowledge, sample: int = 2000, sweeps: int = 41) -> float:
 
 
 def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Path]:
-    from record.resources import resolve_study
-    from record.runner import record_study
-    from record.study import load_study
+    from record.config import load_study, resolve_study
+    from record.run import record_study
 
     print(f"\n## Trial throughput, recording included ({trials} trials of 100 steps per measurement)")
     dirs: dict[str, Path] = {}
@@ -141,9 +139,8 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Pat
 
 
 def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
-    from record.resources import resolve_study
-    from record.runner import record_study
-    from record.study import load_study
+    from record.config import load_study, resolve_study
+    from record.run import record_study
 
     print(f"\n## Swarm trial throughput, recording included ({trials} trials of 300 steps per measurement)")
     cases = [("swarm-both-ambiguities", "ate-b", "AT&E, 8 agents, map b"),
@@ -184,9 +181,8 @@ def _unseen_swarm(*args: Any, **kwargs: Any) -> Any:
 
 
 def bench_replay(trials: int, repeat: int) -> None:
-    from record.resources import resolve_study
-    from record.runner import record_study as record_with
-    from record.study import load_study
+    from record.config import load_study, resolve_study
+    from record.run import record_study as record_with
     from replay.groundhog_day import record_study
 
     print(f"\n## Groundhog Day: live single-robot trial with 0, 4, 8, 12 virtual agents ({trials} trials, 1 process)")
@@ -208,7 +204,7 @@ def bench_replay(trials: int, repeat: int) -> None:
                     record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
                 else:
                     record_with(study, out=work, trials=trials, arms=[arm], workers=1, progress=False,
-                                virtual_swarm=_unseen_swarm)  # fmt: skip
+                                virtual_agents=_unseen_swarm)  # fmt: skip
                 runs.append(time.perf_counter() - t0)
             times[k, mode] = statistics.median(runs)
     base = times[0, "total"]
@@ -277,10 +273,10 @@ TARGET_TRAFFIC_STUDY_SECONDS = 300  # the 40,000-trial study on 2 cores
 
 def bench_pomdp(repeat: int) -> Path:
     """Tiger exactly, then the eight traffic decision-makers at c_max = 5 (fresh cache each run)."""
-    from policies.pomdp_exact import solve_exact
-    from record.policy_cache import PolicyCache
-    from record.pomdp_file import read_pomdp
-    from record.resources import data_dir
+    from policies.pomdp import solve_exact
+    from record.config import data_dir
+    from record.importers import read_pomdp
+    from record.run import PolicyCache
 
     print("\n## POMDP solvers")
     tiger = read_pomdp(data_dir() / "pomdp" / "tiger.95.pomdp")
@@ -319,9 +315,8 @@ def bench_pomdp(repeat: int) -> Path:
 
 def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> None:
     """Record the whole traffic study (policies solved beforehand, not timed)."""
-    from record.resources import resolve_study
-    from record.runner import record_study
-    from record.study import load_study
+    from record.config import load_study, resolve_study
+    from record.run import record_study
 
     study = load_study(resolve_study("traffic-mm-pomdp"))
     n_workers = workers or os.cpu_count() or 1

@@ -371,14 +371,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _load(study: str):
-    from record.resources import resolve_study
-    from record.study import load_study
+    from record.config import load_study, resolve_study
 
     return load_study(resolve_study(study))
 
 
 def _record(args: argparse.Namespace) -> int:
-    from record.runner import parse_shard
+    from record.run import parse_shard
     from replay.groundhog_day import record_study
 
     study = _load(args.study)
@@ -442,9 +441,8 @@ def _iter_episode_files(paths: Sequence[Path]):
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from record.episode import check_episode, salvage_episode, salvage_to_episode
     from record.errors import EpisodeError
-    from record.reader import check_episode, salvage_episode
-    from record.salvage import salvage_to_episode
 
     good = bad = 0
     seen: dict[str, Path] = {}  # episode id → the first file that holds it
@@ -527,8 +525,7 @@ def _cell(v: object) -> str:
 def _info(args: argparse.Namespace) -> int:
     from collections import Counter
 
-    from record.metadata import encode_metadata
-    from record.reader import read_episode
+    from record.episode import encode_metadata, read_episode
 
     ep = read_episode(args.episode, allow_incomplete=True)
     print(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
@@ -560,7 +557,7 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _import_ros2(args: argparse.Namespace) -> int:
-    from record.ros2_bag import Ros2ImportOptions, Ros2Topics, import_ros2_bag
+    from record.importers import Ros2ImportOptions, Ros2Topics, import_ros2_bag
     from record.worlds.real import PoseGrid
 
     try:
@@ -585,7 +582,7 @@ def _import_ros2(args: argparse.Namespace) -> int:
 
 
 def _import_npz(args: argparse.Namespace) -> int:
-    from record.legacy_npz import LegacyImportOptions, import_npz
+    from record.importers import LegacyImportOptions, import_npz
 
     first = args.first_trial
     for path in args.files:
@@ -637,8 +634,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _studies() -> int:
-    from record.resources import data_dir
-    from record.study import load_study
+    from record.config import data_dir, load_study
 
     for path in sorted((data_dir() / "studies").glob("*.toml")):
         study = load_study(path)

@@ -6,9 +6,8 @@ import time
 from pathlib import Path
 
 from analyze.study import analyze_study
-from record.resources import resolve_study
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study, resolve_study
+from record.run import record_study
 
 __all__ = ["DEMO_STUDIES", "run_demo"]
 

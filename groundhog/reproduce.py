@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from analyze.study import analyze_study
+from record.config import Study, data_dir, load_study
 from record.errors import ConfigError
-from record.resources import data_dir
-from record.study import Study, load_study
 from record.version import CODE_VERSION
 from replay.groundhog_day import record_study
 

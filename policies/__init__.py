@@ -2,64 +2,43 @@
 
 Pure computation: no file I/O, no MCAP, no knowledge of a world's internals. A world hands each
 policy its static knowledge at construction and an observation every step; the policy answers a
-:class:`~policies.decision.Decision`.
+:class:`~policies.decision.Decision` (:mod:`policies.interfaces`; :func:`check_policy` checks one).
+
+The decision-makers live in families: :mod:`policies.fullmap` (the single-robot MDP, FSM,
+multi-model and MCTS robots), :mod:`policies.swarm` (AT&E), :mod:`policies.pomdp` (POMDP models
+and solvers) and :mod:`policies.traffic` (the signal controllers). This face holds what they share.
 """
 
-from .actions import DELTAS, Action, Direction, chebyshev, move_toward
-from .ate import ATESearch, SwarmTask
-from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions
+from .actions import DELTAS, MOVE_ACTIONS, Action, Direction, HomeArea, chebyshev, move_toward
+from .bum import bum_update
+from .checks import check_policy
 from .decision import Arbitration, Decision, FullMapObservation
-from .fsm import ForagingFSM, FSMTask
-from .fullmap_mdp import CLUSTER_GRAB_MODELS, FullMapMDP, ModelOutcomes, grab_model, policy_hash
-from .knowledge import FullMapKnowledge
-from .mdp_agent import MDPAgent
+from .errors import GroundhogError, ModelError, PolicyCheckError, PolicyError
+from .interfaces import ForagingPolicy, TrafficController
 from .sampling import weighted_index
-from .swarm_knowledge import ATEOptions, SwarmKnowledge
-from .swarm_observation import Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
-from .value_iteration import Solution, policy_iteration, value_iteration
-from .voting import ARBITRATIONS, MultiModelMDP, SolvedModel, bum_update
 
 __all__ = [
+    # errors
+    "GroundhogError",
+    "ModelError",
+    "PolicyCheckError",
+    "PolicyError",
     # actions and geometry
     "Action",
     "DELTAS",
     "Direction",
+    "HomeArea",
+    "MOVE_ACTIONS",
     "chebyshev",
     "move_toward",
-    # observations and answers
+    # the interfaces and their check
     "Arbitration",
     "Decision",
-    "FullMapKnowledge",
+    "ForagingPolicy",
     "FullMapObservation",
-    # full-map MDP and its solvers
-    "CLUSTER_GRAB_MODELS",
-    "FullMapMDP",
-    "ModelOutcomes",
-    "Solution",
-    "grab_model",
-    "policy_hash",
-    "policy_iteration",
-    "value_iteration",
-    # decision-makers
-    "ARBITRATIONS",
-    "FSMTask",
-    "ForagingFSM",
-    "MDPAgent",
-    "MultiModelMDP",
-    "SolvedModel",
+    "TrafficController",
+    "check_policy",
+    # shared by several decision-makers
     "bum_update",
     "weighted_index",
-    # swarm (AT&E)
-    "ATEOptions",
-    "ATESearch",
-    "AVOIDANCE_MODES",
-    "Entry",
-    "EntryKind",
-    "Memory",
-    "PerceivedRobot",
-    "SwarmKnowledge",
-    "SwarmObservation",
-    "SwarmTask",
-    "avoid",
-    "blocked_directions",
 ]

@@ -7,9 +7,10 @@ direction *k*.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from enum import IntEnum, unique
 
-__all__ = ["DELTAS", "MOVE_ACTIONS", "Action", "Direction", "chebyshev", "move_toward"]
+__all__ = ["DELTAS", "MOVE_ACTIONS", "Action", "Direction", "HomeArea", "chebyshev", "move_toward"]
 
 
 @unique
@@ -73,3 +74,26 @@ def move_toward(x: int, y: int, gx: int, gy: int) -> int:
     sx = (gx > x) - (gx < x)
     sy = (gy > y) - (gy < y)
     return _DIR_OF_SIGN[(sx + 1, sy + 1)]
+
+
+class HomeArea:
+    """The home region and the original's "at home" test (spec ``foraging.md`` §2.3).
+
+    A cell is home when its x is among the home cells' xs and its y among their ys — membership
+    per coordinate, which equals cell membership for the rectangular and single-cell homes of
+    every map used. Every world, policy, importer and summary asks this one test.
+    """
+
+    __slots__ = ("cells", "xs", "ys")
+
+    def __init__(self, cells: Iterable[tuple[int, int]]) -> None:
+        self.cells = tuple(cells)
+        self.xs = frozenset(c[0] for c in self.cells)
+        self.ys = frozenset(c[1] for c in self.cells)
+
+    def contains(self, x: int, y: int) -> bool:
+        """Whether (x, y) is home."""
+        return x in self.xs and y in self.ys
+
+    def __repr__(self) -> str:
+        return f"HomeArea({list(self.cells)!r})"

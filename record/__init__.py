@@ -1,4 +1,4 @@
-"""Recording: the worlds, the episode format, study configuration and the Monte Carlo runner.
+"""Recording: the episode format, study configuration, the worlds and the Monte Carlo runner.
 
 Typical use::
 
@@ -7,50 +7,120 @@ Typical use::
 
     study = load_study(resolve_study("single-fsm-vs-mdp"))
     record_study(study, out=Path("out"), trials=100)
+
+The package is in rooms: :mod:`record.episode` (the episode format and a dataset's layout),
+:mod:`record.config` (studies, scenarios, maps), :mod:`record.worlds` (the true dynamics),
+:mod:`record.run` (trials, the runner, solved policies, live recording) and
+:mod:`record.importers` (ROS 2 bags, legacy ``.npz`` files, ``.pomdp`` files). The names below
+are imported on first use, so reading one episode does not load the simulator.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from .errors import (
     ConfigError,
     EpisodeError,
+    ImportSourceError,
     IncompleteEpisodeError,
     MapError,
     RecordError,
     UnsupportedFormatError,
 )
-from .maps import GridMap, load_map, parse_map
-from .reader import Episode, RawMessage, Salvage, check_episode, read_episode, salvage_episode
-from .resources import data_dir, resolve_map, resolve_study
-from .runner import RecordReport, parse_shard, record_study, select_arms
-from .salvage import salvage_to_episode
-from .scenario import FSMPolicy, FullMapScenario, MDPPolicy, MultiModelMDPPolicy, PolicySpec
-from .schema import (
-    EPISODE_FORMAT,
-    SUMMARY_FORMAT,
-    AgentStep,
-    AgentSummary,
-    ArbitrationMsg,
-    BatteryDiedEvent,
-    DeliveryEvent,
-    EpisodeInfo,
-    EpisodeSummary,
-    Event,
-    GrabEvent,
-    Step,
-    json_schema,
-)
-from .study import Arm, Comparison, Study, load_study
-from .trial import TrialContext, episode_id, episode_path, run_trial
 from .version import CODE_VERSION, __version__
-from .writer import EpisodeWriter, commit_episodes
+
+if TYPE_CHECKING:
+    from .collector import paused_gc
+    from .config import (
+        Arm,
+        Comparison,
+        FSMPolicy,
+        FullMapScenario,
+        GridMap,
+        MDPPolicy,
+        MultiModelMDPPolicy,
+        PolicySpec,
+        Study,
+        SwarmScenario,
+        TrafficScenario,
+        data_dir,
+        load_map,
+        load_study,
+        parse_map,
+        resolve_map,
+        resolve_study,
+    )
+    from .episode import (
+        EPISODE_FORMAT,
+        SUMMARY_FORMAT,
+        AgentStep,
+        AgentSummary,
+        ArbitrationMsg,
+        BatteryDiedEvent,
+        DeliveryEvent,
+        Episode,
+        EpisodeInfo,
+        EpisodeSummary,
+        EpisodeWriter,
+        Event,
+        GrabEvent,
+        RawMessage,
+        Salvage,
+        Step,
+        StudyLayout,
+        check_episode,
+        commit_episodes,
+        json_schema,
+        read_episode,
+        salvage_episode,
+        salvage_to_episode,
+    )
+    from .run import RecordReport, Resources, TrialContext, parse_shard, record_study, run_trial, select_arms
+
+#: The rooms the lazy names come from, searched in this order.
+_ROOMS = ("config", "episode", "run", "collector")
+
+
+def __getattr__(name: str) -> Any:
+    if name in __all__:
+        for room in _ROOMS:
+            module = importlib.import_module(f".{room}", __name__)
+            if hasattr(module, name):
+                return getattr(module, name)
+    raise AttributeError(f"module 'record' has no attribute {name!r}")
+
 
 __all__ = [
-    # errors
+    # errors and the version (imported at once)
+    "CODE_VERSION",
     "ConfigError",
     "EpisodeError",
+    "ImportSourceError",
     "IncompleteEpisodeError",
     "MapError",
     "RecordError",
     "UnsupportedFormatError",
+    "__version__",
+    # configuration
+    "Arm",
+    "Comparison",
+    "FSMPolicy",
+    "FullMapScenario",
+    "GridMap",
+    "MDPPolicy",
+    "MultiModelMDPPolicy",
+    "PolicySpec",
+    "Study",
+    "SwarmScenario",
+    "TrafficScenario",
+    "data_dir",
+    "load_map",
+    "load_study",
+    "parse_map",
+    "resolve_map",
+    "resolve_study",
     # the episode format
     "EPISODE_FORMAT",
     "SUMMARY_FORMAT",
@@ -68,38 +138,20 @@ __all__ = [
     "RawMessage",
     "Salvage",
     "Step",
+    "StudyLayout",
     "check_episode",
     "commit_episodes",
     "json_schema",
     "read_episode",
     "salvage_episode",
     "salvage_to_episode",
-    # maps, scenarios, studies
-    "Arm",
-    "Comparison",
-    "FSMPolicy",
-    "FullMapScenario",
-    "GridMap",
-    "MDPPolicy",
-    "MultiModelMDPPolicy",
-    "PolicySpec",
-    "Study",
-    "data_dir",
-    "load_map",
-    "load_study",
-    "parse_map",
-    "resolve_map",
-    "resolve_study",
     # running trials
     "RecordReport",
+    "Resources",
     "TrialContext",
-    "episode_id",
-    "episode_path",
     "parse_shard",
+    "paused_gc",
     "record_study",
     "run_trial",
     "select_arms",
-    # version
-    "CODE_VERSION",
-    "__version__",
 ]

@@ -6,6 +6,8 @@ so the CLI can print it as it is, without a traceback.
 
 from __future__ import annotations
 
+from policies.errors import GroundhogError
+
 __all__ = [
     "ConfigError",
     "EpisodeError",
@@ -17,7 +19,7 @@ __all__ = [
 ]
 
 
-class RecordError(Exception):
+class RecordError(GroundhogError):
     """Base class of every error raised by :mod:`record`."""
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from policies.errors import GroundhogError
+
 __all__ = ["ReplayError"]
 
 
-class ReplayError(Exception):
+class ReplayError(GroundhogError):
     """Base class of every error raised by :mod:`replay`."""

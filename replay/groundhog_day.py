@@ -1,6 +1,6 @@
 """Record studies whose arms replay prior episodes (Groundhog Day), with their training stages.
 
-:func:`record_study` is :func:`record.runner.record_study` with the virtual-swarm loader of this
+:func:`record_study` is :func:`record.run.record_study` with the virtual-swarm loader of this
 package plugged in: an arm with ``replay_mode = "individual"`` first records (or finds)
 ``replay_count`` independent training trials of its scenario without replay, then every one of its
 trials replays all of them; with ``replay_mode = "recursive"`` training trial k replays trials
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from record.runner import RecordReport
-from record.runner import record_study as _record_study
-from record.study import Study
+from record.config import Study
+from record.run import RecordReport
+from record.run import record_study as _record_study
 
 from .virtual_swarm import load_virtual_swarm
 
@@ -22,5 +22,5 @@ __all__ = ["record_study"]
 
 
 def record_study(study: Study, **options: Any) -> RecordReport:
-    """Record ``study`` (see :func:`record.runner.record_study` for the options), replaying as needed."""
-    return _record_study(study, virtual_swarm=load_virtual_swarm, **options)
+    """Record ``study`` (see :func:`record.run.record_study` for the options), replaying as needed."""
+    return _record_study(study, virtual_agents=load_virtual_swarm, **options)

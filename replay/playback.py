@@ -13,7 +13,7 @@ from typing import Any
 
 import msgspec
 
-from record.reader import read_episode
+from record.episode import read_episode
 
 from .errors import ReplayError
 

@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from record.maps import parse_map
-from record.palette import BLACK, food_color, robot_color
-from record.reader import read_episode
-from record.schema import FoodPushedEvent, GrabEvent
+from record.config import parse_map
+from record.episode import FoodPushedEvent, GrabEvent, read_episode
+from record.episode.palette import BLACK, food_color, robot_color
 
 from .errors import ReplayError
 

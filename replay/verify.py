@@ -9,7 +9,6 @@ recorded ones; the first difference is reported by step, topic, agent and field.
 
 from __future__ import annotations
 
-import hashlib
 import tempfile
 import tomllib
 from collections.abc import Iterable, Iterator
@@ -18,13 +17,17 @@ from pathlib import Path
 
 import msgspec
 
-from record.errors import EpisodeError
-from record.maps import parse_map
-from record.policy_cache import PolicyCache
-from record.reader import read_episode
-from record.scenario import SCENARIO_TYPES, scenario_sha256
-from record.study import Arm
-from record.trial import TrialContext, run_trial
+from record.config import SCENARIO_TYPES, Arm, parse_map, scenario_sha256
+from record.episode import (
+    NS_PER_STEP,
+    TRAINING_STREAM,
+    file_sha256,
+    is_training_arm,
+    read_episode,
+    replayed_episode_path,
+)
+from record.errors import EpisodeError, RecordError
+from record.run import Resources, TrialContext, run_trial
 
 from .errors import ReplayError
 from .virtual_swarm import load_virtual_swarm
@@ -46,18 +49,19 @@ class Verification:
 
 def _verify_one(path: Path) -> Verification:
     try:
-        return verify_episode(path, cache=_worker_cache())
+        return verify_episode(path, resources=_process_resources())
     except (EpisodeError, ReplayError) as exc:
         return Verification(path, False, 0, None, str(exc))
 
 
-_CACHE: list[PolicyCache] = []
+_RESOURCES: list[Resources] = []
 
 
-def _worker_cache() -> PolicyCache:
-    if not _CACHE:
-        _CACHE.append(PolicyCache())
-    return _CACHE[0]
+def _process_resources() -> Resources:
+    """One set of resources per process (solved policies and built decision-makers are reused)."""
+    if not _RESOURCES:
+        _RESOURCES.append(Resources())
+    return _RESOURCES[0]
 
 
 def verify_episodes(paths: Iterable[Path], *, workers: int = 1) -> Iterator[Verification]:
@@ -72,25 +76,25 @@ def verify_episodes(paths: Iterable[Path], *, workers: int = 1) -> Iterator[Veri
             yield _verify_one(p)
         return
     import multiprocessing
+    import sys
 
-    with multiprocessing.get_context("fork").Pool(workers) as pool:
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    with multiprocessing.get_context(method).Pool(workers) as pool:
         yield from pool.imap(_verify_one, paths, chunksize=4)
 
 
 def _replayed_paths(path: Path, replayed: list[str]) -> list[Path]:
-    if not replayed:
-        return []
-    # OUT/<study>/episodes/<arm>/trial-N.mcap or OUT/<study>/training/<arm>/trial-N.mcap
-    root = path.resolve().parents[3]
+    """The episodes ``path`` replayed, found in its dataset and checked against their recorded sha256."""
     out = []
     for entry in replayed:
         episode_id, _, digest = entry.partition(" sha256:")
-        study, arm, trial = episode_id.split("/")
-        kind = "training" if arm.endswith(".training") else "episodes"
-        candidate = root / study / kind / arm / f"trial-{trial}.mcap"
+        try:
+            candidate = replayed_episode_path(path, episode_id)
+        except RecordError as exc:
+            raise ReplayError(f"{path} replays {episode_id!r}: {exc}") from None
         if not candidate.exists():
             raise ReplayError(f"{path} replays {episode_id}, which is not at {candidate}")
-        if hashlib.sha256(candidate.read_bytes()).hexdigest() != digest:
+        if file_sha256(candidate) != digest:
             raise ReplayError(f"{path} replays {episode_id}, but {candidate} has another sha256 than recorded")
         out.append(candidate)
     return out
@@ -117,7 +121,7 @@ def _first_difference(a: object, b: object, where: str) -> str | None:
     return f"{where}: recorded {da!r}, re-simulated {db!r}"
 
 
-def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verification:
+def verify_episode(path: Path, *, resources: Resources | None = None) -> Verification:
     """Re-simulate ``path`` and compare it with what it records.
 
     Raises:
@@ -148,7 +152,7 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
     # evolution rule), so the stored text, not its re-encoding, is what the hash covers.
     text = stored
     grid = None if info.world == "traffic" else parse_map(recorded.map_text(), name=info.arm)
-    stream = 10_000 if info.arm.endswith(".training") else 0
+    stream = TRAINING_STREAM if is_training_arm(info.arm) else 0
     arm = Arm(
         name=info.arm, index=info.spawn_key[0] - stream, group=info.group, column=info.column,
         group_label=info.group, column_label=info.column, scenario=scenario, scenario_toml=text,
@@ -159,7 +163,7 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
         info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream
     )
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-") as tmp:
-        again_path = run_trial(ctx, info.trial, Path(tmp) / "again.mcap", cache or PolicyCache())
+        again_path = run_trial(ctx, info.trial, Path(tmp) / "again.mcap", resources or Resources())
         again = read_episode(again_path)
         mine = [m for m in recorded.raw if not m.topic.startswith("/foxglove/")]
         theirs = [m for m in again.raw if not m.topic.startswith("/foxglove/")]
@@ -168,10 +172,10 @@ def verify_episode(path: Path, *, cache: PolicyCache | None = None) -> Verificat
             if a.topic == "/step":
                 steps += 1
             if a.topic != b.topic or a.log_time != b.log_time:
-                where = f"step {a.log_time // 1_000_000_000}"
+                where = f"step {a.log_time // NS_PER_STEP}"
                 return Verification(path, False, steps, f"{where}: recorded {a.topic}, re-simulated {b.topic}")
             if a.data != b.data:  # equal bytes are equal messages; otherwise compare what they mean
-                where = f"step {a.log_time // 1_000_000_000}, topic {a.topic}"
+                where = f"step {a.log_time // NS_PER_STEP}, topic {a.topic}"
                 diff = _first_difference(recorded.decode(a), again.decode(b), where)
                 if diff is not None:
                     return Verification(path, False, steps, diff)

@@ -23,11 +23,10 @@ from pathlib import Path
 
 import msgspec
 
-from policies.swarm_observation import NO_MEMORY, Memory, PerceivedRobot
+from policies.swarm import NO_MEMORY, Memory, PerceivedRobot
+from record.config import parse_map
+from record.episode import AgentStep, SharedMemory, read_episode
 from record.errors import EpisodeError
-from record.maps import parse_map
-from record.reader import read_episode
-from record.schema import AgentStep, SharedMemory
 
 from .errors import ReplayError
 

@@ -32,22 +32,22 @@ def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def fsm_vs_mdp():
-    from record.study import load_study
+    from record.config import load_study
 
     return load_study(STUDIES / "single-fsm-vs-mdp.toml")
 
 
 @pytest.fixture(scope="session")
 def mmmdp_voting():
-    from record.study import load_study
+    from record.config import load_study
 
     return load_study(STUDIES / "single-mmmdp-voting.toml")
 
 
 @pytest.fixture(scope="session")
 def knowledge_5x5():
-    from record.maps import load_map
-    from record.worlds.fullmap import fullmap_knowledge
+    from record.config import load_map
+    from record.worlds import fullmap_knowledge
 
     return fullmap_knowledge(load_map(MAPS / "5x5-t0.txt"), battery_size=10, robot=0)
 
@@ -55,7 +55,7 @@ def knowledge_5x5():
 @pytest.fixture(scope="session")
 def recorded_fsm_vs_mdp(tmp_path_factory, fsm_vs_mdp):
     """The FSM-vs-MDP study recorded once with 40 trials per arm (shared, read-only)."""
-    from record.runner import record_study
+    from record.run import record_study
 
     out = tmp_path_factory.mktemp("recorded")
     record_study(fsm_vs_mdp, out=out, trials=40, workers=2, progress=False)

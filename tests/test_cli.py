@@ -124,7 +124,7 @@ def test_import_commands(tmp_path, capsys):
 
 
 def test_verify_a_directory_in_parallel(tmp_path, capsys, fsm_vs_mdp):
-    from record.runner import record_study
+    from record.run import record_study
 
     record_study(fsm_vs_mdp, out=tmp_path, trials=3, workers=1, progress=False)
     assert main(["replay", "verify", str(tmp_path), "--workers", "2", "--quiet"]) == 0
@@ -136,9 +136,8 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
     import msgspec
     from mcap.reader import make_reader
 
-    import record.schema as schema_module
-    from record.summary import summarize
-    from record.writer import EpisodeWriter
+    import record.episode.schema as schema_module
+    from record.episode import EpisodeWriter, summarize
     from tests.record.episodes import info, steps
 
     corpus = tmp_path / "corpus"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from record.runner import record_study
+from record.run import record_study
 from tests.record.episodes import write_episode
 
 HERE = Path(__file__).resolve().parent / "independent_reader"
@@ -44,7 +44,7 @@ def test_recorded_episodes_pass(validator, tmp_path, fsm_vs_mdp, mmmdp_voting):
 
 
 def test_swarm_and_foxglove_episodes_pass(validator, tmp_path):
-    from record.study import load_study
+    from record.config import load_study
     from tests.conftest import STUDIES
 
     study = load_study(STUDIES / "diverse-swarm-map-d.toml")
@@ -66,8 +66,7 @@ def test_defects_are_caught(validator, tmp_path):
 
 
 def test_imported_episodes_pass(validator, tmp_path):
-    from record.legacy_npz import LegacyImportOptions, import_npz
-    from record.ros2_bag import import_ros2_bag
+    from record.importers import LegacyImportOptions, import_npz, import_ros2_bag
     from tests.record.test_legacy_npz import _recording, _results
     from tests.record.test_ros2_bag import _bag
 

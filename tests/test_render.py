@@ -7,8 +7,8 @@ import pytest
 from PIL import Image
 
 from groundhog.cli import main
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study
+from record.run import record_study
 from replay.errors import ReplayError
 from replay.render import episode_frames, render_episode
 from tests.conftest import STUDIES

@@ -25,10 +25,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from policies import DELTAS, Action, FullMapKnowledge, FullMapObservation
+from policies import DELTAS, Action, FullMapObservation, HomeArea
+from policies.fullmap import FullMapKnowledge
 
-from ..maps import GridMap
-from ..schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
+from ..config.maps import GridMap
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
 
 __all__ = ["FullMapWorld", "fullmap_knowledge", "true_grab_probability"]
 
@@ -103,17 +104,15 @@ class FullMapWorld:
         self.battery_size = battery_size
         self.rng = rng
         self.reward_fallthrough = reward_fallthrough
-        self._home_xs = frozenset(c[0] for c in grid.home)
-        self._home_ys = frozenset(c[1] for c in grid.home)
+        self.home_area = HomeArea(grid.home)
+        #: The "at home" test (:class:`policies.HomeArea`).
+        self.at_home = self.home_area.contains
         self.food_cells = tuple((x, y) for x, y, _ in grid.food)
         self.food_headings = tuple(h for _, _, h in grid.food)
         self._food_index = {cell: i for i, cell in enumerate(self.food_cells)}
         self.food_mask = (1 << len(self.food_cells)) - 1
         self.robots = [_Robot(x, y, battery_size - 1, h) for (x, y), h in zip(grid.robots, headings, strict=True)]
         self.delivered = 0
-
-    def at_home(self, x: int, y: int) -> bool:
-        return x in self._home_xs and y in self._home_ys
 
     def knowledge(self, robot: int) -> FullMapKnowledge:
         """What robot ``robot`` is told before the trial."""

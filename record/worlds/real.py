@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from policies import Action
 
-from ..schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
 
 __all__ = ["CELL_SIZE", "ROBOT_Y_OFFSET", "PoseGrid", "RealOutcome", "real_outcome"]
 

@@ -38,11 +38,11 @@ from collections.abc import MutableMapping, Sequence
 
 import numpy as np
 
-from policies import DELTAS, Action
-from policies.swarm_observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+from policies import DELTAS, Action, HomeArea
+from policies.swarm import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
 
-from ..maps import GridMap
-from ..schema import BatteryDiedEvent, DeliveryEvent, FoodPushedEvent, GrabEvent, HeadingChangedEvent
+from ..config.maps import GridMap
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, FoodPushedEvent, GrabEvent, HeadingChangedEvent
 from .fullmap import true_grab_probability
 
 __all__ = ["PUSH_PROBABILITY", "SwarmWorld", "heading_after_change", "heading_of", "listens"]
@@ -187,8 +187,9 @@ class SwarmWorld:
         self.terminal = terminal
         self.reward_fallthrough = reward_fallthrough
         self.home = frozenset(grid.home)
-        self._home_xs = frozenset(c[0] for c in grid.home)
-        self._home_ys = frozenset(c[1] for c in grid.home)
+        self.home_area = HomeArea(grid.home)
+        #: The "at home" test (:class:`policies.HomeArea`).
+        self.at_home = self.home_area.contains
         self.obstacles = frozenset(grid.obstacles)
         self.original_food = {(x, y): h for x, y, h in grid.food}
         pad = max(2, perception_range)
@@ -213,9 +214,6 @@ class SwarmWorld:
         self.delivered = 0
         #: Replayed agents (Groundhog Day): (cell, perceived state); never obstacles, never moved here.
         self.virtual: list[tuple[tuple[int, int], PerceivedRobot]] = []
-
-    def at_home(self, x: int, y: int) -> bool:
-        return x in self._home_xs and y in self._home_ys
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height

@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from policies.traffic_models import category, observation_table, transition_table
+from policies.traffic import category, observation_table, transition_table
 
 __all__ = ["TrafficWorld"]
 

@@ -10,7 +10,7 @@ import pytest
 from analyze.catalog import catalog_path, ls, refresh
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
-from record.runner import record_study
+from record.run import record_study
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ from analyze.catalog import ls
 from analyze.curation import merge, split
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
-from record.runner import record_study
+from record.run import record_study
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import pytest
 from analyze.errors import NoEpisodesError
 from analyze.percent_change import CSV_COLUMNS, percent_change
 from analyze.study import analyze_study
-from record.reader import read_episode
+from record.episode import read_episode
 
 
 @pytest.fixture(scope="module")

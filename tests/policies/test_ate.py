@@ -6,9 +6,24 @@ import numpy as np
 import pytest
 
 from policies import Action
-from policies.ate import ApproachMPM, ATEOptions, ATESearch, Heard, SearchMPM, SwarmKnowledge, SwarmTask
-from policies.avoidance import _leaky, avoid, blocked_directions
-from policies.swarm_observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+from policies.swarm import (
+    NO_MEMORY,
+    ApproachMPM,
+    ATEOptions,
+    ATESearch,
+    Entry,
+    EntryKind,
+    Heard,
+    Memory,
+    PerceivedRobot,
+    SearchMPM,
+    SwarmKnowledge,
+    SwarmObservation,
+    SwarmTask,
+    avoid,
+    blocked_directions,
+)
+from policies.swarm.avoidance import _leaky
 
 K = SwarmKnowledge(width=25, height=25, home_cells=((11, 5), (12, 5), (13, 5), (11, 6), (12, 6), (13, 6),
                    (11, 7), (12, 7), (13, 7)), home_pos=(12, 6), init_pos=(11, 8), perception_range=2,

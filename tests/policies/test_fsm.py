@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies import Action, Decision, ForagingFSM, FullMapObservation
+from policies import Action, Decision, FullMapObservation
+from policies.fullmap import ForagingFSM
 
 
 def obs(x=0, y=0, has_food=False, battery=9, mask=0b111111):

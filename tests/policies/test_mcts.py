@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies import FullMapMDP, grab_model, value_iteration
-from policies.mcts import MCTS, MCTSSettings, TabularModel
-from record.study import load_study
+from policies.fullmap import MCTS, FullMapMDP, MCTSSettings, TabularModel, grab_model, value_iteration
+from record.config import load_study
 from tests.conftest import STUDIES
 
 

@@ -7,13 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from policies.alpha_vectors import AlphaVectorPolicy
-from policies.errors import ModelError
-from policies.perseus import solve_perseus
-from policies.pomdp import POMDP, belief_update
-from policies.pomdp_exact import prune, solve_exact
-from record.pomdp_file import dumps_pomdp, read_alpha, read_pomdp, write_alpha, write_pomdp
-from record.resources import data_dir
+from policies import ModelError
+from policies.pomdp import POMDP, AlphaVectorPolicy, belief_update, prune, solve_exact, solve_perseus
+from record.config import data_dir
+from record.importers import dumps_pomdp, read_alpha, read_pomdp, write_alpha, write_pomdp
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 HEAR_LEFT, HEAR_RIGHT = 0, 1
@@ -196,7 +193,7 @@ def _pomdp_py_value(model: POMDP, b: np.ndarray, horizon: int) -> float:
 def test_exact_finite_horizon_values_agree_with_pomdp_py(which):
     """An independent oracle (pomdp-py's tree enumeration) at random beliefs."""
     pytest.importorskip("pomdp_py")
-    from policies.traffic_models import traffic_pomdp
+    from policies.traffic import traffic_pomdp
 
     model = tiger() if which == "tiger" else traffic_pomdp(c_max=1, start="uniform")
     rng = np.random.default_rng(0)

@@ -7,12 +7,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from policies.errors import ModelError
-from policies.perseus import sample_beliefs, solve_perseus
-from policies.pomdp import belief_update
-from policies.pomdp_exact import solve_exact
-from policies.traffic_control import FixedTimeController, MultiModelPOMDP, POMDPController, queue_means
-from policies.traffic_models import category, traffic_pomdp, transition_table
+from policies import ModelError
+from policies.pomdp import belief_update, sample_beliefs, solve_exact, solve_perseus
+from policies.traffic import (
+    FixedTimeController,
+    MultiModelPOMDP,
+    POMDPController,
+    category,
+    queue_means,
+    traffic_pomdp,
+    transition_table,
+)
 
 MODELS = ("T0", "T1", "T2", "T3", "T4")
 
@@ -113,7 +118,7 @@ def test_bum_likelihood_is_the_normaliser_of_each_models_belief_update():
 @settings(max_examples=30, deadline=None)
 @given(st.lists(st.integers(0, 1), min_size=1, max_size=8))
 def test_weighted_vote_with_uniform_weights_is_the_plain_vote(votes):
-    from policies.alpha_vectors import AlphaVectorPolicy
+    from policies.pomdp import AlphaVectorPolicy
 
     m = traffic_pomdp(c_max=1)
     deciders = [(f"d{k}", m, AlphaVectorPolicy(np.zeros((1, m.n_states)), np.array([v]))) for k, v in enumerate(votes)]

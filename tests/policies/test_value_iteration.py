@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policies import FullMapMDP, grab_model, policy_hash, policy_iteration, value_iteration
+from policies.fullmap import FullMapMDP, grab_model, policy_hash, policy_iteration, value_iteration
 
 # model: (pi(639), V(639), action histogram, sha256 prefix, iterations) — spec §3.3.
 ORACLE = {

@@ -7,16 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from policies import (
-    Action,
-    FullMapMDP,
-    FullMapObservation,
-    MultiModelMDP,
-    SolvedModel,
-    bum_update,
-    grab_model,
-    value_iteration,
-)
+from policies import Action, FullMapObservation, bum_update
+from policies.fullmap import FullMapMDP, MultiModelMDP, SolvedModel, grab_model, value_iteration
 
 
 @pytest.fixture(scope="module")

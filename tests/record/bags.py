@@ -16,7 +16,7 @@ import numpy as np
 from mcap_ros2.writer import Writer
 
 from policies import Action
-from record.live import LiveTrial
+from record.run import LiveTrial
 from record.worlds.real import PoseGrid
 
 _TIME = """int32 sec

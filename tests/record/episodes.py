@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from record.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, GrabEvent, Step
-from record.summary import summarize
-from record.writer import EpisodeWriter
+from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, GrabEvent, Step, summarize
 
 MAP = "...\n.H.\na..\n"
 

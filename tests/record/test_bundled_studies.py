@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from analyze.study import analyze_study
-from record.reader import check_episode
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study
+from record.episode import check_episode
+from record.run import record_study
 from tests.conftest import STUDIES
 
 SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem.startswith(("swarm-", "diverse-")))

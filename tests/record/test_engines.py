@@ -6,8 +6,8 @@ import importlib.util
 
 import pytest
 
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study
+from record.run import record_study
 from tests.conftest import STUDIES
 
 ARMS = {"single-fsm-vs-mdp": ["fsm-T1", "mdp-T0"], "swarm-map-d": ["ate-d"]}

@@ -10,12 +10,22 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
+from record.episode import (
+    TOPICS,
+    AgentStep,
+    EpisodeInfo,
+    EpisodeSummary,
+    EpisodeWriter,
+    Step,
+    check_episode,
+    decode_metadata,
+    encode_metadata,
+    json_schema,
+    read_episode,
+    salvage_episode,
+    salvage_to_episode,
+)
 from record.errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
-from record.metadata import decode_metadata, encode_metadata
-from record.reader import check_episode, read_episode, salvage_episode
-from record.salvage import salvage_to_episode
-from record.schema import TOPICS, AgentStep, EpisodeInfo, EpisodeSummary, Step, json_schema
-from record.writer import EpisodeWriter
 from tests.record.episodes import info, steps, write_episode
 
 agent_steps = st.builds(
@@ -181,8 +191,7 @@ def test_unknown_format_version_is_refused(tmp_path):
 
 
 def test_unknown_schema_version_is_refused(tmp_path, monkeypatch):
-    import record.schema as schema_module
-
+    import record.episode.schema as schema_module
     _name, typ = schema_module.TOPICS["/step"]
     monkeypatch.setitem(schema_module.TOPICS, "/step", ("groundhog.foraging.Step/9", typ))
     path = write_episode(tmp_path / "sv.mcap", n=3)
@@ -216,7 +225,7 @@ def test_message_violating_its_schema_names_topic_time_and_field(tmp_path):
     ep = read_episode(path)
     raw = [m for m in ep.raw if m.topic == "/step"][2]
     bad = raw.data.replace(b'"battery":9', b'"battery":"x"', 1)
-    from record.reader import RawMessage
+    from record.episode import RawMessage
 
     with pytest.raises(
         EpisodeError,

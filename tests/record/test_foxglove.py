@@ -10,8 +10,8 @@ import jsonschema
 import pytest
 from mcap.reader import make_reader
 
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study
+from record.run import record_study
 from tests.conftest import REPO, STUDIES
 
 SHARED = REPO.parent / "shared" / "data" / "foxglove-jsonschema"  # Foxglove's schemas, as distributed

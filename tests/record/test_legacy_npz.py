@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 from analyze.stats import trial_values
+from record.config import load_map, resolve_map
+from record.episode import check_episode
 from record.errors import ImportSourceError
-from record.legacy_npz import RECORDING_KEYS, LegacyImportOptions, import_npz
-from record.maps import load_map
-from record.reader import check_episode
-from record.resources import resolve_map
+from record.importers import RECORDING_KEYS, LegacyImportOptions, import_npz
 from replay.errors import ReplayError
 from replay.verify import verify_episode
 from replay.virtual_swarm import load_virtual_swarm

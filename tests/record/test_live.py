@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from record.live import LiveTrial, SimulatedHardware, run_live_trial
-from record.reader import check_episode, read_episode, salvage_episode
-from record.study import load_study
+from record.config import load_study
+from record.episode import check_episode, read_episode, salvage_episode
+from record.run import LiveTrial, SimulatedHardware, run_live_trial
 from replay.errors import ReplayError
 from replay.verify import verify_episode
 from tests.conftest import REPO, STUDIES
@@ -69,8 +69,8 @@ def test_protocol_errors_are_clear(tmp_path):
 CRASHING_LOOP = """
 import sys, numpy as np, msgspec
 from pathlib import Path
-from record.live import LiveTrial, SimulatedHardware
-from record.study import load_study
+from record.run import LiveTrial, SimulatedHardware
+from record.config import load_study
 arm = load_study(Path(sys.argv[1])).arm("baseline-air")
 trial = LiveTrial(Path(sys.argv[2]), grid=arm.grid, scenario=arm.scenario, seed=3)
 hw = SimulatedHardware(arm.grid, np.random.default_rng(5))
@@ -98,7 +98,7 @@ def test_a_live_trial_killed_midway_is_salvageable(tmp_path):
     assert partial.exists() and not path.exists()
     s = salvage_episode(partial)
     assert s.steps == 80  # steps 0..80 recorded; the last one's outcome is its own successor's state
-    from record.salvage import salvage_to_episode
+    from record.episode import salvage_to_episode
 
     out, _ = salvage_to_episode(partial)
     ep = read_episode(out)

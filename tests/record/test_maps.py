@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from record.config import parse_map
 from record.errors import MapError
-from record.maps import parse_map
 from tests.conftest import MAPS
 
 

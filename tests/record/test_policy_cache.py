@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import record.policy_cache as policy_cache
-from policies import grab_model, policy_hash
-from record.policy_cache import PolicyCache
+import record.run.policy_cache as policy_cache
+from policies.fullmap import grab_model, policy_hash
+from record.run import PolicyCache
 
 
 def test_solve_once_then_load(tmp_path, knowledge_5x5, monkeypatch):

@@ -8,11 +8,11 @@ from pathlib import Path
 import msgspec
 import pytest
 
+from record.config import load_study
+from record.episode import check_episode, read_episode
 from record.errors import ImportSourceError
-from record.live import LiveTrial
-from record.reader import check_episode, read_episode
-from record.ros2_bag import Ros2ImportOptions, Ros2Topics, import_ros2_bag
-from record.study import load_study
+from record.importers import Ros2ImportOptions, Ros2Topics, import_ros2_bag
+from record.run import LiveTrial
 from tests.conftest import STUDIES
 from tests.record.bags import NS, BagWriter, record_bag
 

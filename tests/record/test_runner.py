@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from record.episode import check_episode, read_episode
 from record.errors import RecordError
-from record.reader import check_episode, read_episode
-from record.runner import parse_shard, record_study
+from record.run import parse_shard, record_study
 from tests.conftest import REPO, STUDIES
 
 
@@ -158,7 +158,7 @@ def test_ctrl_c_keeps_finished_episodes_and_says_how_to_resume(tmp_path, workers
 
 
 def test_swarm_episodes_are_byte_identical_across_runs(tmp_path):
-    from record.study import load_study
+    from record.config import load_study
 
     study = load_study(STUDIES / "diverse-time-varying-map-d.toml")
     a, b = tmp_path / "a", tmp_path / "b"

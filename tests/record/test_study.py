@@ -7,9 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from record.config import FSMPolicy, MDPPolicy, MultiModelMDPPolicy, load_study
 from record.errors import ConfigError
-from record.scenario import FSMPolicy, MDPPolicy, MultiModelMDPPolicy
-from record.study import load_study
 from tests.conftest import STUDIES
 
 GOOD = """

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from analyze.study import analyze_study
-from record.reader import check_episode, read_episode
-from record.runner import record_study
-from record.study import load_study
+from record.config import load_study
+from record.episode import check_episode, read_episode
+from record.run import record_study
 from replay.verify import verify_episode
 from tests.conftest import STUDIES
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from policies import Action
-from record.maps import parse_map
-from record.schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
-from record.worlds.fullmap import FullMapWorld, true_grab_probability
+from record.config import parse_map
+from record.episode import BatteryDiedEvent, DeliveryEvent, GrabEvent
+from record.worlds import FullMapWorld, true_grab_probability
 from tests.conftest import MAPS
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from policies import Action
-from policies.swarm_observation import EntryKind
-from record.maps import parse_map
-from record.schema import BatteryDiedEvent, FoodPushedEvent, HeadingChangedEvent
+from policies.swarm import EntryKind
+from record.config import parse_map
+from record.episode import BatteryDiedEvent, FoodPushedEvent, HeadingChangedEvent
 from record.worlds.swarm import PUSH_PROBABILITY, SwarmWorld, heading_after_change, heading_of
 
 # 7x5 test map: home at (3,0); food heading E at (2,2) and (5,2); robots a (0,0), b (1,0).
@@ -160,7 +160,7 @@ def test_heading_changes_turn_90_degrees_with_wrap():
 
 
 def test_virtual_agents_are_seen_but_never_block():
-    from policies.swarm_observation import NO_MEMORY, PerceivedRobot
+    from policies.swarm import NO_MEMORY, PerceivedRobot
 
     w = world()
     w.virtual = [((0, 1), PerceivedRobot(9, 16, True, 30, NO_MEMORY, True))]

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from record.reader import check_episode, read_episode
-from record.study import load_study
+from record.config import load_study
+from record.episode import check_episode, read_episode
 from replay.errors import ReplayError
 from replay.groundhog_day import record_study
 from replay.virtual_swarm import VirtualSwarm

@@ -8,9 +8,8 @@ import msgspec
 import pytest
 
 from groundhog.cli import main
-from record.reader import read_episode
-from record.study import load_study
-from record.writer import EpisodeWriter
+from record.config import load_study
+from record.episode import EpisodeWriter, read_episode
 from replay.errors import ReplayError
 from replay.groundhog_day import record_study
 from replay.playback import play
@@ -84,7 +83,7 @@ def test_play_streams_in_time_order_with_filters(recorded, capsys):
 
 def test_an_episode_written_before_a_scenario_field_existed_still_verifies(recorded, tmp_path):
     """Its scenario.toml lacks a field added since (which takes its default); the stored text is what is hashed."""
-    from record.scenario import scenario_sha256
+    from record.config import scenario_sha256
 
     source = recorded / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
     ep = read_episode(source)

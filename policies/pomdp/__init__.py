@@ -1,0 +1,28 @@
+"""POMDPs and their solvers (spec ``methods.md``, ``solvers.md``).
+
+A :class:`POMDP` holds dense transition, observation and reward arrays; a solved policy is a set of
+α-vectors (:class:`AlphaVectorPolicy`). Solvers: exact value iteration with incremental pruning
+(:func:`solve_exact`) and point-based Perseus (:func:`solve_perseus`).
+"""
+
+from .alpha_vectors import AlphaVectorPolicy
+from .exact import ExactSolution, dp_backup, prune, solve_exact
+from .model import POMDP, ObservationModel, RewardModel, TransitionModel, belief_update
+from .perseus import PerseusSolution, point_backup, sample_beliefs, solve_perseus
+
+__all__ = [
+    "POMDP",
+    "AlphaVectorPolicy",
+    "ExactSolution",
+    "ObservationModel",
+    "PerseusSolution",
+    "RewardModel",
+    "TransitionModel",
+    "belief_update",
+    "dp_backup",
+    "point_backup",
+    "prune",
+    "sample_beliefs",
+    "solve_exact",
+    "solve_perseus",
+]

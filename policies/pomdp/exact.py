@@ -1,0 +1,246 @@
+"""Exact POMDP value iteration over α-vectors with incremental pruning (dissertation §3.4).
+
+One epoch (a dynamic-programming backup of the set Γ) builds, for every action a and
+observation o, the projected vectors::
+
+    g^{a,o}_k(s) = R(s, a) / |Ω| + γ Σ_{s'} T(s' | s, a) O(o | s', a) α_k(s')
+
+then Γ^a = prune(… prune(prune(G^{a,o_1} ⊕ G^{a,o_2}) ⊕ G^{a,o_3}) …) (⊕ the cross sum) and
+Γ' = prune(∪_a Γ^a) — Zhang & Liu's incremental pruning, the exact method the dissertation ran
+through SolvePOMDP. ``prune`` keeps exactly the vectors that are strictly best somewhere on the
+belief simplex: duplicates and pointwise-dominated vectors go first, then Lark's filter proves
+each remaining candidate useful with a witness belief found by a linear program (scipy's HiGHS),
+or drops it.
+
+:func:`solve_exact` runs epochs from Γ_0 = {0} — after h epochs Γ is the exact horizon-h value
+function — until a fixed horizon, or until two successive sets match vector for vector within
+``tol`` (then |V_h − V_{h−1}| ≤ tol everywhere on the simplex). With two states the useful
+vectors are found exactly without linear programs (the upper envelope of lines), so Tiger
+converges in seconds; with more states every candidate costs an LP, which limits this solver to
+small models (the traffic model's c_max = 1 is already slow in Python); larger models need
+:mod:`policies.perseus`. A vector counts as useful when it beats all others by more than
+``prune_tol`` (1e-6, in value units) somewhere: with this margin the pruned set sizes equal
+pomdp-solve's on Tiger (59 vectors at horizon 20).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .alpha_vectors import AlphaVectorPolicy
+from .model import POMDP
+
+__all__ = ["ExactSolution", "dp_backup", "prune", "solve_exact"]
+
+
+@dataclass(frozen=True)
+class ExactSolution:
+    """The value function reached, the epochs run, whether it converged, and |Γ| per epoch."""
+
+    policy: AlphaVectorPolicy
+    epochs: int
+    converged: bool
+    counts: list[int]
+
+
+def _dedupe(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    # Lexicographic order makes the kept representative independent of the input order.
+    order = np.lexsort(vectors.T[::-1])
+    vectors, actions = vectors[order], actions[order]
+    keep = np.ones(len(vectors), dtype=bool)
+    if len(vectors) > 1:
+        same = np.all(np.abs(np.diff(vectors, axis=0)) <= tol, axis=1)
+        keep[1:] = ~same
+    return vectors[keep], actions[keep]
+
+
+def _pointwise(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Drop every vector that another one dominates componentwise."""
+    n = len(vectors)
+    if n < 2:
+        return vectors, actions
+    ge = np.all(vectors[:, None, :] >= vectors[None, :, :] - tol, axis=2)  # ge[i, j]: i ≥ j everywhere
+    np.fill_diagonal(ge, False)
+    dominated = ge.any(axis=0)
+    return vectors[~dominated], actions[~dominated]
+
+
+def _witness(alpha: np.ndarray, others: np.ndarray) -> tuple[float, np.ndarray]:
+    """max_b min_w (α − w)·b over the simplex: the margin by which α beats ``others`` somewhere."""
+    from scipy.optimize import linprog
+
+    S = alpha.shape[0]
+    c = np.zeros(S + 1)
+    c[-1] = -1.0
+    a_ub = np.hstack([others - alpha, np.ones((len(others), 1))])
+    a_eq = np.zeros((1, S + 1))
+    a_eq[0, :S] = 1.0
+    bounds = [(0.0, None)] * S + [(None, None)]
+    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(len(others)), A_eq=a_eq, b_eq=[1.0], bounds=bounds, method="highs")
+    if res.status != 0:  # pragma: no cover - the LP is always feasible and bounded
+        raise RuntimeError(f"witness LP failed: {res.message}")
+    return float(-res.fun), res.x[:S]
+
+
+def _envelope_margins(lines: np.ndarray, idx: list[int]) -> np.ndarray:
+    """For the upper-envelope lines ``idx`` (in order over p ∈ [0, 1]), each one's margin over the rest."""
+    a, c = lines[idx, 0], lines[idx, 1] - lines[idx, 0]  # value = a + c·p
+    k = len(idx)
+    margins = np.empty(k)
+    for j in range(k):
+        if k == 1:
+            margins[j] = np.inf
+            continue
+        if j == 0:
+            q = 0.0
+        elif j == k - 1:
+            q = 1.0
+        else:  # where the two neighbours meet once j is gone
+            q = float(np.clip((a[j - 1] - a[j + 1]) / (c[j + 1] - c[j - 1]), 0.0, 1.0))
+        others = [i for i in (j - 1, j + 1) if 0 <= i < k]
+        margins[j] = a[j] + c[j] * q - max(a[i] + c[i] * q for i in others)
+    return margins
+
+
+def _prune_two_states(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact pruning for |S| = 2: the upper envelope of lines over b = (1 − p, p), p ∈ [0, 1]."""
+    a = vectors[:, 0]
+    c = vectors[:, 1] - vectors[:, 0]
+    order = np.lexsort((-a, c))  # by slope, then highest intercept first
+    hull: list[int] = []
+    for i in order.tolist():
+        if hull and abs(c[hull[-1]] - c[i]) <= 1e-15:
+            continue  # same slope, lower (or equal) intercept
+        while len(hull) >= 2:
+            j, k = hull[-2], hull[-1]
+            # k is useless if i overtakes j no later than k does
+            if (a[j] - a[i]) * (c[k] - c[j]) <= (a[j] - a[k]) * (c[i] - c[j]):
+                hull.pop()
+            else:
+                break
+        hull.append(i)
+    # keep the part of the envelope over [0, 1]
+    while len(hull) >= 2 and (a[hull[0]] - a[hull[1]]) / (c[hull[1]] - c[hull[0]]) <= 0.0:
+        hull.pop(0)
+    while len(hull) >= 2 and (a[hull[-2]] - a[hull[-1]]) / (c[hull[-1]] - c[hull[-2]]) >= 1.0:
+        hull.pop()
+    while True:
+        margins = _envelope_margins(vectors, hull)
+        worst = int(np.argmin(margins))
+        if margins[worst] > tol or len(hull) == 1:
+            break
+        hull.pop(worst)
+    keep = sorted(hull)
+    return vectors[keep], actions[keep]
+
+
+def prune(vectors: np.ndarray, actions: np.ndarray, *, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """The parsimonious subset: vectors best by more than ``tol`` at some belief (Lark's filter)."""
+    vectors = np.asarray(vectors, dtype=float)
+    actions = np.asarray(actions, dtype=np.int64)
+    vectors, actions = _dedupe(vectors, actions, tol)
+    n, S = vectors.shape
+    if S == 2 and n > 1:
+        return _prune_two_states(vectors, actions, tol)
+    vectors, actions = _pointwise(vectors, actions, tol)
+    n, S = vectors.shape
+    if n <= 1:
+        return vectors, actions
+    todo = list(range(n))
+    kept: list[int] = []
+    # Cheap witnesses first: the best vector at every corner of the simplex is useful.
+    for s in range(S):
+        if not todo:
+            break
+        k = _best(vectors, todo, np.eye(S)[s])
+        if k not in kept:
+            kept.append(k)
+            todo.remove(k)
+    while todo:
+        i = todo[-1]
+        margin, b = _witness(vectors[i], vectors[kept])
+        if margin <= tol:
+            todo.pop()
+            continue
+        k = _best(vectors, todo, b)
+        kept.append(k)
+        todo.remove(k)
+    kept.sort()
+    return vectors[kept], actions[kept]
+
+
+def _best(vectors: np.ndarray, candidates: list[int], b: np.ndarray) -> int:
+    """The candidate best at ``b``; ties broken lexicographically (so the choice is a real witness)."""
+    vals = vectors[candidates] @ b
+    top = np.flatnonzero(vals >= vals.max() - 1e-12)
+    if len(top) == 1:
+        return candidates[int(top[0])]
+    tied = [candidates[int(t)] for t in top]
+    return max(tied, key=lambda j: tuple(vectors[j]))
+
+
+def _cross_sum(a: tuple[np.ndarray, np.ndarray], b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    va, aa = a
+    return (va[:, None, :] + b[None, :, :]).reshape(-1, va.shape[1]), np.repeat(aa, len(b))
+
+
+def dp_backup(model: POMDP, policy: AlphaVectorPolicy, *, tol: float = 1e-6) -> AlphaVectorPolicy:
+    """One exact dynamic-programming backup of ``policy`` by incremental pruning."""
+    T, O, R, gamma = model.T, model.O, model.R, model.discount
+    A, _S, Z = O.shape
+    V = policy.vectors
+    all_vectors, all_actions = [], []
+    for a in range(A):
+        acc: tuple[np.ndarray, np.ndarray] | None = None
+        for o in range(Z):
+            M = T[a] * O[a, :, o][None, :]  # (s, s')
+            G = R[a][None, :] / Z + gamma * (V @ M.T)
+            G, _ = prune(G, np.full(len(G), a), tol=tol)
+            acc = (G, np.full(len(G), a)) if acc is None else prune(*_cross_sum(acc, G), tol=tol)
+        assert acc is not None
+        all_vectors.append(acc[0])
+        all_actions.append(acc[1])
+    vectors, actions = prune(np.vstack(all_vectors), np.concatenate(all_actions), tol=tol)
+    return AlphaVectorPolicy(vectors, actions)
+
+
+def _same(a: AlphaVectorPolicy, b: AlphaVectorPolicy, tol: float) -> bool:
+    if len(a) != len(b):
+        return False
+    d = np.max(np.abs(a.vectors[:, None, :] - b.vectors[None, :, :]), axis=2)
+    return bool(d.min(axis=1).max() <= tol and d.min(axis=0).max() <= tol)
+
+
+def solve_exact(
+    model: POMDP,
+    *,
+    horizon: int | None = None,
+    tol: float = 1e-6,
+    max_epochs: int = 10_000,
+    prune_tol: float = 1e-6,
+    progress: Callable[[int, int], None] | None = None,
+) -> ExactSolution:
+    """Exact value iteration from Γ_0 = {0}.
+
+    Args:
+        horizon: run exactly this many epochs (the finite-horizon value function); None: until
+            convergence (``tol``) or ``max_epochs``.
+        tol: convergence threshold on the vector sets (sup-norm).
+        prune_tol: margin below which a vector counts as not useful.
+        progress: called with (epoch, number of vectors) after every epoch.
+    """
+    policy = AlphaVectorPolicy(np.zeros((1, model.n_states)), np.zeros(1, dtype=np.int64))
+    counts: list[int] = []
+    limit = horizon if horizon is not None else max_epochs
+    for epoch in range(1, limit + 1):
+        new = dp_backup(model, policy, tol=prune_tol)
+        counts.append(len(new))
+        if progress is not None:
+            progress(epoch, len(new))
+        if horizon is None and _same(new, policy, tol):
+            return ExactSolution(new, epoch, True, counts)
+        policy = new
+    return ExactSolution(policy, limit, horizon is not None, counts)

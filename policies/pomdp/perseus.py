@@ -1,0 +1,149 @@
+"""Point-based POMDP value iteration: Perseus (Spaan & Vlassis 2005) over a sampled belief set.
+
+The value function is a set of α-vectors that is a *lower bound* of V* throughout: it starts
+from the single vector min R / (1 − γ) — not from R, which is a lower bound only when rewards are
+non-negative (the pitfall that stopped one public solver after two stages on the traffic model).
+Each iteration backs up every belief of the set against the previous vectors (one vectorised
+point-based backup per belief), then, as Perseus does, picks beliefs at random among those not
+yet improved and adds the backed-up vector of each (or keeps the old best one where the backup is
+no better), until every belief's value has not decreased. Iterations stop when no belief's value
+rises by more than ``tol``.
+
+Beliefs (:func:`sample_beliefs`) come from random walks with uniformly random actions from the
+start belief, observations drawn from the model; the corners of the simplex and the start and
+uniform beliefs are always included.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .alpha_vectors import AlphaVectorPolicy
+from .model import POMDP, belief_update
+
+__all__ = ["PerseusSolution", "point_backup", "sample_beliefs", "solve_perseus"]
+
+
+@dataclass(frozen=True)
+class PerseusSolution:
+    """The policy, iterations run, whether ``tol`` was reached, and the start belief's value per iteration."""
+
+    policy: AlphaVectorPolicy
+    iterations: int
+    converged: bool
+    history: list[float]
+    beliefs: int
+    seconds: float
+
+
+def sample_beliefs(
+    model: POMDP, n: int, rng: np.random.Generator, *, start: np.ndarray | None = None, walk: int = 30
+) -> np.ndarray:
+    """``n`` beliefs reached by random walks (restarted every ``walk`` steps), plus corners, start, uniform."""
+    S, A = model.n_states, model.n_actions
+    b0 = model.start_belief() if start is None else np.asarray(start, dtype=float)
+    out = [np.eye(S)[s] for s in range(S)] + [b0, model.uniform_belief()]
+    T, O = model.T, model.O
+    b = b0
+    s = int(rng.choice(S, p=b))
+    k = 0
+    while len(out) < n + S + 2:
+        if k == walk:
+            b, k = b0, 0
+            s = int(rng.choice(S, p=b))
+        a = int(rng.integers(A))
+        s = int(rng.choice(S, p=T[a, s]))
+        o = int(rng.choice(O.shape[2], p=O[a, s]))
+        b, _ = belief_update(model, b, a, o)
+        out.append(b)
+        k += 1
+    beliefs = np.unique(np.round(np.array(out), 12), axis=0)
+    return beliefs
+
+
+def point_backup(model: POMDP, policy: AlphaVectorPolicy, beliefs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The point-based backup of every belief: its new α-vector (N, S) and that vector's action (N,)."""
+    T, O, R, gamma = model.T, model.O, model.R, model.discount
+    A, _S, Z = O.shape
+    V = policy.vectors
+    N = len(beliefs)
+    best_val = np.full(N, -np.inf)
+    best_alpha = np.empty((N, model.n_states))
+    best_action = np.zeros(N, dtype=np.int64)
+    for a in range(A):
+        alpha = np.repeat(R[a][None, :], N, axis=0)
+        for o in range(Z):
+            G = gamma * (V @ (T[a] * O[a, :, o][None, :]).T)  # (K, S): γ Σ_s' T O α_k(s')
+            k = np.argmax(beliefs @ G.T, axis=1)
+            alpha += G[k]
+        v = np.einsum("ns,ns->n", beliefs, alpha)
+        better = v > best_val
+        best_val[better] = v[better]
+        best_alpha[better] = alpha[better]
+        best_action[better] = a
+    return best_alpha, best_action
+
+
+def solve_perseus(
+    model: POMDP,
+    *,
+    beliefs: np.ndarray | None = None,
+    n_beliefs: int = 1000,
+    seed: int = 0,
+    tol: float = 1e-5,
+    max_iterations: int = 5000,
+    start: np.ndarray | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> PerseusSolution:
+    """Perseus from the lower bound min R / (1 − γ).
+
+    Args:
+        beliefs: the belief set (N, S); default: :func:`sample_beliefs` with ``n_beliefs`` and ``seed``.
+        tol: stop when no belief's value improves by more than this in an iteration.
+        start: the belief whose value is tracked in ``history`` (default: the model's start belief).
+        progress: called with (iteration, number of vectors, value at the start belief).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    if beliefs is None:
+        beliefs = sample_beliefs(model, n_beliefs, rng, start=start)
+    b_start = model.start_belief() if start is None else np.asarray(start, dtype=float)
+    gamma = model.discount
+    floor = float(model.R.min()) / (1.0 - gamma) if gamma < 1 else float(model.R.min())
+    policy = AlphaVectorPolicy(np.full((1, model.n_states), floor), np.zeros(1, dtype=np.int64))
+    history: list[float] = []
+    values = beliefs @ policy.vectors.T
+    old = values.max(axis=1)
+    for iteration in range(1, max_iterations + 1):
+        new_alpha, new_action = point_backup(model, policy, beliefs)
+        backed = np.einsum("ns,ns->n", beliefs, new_alpha)
+        old_best = values.argmax(axis=1)
+        todo = np.ones(len(beliefs), dtype=bool)
+        current = np.full(len(beliefs), -np.inf)
+        vectors, actions = [], []
+        while todo.any():
+            i = int(rng.choice(np.flatnonzero(todo)))
+            if backed[i] >= old[i]:
+                alpha, action = new_alpha[i], int(new_action[i])
+            else:
+                k = int(old_best[i])
+                alpha, action = policy.vectors[k], int(policy.actions[k])
+            vectors.append(alpha)
+            actions.append(action)
+            current = np.maximum(current, beliefs @ alpha)
+            todo &= current < old - 1e-12 * (1.0 + np.abs(old))  # (matvec and matmul round differently)
+            todo[i] = False
+        policy = AlphaVectorPolicy(np.array(vectors), np.array(actions))
+        values = beliefs @ policy.vectors.T
+        improvement = float((current - old).max())
+        old = values.max(axis=1)
+        history.append(policy.value(b_start))
+        if progress is not None:
+            progress(iteration, len(policy), history[-1])
+        if improvement <= tol:
+            return PerseusSolution(policy, iteration, True, history, len(beliefs), time.perf_counter() - t0)
+    return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0)

@@ -1,0 +1,34 @@
+"""The swarm decision-maker: Ambiguity Trial and Error (AT&E) and its baseline (dissertation §4.8–4.20).
+
+The robot does not know the map. Each step it receives a :class:`SwarmObservation` (its own state
+and the perception submap around it) and answers with an action, the task of its search FSM, what
+it wants recorded about the decision (:mod:`.notes`) and the memory it now shares with neighbours.
+"""
+
+from .ate import ATESearch, SwarmTask
+from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions, random_move
+from .knowledge import ATEOptions, SwarmKnowledge
+from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
+from .observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+
+__all__ = [
+    "ATEOptions",
+    "ATESearch",
+    "AVOIDANCE_MODES",
+    "ApproachMPM",
+    "ApproachSampled",
+    "Entry",
+    "EntryKind",
+    "GoalSampled",
+    "Heard",
+    "Memory",
+    "NO_MEMORY",
+    "PerceivedRobot",
+    "SearchMPM",
+    "SwarmKnowledge",
+    "SwarmObservation",
+    "SwarmTask",
+    "avoid",
+    "blocked_directions",
+    "random_move",
+]

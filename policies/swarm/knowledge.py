@@ -1,0 +1,66 @@
+"""What an AT&E swarm robot knows before a trial, and the switches of its FSM (spec §3.5, §13)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..actions import HomeArea
+from .avoidance import AVOIDANCE_MODES
+
+__all__ = ["ATEOptions", "SwarmKnowledge"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SwarmKnowledge:
+    """What an unknown-map robot knows before the trial (§3.5)."""
+
+    width: int
+    height: int
+    home_cells: tuple[tuple[int, int], ...]
+    home_pos: tuple[int, int]
+    init_pos: tuple[int, int]
+    perception_range: int
+    battery_size: int
+    personality: int
+    footprint: int = 1
+    _home: HomeArea = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.perception_range < 0:
+            raise ValueError(f"perception_range must be non-negative, got {self.perception_range}")
+        object.__setattr__(self, "_home", HomeArea(self.home_cells))
+
+    @property
+    def home(self) -> HomeArea:
+        """The home region (its "at home" test: :meth:`at_home`)."""
+        return self._home
+
+    def at_home(self, x: int, y: int) -> bool:
+        """The original's "at home" test (:class:`policies.actions.HomeArea`)."""
+        return self._home.contains(x, y)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ATEOptions:
+    """Behaviour switches; the defaults are the code at HEAD (see the module docstring)."""
+
+    listen: bool = True
+    theta_g: str = "code"
+    search_mpm: str = "own"
+    listen_rule: str = "carrying-first"
+    after_drop: str = "go_to_init"
+    reached_latch: bool = True
+    avoidance: str = "original"
+
+    def __post_init__(self) -> None:
+        choices = {
+            "theta_g": ("code", "dissertation"),
+            "search_mpm": ("own", "communicated"),
+            "listen_rule": ("carrying-first", "any"),
+            "after_drop": ("go_to_init", "search"),
+            "avoidance": AVOIDANCE_MODES,
+        }
+        for name, allowed in choices.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}")

@@ -1,0 +1,192 @@
+"""Decision-makers of the traffic-signal case study (dissertation Appendix A).
+
+* :class:`FixedTimeController` — the baseline a real signal runs: switch the light every ``k``
+  steps (k = 4); ``actuated`` switches instead when the closed direction's sensor reads high and
+  the open one's reads none.
+* :class:`POMDPController` — one POMDP (transition and observation model) with its α-vector
+  policy and its own belief over the queues, updated by eq. 3.11 with every action and observation.
+* :class:`MultiModelPOMDP` — one such decision-maker per known model pair ξ = (T, O) (T0–T3 ×
+  O0–O1 in the study), each with its own belief b_ξ; every step each proposes π_ξ(b_ξ) and
+  majority vote (``mv``) or weighted majority vote (``wmv``, weights = the BUM) picks the action
+  (lowest action index on ties). After the observation every b_ξ is updated and the BUM by
+  b'(ξ) ∝ b(ξ) · P(o | b_ξ, a; ξ) — the normaliser of that model's own belief update (eq. 4.5). A
+  model whose likelihood is 0 is locked out for good; if every likelihood is 0 the BUM is kept.
+
+The controllers only see observations: they never read the true queues.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bum import bum_update
+from ..errors import ModelError
+from ..pomdp.alpha_vectors import AlphaVectorPolicy
+from ..pomdp.model import POMDP
+
+__all__ = ["FixedTimeController", "MultiModelPOMDP", "POMDPController", "TrafficArbitration", "queue_means"]
+
+TRAFFIC_ARBITRATIONS = ("mv", "wmv")
+
+
+def queue_means(belief: np.ndarray, c_max: int) -> tuple[float, float]:
+    """E[m], E[n] under a belief over the traffic states (with or without the light)."""
+    side = c_max + 1
+    q = np.asarray(belief).reshape(-1, side, side).sum(axis=0)
+    r = np.arange(side)
+    return float(q.sum(axis=1) @ r), float(q.sum(axis=0) @ r)
+
+
+class FixedTimeController:
+    """Switch the light every ``k`` steps (from l0), or on sensor readings when ``actuated``."""
+
+    def __init__(self, k: int = 4, *, actuated: bool = False) -> None:
+        if k < 1:
+            raise ModelError(f"k must be at least 1, got {k}")
+        self.k, self.actuated = k, actuated
+        self.reset()
+
+    def reset(self) -> None:
+        self.t = 0
+        self.light = 0
+        self.last: int | None = None
+
+    def act(self) -> int:
+        if self.actuated:
+            if self.last is not None:
+                ns, ew = divmod(self.last, 3)
+                open_, closed = (ns, ew) if self.light == 0 else (ew, ns)
+                if closed == 2 and open_ == 0:
+                    self.light = 1 - self.light
+        elif self.t > 0 and self.t % self.k == 0:
+            self.light = 1 - self.light
+        return self.light
+
+    def observe(self, action: int, observation: int) -> None:
+        self.light = action
+        self.last = observation
+        self.t += 1
+
+
+class POMDPController:
+    """One POMDP decision-maker: its belief, updated by eq. 3.11, and its α-vector policy."""
+
+    def __init__(self, model: POMDP, policy: AlphaVectorPolicy, *, start: np.ndarray | None = None) -> None:
+        if policy.n_states != model.n_states:
+            raise ModelError(f"policy has {policy.n_states} states, the model {model.n_states}")
+        self.model, self.policy = model, policy
+        self._start = model.start_belief() if start is None else np.asarray(start, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.belief = self._start.copy()
+
+    def act(self) -> int:
+        return self.policy.action(self.belief)
+
+    def observe(self, action: int, observation: int) -> float:
+        """Update the belief; returns P(o | b, a) (0: the observation is impossible, belief kept)."""
+        joint = (self.belief @ self.model.T[action]) * self.model.O[action, :, observation]
+        p = float(joint.sum())
+        if p > 0.0:
+            self.belief = joint / p
+        return p
+
+
+@dataclass(frozen=True)
+class TrafficArbitration:
+    """This step's vote: each model's action, the BUM weights used, the tallies, the action chosen."""
+
+    method: str
+    votes: tuple[int, ...]
+    weights: tuple[float, ...]
+    scores: tuple[float, ...]
+    chosen: int
+
+
+class MultiModelPOMDP:
+    """A multi-model POMDP (Alg. 4.3 / 4.4) over named (model, policy) decision-makers.
+
+    The decision-makers' beliefs are one (k, S) array and their models and α-vectors are stacked,
+    so a step costs a few batched numpy operations whatever the number of models. The vote reads
+    the stacked α-vectors in single precision (half the memory traffic, which bounds this step):
+    values agree with double precision to about 1e-6 relative, so only actions whose values tie
+    at that level can be decided differently — where either is as good as the other.
+    """
+
+    def __init__(
+        self,
+        deciders: Sequence[tuple[str, POMDP, AlphaVectorPolicy]],
+        *,
+        arbitration: str,
+        start: np.ndarray | None = None,
+    ) -> None:
+        if arbitration not in TRAFFIC_ARBITRATIONS:
+            raise ModelError(f"arbitration must be one of {TRAFFIC_ARBITRATIONS}, got {arbitration!r}")
+        if not deciders:
+            raise ModelError("a multi-model POMDP needs at least one decision-maker")
+        sizes = {m.n_states for _n, m, _p in deciders} | {p.n_states for _n, _m, p in deciders}
+        if len(sizes) != 1:
+            raise ModelError(f"decision-makers disagree on the number of states: {sorted(sizes)}")
+        self.names = tuple(n for n, _m, _p in deciders)
+        self.arbitration = arbitration
+        self.models = [m for _n, m, _p in deciders]
+        self.n_actions = self.models[0].n_actions
+        T = np.stack([m.T for m in self.models])  # (k, A, S, S)
+        O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
+        self._T = [np.ascontiguousarray(T[:, a]) for a in range(T.shape[1])]  # per action (k, S, S)
+        self._O = [np.ascontiguousarray(np.moveaxis(O[:, a], 2, 0)) for a in range(O.shape[1])]  # (Z, k, S)
+        k_max = max(len(p) for _n, _m, p in deciders)
+        S = self.models[0].n_states
+        # Shorter vector sets are padded with vectors worth -1e30 at every belief (never the best).
+        self._V = np.full((len(deciders), k_max, S), -1e30, dtype=np.float32)
+        self._A = np.zeros((len(deciders), k_max), dtype=np.int64)
+        for j, (_n, _m, p) in enumerate(deciders):
+            self._V[j, : len(p)] = p.vectors
+            self._A[j, : len(p)] = p.actions
+        self._start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
+        self._rows = np.arange(len(deciders))
+        self._counts: tuple[int, np.ndarray] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        k = len(self.models)
+        self.B = np.repeat(self._start[None, :], k, axis=0)
+        self.weights: tuple[float, ...] = tuple([1.0 / k] * k)
+        self.last: TrafficArbitration | None = None
+
+    def votes(self) -> tuple[int, ...]:
+        values = np.matmul(self._V, self.B.astype(np.float32)[:, :, None])[:, :, 0]
+        return tuple(self._A[self._rows, values.argmax(axis=1)].tolist())
+
+    def act(self) -> int:
+        votes = self.votes()
+        scores = [0.0] * self.n_actions
+        for v, w in zip(votes, self.weights, strict=True):
+            scores[v] += w if self.arbitration == "wmv" else 1.0
+        chosen = int(np.argmax(scores))
+        self.last = TrafficArbitration(self.arbitration, votes, self.weights, tuple(scores), chosen)
+        return chosen
+
+    def observe(self, action: int, observation: int) -> None:
+        predicted = np.matmul(self.B[:, None, :], self._T[action])[:, 0, :]
+        joint = predicted * self._O[action][observation]
+        likelihoods = joint.sum(axis=1)
+        ok = likelihoods > 0.0  # an impossible observation leaves that model's belief as it was
+        self.B[ok] = joint[ok] / likelihoods[ok, None]
+        self.weights = bum_update(self.weights, likelihoods.tolist())
+
+    def beliefs(self) -> np.ndarray:
+        """Every decision-maker's belief, shape (k, S)."""
+        return self.B
+
+    def queue_means(self, c_max: int) -> np.ndarray:
+        """E[m], E[n] of every decision-maker's belief, shape (k, 2)."""
+        if self._counts is None or self._counts[0] != c_max:
+            side = c_max + 1
+            idx = np.arange(self.B.shape[1]) % (side * side)
+            self._counts = (c_max, np.stack([idx // side, idx % side], axis=1).astype(float))
+        return self.B @ self._counts[1]

@@ -1,0 +1,48 @@
+"""Where the bundled maps and studies are.
+
+In a source checkout they are ``data/`` beside the packages; an installed wheel carries a copy as
+``record/_data``. ``GROUNDHOG_DATA`` overrides both.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import ConfigError, RecordError
+
+__all__ = ["data_dir", "resolve_map", "resolve_study"]
+
+
+def data_dir() -> Path:
+    env = os.environ.get("GROUNDHOG_DATA")
+    if env:
+        return Path(env)
+    package = Path(__file__).resolve().parents[1]  # record/
+    for candidate in (package.parent / "data", package / "_data"):
+        if (candidate / "studies").is_dir():
+            return candidate
+    raise RecordError("cannot find the groundhog data directory (maps and studies); set GROUNDHOG_DATA")
+
+
+def resolve_map(name: str, *, relative_to: Path | None = None) -> Path:
+    """A map given by name (``data/maps/<name>.txt``) or by path (relative to the study file)."""
+    if name.endswith(".txt") or "/" in name:
+        path = Path(name)
+        if not path.is_absolute() and relative_to is not None:
+            path = relative_to / path
+        return path
+    return data_dir() / "maps" / f"{name}.txt"
+
+
+def resolve_study(name_or_path: str) -> Path:
+    """A study given by path, or by name (``data/studies/<name>.toml``)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise ConfigError(path, "no such study file")
+        return path
+    candidate = data_dir() / "studies" / f"{name_or_path}.toml"
+    if not candidate.exists():
+        raise ConfigError(name_or_path, f"no study file and no bundled study of that name ({candidate})")
+    return candidate

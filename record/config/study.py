@@ -1,0 +1,277 @@
+"""Study files: one TOML file per dissertation table or figure (format described in docs/studies.md).
+
+A study crosses **groups** (the decision-makers compared: the table's rows, e.g. FSM baseline and
+MDP) with **columns** (the settings that vary: true model, map, agent count, …). Each
+(group, column) pair is an **arm**, named ``<group>-<column>``; every trial of an arm runs the
+scenario obtained by layering ``[defaults]``, then the column, then the group (later layers win).
+**Comparisons** name a baseline group and method groups; analysis reports the percent change of
+each method against the baseline in every column.
+
+Decoding is strict: unknown keys, wrong types and bad values are errors naming the file, the key
+(as a path such as ``$.columns.T0.steps``) and the expected type. Nothing in a study is executed.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from ..errors import ConfigError, MapError
+from .maps import GridMap, load_map
+from .resources import resolve_map
+from .scenario import (
+    SCENARIO_TYPES,
+    Scenario,
+    SwarmScenario,
+    TrafficScenario,
+    patch_type,
+    scenario_sha256,
+    scenario_toml,
+)
+
+__all__ = ["Arm", "Comparison", "Study", "StudyFile", "load_study"]
+
+_REPRODUCES = re.compile(r"^(Table|Figure) [A-Z0-9]+(\.[0-9]+)+$")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.]*$")
+
+
+class Comparison(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """One percent-change table: ``methods`` against ``baseline`` in every column."""
+
+    baseline: str
+    methods: list[str]
+    name: str = ""
+
+
+class StudyFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """The top level of a study file, as written."""
+
+    reproduces: str
+    title: str
+    seed: int
+    defaults: dict[str, Any]
+    columns: dict[str, dict[str, Any]]
+    groups: dict[str, dict[str, Any]]
+    comparisons: list[Comparison]
+    description: str = ""
+    trials: int = 1000
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One scenario of a study: a (group, column) pair.
+
+    Attributes:
+        name: ``<group>-<column>`` (the directory of its episodes).
+        index: position in the study's arm order (group-major); part of every trial's seed.
+        group, column: the names; ``group_label``, ``column_label`` as printed in tables.
+        scenario: the fully resolved scenario; ``scenario_toml`` its attachment text and
+            ``scenario_sha256`` that text's hash.
+        grid: the decoded map (None for a world without one: traffic).
+    """
+
+    name: str
+    index: int
+    group: str
+    column: str
+    group_label: str
+    column_label: str
+    scenario: Scenario
+    scenario_toml: str
+    scenario_sha256: str
+    grid: GridMap | None
+
+
+@dataclass(frozen=True)
+class Study:
+    """A decoded, validated study."""
+
+    name: str
+    path: Path
+    reproduces: str
+    title: str
+    description: str
+    seed: int
+    trials: int
+    group_labels: dict[str, str]
+    column_labels: dict[str, str]
+    comparisons: tuple[Comparison, ...]
+    arms: tuple[Arm, ...]
+    sha256: str
+
+    def arm(self, name: str) -> Arm:
+        for arm in self.arms:
+            if arm.name == name:
+                return arm
+        raise KeyError(name)
+
+    def arm_for(self, group: str, column: str) -> Arm:
+        return self.arm(f"{group}-{column}")
+
+
+def _fail(path: Path, detail: str) -> ConfigError:
+    return ConfigError(path, detail)
+
+
+def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
+    try:
+        return msgspec.convert(data, typ)
+    except msgspec.ValidationError as exc:
+        message = str(exc)
+        if where:
+            message = message.replace("- at `$", f"- at `$.{where}")
+            if "- at `$" not in message:
+                message = f"{message} - at `$.{where}`"
+        raise _fail(path, message) from None
+
+
+def _load_cached(path: Path, name: str, study_dir: Path, maps: dict[Path, GridMap]) -> GridMap:
+    map_path = resolve_map(name, relative_to=study_dir)
+    if map_path not in maps:
+        try:
+            maps[map_path] = load_map(map_path)
+        except Exception as exc:
+            raise _fail(path, f"map {name!r}: {exc}") from None
+    return maps[map_path]
+
+
+def _scenario_grid(path: Path, scenario: Any, study_dir: Path, maps: dict[Path, GridMap], where: str) -> GridMap:
+    grid = _load_cached(path, scenario.map, study_dir, maps)
+    layout_name = getattr(scenario, "robots", "")
+    if layout_name:
+        try:
+            grid = grid.with_robots(_load_cached(path, layout_name, study_dir, maps))
+        except MapError as exc:
+            raise _fail(path, f"{exc} - at `$.{where}`") from None
+    if not grid.robots:
+        raise _fail(path, f"map {grid.name} has no robot start cell - at `$.{where}`")
+    return grid
+
+
+def load_study(path: Path) -> Study:
+    """Read, decode and validate a study file.
+
+    Raises:
+        ConfigError: naming the file, the key and what was expected.
+    """
+    path = Path(path)
+    try:
+        raw_bytes = path.read_bytes()
+    except OSError as exc:
+        raise _fail(path, f"cannot read the study: {exc.strerror}") from None
+    try:
+        raw = tomllib.loads(raw_bytes.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise _fail(path, f"not valid TOML: {exc}") from None
+    top = _convert(path, raw, StudyFile, "")
+    if not _REPRODUCES.match(top.reproduces):
+        raise _fail(
+            path,
+            f"`reproduces` must look like 'Table 4.5.2' or 'Figure 4.14.9', got {top.reproduces!r} - at `$.reproduces`",
+        )
+    if top.trials <= 0:
+        raise _fail(path, f"`trials` must be positive, got {top.trials} - at `$.trials`")
+    if top.seed < 0:
+        raise _fail(path, f"`seed` must be non-negative, got {top.seed} - at `$.seed`")
+    if not top.columns:
+        raise _fail(path, "a study needs at least one column - at `$.columns`")
+    if not top.groups:
+        raise _fail(path, "a study needs at least one group - at `$.groups`")
+    for kind, table in (("columns", top.columns), ("groups", top.groups)):
+        for name in table:
+            if not _NAME.match(name) or "-" in name:
+                raise _fail(path, f"name {name!r} must be letters, digits, '_' or '.' - at `$.{kind}`")
+
+    group_labels: dict[str, str] = {}
+    column_labels: dict[str, str] = {}
+    layers: dict[tuple[str, str], dict[str, Any]] = {}
+    for kind, table, labels in (
+        ("columns", top.columns, column_labels),
+        ("groups", top.groups, group_labels),
+    ):
+        for name, body in table.items():
+            body = dict(body)
+            label = body.pop("label", name)
+            if not isinstance(label, str):
+                raise _fail(path, f"Expected `str`, got `{type(label).__name__}` - at `$.{kind}.{name}.label`")
+            labels[name] = label
+            layers[(kind, name)] = body
+
+    for comp_index, comp in enumerate(top.comparisons):
+        for g in (comp.baseline, *comp.methods):
+            if g not in top.groups:
+                raise _fail(
+                    path,
+                    f"comparison refers to unknown group {g!r} (groups: {', '.join(top.groups)}) "
+                    f"- at `$.comparisons[{comp_index}]`",
+                )
+
+    arms: list[Arm] = []
+    study_dir = path.parent
+    maps: dict[Path, GridMap] = {}
+    for group in top.groups:
+        for column in top.columns:
+            gl, cl = layers[("groups", group)], layers[("columns", column)]
+            world = gl.get("world", cl.get("world", top.defaults.get("world")))
+            if world not in SCENARIO_TYPES:
+                raise _fail(
+                    path,
+                    f"unknown world {world!r}; expected one of {', '.join(SCENARIO_TYPES)} - at `$.defaults.world`",
+                )
+            scenario_type = SCENARIO_TYPES[world]
+            patch = patch_type(scenario_type)
+            for where, layer in (
+                ("defaults", top.defaults),
+                (f"columns.{column}", cl),
+                (f"groups.{group}", gl),
+            ):
+                _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
+            merged = {**top.defaults, **cl, **gl, "world": world}
+            scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")
+            where = f"groups.{group} + columns.{column}"
+            grid = (
+                None
+                if isinstance(scenario, TrafficScenario)
+                else _scenario_grid(path, scenario, study_dir, maps, where)
+            )
+            if isinstance(scenario, SwarmScenario):
+                try:
+                    scenario = scenario.with_robots(len(grid.robots))
+                except ValueError as exc:
+                    raise _fail(path, f"{exc} (map {grid.name}) - at `$.{where}.agents`") from None
+            text = scenario_toml(scenario)
+            arms.append(
+                Arm(
+                    name=f"{group}-{column}",
+                    index=len(arms),
+                    group=group,
+                    column=column,
+                    group_label=group_labels[group],
+                    column_label=column_labels[column],
+                    scenario=scenario,
+                    scenario_toml=text,
+                    scenario_sha256=scenario_sha256(text),
+                    grid=grid,
+                )
+            )
+    import hashlib
+
+    return Study(
+        name=path.stem,
+        path=path,
+        reproduces=top.reproduces,
+        title=top.title,
+        description=top.description,
+        seed=top.seed,
+        trials=top.trials,
+        group_labels=group_labels,
+        column_labels=column_labels,
+        comparisons=tuple(top.comparisons),
+        arms=tuple(arms),
+        sha256=hashlib.sha256(raw_bytes).hexdigest(),
+    )

@@ -1,0 +1,208 @@
+"""Where everything of a dataset lives: the only module that spells a dataset's layout.
+
+A study's files go under ``OUT/<study>/``::
+
+    episodes/<arm>/trial-000000.mcap               one episode per trial (.partial while unfinished)
+    training/<arm>.training/trial-000000.mcap      Groundhog Day training episodes of an arm
+    tables/<table>/arm=<arm>/part-<k>.parquet      derived tables (episodes, steps, deliveries)
+    tables/_manifests/<arm>.json                   what each arm's tables were built from
+    reports/                                       tables, CSV and the report; figures/ below
+
+and any root holding episodes (a study tree, an import, a merge) keeps its catalog and splits in
+``ROOT/.groundhog/``. Episode ids are ``<study>/<arm>/<trial:06d>``. Names that become path
+components (study, arm) must be one safe component each: :func:`safe_component` refuses
+anything else, so no name from a study file or a dataset can place a file outside its root.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import RecordError
+
+__all__ = [
+    "EPISODE_SUFFIX",
+    "PARTIAL_SUFFIX",
+    "TABLES",
+    "TRAINING_STREAM",
+    "TRAINING_SUFFIX",
+    "StudyLayout",
+    "catalog_path",
+    "episode_file_name",
+    "episode_id",
+    "file_sha256",
+    "final_path",
+    "is_episode_file",
+    "is_training_arm",
+    "parse_episode_id",
+    "partial_path",
+    "replayed_episode_path",
+    "safe_component",
+    "split_path",
+    "training_arm_name",
+    "trial_of_file",
+]
+
+EPISODE_SUFFIX = ".mcap"
+PARTIAL_SUFFIX = ".partial"
+TRAINING_SUFFIX = ".training"
+#: Spawn-key offset of training stages: training trial k of arm a draws from arm index a + 10000.
+TRAINING_STREAM = 10_000
+#: The derived tables of a study (``tables/<name>/arm=<arm>/part-<k>.parquet``).
+TABLES = ("episodes", "steps", "deliveries")
+_META_DIR = ".groundhog"
+_TRIAL_FILE = re.compile(r"^trial-(\d{6,})\.mcap$")
+_SAFE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+
+
+def safe_component(value: str, what: str) -> str:
+    """``value`` if it is one safe path component (letters, digits, ``_ . -``; not ``.``/``..``)."""
+    if not isinstance(value, str) or not _SAFE.match(value) or value in (".", "..") or ".." in value:
+        raise RecordError(
+            f"{what} {value!r} cannot name a folder: use letters, digits, '_', '.' or '-', "
+            "starting with a letter or digit, without '..'"
+        )
+    return value
+
+
+def episode_id(study: str, arm: str, trial: int) -> str:
+    """The stable id ``<study>/<arm>/<trial:06d>``."""
+    return f"{study}/{arm}/{trial:06d}"
+
+
+def parse_episode_id(value: str) -> tuple[str, str, int]:
+    """``(study, arm, trial)`` of an episode id; each part checked to be a safe name."""
+    parts = value.split("/")
+    if len(parts) != 3 or not parts[2].isdigit():
+        raise RecordError(f"episode id {value!r} is not <study>/<arm>/<trial>")
+    return safe_component(parts[0], "study"), safe_component(parts[1], "arm"), int(parts[2])
+
+
+def episode_file_name(trial: int) -> str:
+    """``trial-<trial:06d>.mcap``."""
+    if trial < 0:
+        raise RecordError(f"trial indices are non-negative, got {trial}")
+    return f"trial-{trial:06d}{EPISODE_SUFFIX}"
+
+
+def trial_of_file(name: str) -> int | None:
+    """The trial index of an episode file name, or None when the name is not ``trial-N.mcap``."""
+    m = _TRIAL_FILE.match(name)
+    return int(m.group(1)) if m else None
+
+
+def is_episode_file(name: str, *, partial: bool = False) -> bool:
+    """Whether ``name`` is an episode file (``*.mcap``; with ``partial`` also ``*.mcap.partial``)."""
+    return name.endswith(EPISODE_SUFFIX) or (partial and name.endswith(EPISODE_SUFFIX + PARTIAL_SUFFIX))
+
+
+def partial_path(path: Path) -> Path:
+    """Where the episode ``path`` is written until it is complete."""
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def final_path(partial: Path) -> Path:
+    """The episode a ``.partial`` file becomes when it is committed."""
+    if not partial.name.endswith(PARTIAL_SUFFIX):
+        raise ValueError(f"{partial} is not a .partial file")
+    return partial.with_name(partial.name[: -len(PARTIAL_SUFFIX)])
+
+
+def training_arm_name(arm: str) -> str:
+    """The arm whose trials are the training episodes of Groundhog Day arm ``arm``."""
+    return arm + TRAINING_SUFFIX
+
+
+def is_training_arm(arm: str) -> bool:
+    return arm.endswith(TRAINING_SUFFIX)
+
+
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file's bytes (read in blocks), as hex — the one file hash of a dataset."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def catalog_path(root: Path) -> Path:
+    """The catalog of every episode file under ``root``."""
+    return Path(root) / _META_DIR / "catalog.parquet"
+
+
+def split_path(root: Path, name: str) -> Path:
+    """The stored assignment of split ``name`` of ``root``."""
+    return Path(root) / _META_DIR / "splits" / f"{safe_component(name, 'split name')}.parquet"
+
+
+def replayed_episode_path(episode: Path, replayed_id: str) -> Path:
+    """Where an episode replayed by ``episode`` (by its id) lies in the same dataset.
+
+    ``episode`` is ``OUT/<study>/{episodes,training}/<arm>/trial-N.mcap``; the replayed one is in
+    the same ``OUT``, under ``training/`` when its arm is a training arm.
+    """
+    study, arm, trial = parse_episode_id(replayed_id)
+    out = Path(episode).resolve().parents[3]
+    return StudyLayout.of(out, study).episode(arm, trial)
+
+
+@dataclass(frozen=True)
+class StudyLayout:
+    """The folders and files of one study under an output root.
+
+    Attributes:
+        root: ``OUT/<study>``.
+    """
+
+    root: Path
+
+    @classmethod
+    def of(cls, out: Path, study: str) -> StudyLayout:
+        return cls(Path(out) / safe_component(study, "study name"))
+
+    @property
+    def episodes(self) -> Path:
+        return self.root / "episodes"
+
+    @property
+    def training(self) -> Path:
+        return self.root / "training"
+
+    @property
+    def tables(self) -> Path:
+        return self.root / "tables"
+
+    @property
+    def reports(self) -> Path:
+        return self.root / "reports"
+
+    @property
+    def figures(self) -> Path:
+        return self.reports / "figures"
+
+    def arm_dir(self, arm: str) -> Path:
+        """The folder of an arm's episodes (``training/`` for a training arm)."""
+        base = self.training if is_training_arm(arm) else self.episodes
+        return base / safe_component(arm, "arm name")
+
+    def episode(self, arm: str, trial: int) -> Path:
+        return self.arm_dir(arm) / episode_file_name(trial)
+
+    def table_dir(self, table: str, arm: str) -> Path:
+        if table not in TABLES:
+            raise ValueError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
+        return self.tables / table / f"arm={safe_component(arm, 'arm name')}"
+
+    def table_part(self, table: str, arm: str, part: int = 0) -> Path:
+        return self.table_dir(table, arm) / f"part-{part}.parquet"
+
+    def table_glob(self, table: str) -> str:
+        """A glob over every part of ``table`` (for DuckDB and polars scans)."""
+        return str(self.tables / table / "*" / "*.parquet")
+
+    def manifest(self, arm: str) -> Path:
+        return self.tables / "_manifests" / f"{safe_component(arm, 'arm name')}.json"

@@ -1,0 +1,435 @@
+"""Strict reading, validation and salvage of episode files.
+
+Every function here makes one linear pass over the file (:mod:`record._mcap_scan`: every CRC the
+file carries is checked — chunks, attachments, data section, summary), so it reads a file from a
+dataset, a pipe or a crashed recording the same way:
+
+* :func:`read_episode` — the episode's records, typed, refusing unknown format or schema versions
+  and reporting a file without ``summary`` as incomplete;
+* :func:`check_episode` — everything :func:`read_episode` checks plus the summary CRC, every
+  message decoded against its type, contiguous steps and consistent agents;
+* :func:`salvage_episode` — the complete steps of a truncated ``.partial`` file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import msgspec
+from mcap.records import Attachment, Channel, Metadata, Schema
+
+from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
+from .mcap_scan import ScanResult, scan
+from .metadata import decode_metadata
+from .schema import (
+    CONTENTS,
+    EPISODE_FORMAT,
+    NS_PER_STEP,
+    SCHEMAS,
+    SUMMARY_FORMAT,
+    TOPICS,
+    EpisodeInfo,
+    EpisodeSummary,
+    Step,
+)
+
+__all__ = [
+    "Episode",
+    "RawMessage",
+    "Salvage",
+    "check_episode",
+    "read_episode",
+    "salvage_episode",
+]
+
+#: The topic with one message per step, for worlds whose steps are not ``/step``.
+STEP_TOPICS = {"traffic": "/traffic/step"}
+_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()}
+_LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
+    name: msgspec.json.Decoder(list[typ])
+    for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
+}
+
+
+class RawMessage(NamedTuple):
+    """An undecoded message: topic, log time (ns) and JSON bytes."""
+
+    topic: str
+    log_time: int
+    data: bytes
+
+
+@dataclass
+class Episode:
+    """The records of one episode file.
+
+    Attributes:
+        path: the file.
+        library: the writer named in the MCAP header.
+        info: the ``episode`` record.
+        summary: the ``summary`` record, or None for an incomplete episode.
+        attachments: name → bytes (``scenario.toml``, ``map.txt``).
+        topics: topic → schema name.
+    """
+
+    path: Path
+    library: str
+    info: EpisodeInfo
+    summary: EpisodeSummary | None
+    attachments: dict[str, bytes]
+    topics: dict[str, str]
+    _messages: list[tuple[int, int, bytes]] = field(repr=False)
+    _channel_topics: dict[int, str] = field(repr=False)
+
+    @property
+    def raw(self) -> list[RawMessage]:
+        """Every message in file order, undecoded."""
+        topic_of = self._channel_topics
+        return [RawMessage(topic_of[c], t, d) for c, t, d in self._messages]
+
+    def payloads(self, topic: str) -> list[bytes]:
+        """The JSON payloads of ``topic`` in file order."""
+        ids = {c for c, t in self._channel_topics.items() if t == topic}
+        return [d for c, _t, d in self._messages if c in ids]
+
+    @property
+    def complete(self) -> bool:
+        return self.summary is not None
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+        """``(topic, log_time_ns, message)`` in file order, decoded strictly."""
+        wanted = None if topics is None else set(topics)
+        for m in self.raw:
+            if wanted is None or m.topic in wanted:
+                yield m.topic, m.log_time, self.decode(m)
+
+    def decode(self, m: RawMessage) -> Any:
+        """Decode one message with the type of its topic's schema.
+
+        Raises:
+            EpisodeError: naming the topic, time and field that does not match.
+        """
+        try:
+            return _DECODERS[self.topics[m.topic]].decode(m.data)
+        except msgspec.ValidationError as exc:
+            raise EpisodeError(self.path, str(exc), topic=m.topic, log_time=m.log_time) from None
+        except msgspec.DecodeError as exc:
+            raise EpisodeError(
+                self.path, f"message is not valid JSON: {exc}", topic=m.topic, log_time=m.log_time
+            ) from None
+
+    def steps(self) -> list[Step]:
+        """Every ``/step`` message, decoded, in file (= time) order."""
+        return self.decode_all("/step")
+
+    def decode_all(self, topic: str) -> list[Any]:
+        """Every message of ``topic``, decoded strictly in one pass (fast path for analysis)."""
+        payloads = self.payloads(topic)
+        if not payloads:
+            return []
+        name = self.topics[topic]
+        try:
+            return _LIST_DECODERS[name].decode(b"[" + b",".join(payloads) + b"]")
+        except (msgspec.ValidationError, msgspec.DecodeError):
+            # Decode one by one to name the offending message.
+            return [self.decode(m) for m in self.raw if m.topic == topic]
+
+    def scenario_text(self) -> str:
+        return self.attachments["scenario.toml"].decode("utf-8")
+
+    def map_text(self) -> str:
+        return self.attachments["map.txt"].decode("utf-8")
+
+
+@dataclass(frozen=True)
+class Salvage:
+    """What a linear scan recovered from an unfinished recording.
+
+    Attributes:
+        info: the ``episode`` record.
+        attachments: the attachments found.
+        messages: the messages of the complete steps (log time < ``steps`` seconds).
+        steps: number of complete steps recovered: steps whose outcome is known because the
+            ``/step`` message of the following step was written.
+        detail: why the scan stopped.
+    """
+
+    path: Path
+    info: EpisodeInfo
+    attachments: dict[str, bytes]
+    topics: dict[str, str]
+    messages: list[RawMessage]
+    steps: int
+    detail: str
+
+
+# -- scanning --------------------------------------------------------------------------------------
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise EpisodeError(path, f"cannot read the file: {exc.strerror}") from None
+
+
+def _episode_info(path: Path, record: Any) -> EpisodeInfo:
+    if not isinstance(record, Metadata) or record.name != "episode":
+        if isinstance(record, Metadata):
+            found = f"metadata {record.name!r}"
+        elif isinstance(record, tuple):
+            found = "a message"
+        else:
+            found = type(record).__name__
+        raise EpisodeError(path, f"the first record must be metadata 'episode', found {found}")
+    fmt = record.metadata.get("format")
+    if fmt != EPISODE_FORMAT:
+        raise UnsupportedFormatError(
+            path, f"episode format {fmt!r} is not supported; this reader reads {EPISODE_FORMAT!r}"
+        )
+    try:
+        return decode_metadata(EpisodeInfo, record.metadata, record_name="episode")
+    except ValueError as exc:
+        raise EpisodeError(path, str(exc)) from None
+
+
+def _check_schema(path: Path, schema: Schema) -> None:
+    if schema.name not in SCHEMAS:
+        family = schema.name.rsplit("/", 1)[0]
+        known = [n for n in SCHEMAS if n.rsplit("/", 1)[0] == family]
+        if known:
+            raise UnsupportedFormatError(
+                path, f"schema {schema.name!r} is not supported; this reader reads {known[0]!r}"
+            )
+        raise EpisodeError(path, f"unknown schema {schema.name!r}")
+    if schema.encoding != "jsonschema":
+        raise EpisodeError(path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'")
+    try:
+        title = msgspec.json.decode(schema.data).get("title")
+    except (msgspec.DecodeError, AttributeError):
+        raise EpisodeError(path, f"embedded schema {schema.name!r} is not a JSON Schema object") from None
+    if title != schema.name:
+        raise EpisodeError(path, f"embedded schema {schema.name!r} has title {title!r}")
+
+
+def _collect(
+    path: Path, scan: ScanResult, *, partial: bool
+) -> tuple[
+    EpisodeInfo,
+    dict[str, bytes],
+    dict[str, str],
+    list[tuple[int, int, bytes]],
+    dict[int, str],
+    EpisodeSummary | None,
+]:
+    if scan.header is None or not (scan.records or scan.messages):
+        raise EpisodeError(path, "the file holds no records after the header")
+    if not scan.records or scan.records[0][0] != 0:
+        raise EpisodeError(path, "the first record must be metadata 'episode', found a message")
+    info = _episode_info(path, scan.records[0][1])
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, str] = {}
+    channel_start: dict[int, int] = {}
+    topics: dict[str, str] = {}
+    attachments: dict[str, bytes] = {}
+    messages = scan.messages
+    summary_record: Metadata | None = None
+    for before, record in scan.records[1:]:
+        if summary_record is not None:
+            raise EpisodeError(
+                path, f"metadata 'summary' must be the last record, found {type(record).__name__} after it"
+            )
+        if isinstance(record, Schema):
+            _check_schema(path, record)
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            schema = schemas.get(record.schema_id)
+            if schema is None:
+                raise EpisodeError(path, f"channel {record.topic} refers to unknown schema {record.schema_id}")
+            expected = TOPICS.get(record.topic, (None,))[0]
+            if expected != schema.name:
+                raise EpisodeError(path, f"topic {record.topic} carries schema {schema.name!r}, expected {expected!r}")
+            if record.message_encoding != "json":
+                raise EpisodeError(
+                    path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'"
+                )
+            channels[record.id] = record.topic
+            channel_start[record.id] = before
+            topics[record.topic] = schema.name
+        elif isinstance(record, Attachment):
+            attachments[record.name] = record.data
+        elif isinstance(record, Metadata):
+            if record.name != "summary":
+                raise EpisodeError(path, f"unexpected metadata record {record.name!r}")
+            if before != len(messages):
+                raise EpisodeError(path, "metadata 'summary' must be the last record, found messages after it")
+            summary_record = record
+    # Every message must be on a channel declared before it.
+    used = {m[0] for m in messages}
+    undeclared = used - channels.keys()
+    for channel_id, before in channel_start.items():
+        if before and any(m[0] == channel_id for m in messages[:before]):
+            undeclared.add(channel_id)
+    if undeclared:
+        channel_id = min(undeclared)
+        first = next(m for m in messages if m[0] == channel_id)
+        raise EpisodeError(path, f"message on undeclared channel {channel_id}", log_time=first[1])
+    summary = None
+    if summary_record is not None:
+        fmt = summary_record.metadata.get("format")
+        if fmt != SUMMARY_FORMAT:
+            raise UnsupportedFormatError(
+                path, f"summary format {fmt!r} is not supported; this reader reads {SUMMARY_FORMAT!r}"
+            )
+        try:
+            summary = decode_metadata(EpisodeSummary, summary_record.metadata, record_name="summary")
+        except ValueError as exc:
+            raise EpisodeError(path, str(exc)) from None
+    if not partial and info.content != "summary-only":  # a legacy results file records no configuration
+        for name in ("scenario.toml", "map.txt") if info.world != "traffic" else ("scenario.toml",):
+            if name not in attachments:
+                raise EpisodeError(path, f"attachment {name!r} is missing")
+    return info, attachments, topics, messages, channels, summary
+
+
+def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
+    """Read an episode file strictly.
+
+    Args:
+        path: the ``.mcap`` file.
+        allow_incomplete: return an episode without ``summary`` instead of raising.
+
+    Raises:
+        UnsupportedFormatError: unknown episode, summary or schema version.
+        IncompleteEpisodeError: no ``summary`` record (unless ``allow_incomplete``).
+        EpisodeError: any other structural defect (bad CRC, truncation, record order).
+    """
+    path = Path(path)
+    data = _read_bytes(path)
+    result = scan(data)
+    if result.error is not None:
+        # A readable prefix may still tell us the format version: refuse that first.
+        if result.records and result.records[0][0] == 0:
+            _episode_info(path, result.records[0][1])
+        hint = ""
+        if not result.data_end and path.name.endswith(".partial"):
+            hint = "; `groundhog datasets validate --salvage` recovers its complete steps"
+        raise EpisodeError(path, result.error + hint)
+    info, attachments, topics, messages, channels, summary = _collect(path, result, partial=False)
+    if summary is None and not allow_incomplete:
+        raise IncompleteEpisodeError(
+            path, "the episode is incomplete: it has no 'summary' record (the trial did not finish)"
+        )
+    library = result.header.library if result.header is not None else ""
+    return Episode(path, library, info, summary, attachments, topics, messages, channels)
+
+
+def check_episode(path: Path) -> Episode:
+    """Validate an episode completely (the check behind ``groundhog datasets validate``).
+
+    Raises:
+        EpisodeError: the first defect found, naming the topic, time and field where one applies.
+    """
+    path = Path(path)
+    episode = read_episode(path)
+    info = episode.info
+    if info.content not in CONTENTS:
+        raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
+    expected_step = 0
+    step_topic = STEP_TOPICS.get(info.world, "/step")
+    ids: list[int] | None = None
+    for m in episode.raw:
+        msg = episode.decode(m)
+        if m.log_time % NS_PER_STEP:
+            raise EpisodeError(path, "log time is not a whole step", topic=m.topic, log_time=m.log_time)
+        if m.topic == step_topic and step_topic != "/step":
+            if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
+                raise EpisodeError(
+                    path,
+                    f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
+            expected_step += 1
+        elif m.topic == "/step":
+            if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
+                raise EpisodeError(
+                    path,
+                    f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
+            step_ids = [a.id for a in msg.agents]
+            if ids is None:
+                ids = step_ids
+                real = sum(1 for a in msg.agents if not a.virtual)
+                if real != info.agents:
+                    raise EpisodeError(
+                        path,
+                        f"episode declares {info.agents} agents, step 0 holds {real} real agents",
+                        topic=m.topic,
+                        log_time=m.log_time,
+                    )
+            elif step_ids != ids:
+                raise EpisodeError(
+                    path,
+                    f"agents changed: expected ids {ids}, found {step_ids}",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
+            if info.content == "full" and any(a.action < 0 for a in msg.agents if not a.virtual):
+                raise EpisodeError(
+                    path,
+                    "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
+                    topic=m.topic,
+                    log_time=m.log_time,
+                )
+            expected_step += 1
+    assert episode.summary is not None
+    if info.content == "summary-only":
+        if expected_step:
+            raise EpisodeError(path, f"a 'summary-only' episode holds {expected_step} /step messages")
+        if episode.summary.steps_run != info.steps:
+            raise EpisodeError(path, f"episode declares {info.steps} steps; summary says {episode.summary.steps_run}")
+        if len(episode.summary.agents) != info.agents:
+            raise EpisodeError(
+                path, f"episode declares {info.agents} agents; summary holds {len(episode.summary.agents)}"
+            )
+        return episode
+    if expected_step != info.steps or episode.summary.steps_run != info.steps:
+        raise EpisodeError(
+            path,
+            f"episode declares {info.steps} steps; /step holds {expected_step}, "
+            f"summary says {episode.summary.steps_run}",
+        )
+    if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
+        raise EpisodeError(path, "summary agents do not match the agents of /step")
+    return episode
+
+
+def salvage_episode(path: Path) -> Salvage:
+    """Recover the complete steps of an unfinished (``.partial``) recording by a linear scan.
+
+    Raises:
+        EpisodeError: when not even the ``episode`` record can be read.
+    """
+    path = Path(path)
+    data = _read_bytes(path)
+    result = scan(data)
+    detail = result.error or "the file is complete"
+    info, attachments, topics, tuples, channels, _summary = _collect(path, result, partial=True)
+    messages = [RawMessage(channels[c], t, d) for c, t, d in tuples]
+    step_times = [m.log_time for m in messages if m.topic == "/step"]
+    # Steps 0..n-1 have /step messages; step k's outcome is known once step k+1 was recorded.
+    n = 0
+    for t in step_times:
+        if t != n * NS_PER_STEP:
+            break
+        n += 1
+    complete = max(n - 1, 0) if _summary is None else n
+    limit = complete * NS_PER_STEP
+    kept = [m for m in messages if m.log_time < limit or (m.topic == "/step" and m.log_time == limit)]
+    return Salvage(path, info, attachments, topics, kept, complete, detail)

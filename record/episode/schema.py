@@ -1,0 +1,436 @@
+"""Every message type of the episode format, declared once (format ``groundhog.episode/1``).
+
+Each type is a frozen, keyword-only ``msgspec.Struct`` that forbids unknown fields. The JSON Schema
+embedded in every episode is generated from these declarations (:func:`json_schema`), so the
+code and the files cannot drift. Schema names are versioned: ``groundhog.<world>.<Type>/<n>``.
+
+Evolution rules (msgspec's): a new field gets a default; a field's type never changes; a change
+that breaks either rule bumps the schema version, and readers refuse versions they do not know.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+
+from .foxglove import FoxgloveGrid, FoxgloveSceneUpdate
+
+__all__ = [
+    "EPISODE_FORMAT",
+    "RealPose",
+    "SCHEMAS",
+    "SUMMARY_FORMAT",
+    "TOPICS",
+    "ATERecord",
+    "AgentStep",
+    "ApproachMPM",
+    "ApproachSampled",
+    "AgentSummary",
+    "ArbitrationMsg",
+    "BatteryDiedEvent",
+    "DeliveryEvent",
+    "CONTENTS",
+    "EpisodeInfo",
+    "EpisodeSummary",
+    "Event",
+    "FoodPushedEvent",
+    "GoalSampled",
+    "GrabEvent",
+    "HeadingChangedEvent",
+    "Interaction",
+    "NS_PER_STEP",
+    "Step",
+    "TrafficStep",
+    "json_schema",
+    "schema_name",
+]
+
+EPISODE_FORMAT = "groundhog.episode/1"
+SUMMARY_FORMAT = "groundhog.summary/1"
+#: Every message of step s is logged at s seconds of simulated time (log time s × 10⁹ ns).
+NS_PER_STEP = 1_000_000_000
+
+
+class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):
+    """Base of every logged message (acyclic by construction, so not tracked by the cyclic GC)."""
+
+
+class SharedMemory(_Message):
+    """An AT&E robot's memory as other robots can read it (−1 = unset)."""
+
+    last_success_x: int
+    last_success_y: int
+    last_failure_x: int
+    last_failure_y: int
+    last_approach_dir: int
+
+
+class AgentStep(_Message):
+    """One agent in one world step: its state *before* the step, the action it chose, its reward.
+
+    Attributes:
+        id: stable agent id (robot id of the map).
+        x, y: cell at the start of the step.
+        has_food: carrying food at the start of the step.
+        battery: battery level at the start of the step (0 = dead).
+        heading: hidden true heading 1..8 (for analysis only; policies never see it).
+        task: FSM task the action was emitted from, or null for non-FSM policies.
+        action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP); −1 when not recorded
+            (an imported legacy recording, ``content = "states-only"``).
+        reward: reward r(s, a, s') of this step.
+        virtual: true for a replayed (Groundhog Day) agent, false for a real one.
+        personality: the agent's personality (swarm worlds; null in the full-map world).
+        memory: the AT&E memory the agent shares after the step (swarm worlds).
+    """
+
+    id: int
+    x: int
+    y: int
+    has_food: bool
+    battery: int
+    heading: int
+    task: str | None
+    action: int
+    reward: int
+    virtual: bool = False
+    personality: int | None = None
+    memory: SharedMemory | None = None
+
+
+class Step(_Message):
+    """Topic ``/step``: one message per world step, holding every agent (log time = step s)."""
+
+    step: int
+    agents: list[AgentStep]
+
+
+class GrabEvent(_Message, tag="grab", tag_field="kind"):
+    """A GRAB action: success or failure, the cell and the heading of the food there (null: none)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+    success: bool
+    food_heading: int | None
+
+
+class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
+    """Food dropped at home (delivered), with where the food was picked up and its heading."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+    food_x: int | None = None
+    food_y: int | None = None
+    food_heading: int | None = None
+
+
+class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
+    """The battery reached 0 in this step (charged -1000 once)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind"):
+    """A robot moving onto food pushed it one cell further."""
+
+    step: int
+    agent: int
+    from_x: int
+    from_y: int
+    to_x: int
+    to_y: int
+
+
+class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind"):
+    """The hidden heading of an agent changed (time-varying ambiguity)."""
+
+    step: int
+    agent: int
+    old: int
+    new: int
+
+
+#: Topic ``/events``: any of the event kinds, told apart by ``kind``.
+Event = GrabEvent | DeliveryEvent | BatteryDiedEvent | FoodPushedEvent | HeadingChangedEvent
+
+
+class Interaction(_Message):
+    """Topic ``/interactions``: a listener took a snapshot of a neighbour's memory."""
+
+    step: int
+    listener: int
+    speaker: int
+    speaker_virtual: bool
+    heard: SharedMemory
+
+
+class GoalSampled(_Message, tag="goal_sampled", tag_field="kind"):
+    """θ_G: a search goal was drawn."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind"):
+    """θ_A: an approach direction was drawn with these weights over directions 1..8."""
+
+    step: int
+    agent: int
+    direction: int
+    weights: list[float]
+
+
+class SearchMPM(_Message, tag="search_mpm", tag_field="kind"):
+    """The search MPM fired after ``empty_goals`` search goals without food."""
+
+    step: int
+    agent: int
+    empty_goals: int
+
+
+class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind"):
+    """θ_A was forgotten after a failed grab at (x, y)."""
+
+    step: int
+    agent: int
+    x: int
+    y: int
+
+
+#: Topic ``/ate``: what the AT&E search sampled and when its MPMs fired.
+ATERecord = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM
+
+
+class ArbitrationMsg(_Message):
+    """Topic ``/arbitration``: how a multi-model decision-maker chose its action.
+
+    Attributes:
+        step, agent: when and who.
+        method: ``mv``, ``wmv``, ``hp`` or ``whp``.
+        models: the model names, in vote order.
+        votes: the action each model proposed.
+        weights: belief of the uncertainty model after this step's update.
+        scores: the tally of every action (0..10 foraging; 0..1 traffic).
+        chosen: the action played.
+        beliefs: a summary of each model's own state belief, in model order (traffic: the
+            expected queues ``[E m, E n]`` before this step's decision); null where not kept.
+    """
+
+    step: int
+    agent: int
+    method: str
+    models: list[str]
+    votes: list[int]
+    weights: list[float]
+    scores: list[float]
+    chosen: int
+    beliefs: list[list[float]] | None = None
+
+
+class TrafficStep(_Message):
+    """Topic ``/traffic/step``: one decision of the traffic-signal controller (Appendix A).
+
+    Attributes:
+        step: t.
+        light: the light before the decision (0 = north–south open, 1 = east–west open).
+        m, n: cars waiting north–south and east–west before the decision.
+        action: the light set (0 or 1).
+        observation: the two sensor readings of the queues after the step, ``[north–south,
+            east–west]``, each 0 none, 1 low, 2 high.
+        reward: −(m + n).
+    """
+
+    step: int
+    light: int
+    m: int
+    n: int
+    action: int
+    observation: list[int]
+    reward: int
+
+
+class RealPose(_Message):
+    """Topic ``/real/pose``: the raw continuous poses a real trial was discretised from (metres).
+
+    Attributes:
+        step: the step (poses observed before its decision).
+        robot_x, robot_y: the robot's pose.
+        food: every visible puck's ``[x, y]``.
+    """
+
+    step: int
+    robot_x: float
+    robot_y: float
+    food: list[list[float]]
+
+
+#: Topic → (schema name, message type) of every topic of format version 1.
+TOPICS: dict[str, tuple[str, Any]] = {
+    "/step": ("groundhog.foraging.Step/1", Step),
+    "/events": ("groundhog.foraging.Event/1", Event),
+    "/arbitration": ("groundhog.foraging.Arbitration/1", ArbitrationMsg),
+    "/interactions": ("groundhog.foraging.Interaction/1", Interaction),
+    "/ate": ("groundhog.foraging.ATE/1", ATERecord),
+    "/real/pose": ("groundhog.foraging.RealPose/1", RealPose),
+    "/traffic/step": ("groundhog.traffic.Step/1", TrafficStep),
+    # Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).
+    "/foxglove/grid": ("foxglove.Grid", FoxgloveGrid),
+    "/foxglove/scene": ("foxglove.SceneUpdate", FoxgloveSceneUpdate),
+}
+
+#: Schema name → message type.
+SCHEMAS: dict[str, Any] = {name: typ for name, typ in TOPICS.values()}
+
+
+def _foxglove_schema(name: str) -> bytes:
+    from ..config.resources import data_dir
+
+    return (data_dir() / "foxglove" / f"{name}.json").read_bytes()
+
+
+#: Schemas embedded as they are rather than generated from the declared type.
+FOREIGN_SCHEMAS = ("foxglove.Grid", "foxglove.SceneUpdate")
+
+def schema_name(topic: str) -> str:
+    """The versioned schema name of ``topic``."""
+    return TOPICS[topic][0]
+
+
+def json_schema(typ: Any, *, title: str | None = None) -> bytes:
+    """The JSON Schema embedded for a message type: generated from the declaration (draft 2020-12,
+    canonical UTF-8 JSON), or Foxglove's own schema text for the Foxglove topics."""
+    if title in FOREIGN_SCHEMAS:
+        return _foxglove_schema(title)
+    key = (typ, title)
+    cached = _SCHEMA_CACHE.get(key)
+    if cached is None:
+        cached = _SCHEMA_CACHE[key] = _build_schema(typ, title)
+    return cached
+
+
+_SCHEMA_CACHE: dict[tuple[Any, str | None], bytes] = {}
+
+
+def _build_schema(typ: Any, title: str | None) -> bytes:
+    schema = msgspec.json.schema(typ)
+    schema = {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
+    if title is not None:
+        schema["title"] = title
+    return msgspec.json.encode(schema, order="sorted")
+
+
+# -- metadata records ----------------------------------------------------------------------------
+
+
+class _Meta(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
+    """Base of the metadata records (stored as MCAP metadata: a map of strings)."""
+
+
+class EpisodeInfo(_Meta):
+    """Metadata record ``episode`` — the first record after the header.
+
+    Attributes:
+        format: ``groundhog.episode/1``.
+        episode_id: stable id ``<study>/<arm>/<trial:06d>``.
+        study, arm: where the episode belongs; ``group`` and ``column`` are the arm's row group and
+            table column in the study's comparison tables.
+        world: the world kind (e.g. ``foraging-fullmap``).
+        policy: the decision-maker (e.g. ``fsm``, ``mdp``, ``mm-mdp``).
+        true_model: the label of the hidden ambiguity setting (e.g. ``T2^t``).
+        trial: trial index within the arm.
+        seed_entropy: root entropy of ``numpy.random.SeedSequence``.
+        spawn_key: the trial's spawn key ``(arm index, trial)``; the world draws from child 0 and
+            agent *i* from child ``i + 1``.
+        steps: number of world steps the trial runs.
+        agents: number of agents.
+        code_version: version of the groundhog package that wrote the file.
+        scenario_sha256: sha256 of the ``scenario.toml`` attachment.
+        replayed: ids and sha256 of replayed prior episodes (empty unless Groundhog Day).
+        content: what the file holds — ``full`` (every step, as recorded or simulated),
+            ``states-only`` (per-step states without actions or rewards: an imported legacy
+            Groundhog Day recording; actions are −1) or ``summary-only`` (no ``/step`` at all: an
+            imported legacy results file).
+        source: where an imported episode came from (``<kind>:<file name>`` and the file's
+            sha256); empty for episodes this package simulated or recorded live.
+    """
+
+    format: str
+    episode_id: str
+    study: str
+    arm: str
+    group: str
+    column: str
+    world: str
+    policy: str
+    true_model: str
+    trial: int
+    seed_entropy: int
+    spawn_key: list[int]
+    steps: int
+    agents: int
+    code_version: str
+    scenario_sha256: str
+    replayed: list[str] = []
+    content: str = "full"
+    source: str = ""
+
+
+CONTENTS = ("full", "states-only", "summary-only")
+
+
+class AgentSummary(_Meta):
+    """Per-agent outcome of a trial (spec §2.12).
+
+    Attributes:
+        id: agent id.
+        U: accumulated reward, the sum of the rewards of every step (null when the source of an
+            imported episode did not record rewards).
+        food_delivered: food dropped at home.
+        failed_grabs: GRAB actions that did not end with food in hand (null: not recorded).
+        battery_died: the battery reached 0 at least once (even if later recharged).
+        home_visits: entries into home from outside.
+        distance: steps in which the agent's cell changed.
+        final_x, final_y, final_has_food, final_battery: state after the last step (null: not
+            recorded by the source of an imported episode).
+    """
+
+    id: int
+    U: float | None
+    food_delivered: int
+    failed_grabs: int | None
+    battery_died: bool
+    home_visits: int
+    distance: int
+    final_x: int | None
+    final_y: int | None
+    final_has_food: bool | None
+    final_battery: int | None
+
+
+class EpisodeSummary(_Meta):
+    """Metadata record ``summary`` — the last record; its absence marks an unfinished trial.
+
+    Attributes:
+        format: ``groundhog.summary/1``.
+        steps_run: world steps completed.
+        agents: one :class:`AgentSummary` per agent, in id order.
+        U_total: sum of U over agents (null when U is not recorded).
+        food_delivered_total: food delivered by all agents.
+        salvaged: true when rebuilt from the complete steps of a crashed recording.
+    """
+
+    format: str
+    steps_run: int
+    agents: list[AgentSummary]
+    U_total: float | None
+    food_delivered_total: int
+    salvaged: bool = False

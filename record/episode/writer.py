@@ -1,0 +1,199 @@
+"""Write one episode (one trial) as an MCAP file, atomically.
+
+The writer wraps ``mcap.writer.Writer``: chunked, zstd-compressed, CRCs on (chunks, data section
+and summary), with message, chunk, attachment and metadata indexes and a summary section. Record
+order in the file: header, metadata ``episode``, attachments (``scenario.toml``, ``map.txt``),
+chunks of messages, metadata ``summary`` — so the summary is the last record of the data section.
+
+The file is written as ``NAME.mcap.partial``; :meth:`EpisodeWriter.finish` flushes, fsyncs and
+renames it to ``NAME.mcap``, so a file under its final name is always complete. A crash leaves the
+``.partial`` file, whose complete chunks :func:`record.reader.salvage_episode` can recover.
+"""
+
+from __future__ import annotations
+
+import os
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import Any, BinaryIO
+
+import msgspec
+from mcap.well_known import MessageEncoding, SchemaEncoding
+
+from ..version import CODE_VERSION
+from .layout import final_path, partial_path
+from .mcap_file import McapFile
+from .metadata import encode_metadata
+from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
+
+__all__ = ["EpisodeWriter", "commit_episodes"]
+
+DEFAULT_CHUNK_SIZE = 32 * 1024
+
+
+def _allowed_types(typ: Any) -> tuple[type, ...]:
+    args = typing.get_args(typ)
+    return tuple(args) if args else (typ,)
+
+
+class EpisodeWriter:
+    """Typed, atomic writer of one episode.
+
+    Args:
+        path: final path of the episode (``.mcap``).
+        info: the ``episode`` metadata record.
+        attachments: name → (media type, bytes), written in the given order.
+        chunk_size: bytes of messages per chunk (smaller chunks lose less on a crash).
+        flush_every_step: close a chunk after every step, so a crash loses at most the
+            unfinished step (for live recording; costs compression).
+        partial: where to write until the episode is complete (default ``NAME.mcap.partial``).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        info: EpisodeInfo,
+        *,
+        attachments: Mapping[str, tuple[str, bytes]],
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        flush_every_step: bool = False,
+        partial: Path | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.partial = Path(partial) if partial is not None else partial_path(self.path)
+        self.info = info
+        self._attachments = dict(attachments)
+        self._chunk_size = chunk_size
+        self._flush_every_step = flush_every_step
+        self._stream: BinaryIO | None = None
+        self._writer: McapFile | None = None
+        self._channels: dict[str, int] = {}
+        self._types: dict[str, tuple[type, ...]] = {}
+        self._encoder = msgspec.json.Encoder()
+        self._finished = False
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def __enter__(self) -> EpisodeWriter:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if not self._finished:
+            self.abort()
+
+    def open(self) -> None:
+        """Create the ``.partial`` file and write the header, ``episode`` and attachments."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._stream = open(self.partial, "wb")  # noqa: SIM115 - closed in finish/abort
+        writer = McapFile(self._stream, library=CODE_VERSION, chunk_size=self._chunk_size)
+        writer.start(profile="")
+        writer.add_metadata("episode", encode_metadata(self.info))
+        for name, (media_type, data) in self._attachments.items():
+            writer.add_attachment(name, media_type, data)
+        self._writer = writer
+
+    def abort(self) -> None:
+        """Close the file without finishing it; the ``.partial`` file stays for salvage."""
+        if self._stream is not None and not self._stream.closed:
+            self._stream.close()
+
+    # -- messages ----------------------------------------------------------------------------
+    def _channel(self, topic: str, message: Any) -> int:
+        channel_id = self._channels.get(topic)
+        if channel_id is not None:
+            return channel_id
+        try:
+            name, typ = TOPICS[topic]
+        except KeyError:
+            raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
+        if not isinstance(message, _allowed_types(typ)):
+            raise TypeError(f"topic {topic} carries {name}, got a {type(message).__name__} message")
+        assert self._writer is not None, "open() the writer first"
+        schema_id = self._writer.register_schema(
+            name=name, encoding=SchemaEncoding.JSONSchema, data=json_schema(typ, title=name)
+        )
+        channel_id = self._writer.register_channel(
+            topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
+        )
+        self._channels[topic] = channel_id
+        self._types[topic] = _allowed_types(typ)
+        return channel_id
+
+    def write(self, topic: str, message: msgspec.Struct, step: int) -> None:
+        """Log ``message`` on ``topic`` at simulated time ``step`` seconds.
+
+        Raises:
+            ValueError: unknown topic.
+            TypeError: the message type is not the topic's type.
+        """
+        channel_id = self._channel(topic, message)
+        if not isinstance(message, self._types[topic]):
+            raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
+        t = step * NS_PER_STEP
+        assert self._writer is not None
+        self._writer.add_message(channel_id, t, self._encoder.encode(message))
+
+    def write_step(self, step: Step, t: int, more_agents_json: bytes = b"") -> None:
+        """Log a ``/step`` message whose agent list continues with pre-encoded entries.
+
+        ``more_agents_json`` is comma-separated JSON of further :class:`AgentStep` entries (the
+        replayed agents of Groundhog Day, encoded once per frame); the bytes written are exactly
+        those of encoding the Step with every agent.
+        """
+        if not more_agents_json:
+            self.write("/step", step, t)
+            return
+        channel_id = self._channel("/step", step)
+        if not isinstance(step, Step) or not step.agents:
+            raise TypeError("write_step needs a Step with at least one agent")
+        data = self._encoder.encode(step)
+        assert data.endswith(b"]}") and self._writer is not None
+        self._writer.add_message(channel_id, t * NS_PER_STEP, data[:-2] + b"," + more_agents_json + b"]}")
+
+    def end_step(self) -> None:
+        """Mark the end of a world step (closes the chunk when ``flush_every_step``)."""
+        if self._flush_every_step and self._writer is not None and self._stream is not None:
+            self._writer.flush()
+            self._stream.flush()  # Python's buffer to the OS, then the OS's to the disk
+            os.fsync(self._stream.fileno())
+
+    def finish(self, summary: EpisodeSummary, *, defer_commit: bool = False) -> Path:
+        """Write ``summary`` last and close the file.
+
+        By default the file is fsynced and renamed to its final name, which is returned. With
+        ``defer_commit`` it stays ``.partial`` and that path is returned: pass a batch of them to
+        :func:`commit_episodes`, which makes them durable with one ``sync`` and then renames them
+        (a crash before that leaves ``.partial`` files, never a half episode under a real name).
+        """
+        assert self._writer is not None and self._stream is not None, "open() the writer first"
+        self._writer.add_metadata("summary", encode_metadata(summary))  # closes the open chunk
+        self._writer.finish()
+        self._stream.flush()
+        if not defer_commit:
+            os.fsync(self._stream.fileno())
+        self._stream.close()
+        self._finished = True
+        if defer_commit:
+            return self.partial
+        os.replace(self.partial, self.path)
+        return self.path
+
+
+def commit_episodes(partials: list[Path]) -> list[Path]:
+    """Make finished ``.partial`` episodes durable (one ``os.sync``), then rename each."""
+    if not partials:
+        return []
+    os.sync()
+    done = []
+    for partial in partials:
+        final = final_path(partial)
+        os.replace(partial, final)
+        done.append(final)
+    return done

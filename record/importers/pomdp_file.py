@@ -1,0 +1,346 @@
+"""Cassandra's ``.pomdp`` text format and pomdp-solve's ``.alpha`` files, read and written.
+
+So models and policies move between Groundhog and other POMDP tools (pomdp-solve, SARSOP,
+SolvePOMDP, pomdp-py). The subset read is the one those tools write and the format's examples
+use: the preamble (``discount``, ``values: reward|cost``, ``states``/``actions``/``observations`` as
+a count or names, ``start:`` as a vector, a state or ``uniform``), and ``T``/``O``/``R`` entries in
+their element, row and matrix forms, ``identity``/``uniform`` matrices, names or 0-based indices,
+and the ``*`` wildcard; a later entry overrides an earlier one. ``start include/exclude`` is
+refused. Rewards R(s, a, s', o) are reduced to the expected R(s, a) the solvers use. Rows of T and
+O must sum to 1 within 1e-5 (as pomdp-solve and SARSOP require) unless ``allow_unnormalized``.
+
+``.alpha`` files hold, per vector, a line with its action index and a line with its |S| values.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from policies import ModelError
+from policies.pomdp import POMDP, AlphaVectorPolicy
+
+from ..errors import ConfigError
+
+__all__ = ["dumps_pomdp", "read_alpha", "read_pomdp", "write_alpha", "write_pomdp"]
+
+_TOKEN = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?![\w.-])|[A-Za-z_][\w.+-]*|\*|:|\S")
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
+_KEYWORDS = {"discount", "values", "states", "actions", "observations", "start", "T", "O", "R"}
+
+
+def _number(x: float) -> str:
+    s = np.format_float_positional(float(x), unique=True, trim="-")
+    return s + ".0" if "." not in s else s
+
+
+class _Tokens:
+    def __init__(self, path: Path, text: str) -> None:
+        self.path = path
+        self.items: list[tuple[str, int]] = []
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            line = line.split("#", 1)[0]
+            self.items.extend((tok, lineno) for tok in _TOKEN.findall(line))
+        self.i = 0
+
+    def fail(self, detail: str) -> ConfigError:
+        line = self.items[min(self.i, len(self.items) - 1)][1] if self.items else 0
+        return ConfigError(self.path, f"line {line}: {detail}")
+
+    def peek(self, k: int = 0) -> str | None:
+        j = self.i + k
+        return self.items[j][0] if j < len(self.items) else None
+
+    def next(self) -> str:
+        if self.i >= len(self.items):
+            raise self.fail("unexpected end of file")
+        tok = self.items[self.i][0]
+        self.i += 1
+        return tok
+
+    def expect(self, tok: str) -> None:
+        got = self.next()
+        if got != tok:
+            raise self.fail(f"expected {tok!r}, found {got!r}")
+
+    def at_statement(self) -> bool:
+        return self.peek() in _KEYWORDS and self.peek(1) == ":"
+
+    def numbers(self, n: int) -> np.ndarray:
+        out = []
+        for _ in range(n):
+            tok = self.next()
+            if not _NUMBER.match(tok):
+                raise self.fail(f"expected a number, found {tok!r}")
+            out.append(float(tok))
+        return np.array(out)
+
+
+def _names(tokens: _Tokens, what: str) -> list[str]:
+    first = tokens.next()
+    if _NUMBER.match(first) and "." not in first:
+        return [str(i) for i in range(int(first))]
+    names = [first]
+    while tokens.peek() is not None and not tokens.at_statement():
+        names.append(tokens.next())
+    if len(set(names)) != len(names):
+        raise tokens.fail(f"{what} names repeat")
+    return names
+
+
+def _index(tokens: _Tokens, names: list[str], what: str) -> list[int]:
+    tok = tokens.next()
+    if tok == "*":
+        return list(range(len(names)))
+    if tok.isdigit():
+        k = int(tok)
+        if k >= len(names):
+            raise tokens.fail(f"{what} index {k} is out of range (there are {len(names)})")
+        return [k]
+    if tok not in names:
+        raise tokens.fail(f"unknown {what} {tok!r}")
+    return [names.index(tok)]
+
+
+def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
+    """Read a Cassandra ``.pomdp`` file.
+
+    Raises:
+        ConfigError: naming the file and line of a syntax error, an unknown name, or a row of T or
+            O that does not sum to 1.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(path, f"cannot read: {exc.strerror}") from None
+    tokens = _Tokens(path, text)
+    discount: float | None = None
+    sign = 1.0
+    states = actions = observations = None
+    start_spec: tuple[str, object] | None = None
+    T = O = R4 = None
+    while tokens.peek() is not None:
+        if not tokens.at_statement():
+            raise tokens.fail(f"expected a statement (discount:, states:, T:, …), found {tokens.peek()!r}")
+        key = tokens.next()
+        tokens.expect(":")
+        if key == "discount":
+            discount = float(tokens.numbers(1)[0])
+        elif key == "values":
+            v = tokens.next()
+            if v not in ("reward", "cost"):
+                raise tokens.fail(f"values must be reward or cost, found {v!r}")
+            sign = 1.0 if v == "reward" else -1.0
+        elif key in ("states", "actions", "observations"):
+            names = _names(tokens, key)
+            if key == "states":
+                states = names
+            elif key == "actions":
+                actions = names
+            else:
+                observations = names
+        elif key == "start":
+            if tokens.peek() in ("include", "exclude"):
+                raise tokens.fail("start include/exclude is not supported; give the start belief as a vector")
+            if tokens.peek() == "uniform":
+                tokens.next()
+                start_spec = ("uniform", None)
+            elif states is not None and tokens.peek() in states and tokens.peek(1) in (None, *_KEYWORDS):
+                start_spec = ("state", tokens.next())
+            else:
+                if states is None:
+                    raise tokens.fail("start: comes before states:")
+                start_spec = ("vector", tokens.numbers(len(states)))
+        else:
+            if states is None or actions is None or observations is None:
+                raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
+            S, A, Z = len(states), len(actions), len(observations)
+            if T is None:
+                T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), np.zeros((A, S, S, Z))
+            if key == "T":
+                _entry_T(tokens, T, actions, states)
+            elif key == "O":
+                _entry_O(tokens, O, actions, states, observations)
+            else:
+                _entry_R(tokens, R4, actions, states, observations, sign)
+    if discount is None or states is None or actions is None or observations is None or T is None:
+        raise ConfigError(path, "the file needs discount:, states:, actions:, observations: and T/O/R entries")
+    assert O is not None and R4 is not None
+    R = np.einsum("ast,atz,astz->as", T, O, R4)  # expected reward of (s, a)
+    start = None
+    if start_spec is not None:
+        kind, value = start_spec
+        if kind == "uniform":
+            start = np.full(len(states), 1.0 / len(states))
+        elif kind == "state":
+            start = np.eye(len(states))[states.index(str(value))]
+        else:
+            start = np.asarray(value)
+    try:
+        return POMDP.from_arrays(
+            T, O, R, discount, states=states, actions=actions, observations=observations, start=start,
+            atol=1e-5, allow_unnormalized=allow_unnormalized,
+        )  # fmt: skip
+    except ModelError as exc:
+        raise ConfigError(path, str(exc)) from None
+
+
+def _entry_T(tokens: _Tokens, T: np.ndarray, actions: list[str], states: list[str]) -> None:
+    a = _index(tokens, actions, "action")
+    S = len(states)
+    if tokens.peek() != ":":
+        word = tokens.peek()
+        if word == "identity":
+            tokens.next()
+            T[a] = np.eye(S)
+        elif word == "uniform":
+            tokens.next()
+            T[a] = 1.0 / S
+        else:
+            T[a] = tokens.numbers(S * S).reshape(S, S)
+        return
+    tokens.expect(":")
+    s = _index(tokens, states, "state")
+    if tokens.peek() != ":":
+        if tokens.peek() == "uniform":
+            tokens.next()
+            row = np.full(S, 1.0 / S)
+        else:
+            row = tokens.numbers(S)
+        for ai in a:
+            T[ai, s] = row
+        return
+    tokens.expect(":")
+    s2 = _index(tokens, states, "state")
+    p = tokens.numbers(1)[0]
+    for ai in a:
+        for si in s:
+            T[ai, si, s2] = p
+
+
+def _entry_O(tokens: _Tokens, O: np.ndarray, actions: list[str], states: list[str], observations: list[str]) -> None:
+    a = _index(tokens, actions, "action")
+    S, Z = len(states), len(observations)
+    if tokens.peek() != ":":
+        if tokens.peek() == "uniform":
+            tokens.next()
+            O[a] = 1.0 / Z
+        else:
+            O[a] = tokens.numbers(S * Z).reshape(S, Z)
+        return
+    tokens.expect(":")
+    s2 = _index(tokens, states, "state")
+    if tokens.peek() != ":":
+        if tokens.peek() == "uniform":
+            tokens.next()
+            row = np.full(Z, 1.0 / Z)
+        else:
+            row = tokens.numbers(Z)
+        for ai in a:
+            O[ai, s2] = row
+        return
+    tokens.expect(":")
+    o = _index(tokens, observations, "observation")
+    p = tokens.numbers(1)[0]
+    for ai in a:
+        for si in s2:
+            O[ai, si, o] = p
+
+
+def _entry_R(tokens: _Tokens, R4: np.ndarray, actions: list[str], states: list[str], observations: list[str],
+             sign: float) -> None:  # fmt: skip
+    a = _index(tokens, actions, "action")
+    S, Z = len(states), len(observations)
+    tokens.expect(":")
+    s = _index(tokens, states, "state")
+    if tokens.peek() != ":":
+        m = tokens.numbers(S * Z).reshape(S, Z) * sign
+        for ai in a:
+            for si in s:
+                R4[ai, si] = m
+        return
+    tokens.expect(":")
+    s2 = _index(tokens, states, "state")
+    if tokens.peek() != ":":
+        row = tokens.numbers(Z) * sign
+        for ai in a:
+            for si in s:
+                R4[ai, si, s2] = row
+        return
+    tokens.expect(":")
+    o = _index(tokens, observations, "observation")
+    v = tokens.numbers(1)[0] * sign
+    for ai in a:
+        for si in s:
+            for s2i in s2:
+                R4[ai, si, s2i, o] = v
+
+
+def dumps_pomdp(model: POMDP, *, comment: str = "") -> str:
+    """The model as ``.pomdp`` text: names, matrix forms, R(s, a) as ``R: a : s : * : *`` lines."""
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines += [
+        f"discount: {_number(model.discount)}",
+        "values: reward",
+        "states: " + " ".join(model.states),
+        "actions: " + " ".join(model.actions),
+        "observations: " + " ".join(model.observations),
+    ]
+    if model.start is not None:
+        lines.append("start: " + " ".join(_number(x) for x in model.start))
+    lines.append("")
+    for a, name in enumerate(model.actions):
+        lines.append(f"T: {name}")
+        lines += [" ".join(_number(x) for x in row) for row in model.T[a]]
+        lines.append("")
+    for a, name in enumerate(model.actions):
+        lines.append(f"O: {name}")
+        lines += [" ".join(_number(x) for x in row) for row in model.O[a]]
+        lines.append("")
+    for a, name in enumerate(model.actions):
+        for s, state in enumerate(model.states):
+            lines.append(f"R: {name} : {state} : * : * {_number(model.R[a, s])}")
+    return "\n".join(lines) + "\n"
+
+
+def write_pomdp(model: POMDP, path: Path, *, comment: str = "") -> Path:
+    path = Path(path)
+    path.write_text(dumps_pomdp(model, comment=comment))
+    return path
+
+
+def write_alpha(policy: AlphaVectorPolicy, path: Path) -> Path:
+    """pomdp-solve's ``.alpha`` layout: action index line, values line, blank line."""
+    path = Path(path)
+    out = []
+    for a, v in zip(policy.actions.tolist(), policy.vectors, strict=True):
+        out += [str(a), " ".join(_number(x) for x in v), ""]
+    path.write_text("\n".join(out))
+    return path
+
+
+def read_alpha(path: Path, n_states: int) -> AlphaVectorPolicy:
+    """Read an ``.alpha`` file of vectors over ``n_states`` states.
+
+    Raises:
+        ConfigError: a malformed file (naming the vector that is cut or not numeric).
+    """
+    path = Path(path)
+    try:
+        words = path.read_text().split()
+    except OSError as exc:
+        raise ConfigError(path, f"cannot read: {exc.strerror}") from None
+    step = n_states + 1
+    if not words or len(words) % step:
+        raise ConfigError(path, f"{len(words)} numbers do not make whole vectors of 1 action + {n_states} values")
+    actions, vectors = [], []
+    for k in range(0, len(words), step):
+        try:
+            actions.append(int(words[k]))
+            vectors.append([float(x) for x in words[k + 1 : k + step]])
+        except ValueError:
+            raise ConfigError(path, f"vector {k // step}: not a number") from None
+    return AlphaVectorPolicy(np.array(vectors), np.array(actions))

@@ -1,0 +1,186 @@
+"""Build the decision-makers a scenario asks for (the bridge between configs and ``policies``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from policies.fullmap import (
+    ForagingFSM,
+    FullMapKnowledge,
+    MCTSAgent,
+    MCTSSettings,
+    MDPAgent,
+    MultiModelMDP,
+    SolvedModel,
+    grab_model,
+)
+from policies.swarm import ATEOptions, ATESearch, SwarmKnowledge
+from policies.traffic import FixedTimeController, MultiModelPOMDP, POMDPController
+
+from ..config.maps import GridMap
+from ..config.scenario import (
+    FixedTimePolicy,
+    FSMPolicy,
+    FullMapScenario,
+    MCTSPolicy,
+    MDPPolicy,
+    MultiModelMDPPolicy,
+    MultiModelPOMDPPolicy,
+    PolicySpec,
+    SinglePOMDPPolicy,
+    SwarmScenario,
+    TrafficScenario,
+)
+from ..config.study import Arm
+from ..worlds.fullmap import fullmap_knowledge
+from ..worlds.swarm import listens
+from .policy_cache import PolicyCache
+
+__all__ = ["build_policy", "policy_name", "prepare_arm", "prepare_policy", "swarm_policies", "traffic_controller"]
+
+
+def policy_name(scenario: Any) -> str:
+    """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
+    if isinstance(scenario, TrafficScenario):
+        spec = scenario.policy
+        if isinstance(spec, FixedTimePolicy):
+            return "fixed-time/actuated" if spec.actuated else f"fixed-time/{spec.k}"
+        if isinstance(spec, SinglePOMDPPolicy):
+            return f"pomdp/{spec.transition}/{spec.observation}"
+        return f"mm-pomdp/{spec.arbitration}"
+    if isinstance(scenario, SwarmScenario):
+        kinds = sorted({"ate" if listens(p) else "ate-baseline" for p in scenario.personalities})
+        return "+".join(kinds)
+    spec = scenario.policy
+    if isinstance(spec, MultiModelMDPPolicy):
+        return f"mm-mdp/{spec.arbitration}"
+    if isinstance(spec, MCTSPolicy):
+        return f"mcts/{spec.model}"
+    if isinstance(spec, MDPPolicy):
+        return f"mdp/{spec.model}"
+    return f"fsm/{spec.selection}"
+
+
+def _solve(
+    spec: MDPPolicy | MultiModelMDPPolicy,
+    knowledge: FullMapKnowledge,
+    model: str,
+    cache: PolicyCache,
+    reward_fallthrough: int,
+) -> SolvedModel:
+    mdp, sol = cache.solve(
+        knowledge,
+        grab_model(model, t2_west=spec.t2_west_grab),
+        reward_fallthrough=reward_fallthrough,
+        solver=spec.solver,
+        gamma=spec.gamma,
+        epsilon=spec.epsilon,
+        max_iterations=spec.max_iterations,
+    )
+    return SolvedModel(name=model, mdp=mdp, pi=sol.pi, Q=sol.Q)
+
+
+def prepare_policy(
+    spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache, *, reward_fallthrough: int = 0
+) -> None:
+    """Solve (and cache) whatever ``spec`` needs, so worker processes only load."""
+    if isinstance(spec, MDPPolicy):
+        _solve(spec, knowledge, spec.model, cache, reward_fallthrough)
+    elif isinstance(spec, MultiModelMDPPolicy):
+        for m in spec.models:
+            _solve(spec, knowledge, m, cache, reward_fallthrough)
+    elif isinstance(spec, MCTSPolicy):
+        _solve(spec, knowledge, spec.model, cache, reward_fallthrough)
+
+
+def prepare_arm(arm: Arm, cache: PolicyCache, *, announce: Callable[[str], None] | None = None) -> None:
+    """Solve (and cache) the policies an arm's decision-makers need, so worker processes only load
+    them; ``announce`` is told about long solves (the traffic POMDPs)."""
+    sc = arm.scenario
+    if isinstance(sc, FullMapScenario):
+        assert arm.grid is not None
+        knowledge = fullmap_knowledge(arm.grid, battery_size=sc.battery_size, robot=0)
+        prepare_policy(sc.policy, knowledge, cache, reward_fallthrough=sc.reward_fallthrough)
+    elif isinstance(sc, TrafficScenario):
+        cache.announce = announce
+        try:
+            traffic_controller(sc, cache)
+        finally:
+            cache.announce = None
+
+
+def build_policy(
+    spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache, *, reward_fallthrough: int = 0
+) -> Any:
+    """A fresh decision-maker for one robot (call ``reset(rng=...)`` before use)."""
+    if isinstance(spec, FSMPolicy):
+        return ForagingFSM(knowledge, selection=spec.selection)
+    if isinstance(spec, MDPPolicy):
+        model = _solve(spec, knowledge, spec.model, cache, reward_fallthrough)
+        return MDPAgent(model.mdp, model.pi)
+    if isinstance(spec, MultiModelMDPPolicy):
+        models = [_solve(spec, knowledge, m, cache, reward_fallthrough) for m in spec.models]
+        return MultiModelMDP(models, arbitration=spec.arbitration)
+    if isinstance(spec, MCTSPolicy):
+        mdp, sol = cache.solve(
+            knowledge, grab_model(spec.model, t2_west=spec.t2_west_grab), reward_fallthrough=reward_fallthrough,
+            solver=spec.solver, gamma=spec.gamma, epsilon=spec.epsilon, max_iterations=spec.max_iterations,
+        )  # fmt: skip
+        settings = MCTSSettings(iterations=spec.iterations, exploration=spec.exploration, depth=spec.depth,
+                                gamma=spec.gamma, final=spec.final, rollout=spec.rollout, leaf=spec.leaf)  # fmt: skip
+        return MCTSAgent(mdp, settings, values=sol.V)
+    raise TypeError(f"unknown policy spec {type(spec).__name__}")
+
+
+def _traffic_decider(sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy, pair: str,
+                     cache: PolicyCache) -> tuple[str, Any, Any]:  # fmt: skip
+    t, _, o = pair.partition("/")
+    model, policy = cache.traffic_policy(
+        t, o, c_max=sc.c_max, discount=sc.discount, boundary=sc.boundary, t4=sc.t4, with_light=spec.with_light,
+        solve_observations=spec.solve_observations, beliefs=spec.beliefs, solver_seed=spec.solver_seed,
+        tolerance=spec.tolerance,
+    )  # fmt: skip
+    return pair, model, policy
+
+
+def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> Any:
+    """The signal controller of a traffic scenario (solving or loading its POMDP policies)."""
+    spec = sc.policy
+    if isinstance(spec, FixedTimePolicy):
+        return FixedTimeController(spec.k, actuated=spec.actuated)
+    pairs = [f"{spec.transition}/{spec.observation}"] if isinstance(spec, SinglePOMDPPolicy) else spec.models
+    deciders = [_traffic_decider(sc, spec, pair, cache) for pair in pairs]
+    model = deciders[0][1]
+    start = model.uniform_belief() if sc.initial_belief == "uniform" else model.start_belief()
+    if isinstance(spec, SinglePOMDPPolicy):
+        return POMDPController(model, deciders[0][2], start=start)
+    return MultiModelPOMDP(deciders, arbitration=spec.arbitration, start=start)
+
+
+def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:
+    """One AT&E search FSM per robot of a swarm scenario (call ``reset(rng=...)`` before use)."""
+    out = []
+    for i, personality in enumerate(scenario.personalities):
+        knowledge = SwarmKnowledge(
+            width=grid.width,
+            height=grid.height,
+            home_cells=grid.home,
+            home_pos=grid.home_pos,
+            init_pos=grid.robots[i],
+            perception_range=scenario.perception_range,
+            battery_size=scenario.battery_size,
+            personality=personality,
+            footprint=scenario.footprint,
+        )
+        options = ATEOptions(
+            listen=listens(personality),
+            theta_g=scenario.theta_g,
+            search_mpm=scenario.search_mpm,
+            listen_rule=scenario.listen_rule,
+            after_drop=scenario.after_drop,
+            reached_latch=scenario.reached_latch,
+            avoidance=scenario.avoidance,
+        )
+        out.append(ATESearch(knowledge, options))
+    return out

@@ -1,0 +1,228 @@
+"""Execution engines: where the trials of a plan run (this process, a local pool, Ray).
+
+Every engine runs the same batch function (:func:`run_batch`): simulate a batch of trials of one
+arm as ``.partial`` files, make them durable with one ``sync`` and only then rename each to its
+final name — so a file under its final name is always complete. Engines differ only in where
+batches run. After Ctrl-C (:class:`StopRequest`) no new batch starts; running ones commit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Protocol
+
+from ..collector import paused_gc
+from ..episode.layout import StudyLayout
+from ..episode.writer import commit_episodes
+from ..errors import RecordError
+from .resources import Resources
+from .trial import TrialContext, run_trial
+
+__all__ = ["ENGINES", "Engine", "StopRequest", "Work", "make_engine", "run_batch"]
+
+ENGINES = ("local", "ray")
+
+
+class StopRequest:
+    """Ctrl-C asks the run to stop after the trials in progress; a second Ctrl-C stops at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+        self._installed = False
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+
+@dataclass(frozen=True)
+class Work:
+    """What an engine runs: the trials to record per arm, their contexts, where they go.
+
+    Attributes:
+        todo: arm name → trial indices.
+        contexts: arm name → its trial context.
+        study_root: ``OUT/<study>`` (episodes go to its ``episodes/<arm>/``).
+        cache_dir: the solved-policy cache every worker loads from.
+    """
+
+    todo: Mapping[str, list[int]]
+    contexts: Mapping[str, TrialContext]
+    study_root: Path
+    cache_dir: Path
+
+    @property
+    def total(self) -> int:
+        return sum(len(v) for v in self.todo.values())
+
+    def batches(self, workers: int, *, largest: int = 50) -> list[tuple[str, list[int]]]:
+        """The trials cut into batches, about eight per worker, at most ``largest`` trials each."""
+        size = max(1, min(largest, math.ceil(self.total / (workers * 8))))
+        return [(arm, trials[k : k + size]) for arm, trials in self.todo.items() for k in range(0, len(trials), size)]
+
+
+def run_batch(
+    ctx: TrialContext, trials: list[int], study_root: Path, resources: Resources, stop: StopRequest | None = None
+) -> int:
+    """Record ``trials`` of ``ctx.arm`` and commit them together; return how many were committed.
+
+    With ``stop``, the batch ends early (committing what it finished) once a stop is requested.
+    """
+    layout = StudyLayout(study_root)
+    partials: list[Path] = []
+    try:
+        with paused_gc():
+            for t in trials:
+                partials.append(run_trial(ctx, t, layout.episode(ctx.arm.name, t), resources, defer_commit=True))
+                if stop is not None and stop.requested:
+                    break
+    finally:
+        commit_episodes(partials)
+    return len(partials)
+
+
+class Engine(Protocol):
+    """Runs :class:`Work`, calling ``done(n)`` as batches of n trials are committed."""
+
+    def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None: ...
+
+
+class InlineEngine:
+    """Every batch in this process, one after another (sharing this process's resources)."""
+
+    def __init__(self, resources: Resources) -> None:
+        self.resources = resources
+
+    def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
+        for arm, trials in work.batches(1, largest=25):
+            done(run_batch(work.contexts[arm], trials, work.study_root, self.resources, stop))
+            if stop.requested:
+                return
+
+
+# -- the local process pool -----------------------------------------------------------------------
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(contexts: Mapping[str, TrialContext], study_root: str, cache_dir: str) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides how to stop
+    _WORKER["contexts"] = contexts
+    _WORKER["root"] = Path(study_root)
+    _WORKER["resources"] = Resources.at(cache_dir)
+
+
+def _pool_batch(arm: str, trials: list[int]) -> int:
+    return run_batch(_WORKER["contexts"][arm], trials, _WORKER["root"], _WORKER["resources"])
+
+
+class PoolEngine:
+    """Batches in ``workers`` local processes (forked on Linux)."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
+        queue = list(reversed(work.batches(self.workers)))
+        pending: set[Future[int]] = set()
+        with ProcessPoolExecutor(
+            max_workers=self.workers,
+            mp_context=get_context("fork" if sys.platform.startswith("linux") else "spawn"),
+            initializer=_init_worker,
+            initargs=(dict(work.contexts), str(work.study_root), str(work.cache_dir)),
+        ) as executor:
+            # After Ctrl-C nothing new starts; the batches already running finish and commit.
+            while pending or (queue and not stop.requested):
+                while queue and not stop.requested and len(pending) < self.workers * 2:
+                    arm, trials = queue.pop()
+                    pending.add(executor.submit(_pool_batch, arm, trials))
+                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    done(fut.result())
+
+
+# -- Ray -------------------------------------------------------------------------------------------
+
+_RAY_RESOURCES: dict[str, Resources] = {}
+
+
+def _ray_batch(ctx: TrialContext, trials: list[int], study_root: str, cache_dir: str) -> int:
+    """One batch in a Ray worker: the same batch function, resources kept per worker process."""
+    resources = _RAY_RESOURCES.get(cache_dir)
+    if resources is None:
+        resources = _RAY_RESOURCES[cache_dir] = Resources.at(cache_dir)
+    return run_batch(ctx, trials, Path(study_root), resources)
+
+
+class RayEngine:
+    """Batches as Ray tasks (``RAY_ADDRESS`` joins a cluster; otherwise a local Ray instance).
+
+    Workers write episodes straight to the study's folder, so a cluster needs it on a shared
+    file system.
+    """
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RecordError("--engine ray needs Ray: pip install 'groundhog[ray]'") from None
+        started = not ray.is_initialized()
+        if started:
+            address = os.environ.get("RAY_ADDRESS")
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray.init(num_cpus=self.workers, **kwargs)
+        try:
+            remote = ray.remote(_ray_batch)
+            queue = list(reversed(work.batches(self.workers)))
+            pending: list[Any] = []
+            while pending or (queue and not stop.requested):
+                while queue and not stop.requested and len(pending) < self.workers * 2:
+                    arm, trials = queue.pop()
+                    pending.append(
+                        remote.remote(work.contexts[arm], trials, str(work.study_root), str(work.cache_dir))
+                    )
+                finished, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+                for ref in finished:
+                    done(ray.get(ref))
+        finally:
+            if started:
+                ray.shutdown()
+
+
+def make_engine(name: str, workers: int, total: int, resources: Resources) -> Engine:
+    """The engine ``name`` (``local`` or ``ray``); a small or one-worker local run stays in this
+    process, with its ``resources``."""
+    if name == "ray":
+        return RayEngine(workers)
+    if name != "local":
+        raise RecordError(f"unknown engine {name!r}; engines: {', '.join(ENGINES)}")
+    if workers == 1 or total <= 8:
+        return InlineEngine(resources)
+    return PoolEngine(workers)

@@ -1,0 +1,107 @@
+"""Planning a ``record`` run: what exists under the output, and which trials remain to be recorded.
+
+A trial is a pure function of (arm, trial index), so a run is idempotent: a valid episode of the
+same study, seed and scenario is kept; a broken, salvaged, short or unfinished one is recorded
+again; a valid episode of another seed or scenario is *foreign* and refused unless ``force``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from ..config.study import Arm
+from ..episode.layout import PARTIAL_SUFFIX, StudyLayout, episode_id
+from ..episode.reader import read_episode
+from ..errors import EpisodeError, RecordError
+from .trial import TrialContext
+
+__all__ = ["Plan", "existing_status", "plan_trials"]
+
+Status = Literal["valid", "broken", "foreign"]
+
+
+def existing_status(path: Path, ctx: TrialContext, trial: int) -> Status:
+    """``valid``, ``broken`` or ``foreign`` (a valid episode of another scenario or seed)."""
+    try:
+        ep = read_episode(path)
+    except EpisodeError:
+        return "broken"
+    info = ep.info
+    if ep.summary is None or ep.summary.salvaged or ep.summary.steps_run != ctx.arm.scenario.steps:
+        return "broken"  # a salvaged or short episode is recorded again in full
+    if (
+        info.episode_id != episode_id(ctx.study, ctx.arm.name, trial)
+        or info.seed_entropy != ctx.root_seed
+        or info.scenario_sha256 != ctx.arm.scenario_sha256
+    ):
+        return "foreign"
+    return "valid"
+
+
+@dataclass
+class Plan:
+    """The trials to record per arm, and what was found.
+
+    Attributes:
+        todo: arm name → trial indices to record, ascending.
+        planned: trials selected (arms × trials, after sharding).
+        skipped: valid episodes already present.
+        redone: broken or unfinished files that will be recorded again.
+    """
+
+    todo: dict[str, list[int]] = field(default_factory=dict)
+    planned: int = 0
+    skipped: int = 0
+    redone: int = 0
+
+    @property
+    def total(self) -> int:
+        return sum(len(v) for v in self.todo.values())
+
+
+def plan_trials(
+    layout: StudyLayout,
+    arms: Sequence[Arm],
+    contexts: Mapping[str, TrialContext],
+    n_trials: int,
+    *,
+    shard: tuple[int, int] | None = None,
+    force: bool = False,
+) -> Plan:
+    """List what exists for ``arms`` and what remains (removing unfinished ``.partial`` files).
+
+    Raises:
+        RecordError: episodes of another seed or scenario exist and ``force`` is off.
+    """
+    plan = Plan()
+    foreign: list[Path] = []
+    for arm in arms:
+        ctx = contexts[arm.name]
+        arm_dir = layout.arm_dir(arm.name)
+        if arm_dir.is_dir():
+            for stale in arm_dir.glob(f"*{PARTIAL_SUFFIX}"):
+                stale.unlink()
+        for t in range(n_trials):
+            if shard is not None and t % shard[1] != shard[0]:
+                continue
+            plan.planned += 1
+            path = layout.episode(arm.name, t)
+            if path.exists():
+                status = existing_status(path, ctx, t)
+                if status == "valid":
+                    plan.skipped += 1
+                    continue
+                if status == "foreign" and not force:
+                    foreign.append(path)
+                    continue
+                plan.redone += 1
+            plan.todo.setdefault(arm.name, []).append(t)
+    if foreign:
+        raise RecordError(
+            f"{len(foreign)} existing episode(s) were recorded with another seed or scenario "
+            f"(first: {foreign[0]}); use another --out, or --force to overwrite them"
+        )
+    return plan

@@ -1,0 +1,188 @@
+"""The Monte Carlo runner: record every trial of a study as an episode file, resumably.
+
+:func:`record_study` plans (:mod:`.plan`: what exists, what remains), records the Groundhog Day
+training stages the arms replay (:mod:`.training`), solves the policies the arms need once, here,
+so workers only load them (:func:`.decision_makers.prepare_arm`), and hands the trials to an
+execution engine (:mod:`.engines`: this process, a local pool, Ray). A trial is a pure function of
+(arm, trial index), so the run is idempotent and an interrupted run is resumed by running it again.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..config.scenario import SwarmScenario
+from ..config.study import Arm, Study
+from ..episode.layout import StudyLayout
+from ..errors import RecordError
+from .decision_makers import prepare_arm
+from .engines import StopRequest, Work, make_engine
+from .plan import plan_trials
+from .policy_cache import PolicyCache
+from .resources import Resources
+from .training import record_training
+from .trial import TrialContext
+from .virtual_agents import VirtualAgentsLoader
+
+__all__ = ["RecordReport", "parse_shard", "record_study", "select_arms"]
+
+
+@dataclass
+class RecordReport:
+    """What a ``record`` run did.
+
+    Attributes:
+        study: study name; ``out`` the study's output directory.
+        planned: trials selected (arms × trials, after sharding).
+        recorded: trials simulated and written in this run.
+        skipped: valid episodes that were already present.
+        redone: broken or unfinished files that were recorded again.
+        training: Groundhog Day training episodes recorded in this run.
+        seconds: wall time of the run.
+        interrupted: the run was stopped by Ctrl-C (re-run to resume).
+    """
+
+    study: str
+    out: Path
+    planned: int = 0
+    recorded: int = 0
+    skipped: int = 0
+    redone: int = 0
+    training: int = 0
+    seconds: float = 0.0
+    interrupted: bool = False
+    arms: list[str] = field(default_factory=list)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """Parse ``i/N`` (0 ≤ i < N)."""
+    try:
+        i_text, n_text = text.split("/")
+        i, n = int(i_text), int(n_text)
+    except ValueError:
+        raise RecordError(f"--shard expects i/N such as 0/4, got {text!r}") from None
+    if n <= 0 or not 0 <= i < n:
+        raise RecordError(f"--shard expects 0 <= i < N, got {text!r}")
+    return i, n
+
+
+def select_arms(study: Study, names: Sequence[str] | None) -> list[Arm]:
+    """The arms named (an arm name, or a group or column name selecting all of its arms)."""
+    if not names:
+        return list(study.arms)
+    chosen: list[Arm] = []
+    for name in names:
+        matches = [a for a in study.arms if name in (a.name, a.group, a.column)]
+        if not matches:
+            known = ", ".join(a.name for a in study.arms)
+            raise RecordError(f"study {study.name} has no arm, group or column {name!r}; arms: {known}")
+        chosen.extend(a for a in matches if a not in chosen)
+    return sorted(chosen, key=lambda a: a.index)
+
+
+def record_study(
+    study: Study,
+    *,
+    out: Path,
+    trials: int | None = None,
+    arms: Sequence[str] | None = None,
+    seed: int | None = None,
+    workers: int | None = None,
+    shard: tuple[int, int] | None = None,
+    progress: bool = True,
+    cache_dir: Path | None = None,
+    force: bool = False,
+    foxglove: bool = False,
+    virtual_agents: VirtualAgentsLoader | None = None,
+    engine: str = "local",
+) -> RecordReport:
+    """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
+
+    Args:
+        study: the decoded study.
+        out: output root.
+        trials: trials per arm (default: the study's ``trials``).
+        arms: arm, group or column names to run (default: all arms).
+        seed: root seed (default: the study's ``seed``).
+        workers: processes (default: one per core); 1 runs in this process.
+        shard: ``(i, N)`` — run only the trials with ``trial % N == i``.
+        progress: show a progress bar on stderr.
+        cache_dir: solved-policy cache (default ``$GROUNDHOG_CACHE`` or ``~/.cache/groundhog``).
+        force: overwrite valid episodes recorded with another seed or scenario.
+        foxglove: also write the ``/foxglove/grid`` and ``/foxglove/scene`` topics (episodes already
+            present are kept as they are).
+        virtual_agents: opens prior episodes as virtual agents, needed by Groundhog Day arms
+            (``replay.record_study`` passes it; ``record`` cannot import ``replay``).
+        engine: ``local`` (this process or a local pool) or ``ray``.
+
+    Raises:
+        RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
+    """
+    started = time.perf_counter()
+    n_trials = study.trials if trials is None else trials
+    if n_trials <= 0:
+        raise RecordError(f"--trials must be positive, got {n_trials}")
+    root_seed = study.seed if seed is None else seed
+    if root_seed < 0:
+        raise RecordError(f"--seed must be non-negative, got {root_seed}")
+    selected = select_arms(study, arms)
+    layout = StudyLayout.of(out, study.name)
+    report = RecordReport(study=study.name, out=layout.root, arms=[a.name for a in selected])
+    resources = Resources(PolicyCache(cache_dir))
+    contexts = {a.name: TrialContext(study.name, a, root_seed, foxglove) for a in selected}
+    # Groundhog Day arms: record (or find) their training episodes first, then replay them.
+    for arm in selected:
+        if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
+            if virtual_agents is None:
+                raise RecordError(
+                    f"arm {arm.name} replays prior episodes (Groundhog Day); record it with `groundhog record` "
+                    "or replay.record_study, which provide the virtual-agent loader"
+                )
+            paths, recorded = record_training(study.name, arm, layout, root_seed, resources, virtual_agents,
+                                              force=force)  # fmt: skip
+            report.training += recorded
+            contexts[arm.name] = TrialContext(study.name, arm, root_seed, foxglove, tuple(paths), virtual_agents)
+
+    plan = plan_trials(layout, selected, contexts, n_trials, shard=shard, force=force)
+    report.planned, report.skipped, report.redone = plan.planned, plan.skipped, plan.redone
+
+    announce = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+    for arm in selected:
+        if arm.name in plan.todo:
+            prepare_arm(arm, resources.policies, announce=announce)
+
+    n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
+    work = Work(plan.todo, contexts, layout.root, resources.policies.root)
+    bar = _progress(work.total, study.name, progress)
+
+    def done(n: int) -> None:
+        report.recorded += n
+        if bar is not None:
+            bar.update(n)
+
+    stop = StopRequest()
+    try:
+        with stop:
+            if work.total:
+                make_engine(engine, n_workers, work.total, resources).run(work, done, stop)
+    except KeyboardInterrupt:
+        stop.requested = True
+    finally:
+        if bar is not None:
+            bar.close()
+    report.interrupted = stop.requested
+    report.seconds = time.perf_counter() - started
+    return report
+
+
+def _progress(total: int, name: str, enabled: bool):  # -> tqdm | None
+    if not enabled or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=name, unit="trial", dynamic_ncols=True, smoothing=0.1)
