@@ -21,7 +21,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from record.episode import PARTIAL_SUFFIX, file_sha256, is_episode_file, read_episode
+from record.episode import PARTIAL_SUFFIX, file_sha256, is_episode_file, read_episode, split_path
 from record.episode import catalog_path as _catalog_file
 from record.errors import EpisodeError, IncompleteEpisodeError
 
@@ -200,7 +200,7 @@ def ls(
     source = "'" + str(info.path).replace("'", "''") + "'"
     query = f"SELECT {columns} FROM read_parquet({source})"
     if split is not None:
-        split_file = info.path.parent / "splits" / f"{split}.parquet"
+        split_file = split_path(root, split)
         if not split_file.exists():
             raise AnalyzeError(f"{root}: no split named {split!r} (see `groundhog datasets split --help`)")
         quoted = "'" + str(split_file).replace("'", "''") + "'"
@@ -215,4 +215,5 @@ def ls(
         names = ", ".join(f.name for f in CATALOG_SCHEMA)
         detail = " ".join(str(exc).split())  # DuckDB's message spans lines; the CLI prints one
         raise AnalyzeError(f"--where {where!r}: {detail} (columns: {names})") from None
+    assert rel is not None  # a SELECT always gives a relation
     return list(rel.columns), rel.fetchall()

@@ -27,14 +27,12 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .catalog import catalog_path, refresh
+from record.episode import split_path
+
+from .catalog import refresh
 from .errors import AnalyzeError
 
-__all__ = ["MergeResult", "merge", "split", "split_path"]
-
-
-def split_path(root: Path, name: str) -> Path:
-    return catalog_path(root).parent / "splits" / f"{name}.parquet"
+__all__ = ["MergeResult", "merge", "split"]
 
 
 def _catalog_rows(root: Path) -> list[dict]:

@@ -32,7 +32,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.collector import paused_gc
-from record.episode import PARTIAL_SUFFIX, DeliveryEvent, read_episode
+from record.episode import PARTIAL_SUFFIX, DeliveryEvent, StudyLayout, is_episode_file, read_episode
 from record.errors import EpisodeError
 
 __all__ = [
@@ -139,7 +139,7 @@ def _listing(arm_dir: Path) -> tuple[list[os.DirEntry[str]], list[Path]]:
     files, partials = [], []
     if arm_dir.is_dir():
         for entry in os.scandir(arm_dir):
-            if entry.name.endswith(".mcap"):
+            if is_episode_file(entry.name):
                 files.append(entry)
             elif entry.name.endswith(PARTIAL_SUFFIX):
                 partials.append(Path(entry.path))
@@ -152,7 +152,7 @@ class _Plan:
     """An arm whose tables must be rebuilt, and the slices of files its parts are made from."""
 
     arm: str
-    tables: Path
+    layout: StudyLayout
     files: list[tuple[str, int, int]]  # path, size, mtime_ns
     fingerprint: list[list]
     result: ArmExport
@@ -170,15 +170,15 @@ class _Part:
 _FILES_PER_PART = 250
 
 
-def _plan(arm: str, arm_dir: Path, tables_dir: Path) -> _Plan | ArmExport:
+def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
     """The cached result if the arm's tables are up to date, else what to rebuild."""
-    entries, partials = _listing(arm_dir)
+    entries, partials = _listing(layout.arm_dir(arm))
     result = ArmExport(arm=arm, incomplete=partials)
     stats = [e.stat() for e in entries]
     files = [(e.path, st.st_size, st.st_mtime_ns) for e, st in zip(entries, stats, strict=True)]
     fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(entries, stats, strict=True)]
-    manifest_path = tables_dir / "_manifests" / f"{arm}.json"
-    if manifest_path.exists() and (tables_dir / "episodes" / f"arm={arm}" / "part-0.parquet").exists():
+    manifest_path = layout.manifest(arm)
+    if manifest_path.exists() and layout.table_part("episodes", arm).exists():
         try:
             manifest = json.loads(manifest_path.read_text())
         except (OSError, ValueError):
@@ -189,7 +189,7 @@ def _plan(arm: str, arm_dir: Path, tables_dir: Path) -> _Plan | ArmExport:
             result.invalid = [(Path(p), r) for p, r in manifest.get("invalid", [])]
             result.rows = manifest.get("rows", 0)
             return result
-    return _Plan(arm, tables_dir, files, fingerprint, result)
+    return _Plan(arm, layout, files, fingerprint, result)
 
 
 def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
@@ -268,31 +268,22 @@ def _map_size(ep) -> tuple[int, int]:
 
 
 def _slices(plan: _Plan) -> list[tuple[list[tuple[str, int, int]], Path]]:
-    steps_dir = plan.tables / "steps" / f"arm={plan.arm}"
     n = max(1, -(-len(plan.files) // _FILES_PER_PART))
     size = -(-len(plan.files) // n) if plan.files else 0
-    return [(plan.files[k * size : (k + 1) * size], steps_dir / f"part-{k}.parquet") for k in range(n)]
+    return [(plan.files[k * size : (k + 1) * size], plan.layout.table_part("steps", plan.arm, k)) for k in range(n)]
 
 
 def _finish(plan: _Plan, parts: list[_Part]) -> ArmExport:
     result = plan.result
-    episodes_dir = plan.tables / "episodes" / f"arm={plan.arm}"
-    episodes_dir.mkdir(parents=True, exist_ok=True)
     columns = {name: [v for p in parts for v in p.episodes[name]] for name in EPISODES_SCHEMA.names}
-    tmp = episodes_dir / "part-0.parquet.tmp"
-    pq.write_table(pa.table(columns, schema=EPISODES_SCHEMA), tmp, compression="zstd")
-    os.replace(tmp, episodes_dir / "part-0.parquet")
-    deliveries_dir = plan.tables / "deliveries" / f"arm={plan.arm}"
-    deliveries_dir.mkdir(parents=True, exist_ok=True)
+    _write_table(pa.table(columns, schema=EPISODES_SCHEMA), plan.layout.table_part("episodes", plan.arm))
     delivered = {name: [v for p in parts for v in p.deliveries[name]] for name in DELIVERIES_SCHEMA.names}
-    tmp = deliveries_dir / "part-0.parquet.tmp"
-    pq.write_table(pa.table(delivered, schema=DELIVERIES_SCHEMA), tmp, compression="zstd")
-    os.replace(tmp, deliveries_dir / "part-0.parquet")
+    _write_table(pa.table(delivered, schema=DELIVERIES_SCHEMA), plan.layout.table_part("deliveries", plan.arm))
     result.trials = [t for p in parts for t in p.trials]
     result.episodes = len(result.trials)
     result.invalid = [i for p in parts for i in p.invalid]
     result.rows = sum(p.rows for p in parts)
-    manifest_path = plan.tables / "_manifests" / f"{plan.arm}.json"
+    manifest_path = plan.layout.manifest(plan.arm)
     manifest_path.parent.mkdir(parents=True, exist_ok=True)
     manifest_path.write_text(
         json.dumps(
@@ -309,19 +300,28 @@ def _finish(plan: _Plan, parts: list[_Part]) -> ArmExport:
     return result
 
 
-def export_arms(arms: Sequence[tuple[str, Path, Path]], *, workers: int | None = None) -> list[ArmExport]:
-    """Bring the tables of several arms up to date, converting in parallel.
+def _write_table(table: pa.Table, path: Path) -> None:
+    """Write ``table`` to ``path`` atomically (a temporary file renamed into place)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(table, tmp, compression="zstd")
+    os.replace(tmp, path)
+
+
+def export_arms(layout: StudyLayout, arms: Sequence[str], *, workers: int | None = None) -> list[ArmExport]:
+    """Bring the tables of several arms of a study up to date, converting in parallel.
 
     Args:
-        arms: ``(arm name, episodes directory of the arm, tables directory)`` of each arm.
+        layout: the study's folders (episodes are read from them, tables written into them).
+        arms: the arm names.
         workers: processes (default: one per core); each converts a slice of up to 250 episodes
             into one ``part-<k>.parquet`` file of the arm's steps partition.
     """
-    planned = [_plan(*a) for a in arms]
+    planned = [_plan(layout, a) for a in arms]
     plans = [p for p in planned if isinstance(p, _Plan)]
     jobs: list[tuple[int, list[tuple[str, int, int]], Path]] = []
     for index, plan in enumerate(plans):
-        steps_dir = plan.tables / "steps" / f"arm={plan.arm}"
+        steps_dir = plan.layout.table_dir("steps", plan.arm)
         if steps_dir.is_dir():
             for stale in steps_dir.glob("part-*.parquet"):
                 stale.unlink()
@@ -341,15 +341,18 @@ def export_arms(arms: Sequence[tuple[str, Path, Path]], *, workers: int | None =
     return [finished[id(p)] if isinstance(p, _Plan) else p for p in planned]
 
 
-def export_arm(arm: str, arm_dir: Path, tables_dir: Path, *, workers: int | None = 1) -> ArmExport:
-    """Convert the episodes in ``arm_dir`` into the arm's Parquet tables (if out of date)."""
-    return export_arms([(arm, arm_dir, tables_dir)], workers=workers)[0]
+def export_arm(layout: StudyLayout, arm: str, *, workers: int | None = 1) -> ArmExport:
+    """Convert the episodes of ``arm`` into the arm's Parquet tables (if out of date)."""
+    return export_arms(layout, [arm], workers=workers)[0]
 
 
 class _StepBuffer:
     """Rows of the steps table waiting to be written; the per-episode keys are kept once per episode."""
 
     def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
         self.rows: list[tuple] = []
         self.episodes: list[str] = []
         self.trials: list[int] = []
@@ -381,5 +384,5 @@ class _StepBuffer:
         fields = list(STEPS_SCHEMA)[2:]
         columns += [pa.array(col, type=f.type) for col, f in zip(zip(*self.rows, strict=True), fields, strict=True)]
         writer.write_table(pa.Table.from_arrays(columns, schema=STEPS_SCHEMA))
-        self.__init__()
+        self.clear()
         return n

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
+from matplotlib.typing import RcKeyType
 
 matplotlib.use("Agg")
 
@@ -20,7 +22,12 @@ import numpy as np
 
 __all__ = ["box_plot", "ecdf_plot", "ecdf_points", "shared_xlim"]
 
-_STYLE = {"font.size": 12, "font.weight": "bold", "axes.labelweight": "bold", "svg.hashsalt": "groundhog"}
+_STYLE: dict[RcKeyType, Any] = {
+    "font.size": 12,
+    "font.weight": "bold",
+    "axes.labelweight": "bold",
+    "svg.hashsalt": "groundhog",
+}
 
 
 def ecdf_points(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from record.episode import StudyLayout
+
 from .plots import _save, plt
 
 __all__ = ["specialization_plot", "specialization_table", "write_specialization"]
@@ -36,18 +38,19 @@ ORDER BY d.arm, d.personality, d.cluster
 """
 
 
-def specialization_table(tables: Path, arms: list[str]) -> list[tuple[str, int, str, int, int, float]]:
+def specialization_table(layout: StudyLayout, arms: list[str]) -> list[tuple[str, int, str, int, int, float]]:
     """Rows ``(arm, personality, cluster, food delivered, robot-trials, food per robot-trial)``."""
     import duckdb
 
-    def quote(p: Path) -> str:
-        return "'" + str(p).replace("'", "''") + "'"
+    def quote(glob: str) -> str:
+        return "'" + glob.replace("'", "''") + "'"
 
     query = _QUERY.format(
-        episodes=quote(tables / "episodes" / "*" / "*.parquet"),
-        deliveries=quote(tables / "deliveries" / "*" / "*.parquet"),
+        episodes=quote(layout.table_glob("episodes")), deliveries=quote(layout.table_glob("deliveries"))
     )
-    rows = duckdb.sql(query).fetchall()
+    relation = duckdb.sql(query)
+    assert relation is not None  # a SELECT always gives a relation
+    rows = relation.fetchall()
     wanted = set(arms)
     return [(a, int(p), c, int(f), int(n), float(x)) for a, p, c, f, n, x in rows if a in wanted and c is not None]
 
@@ -76,7 +79,7 @@ def specialization_plot(rows, *, labels: dict[str, str], path_stem: Path) -> lis
         return _save(fig, path_stem)
 
 
-def write_specialization(rows, *, labels: dict[str, str], reports: Path) -> list[Path]:
+def write_specialization(rows, *, labels: dict[str, str], layout: StudyLayout) -> list[Path]:
     """``specialization.md``, ``specialization.csv`` and the figure."""
     md = ["# Specialisation: food delivered per personality and cluster", "",
           "Mean food delivered per robot and trial, by the quadrant the food came from.", "",
@@ -84,6 +87,7 @@ def write_specialization(rows, *, labels: dict[str, str], reports: Path) -> list
           "|---|---:|---|---:|---:|---:|"]  # fmt: skip
     for arm, p, c, food, n, per in rows:
         md.append(f"| {labels.get(arm, arm)} | {p} | {c} | {food} | {n} | {per:.3f} |")
+    reports = layout.reports
     md_path = reports / "specialization.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
     csv_path = reports / "specialization.csv"
@@ -94,5 +98,5 @@ def write_specialization(rows, *, labels: dict[str, str], reports: Path) -> list
     return [
         md_path,
         csv_path,
-        *specialization_plot(rows, labels=labels, path_stem=reports / "figures" / "specialization"),
+        *specialization_plot(rows, labels=labels, path_stem=layout.figures / "specialization"),
     ]

@@ -86,7 +86,9 @@ def arm_statistics(episodes_glob: str) -> dict[str, ArmStatistics]:
     import duckdb
 
     source = "'" + episodes_glob.replace("'", "''") + "'"
-    rows = duckdb.sql(_QUERY.format(source=source)).fetchall()
+    relation = duckdb.sql(_QUERY.format(source=source))
+    assert relation is not None  # a SELECT always gives a relation
+    rows = relation.fetchall()
     out: dict[str, ArmStatistics] = {}
     for arm, n, *values in rows:
         stats = dict(zip(STATISTICS, (float(v) for v in values[:7]), strict=True))

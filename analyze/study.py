@@ -23,6 +23,7 @@ import numpy as np
 import polars as pl
 
 from record.config import Study, SwarmScenario
+from record.episode import StudyLayout
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError
@@ -85,13 +86,11 @@ def analyze_study(
         NoEpisodesError: an arm of a comparison has no complete episode.
     """
     started = time.perf_counter()
-    sdir = Path(out) / study.name
-    episodes_dir = sdir / "episodes"
-    tables = sdir / "tables"
-    reports = sdir / "reports"
+    layout = StudyLayout.of(out, study.name)
+    reports = layout.reports
     result = StudyAnalysis(study=study.name, reports=reports)
     expected = study.trials if trials is None else trials
-    exports = export_arms([(a.name, episodes_dir / a.name, tables) for a in study.arms], workers=workers)
+    exports = export_arms(layout, [a.name for a in study.arms], workers=workers)
     for arm, exp in zip(study.arms, exports, strict=True):
         result.arms[arm.name] = exp
         present = {t for t in exp.trials if t < expected}
@@ -105,18 +104,18 @@ def analyze_study(
     }
     if all(result.arms[n].episodes == 0 for n in needed):
         raise NoEpisodesError(
-            f"study {study.name}: no complete episode for any arm under {episodes_dir}; "
+            f"study {study.name}: no complete episode for any arm under {layout.episodes}; "
             f"run `groundhog record {study.path}` first"
         )
     # Arms without episodes are reported as missing; their table cells stay empty.
     frames = [
-        pl.read_parquet(tables / "episodes" / f"arm={a.name}" / "part-0.parquet").with_columns(
+        pl.read_parquet(layout.table_part("episodes", a.name)).with_columns(
             pl.lit(a.name).alias("arm")
         )
         for a in recorded
     ]
     episodes = pl.concat(frames)
-    result.statistics = arm_statistics(str(tables / "episodes" / "*" / "*.parquet"))
+    result.statistics = arm_statistics(layout.table_glob("episodes"))
     per_trial = trial_values(episodes)
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
 
@@ -153,7 +152,7 @@ def analyze_study(
     result.files += [pct_md, pct_csv, stats_md, stats_csv]
 
     if figures:
-        result.files += _figures(study, result, samples, reports / "figures")
+        result.files += _figures(study, result, samples, layout.figures)
     if report:
         from .report import write_report
 
@@ -163,10 +162,10 @@ def analyze_study(
         a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
     ]
     if diverse:
-        rows = specialization_table(tables, diverse)
+        rows = specialization_table(layout, diverse)
         if rows:
             labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}
-            result.files += write_specialization(rows, labels=labels, reports=reports)
+            result.files += write_specialization(rows, labels=labels, layout=layout)
     result.seconds = time.perf_counter() - started
     summary = reports / "summary.json"
     summary.write_text(json.dumps(_summary(study, result), indent=2) + "\n", encoding="utf-8")

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from record.episode import StudyLayout
+
 __all__ = ["run_benchmarks"]
 
 ORIGINAL_VI_SECONDS = 9 * 60  # "the original took about 9 minutes" per model
@@ -91,12 +93,12 @@ def _naive_vi_seconds(knowledge, sample: int = 2000, sweeps: int = 41) -> float:
     return per_state * mdp.num_states * sweeps
 
 
-def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Path]:
+def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, StudyLayout]:
     from record.config import load_study, resolve_study
     from record.run import record_study
 
     print(f"\n## Trial throughput, recording included ({trials} trials of 100 steps per measurement)")
-    dirs: dict[str, Path] = {}
+    dirs: dict[str, StudyLayout] = {}
     cases = [
         ("single-fsm-vs-mdp", "mdp-T1", "MDP robot"),
         ("single-fsm-vs-mdp", "fsm-T1", "FSM baseline"),
@@ -113,7 +115,7 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Pat
             if arm in dirs:
                 shutil.rmtree(tmp)
             else:
-                dirs[arm] = tmp / study.name / "episodes" / arm
+                dirs[arm] = StudyLayout.of(tmp, study.name)
         t = statistics.median(runs)
         rate = trials * 100 / t
         print(
@@ -149,7 +151,9 @@ def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
     n_workers = workers or os.cpu_count() or 1
     for study_name, arm, label in cases:
         study = load_study(resolve_study(study_name))
-        agents = len(study.arm(arm).grid.robots)
+        grid = study.arm(arm).grid
+        assert grid is not None
+        agents = len(grid.robots)
         for procs in sorted({1, n_workers}):
             runs = []
             for _ in range(repeat):
@@ -198,7 +202,7 @@ def bench_replay(trials: int, repeat: int) -> None:
         for mode in ("total", "serving") if k else ("total",):
             runs = []
             for _ in range(repeat):
-                shutil.rmtree(work / study.name / "episodes", ignore_errors=True)
+                shutil.rmtree(StudyLayout.of(work, study.name).episodes, ignore_errors=True)
                 t0 = time.perf_counter()
                 if mode == "total":
                     record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
@@ -219,21 +223,20 @@ def bench_replay(trials: int, repeat: int) -> None:
     shutil.rmtree(work, ignore_errors=True)
 
 
-def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> None:
+def bench_export(dirs: dict[str, StudyLayout], repeat: int, workers: int | None) -> None:
     from analyze.export import export_arm, export_arms
 
     print("\n## MCAP → Parquet conversion (episodes and steps tables)")
-    for arm, arm_dir in dirs.items():
+    for arm, layout in dirs.items():
         rows = 0
 
-        def once(arm=arm, arm_dir=arm_dir) -> float:
+        def once(arm: str = arm, layout: StudyLayout = layout) -> float:
             nonlocal rows
-            tables = Path(tempfile.mkdtemp(prefix="groundhog-bench-tables-"))
+            shutil.rmtree(layout.tables, ignore_errors=True)
             t0 = time.perf_counter()
-            result = export_arm(arm, arm_dir, tables)
+            result = export_arm(layout, arm)
             elapsed = time.perf_counter() - t0
             rows = result.rows
-            shutil.rmtree(tables)
             return elapsed
 
         t = _median(once, repeat)
@@ -248,12 +251,14 @@ def bench_export(dirs: dict[str, Path], repeat: int, workers: int | None) -> Non
 
         def pooled() -> float:
             nonlocal total
-            tables = Path(tempfile.mkdtemp(prefix="groundhog-bench-tables-"))
             t0 = time.perf_counter()
-            results = export_arms([(arm, d, tables) for arm, d in dirs.items()], workers=n_workers)
+            results = []
+            for layout in dirs.values():
+                shutil.rmtree(layout.tables, ignore_errors=True)
+            for arm, layout in dirs.items():  # each arm lies in its own study folder
+                results += export_arms(layout, [arm], workers=n_workers)
             elapsed = time.perf_counter() - t0
             total = sum(r.rows for r in results)
-            shutil.rmtree(tables)
             return elapsed
 
         t = _median(pooled, repeat)
@@ -327,7 +332,7 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
         os.environ["GROUNDHOG_CACHE"] = str(cache_dir)
     try:
         record_study(study, out=work, trials=1, workers=1, progress=False)  # solve (or load) the policies
-        shutil.rmtree(work / study.name / "episodes")
+        shutil.rmtree(StudyLayout.of(work, study.name).episodes)
         t0 = time.perf_counter()
         record_study(study, out=work, trials=trials, workers=n_workers, progress=False)
         dt = time.perf_counter() - t0
@@ -355,7 +360,7 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
     print(f"medians of {repeat} runs; numpy {np.__version__}")
     if "vi" in chosen:
         bench_vi(repeat)
-    dirs: dict[str, Path] = {}
+    dirs: dict[str, StudyLayout] = {}
     if "record" in chosen or "export" in chosen:
         dirs = bench_record(trials, repeat, workers)
     if "export" in chosen:
@@ -370,4 +375,4 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
     if solved is not None:
         shutil.rmtree(solved, ignore_errors=True)
     for d in dirs.values():
-        shutil.rmtree(d.parents[2], ignore_errors=True)
+        shutil.rmtree(d.root.parent, ignore_errors=True)

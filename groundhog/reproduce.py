@@ -17,6 +17,7 @@ from pathlib import Path
 
 from analyze.study import analyze_study
 from record.config import Study, data_dir, load_study
+from record.episode import StudyLayout
 from record.errors import ConfigError
 from record.version import CODE_VERSION
 from replay.groundhog_day import record_study
@@ -80,7 +81,7 @@ def reproduce(
         rec = record_study(study, out=out, trials=n, workers=workers, progress=progress)
         t1 = time.perf_counter()
         item = ReproducedStudy(study.name, study.reproduces, study.title, n, rec.recorded, rec.skipped, t1 - t0, 0.0,
-                               out / study.name / "reports", rec.interrupted)  # fmt: skip
+                               StudyLayout.of(out, study.name).reports, rec.interrupted)  # fmt: skip
         done.append(item)
         if rec.interrupted:
             break

@@ -15,11 +15,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from msgspec.structs import astuple
 
 from .actions import Action
 from .decision import Arbitration, Decision
 from .errors import PolicyCheckError
-from .swarm.observation import Memory
+from .swarm.observation import SharedMemory
 
 __all__ = ["check_policy"]
 
@@ -64,8 +65,10 @@ def _check_decision(policy: object, step: int, decision: object, n_actions: int)
     if decision.arbitration is not None:
         _check_arbitration(policy, step, decision.arbitration, int(action))
     memory = decision.memory
-    if memory is not None and not (isinstance(memory, Memory) and all(isinstance(v, int) for v in memory)):
-        raise _fail(policy, f"step {step}: memory {memory!r} is not a Memory of integers")
+    if memory is not None and not (
+        isinstance(memory, SharedMemory) and all(isinstance(v, int) for v in astuple(memory))
+    ):
+        raise _fail(policy, f"step {step}: memory {memory!r} is not a SharedMemory of integers")
     return decision
 
 

@@ -6,7 +6,11 @@ Observations are small frozen records; policies never hold a reference to the wo
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
+
+if TYPE_CHECKING:
+    from .swarm.notes import Note
+    from .swarm.observation import SharedMemory
 
 __all__ = ["Arbitration", "Decision", "FullMapObservation"]
 
@@ -61,5 +65,5 @@ class Decision(NamedTuple):
     action: int
     task: str | None = None
     arbitration: Arbitration | None = None
-    notes: tuple = ()
-    memory: object | None = None
+    notes: tuple[Note, ...] = ()
+    memory: SharedMemory | None = None

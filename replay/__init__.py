@@ -4,7 +4,7 @@ from .errors import ReplayError
 from .groundhog_day import record_study
 from .playback import play, play_json_lines
 from .render import episode_frames, frame_colors, render_episode
-from .verify import Verification, verify_episode
+from .verify import Verification, verify_episode, verify_episodes
 from .virtual_swarm import VirtualAgentState, VirtualSwarm, load_virtual_swarm
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "play",
     "play_json_lines",
     "verify_episode",
+    "verify_episodes",
     # pictures
     "episode_frames",
     "frame_colors",

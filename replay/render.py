@@ -106,7 +106,7 @@ def render_episode(path: Path, out: Path, *, step: int | None = None, scale: int
         return (im,)
 
     anim = animation.FuncAnimation(fig, update, frames=len(chosen), blit=True)
-    anim.save(out, writer=animation.FFMpegWriter(fps=fps))
+    anim.save(out, writer=animation.FFMpegWriter(fps=fps))  # type: ignore[arg-type]  # ffmpeg takes fractional rates
     plt.close(fig)
     return out
 

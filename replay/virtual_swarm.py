@@ -16,16 +16,15 @@ after its end); anything else is refused with a message naming the file.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 
-from policies.swarm import NO_MEMORY, Memory, PerceivedRobot
+from policies.swarm import NO_MEMORY, PerceivedRobot, SharedMemory
 from record.config import parse_map
-from record.episode import AgentStep, SharedMemory, read_episode
+from record.episode import AgentStep, file_sha256, read_episode
 from record.errors import EpisodeError
 
 from .errors import ReplayError
@@ -42,7 +41,7 @@ class VirtualAgentState:
     has_food: bool
     battery: int
     heading: int
-    memory: Memory
+    memory: SharedMemory
 
 
 #: Worlds whose episodes can be replayed: simulated swarm trials and real (live or imported) ones.
@@ -111,16 +110,13 @@ class VirtualSwarm:
                     raise ReplayError(f"cannot replay {path}: step {s.step} has no real robot {robot}")
                 personality = agent.personality
                 track.append(VirtualAgentState(agent.x, agent.y, agent.has_food, agent.battery, agent.heading, shared))
-                m = agent.memory
-                if m is not None:
-                    shared = Memory(
-                        m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y, m.last_approach_dir
-                    )
+                if agent.memory is not None:
+                    shared = agent.memory
             if not track or personality is None:
                 raise ReplayError(f"cannot replay {path}: it holds no steps")
             self._tracks.append(track)
             self._personalities.append(personality)
-            self.sources.append(f"{ep.info.episode_id} sha256:{hashlib.sha256(path.read_bytes()).hexdigest()}")
+            self.sources.append(f"{ep.info.episode_id} sha256:{file_sha256(path)}")
 
         # Everything a live step needs, built once: what the world perceives and the /step entries.
         self._frames: list[tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]] = []
@@ -144,7 +140,7 @@ class VirtualSwarm:
                         reward=0,
                         virtual=True,
                         personality=self._personalities[j],
-                        memory=SharedMemory(**st.memory._asdict()),
+                        memory=st.memory,
                     )
                 )
             self._frames.append((seen_list, recorded))

@@ -8,8 +8,8 @@ it wants recorded about the decision (:mod:`.notes`) and the memory it now share
 from .ate import ATESearch, SwarmTask
 from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions, random_move
 from .knowledge import ATEOptions, SwarmKnowledge
-from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
-from .observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, SearchMPM
+from .observation import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
 
 __all__ = [
     "ATEOptions",
@@ -21,8 +21,9 @@ __all__ = [
     "EntryKind",
     "GoalSampled",
     "Heard",
-    "Memory",
+    "SharedMemory",
     "NO_MEMORY",
+    "Note",
     "PerceivedRobot",
     "SearchMPM",
     "SwarmKnowledge",

@@ -33,13 +33,14 @@ from __future__ import annotations
 from enum import Enum, unique
 
 import numpy as np
+from msgspec.structs import replace
 
 from ..actions import DELTAS, Action, chebyshev, move_toward
 from ..decision import Decision
 from .avoidance import avoid, blocked_directions, random_move
 from .knowledge import ATEOptions, SwarmKnowledge
 from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
-from .observation import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+from .observation import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
 
 __all__ = [
     "ATEOptions",
@@ -96,7 +97,7 @@ class ATESearch:
         self.approach_cell: tuple[int, int] | None = None
         self.reached = False
         self.use_local_influence = False
-        self.heard: dict[int, Memory] = {}
+        self.heard: dict[int, SharedMemory] = {}
 
     def reset(self, *, rng: np.random.Generator) -> None:
         """Start a trial in SEARCH with empty memories; draws come from ``rng``."""
@@ -255,8 +256,8 @@ class ATESearch:
                 notes.append(SearchMPM(self.failed_searches))
                 self.failed_searches = 0
                 if self.options.search_mpm == "own":
-                    self.memory = self.memory._replace(
-                        last_success_x=-1, last_success_y=-1, last_failure_x=-1, last_failure_y=-1
+                    self.memory = replace(
+                        self.memory, last_success_x=-1, last_success_y=-1, last_failure_x=-1, last_failure_y=-1
                     )
                 else:
                     self.heard.clear()
@@ -288,20 +289,20 @@ class ATESearch:
                     if u < acc:
                         direction = j + 1
                         break
-                self.memory = self.memory._replace(last_approach_dir=direction)
+                self.memory = replace(self.memory, last_approach_dir=direction)
                 notes.append(ApproachSampled(direction, tuple(weights)))
             target = visible[int(self._rng.integers(len(visible)))]
             dx, dy = DELTAS[self.memory.last_approach_dir]
             cell = (target[0] + k.footprint * dx, target[1] + k.footprint * dy)
             if not self._inside(*cell):
                 self.failed_food.append(target)
-                self.memory = self.memory._replace(last_approach_dir=-1)
+                self.memory = replace(self.memory, last_approach_dir=-1)
                 self.task = SwarmTask.SEARCH
                 return None
             self.target, self.approach_cell = target, cell
             return None
+        assert self.target is not None and self.approach_cell is not None
         target, cell = self.target, self.approach_cell
-        assert cell is not None
         here = (obs.x, obs.y)
         latch = self.options.reached_latch
         if here == cell and not self.reached and latch:
@@ -341,16 +342,16 @@ class ATESearch:
         self.reached = False
         m = self.memory
         if obs.has_food:
-            m = m._replace(last_success_x=obs.x, last_success_y=obs.y)
+            m = replace(m, last_success_x=obs.x, last_success_y=obs.y)
             if chebyshev(m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y) <= pr:
-                m = m._replace(last_failure_x=-1, last_failure_y=-1)
+                m = replace(m, last_failure_x=-1, last_failure_y=-1)
             self.memory = m
             self.task = SwarmTask.GO_HOME
             return None
         notes.append(ApproachMPM(obs.x, obs.y))
-        m = m._replace(last_approach_dir=-1, last_failure_x=obs.x, last_failure_y=obs.y)
+        m = replace(m, last_approach_dir=-1, last_failure_x=obs.x, last_failure_y=obs.y)
         if chebyshev(m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y) <= pr:
-            m = m._replace(last_success_x=-1, last_success_y=-1)
+            m = replace(m, last_success_x=-1, last_success_y=-1)
         self.memory = m
         self.failed_food.append((obs.x, obs.y))
         self.task = SwarmTask.SEARCH

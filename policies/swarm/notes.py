@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from .observation import Memory
+from .observation import SharedMemory
 
-__all__ = ["ApproachMPM", "ApproachSampled", "GoalSampled", "Heard", "SearchMPM"]
+__all__ = ["ApproachMPM", "ApproachSampled", "GoalSampled", "Heard", "Note", "SearchMPM"]
 
 
 class GoalSampled(NamedTuple):
@@ -41,4 +41,8 @@ class Heard(NamedTuple):
 
     speaker: int
     virtual: bool
-    memory: Memory
+    memory: SharedMemory
+
+
+#: Anything the AT&E search reports about a decision.
+Note = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM | Heard

@@ -13,7 +13,9 @@ from __future__ import annotations
 from enum import IntEnum, unique
 from typing import NamedTuple
 
-__all__ = ["Entry", "EntryKind", "Memory", "NO_MEMORY", "PerceivedRobot", "SwarmObservation"]
+import msgspec
+
+__all__ = ["NO_MEMORY", "Entry", "EntryKind", "PerceivedRobot", "SharedMemory", "SwarmObservation"]
 
 
 @unique
@@ -24,17 +26,21 @@ class EntryKind(IntEnum):
     ROBOT = 3
 
 
-class Memory(NamedTuple):
-    """A robot's persistent AT&E memory, readable by the robots that perceive it (−1 = unset)."""
+class SharedMemory(msgspec.Struct, frozen=True, forbid_unknown_fields=True, gc=False):
+    """An AT&E robot's memory as other robots can read it (−1 = unset)."""
 
-    last_success_x: int = -1
-    last_success_y: int = -1
-    last_failure_x: int = -1
-    last_failure_y: int = -1
-    last_approach_dir: int = -1
+    last_success_x: int
+    last_success_y: int
+    last_failure_x: int
+    last_failure_y: int
+    last_approach_dir: int
 
 
-NO_MEMORY = Memory()
+# SharedMemory is also the recorded type (``memory`` of ``/step``, ``heard`` of ``/interactions``):
+# its name, fields and docstring are part of the embedded JSON Schema of every episode.
+
+#: Nothing remembered yet.
+NO_MEMORY = SharedMemory(-1, -1, -1, -1, -1)
 
 
 class PerceivedRobot(NamedTuple):
@@ -44,7 +50,7 @@ class PerceivedRobot(NamedTuple):
     personality: int
     has_food: bool
     battery: int
-    memory: Memory
+    memory: SharedMemory
     virtual: bool
 
 

@@ -32,20 +32,21 @@ __all__ = [
     "scenario_toml",
 ]
 
-_DEFAULT_MODELS = ["T0", "T1", "T2", "T3", "T4"]
+ModelName = Literal["T0", "T1", "T2", "T3", "T4"]
+_DEFAULT_MODELS: list[ModelName] = ["T0", "T1", "T2", "T3", "T4"]
 
 
 class _Config(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     pass
 
 
-class FSMPolicy(_Config, tag="fsm", tag_field="kind", kw_only=True):
+class FSMPolicy(_Config, tag="fsm", tag_field="kind", kw_only=True, frozen=True):
     """FSM baseline (§3.2). ``selection``: ``weighted`` (personality 1) or ``nearest`` (0)."""
 
     selection: Literal["weighted", "nearest"] = "weighted"
 
 
-class _Solver(_Config, kw_only=True):
+class _Solver(_Config, kw_only=True, frozen=True):
     solver: Literal["value-iteration", "policy-iteration"] = "value-iteration"
     gamma: float = 0.9
     epsilon: float = 1.0
@@ -61,20 +62,20 @@ class _Solver(_Config, kw_only=True):
             raise ValueError(f"t2_west_grab must be a probability, got {self.t2_west_grab}")
 
 
-class MDPPolicy(_Solver, tag="mdp", tag_field="kind", kw_only=True):
+class MDPPolicy(_Solver, tag="mdp", tag_field="kind", kw_only=True, frozen=True):
     """Single MDP robot (§3.3) playing the solved policy of ``model``."""
 
     model: Literal["T0", "T1", "T2", "T3", "T4"] = "T0"
 
 
-class MultiModelMDPPolicy(_Solver, tag="mm-mdp", tag_field="kind", kw_only=True):
+class MultiModelMDPPolicy(_Solver, tag="mm-mdp", tag_field="kind", kw_only=True, frozen=True):
     """Multi-model MDP (§3.4): one solved policy per model, BUM, and an arbitration rule."""
 
     arbitration: Literal["mv", "wmv", "hp", "whp"]
     models: list[Literal["T0", "T1", "T2", "T3", "T4"]] = msgspec.field(default_factory=lambda: list(_DEFAULT_MODELS))
 
 
-class MCTSPolicy(_Solver, tag="mcts", tag_field="kind", kw_only=True):
+class MCTSPolicy(_Solver, tag="mcts", tag_field="kind", kw_only=True, frozen=True):
     """UCT on the decision-maker's model (an extra baseline of §3.3.4 the dissertation never ran).
 
     ``iterations`` simulations per decision, UCB1 constant ``exploration``, maximum depth
@@ -99,7 +100,7 @@ class MCTSPolicy(_Solver, tag="mcts", tag_field="kind", kw_only=True):
 PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy | MCTSPolicy
 
 
-class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True):
+class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True, frozen=True):
     """A full-map foraging trial (the 5x5 single-robot studies).
 
     Attributes:
@@ -129,7 +130,7 @@ class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_onl
             raise ValueError(f"heading must be 1..8, got {self.heading}")
 
 
-class AgentGroup(_Config, kw_only=True):
+class AgentGroup(_Config, kw_only=True, frozen=True):
     """``count`` robots of one personality; groups take consecutive robot ids in order. One group
     may leave ``count`` out: it takes every robot of the layout the others leave.
 
@@ -145,7 +146,7 @@ class AgentGroup(_Config, kw_only=True):
             raise ValueError(f"count must be positive, got {self.count}")
 
 
-class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=True):
+class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=True, frozen=True):
     """An unknown-map swarm foraging trial (25x25 maps; AT&E and its baseline).
 
     Attributes:
@@ -231,7 +232,7 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
         return self
 
 
-class FixedTimePolicy(_Config, tag="fixed-time", tag_field="kind", kw_only=True):
+class FixedTimePolicy(_Config, tag="fixed-time", tag_field="kind", kw_only=True, frozen=True):
     """The fixed-time signal: switch every ``k`` steps (or, ``actuated``, on the sensor readings)."""
 
     k: int = 4
@@ -242,7 +243,7 @@ class FixedTimePolicy(_Config, tag="fixed-time", tag_field="kind", kw_only=True)
             raise ValueError(f"k must be at least 1, got {self.k}")
 
 
-class _POMDPSolver(_Config, kw_only=True):
+class _POMDPSolver(_Config, kw_only=True, frozen=True):
     """How a decision-maker's POMDP is solved (point-based Perseus; the policy cache keys on all of it)."""
 
     solver: Literal["perseus"] = "perseus"
@@ -264,14 +265,14 @@ ObservationName = Literal["O0", "O1"]
 _KNOWN_PAIRS = [f"{t}/{o}" for t in ("T0", "T1", "T2", "T3") for o in ("O0", "O1")]
 
 
-class SinglePOMDPPolicy(_POMDPSolver, tag="pomdp", tag_field="kind", kw_only=True):
+class SinglePOMDPPolicy(_POMDPSolver, tag="pomdp", tag_field="kind", kw_only=True, frozen=True):
     """One POMDP decision-maker for the model pair (``transition``, ``observation``)."""
 
     transition: TransitionName = "T0"
     observation: ObservationName = "O0"
 
 
-class MultiModelPOMDPPolicy(_POMDPSolver, tag="mm-pomdp", tag_field="kind", kw_only=True):
+class MultiModelPOMDPPolicy(_POMDPSolver, tag="mm-pomdp", tag_field="kind", kw_only=True, frozen=True):
     """Multi-model POMDP: one decision-maker per ``"T/O"`` pair, MV or WMV arbitration."""
 
     arbitration: Literal["mv", "wmv"]
@@ -290,7 +291,7 @@ class MultiModelPOMDPPolicy(_POMDPSolver, tag="mm-pomdp", tag_field="kind", kw_o
 TrafficPolicySpec = FixedTimePolicy | SinglePOMDPPolicy | MultiModelPOMDPPolicy
 
 
-class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True):
+class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True, frozen=True):
     """A trial of the traffic-signal POMDP (dissertation Appendix A).
 
     Attributes:

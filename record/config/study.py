@@ -13,6 +13,7 @@ Decoding is strict: unknown keys, wrong types and bad values are errors naming t
 
 from __future__ import annotations
 
+import hashlib
 import re
 import tomllib
 from dataclasses import dataclass
@@ -240,6 +241,7 @@ def load_study(path: Path) -> Study:
                 else _scenario_grid(path, scenario, study_dir, maps, where)
             )
             if isinstance(scenario, SwarmScenario):
+                assert grid is not None
                 try:
                     scenario = scenario.with_robots(len(grid.robots))
                 except ValueError as exc:
@@ -259,8 +261,6 @@ def load_study(path: Path) -> Study:
                     grid=grid,
                 )
             )
-    import hashlib
-
     return Study(
         name=path.stem,
         path=path,

@@ -24,41 +24,41 @@ class _F(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, 
     pass
 
 
-class Time(_F):
+class Time(_F, frozen=True):
     sec: int
     nsec: int
 
 
-class Vector3(_F):
+class Vector3(_F, frozen=True):
     x: float
     y: float
     z: float
 
 
-class Quaternion(_F):
+class Quaternion(_F, frozen=True):
     x: float
     y: float
     z: float
     w: float
 
 
-class Pose(_F):
+class Pose(_F, frozen=True):
     position: Vector3
     orientation: Quaternion
 
 
-class Vector2(_F):
+class Vector2(_F, frozen=True):
     x: float
     y: float
 
 
-class PackedElementField(_F):
+class PackedElementField(_F, frozen=True):
     name: str
     offset: int
     type: int
 
 
-class FoxgloveGrid(_F):
+class FoxgloveGrid(_F, frozen=True):
     """``foxglove.Grid``: cell data row-major from the map's corner (0, 0), one cell per metre."""
 
     timestamp: Time
@@ -72,25 +72,25 @@ class FoxgloveGrid(_F):
     data: str
 
 
-class Color(_F):
+class Color(_F, frozen=True):
     r: float
     g: float
     b: float
     a: float
 
 
-class CubePrimitive(_F):
+class CubePrimitive(_F, frozen=True):
     pose: Pose
     size: Vector3
     color: Color
 
 
-class KeyValuePair(_F):
+class KeyValuePair(_F, frozen=True):
     key: str
     value: str
 
 
-class SceneEntity(_F):
+class SceneEntity(_F, frozen=True):
     timestamp: Time
     frame_id: str
     id: str
@@ -107,7 +107,7 @@ class SceneEntity(_F):
     models: list[Any]
 
 
-class FoxgloveSceneUpdate(_F):
+class FoxgloveSceneUpdate(_F, frozen=True):
     """``foxglove.SceneUpdate``: one entity per robot."""
 
     deletions: list[Any]

@@ -76,7 +76,7 @@ class McapFile:
         self._chunk: list[bytes] = []
         self._chunk_len = 0
         self._chunk_index: dict[int, list[tuple[int, int]]] = {}
-        self._chunk_start: int | None = None
+        self._chunk_start = 0
         self._chunk_end = 0
         self._chunk_messages = 0
 
@@ -172,7 +172,7 @@ class McapFile:
             return
         raw = b"".join(self._chunk)
         compressed = _ZSTD.compress(raw)
-        start, end = self._chunk_start or 0, self._chunk_end
+        start, end = self._chunk_start, self._chunk_end
         chunk = self._record(
             Chunk(
                 compression="zstd",

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import GenericAlias
 from typing import Any, NamedTuple
 
 import msgspec
@@ -49,8 +50,7 @@ __all__ = [
 STEP_TOPICS = {"traffic": "/traffic/step"}
 _DECODERS: dict[str, msgspec.json.Decoder[Any]] = {name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()}
 _LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
-    name: msgspec.json.Decoder(list[typ])
-    for name, typ in SCHEMAS.items()  # type: ignore[valid-type]
+    name: msgspec.json.Decoder(GenericAlias(list, (typ,))) for name, typ in SCHEMAS.items()
 }
 
 

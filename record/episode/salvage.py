@@ -31,8 +31,10 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
     """
     salvage = salvage_episode(partial)
     if out is None:
-        out = final_path(partial) if partial.name.endswith(PARTIAL_SUFFIX) else partial.with_name(
-            partial.name + ".salvaged.mcap"
+        out = (
+            final_path(partial)
+            if partial.name.endswith(PARTIAL_SUFFIX)
+            else partial.with_name(partial.name + ".salvaged.mcap")
         )
     if out.exists():
         raise FileExistsError(f"{out} exists; not overwriting it")

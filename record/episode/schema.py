@@ -14,6 +14,8 @@ from typing import Any
 
 import msgspec
 
+from policies.swarm import SharedMemory
+
 from .foxglove import FoxgloveGrid, FoxgloveSceneUpdate
 
 __all__ = [
@@ -56,17 +58,7 @@ class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=
     """Base of every logged message (acyclic by construction, so not tracked by the cyclic GC)."""
 
 
-class SharedMemory(_Message):
-    """An AT&E robot's memory as other robots can read it (−1 = unset)."""
-
-    last_success_x: int
-    last_success_y: int
-    last_failure_x: int
-    last_failure_y: int
-    last_approach_dir: int
-
-
-class AgentStep(_Message):
+class AgentStep(_Message, frozen=True):
     """One agent in one world step: its state *before* the step, the action it chose, its reward.
 
     Attributes:
@@ -98,14 +90,14 @@ class AgentStep(_Message):
     memory: SharedMemory | None = None
 
 
-class Step(_Message):
+class Step(_Message, frozen=True):
     """Topic ``/step``: one message per world step, holding every agent (log time = step s)."""
 
     step: int
     agents: list[AgentStep]
 
 
-class GrabEvent(_Message, tag="grab", tag_field="kind"):
+class GrabEvent(_Message, tag="grab", tag_field="kind", frozen=True):
     """A GRAB action: success or failure, the cell and the heading of the food there (null: none)."""
 
     step: int
@@ -116,7 +108,7 @@ class GrabEvent(_Message, tag="grab", tag_field="kind"):
     food_heading: int | None
 
 
-class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
+class DeliveryEvent(_Message, tag="delivery", tag_field="kind", frozen=True):
     """Food dropped at home (delivered), with where the food was picked up and its heading."""
 
     step: int
@@ -128,7 +120,7 @@ class DeliveryEvent(_Message, tag="delivery", tag_field="kind"):
     food_heading: int | None = None
 
 
-class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
+class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind", frozen=True):
     """The battery reached 0 in this step (charged -1000 once)."""
 
     step: int
@@ -137,7 +129,7 @@ class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind"):
     y: int
 
 
-class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind"):
+class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind", frozen=True):
     """A robot moving onto food pushed it one cell further."""
 
     step: int
@@ -148,7 +140,7 @@ class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind"):
     to_y: int
 
 
-class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind"):
+class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind", frozen=True):
     """The hidden heading of an agent changed (time-varying ambiguity)."""
 
     step: int
@@ -161,7 +153,7 @@ class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind"):
 Event = GrabEvent | DeliveryEvent | BatteryDiedEvent | FoodPushedEvent | HeadingChangedEvent
 
 
-class Interaction(_Message):
+class Interaction(_Message, frozen=True):
     """Topic ``/interactions``: a listener took a snapshot of a neighbour's memory."""
 
     step: int
@@ -171,7 +163,7 @@ class Interaction(_Message):
     heard: SharedMemory
 
 
-class GoalSampled(_Message, tag="goal_sampled", tag_field="kind"):
+class GoalSampled(_Message, tag="goal_sampled", tag_field="kind", frozen=True):
     """θ_G: a search goal was drawn."""
 
     step: int
@@ -180,7 +172,7 @@ class GoalSampled(_Message, tag="goal_sampled", tag_field="kind"):
     y: int
 
 
-class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind"):
+class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind", frozen=True):
     """θ_A: an approach direction was drawn with these weights over directions 1..8."""
 
     step: int
@@ -189,7 +181,7 @@ class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind"):
     weights: list[float]
 
 
-class SearchMPM(_Message, tag="search_mpm", tag_field="kind"):
+class SearchMPM(_Message, tag="search_mpm", tag_field="kind", frozen=True):
     """The search MPM fired after ``empty_goals`` search goals without food."""
 
     step: int
@@ -197,7 +189,7 @@ class SearchMPM(_Message, tag="search_mpm", tag_field="kind"):
     empty_goals: int
 
 
-class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind"):
+class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind", frozen=True):
     """θ_A was forgotten after a failed grab at (x, y)."""
 
     step: int
@@ -210,7 +202,7 @@ class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind"):
 ATERecord = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM
 
 
-class ArbitrationMsg(_Message):
+class ArbitrationMsg(_Message, frozen=True):
     """Topic ``/arbitration``: how a multi-model decision-maker chose its action.
 
     Attributes:
@@ -236,7 +228,7 @@ class ArbitrationMsg(_Message):
     beliefs: list[list[float]] | None = None
 
 
-class TrafficStep(_Message):
+class TrafficStep(_Message, frozen=True):
     """Topic ``/traffic/step``: one decision of the traffic-signal controller (Appendix A).
 
     Attributes:
@@ -258,7 +250,7 @@ class TrafficStep(_Message):
     reward: int
 
 
-class RealPose(_Message):
+class RealPose(_Message, frozen=True):
     """Topic ``/real/pose``: the raw continuous poses a real trial was discretised from (metres).
 
     Attributes:
@@ -300,6 +292,7 @@ def _foxglove_schema(name: str) -> bytes:
 #: Schemas embedded as they are rather than generated from the declared type.
 FOREIGN_SCHEMAS = ("foxglove.Grid", "foxglove.SceneUpdate")
 
+
 def schema_name(topic: str) -> str:
     """The versioned schema name of ``topic``."""
     return TOPICS[topic][0]
@@ -335,7 +328,7 @@ class _Meta(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=Tru
     """Base of the metadata records (stored as MCAP metadata: a map of strings)."""
 
 
-class EpisodeInfo(_Meta):
+class EpisodeInfo(_Meta, frozen=True):
     """Metadata record ``episode`` — the first record after the header.
 
     Attributes:
@@ -387,7 +380,7 @@ class EpisodeInfo(_Meta):
 CONTENTS = ("full", "states-only", "summary-only")
 
 
-class AgentSummary(_Meta):
+class AgentSummary(_Meta, frozen=True):
     """Per-agent outcome of a trial (spec §2.12).
 
     Attributes:
@@ -416,7 +409,7 @@ class AgentSummary(_Meta):
     final_battery: int | None
 
 
-class EpisodeSummary(_Meta):
+class EpisodeSummary(_Meta, frozen=True):
     """Metadata record ``summary`` — the last record; its absence marks an unfinished trial.
 
     Attributes:

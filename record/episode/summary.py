@@ -14,6 +14,7 @@ from .schema import (
     BatteryDiedEvent,
     DeliveryEvent,
     EpisodeSummary,
+    Event,
     GrabEvent,
     Step,
 )
@@ -25,7 +26,7 @@ FinalState = tuple[int, int, bool, int]  # x, y, has_food, battery
 
 def summarize(
     steps: Sequence[Step],
-    events: Sequence[object],
+    events: Sequence[Event],
     final: Sequence[FinalState],
     at_home: Callable[[int, int], bool],
     *,

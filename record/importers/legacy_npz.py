@@ -27,6 +27,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from policies import HomeArea
+
 from ..config.maps import load_map
 from ..config.resources import resolve_map
 from ..config.scenario import AgentGroup, SwarmScenario, scenario_sha256, scenario_toml
@@ -228,14 +230,14 @@ def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Le
         if not 13 <= int(personality[r]) <= 18:
             raise ImportSourceError(path, f"robot {r}: personality {int(personality[r])} is not 13..18",
                                     topic="personality")  # fmt: skip
-    for k in ("x", "y"):
-        limit = grid.width if k == "x" else grid.height
-        bad = np.argwhere((a[k][:written] < 0) | (a[k][:written] >= limit))
+    for axis in ("x", "y"):
+        limit = grid.width if axis == "x" else grid.height
+        bad = np.argwhere((a[axis][:written] < 0) | (a[axis][:written] >= limit))
         if bad.size:
             trial, robot, step = (int(v) for v in bad[0])
             raise ImportSourceError(
-                path, f"trial {trial} robot {robot} step {step}: {int(a[k][trial, robot, step])} is off the "
-                f"{grid.width}x{grid.height} map {grid.name!r}", topic=k,
+                path, f"trial {trial} robot {robot} step {step}: {int(a[axis][trial, robot, step])} is off the "
+                f"{grid.width}x{grid.height} map {grid.name!r}", topic=axis,
             )  # fmt: skip
     groups = [AgentGroup(personality=int(p), count=1) for p in personality]  # type: ignore[arg-type]
     scenario = SwarmScenario(map=options.map, agents=groups, steps=T, battery_size=options.battery_size,
@@ -245,7 +247,7 @@ def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Le
         "scenario.toml": ("application/toml", text.encode()),
         "map.txt": ("text/plain", grid.to_text().encode()),
     }
-    home = set(grid.home)
+    home = HomeArea(grid.home)
     arm = options.arm or path.stem
     paths = [new_episode_path(path, out, options.study, arm, options.first_trial + k) for k in range(written)]
     for k, episode in enumerate(paths):
@@ -279,13 +281,13 @@ def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Le
 
 
 def _derived_summary(a: dict[str, np.ndarray], k: int, robot_id: np.ndarray, T: int,
-                     home: set[tuple[int, int]]) -> EpisodeSummary:  # fmt: skip
+                     home: HomeArea) -> EpisodeSummary:  # fmt: skip
     agents = []
     for r in range(len(robot_id)):
         xs, ys = a["x"][k, r].astype(int), a["y"][k, r].astype(int)
         food = a["has_food"][k, r].astype(bool)
         cells = list(zip(xs.tolist(), ys.tolist(), strict=True))
-        at_home = [c in home for c in cells]
+        at_home = [home.contains(x, y) for x, y in cells]
         delivered = sum(1 for t in range(T - 1) if food[t] and not food[t + 1] and at_home[t])
         moved = sum(1 for t in range(T - 1) if cells[t] != cells[t + 1])
         visits = sum(1 for t in range(T - 1) if at_home[t + 1] and not at_home[t])

@@ -160,6 +160,7 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
             S, A, Z = len(states), len(actions), len(observations)
             if T is None:
                 T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), np.zeros((A, S, S, Z))
+            assert O is not None and R4 is not None
             if key == "T":
                 _entry_T(tokens, T, actions, states)
             elif key == "O":

@@ -38,17 +38,18 @@ from __future__ import annotations
 
 import re
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from policies import DELTAS, Action
+from policies import DELTAS, Action, HomeArea
 
 from ..config.maps import GridMap, load_map
 from ..config.resources import resolve_map
 from ..config.scenario import AgentGroup, SwarmScenario, scenario_sha256, scenario_toml
 from ..episode.layout import file_sha256
-from ..episode.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, RealPose, Step
+from ..episode.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, Event, RealPose, Step
 from ..episode.summary import summarize
 from ..errors import ImportSourceError
 from ..version import CODE_VERSION
@@ -335,8 +336,7 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
     except Exception as exc:  # the mcap reader's own errors: bad magic, CRC, truncated records
         raise ImportSourceError(bag, f"cannot read the bag: {type(exc).__name__}: {exc}") from None
     inside = lambda c: 0 <= c[0] < grid.width and 0 <= c[1] < grid.height  # noqa: E731
-    home = set(grid.home)
-    at_home = lambda x, y: (x, y) in home  # noqa: E731
+    at_home = HomeArea(grid.home).contains
     planned: list[tuple[Path, list[_Step]]] = []
     for steps in trials:
         kept = []
@@ -368,8 +368,8 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
         for trial_index, (path, steps) in enumerate(planned, start=options.first_trial)
     ]
     counts["trials"] = len(built)
-    for trial in built:
-        report.episodes.append(trial.write(dict(counts)))
+    for built_trial in built:
+        report.episodes.append(built_trial.write(dict(counts)))
     return report
 
 
@@ -401,7 +401,7 @@ def _build_trial(
     trial: int,
     steps: list[_Step],
     grid: GridMap,
-    at_home: Any,
+    at_home: Callable[[int, int], bool],
     options: Ros2ImportOptions,
     report: ImportReport,
 ) -> _Trial:
@@ -429,7 +429,7 @@ def _build_trial(
         source=f"ros2-bag:{report.source.name} sha256:{report.sha256}",
     )
     records: list[Step] = []
-    events: list[object] = []
+    events: list[Event] = []
     battery = options.battery_size - 1
     puck_off = 0
     for k, s in enumerate(steps):

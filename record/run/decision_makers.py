@@ -63,7 +63,7 @@ def policy_name(scenario: Any) -> str:
 
 
 def _solve(
-    spec: MDPPolicy | MultiModelMDPPolicy,
+    spec: MDPPolicy | MultiModelMDPPolicy | MCTSPolicy,
     knowledge: FullMapKnowledge,
     model: str,
     cache: PolicyCache,

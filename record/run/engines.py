@@ -205,9 +205,7 @@ class RayEngine:
             while pending or (queue and not stop.requested):
                 while queue and not stop.requested and len(pending) < self.workers * 2:
                     arm, trials = queue.pop()
-                    pending.append(
-                        remote.remote(work.contexts[arm], trials, str(work.study_root), str(work.cache_dir))
-                    )
+                    pending.append(remote.remote(work.contexts[arm], trials, str(work.study_root), str(work.cache_dir)))
                 finished, pending = ray.wait(pending, num_returns=1, timeout=0.5)
                 for ref in finished:
                     done(ray.get(ref))

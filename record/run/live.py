@@ -35,8 +35,8 @@ from ..episode.schema import (
     EPISODE_FORMAT,
     AgentStep,
     EpisodeInfo,
+    Event,
     RealPose,
-    SharedMemory,
     Step,
 )
 from ..episode.summary import summarize
@@ -131,7 +131,7 @@ class LiveTrial:
         }
         self.writer = EpisodeWriter(path, info, attachments=attachments, flush_every_step=True)
         self.steps: list[Step] = []
-        self.events: list[object] = []
+        self.events: list[Event] = []
         self.t = 0
         self._pending: tuple[AgentStep, int, RealPose, bool] | None = None
 
@@ -186,14 +186,13 @@ class LiveTrial:
         w.virtual = virtual
         decision = self.policy.act(w.observe(0))
         action = int(decision.action)
+        assert decision.memory is not None  # an AT&E robot always shares its memory
         r.memory = decision.memory
         dx, dy = DELTAS[action] if 1 <= action <= 8 else (0, 0)
         target = (cell[0] + dx, cell[1] + dy) if w.inside(cell[0] + dx, cell[1] + dy) and r.battery > 0 else cell
-        m = r.memory
         pre = AgentStep(
             id=0, x=cell[0], y=cell[1], has_food=has_food, battery=r.battery, heading=0, task=decision.task,
-            action=action, reward=0, personality=r.personality,
-            memory=SharedMemory(**m._asdict()),
+            action=action, reward=0, personality=r.personality, memory=r.memory,
         )  # fmt: skip
         pose = RealPose(step=self.t, robot_x=float(robot_pose[0]), robot_y=float(robot_pose[1]),
                         food=[[float(x), float(y)] for x, y in food_poses])  # fmt: skip

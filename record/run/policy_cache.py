@@ -63,9 +63,12 @@ class PolicyCache:
         epsilon: float,
         max_iterations: int,
     ) -> str:
+        facts = {k: v for k, v in asdict(knowledge).items() if not k.startswith("_")}
+        # init_pos does not change the MDP; keep it out so every start cell shares a policy.
+        facts.pop("init_pos", None)
         spec = {
             "model": _MODEL_VERSION,
-            "knowledge": {k: v for k, v in asdict(knowledge).items() if not k.startswith("_")},
+            "knowledge": facts,
             "grab_probs": list(grab_probs),
             "reward_fallthrough": reward_fallthrough,
             "solver": solver,
@@ -73,8 +76,6 @@ class PolicyCache:
             "epsilon": epsilon,
             "max_iterations": max_iterations,
         }
-        # init_pos does not change the MDP; keep it out so every start cell shares a policy.
-        spec["knowledge"].pop("init_pos", None)
         blob = json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:32]
 

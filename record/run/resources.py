@@ -36,7 +36,8 @@ class Resources:
     def built(self, key: Hashable, build: Callable[[], T]) -> T:
         """The object built for ``key`` in this process (built now if it was not yet)."""
         try:
-            return self._built[key]  # type: ignore[no-any-return]
+            value: T = self._built[key]
+            return value
         except KeyError:
             value = self._built[key] = build()
             return value

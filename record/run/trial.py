@@ -8,11 +8,13 @@ happens. Running the same trial twice gives a byte-identical file.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
-from policies.swarm import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
+from policies.swarm import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, SearchMPM
 from policies.traffic import MultiModelPOMDP
 
 from ..config.maps import GridMap
@@ -21,7 +23,7 @@ from ..config.study import Arm
 from ..episode import schema as S
 from ..episode.foxglove import grid_message, scene_message
 from ..episode.layout import episode_id
-from ..episode.schema import EPISODE_FORMAT, AgentStep, ArbitrationMsg, EpisodeInfo, Step
+from ..episode.schema import EPISODE_FORMAT, AgentStep, ArbitrationMsg, EpisodeInfo, Event, Step
 from ..episode.summary import summarize
 from ..episode.writer import EpisodeWriter
 from ..errors import RecordError
@@ -68,7 +70,7 @@ def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = Non
         arm=arm.name,
         group=arm.group,
         column=arm.column,
-        world=type(sc).__struct_config__.tag,
+        world=str(type(sc).__struct_config__.tag),
         policy=policy_name(sc),
         true_model=sc.true_model,
         trial=trial,
@@ -86,9 +88,7 @@ def _n_agents(arm: Arm) -> int:
     return 1 if arm.grid is None else len(arm.grid.robots)
 
 
-def run_trial(
-    ctx: TrialContext, trial: int, path: Path, resources: Resources, *, defer_commit: bool = False
-) -> Path:
+def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *, defer_commit: bool = False) -> Path:
     """Simulate trial ``trial`` of ``ctx.arm`` and write it to ``path`` (atomically).
 
     With ``defer_commit`` the finished file is left as ``.partial`` and that path is returned, for
@@ -188,20 +188,20 @@ def _run_fullmap(
     policies = []
     for i in range(n):
         # A decision-maker is built once per process and arm; reset() starts a fresh trial.
+        knowledge = world.knowledge(i)
         p = resources.built(
             (arm.scenario_sha256, grid.sha256, i),
-            lambda i=i: build_policy(sc.policy, world.knowledge(i), resources.policies,
-                                     reward_fallthrough=sc.reward_fallthrough),
-        )  # fmt: skip
+            partial(build_policy, sc.policy, knowledge, resources.policies, reward_fallthrough=sc.reward_fallthrough),
+        )
         p.reset(rng=agent_rngs[i])
         policies.append(p)
     model_names = list(getattr(sc.policy, "models", []))
     steps: list[Step] = []
-    all_events: list[object] = []
+    all_events: list[Event] = []
     robots = world.robots
     for t in range(sc.steps):
         agents = []
-        events: list[object] = []
+        events: list[Event] = []
         food_at_start = (
             {c: h for k, (c, h) in enumerate(zip(world.food_cells, world.food_headings, strict=True))
              if (world.food_mask >> k) & 1}
@@ -246,12 +246,7 @@ def _run_fullmap(
     return summarize(steps, all_events, final, world.at_home)
 
 
-def _shared(m) -> S.SharedMemory:
-    """The recorded form of a policy's shared memory (same fields)."""
-    return S.SharedMemory(**m._asdict())
-
-
-def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:
+def _note_message(note: Note, step: int, agent: int) -> tuple[str, msgspec.Struct]:
     if isinstance(note, GoalSampled):
         return "/ate", S.GoalSampled(step=step, agent=agent, x=note.x, y=note.y)
     if isinstance(note, ApproachSampled):
@@ -262,7 +257,7 @@ def _note_message(note: object, step: int, agent: int) -> tuple[str, object]:
         return "/ate", S.ApproachMPM(step=step, agent=agent, x=note.x, y=note.y)
     if isinstance(note, Heard):
         return "/interactions", S.Interaction(
-            step=step, listener=agent, speaker=note.speaker, speaker_virtual=note.virtual, heard=_shared(note.memory)
+            step=step, listener=agent, speaker=note.speaker, speaker_virtual=note.virtual, heard=note.memory
         )
     raise TypeError(f"unknown policy note {type(note).__name__}")
 
@@ -299,12 +294,12 @@ def _run_swarm(
     for p, rng in zip(policies, agent_rngs, strict=True):
         p.reset(rng=rng)
     steps: list[Step] = []
-    all_events: list[object] = []
+    all_events: list[Event] = []
     robots = world.robots
     for t in range(sc.steps):
         agents = []
-        events: list[object] = []
-        notes: list[tuple[str, object]] = []
+        events: list[Event] = []
+        notes: list[tuple[str, msgspec.Struct]] = []
         food_at_start = dict(world.food.items()) if viz is not None else None
         if swarm is not None:
             world.virtual, virtual_steps = swarm.frame(t)
@@ -316,13 +311,14 @@ def _run_swarm(
             if i > 0 and world.frozen():  # the original's terminal quirk: robot 0 keeps acting
                 agents.append(
                     AgentStep(id=i, x=r.x, y=r.y, has_food=r.has_food, battery=r.battery, heading=r.heading,
-                              task="FROZEN", action=0, reward=0, personality=r.personality, memory=_shared(r.memory))
+                              task="FROZEN", action=0, reward=0, personality=r.personality, memory=r.memory)
                 )  # fmt: skip
                 continue
             world.begin_turn(i, t, events)
             x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
             decision = policies[i].act(world.observe(i))
             reward = world.apply(i, decision.action, t, events)
+            assert decision.memory is not None  # an AT&E robot always shares its memory
             r.memory = decision.memory
             for note in decision.notes:
                 notes.append(_note_message(note, t, i))
@@ -338,7 +334,7 @@ def _run_swarm(
                     action=int(decision.action),
                     reward=reward,
                     personality=r.personality,
-                    memory=_shared(r.memory),
+                    memory=r.memory,
                 )
             )
         world.end_step()
@@ -355,9 +351,7 @@ def _run_traffic(
     """A traffic-signal trial: ``/traffic/step`` every step, ``/arbitration`` for the multi-model controller."""
     world = TrafficWorld(sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng,
                          boundary=sc.boundary, t4=sc.t4)  # fmt: skip
-    controller = resources.built(
-        (arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, resources.policies)
-    )
+    controller = resources.built((arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, resources.policies))
     controller.reset()
     multi = isinstance(controller, MultiModelPOMDP)
     names = list(controller.names) if multi else []

@@ -29,7 +29,7 @@ from policies import DELTAS, Action, FullMapObservation, HomeArea
 from policies.fullmap import FullMapKnowledge
 
 from ..config.maps import GridMap
-from ..episode.schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, GrabEvent
 
 __all__ = ["FullMapWorld", "fullmap_knowledge", "true_grab_probability"]
 
@@ -122,7 +122,7 @@ class FullMapWorld:
         r = self.robots[robot]
         return FullMapObservation(r.x, r.y, r.has_food, r.battery, self.food_mask)
 
-    def apply(self, robot: int, action: int, step: int, events: list) -> int:
+    def apply(self, robot: int, action: int, step: int, events: list[Event]) -> int:
         """Execute ``action`` for ``robot`` (model A); append events; return the reward."""
         r = self.robots[robot]
         battery = r.battery

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from policies import Action
 
-from ..episode.schema import BatteryDiedEvent, DeliveryEvent, GrabEvent
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, GrabEvent
 
 __all__ = ["CELL_SIZE", "ROBOT_Y_OFFSET", "PoseGrid", "RealOutcome", "real_outcome"]
 
@@ -72,7 +72,7 @@ class RealOutcome:
 
     reward: int
     battery: int
-    events: list[object]
+    events: list[Event]
 
 
 def real_outcome(
@@ -95,7 +95,7 @@ def real_outcome(
         new_battery = max(battery - 1, 0)
     else:
         new_battery = battery
-    events: list[object] = []
+    events: list[Event] = []
     if new_battery == 0 and battery > 0:
         reward = -1000
         events.append(BatteryDiedEvent(step=step, agent=agent, x=cell_after[0], y=cell_after[1]))

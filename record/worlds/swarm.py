@@ -39,10 +39,10 @@ from collections.abc import MutableMapping, Sequence
 import numpy as np
 
 from policies import DELTAS, Action, HomeArea
-from policies.swarm import NO_MEMORY, Entry, EntryKind, Memory, PerceivedRobot, SwarmObservation
+from policies.swarm import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
 
 from ..config.maps import GridMap
-from ..episode.schema import BatteryDiedEvent, DeliveryEvent, FoodPushedEvent, GrabEvent, HeadingChangedEvent
+from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, FoodPushedEvent, GrabEvent, HeadingChangedEvent
 from .fullmap import true_grab_probability
 
 __all__ = ["PUSH_PROBABILITY", "SwarmWorld", "heading_after_change", "heading_of", "listens"]
@@ -108,7 +108,7 @@ class CellGrid(MutableMapping):
     def __contains__(self, cell: object) -> bool:
         return cell in self._cells
 
-    def get(self, cell, default=None):  # type: ignore[override]
+    def get(self, cell, default=None):
         return self._cells.get(cell, default)
 
     def __iter__(self):
@@ -134,7 +134,7 @@ class _Robot:
         self.battery = battery
         self.heading = heading
         self.personality = personality
-        self.memory: Memory = NO_MEMORY
+        self.memory: SharedMemory = NO_MEMORY
         self.carrying: tuple[int, int, int] | None = None  # origin cell and heading of the food carried
 
 
@@ -213,7 +213,7 @@ class SwarmWorld:
             self.occupied[(r.x, r.y)] = i
         self.delivered = 0
         #: Replayed agents (Groundhog Day): (cell, perceived state); never obstacles, never moved here.
-        self.virtual: list[tuple[tuple[int, int], PerceivedRobot]] = []
+        self.virtual: Sequence[tuple[tuple[int, int], PerceivedRobot]] = ()
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
@@ -272,7 +272,7 @@ class SwarmWorld:
     def _blocked(self, cell: tuple[int, int]) -> bool:
         return not self.inside(*cell) or cell in self.obstacles or cell in self.occupied
 
-    def begin_turn(self, robot: int, step: int, events: list) -> None:
+    def begin_turn(self, robot: int, step: int, events: list[Event]) -> None:
         """Heading change at the start of the robot's turn, if ``step`` is a change time."""
         if step in self.heading_change_times:
             r = self.robots[robot]
@@ -280,7 +280,7 @@ class SwarmWorld:
             r.heading = heading_after_change(old, self.heading_change)
             events.append(HeadingChangedEvent(step=step, agent=robot, old=old, new=r.heading))
 
-    def apply(self, robot: int, action: int, step: int, events: list) -> int:
+    def apply(self, robot: int, action: int, step: int, events: list[Event]) -> int:
         """Execute ``action`` for ``robot`` with transition model B; append events; return the reward."""
         r = self.robots[robot]
         battery, had_food = r.battery, r.has_food
@@ -342,7 +342,9 @@ class SwarmWorld:
             return 100
         return self.reward_fallthrough
 
-    def _push(self, index: int, r: _Robot, direction: int, cell: tuple[int, int], step: int, events: list) -> None:
+    def _push(
+        self, index: int, r: _Robot, direction: int, cell: tuple[int, int], step: int, events: list[Event]
+    ) -> None:
         p = PUSH_PROBABILITY[(direction - r.heading) % 8]
         u = self.rng.random()
         if u >= p:

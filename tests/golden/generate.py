@@ -27,10 +27,23 @@ SETS: list[tuple[str, list[tuple[int | None, int]], bool]] = [
     *[
         (name, [(None, 10), (1, 2), (2, 2)], False)
         for name in (
-            "swarm-both-ambiguities", "swarm-theta-g-only", "swarm-map-d", "swarm-time-varying",
-            "swarm-agent-count", "swarm-perception-range", "swarm-perception-range-map-d",
-            "diverse-swarm", "diverse-swarm-map-d", "diverse-time-varying", "diverse-time-varying-map-d",
-            "gd-individual", "gd-recursive", "gd-map-d", "gd-individual-k", "gd-recursive-k", "air-hockey-sim",
+            "swarm-both-ambiguities",
+            "swarm-theta-g-only",
+            "swarm-map-d",
+            "swarm-time-varying",
+            "swarm-agent-count",
+            "swarm-perception-range",
+            "swarm-perception-range-map-d",
+            "diverse-swarm",
+            "diverse-swarm-map-d",
+            "diverse-time-varying",
+            "diverse-time-varying-map-d",
+            "gd-individual",
+            "gd-recursive",
+            "gd-map-d",
+            "gd-individual-k",
+            "gd-recursive-k",
+            "air-hockey-sim",
         )
     ],
     (str(HERE / "swarm-options.toml"), [(None, 10), (8, 3), (9, 3)], False),
@@ -61,8 +74,7 @@ def main() -> None:
             record_study(study, out=root, trials=trials, seed=seed_value, workers=args.workers, progress=False,
                          foxglove=foxglove)  # fmt: skip
             files = {
-                str(p.relative_to(root / study.name)): sha256(p)
-                for p in sorted((root / study.name).rglob("*.mcap"))
+                str(p.relative_to(root / study.name)): sha256(p) for p in sorted((root / study.name).rglob("*.mcap"))
             }
             entries.append({"study": name if "/" not in name else Path(name).name, "seed": seed_value,
                             "trials": trials, "foxglove": foxglove, "files": files})  # fmt: skip

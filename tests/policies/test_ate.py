@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -14,9 +15,9 @@ from policies.swarm import (
     Entry,
     EntryKind,
     Heard,
-    Memory,
     PerceivedRobot,
     SearchMPM,
+    SharedMemory,
     SwarmKnowledge,
     SwarmObservation,
     SwarmTask,
@@ -40,7 +41,7 @@ def obs(x=11, y=8, *, has_food=False, battery=49, entries=()):
     return SwarmObservation(x, y, has_food, battery, tuple(entries))
 
 
-HEARD = Memory(4, 15, -1, -1, 7)
+HEARD = SharedMemory(4, 15, -1, -1, 7)
 
 
 def neighbour(rid, *, personality=16, has_food=True, memory=HEARD, dx=1, dy=0):
@@ -73,10 +74,10 @@ def test_listens_only_to_same_personality_carrying_food_once_per_trip():
     d = p.act(obs(entries=entries))
     heard = [n for n in d.notes if isinstance(n, Heard)]
     assert [h.speaker for h in heard] == [2] and p.use_local_influence
-    changed = neighbour(2, memory=Memory(9, 9, -1, -1, 2))
+    changed = neighbour(2, memory=SharedMemory(9, 9, -1, -1, 2))
     d = p.act(obs(entries=changed))
     assert not [n for n in d.notes if isinstance(n, Heard)]  # one snapshot per robot per trip home
-    assert p.heard[2] == Memory(4, 15, -1, -1, 7)
+    assert p.heard[2] == SharedMemory(4, 15, -1, -1, 7)
     p.act(obs(battery=10))  # low battery: GO_HOME clears what was heard
     assert p.heard == {} and not p.use_local_influence
 
@@ -90,16 +91,16 @@ def test_baseline_never_listens():
 def test_theta_g_divides_around_successes_and_ignores_coordinate_zero():
     p = robot()
     base = 1 / 625
-    p.memory = Memory(5, 10, -1, -1, -1)
+    p.memory = SharedMemory(5, 10, -1, -1, -1)
     g, w = p._weights(obs(x=20, y=20))
     assert g[5, 10] == pytest.approx(base / 2)  # |0 − 1| + 1 = 2 at the success cell
     assert g[6, 10] == pytest.approx(base)  # ring at distance 1: factor 1 (the peak)
     assert g[8, 10] == pytest.approx(base / 3)  # distance 3: factor 3
     assert w[20, 17] == pytest.approx(g[20, 17] / 3)  # search weight: divided by the distance to the robot
-    p.memory = Memory(0, 10, -1, -1, -1)  # x = 0 counts as unset (the "> 0" test)
+    p.memory = SharedMemory(0, 10, -1, -1, -1)  # x = 0 counts as unset (the "> 0" test)
     g, _ = p._weights(obs(x=20, y=20))
     assert np.allclose(g, base)
-    p.memory = Memory(-1, -1, 5, 10, -1)
+    p.memory = SharedMemory(-1, -1, 5, 10, -1)
     g, _ = p._weights(obs(x=20, y=20))
     assert g[5, 10] == pytest.approx(base * 2) and g[9, 10] == pytest.approx(base * 4)
 
@@ -115,7 +116,7 @@ def test_search_goal_lies_outside_the_perception_range():
 
 def test_search_mpm_after_five_empty_goals_clears_own_memory():
     p = robot()
-    p.memory = Memory(5, 10, 7, 12, 3)
+    p.memory = SharedMemory(5, 10, 7, 12, 3)
     for n in range(1, 6):
         p.act(obs())
         gx, gy = p.goal
@@ -123,7 +124,7 @@ def test_search_mpm_after_five_empty_goals_clears_own_memory():
         if n < 5:
             assert p.memory.last_success_x == 5
     assert any(isinstance(x, SearchMPM) and x.empty_goals == 5 for x in d.notes)
-    assert p.memory == Memory(-1, -1, -1, -1, 3)  # θ_A is kept
+    assert p.memory == SharedMemory(-1, -1, -1, -1, 3)  # θ_A is kept
     assert p.failed_searches == 0
 
 
@@ -138,14 +139,14 @@ def test_theta_a_is_resampled_after_a_failed_grab_and_kept_after_success():
     assert p.act(obs(x=12, y=9, entries=[Entry(0, 0, EntryKind.FOOD, 1)])).action == Action.GRAB
     d = p.act(obs(x=12, y=9))
     assert any(isinstance(n, ApproachMPM) for n in d.notes)
-    assert p.memory.last_approach_dir == -1 and p.memory[2:4] == (12, 9)
+    assert p.memory.last_approach_dir == -1 and (p.memory.last_failure_x, p.memory.last_failure_y) == (12, 9)
     assert (12, 9) in p.failed_food
     # a success keeps θ_A and records the success cell, going home
     q = robot(seed=4)
-    q.memory = Memory(-1, -1, -1, -1, 6)
+    q.memory = SharedMemory(-1, -1, -1, -1, 6)
     q.task = SwarmTask.CONFIRM_COLLECT
     d = q.act(obs(x=3, y=16, has_food=True))
-    assert q.memory == Memory(3, 16, -1, -1, 6) and d.task == "GO_HOME"
+    assert q.memory == SharedMemory(3, 16, -1, -1, 6) and d.task == "GO_HOME"
 
 
 def test_goes_home_below_half_battery_and_drops_there():
@@ -162,7 +163,7 @@ def test_goes_home_below_half_battery_and_drops_there():
 
 def test_memory_is_shared_through_the_decision():
     p = robot()
-    p.memory = NO_MEMORY._replace(last_success_x=3)
+    p.memory = msgspec.structs.replace(NO_MEMORY, last_success_x=3)
     assert p.act(obs()).memory == p.memory
 
 

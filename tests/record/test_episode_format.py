@@ -192,6 +192,7 @@ def test_unknown_format_version_is_refused(tmp_path):
 
 def test_unknown_schema_version_is_refused(tmp_path, monkeypatch):
     import record.episode.schema as schema_module
+
     _name, typ = schema_module.TOPICS["/step"]
     monkeypatch.setitem(schema_module.TOPICS, "/step", ("groundhog.foraging.Step/9", typ))
     path = write_episode(tmp_path / "sv.mcap", n=3)

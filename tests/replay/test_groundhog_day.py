@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from msgspec.structs import astuple
 
 from record.config import load_study
 from record.episode import check_episode, read_episode
@@ -47,7 +48,7 @@ def test_virtual_swarm_serves_exactly_the_recorded_states(prior, data):
             expected = (-1, -1, -1, -1, -1) if memory is None else (
                 memory.last_success_x, memory.last_success_y, memory.last_failure_x, memory.last_failure_y,
                 memory.last_approach_dir)  # fmt: skip
-            assert tuple(seen.memory) == expected and tuple(state.memory) == expected
+            assert astuple(seen.memory) == expected and astuple(state.memory) == expected
 
 
 def test_refuses_other_maps_and_short_episodes(prior):

@@ -1,0 +1,318 @@
+"""The ``datasets`` verbs: ``validate``, ``ls``, ``info``, ``split``, ``merge``, ``import-ros2``, ``import-npz``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from .verbs import DEFAULT_OUT, Verb
+
+__all__ = ["VERBS", "episode_files"]
+
+
+def episode_files(paths: Sequence[Path]) -> Iterator[Path]:
+    """Every episode file (``.mcap`` and ``.mcap.partial``) named or under the folders named, sorted."""
+    from record.episode import is_episode_file
+
+    for p in paths:
+        if p.is_dir():
+            yield from sorted(q for q in p.rglob("*") if is_episode_file(q.name, partial=True))
+        else:
+            yield p
+
+
+def _validate_args(v: argparse.ArgumentParser) -> None:
+    v.add_argument("paths", nargs="+", type=Path, metavar="PATH", help="episode files or directories")
+    v.add_argument(
+        "--salvage",
+        action="store_true",
+        help="rewrite recoverable .partial files into complete episodes marked salvaged",
+    )
+    v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
+
+
+def validate(args: argparse.Namespace) -> int:
+    from record.episode import PARTIAL_SUFFIX, check_episode, salvage_episode, salvage_to_episode
+    from record.errors import EpisodeError
+
+    good = bad = 0
+    seen: dict[str, Path] = {}  # episode id → the first file that holds it
+    for path in episode_files(args.paths):
+        if not path.exists():
+            print(f"{path}: no such file")
+            bad += 1
+            continue
+        if path.name.endswith(PARTIAL_SUFFIX):
+            try:
+                if args.salvage:
+                    out, s = salvage_to_episode(path)
+                    print(f"{path}: incomplete; salvaged {s.steps} complete steps into {out}")
+                else:
+                    s = salvage_episode(path)
+                    print(
+                        f"{path}: incomplete (unfinished recording); {s.steps} complete steps recoverable "
+                        "with --salvage"
+                    )
+            except (EpisodeError, FileExistsError) as exc:
+                print(f"{path}: incomplete and not recoverable: {exc}")
+            bad += 1
+            continue
+        try:
+            ep = check_episode(path)
+        except EpisodeError as exc:
+            print(str(exc))
+            bad += 1
+            continue
+        first = seen.setdefault(ep.info.episode_id, path)
+        if first != path:
+            print(f"{path}: duplicate episode id {ep.info.episode_id!r} (also in {first})")
+            bad += 1
+            continue
+        good += 1
+        if not args.quiet:
+            print(f"{path}: ok")
+    print(f"{good} valid, {bad} invalid or incomplete")
+    return 1 if bad else 0
+
+
+def _ls_args(ls: argparse.ArgumentParser) -> None:
+    ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
+    ls.add_argument("--where", help="SQL condition, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
+    ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
+
+
+def _cell(v: object) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return str(v)
+
+
+def ls(args: argparse.Namespace) -> int:
+    from analyze.catalog import ls as list_catalog
+
+    columns, rows = list_catalog(args.root, where=args.where, split=args.split, progress=True)
+    shown = rows if args.limit is None else rows[: args.limit]
+    widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
+    print("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
+    for r in shown:
+        print("  ".join(_cell(v).ljust(w) for v, w in zip(r, widths, strict=True)))
+    print(f"{len(rows)} episode(s)" + (f", {len(shown)} shown" if len(shown) != len(rows) else ""))
+    return 0
+
+
+def _split_args(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument("root", type=Path, metavar="ROOT")
+    sp.add_argument("--by", choices=("trial", "episode", "arm"), default="trial", help="what stays together")
+    sp.add_argument("--ratios", default="0.8,0.2", help="comma-separated fractions summing to 1 (default 0.8,0.2)")
+    sp.add_argument("--names", help="comma-separated part names (default train,test for two parts)")
+    sp.add_argument("--seed", type=int, required=True, help="seed of the permutation")
+    sp.add_argument("--name", default="split", help="name of the split (default: split)")
+    sp.add_argument("--out", type=Path, help="materialise the parts as hard links under OUT/<part>/")
+    sp.add_argument("--force", action="store_true", help="replace an existing split / non-empty --out")
+
+
+def split(args: argparse.Namespace) -> int:
+    from analyze.curation import split as split_dataset
+
+    try:
+        ratios = [float(x) for x in args.ratios.split(",")]
+    except ValueError:
+        print(f"groundhog: error: --ratios {args.ratios!r}: expected numbers like 0.8,0.2", file=sys.stderr)
+        return 2
+    names = args.names.split(",") if args.names else None
+    counts = split_dataset(args.root, ratios=ratios, seed=args.seed, by=args.by, names=names, name=args.name,
+                           out=args.out, force=args.force)  # fmt: skip
+    print(
+        ", ".join(f"{part}: {n} episodes" for part, n in counts.items()) + f" (split {args.name!r}, seed {args.seed})"
+    )
+    return 0
+
+
+def _merge_args(mg: argparse.ArgumentParser) -> None:
+    mg.add_argument("a", type=Path, metavar="A")
+    mg.add_argument("b", type=Path, metavar="B")
+    mg.add_argument("--out", type=Path, required=True)
+    mg.add_argument("--force", action="store_true")
+
+
+def merge(args: argparse.Namespace) -> int:
+    from analyze.curation import merge as merge_datasets
+
+    r = merge_datasets(args.a, args.b, out=args.out, force=args.force)
+    print(f"{r.out}: {r.linked} episodes linked, {r.duplicates} identical duplicates kept once")
+    return 0
+
+
+def _info_args(info: argparse.ArgumentParser) -> None:
+    info.add_argument("episode", type=Path, metavar="EPISODE", help="an episode file")
+
+
+def info(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from record.episode import encode_metadata, read_episode
+
+    ep = read_episode(args.episode, allow_incomplete=True)
+    print(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
+    print("episode:")
+    for key, value in encode_metadata(ep.info).items():
+        if key not in ("replayed",):
+            print(f"  {key}: {value}")
+    print("attachments:")
+    for name, data in ep.attachments.items():
+        print(f"  {name}: {len(data):,} bytes")
+    counts = Counter(m.topic for m in ep.raw)
+    print("topics:")
+    for topic, schema in ep.topics.items():
+        print(f"  {topic}: {counts.get(topic, 0):,} messages, schema {schema}")
+    if ep.summary is None:
+        print("summary: none (the trial did not finish)")
+    else:
+        s = ep.summary
+        print(f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
+              + (", salvaged" if s.salvaged else ""))  # fmt: skip
+        for a in s.agents:
+            print(f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
+                  f"battery died {a.battery_died}, home visits {a.home_visits}, distance {a.distance}")  # fmt: skip
+    print("provenance:")
+    print(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
+    for r in ep.info.replayed:
+        print(f"  replayed: {r}")
+    return 0
+
+
+def _import_ros2_args(im: argparse.ArgumentParser) -> None:
+    im.add_argument("bags", nargs="+", type=Path, metavar="BAG", help="ROS 2 bags (.mcap)")
+    im.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
+    im.add_argument("--study", default="real", help="study name of the episodes")
+    im.add_argument("--arm", default="real", help="arm name of the episodes")
+    im.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    im.add_argument("--map", default="40x20-air-hockey", help="the grid: a bundled map name or a map file")
+    im.add_argument("--battery", type=int, default=60, help="battery size of the robot")
+    im.add_argument("--perception-range", type=int, default=5, help="perception range (recorded in the scenario)")
+    im.add_argument("--personality", type=int, default=16, choices=range(13, 19), metavar="13..18",
+                    help="the robot's AT&E personality")  # fmt: skip
+    im.add_argument("--robot-topic", default="/vicon/turtle1/turtle1", help="robot pose (TransformStamped)")
+    im.add_argument("--food-topics", default=r"/vicon/food(\d+)/food\1",
+                    help="regular expression of the puck pose topics; group 1 is the puck's index")  # fmt: skip
+    im.add_argument("--force-topic", default="/turtle1/force_sensor", help="force sensor (Bool)")
+    im.add_argument("--waypoint-topic", default="/turtle1/waypoint", help="move command (Twist)")
+    im.add_argument("--magnet-topic", default="/turtle1/electromag", help="grab/drop command (Bool)")
+    im.add_argument("--cell-size", type=float, default=0.0465, help="metres per grid cell")
+    im.add_argument("--robot-y-offset", type=float, default=-0.0254, help="y offset of the robot's pose (m)")
+    im.add_argument("--food-y-offset", type=float, default=0.0, help="y offset of the pucks' poses (m)")
+    im.add_argument("--trial-gap", type=float, default=30.0, help="seconds without a command that start a new trial")
+    im.add_argument("--steps-per-trial", type=int, default=None, help="start a new trial after this many steps")
+    im.add_argument("--settle", type=float, default=6.0, help="seconds after a command at which its outcome is read")
+    im.add_argument(
+        "--off-grid",
+        choices=("error", "drop"),
+        default="error",
+        help="a robot pose off the grid stops the import (error) or drops its step, counted (drop)",
+    )
+
+
+def import_ros2(args: argparse.Namespace) -> int:
+    from record.importers import Ros2ImportOptions, Ros2Topics, import_ros2_bag
+    from record.worlds import PoseGrid
+
+    try:
+        options = Ros2ImportOptions(
+            map=args.map, study=args.study, arm=args.arm, first_trial=args.first_trial,
+            topics=Ros2Topics(args.robot_topic, args.food_topics, args.force_topic, args.waypoint_topic,
+                              args.magnet_topic),
+            poses=PoseGrid(args.cell_size, args.robot_y_offset, args.food_y_offset),
+            battery_size=args.battery, perception_range=args.perception_range, personality=args.personality,
+            trial_gap=args.trial_gap, steps_per_trial=args.steps_per_trial, settle=args.settle,
+            off_grid=args.off_grid,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"groundhog: error: {exc}", file=sys.stderr)
+        return 2
+    first = args.first_trial
+    for bag in args.bags:
+        report = import_ros2_bag(bag, args.out, dataclasses.replace(options, first_trial=first))
+        first += len(report.episodes)
+        print("\n".join(report.lines()))
+    return 0
+
+
+def _import_npz_args(nz: argparse.ArgumentParser) -> None:
+    nz.add_argument("files", nargs="+", type=Path, metavar="NPZ", help="legacy .npz files")
+    nz.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
+    nz.add_argument("--study", default="legacy", help="study name of the episodes")
+    nz.add_argument("--arm", default=None, help="arm name (default: each file's stem)")
+    nz.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    nz.add_argument(
+        "--world",
+        default="foraging-swarm",
+        choices=("foraging-swarm", "foraging-fullmap", "foraging-real"),
+        help="the world a results file came from",
+    )
+    nz.add_argument("--steps", type=int, default=0, help="steps per trial of a results file (0: unknown)")
+    nz.add_argument("--map", default=None, help="the map a recording was made on (required for recordings)")
+    nz.add_argument("--battery", type=int, default=50, help="battery size of a recording's robots")
+    nz.add_argument("--perception-range", type=int, default=2, help="perception range of a recording's robots")
+
+
+def import_npz(args: argparse.Namespace) -> int:
+    from record.importers import LegacyImportOptions
+    from record.importers import import_npz as import_file
+
+    first = args.first_trial
+    for path in args.files:
+        options = LegacyImportOptions(
+            study=args.study, arm=args.arm, first_trial=first if args.arm else args.first_trial, world=args.world,
+            steps=args.steps, map=args.map, battery_size=args.battery, perception_range=args.perception_range,
+        )  # fmt: skip
+        report = import_file(path, args.out, options)
+        if args.arm:
+            first += len(report.episodes)
+        print("\n".join(report.lines()))
+    return 0
+
+
+VERBS = (
+    Verb(("datasets", "validate"), "strictly validate episode files",
+         "Check every episode: structure, CRCs, every message against its schema, the episode and summary records, "
+         "contiguous steps and consistent agents, and that no two files share an episode id. Prints one line per "
+         "bad file; exits 1 if any.",
+         _validate_args, validate),
+    Verb(("datasets", "ls"), "list the episodes under a root (a catalog kept current)",
+         "One row per episode file under ROOT from the catalog ROOT/.groundhog/catalog.parquet, which is brought up "
+         "to date first (new, changed and removed files; changes detected by size and mtime, confirmed by sha256). "
+         "Filter with an SQL condition over the columns path, size, mtime_ns, sha256, status, reason, episode_id, "
+         "study, arm, trial, world, policy, content, source, agents, steps, U_total, U_mean, code_version.",
+         _ls_args, ls),
+    Verb(("datasets", "split"), "assign the episodes of a root to seeded parts (e.g. train/test)",
+         "A seeded split of the valid episodes under ROOT, by trial index (every arm's trial k in the same part), "
+         "by episode or by arm. The assignment is stored in ROOT/.groundhog/splits/NAME.parquet and shown by "
+         "`datasets ls --split NAME`; with --out each part is materialised as hard links under OUT/<part>/. Nothing "
+         "is moved or deleted; an existing split or non-empty --out is replaced only with --force.",
+         _split_args, split),
+    Verb(("datasets", "merge"), "combine two dataset roots into a new one (hard links)",
+         "Link the valid episodes of roots A and B into OUT. Refuses an episode id present in both with different "
+         "content, and roots of different episode format versions; identical duplicates are kept once. Nothing is "
+         "moved or deleted; a non-empty OUT is only written into with --force.",
+         _merge_args, merge),
+    Verb(("datasets", "info"), "what one episode holds: metadata, topics, summary, provenance",
+         "Print an episode's metadata, attachments, topics (schema and message count), summary and provenance "
+         "(replayed episodes, import source).",
+         _info_args, info),
+    Verb(("datasets", "import-ros2"), "import real trials from ROS 2 bags (MCAP)",
+         "Discretise ROS 2 MCAP bags of the real foraging robot (motion-capture poses, force sensor, waypoint and "
+         "electromagnet commands) into foraging-real episodes under OUT/<study>/episodes/<arm>/. Every command is a "
+         "decision step; a pause longer than --trial-gap starts a new trial. Everything not carried over is counted "
+         "and printed. Needs the ros2 extra: pip install 'groundhog[ros2]'.",
+         _import_ros2_args, import_ros2, defaults=True),
+    Verb(("datasets", "import-npz"), "import the original simulator's .npz results and Groundhog Day recordings",
+         "Results files become summary-only episodes (one per trial); Groundhog Day recordings become states-only "
+         "episodes that replay as virtual agents. Read without pickle.",
+         _import_npz_args, import_npz, defaults=True),
+)  # fmt: skip

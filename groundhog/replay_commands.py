@@ -1,0 +1,88 @@
+"""The ``replay`` verbs: ``render``, ``play`` and ``verify``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .dataset_commands import episode_files
+from .verbs import Verb
+
+__all__ = ["VERBS"]
+
+
+def _render_args(r: argparse.ArgumentParser) -> None:
+    r.add_argument("episode", type=Path, help="an episode file (.mcap)")
+    r.add_argument("--out", type=Path, required=True, help="output file: .png, .gif or .mp4 (mp4 needs ffmpeg)")
+    r.add_argument("--step", type=int, help="the step to draw for .png (default: the last)")
+    r.add_argument("--fps", type=float, default=8.0, help="frames per second of an animation (default: 8)")
+    r.add_argument("--every", type=int, default=1, help="draw every N-th step of an animation (default: 1)")
+    r.add_argument("--scale", type=int, default=16, help="pixels per cell in a GIF (default: 16)")
+
+
+def render(args: argparse.Namespace) -> int:
+    from replay import render_episode
+
+    out = render_episode(args.episode, args.out, step=args.step, scale=args.scale, fps=args.fps, every=args.every)
+    print(f"wrote {out}")
+    return 0
+
+
+def _play_args(pl: argparse.ArgumentParser) -> None:
+    pl.add_argument("episode", type=Path, help="an episode file (.mcap)")
+    pl.add_argument("--rate", type=float, default=0.0, help="speed: 1 = one step per second; 0 = no waiting (default)")
+    pl.add_argument("--from", dest="start", type=int, help="first step to play")
+    pl.add_argument("--to", dest="end", type=int, help="last step to play (inclusive)")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (e.g. /step /events)")
+
+
+def play(args: argparse.Namespace) -> int:
+    from replay import play_json_lines
+
+    play_json_lines(args.episode, sys.stdout.write, rate=args.rate, start=args.start, end=args.end, topics=args.topics)
+    return 0
+
+
+def _verify_args(ve: argparse.ArgumentParser) -> None:
+    ve.add_argument("paths", nargs="+", type=Path, metavar="EPISODE", help="episode files or directories")
+    ve.add_argument("--workers", type=int, default=1, help="processes re-simulating in parallel (default 1)")
+    ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
+
+
+def verify(args: argparse.Namespace) -> int:
+    from record.episode import PARTIAL_SUFFIX
+    from replay import verify_episodes
+
+    good = bad = 0
+    paths = [p for p in episode_files(args.paths) if not p.name.endswith(PARTIAL_SUFFIX)]
+    for result in verify_episodes(paths, workers=args.workers):
+        path = result.path
+        if result.error is not None:
+            print(f"{path}: cannot verify: {result.error}")
+            bad += 1
+        elif result.ok:
+            good += 1
+            if not args.quiet:
+                print(f"{path}: ok ({result.steps} steps re-simulated identically)")
+        else:
+            bad += 1
+            print(f"{path}: DIFFERS at {result.difference}")
+    print(f"{good} reproduced, {bad} differ or cannot be verified")
+    return 1 if bad else 0
+
+
+VERBS = (
+    Verb(("replay", "render"), "draw an episode (PNG: one step; GIF or MP4: the whole trial)",
+         "Draw an episode in the dissertation's colours: real robots red/blue/purple by heading (grey when dead), "
+         "virtual ones light, food green by heading, home and obstacles black.",
+         _render_args, render),
+    Verb(("replay", "play"), "print an episode's messages in time order as JSON lines",
+         "Stream the messages of an episode to stdout, one JSON object per line ({\"topic\", \"log_time\", "
+         "\"message\"}), at --rate times simulated speed (0: as fast as possible).",
+         _play_args, play),
+    Verb(("replay", "verify"), "re-simulate episodes from their stored scenario and seed and compare every step",
+         "The determinism check for data you received: re-run each episode from its scenario.toml, map and seed "
+         "(and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs.",
+         _verify_args, verify),
+)  # fmt: skip

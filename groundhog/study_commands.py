@@ -1,0 +1,199 @@
+"""The study verbs: ``record``, ``analyze``, ``reproduce``, ``studies``, ``demo``, ``bench``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .verbs import Verb, add_out, add_study
+
+__all__ = ["VERBS"]
+
+BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "all")
+
+
+def _load(study: str):  # -> record.config.Study
+    from record.config import load_study, resolve_study
+
+    return load_study(resolve_study(study))
+
+
+def _record_args(p: argparse.ArgumentParser) -> None:
+    add_study(p)
+    p.add_argument("--trials", type=int, help="trials per arm (default: the study's `trials`)")
+    p.add_argument("--arms", nargs="+", metavar="ARM", help="arms (or groups, or columns) to record; default: all")
+    p.add_argument("--seed", type=int, help="root seed (default: the study's `seed`)")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--shard", metavar="i/N", help="record only the trials with trial %% N == i (for job arrays)")
+    p.add_argument("--force", action="store_true", help="overwrite episodes recorded with another seed or scenario")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="also record foxglove.Grid and foxglove.SceneUpdate topics (open the episode in Foxglove)",
+    )
+    p.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="run trials in local processes (default) or as Ray tasks (RAY_ADDRESS joins a cluster; needs the ray "
+        "extra and a shared file system for OUT)",
+    )
+
+
+def record(args: argparse.Namespace) -> int:
+    from record.run import parse_shard
+    from replay import record_study
+
+    study = _load(args.study)
+    report = record_study(
+        study,
+        out=args.out,
+        trials=args.trials,
+        arms=args.arms,
+        seed=args.seed,
+        workers=args.workers,
+        shard=parse_shard(args.shard) if args.shard else None,
+        progress=not args.no_progress,
+        force=args.force,
+        foxglove=args.foxglove,
+        engine=args.engine,
+    )
+    line = (
+        f"{report.study}: {report.recorded} recorded, {report.skipped} already present"
+        + (f", {report.training} training episodes recorded" if report.training else "")
+        + (f", {report.redone} redone" if report.redone else "")
+        + f" in {report.seconds:.1f} s → {report.out / 'episodes'}"
+    )
+    print(line)
+    if report.interrupted:
+        print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _analyze_args(p: argparse.ArgumentParser) -> None:
+    add_study(p)
+    p.add_argument("--trials", type=int, help="trials expected per arm, for the missing-trial report")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--report",
+        action="store_true",
+        help="also write the resilience report: reports/report.html (self-contained) and reports/report.tex",
+    )
+
+
+def analyze(args: argparse.Namespace) -> int:
+    from analyze import analyze_study
+
+    study = _load(args.study)
+    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report)
+    for arm, missing in result.missing.items():
+        exp = result.arms[arm]
+        if missing or exp.incomplete or exp.invalid:
+            print(
+                f"warning: arm {arm}: {exp.episodes} episodes, {missing} expected trials missing, "
+                f"{len(exp.incomplete)} incomplete, {len(exp.invalid)} invalid",
+                file=sys.stderr,
+            )
+    print(f"{study.name}: {sum(e.episodes for e in result.arms.values())} episodes analysed in {result.seconds:.1f} s")
+    print(f"  tables:  {result.reports / 'percent_change.md'}")
+    print(f"           {result.reports / 'percent_change.csv'}")
+    print(f"           {result.reports / 'statistics.md'}")
+    if not args.no_figures:
+        print(f"  figures: {result.reports / 'figures'}")
+    return 0
+
+
+def _reproduce_args(p: argparse.ArgumentParser) -> None:
+    add_out(p)
+    p.add_argument("--trials", type=int, help="trials per arm (default: each study's own)")
+    p.add_argument("--only", nargs="+", metavar="TABLE", default=(), help="e.g. 'Table 4.5.2' or gd-recursive")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce as run_reproduce
+
+    done = run_reproduce(args.out, trials=args.trials, only=args.only, workers=args.workers,
+                         progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
+    for d in done:
+        print(f"{d.reproduces:14s} {d.name:32s} {d.recorded:6d} recorded, {d.skipped:6d} present  "
+              f"record {d.record_seconds:7.1f} s  analyse {d.analyze_seconds:6.1f} s")  # fmt: skip
+    print(f"index: {args.out / 'index.md'}, {args.out / 'index.html'}")
+    if done and done[-1].interrupted:
+        print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+def studies(args: argparse.Namespace) -> int:
+    from record.config import data_dir, load_study
+
+    for path in sorted((data_dir() / "studies").glob("*.toml")):
+        study = load_study(path)
+        print(f"{study.name:32s} {study.reproduces:14s} {len(study.arms):3d} arms  {study.title}")
+    return 0
+
+
+def _demo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("groundhog-demo"), help="output root (default: groundhog-demo)")
+    p.add_argument("--trials", type=int, default=100, help="trials per arm (default: 100)")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+
+
+def demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    run_demo(out=args.out, trials=args.trials, workers=args.workers)
+    return 0
+
+
+def _bench_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("what", nargs="*", metavar="|".join(BENCHMARKS), help="what to measure (default: all)")
+    p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
+    p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
+    p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")
+
+
+def bench(args: argparse.Namespace) -> int:
+    from .bench import run_benchmarks
+
+    unknown = sorted(set(args.what) - set(BENCHMARKS))
+    if unknown:
+        print(f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected {', '.join(BENCHMARKS)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers)
+    return 0
+
+
+VERBS = (
+    Verb(("record",), "record the trials of a study as episode files",
+         "Record every trial of a study as one MCAP episode under OUT/<study>/episodes/<arm>/. Resumable: valid "
+         "episodes are skipped and unfinished ones redone; Ctrl-C keeps every finished episode.",
+         _record_args, record),
+    Verb(("analyze",), "tables, statistics and figures of a recorded study",
+         "Convert a study's episodes to Parquet tables (cached), compute per-arm statistics and the percent-change "
+         "table of every comparison, and draw eCDF and box plots. Reads episode files only.",
+         _analyze_args, analyze),
+    Verb(("reproduce",), "record and analyse every bundled study, and write an index",
+         "Run every bundled study (or those named with --only, by study name or by the table or figure it "
+         "reproduces) in the order of what they reproduce: record (skipping episodes already present and valid; "
+         "Groundhog Day studies record their training first), analyse, and write OUT/index.md and OUT/index.html "
+         "with each study's table, episode count and run times.",
+         _reproduce_args, reproduce),
+    Verb(("studies",), "list the bundled studies", "List the bundled studies and the table or figure each reproduces.",
+         lambda p: None, studies),
+    Verb(("demo",), "record and analyse the two single-robot studies at a reduced trial count",
+         "Record single-fsm-vs-mdp and single-mmmdp-voting with a few trials per arm, analyse them, and print where "
+         "the tables and figures are.",
+         _demo_args, demo),
+    Verb(("bench",), "measure solver, recording and conversion speed",
+         "Print the speed figures recorded in BENCHMARKS.md, each with its ratio to the reference the issue names, "
+         "medians over repeats, and peak memory.",
+         _bench_args, bench),
+)  # fmt: skip

@@ -1,0 +1,130 @@
+"""The layout shows the architecture: small rooms, one-way layers, faces, types checked, ruff clean."""
+
+from __future__ import annotations
+
+import ast
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO
+
+PACKAGES = ("policies", "record", "replay", "analyze", "groundhog")
+#: What each package may import of the others (the layers, bottom up).
+ALLOWED = {
+    "policies": set(),
+    "record": {"policies"},
+    "replay": {"policies", "record"},
+    "analyze": {"policies", "record"},
+    "groundhog": {"policies", "record", "replay", "analyze"},
+}
+
+
+def _modules() -> list[Path]:
+    return sorted(p for pkg in PACKAGES for p in (REPO / pkg).rglob("*.py"))
+
+
+def _imports(path: Path) -> list[str]:
+    """Absolute module names imported by ``path`` (relative imports resolved)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    parts = list(path.relative_to(REPO).with_suffix("").parts)
+    package = parts[:-1]  # the folder of a module and of a package's __init__ alike
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                name = ".".join(base + ([node.module] if node.module else []))
+            else:
+                name = node.module or ""
+            out.append(name)
+            out += [f"{name}.{a.name}" for a in node.names]
+    return out
+
+
+def test_no_folder_holds_more_than_twelve_modules():
+    folders: dict[Path, int] = {}
+    for p in _modules():
+        folders[p.parent] = folders.get(p.parent, 0) + 1
+    crowded = {str(f.relative_to(REPO)): n for f, n in folders.items() if n > 12}
+    assert not crowded
+
+
+def test_layers_point_one_way():
+    wrong = []
+    for p in _modules():
+        pkg = p.relative_to(REPO).parts[0]
+        for name in _imports(p):
+            top = name.split(".")[0]
+            if top in PACKAGES and top != pkg and top not in ALLOWED[pkg]:
+                wrong.append(f"{p.relative_to(REPO)} imports {name}")
+    assert not wrong
+
+
+def test_policies_import_no_world_no_mcap_and_no_files():
+    for p in (REPO / "policies").rglob("*.py"):
+        names = {n.split(".")[0] for n in _imports(p)}
+        assert not names & {"mcap", "zstandard", "pyarrow", "polars", "duckdb", "record", "os", "pathlib"}, p
+
+
+def test_no_module_outside_record_imports_a_private_record_module():
+    private = re.compile(r"^record(\.\w+)*\._[A-Za-z]")
+    offenders = [
+        f"{p.relative_to(REPO)}: {name}"
+        for p in _modules()
+        if p.relative_to(REPO).parts[0] != "record"
+        for name in _imports(p)
+        if private.match(name)
+    ]
+    assert not offenders
+
+
+def test_the_dataset_layout_is_spelled_in_one_module():
+    """Folder names of a dataset and file hashes appear only in record/episode/layout.py."""
+    pattern = re.compile(
+        r'/ "(episodes|training|tables|reports|figures|splits|_manifests)"|"\.groundhog"|trial-\{|f"arm=\{|part-\{'
+        r"|hashlib\.sha256\(\w*\.read_bytes\(\)|open\([^)]*\"rb\"\).*sha256"
+    )
+    offenders = []
+    for p in _modules():
+        if p == REPO / "record" / "episode" / "layout.py":
+            continue
+        for k, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+            if pattern.search(line):
+                offenders.append(f"{p.relative_to(REPO)}:{k}: {line.strip()}")
+    assert not offenders
+
+
+def test_the_groundhog_day_seam_is_typed():
+    text = (REPO / "record" / "run" / "virtual_agents.py").read_text(encoding="utf-8")
+    assert "Any" not in text
+    trial = (REPO / "record" / "run" / "trial.py").read_text(encoding="utf-8")
+    assert "Any" not in trial and "virtual_agents: VirtualAgentsLoader | None" in trial
+
+
+def test_one_error_root():
+    from analyze.errors import AnalyzeError
+    from policies.errors import GroundhogError, PolicyError
+    from record.errors import RecordError
+    from replay.errors import ReplayError
+
+    for cls in (AnalyzeError, PolicyError, RecordError, ReplayError):
+        assert issubclass(cls, GroundhogError)
+
+
+def test_types_check():
+    mypy = pytest.importorskip("mypy.api")
+    out, err, status = mypy.run(["--config-file", str(REPO / "pyproject.toml"), "--no-error-summary"])
+    assert status == 0, out + err
+
+
+def test_ruff_is_clean():
+    ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
+    result = subprocess.run([ruff, "check", "--quiet", str(REPO)], capture_output=True, text=True, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
