@@ -1,6 +1,6 @@
 """Analysis of recorded episodes: Parquet tables, statistics, percent-change tables, figures.
 
-Reads episode files only (through :mod:`record.reader`); never runs a simulation.
+Reads episode files only (through :mod:`record.episode.reader`); never runs a simulation.
 """
 
 from __future__ import annotations

@@ -109,9 +109,7 @@ def analyze_study(
         )
     # Arms without episodes are reported as missing; their table cells stay empty.
     frames = [
-        pl.read_parquet(layout.table_part("episodes", a.name)).with_columns(
-            pl.lit(a.name).alias("arm")
-        )
+        pl.read_parquet(layout.table_part("episodes", a.name)).with_columns(pl.lit(a.name).alias("arm"))
         for a in recorded
     ]
     episodes = pl.concat(frames)

@@ -2,7 +2,7 @@
 
 Policies never see a world object; a world hands each policy a :class:`FullMapKnowledge` (static
 facts: grid size, home, food cells and their clusters, start cell, battery size) once, and an
-observation every step (see :mod:`policies.observation`).
+observation every step (see :mod:`policies.fullmap.knowledge`).
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ none of whose outcomes is terminal, the default) or ``fsm`` (the single-robot FS
 on decoded states); an optional leaf value at the depth limit (``leaf = "value-iteration"``: the
 model's own VI values, i.e. MCTS as a sampled lookahead on top of value iteration).
 
-The model is any MDP given by two-outcome arrays (:class:`policies.fullmap_mdp.ModelOutcomes`):
+The model is any MDP given by two-outcome arrays (:class:`policies.fullmap.model.ModelOutcomes`):
 next states, probabilities and rewards of outcome 1 and 2, admissible actions and terminal states.
 """
 

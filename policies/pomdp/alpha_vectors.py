@@ -1,8 +1,8 @@
 """Policies over beliefs as sets of α-vectors (piecewise-linear convex value functions).
 
 V(b) = max_k α_k · b; the action of a belief is the action of its best α-vector (lowest index on
-ties, numpy's argmax). Solvers (:mod:`policies.pomdp_exact`, :mod:`policies.perseus`) produce
-them; :mod:`record.pomdp_file` reads and writes them in pomdp-solve's ``.alpha`` layout.
+ties, numpy's argmax). Solvers (:mod:`policies.pomdp.exact`, :mod:`policies.pomdp.perseus`) produce
+them; :mod:`record.importers.pomdp_file` reads and writes them in pomdp-solve's ``.alpha`` layout.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ function — until a fixed horizon, or until two successive sets match vector fo
 vectors are found exactly without linear programs (the upper envelope of lines), so Tiger
 converges in seconds; with more states every candidate costs an LP, which limits this solver to
 small models (the traffic model's c_max = 1 is already slow in Python); larger models need
-:mod:`policies.perseus`. A vector counts as useful when it beats all others by more than
+:mod:`policies.pomdp.perseus`. A vector counts as useful when it beats all others by more than
 ``prune_tol`` (1e-6, in value units) somewhere: with this margin the pruned set sizes equal
 pomdp-solve's on Tiger (59 vectors at horizon 20).
 """

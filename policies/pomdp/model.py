@@ -4,7 +4,7 @@ A :class:`POMDP` holds three separate objects — :class:`TransitionModel` T(s' 
 :class:`ObservationModel` O(o | s', a) (indexed by the *posterior* state, as in Cassandra's
 format) and :class:`RewardModel` R(s, a) — plus the discount and optional names. Every table is
 checked on construction: each row of T and O must sum to 1 within ``atol`` (1e-9 by default; the
-:mod:`record.pomdp_file` reader accepts Cassandra's 1e-5), unless ``allow_unnormalized`` is set
+:mod:`record.importers.pomdp_file` reader accepts Cassandra's 1e-5), unless ``allow_unnormalized`` is set
 to mimic solvers that check nothing.
 
 The belief update (eq. 3.11)::

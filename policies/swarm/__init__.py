@@ -6,13 +6,18 @@ it wants recorded about the decision (:mod:`.notes`) and the memory it now share
 """
 
 from .ate import ATESearch, SwarmTask
-from .avoidance import AVOIDANCE_MODES, avoid, blocked_directions, random_move
-from .knowledge import ATEOptions, SwarmKnowledge
+from .avoidance import AVOIDANCE_MODES, AvoidanceMode, avoid, blocked_directions, random_move
+from .knowledge import AfterDrop, ATEOptions, ListenRule, SearchMPMRule, SwarmKnowledge, ThetaG
 from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, SearchMPM
 from .observation import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
 
 __all__ = [
+    "AfterDrop",
     "ATEOptions",
+    "AvoidanceMode",
+    "ListenRule",
+    "SearchMPMRule",
+    "ThetaG",
     "ATESearch",
     "AVOIDANCE_MODES",
     "ApproachMPM",

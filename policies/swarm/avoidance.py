@@ -19,15 +19,17 @@ STAY is never replaced.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Literal, get_args
 
 import numpy as np
 
 from ..actions import move_toward
 from .observation import Entry, EntryKind
 
-__all__ = ["AVOIDANCE_MODES", "avoid", "blocked_directions", "random_move"]
+__all__ = ["AVOIDANCE_MODES", "AvoidanceMode", "avoid", "blocked_directions", "random_move"]
 
-AVOIDANCE_MODES = ("original", "clean", "bug", "bug-fixed")
+AvoidanceMode = Literal["original", "clean", "bug", "bug-fixed"]
+AVOIDANCE_MODES: tuple[AvoidanceMode, ...] = get_args(AvoidanceMode)
 
 
 def blocked_directions(entries: Iterable[Entry]) -> list[int]:

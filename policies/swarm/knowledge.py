@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from ..actions import HomeArea
-from .avoidance import AVOIDANCE_MODES
+from .avoidance import AVOIDANCE_MODES, AvoidanceMode
 
-__all__ = ["ATEOptions", "SwarmKnowledge"]
+__all__ = ["AfterDrop", "ATEOptions", "ListenRule", "SearchMPMRule", "SwarmKnowledge", "ThetaG"]
+
+#: The AT&E switches (spec ``foraging.md`` §3.5, §13); the first value of each is the code at HEAD.
+ThetaG = Literal["code", "dissertation"]
+SearchMPMRule = Literal["own", "communicated"]
+ListenRule = Literal["carrying-first", "any"]
+AfterDrop = Literal["go_to_init", "search"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,19 +52,19 @@ class ATEOptions:
     """Behaviour switches; the defaults are the code at HEAD (see the module docstring)."""
 
     listen: bool = True
-    theta_g: str = "code"
-    search_mpm: str = "own"
-    listen_rule: str = "carrying-first"
-    after_drop: str = "go_to_init"
+    theta_g: ThetaG = "code"
+    search_mpm: SearchMPMRule = "own"
+    listen_rule: ListenRule = "carrying-first"
+    after_drop: AfterDrop = "go_to_init"
     reached_latch: bool = True
-    avoidance: str = "original"
+    avoidance: AvoidanceMode = "original"
 
     def __post_init__(self) -> None:
         choices = {
-            "theta_g": ("code", "dissertation"),
-            "search_mpm": ("own", "communicated"),
-            "listen_rule": ("carrying-first", "any"),
-            "after_drop": ("go_to_init", "search"),
+            "theta_g": get_args(ThetaG),
+            "search_mpm": get_args(SearchMPMRule),
+            "listen_rule": get_args(ListenRule),
+            "after_drop": get_args(AfterDrop),
             "avoidance": AVOIDANCE_MODES,
         }
         for name, allowed in choices.items():

@@ -1,7 +1,7 @@
 """Scenario (one arm) configuration: typed, frozen, validated; decoded from TOML, never executed.
 
 A scenario is what one trial runs: a world, a map, the hidden ambiguity (true model), a policy and
-its parameters, and the number of steps. Study files (:mod:`record.study`) build scenarios by
+its parameters, and the number of steps. Study files (:mod:`record.config.study`) build scenarios by
 layering ``[defaults]``, a column and a group; the fully resolved scenario is attached to every
 episode as ``scenario.toml``.
 """
@@ -12,6 +12,8 @@ import hashlib
 from typing import Any, Literal
 
 import msgspec
+
+from policies.swarm import AfterDrop, AvoidanceMode, ListenRule, SearchMPMRule, ThetaG
 
 __all__ = [
     "SCENARIO_TYPES",
@@ -146,6 +148,12 @@ class AgentGroup(_Config, kw_only=True, frozen=True):
             raise ValueError(f"count must be positive, got {self.count}")
 
 
+#: Swarm-world switches (see :mod:`record.worlds.swarm`); the first value is the code at HEAD.
+HeadingChange = Literal["plus2", "plus4"]
+OutOfMap = Literal["obstacle", "omit"]
+Terminal = Literal["freeze", "none"]
+
+
 class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=True, frozen=True):
     """An unknown-map swarm foraging trial (25x25 maps; AT&E and its baseline).
 
@@ -160,7 +168,7 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
         out_of_map: perception of cells outside the map (``obstacle`` at HEAD, ``omit`` before).
         food_respawn, terminal: see :mod:`record.worlds.swarm`.
         theta_g, search_mpm, listen_rule, after_drop, reached_latch, avoidance, footprint: AT&E
-            switches (see :mod:`policies.ate`).
+            switches (see :mod:`policies.swarm.ate`).
         reward_fallthrough: reward of the "anything else" row.
         replay_mode: Groundhog Day — ``individual``: every trial replays ``replay_count`` training
             episodes recorded independently; ``recursive``: training trial k replays trials
@@ -179,16 +187,16 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
     perception_range: int = 2
     food_pushing: bool = True
     heading_change_times: list[int] = msgspec.field(default_factory=list)
-    heading_change: Literal["plus2", "plus4"] = "plus2"
-    out_of_map: Literal["obstacle", "omit"] = "obstacle"
+    heading_change: HeadingChange = "plus2"
+    out_of_map: OutOfMap = "obstacle"
     food_respawn: bool = False
-    terminal: Literal["freeze", "none"] = "freeze"
-    theta_g: Literal["code", "dissertation"] = "code"
-    search_mpm: Literal["own", "communicated"] = "own"
-    listen_rule: Literal["carrying-first", "any"] = "carrying-first"
-    after_drop: Literal["go_to_init", "search"] = "go_to_init"
+    terminal: Terminal = "freeze"
+    theta_g: ThetaG = "code"
+    search_mpm: SearchMPMRule = "own"
+    listen_rule: ListenRule = "carrying-first"
+    after_drop: AfterDrop = "go_to_init"
     reached_latch: bool = True
-    avoidance: Literal["original", "clean", "bug", "bug-fixed"] = "original"
+    avoidance: AvoidanceMode = "original"
     footprint: int = 1
     reward_fallthrough: int = 0
     replay_mode: Literal["none", "individual", "recursive"] = "none"

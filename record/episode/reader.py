@@ -1,6 +1,6 @@
 """Strict reading, validation and salvage of episode files.
 
-Every function here makes one linear pass over the file (:mod:`record._mcap_scan`: every CRC the
+Every function here makes one linear pass over the file (:mod:`record.episode.mcap_scan`: every CRC the
 file carries is checked — chunks, attachments, data section, summary), so it reads a file from a
 dataset, a pipe or a crashed recording the same way:
 
@@ -94,10 +94,6 @@ class Episode:
         """The JSON payloads of ``topic`` in file order."""
         ids = {c for c, t in self._channel_topics.items() if t == topic}
         return [d for c, _t, d in self._messages if c in ids]
-
-    @property
-    def complete(self) -> bool:
-        return self.summary is not None
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """``(topic, log_time_ns, message)`` in file order, decoded strictly."""
@@ -345,23 +341,17 @@ def check_episode(path: Path) -> Episode:
         msg = episode.decode(m)
         if m.log_time % NS_PER_STEP:
             raise EpisodeError(path, "log time is not a whole step", topic=m.topic, log_time=m.log_time)
-        if m.topic == step_topic and step_topic != "/step":
-            if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
-                raise EpisodeError(
-                    path,
-                    f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
-                    topic=m.topic,
-                    log_time=m.log_time,
-                )
-            expected_step += 1
-        elif m.topic == "/step":
-            if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
-                raise EpisodeError(
-                    path,
-                    f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
-                    topic=m.topic,
-                    log_time=m.log_time,
-                )
+        if m.topic != step_topic and m.topic != "/step":
+            continue
+        if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
+            raise EpisodeError(
+                path,
+                f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
+                topic=m.topic,
+                log_time=m.log_time,
+            )
+        expected_step += 1
+        if m.topic == "/step":
             step_ids = [a.id for a in msg.agents]
             if ids is None:
                 ids = step_ids
@@ -387,7 +377,6 @@ def check_episode(path: Path) -> Episode:
                     topic=m.topic,
                     log_time=m.log_time,
                 )
-            expected_step += 1
     assert episode.summary is not None
     if info.content == "summary-only":
         if expected_step:
@@ -422,7 +411,8 @@ def salvage_episode(path: Path) -> Salvage:
     detail = result.error or "the file is complete"
     info, attachments, topics, tuples, channels, _summary = _collect(path, result, partial=True)
     messages = [RawMessage(channels[c], t, d) for c, t, d in tuples]
-    step_times = [m.log_time for m in messages if m.topic == "/step"]
+    step_topic = STEP_TOPICS.get(info.world, "/step")
+    step_times = [m.log_time for m in messages if m.topic == step_topic]
     # Steps 0..n-1 have /step messages; step k's outcome is known once step k+1 was recorded.
     n = 0
     for t in step_times:
@@ -431,5 +421,5 @@ def salvage_episode(path: Path) -> Salvage:
         n += 1
     complete = max(n - 1, 0) if _summary is None else n
     limit = complete * NS_PER_STEP
-    kept = [m for m in messages if m.log_time < limit or (m.topic == "/step" and m.log_time == limit)]
+    kept = [m for m in messages if m.log_time < limit or (m.topic == step_topic and m.log_time == limit)]
     return Salvage(path, info, attachments, topics, kept, complete, detail)

@@ -7,7 +7,7 @@ chunks of messages, metadata ``summary`` — so the summary is the last record o
 
 The file is written as ``NAME.mcap.partial``; :meth:`EpisodeWriter.finish` flushes, fsyncs and
 renames it to ``NAME.mcap``, so a file under its final name is always complete. A crash leaves the
-``.partial`` file, whose complete chunks :func:`record.reader.salvage_episode` can recover.
+``.partial`` file, whose complete chunks :func:`record.episode.salvage_episode` can recover.
 """
 
 from __future__ import annotations

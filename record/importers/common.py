@@ -1,6 +1,6 @@
 """What every importer shares: the report of an import and the writing of an imported episode.
 
-Importers (:mod:`record.ros2_bag`, :mod:`record.legacy_npz`) turn files made elsewhere into
+Importers (:mod:`record.importers.ros2_bag`, :mod:`record.importers.legacy_npz`) turn files made elsewhere into
 episodes of the same format as simulated ones. Each counts everything it could not carry over
 (:class:`ImportReport`) — nothing is dropped silently — and marks its episodes with ``source``
 (the file's name and sha256) and ``content`` (``full``, ``states-only`` or ``summary-only``).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -173,14 +174,11 @@ def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:
             personality=personality,
             footprint=scenario.footprint,
         )
-        options = ATEOptions(
-            listen=listens(personality),
-            theta_g=scenario.theta_g,
-            search_mpm=scenario.search_mpm,
-            listen_rule=scenario.listen_rule,
-            after_drop=scenario.after_drop,
-            reached_latch=scenario.reached_latch,
-            avoidance=scenario.avoidance,
-        )
-        out.append(ATESearch(knowledge, options))
+        out.append(ATESearch(knowledge, ate_options(scenario, personality)))
     return out
+
+
+def ate_options(scenario: SwarmScenario, personality: int) -> ATEOptions:
+    """The AT&E switches of a robot of ``personality`` in ``scenario`` (the scenario's fields of the same names)."""
+    fields = {f.name for f in dataclasses.fields(ATEOptions)} - {"listen"}
+    return ATEOptions(listen=listens(personality), **{name: getattr(scenario, name) for name in sorted(fields)})

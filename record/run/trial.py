@@ -1,7 +1,7 @@
 """One trial: a pure function (study arm, trial index) → episode file.
 
 The trial builds the world and the decision-makers from the arm's resolved scenario, draws every
-random number from the trial's own streams (:mod:`record.seeding`), and records each step as it
+random number from the trial's own streams (:mod:`record.run.seeding`), and records each step as it
 happens. Running the same trial twice gives a byte-identical file.
 """
 
@@ -29,7 +29,7 @@ from ..episode.writer import EpisodeWriter
 from ..errors import RecordError
 from ..version import CODE_VERSION
 from ..worlds.fullmap import FullMapWorld
-from ..worlds.swarm import SwarmWorld, heading_of
+from ..worlds.swarm import SwarmWorld
 from ..worlds.traffic import TrafficWorld
 from .decision_makers import build_policy, policy_name, swarm_policies, traffic_controller
 from .resources import Resources
@@ -273,23 +273,8 @@ def _run_swarm(
     viz: _Foxglove | None,
     swarm: VirtualAgents | None,
 ) -> S.EpisodeSummary:
-    personalities = sc.personalities
-    n = len(personalities)
-    world = SwarmWorld(
-        grid,
-        battery_size=sc.battery_size,
-        personalities=personalities,
-        headings=[heading_of(p) for p in personalities],
-        perception_range=sc.perception_range,
-        rng=world_rng,
-        food_pushing=sc.food_pushing,
-        heading_change_times=sc.heading_change_times,
-        heading_change=sc.heading_change,
-        out_of_map=sc.out_of_map,
-        food_respawn=sc.food_respawn,
-        terminal=sc.terminal,
-        reward_fallthrough=sc.reward_fallthrough,
-    )
+    n = len(sc.personalities)
+    world = SwarmWorld.for_scenario(grid, sc, world_rng)
     policies = resources.built((arm.scenario_sha256, grid.sha256, "swarm"), lambda: swarm_policies(sc, grid))
     for p, rng in zip(policies, agent_rngs, strict=True):
         p.reset(rng=rng)

@@ -1,7 +1,7 @@
 """The real world's rules: metric poses to grid cells, and the outcome of one real step.
 
-Both real-trial paths use them — the live recorder (:mod:`record.live`) and the ROS 2 bag
-importer (:mod:`record.ros2_bag`) — so a trial recorded live and the same trial imported from its
+Both real-trial paths use them — the live recorder (:mod:`record.run.live`) and the ROS 2 bag
+importer (:mod:`record.importers.ros2_bag`) — so a trial recorded live and the same trial imported from its
 bag get the same cells, batteries and rewards.
 
 Rules (spec ``foraging.md`` §7, the air-hockey interface of dissertation §4.21–4.22):

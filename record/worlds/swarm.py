@@ -42,6 +42,7 @@ from policies import DELTAS, Action, HomeArea
 from policies.swarm import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
 
 from ..config.maps import GridMap
+from ..config.scenario import HeadingChange, OutOfMap, SwarmScenario, Terminal
 from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, FoodPushedEvent, GrabEvent, HeadingChangedEvent
 from .fullmap import true_grab_probability
 
@@ -63,7 +64,7 @@ def listens(personality: int) -> bool:
     return personality >= 16
 
 
-def heading_after_change(heading: int, rule: str = "plus2") -> int:
+def heading_after_change(heading: int, rule: HeadingChange = "plus2") -> int:
     """The hidden heading after a heading change (§2.5)."""
     if rule == "plus2":
         h = heading + 2
@@ -163,10 +164,10 @@ class SwarmWorld:
         rng: np.random.Generator,
         food_pushing: bool = True,
         heading_change_times: Sequence[int] = (),
-        heading_change: str = "plus2",
-        out_of_map: str = "obstacle",
+        heading_change: HeadingChange = "plus2",
+        out_of_map: OutOfMap = "obstacle",
         food_respawn: bool = False,
-        terminal: str = "freeze",
+        terminal: Terminal = "freeze",
         reward_fallthrough: int = 0,
     ) -> None:
         n = len(grid.robots)
@@ -214,6 +215,19 @@ class SwarmWorld:
         self.delivered = 0
         #: Replayed agents (Groundhog Day): (cell, perceived state); never obstacles, never moved here.
         self.virtual: Sequence[tuple[tuple[int, int], PerceivedRobot]] = ()
+
+    @classmethod
+    def for_scenario(cls, grid: GridMap, sc: SwarmScenario, rng: np.random.Generator) -> SwarmWorld:
+        """The world a swarm scenario describes: its robots' personalities (and so hidden headings),
+        perception range, battery and every world switch of the scenario."""
+        personalities = sc.personalities
+        return cls(
+            grid, battery_size=sc.battery_size, personalities=personalities,
+            headings=[heading_of(p) for p in personalities], perception_range=sc.perception_range, rng=rng,
+            food_pushing=sc.food_pushing, heading_change_times=sc.heading_change_times,
+            heading_change=sc.heading_change, out_of_map=sc.out_of_map, food_respawn=sc.food_respawn,
+            terminal=sc.terminal, reward_fallthrough=sc.reward_fallthrough,
+        )  # fmt: skip
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height

@@ -6,7 +6,7 @@ the light (L' = a); the reward is −(m + n) of the state before the step; the q
 true model's joint table P(Δm, Δn) of the action (saturated at 0 and c_max, or renormalised —
 the scenario's ``boundary``); then both sensors read the new queues through the true observation
 table (rows normalised: the printed rows do not sum to 1). Tables and every resolution of the
-printed ones: :mod:`policies.traffic_models`.
+printed ones: :mod:`policies.traffic.models`.
 
 Random draws, in order per step: one uniform for the (Δm, Δn) cell, one per sensor.
 """
