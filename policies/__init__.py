@@ -9,12 +9,13 @@ multi-model and MCTS robots), :mod:`policies.swarm` (AT&E), :mod:`policies.pomdp
 and solvers) and :mod:`policies.traffic` (the signal controllers). This face holds what they share.
 """
 
-from .actions import DELTAS, MOVE_ACTIONS, Action, Direction, HomeArea, chebyshev, move_toward
+from .actions import DELTAS, DX, DY, MOVE_ACTIONS, Action, Direction, HomeArea, chebyshev, move_toward
 from .bum import bum_update
 from .checks import check_policy
 from .decision import Arbitration, Decision, FullMapObservation
 from .errors import GroundhogError, ModelError, PolicyCheckError, PolicyError
 from .interfaces import ForagingPolicy, TrafficController
+from .jit import njit
 from .sampling import weighted_index
 
 __all__ = [
@@ -26,6 +27,8 @@ __all__ = [
     # actions and geometry
     "Action",
     "DELTAS",
+    "DX",
+    "DY",
     "Direction",
     "HomeArea",
     "MOVE_ACTIONS",
@@ -41,4 +44,6 @@ __all__ = [
     # shared by several decision-makers
     "bum_update",
     "weighted_index",
+    # compiling rules
+    "njit",
 ]

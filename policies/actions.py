@@ -10,7 +10,11 @@ from __future__ import annotations
 from collections.abc import Iterable
 from enum import IntEnum, unique
 
-__all__ = ["DELTAS", "MOVE_ACTIONS", "Action", "Direction", "HomeArea", "chebyshev", "move_toward"]
+import numpy as np
+
+from .jit import njit
+
+__all__ = ["DELTAS", "DX", "DY", "MOVE_ACTIONS", "Action", "Direction", "HomeArea", "chebyshev", "move_toward"]
 
 
 @unique
@@ -60,20 +64,28 @@ DELTAS: tuple[tuple[int, int], ...] = (
 
 MOVE_ACTIONS: tuple[Action, ...] = tuple(Action(k) for k in range(1, 9))
 
+#: DELTAS as arrays, for compiled rules: ``DX[k], DY[k]`` of direction k.
+DX = np.array([d[0] for d in DELTAS], dtype=np.int64)
+DY = np.array([d[1] for d in DELTAS], dtype=np.int64)
+
 # Direction code for (sign dx + 1, sign dy + 1).
-_DIR_OF_SIGN = {(dx + 1, dy + 1): k for k, (dx, dy) in enumerate(DELTAS)}
+_DIR_OF_SIGN = np.zeros((3, 3), dtype=np.int64)
+for _k, (_dx, _dy) in enumerate(DELTAS):
+    _DIR_OF_SIGN[_dx + 1, _dy + 1] = _k
 
 
+@njit
 def chebyshev(ax: int, ay: int, bx: int, by: int) -> int:
     """Chebyshev distance max(|dx|, |dy|) between two cells."""
     return max(abs(ax - bx), abs(ay - by))
 
 
+@njit
 def move_toward(x: int, y: int, gx: int, gy: int) -> int:
     """Move-to-goal helper: the action moving by (sign(gx - x), sign(gy - y)); STAY when there."""
-    sx = (gx > x) - (gx < x)
-    sy = (gy > y) - (gy < y)
-    return _DIR_OF_SIGN[(sx + 1, sy + 1)]
+    sx = int(gx > x) - int(gx < x)
+    sy = int(gy > y) - int(gy < y)
+    return int(_DIR_OF_SIGN[sx + 1, sy + 1])
 
 
 class HomeArea:
@@ -94,6 +106,10 @@ class HomeArea:
     def contains(self, x: int, y: int) -> bool:
         """Whether (x, y) is home."""
         return x in self.xs and y in self.ys
+
+    def contains_all(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """:meth:`contains` of every cell (xs[k], ys[k]), as a boolean array."""
+        return np.isin(xs, list(self.xs)) & np.isin(ys, list(self.ys))
 
     def __repr__(self) -> str:
         return f"HomeArea({list(self.cells)!r})"

@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from record.config import parse_map
-from record.episode import FoodPushedEvent, GrabEvent, read_episode
-from record.episode.palette import BLACK, food_color, robot_color
+from record.episode import BLACK, FoodPushedEvent, GrabEvent, food_color, read_episode, robot_color
 
 from .errors import ReplayError
 

@@ -21,11 +21,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
+import numpy as np
 
 from policies.swarm import NO_MEMORY, PerceivedRobot, SharedMemory
 from record.config import parse_map
 from record.episode import AgentStep, file_sha256, read_episode
 from record.errors import EpisodeError
+from record.worlds.swarm import N_VIRTUAL
 
 from .errors import ReplayError
 
@@ -147,6 +149,15 @@ class VirtualSwarm:
         # Their /step entries, encoded once: every live trial of an evaluation arm writes the same bytes.
         encode = msgspec.json.Encoder().encode
         self._frame_json = [b",".join(encode(a) for a in recorded) for _seen, recorded in self._frames]
+        # The same frames as arrays, for the compiled trial loop.
+        self._rows = np.zeros((steps, max(1, len(self._tracks)), N_VIRTUAL), dtype=np.int64)
+        for t, (seen_list, _recorded) in enumerate(self._frames):
+            for j, ((x, y), seen) in enumerate(seen_list):
+                m = seen.memory
+                self._rows[t, j] = (x, y, seen.id, seen.personality, seen.has_food, seen.battery,
+                                    *msgspec.structs.astuple(m))  # fmt: skip
+        self._json = np.frombuffer(b"".join(self._frame_json), dtype=np.uint8)
+        self._json_start = np.cumsum([0, *(len(b) for b in self._frame_json)]).astype(np.int64)
 
     def frame(self, t: int) -> tuple[list[tuple[tuple[int, int], PerceivedRobot]], list[AgentStep]]:
         """At live step ``t``: (cell, perceived state) of every virtual agent, and their ``/step`` entries."""
@@ -155,6 +166,14 @@ class VirtualSwarm:
     def frame_json(self, t: int) -> bytes:
         """The ``/step`` entries of :meth:`frame` as comma-separated JSON (what the writer splices in)."""
         return self._frame_json[t]
+
+    def rows(self) -> np.ndarray:
+        """Every virtual agent at every step as the swarm world's virtual rows (``[steps, agents, N_VIRTUAL]``)."""
+        return self._rows
+
+    def json(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every step's ``/step`` entries as one byte buffer, and each step's start offset (and the end)."""
+        return self._json, self._json_start
 
     def __len__(self) -> int:
         return len(self._tracks)

@@ -7,6 +7,7 @@ import shutil
 import pytest
 
 from groundhog.cli import main
+from policies import HomeArea
 from tests.record.episodes import write_episode
 
 
@@ -166,7 +167,7 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
             if summary:
                 all_steps = steps(3)
                 final = [(a.x, a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
-                return w.finish(summarize(all_steps, [], final, lambda x, y: False))
+                return w.finish(summarize(all_steps, [], final, HomeArea([])))
             w._writer.finish()
             w._stream.close()
             return w.partial.rename(path)

@@ -5,13 +5,33 @@ and the perception submap around it) and answers with an action, the task of its
 it wants recorded about the decision (:mod:`.notes`) and the memory it now shares with neighbours.
 """
 
-from .ate import ATESearch, SwarmTask
+from .ate import SwarmTask, act
 from .avoidance import AVOIDANCE_MODES, AvoidanceMode, avoid, blocked_directions, random_move
 from .knowledge import AfterDrop, ATEOptions, ListenRule, SearchMPMRule, SwarmKnowledge, ThetaG
-from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, SearchMPM
-from .observation import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
+from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, NoteLog, SearchMPM, notes_of
+from .observation import (
+    ENTRY_FIELDS,
+    NO_MEMORY,
+    Entry,
+    EntryKind,
+    PerceivedRobot,
+    SharedMemory,
+    SwarmObservation,
+    entries_of,
+    entry_rows,
+)
+from .robot import ATESearch
+from .state import TASK_NAMES, SwarmState
 
 __all__ = [
+    "ENTRY_FIELDS",
+    "NoteLog",
+    "SwarmState",
+    "TASK_NAMES",
+    "act",
+    "entries_of",
+    "entry_rows",
+    "notes_of",
     "AfterDrop",
     "ATEOptions",
     "AvoidanceMode",

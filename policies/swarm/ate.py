@@ -15,7 +15,8 @@ Alg. 4.6–4.9 of the dissertation (§9 B25–B30):
 * θ_G: the factor around a memory cell is ``|d − 1| + 1`` (peak on the ring around a success, not
   on it); memory cells with a coordinate 0 count as unset; the search weight is further divided by
   the distance to the robot and is 0 within the perception range; the approach decision compares
-  un-normalised values (option ``theta_g = "dissertation"`` uses the factor ``d + 1``);
+  un-normalised values (option ``theta_g = "dissertation"`` uses the factor ``d + 1``) — see
+  :mod:`policies.swarm.theta`;
 * search MPM: after ≥ 5 empty goals the robot clears its **own** last success and failure
   (option ``search_mpm = "communicated"``: after > 5, clear what it heard instead);
 * listening: one-way, same personality, only from robots carrying food, first snapshot per trip
@@ -26,6 +27,12 @@ Alg. 4.6–4.9 of the dissertation (§9 B25–B30):
   returning to the start cell;
 * era options: ``after_drop = "search"`` (before 2022-10-04: back to SEARCH, not to the start
   cell) and ``reached_latch = False`` (before 2022-10-06).
+
+The rules are compiled (:mod:`policies.jit`) and work on the arrays of
+:class:`policies.swarm.state.SwarmState`, so a whole swarm trial runs as one compiled loop;
+:class:`policies.swarm.robot.ATESearch` runs them for one robot from Python. One decision
+(:func:`act`) first listens, then runs the FSM's states until one emits an action: a state that
+changes the task without acting hands over to the next state in the same step.
 """
 
 from __future__ import annotations
@@ -33,26 +40,69 @@ from __future__ import annotations
 from enum import Enum, unique
 
 import numpy as np
-from msgspec.structs import replace
 
-from ..actions import DELTAS, Action, chebyshev, move_toward
-from ..decision import Decision
-from .avoidance import avoid, blocked_directions, random_move
-from .knowledge import ATEOptions, SwarmKnowledge
-from .notes import ApproachMPM, ApproachSampled, GoalSampled, Heard, SearchMPM
-from .observation import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
+from ..actions import DX, DY, Action, chebyshev, move_toward
+from ..draws import next_double, next_index
+from ..jit import njit
+from .avoidance import avoid_move, blocked_of_block, blocked_of_entries, draw_direction, leaky
+from .notes import APPROACH_MPM, APPROACH_SAMPLED, GOAL_SAMPLED, HEARD, N_MEMORY, SEARCH_MPM, log_note
+from .observation import (
+    E_DX,
+    E_DY,
+    E_HAS_FOOD,
+    E_ID,
+    E_KIND,
+    E_MEMORY,
+    E_PERSONALITY,
+    E_VIRTUAL,
+    K_FOOD,
+    K_OBSTACLE,
+    K_ROBOT,
+)
+from .state import (
+    C_AFTER_DROP,
+    C_AVOIDANCE,
+    C_BATTERY,
+    C_FOOTPRINT,
+    C_HEIGHT,
+    C_HOME_X,
+    C_HOME_Y,
+    C_INIT_X,
+    C_INIT_Y,
+    C_LATCH,
+    C_LISTEN,
+    C_LISTEN_RULE,
+    C_PERSONALITY,
+    C_RANGE,
+    C_SEARCH_MPM,
+    C_THETA_G,
+    C_WIDTH,
+    S_CELL_X,
+    S_CELL_Y,
+    S_FAILED_N,
+    S_FAILED_SEARCHES,
+    S_G_HEARD,
+    S_G_VALID,
+    S_GOAL_X,
+    S_GOAL_Y,
+    S_HAS_GOAL,
+    S_HAS_TARGET,
+    S_HEARD_N,
+    S_LOCAL,
+    S_MEMORY,
+    S_REACHED,
+    S_TARGET_X,
+    S_TARGET_Y,
+    S_TASK,
+    T_APPROACH,
+    T_CONFIRM_COLLECT,
+    T_GO_HOME,
+    T_GO_TO_INIT,
+    T_SEARCH,
+)
+from .theta import apply_memory, draw_goal, theta_g_map, visible_versus_elsewhere
 
-__all__ = [
-    "ATEOptions",
-    "ApproachMPM",
-    "ApproachSampled",
-    "ATESearch",
-    "GoalSampled",
-    "Heard",
-    "SearchMPM",
-    "SwarmKnowledge",
-    "SwarmTask",
-]
+__all__ = ["EXHAUSTED", "LOG_FULL", "STUCK", "SwarmTask", "act"]
 
 
 @unique
@@ -64,315 +114,344 @@ class SwarmTask(Enum):
     GO_TO_INIT = "GO_TO_INIT"
 
 
-class ATESearch:
-    """The AT&E search FSM of one robot.
+#: What :func:`act` returns instead of an action when it cannot decide: a draw stream ran out
+#: (draw more words and run again), the FSM did not emit an action in 64 state changes, the note
+#: log is full.
+EXHAUSTED, STUCK, LOG_FULL = -1, -2, -3
+_CONTINUE = -10  # a state handed over to the next one without acting
 
-    Args:
-        knowledge: the robot's static knowledge.
-        options: behaviour switches (defaults: the code at HEAD, with local interactions).
-    """
+_GRAB, _DROP, _STAY = int(Action.GRAB), int(Action.DROP), int(Action.STAY)
 
-    def __init__(self, knowledge: SwarmKnowledge, options: ATEOptions | None = None) -> None:
-        self.knowledge = knowledge
-        self.options = options or ATEOptions()
-        k = knowledge
-        self._threshold = k.battery_size // 2
-        xs, ys = np.meshgrid(np.arange(k.width), np.arange(k.height), indexing="ij")
-        self._xs, self._ys = xs, ys  # [x, y] grids, flattened x-major like the original
-        self._dist_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._factor_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._div_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._g_cache: dict[tuple, np.ndarray] = {}
-        self._rng: np.random.Generator | None = None
-        self.reset_state()
 
-    # -- lifecycle -----------------------------------------------------------------------------
-    def reset_state(self) -> None:
-        self.task = SwarmTask.SEARCH
-        self.memory = NO_MEMORY
-        self.failed_food: list[tuple[int, int]] = []
-        self.goal: tuple[int, int] | None = None
-        self.failed_searches = 0
-        self.target: tuple[int, int] | None = None
-        self.approach_cell: tuple[int, int] | None = None
-        self.reached = False
-        self.use_local_influence = False
-        self.heard: dict[int, SharedMemory] = {}
+@njit
+def _ensure_g(i, state, heard_memory, g, g_top, config) -> None:
+    """Bring robot i's θ_G map up to date: recompute it if its own memory or a memory heard changed
+    since, or apply the memories heard since on top (the same operations in the same order)."""
+    st = state[i]
+    listening = st[S_LOCAL] != 0
+    heard = st[S_HEARD_N] if listening else 0
+    if not st[S_G_VALID]:
+        theta_g_map(g[i], st[S_MEMORY : S_MEMORY + 5], heard_memory[i], heard, listening, config[i, C_THETA_G] == 1)
+    elif st[S_G_HEARD] < heard:
+        for k in range(st[S_G_HEARD], heard):
+            apply_memory(g[i], heard_memory[i, k], config[i, C_THETA_G] == 1)
+    else:
+        return
+    st[S_G_VALID], st[S_G_HEARD] = 1, heard
+    g_top[i] = np.max(g[i])
 
-    def reset(self, *, rng: np.random.Generator) -> None:
-        """Start a trial in SEARCH with empty memories; draws come from ``rng``."""
-        self._rng = rng
-        self.reset_state()
 
-    # -- geometry helpers ----------------------------------------------------------------------
-    def _dist(self, x: int, y: int) -> np.ndarray:
-        d = self._dist_cache.get((x, y))
-        if d is None:
-            d = np.maximum(np.abs(self._xs - x), np.abs(self._ys - y)).astype(np.float64)
-            self._dist_cache[(x, y)] = d
-        return d
+@njit
+def _fail_food(i, x, y, state, failed, failed_mask, height) -> None:
+    """Remember (x, y) as food this robot failed at (until it next goes home)."""
+    cell = x * height + y
+    if not failed_mask[i, cell]:
+        failed_mask[i, cell] = 1
+        failed[i, state[i, S_FAILED_N]] = cell
+        state[i, S_FAILED_N] += 1
 
-    def _factor(self, x: int, y: int) -> np.ndarray:
-        f = self._factor_cache.get((x, y))
-        if f is None:
-            d = self._dist(x, y)
-            f = np.abs(d - 1.0) + 1.0 if self.options.theta_g == "code" else d + 1.0
-            self._factor_cache[(x, y)] = f
-        return f
 
-    def _inside(self, x: int, y: int) -> bool:
-        return 0 <= x < self.knowledge.width and 0 <= y < self.knowledge.height
+@njit
+def _visible_food(i, x, y, entries, n, exclude_robots, failed_mask, height, out) -> int:
+    """The food cells in sight, in submap order, without failed ones (and, if ``exclude_robots``,
+    without those under a robot); written to ``out``, their number returned."""
+    count = 0
+    for k in range(n):
+        if entries[k, E_KIND] != K_FOOD:
+            continue
+        dx, dy = entries[k, E_DX], entries[k, E_DY]
+        cx, cy = x + dx, y + dy
+        if failed_mask[i, cx * height + cy]:
+            continue
+        if exclude_robots:
+            under_robot = False
+            for j in range(n):
+                if entries[j, E_KIND] == K_ROBOT and entries[j, E_DX] == dx and entries[j, E_DY] == dy:
+                    under_robot = True
+                    break
+            if under_robot:
+                continue
+        out[count, 0], out[count, 1] = cx, cy
+        count += 1
+    return count
 
-    # -- the decision ----------------------------------------------------------------------------
-    def act(self, obs: SwarmObservation) -> Decision:
-        if self._rng is None:
-            raise RuntimeError("call reset(rng=...) before act()")
-        notes: list = []
-        if self.options.listen:
-            self._listen(obs, notes)
-        T = SwarmTask
-        for _ in range(64):
-            task = self.task
-            if task is T.SEARCH:
-                out = self._search(obs, notes)
-            elif task is T.APPROACH:
-                out = self._approach(obs, notes)
-            elif task is T.CONFIRM_COLLECT:
-                out = self._confirm(obs, notes)
-            elif task is T.GO_HOME:
-                out = self._go_home(obs)
+
+@njit
+def _obstacle_at(entries, n, dx, dy) -> bool:
+    for k in range(n):
+        if entries[k, E_KIND] == K_OBSTACLE and entries[k, E_DX] == dx and entries[k, E_DY] == dy:
+            return True
+    return False
+
+
+@njit
+def _move(i, x, y, gx, gy, entries, n, config, blocked, words, wstate, stream, block_r=-1, bx=0, by=0) -> int:
+    """Move-to-goal toward (gx, gy) with obstacle avoidance (§3.1); with ``block_r`` ≥ 0 the cells
+    within ``block_r`` of the offset (bx, by) count as obstacles too."""
+    action = move_toward(x, y, gx, gy)
+    count = blocked_of_entries(entries, n, blocked, 0)
+    if block_r >= 0:
+        count = blocked_of_block(bx, by, block_r, blocked, count)
+    return avoid_move(action, blocked, count, config[i, C_AVOIDANCE], words, wstate, stream)
+
+
+@njit
+def _listen(i, entries, n, step, config, state, heard_ids, heard_memory, note_rows, note_count) -> int:
+    """Take snapshots of neighbours' memories (the listening rule of §3.5); 0, or LOG_FULL."""
+    st = state[i]
+    me = config[i, C_PERSONALITY]
+    refresh = config[i, C_LISTEN_RULE] == 1
+    for k in range(n):
+        if entries[k, E_KIND] != K_ROBOT:
+            continue
+        if entries[k, E_PERSONALITY] != me or (not refresh and not entries[k, E_HAS_FOOD]):
+            continue
+        if not st[S_LOCAL]:
+            st[S_LOCAL] = 1
+            if st[S_HEARD_N]:
+                st[S_G_VALID] = 0
+        speaker = entries[k, E_ID]
+        j = -1
+        for h in range(st[S_HEARD_N]):
+            if heard_ids[i, h] == speaker:
+                j = h
+                break
+        if refresh or j < 0:
+            if j < 0:  # a new speaker: its memory goes on top of the map
+                j = st[S_HEARD_N]
+                if j >= heard_ids.shape[1]:
+                    return LOG_FULL
+                heard_ids[i, j] = speaker
+                st[S_HEARD_N] = j + 1
+            elif j < st[S_G_HEARD]:  # a memory already in the map changed
+                st[S_G_VALID] = 0
+            heard_memory[i, j, :] = entries[k, E_MEMORY : E_MEMORY + 5]
+            row = log_note(note_rows, note_count, HEARD, step, i, speaker, entries[k, E_VIRTUAL])
+            if row < 0:
+                return LOG_FULL
+            note_rows[row, N_MEMORY : N_MEMORY + 5] = entries[k, E_MEMORY : E_MEMORY + 5]
+    return 0
+
+
+@njit
+def _search(i, x, y, battery, entries, n, step, config, state, heard_memory, failed_mask, g, g_top, words, wstate,
+            stream, note_rows, note_count, visible, blocked) -> int:  # fmt: skip
+    """SEARCH: go home below half battery; approach visible food when θ_G rates it at least as high
+    as anything out of sight; else walk to a search goal drawn from θ_G, counting goals reached
+    empty (the search MPM after five)."""
+    st = state[i]
+    height = config[i, C_HEIGHT]
+    pr = config[i, C_RANGE]
+    st[S_REACHED] = 0
+    st[S_HAS_TARGET] = 0
+    if battery < config[i, C_BATTERY] // 2:
+        st[S_FAILED_SEARCHES] = 0
+        st[S_TASK] = T_GO_HOME
+        return _CONTINUE
+    n_visible = _visible_food(i, x, y, entries, n, False, failed_mask, height, visible)
+    if n_visible:
+        _ensure_g(i, state, heard_memory, g, g_top, config)
+        if visible_versus_elsewhere(g[i], g_top[i], visible, n_visible, x, y, pr):
+            st[S_FAILED_SEARCHES] = 0
+            st[S_TASK] = T_APPROACH
+            return _CONTINUE
+    if not st[S_HAS_GOAL]:
+        _ensure_g(i, state, heard_memory, g, g_top, config)
+        cell = draw_goal(g[i], x, y, pr, words, wstate, stream)
+        if cell < 0:
+            return EXHAUSTED
+        st[S_HAS_GOAL], st[S_GOAL_X], st[S_GOAL_Y] = 1, cell // height, cell % height
+        if log_note(note_rows, note_count, GOAL_SAMPLED, step, i, st[S_GOAL_X], st[S_GOAL_Y]) < 0:
+            return LOG_FULL
+        # The original re-enters SEARCH here; nothing has changed, so it would move toward the new
+        # goal, which lies outside the perception range and so is never the robot's cell.
+        return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], entries, n, config, blocked, words, wstate, stream)
+    if x == st[S_GOAL_X] and y == st[S_GOAL_Y]:
+        st[S_HAS_GOAL] = 0
+        st[S_FAILED_SEARCHES] += 1
+        own = config[i, C_SEARCH_MPM] == 0
+        if (st[S_FAILED_SEARCHES] >= 5) if own else (st[S_FAILED_SEARCHES] > 5):
+            if log_note(note_rows, note_count, SEARCH_MPM, step, i, st[S_FAILED_SEARCHES], 0) < 0:
+                return LOG_FULL
+            st[S_FAILED_SEARCHES] = 0
+            if own:
+                st[S_MEMORY : S_MEMORY + 4] = -1
             else:
-                out = self._go_to_init(obs)
-            if out is not None:
-                return Decision(out, task.value, None, tuple(notes), self.memory)
-        raise RuntimeError(f"the AT&E FSM did not emit an action (stuck in {self.task})")
+                st[S_HEARD_N] = 0
+                st[S_LOCAL] = 0
+            st[S_G_VALID] = 0
+        return _CONTINUE
+    return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], entries, n, config, blocked, words, wstate, stream)
 
-    def _listen(self, obs: SwarmObservation, notes: list) -> None:
-        me = self.knowledge.personality
-        refresh = self.options.listen_rule == "any"
-        for e in obs.entries:
-            if e.kind is not EntryKind.ROBOT:
-                continue
-            r: PerceivedRobot = e.value  # type: ignore[assignment]
-            if r.personality != me or (not refresh and not r.has_food):
-                continue
-            self.use_local_influence = True
-            if refresh or r.id not in self.heard:
-                self.heard[r.id] = r.memory
-                notes.append(Heard(r.id, r.virtual, r.memory))
 
-    def _move(self, obs: SwarmObservation, gx: int, gy: int, extra: tuple[Entry, ...] = ()) -> int:
-        action = move_toward(obs.x, obs.y, gx, gy)
-        blocked = blocked_directions(obs.entries + extra if extra else obs.entries)
-        assert self._rng is not None
-        return avoid(action, blocked, self._rng, mode=self.options.avoidance)
+@njit
+def _approach(i, x, y, entries, n, step, config, state, heard_memory, failed, failed_mask, words, wstate, stream,
+              note_rows, note_weights, note_count, visible, blocked) -> int:  # fmt: skip
+    """APPROACH: pick a visible food (not under a robot) and the cell one footprint from it in
+    direction θ_A (drawn, weighted by what it heard, when unset); walk to that cell, then onto the
+    food and GRAB. An obstacle on the way, or an approach cell off the map, fails the food."""
+    st = state[i]
+    height = config[i, C_HEIGHT]
+    footprint = config[i, C_FOOTPRINT]
+    st[S_HAS_GOAL] = 0
+    st[S_FAILED_SEARCHES] = 0
+    if not st[S_HAS_TARGET]:
+        n_visible = _visible_food(i, x, y, entries, n, True, failed_mask, height, visible)
+        if n_visible == 0:
+            st[S_TASK] = T_SEARCH
+            count = blocked_of_entries(entries, n, blocked, 0)
+            return draw_direction(leaky(blocked, count), words, wstate, stream)
+        if st[S_MEMORY + 4] < 0:
+            weights = np.ones(8)
+            if st[S_LOCAL]:
+                for h in range(st[S_HEARD_N]):
+                    d = heard_memory[i, h, 4]
+                    if 1 <= d <= 8:
+                        weights[d - 1] += 1.0
+            total = 0.0
+            for w in weights:
+                total += w
+            u = next_double(words, wstate, stream)
+            if u < 0.0:
+                return EXHAUSTED
+            u *= total
+            acc, direction = 0.0, 8
+            for j in range(8):
+                acc += weights[j]
+                if u < acc:
+                    direction = j + 1
+                    break
+            st[S_MEMORY + 4] = direction
+            row = log_note(note_rows, note_count, APPROACH_SAMPLED, step, i, direction, 0)
+            if row < 0:
+                return LOG_FULL
+            note_weights[row, :] = weights
+        k = next_index(words, wstate, stream, n_visible)
+        if k < 0:
+            return EXHAUSTED
+        tx, ty = visible[k, 0], visible[k, 1]
+        d = st[S_MEMORY + 4]
+        cx, cy = tx + footprint * DX[d], ty + footprint * DY[d]
+        if not (0 <= cx < config[i, C_WIDTH] and 0 <= cy < height):
+            _fail_food(i, tx, ty, state, failed, failed_mask, height)
+            st[S_MEMORY + 4] = -1
+            st[S_TASK] = T_SEARCH
+            return _CONTINUE
+        st[S_HAS_TARGET], st[S_TARGET_X], st[S_TARGET_Y], st[S_CELL_X], st[S_CELL_Y] = 1, tx, ty, cx, cy
+        return _CONTINUE
+    tx, ty, cx, cy = st[S_TARGET_X], st[S_TARGET_Y], st[S_CELL_X], st[S_CELL_Y]
+    at_cell = x == cx and y == cy
+    at_target = x == tx and y == ty
+    latch = config[i, C_LATCH] != 0
+    if at_cell and not st[S_REACHED] and latch:
+        st[S_REACHED] = 1
+        return _CONTINUE
+    if (st[S_REACHED] or (not latch and at_cell)) and not at_target:
+        if _obstacle_at(entries, n, tx - x, ty - y):
+            _fail_food(i, tx, ty, state, failed, failed_mask, height)
+            st[S_HAS_TARGET] = 0
+            st[S_TASK] = T_SEARCH
+            return _CONTINUE
+        return _move(i, x, y, tx, ty, entries, n, config, blocked, words, wstate, stream)
+    if at_target:
+        st[S_HAS_TARGET] = 0
+        st[S_TASK] = T_CONFIRM_COLLECT
+        return _GRAB
+    if _obstacle_at(entries, n, cx - x, cy - y):
+        _fail_food(i, tx, ty, state, failed, failed_mask, height)
+        st[S_HAS_TARGET] = 0
+        st[S_TASK] = T_SEARCH
+        return _CONTINUE
+    return _move(i, x, y, cx, cy, entries, n, config, blocked, words, wstate, stream, footprint - 1, tx - x, ty - y)
 
-    def _visible_food(self, obs: SwarmObservation, *, exclude_robots: bool) -> list[tuple[int, int]]:
-        robots = {(e.dx, e.dy) for e in obs.entries if e.kind is EntryKind.ROBOT} if exclude_robots else set()
-        failed = self.failed_food
-        out = []
-        for e in obs.entries:
-            if e.kind is EntryKind.FOOD:
-                cell = (obs.x + e.dx, obs.y + e.dy)
-                if cell not in failed and (e.dx, e.dy) not in robots:
-                    out.append(cell)
-        return out
 
-    def _theta_g(self) -> np.ndarray:
-        """The θ_G map g, un-normalised; it depends only on the memories, so it is cached."""
-        key = (self.memory, tuple(self.heard.values()) if self.use_local_influence else None)
-        g = self._g_cache.get(key)
-        if g is not None:
-            return g
-        k = self.knowledge
-        g = np.full((k.width, k.height), 1.0 / (k.width * k.height))
-        memories = [self.memory]
-        if self.use_local_influence:
-            memories += list(self.heard.values())
-        for m in memories:
-            if m.last_success_x > 0 and m.last_success_y > 0:
-                g = g / self._factor(m.last_success_x, m.last_success_y)
-            if m.last_failure_x > 0 and m.last_failure_y > 0:
-                g = np.maximum(g * self._factor(m.last_failure_x, m.last_failure_y), 1e-6)
-        if len(self._g_cache) > 512:
-            self._g_cache.clear()
-        self._g_cache[key] = g
-        return g
+@njit
+def _confirm(i, x, y, has_food, step, config, state, failed, failed_mask, note_rows, note_count) -> int:
+    """CONFIRM_COLLECT: a success records the cell (forgetting a failure within range) and goes
+    home; a failure records the cell, forgets θ_A (the approach MPM) and a success within range,
+    and searches again."""
+    st = state[i]
+    pr = config[i, C_RANGE]
+    st[S_HAS_GOAL] = 0
+    st[S_HAS_TARGET] = 0
+    st[S_REACHED] = 0
+    m = st[S_MEMORY : S_MEMORY + 5]
+    st[S_G_VALID] = 0
+    if has_food:
+        m[0], m[1] = x, y
+        if chebyshev(m[0], m[1], m[2], m[3]) <= pr:
+            m[2], m[3] = -1, -1
+        st[S_TASK] = T_GO_HOME
+        return _CONTINUE
+    if log_note(note_rows, note_count, APPROACH_MPM, step, i, x, y) < 0:
+        return LOG_FULL
+    m[4], m[2], m[3] = -1, x, y
+    if chebyshev(m[0], m[1], m[2], m[3]) <= pr:
+        m[0], m[1] = -1, -1
+    _fail_food(i, x, y, state, failed, failed_mask, config[i, C_HEIGHT])
+    st[S_TASK] = T_SEARCH
+    return _CONTINUE
 
-    def _weights(self, obs: SwarmObservation) -> tuple[np.ndarray, np.ndarray]:
-        """The θ_G map g and the search weight w = g / d_robot (g where d_robot = 0), un-normalised."""
-        g = self._theta_g()
-        return g, g / self._divisor(obs.x, obs.y)
 
-    def _divisor(self, x: int, y: int) -> np.ndarray:
-        d = self._div_cache.get((x, y))
-        if d is None:
-            d = self._dist(x, y).copy()
-            d[d == 0] = 1.0
-            self._div_cache[(x, y)] = d
-        return d
+@njit
+def _go_home(i, x, y, has_food, entries, n, config, state, failed, failed_mask, home_x, home_y, blocked, words,
+             wstate, stream) -> int:  # fmt: skip
+    """GO_HOME: forget goal, target, failed food and everything heard; at home DROP (or STAY) and
+    go back to the start cell (or search: ``after_drop = "search"``); else walk home."""
+    st = state[i]
+    st[S_HAS_GOAL] = 0
+    st[S_HAS_TARGET] = 0
+    st[S_REACHED] = 0
+    for k in range(st[S_FAILED_N]):
+        failed_mask[i, failed[i, k]] = 0
+    st[S_FAILED_N] = 0
+    if st[S_LOCAL] or st[S_HEARD_N]:
+        st[S_LOCAL] = 0
+        st[S_HEARD_N] = 0
+        st[S_G_VALID] = 0
+    if home_x[x] and home_y[y]:
+        st[S_TASK] = T_GO_TO_INIT if config[i, C_AFTER_DROP] == 0 else T_SEARCH
+        return _DROP if has_food else _STAY
+    return _move(i, x, y, config[i, C_HOME_X], config[i, C_HOME_Y], entries, n, config, blocked, words, wstate,
+                 stream)  # fmt: skip
 
-    def _search(self, obs: SwarmObservation, notes: list) -> int | None:
-        k = self.knowledge
-        self.reached = False
-        self.target = None
-        g, w = self._weights(obs)
-        if obs.battery < self._threshold:
-            self.failed_searches = 0
-            self.task = SwarmTask.GO_HOME
-            return None
-        visible = self._visible_food(obs, exclude_robots=False)
-        if visible:
-            d_r = self._dist(obs.x, obs.y)
-            col = np.zeros(k.width, dtype=bool)
-            row = np.zeros(k.height, dtype=bool)
-            col[[c[0] for c in visible]] = True
-            row[[c[1] for c in visible]] = True
-            in_cross = col[:, None] & row[None, :]  # x among the food xs and y among the food ys
-            v_vis = float(g[in_cross].max())
-            outside = (d_r > k.perception_range) & ~in_cross
-            v_else = float(w[outside].max()) if outside.any() else 0.0
-            if v_vis >= v_else:
-                self.failed_searches = 0
-                self.task = SwarmTask.APPROACH
-                return None
-        if self.goal is None:
-            d_r = self._dist(obs.x, obs.y)
-            s = np.where(d_r <= k.perception_range, 0.0, w).ravel()
-            cdf = np.cumsum(s)
-            assert self._rng is not None
-            i = int(np.searchsorted(cdf, self._rng.random() * cdf[-1], side="right"))
-            i = min(i, s.size - 1)
-            self.goal = (i // k.height, i % k.height)
-            notes.append(GoalSampled(*self.goal))
-            # The original re-enters SEARCH here; nothing has changed, so it would move toward the
-            # new goal, which lies outside the perception range and so is never the robot's cell.
-            return self._move(obs, *self.goal)
-        if (obs.x, obs.y) == self.goal:
-            self.goal = None
-            self.failed_searches += 1
-            limit_hit = self.failed_searches >= 5 if self.options.search_mpm == "own" else self.failed_searches > 5
-            if limit_hit:
-                notes.append(SearchMPM(self.failed_searches))
-                self.failed_searches = 0
-                if self.options.search_mpm == "own":
-                    self.memory = replace(
-                        self.memory, last_success_x=-1, last_success_y=-1, last_failure_x=-1, last_failure_y=-1
-                    )
-                else:
-                    self.heard.clear()
-                    self.use_local_influence = False
-            return None
-        return self._move(obs, *self.goal)
 
-    def _approach(self, obs: SwarmObservation, notes: list) -> int | None:
-        k = self.knowledge
-        self.goal = None
-        self.failed_searches = 0
-        if self.target is None:
-            visible = self._visible_food(obs, exclude_robots=True)
-            assert self._rng is not None
-            if not visible:
-                self.task = SwarmTask.SEARCH
-                return random_move(blocked_directions(obs.entries), self._rng)
-            if self.memory.last_approach_dir < 0:
-                weights = [1.0] * 8
-                if self.use_local_influence:
-                    for m in self.heard.values():
-                        if 1 <= m.last_approach_dir <= 8:
-                            weights[m.last_approach_dir - 1] += 1.0
-                total = sum(weights)
-                u = self._rng.random() * total
-                acc, direction = 0.0, 8
-                for j, wgt in enumerate(weights):
-                    acc += wgt
-                    if u < acc:
-                        direction = j + 1
-                        break
-                self.memory = replace(self.memory, last_approach_dir=direction)
-                notes.append(ApproachSampled(direction, tuple(weights)))
-            target = visible[int(self._rng.integers(len(visible)))]
-            dx, dy = DELTAS[self.memory.last_approach_dir]
-            cell = (target[0] + k.footprint * dx, target[1] + k.footprint * dy)
-            if not self._inside(*cell):
-                self.failed_food.append(target)
-                self.memory = replace(self.memory, last_approach_dir=-1)
-                self.task = SwarmTask.SEARCH
-                return None
-            self.target, self.approach_cell = target, cell
-            return None
-        assert self.target is not None and self.approach_cell is not None
-        target, cell = self.target, self.approach_cell
-        here = (obs.x, obs.y)
-        latch = self.options.reached_latch
-        if here == cell and not self.reached and latch:
-            self.reached = True
-            return None
-        if (self.reached or (not latch and here == cell)) and here != target:
-            if self._obstacle_at(obs, target):
-                self.failed_food.append(target)
-                self.target = None
-                self.task = SwarmTask.SEARCH
-                return None
-            return self._move(obs, *target)
-        if here == target:
-            self.target = None
-            self.task = SwarmTask.CONFIRM_COLLECT
-            return Action.GRAB
-        if self._obstacle_at(obs, cell):
-            self.failed_food.append(target)
-            self.target = None
-            self.task = SwarmTask.SEARCH
-            return None
-        return self._move(obs, *cell, extra=self._target_block(obs, target))
+@njit
+def _go_to_init(i, x, y, entries, n, config, state, blocked, words, wstate, stream) -> int:
+    """GO_TO_INIT: walk back to the start cell, then search."""
+    if x == config[i, C_INIT_X] and y == config[i, C_INIT_Y]:
+        state[i, S_TASK] = T_SEARCH
+        return _CONTINUE
+    return _move(i, x, y, config[i, C_INIT_X], config[i, C_INIT_Y], entries, n, config, blocked, words, wstate,
+                 stream)  # fmt: skip
 
-    def _obstacle_at(self, obs: SwarmObservation, cell: tuple[int, int]) -> bool:
-        dx, dy = cell[0] - obs.x, cell[1] - obs.y
-        return any(e.kind is EntryKind.OBSTACLE and e.dx == dx and e.dy == dy for e in obs.entries)
 
-    def _target_block(self, obs: SwarmObservation, target: tuple[int, int]) -> tuple[Entry, ...]:
-        r = self.knowledge.footprint - 1
-        tx, ty = target[0] - obs.x, target[1] - obs.y
-        return tuple(Entry(tx + i, ty + j, EntryKind.OBSTACLE) for i in range(-r, r + 1) for j in range(-r, r + 1))
-
-    def _confirm(self, obs: SwarmObservation, notes: list) -> int | None:
-        pr = self.knowledge.perception_range
-        self.goal = None
-        self.target = None
-        self.reached = False
-        m = self.memory
-        if obs.has_food:
-            m = replace(m, last_success_x=obs.x, last_success_y=obs.y)
-            if chebyshev(m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y) <= pr:
-                m = replace(m, last_failure_x=-1, last_failure_y=-1)
-            self.memory = m
-            self.task = SwarmTask.GO_HOME
-            return None
-        notes.append(ApproachMPM(obs.x, obs.y))
-        m = replace(m, last_approach_dir=-1, last_failure_x=obs.x, last_failure_y=obs.y)
-        if chebyshev(m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y) <= pr:
-            m = replace(m, last_success_x=-1, last_success_y=-1)
-        self.memory = m
-        self.failed_food.append((obs.x, obs.y))
-        self.task = SwarmTask.SEARCH
-        return None
-
-    def _go_home(self, obs: SwarmObservation) -> int | None:
-        k = self.knowledge
-        self.goal = None
-        self.target = None
-        self.reached = False
-        self.failed_food = []
-        self.use_local_influence = False
-        self.heard.clear()
-        if k.at_home(obs.x, obs.y):
-            self.task = SwarmTask.GO_TO_INIT if self.options.after_drop == "go_to_init" else SwarmTask.SEARCH
-            return Action.DROP if obs.has_food else Action.STAY
-        return self._move(obs, *k.home_pos)
-
-    def _go_to_init(self, obs: SwarmObservation) -> int | None:
-        k = self.knowledge
-        if (obs.x, obs.y) == k.init_pos:
-            self.task = SwarmTask.SEARCH
-            return None
-        return self._move(obs, *k.init_pos)
+@njit
+def act(i, x, y, has_food, battery, entries, n, step, config, state, heard_ids, heard_memory, failed, failed_mask, g,
+        g_top, home_x, home_y, words, wstate, stream, note_rows, note_weights, note_count, visible,
+        blocked) -> tuple[int, int]:  # fmt: skip
+    """Robot i's decision for the observation (x, y, has_food, battery, the first ``n`` rows of
+    ``entries``) at ``step``: ``(action, task code it was emitted from)``, or a negative code
+    (:data:`EXHAUSTED`, :data:`STUCK`, :data:`LOG_FULL`) as the action. Draws come from stream
+    ``stream``; notes go to the log; ``visible`` and ``blocked`` are scratch rows."""
+    if config[i, C_LISTEN]:
+        if _listen(i, entries, n, step, config, state, heard_ids, heard_memory, note_rows, note_count) < 0:
+            return LOG_FULL, state[i, S_TASK]
+    for _ in range(64):
+        task = state[i, S_TASK]
+        if task == T_SEARCH:
+            out = _search(i, x, y, battery, entries, n, step, config, state, heard_memory, failed_mask, g, g_top,
+                          words, wstate, stream, note_rows, note_count, visible, blocked)  # fmt: skip
+        elif task == T_APPROACH:
+            out = _approach(i, x, y, entries, n, step, config, state, heard_memory, failed, failed_mask, words,
+                            wstate, stream, note_rows, note_weights, note_count, visible, blocked)  # fmt: skip
+        elif task == T_CONFIRM_COLLECT:
+            out = _confirm(i, x, y, has_food, step, config, state, failed, failed_mask, note_rows, note_count)
+        elif task == T_GO_HOME:
+            out = _go_home(i, x, y, has_food, entries, n, config, state, failed, failed_mask, home_x, home_y,
+                           blocked, words, wstate, stream)  # fmt: skip
+        else:
+            out = _go_to_init(i, x, y, entries, n, config, state, blocked, words, wstate, stream)
+        if out != _CONTINUE:
+            return out, task
+    return STUCK, state[i, S_TASK]

@@ -1,12 +1,38 @@
-"""What the AT&E search reports about its decisions (recorded on ``/ate`` and ``/interactions``)."""
+"""What the AT&E search reports about its decisions (recorded on ``/ate`` and ``/interactions``).
+
+The compiled rules append notes to a log — rows of an ``int64`` array, columns :data:`N_KIND` …
+(the θ_A weights of an ``ApproachSampled`` note in a parallel ``float64`` array) — and
+:func:`notes_of` turns rows back into the named tuples below.
+"""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
+from ..jit import njit
 from .observation import SharedMemory
 
-__all__ = ["ApproachMPM", "ApproachSampled", "GoalSampled", "Heard", "Note", "SearchMPM"]
+__all__ = [
+    "NOTE_FIELDS",
+    "ApproachMPM",
+    "ApproachSampled",
+    "GoalSampled",
+    "Heard",
+    "Note",
+    "NoteLog",
+    "SearchMPM",
+    "log_note",
+    "notes_of",
+]
+
+#: Note kinds in the log.
+GOAL_SAMPLED, APPROACH_SAMPLED, SEARCH_MPM, APPROACH_MPM, HEARD = 0, 1, 2, 3, 4
+#: Columns of a note row: kind, step, agent, then per kind — goal x, y; direction; empty goals;
+#: failure x, y; speaker, virtual and the five memory fields heard.
+N_KIND, N_STEP, N_AGENT, N_A, N_B, N_MEMORY = 0, 1, 2, 3, 4, 5
+NOTE_FIELDS = 10
 
 
 class GoalSampled(NamedTuple):
@@ -46,3 +72,51 @@ class Heard(NamedTuple):
 
 #: Anything the AT&E search reports about a decision.
 Note = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM | Heard
+
+
+class NoteLog:
+    """A log of notes: ``rows`` (int64, :data:`NOTE_FIELDS` columns), ``weights`` (float64, 8 per
+    row, for θ_A draws) and ``count`` (a one-element array: rows used)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.rows = np.zeros((capacity, NOTE_FIELDS), dtype=np.int64)
+        self.weights = np.zeros((capacity, 8), dtype=np.float64)
+        self.count = np.zeros(1, dtype=np.int64)
+
+    def clear(self) -> None:
+        self.count[0] = 0
+
+    def notes(self, start: int = 0) -> list[tuple[int, int, Note]]:
+        """``(step, agent, note)`` of the rows from ``start`` on."""
+        return notes_of(self.rows, self.weights, start, int(self.count[0]))
+
+
+@njit
+def log_note(rows: np.ndarray, count: np.ndarray, kind: int, step: int, agent: int, a: int, b: int) -> int:
+    """Append a note row; return its index (``-1`` when the log is full)."""
+    k = count[0]
+    if k >= rows.shape[0]:
+        return -1
+    rows[k, N_KIND], rows[k, N_STEP], rows[k, N_AGENT], rows[k, N_A], rows[k, N_B] = kind, step, agent, a, b
+    count[0] = k + 1
+    return k
+
+
+def notes_of(rows: np.ndarray, weights: np.ndarray, start: int, end: int) -> list[tuple[int, int, Note]]:
+    """``(step, agent, note)`` of log rows ``start … end − 1``."""
+    out: list[tuple[int, int, Note]] = []
+    for k in range(start, end):
+        kind, step, agent, a, b = (int(v) for v in rows[k, :5])
+        note: Note
+        if kind == GOAL_SAMPLED:
+            note = GoalSampled(a, b)
+        elif kind == APPROACH_SAMPLED:
+            note = ApproachSampled(a, tuple(weights[k].tolist()))
+        elif kind == SEARCH_MPM:
+            note = SearchMPM(a)
+        elif kind == APPROACH_MPM:
+            note = ApproachMPM(a, b)
+        else:
+            note = Heard(a, bool(b), SharedMemory(*(int(v) for v in rows[k, N_MEMORY : N_MEMORY + 5])))
+        out.append((step, agent, note))
+    return out

@@ -6,16 +6,41 @@ heading), a HOME entry, an OBSTACLE entry (static obstacles, and cells outside t
 another robot a ROBOT entry carrying what it shares followed — unless it is a virtual (Groundhog
 Day) agent — by an OBSTACLE entry. The order matters: obstacle avoidance (§3.1) processes the
 blocked directions in submap order, duplicates included.
+
+The compiled rules exchange the submap as rows of an ``int64`` array, one row per entry, columns
+:data:`E_DX` … :data:`E_VIRTUAL` (a ROBOT row carries what the robot shares); :func:`entry_rows`
+and :func:`entries_of` convert between rows and :class:`Entry` tuples.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from enum import IntEnum, unique
 from typing import NamedTuple
 
 import msgspec
+import numpy as np
 
-__all__ = ["NO_MEMORY", "Entry", "EntryKind", "PerceivedRobot", "SharedMemory", "SwarmObservation"]
+__all__ = [
+    "ENTRY_FIELDS",
+    "NO_MEMORY",
+    "Entry",
+    "EntryKind",
+    "PerceivedRobot",
+    "SharedMemory",
+    "SwarmObservation",
+    "entries_of",
+    "entry_rows",
+]
+
+#: Columns of an entry row: offset, kind, food heading; for a ROBOT: id, personality, has_food,
+#: battery, the five memory fields and whether it is virtual.
+E_DX, E_DY, E_KIND, E_HEADING, E_ID, E_PERSONALITY, E_HAS_FOOD, E_BATTERY, E_MEMORY, E_VIRTUAL = (
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 13
+)  # fmt: skip
+ENTRY_FIELDS = 14
+#: Entry kinds as numbers (the values of :class:`EntryKind`).
+K_FOOD, K_HOME, K_OBSTACLE, K_ROBOT = 0, 1, 2, 3
 
 
 @unique
@@ -71,3 +96,41 @@ class SwarmObservation(NamedTuple):
     has_food: bool
     battery: int
     entries: tuple[Entry, ...]
+
+
+def entry_rows(entries: Iterable[Entry], capacity: int = 0) -> tuple[np.ndarray, int]:
+    """The entries as rows (at least ``capacity`` rows allocated) and their number."""
+    items = list(entries)
+    rows = np.zeros((max(capacity, len(items), 1), ENTRY_FIELDS), dtype=np.int64)
+    for k, e in enumerate(items):
+        rows[k, E_DX], rows[k, E_DY], rows[k, E_KIND] = e.dx, e.dy, int(e.kind)
+        if e.kind is EntryKind.FOOD:
+            rows[k, E_HEADING] = int(e.value)  # type: ignore[arg-type]
+        elif e.kind is EntryKind.ROBOT:
+            r = e.value
+            assert isinstance(r, PerceivedRobot)
+            rows[k, E_ID], rows[k, E_PERSONALITY] = r.id, r.personality
+            rows[k, E_HAS_FOOD], rows[k, E_BATTERY], rows[k, E_VIRTUAL] = r.has_food, r.battery, r.virtual
+            rows[k, E_MEMORY : E_MEMORY + 5] = msgspec.structs.astuple(r.memory)
+    return rows, len(items)
+
+
+def entries_of(rows: np.ndarray, n: int) -> tuple[Entry, ...]:
+    """The first ``n`` rows as :class:`Entry` tuples."""
+    out: list[Entry] = []
+    for row in rows[:n].tolist():
+        kind = EntryKind(row[E_KIND])
+        value: int | PerceivedRobot | None = None
+        if kind is EntryKind.FOOD:
+            value = row[E_HEADING]
+        elif kind is EntryKind.ROBOT:
+            memory = SharedMemory(*row[E_MEMORY : E_MEMORY + 5])
+            value = PerceivedRobot(row[E_ID], row[E_PERSONALITY], bool(row[E_HAS_FOOD]), row[E_BATTERY], memory,
+                                   bool(row[E_VIRTUAL]))  # fmt: skip
+        out.append(Entry(row[E_DX], row[E_DY], kind, value))
+    return tuple(out)
+
+
+def memory_row(memory: SharedMemory) -> Sequence[int]:
+    """The five memory fields in order."""
+    return msgspec.structs.astuple(memory)

@@ -9,6 +9,7 @@
 * :mod:`.mcap_file` and :mod:`.mcap_scan` — the lean MCAP writer and scanner underneath.
 """
 
+from .foxglove import BLACK, food_color, robot_color
 from .layout import (
     PARTIAL_SUFFIX,
     TRAINING_STREAM,
@@ -62,7 +63,7 @@ from .schema import (
     json_schema,
     schema_name,
 )
-from .summary import FinalState, summarize
+from .summary import FinalState, summarize, summarize_arrays
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
@@ -110,6 +111,11 @@ __all__ = [
     "salvage_episode",
     "salvage_to_episode",
     "summarize",
+    "summarize_arrays",
+    # drawing
+    "BLACK",
+    "food_color",
+    "robot_color",
     # the layout of a dataset
     "PARTIAL_SUFFIX",
     "TRAINING_STREAM",

@@ -5,7 +5,8 @@ obstacles and food, with the food's heading) and a ``foxglove.SceneUpdate`` (one
 the dissertation's colours), so an episode opens in Foxglove as an animated grid world. The
 channels embed Foxglove's own JSON Schemas unchanged (``data/foxglove/``), which is how Foxglove
 recognises them; the message types below declare the subset of fields Groundhog writes, so the
-strict reader still decodes them against a declared type.
+strict reader still decodes them against a declared type. The colours are the dissertation's
+(:func:`robot_color`, :func:`food_color`), also used by ``replay render``.
 """
 
 from __future__ import annotations
@@ -15,9 +16,45 @@ from typing import Any
 
 import msgspec
 
-from .palette import robot_color
+__all__ = [
+    "BLACK",
+    "FOOD_COLORS",
+    "GRID_CELL",
+    "FoxgloveGrid",
+    "FoxgloveSceneUpdate",
+    "food_color",
+    "grid_message",
+    "robot_color",
+    "scene_message",
+]
 
-__all__ = ["GRID_CELL", "FoxgloveGrid", "FoxgloveSceneUpdate", "grid_message", "scene_message"]
+# -- the dissertation's colour conventions for drawing foraging worlds (spec ``foraging.md`` §12),
+# shared by the Foxglove scene topic and the picture renderer (:mod:`replay.render`).
+
+BLACK = (0.0, 0.0, 0.0)
+_ROBOT = {0: (1.0, 0.0, 0.0), 1: (1.0, 0.0, 0.0), 3: (0.0, 0.0, 1.0), 5: (0.5, 0.0, 0.5)}
+_ROBOT_LIGHT = {0: (1.0, 0.6, 0.6), 1: (1.0, 0.6, 0.6), 3: (0.6, 0.6, 1.0), 5: (0.8, 0.6, 0.8)}
+_OTHER, _OTHER_LIGHT = (1.0, 0.5, 0.0), (1.0, 0.8, 0.6)
+_DEAD, _DEAD_LIGHT = (0.25, 0.25, 0.25), (0.8, 0.8, 0.8)
+#: Food green by heading: E bright, N medium-bright, W medium-dark, S dark.
+FOOD_COLORS = {1: (0.0, 1.0, 0.0), 3: (0.0, 0.8, 0.0), 5: (0.0, 0.6, 0.0), 7: (0.0, 0.4, 0.0)}
+_FOOD_OTHER = (0.0, 0.7, 0.0)
+
+
+def robot_color(heading: int, battery: int, virtual: bool) -> tuple[float, float, float]:
+    """Red (E or unset), blue (N), purple (W), grey when dead; light versions for virtual agents.
+
+    Other headings, which the original never draws, are orange.
+    """
+    if battery == 0:
+        return _DEAD_LIGHT if virtual else _DEAD
+    if virtual:
+        return _ROBOT_LIGHT.get(heading, _OTHER_LIGHT)
+    return _ROBOT.get(heading, _OTHER)
+
+
+def food_color(heading: int) -> tuple[float, float, float]:
+    return FOOD_COLORS.get(heading, _FOOD_OTHER)
 
 
 class _F(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections import defaultdict
+from collections import Counter
 from typing import BinaryIO
 
+import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
@@ -34,6 +35,8 @@ from mcap.records import (
     SummaryOffset,
 )
 
+from policies import njit
+
 __all__ = ["McapFile"]
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -41,11 +44,39 @@ _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence,
 _ZSTD = zstandard.ZstdCompressor(level=3)
 
 
-def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+_RECORD_HEAD = 31  # opcode, record length, channel, sequence, log time, publish time
+
+
+@njit
+def _put_le(out, pos, value, size) -> int:
+    for k in range(size):
+        out[pos + k] = (value >> (8 * k)) & 0xFF
+    return pos + size
+
+
+@njit
+def _pack_messages(channel_ids, log_times, data, starts, ends, out) -> None:
+    """Message records (publish time = log time, sequence 0) of every message, one after another."""
+    pos = 0
+    for m in range(starts.shape[0]):
+        size = ends[m] - starts[m]
+        out[pos] = 0x05  # MESSAGE
+        pos = _put_le(out, pos + 1, 22 + size, 8)
+        pos = _put_le(out, pos, channel_ids[m], 2)
+        pos = _put_le(out, pos, 0, 4)
+        pos = _put_le(out, pos, log_times[m], 8)
+        pos = _put_le(out, pos, log_times[m], 8)
+        out[pos : pos + size] = data[starts[m] : ends[m]]
+        pos += size
+
+
+def _message_index(channel_id: int, times: list[int], offsets: list[int]) -> bytes:
     """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``, packed at once)."""
-    n = len(records)
-    flat = [v for pair in records for v in pair]
-    return struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n, *flat)
+    n = len(times)
+    flat = np.empty(2 * n, dtype="<u8")
+    flat[0::2] = times
+    flat[1::2] = offsets
+    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n) + flat.tobytes()
 
 
 class McapFile:
@@ -68,14 +99,14 @@ class McapFile:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._chunk_indexes: list[ChunkIndex] = []
-        self._channel_counts: dict[int, int] = defaultdict(int)
+        self._channel_counts: Counter[int] = Counter()
         self._message_count = 0
         self._start_time: int | None = None
         self._end_time = 0
         # the open chunk
         self._chunk: list[bytes] = []
         self._chunk_len = 0
-        self._chunk_index: dict[int, list[tuple[int, int]]] = {}
+        self._chunk_index: dict[int, tuple[list[int], list[int]]] = {}  # channel → log times, offsets
         self._chunk_start = 0
         self._chunk_end = 0
         self._chunk_messages = 0
@@ -150,8 +181,9 @@ class McapFile:
         """Append a message (publish time = log time) to the open chunk."""
         index = self._chunk_index.get(channel_id)
         if index is None:
-            index = self._chunk_index[channel_id] = []
-        index.append((log_time, self._chunk_len))
+            index = self._chunk_index[channel_id] = ([], [])
+        index[0].append(log_time)
+        index[1].append(self._chunk_len)
         record = _MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, 0, log_time, log_time)
         self._chunk.append(record)
         self._chunk.append(data)
@@ -165,6 +197,47 @@ class McapFile:
         self._chunk_messages += 1
         if self._chunk_len > self._chunk_size:
             self.flush()
+
+    def add_messages(
+        self, channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
+    ) -> None:
+        """Append many messages at once (message m is ``data[starts[m]:ends[m]]``); the file is the
+        same as from :meth:`add_message` called for each in turn."""
+        total = int(starts.shape[0])
+        sizes = (ends - starts + _RECORD_HEAD).astype(np.int64)
+        i = 0
+        while i < total:
+            grown = self._chunk_len + np.cumsum(sizes[i:])
+            over = np.flatnonzero(grown > self._chunk_size)
+            k = i + int(over[0]) if over.size else total - 1  # the message that closes the chunk (or the last)
+            n = k + 1 - i
+            records = np.empty(int(grown[n - 1]) - self._chunk_len, dtype=np.uint8)
+            _pack_messages(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1],
+                           records)  # fmt: skip
+            offsets = self._chunk_len + np.concatenate(([0], np.cumsum(sizes[i:k])))
+            channels = channel_ids[i : k + 1]
+            times = log_times[i : k + 1]
+            listed = channels.tolist()
+            for ch in dict.fromkeys(listed):  # channels in the order they first appear
+                mine = channels == ch
+                index = self._chunk_index.get(ch)
+                if index is None:
+                    index = self._chunk_index[ch] = ([], [])
+                index[0].extend(times[mine].tolist())
+                index[1].extend(offsets[mine].tolist())
+            self._channel_counts.update(listed)
+            self._chunk.append(records.tobytes())
+            self._chunk_len += records.size
+            self._message_count += n
+            low, high = int(times.min()), int(times.max())
+            if self._chunk_messages == 0 or low < self._chunk_start:
+                self._chunk_start = low
+            if high > self._chunk_end:
+                self._chunk_end = high
+            self._chunk_messages += n
+            if self._chunk_len > self._chunk_size:
+                self.flush()
+            i = k + 1
 
     def flush(self) -> None:
         """Close the open chunk (if it holds a message) and write it with its message indexes."""
@@ -189,8 +262,8 @@ class McapFile:
         index_start = self._pos
         parts = []
         offset = index_start
-        for channel_id, records in self._chunk_index.items():
-            body = _message_index(channel_id, records)
+        for channel_id, (times, offsets) in self._chunk_index.items():
+            body = _message_index(channel_id, times, offsets)
             index_offsets[channel_id] = offset
             offset += len(body)
             parts.append(body)

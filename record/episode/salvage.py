@@ -54,7 +54,7 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
     else:
         final = []
     grid = parse_map(salvage.attachments.get("map.txt", b"H\n").decode())
-    summary = summarize(steps, events, final, HomeArea(grid.home).contains, salvaged=True)
+    summary = summarize(steps, events, final, HomeArea(grid.home), salvaged=True)
     info = msgspec.structs.replace(salvage.info, steps=n)
     assert isinstance(info, EpisodeInfo)
     attachments = {

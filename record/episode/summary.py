@@ -1,12 +1,23 @@
 """Per-agent trial metrics (spec ``foraging.md`` §2.12), computed from the episode's own records.
 
-The live recorder and the salvage path both call :func:`summarize`, so a summary always agrees
-with the ``/step`` and ``/events`` messages of its file.
+Every path that writes an episode — the trial loops, the live recorder, the importers and the
+salvage path — calls :func:`summarize` (or, with the steps already as arrays,
+:func:`summarize_arrays`), so a summary always agrees with the ``/step`` and ``/events`` messages
+of its file:
+
+* U: the sum of the agent's rewards;
+* distance: steps in which its cell changed (the cell after the last step included);
+* home visits: entries into home from outside (the "at home" test of :class:`policies.HomeArea`);
+* food delivered, failed grabs, battery died: counted from the events.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+
+import numpy as np
+
+from policies import HomeArea
 
 from .schema import (
     SUMMARY_FORMAT,
@@ -19,7 +30,7 @@ from .schema import (
     Step,
 )
 
-__all__ = ["FinalState", "summarize"]
+__all__ = ["FinalState", "summarize", "summarize_arrays"]
 
 FinalState = tuple[int, int, bool, int]  # x, y, has_food, battery
 
@@ -28,7 +39,7 @@ def summarize(
     steps: Sequence[Step],
     events: Sequence[Event],
     final: Sequence[FinalState],
-    at_home: Callable[[int, int], bool],
+    home: HomeArea,
     *,
     salvaged: bool = False,
 ) -> EpisodeSummary:
@@ -38,32 +49,35 @@ def summarize(
         steps: the ``/step`` messages, in order (pre-step states, actions, rewards).
         events: the ``/events`` messages.
         final: each real agent's state after the last step, in id order.
-        at_home: the world's home test.
+        home: the world's home region.
         salvaged: mark a summary rebuilt from a crashed recording.
     """
     ids = [a.id for a in steps[0].agents if not a.virtual] if steps else list(range(len(final)))
-    index = {agent_id: k for k, agent_id in enumerate(ids)}
     n = len(ids)
-    U = [0] * n
+    # the real agents come first in every step; replayed ones after them are not scored
+    x = np.array([[a.x for a in s.agents[:n]] for s in steps], dtype=np.int64).reshape(len(steps), n)
+    y = np.array([[a.y for a in s.agents[:n]] for s in steps], dtype=np.int64).reshape(len(steps), n)
+    reward = np.array([[a.reward for a in s.agents[:n]] for s in steps], dtype=np.int64).reshape(len(steps), n)
+    return summarize_arrays(ids, x, y, reward, events, final, home, salvaged=salvaged)
+
+
+def summarize_arrays(
+    ids: Sequence[int],
+    x: np.ndarray,
+    y: np.ndarray,
+    reward: np.ndarray,
+    events: Sequence[Event],
+    final: Sequence[FinalState],
+    home: HomeArea,
+    *,
+    salvaged: bool = False,
+) -> EpisodeSummary:
+    """:func:`summarize` with the real agents' cells and rewards as ``(steps, agents)`` arrays."""
+    n = len(ids)
+    index = {agent_id: k for k, agent_id in enumerate(ids)}
     delivered = [0] * n
     failed = [0] * n
     died = [False] * n
-    visits = [0] * n
-    distance = [0] * n
-    prev: list[tuple[int, int] | None] = [None] * n
-    for step in steps:
-        for k, a in enumerate(step.agents):
-            if a.virtual:
-                continue  # replayed agents come after the real ones and are not scored
-            U[k] += a.reward
-            p = prev[k]
-            if p is not None:
-                _move(k, p, (a.x, a.y), visits, distance, at_home)
-            prev[k] = (a.x, a.y)
-    for k, (x, y, _h, _b) in enumerate(final):
-        p = prev[k]
-        if p is not None:
-            _move(k, p, (x, y), visits, distance, at_home)
     for e in events:
         if isinstance(e, GrabEvent):
             if not e.success:
@@ -72,34 +86,35 @@ def summarize(
             delivered[index[e.agent]] += 1
         elif isinstance(e, BatteryDiedEvent):
             died[index[e.agent]] = True
-    agents = [
-        AgentSummary(
-            id=ids[k],
-            U=float(U[k]),
-            food_delivered=delivered[k],
-            failed_grabs=failed[k],
-            battery_died=died[k],
-            home_visits=visits[k],
-            distance=distance[k],
-            final_x=final[k][0],
-            final_y=final[k][1],
-            final_has_food=final[k][2],
-            final_battery=final[k][3],
+    U = reward.sum(axis=0).tolist() if len(reward) else [0] * n
+    agents = []
+    for k in range(n):
+        xs = np.append(x[:, k], final[k][0]) if len(x) else x[:, k]
+        ys = np.append(y[:, k], final[k][1]) if len(y) else y[:, k]
+        moved = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
+        at_home = home.contains_all(xs, ys)
+        distance = int(moved.sum())
+        visits = int((moved & at_home[1:] & ~at_home[:-1]).sum())
+        agents.append(
+            AgentSummary(
+                id=ids[k],
+                U=float(U[k]),
+                food_delivered=delivered[k],
+                failed_grabs=failed[k],
+                battery_died=died[k],
+                home_visits=visits,
+                distance=distance,
+                final_x=final[k][0],
+                final_y=final[k][1],
+                final_has_food=final[k][2],
+                final_battery=final[k][3],
+            )
         )
-        for k in range(n)
-    ]
     return EpisodeSummary(
         format=SUMMARY_FORMAT,
-        steps_run=len(steps),
+        steps_run=len(x),
         agents=agents,
         U_total=float(sum(U)),
         food_delivered_total=sum(delivered),
         salvaged=salvaged,
     )
-
-
-def _move(k, p, q, visits, distance, at_home) -> None:
-    if p != q:
-        distance[k] += 1
-        if at_home(*q) and not at_home(*p):
-            visits[k] += 1

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import os
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
 
 import msgspec
+import numpy as np
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ..version import CODE_VERSION
@@ -115,6 +117,14 @@ class EpisodeWriter:
             raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
         if not isinstance(message, _allowed_types(typ)):
             raise TypeError(f"topic {topic} carries {name}, got a {type(message).__name__} message")
+        return self._register(topic)
+
+    def _register(self, topic: str) -> int:
+        """Register the schema and channel of ``topic`` (at its first message)."""
+        try:
+            name, typ = TOPICS[topic]
+        except KeyError:
+            raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
         assert self._writer is not None, "open() the writer first"
         schema_id = self._writer.register_schema(
             name=name, encoding=SchemaEncoding.JSONSchema, data=json_schema(typ, title=name)
@@ -139,6 +149,45 @@ class EpisodeWriter:
         t = step * NS_PER_STEP
         assert self._writer is not None
         self._writer.add_message(channel_id, t, self._encoder.encode(message))
+
+    def write_encoded(self, topic: str, data: bytes, step: int) -> None:
+        """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
+        what the topic's type encodes; :mod:`record.episode.swarm_json`)."""
+        channel_id = self._channels.get(topic)
+        if channel_id is None:
+            channel_id = self._register(topic)
+        assert self._writer is not None
+        self._writer.add_message(channel_id, step * NS_PER_STEP, data)
+
+    def write_encoded_many(
+        self, topics: Sequence[str], topic_codes: np.ndarray, steps: np.ndarray, data: np.ndarray, ends: np.ndarray
+    ) -> None:
+        """Log many messages already encoded as JSON, in order: message m is
+        ``data[ends[m - 1]:ends[m]]`` (from 0 for the first), on topic ``topics[topic_codes[m]]``, at step
+        ``steps[m]``. The file is the same as from :meth:`write_encoded` for each in turn."""
+        if self._flush_every_step:
+            raise ValueError("write_encoded_many cannot close a chunk after every step")
+        assert self._writer is not None
+        starts = np.concatenate(([0], ends[:-1])).astype(np.int64)
+        channel_of = np.zeros(len(topics), dtype=np.int64)
+        first = {}
+        for code in range(len(topics)):
+            hits = np.flatnonzero(topic_codes == code)
+            if hits.size:
+                first[int(hits[0])] = code
+        cuts = sorted(first)
+        bounds = [*cuts, len(ends)]
+        if not cuts or cuts[0] != 0:
+            bounds.insert(0, 0)
+        for a, b in pairwise(bounds):
+            if a in first:
+                code = first[a]
+                topic = topics[code]
+                channel = self._channels.get(topic)
+                channel_of[code] = channel if channel is not None else self._register(topic)
+            if b > a:
+                channels = channel_of[topic_codes[a:b]]
+                self._writer.add_messages(channels, steps[a:b] * NS_PER_STEP, data, starts[a:b], ends[a:b])
 
     def write_step(self, step: Step, t: int, more_agents_json: bytes = b"") -> None:
         """Log a ``/step`` message whose agent list continues with pre-encoded entries.

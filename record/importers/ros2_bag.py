@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -336,7 +335,7 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
     except Exception as exc:  # the mcap reader's own errors: bad magic, CRC, truncated records
         raise ImportSourceError(bag, f"cannot read the bag: {type(exc).__name__}: {exc}") from None
     inside = lambda c: 0 <= c[0] < grid.width and 0 <= c[1] < grid.height  # noqa: E731
-    at_home = HomeArea(grid.home).contains
+    home = HomeArea(grid.home)
     planned: list[tuple[Path, list[_Step]]] = []
     for steps in trials:
         kept = []
@@ -364,7 +363,7 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
         trial = options.first_trial + len(planned)
         planned.append((new_episode_path(bag, out, options.study, options.arm, trial), kept))
     built = [
-        _build_trial(path, trial_index, steps, grid, at_home, options, report)
+        _build_trial(path, trial_index, steps, grid, home, options, report)
         for trial_index, (path, steps) in enumerate(planned, start=options.first_trial)
     ]
     counts["trials"] = len(built)
@@ -401,7 +400,7 @@ def _build_trial(
     trial: int,
     steps: list[_Step],
     grid: GridMap,
-    at_home: Callable[[int, int], bool],
+    home: HomeArea,
     options: Ros2ImportOptions,
     report: ImportReport,
 ) -> _Trial:
@@ -439,7 +438,7 @@ def _build_trial(
         action = _action(s, cell, counts)
         out = real_outcome(
             step=k, agent=0, cell=cell, action=action, had_food=s.sensor, battery=battery, cell_after=after,
-            has_food_after=s.outcome[1], battery_size=options.battery_size, at_home=at_home,
+            has_food_after=s.outcome[1], battery_size=options.battery_size, at_home=home.contains,
         )  # fmt: skip
         puck_off += sum(
             1 for p in s.food if not (0 <= (c := poses.food_cell(*p))[0] < grid.width and 0 <= c[1] < grid.height)
@@ -480,7 +479,7 @@ def _build_trial(
         "scenario.toml": ("application/toml", text.encode()),
         "map.txt": ("text/plain", grid.to_text().encode()),
     }
-    summary = summarize(records, events, [(final_cell[0], final_cell[1], last.outcome[1], battery)], at_home)
+    summary = summarize(records, events, [(final_cell[0], final_cell[1], last.outcome[1], battery)], home)
     real_poses = [RealPose(step=k, robot_x=s.robot[0], robot_y=s.robot[1], food=[[x, y] for x, y in s.food])
                   for k, s in enumerate(steps)]  # fmt: skip
     return _Trial(path, info, attachments, real_poses, records, events, summary, note)

@@ -161,21 +161,23 @@ def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> Any:
 
 def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:
     """One AT&E search FSM per robot of a swarm scenario (call ``reset(rng=...)`` before use)."""
-    out = []
-    for i, personality in enumerate(scenario.personalities):
-        knowledge = SwarmKnowledge(
-            width=grid.width,
-            height=grid.height,
-            home_cells=grid.home,
-            home_pos=grid.home_pos,
-            init_pos=grid.robots[i],
-            perception_range=scenario.perception_range,
-            battery_size=scenario.battery_size,
-            personality=personality,
-            footprint=scenario.footprint,
-        )
-        out.append(ATESearch(knowledge, ate_options(scenario, personality)))
-    return out
+    return [ATESearch(swarm_knowledge(scenario, grid, i), ate_options(scenario, p))
+            for i, p in enumerate(scenario.personalities)]  # fmt: skip
+
+
+def swarm_knowledge(scenario: SwarmScenario, grid: GridMap, robot: int) -> SwarmKnowledge:
+    """What robot ``robot`` of a swarm scenario knows before a trial (§3.5)."""
+    return SwarmKnowledge(
+        width=grid.width,
+        height=grid.height,
+        home_cells=grid.home,
+        home_pos=grid.home_pos,
+        init_pos=grid.robots[robot],
+        perception_range=scenario.perception_range,
+        battery_size=scenario.battery_size,
+        personality=scenario.personalities[robot],
+        footprint=scenario.footprint,
+    )
 
 
 def ate_options(scenario: SwarmScenario, personality: int) -> ATEOptions:

@@ -237,7 +237,7 @@ class LiveTrial:
             raise RuntimeError(
                 f"the trial ran {self.t} of its {self.scenario.steps} steps; its .partial file can be salvaged"
             )
-        summary = summarize(self.steps, self.events, [self._final], self.world.at_home)
+        summary = summarize(self.steps, self.events, [self._final], self.world.home_area)
         return self.writer.finish(summary)
 
 

@@ -3,9 +3,10 @@
 ``record`` runs trials but may not import ``replay``, where recorded episodes are served as a
 virtual swarm. A trial therefore receives a :class:`VirtualAgentsLoader` (``replay`` passes
 :func:`replay.virtual_swarm.load_virtual_swarm`), opens the episodes to replay with it once per
-process, and at every step asks the :class:`VirtualAgents` for its frame: where every virtual agent
-is and what a neighbour perceives of it (for the world), and its ``/step`` entries, already encoded
-(for the episode).
+process, and takes from the :class:`VirtualAgents` every step's frame: where every virtual agent is
+and what a neighbour perceives of it (for the world), and its ``/step`` entries, already encoded
+(for the episode) — step by step as Python values (:meth:`VirtualAgents.frame`), or all steps at
+once as arrays (:meth:`VirtualAgents.rows`, :meth:`VirtualAgents.json`) for the compiled loop.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
+
+import numpy as np
 
 from policies.swarm import PerceivedRobot
 
@@ -36,6 +39,15 @@ class VirtualAgents(Protocol):
 
     def frame_json(self, t: int) -> bytes:
         """The ``/step`` entries of :meth:`frame` as comma-separated JSON, spliced into ``/step``."""
+
+    def rows(self) -> np.ndarray:
+        """Every virtual agent at every step as the swarm world's virtual rows: ``int64[steps,
+        agents, N_VIRTUAL]``, columns :data:`record.worlds.swarm.V_X` … (cell, id, personality,
+        has_food, battery, the five memory fields)."""
+
+    def json(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every step's :meth:`frame_json` as one ``uint8`` buffer and the ``steps + 1`` offsets of
+        each step's bytes in it."""
 
 
 class VirtualAgentsLoader(Protocol):

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from policies import DELTAS, Action, FullMapObservation, HomeArea
+from policies import DELTAS, Action, FullMapObservation, HomeArea, njit
 from policies.fullmap import FullMapKnowledge
 
 from ..config.maps import GridMap
@@ -34,9 +34,10 @@ from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, GrabEvent
 __all__ = ["FullMapWorld", "fullmap_knowledge", "true_grab_probability"]
 
 # P(grab) by heading difference −4..4 (§2.1).
-_P_GRAB = (0.0, 0.0, 0.1, 0.5, 0.9, 0.5, 0.1, 0.0, 0.0)
+_P_GRAB = np.array([0.0, 0.0, 0.1, 0.5, 0.9, 0.5, 0.1, 0.0, 0.0])
 
 
+@njit
 def true_grab_probability(robot_heading: int, food_heading: int) -> float:
     """The true grab success probability for a robot and a food heading (1..8)."""
     diff = robot_heading - food_heading
@@ -44,7 +45,7 @@ def true_grab_probability(robot_heading: int, food_heading: int) -> float:
         diff -= 8
     elif diff < -4:
         diff += 8
-    return _P_GRAB[diff + 4]
+    return float(_P_GRAB[diff + 4])
 
 
 def fullmap_knowledge(grid: GridMap, *, battery_size: int, robot: int) -> FullMapKnowledge:

@@ -21,7 +21,7 @@ Rules (the simulator at HEAD unless an option says otherwise):
 * **Food pushing** (§2.9, ``food_pushing``): a robot that actually moves onto food pushes it one
   cell further in its move direction with probability [0.5, 1, 0, 1, 0.5, 0, 1, 0][(d − h) mod 8]
   (d = move direction, h = its hidden heading), if that cell is inside the map, free of food,
-  obstacles and real robots, and not home.
+  obstacles and real robots, and not a home cell.
 * **Heading changes** (§2.5): at the steps in ``heading_change_times``, at the start of its turn,
   a robot's hidden heading turns by +2 (90° CCW) with wrap (``heading_change = "plus4"``: the
   earlier +4 with a value above 8 reset to 1).
@@ -30,26 +30,65 @@ Rules (the simulator at HEAD unless an option says otherwise):
   probability 0.01 (no dissertation experiment uses it). ``terminal = "freeze"``: once every food
   is delivered (and respawn is off) the robots after the current one stop acting for good — the
   original's quirk, never reached on the 25x25 maps.
+
+The rules are compiled (:mod:`policies.jit`) over a :class:`SwarmArrays` — one bit-packed grid
+(food heading, home, obstacle, outside the map, and the robot on each cell), one row per robot,
+the world's switches — so a whole trial runs as one compiled loop (:mod:`record.run.loops.swarm`);
+:class:`SwarmWorld` is the same world driven from Python. The world draws from stream 0 of a
+:mod:`policies.draws` stream set (grab outcomes, pushes, respawn), in that order of need.
 """
 
 from __future__ import annotations
 
-from collections.abc import MutableMapping, Sequence
+from collections.abc import Iterator, MutableMapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from policies import DELTAS, Action, HomeArea
-from policies.swarm import NO_MEMORY, Entry, EntryKind, PerceivedRobot, SharedMemory, SwarmObservation
+from policies import DX, DY, HomeArea, njit
+from policies.draws import Streams, next_double
+from policies.swarm import PerceivedRobot, SharedMemory, SwarmObservation, entries_of
+from policies.swarm.observation import (
+    E_BATTERY,
+    E_DX,
+    E_DY,
+    E_HAS_FOOD,
+    E_HEADING,
+    E_ID,
+    E_KIND,
+    E_MEMORY,
+    E_PERSONALITY,
+    E_VIRTUAL,
+    ENTRY_FIELDS,
+    K_FOOD,
+    K_HOME,
+    K_OBSTACLE,
+    K_ROBOT,
+)
 
 from ..config.maps import GridMap
 from ..config.scenario import HeadingChange, OutOfMap, SwarmScenario, Terminal
 from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, FoodPushedEvent, GrabEvent, HeadingChangedEvent
 from .fullmap import true_grab_probability
 
-__all__ = ["PUSH_PROBABILITY", "SwarmWorld", "heading_after_change", "heading_of", "listens"]
+__all__ = [
+    "PUSH_PROBABILITY",
+    "EventLog",
+    "SwarmArrays",
+    "SwarmWorld",
+    "apply",
+    "begin_turn",
+    "end_step",
+    "frozen",
+    "heading_after_change",
+    "heading_of",
+    "listens",
+    "perceive",
+]
 
 #: P(push) by (move direction − heading) mod 8 (§2.9).
 PUSH_PROBABILITY = (0.5, 1.0, 0.0, 1.0, 0.5, 0.0, 1.0, 0.0)
+_PUSH = np.array(PUSH_PROBABILITY)
 
 
 def heading_of(personality: int) -> int:
@@ -64,83 +103,424 @@ def listens(personality: int) -> bool:
     return personality >= 16
 
 
-def heading_after_change(heading: int, rule: HeadingChange = "plus2") -> int:
-    """The hidden heading after a heading change (§2.5)."""
-    if rule == "plus2":
+@njit
+def heading_after_change_code(heading: int, plus4: bool) -> int:
+    """The hidden heading after a heading change (§2.5): +2 with wrap, or the earlier +4 rule."""
+    if not plus4:
         h = heading + 2
         return h - 8 if h > 8 else h
     h = heading + 4
     return 1 if h > 8 else h
 
 
-class CellGrid(MutableMapping):
-    """A mapping cell → non-negative int kept, bit-packed, in a padded numpy grid shared by layers.
+def heading_after_change(heading: int, rule: HeadingChange = "plus2") -> int:
+    """The hidden heading after a heading change (§2.5)."""
+    return int(heading_after_change_code(heading, rule == "plus4"))
 
-    The world's food (cell → heading), occupancy (cell → robot id) and static cells (home,
-    obstacle, outside the map) share one ``int32`` grid, so the perception window is one slice of
-    one array rather than (2r+1)² dictionary look-ups. A layer stores ``value + offset`` in the
-    bits ``shift .. shift + bits``; 0 there means empty.
-    """
 
-    def __init__(self, array: np.ndarray, pad: int, *, shift: int, bits: int, offset: int = 0) -> None:
-        self.array = array
-        self.pad = pad
-        self.shift = shift
-        self.offset = offset
-        self._mask = ((1 << bits) - 1) << shift
-        self._limit = (1 << bits) - 1 - offset
-        self._cells: dict[tuple[int, int], int] = {}
+# -- the arrays ---------------------------------------------------------------------------------------
+
+# Bit layout of a grid cell.
+FOOD_BITS, HOME, OBSTACLE, OUTSIDE = 15, 1 << 4, 1 << 5, 1 << 6
+ROBOT_SHIFT = 8  # robot id + 1 above the flags (0: no robot)
+
+# robot columns
+R_X, R_Y, R_HAS_FOOD, R_BATTERY, R_HEADING, R_PERSONALITY, R_CARRY, R_CARRY_X, R_CARRY_Y, R_CARRY_H = range(10)
+N_ROBOT = 10
+# switch and counter columns
+P_WIDTH, P_HEIGHT, P_PAD, P_RANGE, P_BATTERY, P_PUSHING, P_PLUS4, P_OMIT, P_RESPAWN, P_FREEZE = range(10)
+P_FALLTHROUGH, P_DELIVERED, P_FOODS = 10, 11, 12
+N_PARAMS = 13
+# virtual-agent columns: cell, id, personality, has_food, battery, memory (5)
+V_X, V_Y, V_ID, V_PERSONALITY, V_HAS_FOOD, V_BATTERY, V_MEMORY = 0, 1, 2, 3, 4, 5, 6
+N_VIRTUAL = 11
+# event log columns and kinds
+EV_KIND, EV_STEP, EV_AGENT, EV_A, EV_B, EV_C, EV_D, EV_E = range(8)
+N_EVENT = 8
+GRAB, DELIVERY, BATTERY_DIED, FOOD_PUSHED, HEADING_CHANGED = range(5)
+
+
+class EventLog:
+    """Events as rows (columns ``EV_…``; per kind: grab x, y, success, food heading (−1: none);
+    delivery x, y, food x, y, heading; battery died x, y; food pushed from x, y, to x, y; heading
+    changed old, new) and their count (a one-element array)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.rows = np.zeros((capacity, N_EVENT), dtype=np.int64)
+        self.count = np.zeros(1, dtype=np.int64)
+
+    def clear(self) -> None:
+        self.count[0] = 0
+
+    def events(self, start: int = 0, end: int | None = None) -> list[Event]:
+        """The rows ``start … end − 1`` as event messages."""
+        return events_of(self.rows, start, int(self.count[0]) if end is None else end)
+
+
+def events_of(rows: np.ndarray, start: int, end: int) -> list[Event]:
+    """Event rows as the episode's event messages."""
+    out: list[Event] = []
+    for kind, step, agent, a, b, c, d, e in rows[start:end].tolist():
+        if kind == GRAB:
+            out.append(GrabEvent(step=step, agent=agent, x=a, y=b, success=bool(c), food_heading=None if d < 0 else d))
+        elif kind == DELIVERY:
+            out.append(DeliveryEvent(step=step, agent=agent, x=a, y=b, food_x=None if c < 0 else c,
+                                     food_y=None if d < 0 else d, food_heading=None if e < 0 else e))  # fmt: skip
+        elif kind == BATTERY_DIED:
+            out.append(BatteryDiedEvent(step=step, agent=agent, x=a, y=b))
+        elif kind == FOOD_PUSHED:
+            out.append(FoodPushedEvent(step=step, agent=agent, from_x=a, from_y=b, to_x=c, to_y=d))
+        else:
+            out.append(HeadingChangedEvent(step=step, agent=agent, old=a, new=b))
+    return out
+
+
+class SwarmArrays:
+    """The state of a swarm world in arrays: ``cells`` (the padded bit-packed grid), ``robots``,
+    ``memory`` (what each robot shares), ``params`` (switches and counters), ``home_x`` /
+    ``home_y`` (the "at home" test), ``food`` (the original food cells and headings, map order) and
+    ``change_at`` (1 at the steps of a heading change)."""
+
+    def __init__(
+        self,
+        grid: GridMap,
+        *,
+        battery_size: int,
+        personalities: Sequence[int],
+        headings: Sequence[int],
+        perception_range: int,
+        food_pushing: bool,
+        heading_change_times: Sequence[int],
+        heading_change: HeadingChange,
+        out_of_map: OutOfMap,
+        food_respawn: bool,
+        terminal: Terminal,
+        reward_fallthrough: int,
+    ) -> None:
+        n = len(grid.robots)
+        if len(personalities) != n or len(headings) != n:
+            raise ValueError(
+                f"map {grid.name} has {n} robots, got {len(personalities)} personalities and {len(headings)} headings"
+            )
+        width, height = grid.width, grid.height
+        pad = max(2, perception_range)
+        self.grid = grid
+        self.cells = np.full((width + 2 * pad, height + 2 * pad), OUTSIDE, dtype=np.int64)
+        self.cells[pad : pad + width, pad : pad + height] = 0
+        for x, y in grid.home:
+            self.cells[x + pad, y + pad] |= HOME
+        for x, y in grid.obstacles:
+            self.cells[x + pad, y + pad] |= OBSTACLE
+        self.food = np.array([[x, y, h] for x, y, h in grid.food] or np.zeros((0, 3)), dtype=np.int64).reshape(-1, 3)
+        self.params = np.zeros(N_PARAMS, dtype=np.int64)
+        self.params[:] = (width, height, pad, perception_range, battery_size, food_pushing, heading_change == "plus4",
+                          out_of_map == "omit", food_respawn, terminal == "freeze", reward_fallthrough, 0,
+                          len(self.food))  # fmt: skip
+        area = HomeArea(grid.home)
+        self.home_x = np.zeros(width, dtype=np.uint8)
+        self.home_y = np.zeros(height, dtype=np.uint8)
+        self.home_x[list(area.xs)] = 1
+        self.home_y[list(area.ys)] = 1
+        times = [t for t in heading_change_times if t >= 0]
+        self.change_at = np.zeros(max(times, default=0) + 1, dtype=np.uint8)
+        self.change_at[times] = 1
+        self.robots = np.zeros((n, N_ROBOT), dtype=np.int64)
+        self.memory = np.zeros((n, 5), dtype=np.int64)
+        self._start = [(x, y, h, p) for (x, y), h, p in zip(grid.robots, headings, personalities, strict=True)]
+        self.reset()
+
+    def reset(self) -> None:
+        """The world at the start of a trial: the map's food, robots on their start cells, full batteries."""
+        pad, battery = int(self.params[P_PAD]), int(self.params[P_BATTERY])
+        inner = self.cells[pad:-pad, pad:-pad]
+        inner &= HOME | OBSTACLE
+        for x, y, h in self.food.tolist():
+            inner[x, y] |= h
+        for i, (x, y, h, p) in enumerate(self._start):
+            self.robots[i] = (x, y, 0, battery - 1, h, p, 0, 0, 0, 0)
+            inner[x, y] |= (i + 1) << ROBOT_SHIFT
+        self.memory[:] = -1
+        self.params[P_DELIVERED] = 0
+
+
+# -- the rules ------------------------------------------------------------------------------------------
+
+
+@njit
+def _row(entries, n, dx, dy, kind) -> int:
+    for c in range(ENTRY_FIELDS):
+        entries[n, c] = 0
+    entries[n, E_DX], entries[n, E_DY], entries[n, E_KIND] = dx, dy, kind
+    return n + 1
+
+
+@njit
+def perceive(i, cells, robots, memory, params, virtual, n_virtual, entries) -> int:
+    """Robot i's perception submap (§2.6) as entry rows; returns the number of rows."""
+    pad, r, omit = params[P_PAD], params[P_RANGE], params[P_OMIT] != 0
+    qx, qy = robots[i, R_X], robots[i, R_Y]
+    n = 0
+    for dx in range(-r, r + 1):
+        for dy in range(-r, r + 1):
+            code = cells[qx + pad + dx, qy + pad + dy]
+            seen_virtual = False
+            if n_virtual and (dx != 0 or dy != 0):
+                for j in range(n_virtual):
+                    if virtual[j, V_X] == qx + dx and virtual[j, V_Y] == qy + dy:
+                        seen_virtual = True
+                        break
+            if code == 0 and not seen_virtual:
+                continue
+            if code & OUTSIDE:
+                if not omit:
+                    n = _row(entries, n, dx, dy, K_OBSTACLE)
+                continue
+            if code & FOOD_BITS:
+                n = _row(entries, n, dx, dy, K_FOOD)
+                entries[n - 1, E_HEADING] = code & FOOD_BITS
+            if code & HOME:
+                n = _row(entries, n, dx, dy, K_HOME)
+            if code & OBSTACLE:
+                n = _row(entries, n, dx, dy, K_OBSTACLE)
+            other = (code >> ROBOT_SHIFT) - 1
+            if other >= 0 and other != i:
+                n = _row(entries, n, dx, dy, K_ROBOT)
+                k = n - 1
+                entries[k, E_ID], entries[k, E_PERSONALITY] = other, robots[other, R_PERSONALITY]
+                entries[k, E_HAS_FOOD], entries[k, E_BATTERY] = robots[other, R_HAS_FOOD], robots[other, R_BATTERY]
+                for c in range(5):
+                    entries[k, E_MEMORY + c] = memory[other, c]
+                n = _row(entries, n, dx, dy, K_OBSTACLE)
+            if seen_virtual:
+                for j in range(n_virtual):
+                    if virtual[j, V_X] == qx + dx and virtual[j, V_Y] == qy + dy:
+                        n = _row(entries, n, dx, dy, K_ROBOT)
+                        k = n - 1
+                        entries[k, E_ID], entries[k, E_PERSONALITY] = virtual[j, V_ID], virtual[j, V_PERSONALITY]
+                        entries[k, E_HAS_FOOD], entries[k, E_BATTERY] = virtual[j, V_HAS_FOOD], virtual[j, V_BATTERY]
+                        for c in range(5):
+                            entries[k, E_MEMORY + c] = virtual[j, V_MEMORY + c]
+                        entries[k, E_VIRTUAL] = 1
+    return n
+
+
+@njit
+def _event(events, count, kind, step, agent, a, b, c=0, d=0, e=0) -> bool:
+    k = count[0]
+    if k >= events.shape[0]:
+        return False
+    ev = events[k]
+    ev[EV_KIND], ev[EV_STEP], ev[EV_AGENT], ev[EV_A], ev[EV_B], ev[EV_C], ev[EV_D], ev[EV_E] = (
+        kind, step, agent, a, b, c, d, e
+    )  # fmt: skip
+    count[0] = k + 1
+    return True
+
+
+@njit
+def begin_turn(i, step, robots, params, change_at, events, count) -> bool:
+    """A heading change at the start of robot i's turn, if ``step`` is a change time; False when
+    the event log is full."""
+    if step < change_at.shape[0] and change_at[step]:
+        old = robots[i, R_HEADING]
+        robots[i, R_HEADING] = heading_after_change_code(old, params[P_PLUS4] != 0)
+        return _event(events, count, HEADING_CHANGED, step, i, old, robots[i, R_HEADING])
+    return True
+
+
+@njit
+def _push(i, direction, x, y, step, cells, robots, params, words, wstate, events, count) -> int:
+    """Food on (x, y), just entered by robot i moving in ``direction``, is pushed one cell further
+    (§2.9); 1 on success or no push, 0 when the draw stream ran out, −1 when the log is full."""
+    p = _PUSH[((direction - robots[i, R_HEADING]) % 8 + 8) % 8]
+    u = next_double(words, wstate, 0)
+    if u < 0.0:
+        return 0
+    if u >= p:
+        return 1
+    pad = params[P_PAD]
+    tx, ty = x + DX[direction], y + DY[direction]
+    dest = cells[tx + pad, ty + pad]
+    if dest & (FOOD_BITS | OUTSIDE | OBSTACLE | HOME) or dest >> ROBOT_SHIFT:
+        return 1
+    food = cells[x + pad, y + pad] & FOOD_BITS
+    cells[x + pad, y + pad] &= ~FOOD_BITS
+    cells[tx + pad, ty + pad] |= food
+    return 1 if _event(events, count, FOOD_PUSHED, step, i, x, y, tx, ty) else -1
+
+
+@njit
+def apply(i, action, step, cells, robots, params, home_x, home_y, words, wstate, events, count) -> tuple[int, int]:
+    """Execute robot i's action with transition model B (§2.8); ``(reward, status)`` with status 1
+    on success, 0 when the world's draw stream ran out and −1 when the event log is full."""
+    r = robots[i]
+    pad = params[P_PAD]
+    battery, had_food = r[R_BATTERY], r[R_HAS_FOOD] != 0
+    x, y = r[R_X], r[R_Y]
+    start_home = home_x[x] != 0 and home_y[y] != 0
+    logged = True
+    if action == 9:  # GRAB
+        food = cells[x + pad, y + pad] & FOOD_BITS
+        if not had_food and battery > 0 and food:
+            u = next_double(words, wstate, 0)
+            if u < 0.0:
+                return 0, 0
+            success = u < true_grab_probability(r[R_HEADING], food)
+            logged = _event(events, count, GRAB, step, i, x, y, 1 if success else 0, food)
+            if success:
+                r[R_HAS_FOOD] = 1
+                cells[x + pad, y + pad] &= ~FOOD_BITS
+                r[R_CARRY], r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H] = 1, x, y, food
+        elif not had_food:
+            logged = _event(events, count, GRAB, step, i, x, y, 0, -1)
+    elif action == 10:  # DROP
+        if had_food and start_home:
+            r[R_HAS_FOOD] = 0
+            params[P_DELIVERED] += 1
+            if r[R_CARRY]:
+                logged = _event(events, count, DELIVERY, step, i, x, y, r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H])
+            else:  # food it did not pick up here (a robot placed carrying food)
+                logged = _event(events, count, DELIVERY, step, i, x, y, -1, -1, -1)
+            r[R_CARRY] = 0
+    elif 1 <= action <= 8 and battery > 0:
+        tx, ty = x + DX[action], y + DY[action]
+        target = cells[tx + pad, ty + pad]
+        if not (target & (OUTSIDE | OBSTACLE)) and not (target >> ROBOT_SHIFT):
+            cells[x + pad, y + pad] &= (1 << ROBOT_SHIFT) - 1
+            cells[tx + pad, ty + pad] |= (i + 1) << ROBOT_SHIFT
+            r[R_X], r[R_Y] = tx, ty
+            if params[P_PUSHING] and target & FOOD_BITS:
+                pushed = _push(i, action, tx, ty, step, cells, robots, params, words, wstate, events, count)
+                if pushed == 0:
+                    return 0, 0
+                logged = pushed > 0
+    if not logged:
+        return 0, -1
+    # Battery: decided by the cell before the move.
+    if start_home:
+        r[R_BATTERY] = params[P_BATTERY] - 1
+    elif 1 <= action <= 8:
+        r[R_BATTERY] = max(battery - 1, 0)
+    # Reward (§2.11), first match wins.
+    if r[R_BATTERY] == 0:
+        if battery > 0:
+            if not _event(events, count, BATTERY_DIED, step, i, r[R_X], r[R_Y]):
+                return 0, -1
+            return -1000, 1
+        return 0, 1
+    if 1 <= action <= 8:
+        return -1, 1
+    if action == 0:
+        return 0, 1
+    if action == 9:
+        if not r[R_HAS_FOOD]:
+            return -20, 1
+        return (20 if not had_food else params[P_FALLTHROUGH]), 1
+    if action == 10 and had_food and not r[R_HAS_FOOD] and start_home:
+        return 100, 1
+    return params[P_FALLTHROUGH], 1
+
+
+@njit
+def frozen(params) -> bool:
+    """The original's terminal quirk: everything delivered, no respawn → later robots stop acting."""
+    return params[P_FREEZE] != 0 and params[P_RESPAWN] == 0 and params[P_DELIVERED] >= params[P_FOODS]
+
+
+@njit
+def end_step(cells, params, food, words, wstate) -> bool:
+    """Food respawn after every robot has acted (if enabled); False when the draw stream ran out."""
+    if params[P_RESPAWN]:
+        pad = params[P_PAD]
+        for k in range(food.shape[0]):
+            x, y = food[k, 0], food[k, 1]
+            if not cells[x + pad, y + pad] & FOOD_BITS:
+                u = next_double(words, wstate, 0)
+                if u < 0.0:
+                    return False
+                if u < 0.01:
+                    cells[x + pad, y + pad] |= food[k, 2]
+    return True
+
+
+# -- the same world driven from Python --------------------------------------------------------------
+
+
+class _Layer(MutableMapping):
+    """A view of one layer of the grid as a mapping cell → value (food heading, robot id)."""
+
+    def __init__(self, world: SwarmWorld, shift: int, mask: int, offset: int) -> None:
+        self._world, self._shift, self._mask, self._offset = world, shift, mask, offset
+
+    def _code(self, cell: tuple[int, int]) -> int:
+        w = self._world
+        if not w.inside(*cell):
+            return 0
+        return int(w.arrays.cells[cell[0] + w.pad, cell[1] + w.pad])
 
     def __getitem__(self, cell: tuple[int, int]) -> int:
-        return self._cells[cell]
+        v = (self._code(cell) >> self._shift) & self._mask
+        if not v:
+            raise KeyError(cell)
+        return v - self._offset
 
     def __setitem__(self, cell: tuple[int, int], value: int) -> None:
-        if not 0 <= value <= self._limit:
-            raise ValueError(f"value {value} does not fit the grid layer (0..{self._limit})")
-        self._cells[cell] = value
-        i, j = cell[0] + self.pad, cell[1] + self.pad
-        self.array[i, j] = (int(self.array[i, j]) & ~self._mask) | ((value + self.offset) << self.shift)
+        w = self._world
+        i, j = cell[0] + w.pad, cell[1] + w.pad
+        cells = w.arrays.cells
+        cells[i, j] = (cells[i, j] & ~(self._mask << self._shift)) | ((value + self._offset) << self._shift)
 
     def __delitem__(self, cell: tuple[int, int]) -> None:
-        del self._cells[cell]
-        i, j = cell[0] + self.pad, cell[1] + self.pad
-        self.array[i, j] = int(self.array[i, j]) & ~self._mask
+        if cell not in self:
+            raise KeyError(cell)
+        w = self._world
+        w.arrays.cells[cell[0] + w.pad, cell[1] + w.pad] &= ~(self._mask << self._shift)
 
     def __contains__(self, cell: object) -> bool:
-        return cell in self._cells
+        return isinstance(cell, tuple) and bool((self._code(cell) >> self._shift) & self._mask)
 
-    def get(self, cell, default=None):
-        return self._cells.get(cell, default)
-
-    def __iter__(self):
-        return iter(self._cells)
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        w = self._world
+        inner = w.arrays.cells[w.pad : w.pad + w.width, w.pad : w.pad + w.height]
+        cells = np.argwhere((inner >> self._shift) & self._mask).tolist()
+        return iter([(x, y) for x, y in cells])
 
     def __len__(self) -> int:
-        return len(self._cells)
-
-
-# Bit layout of the shared cell grid.
-_FOOD_SHIFT, _FOOD_BITS = 0, 4
-_HOME, _OBSTACLE, _OUTSIDE = 1 << 4, 1 << 5, 1 << 6
-_ROBOT_SHIFT, _ROBOT_BITS = 8, 16
+        return sum(1 for _ in self)
 
 
 class _Robot:
-    __slots__ = ("battery", "carrying", "has_food", "heading", "memory", "personality", "x", "y")
+    """A view of one robot's row."""
 
-    def __init__(self, x: int, y: int, battery: int, heading: int, personality: int) -> None:
-        self.x = x
-        self.y = y
-        self.has_food = False
-        self.battery = battery
-        self.heading = heading
-        self.personality = personality
-        self.memory: SharedMemory = NO_MEMORY
-        self.carrying: tuple[int, int, int] | None = None  # origin cell and heading of the food carried
+    def __init__(self, world: SwarmWorld, i: int) -> None:
+        self._w, self._i = world, i
+
+    def _get(self, col: int) -> int:
+        return int(self._w.arrays.robots[self._i, col])
+
+    def _set(self, col: int, value: int) -> None:
+        self._w.arrays.robots[self._i, col] = int(value)
+
+    x = property(lambda s: s._get(R_X), lambda s, v: s._set(R_X, v))
+    y = property(lambda s: s._get(R_Y), lambda s, v: s._set(R_Y, v))
+    battery = property(lambda s: s._get(R_BATTERY), lambda s, v: s._set(R_BATTERY, v))
+    heading = property(lambda s: s._get(R_HEADING), lambda s, v: s._set(R_HEADING, v))
+    personality = property(lambda s: s._get(R_PERSONALITY))
+    has_food = property(lambda s: bool(s._get(R_HAS_FOOD)), lambda s, v: s._set(R_HAS_FOOD, v))
+
+    @property
+    def memory(self) -> SharedMemory:
+        return SharedMemory(*(int(v) for v in self._w.arrays.memory[self._i]))
+
+    @memory.setter
+    def memory(self, m: SharedMemory) -> None:
+        self._w.arrays.memory[self._i] = (m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y,
+                                          m.last_approach_dir)  # fmt: skip
 
 
 class SwarmWorld:
-    """True dynamics of an unknown-map foraging trial.
+    """True dynamics of an unknown-map foraging trial, driven from Python (same rules as the
+    compiled trial loop).
 
     Args:
         grid: the map with the robots' start cells.
@@ -170,51 +550,29 @@ class SwarmWorld:
         terminal: Terminal = "freeze",
         reward_fallthrough: int = 0,
     ) -> None:
-        n = len(grid.robots)
-        if len(personalities) != n or len(headings) != n:
-            raise ValueError(
-                f"map {grid.name} has {n} robots, got {len(personalities)} personalities and {len(headings)} headings"
-            )
+        self.arrays = SwarmArrays(
+            grid, battery_size=battery_size, personalities=personalities, headings=headings,
+            perception_range=perception_range, food_pushing=food_pushing, heading_change_times=heading_change_times,
+            heading_change=heading_change, out_of_map=out_of_map, food_respawn=food_respawn, terminal=terminal,
+            reward_fallthrough=reward_fallthrough,
+        )  # fmt: skip
         self.grid = grid
         self.width, self.height = grid.width, grid.height
-        self.battery_size = battery_size
         self.perception_range = perception_range
-        self.rng = rng
-        self.food_pushing = food_pushing
-        self.heading_change_times = frozenset(heading_change_times)
-        self.heading_change = heading_change
-        self.out_of_map = out_of_map
-        self.food_respawn = food_respawn
-        self.terminal = terminal
-        self.reward_fallthrough = reward_fallthrough
-        self.home = frozenset(grid.home)
+        self.pad = int(self.arrays.params[P_PAD])
         self.home_area = HomeArea(grid.home)
         #: The "at home" test (:class:`policies.HomeArea`).
         self.at_home = self.home_area.contains
-        self.obstacles = frozenset(grid.obstacles)
         self.original_food = {(x, y): h for x, y, h in grid.food}
-        pad = max(2, perception_range)
-        self._pad = pad
-        cells = np.full((self.width + 2 * pad, self.height + 2 * pad), _OUTSIDE, dtype=np.int32)
-        cells[pad : pad + self.width, pad : pad + self.height] = 0
-        for x, y in self.home:
-            cells[x + pad, y + pad] |= _HOME
-        for x, y in self.obstacles:
-            cells[x + pad, y + pad] |= _OBSTACLE
-        self._cells = cells
-        self.food = CellGrid(cells, pad, shift=_FOOD_SHIFT, bits=_FOOD_BITS)
-        for cell, h in self.original_food.items():
-            self.food[cell] = h
-        self.robots = [
-            _Robot(x, y, battery_size - 1, h, p)
-            for (x, y), h, p in zip(grid.robots, headings, personalities, strict=True)
-        ]
-        self.occupied = CellGrid(cells, pad, shift=_ROBOT_SHIFT, bits=_ROBOT_BITS, offset=1)
-        for i, r in enumerate(self.robots):
-            self.occupied[(r.x, r.y)] = i
-        self.delivered = 0
+        self.food: MutableMapping[tuple[int, int], int] = _Layer(self, 0, FOOD_BITS, 0)
+        self.occupied: MutableMapping[tuple[int, int], int] = _Layer(self, ROBOT_SHIFT, 0xFFFF, 1)
+        self.robots = [_Robot(self, i) for i in range(len(grid.robots))]
         #: Replayed agents (Groundhog Day): (cell, perceived state); never obstacles, never moved here.
         self.virtual: Sequence[tuple[tuple[int, int], PerceivedRobot]] = ()
+        self._streams = Streams([rng])
+        side = 2 * perception_range + 1
+        self._entries = np.zeros((side * side * 4, ENTRY_FIELDS), dtype=np.int64)
+        self._events = EventLog(64)
 
     @classmethod
     def for_scenario(cls, grid: GridMap, sc: SwarmScenario, rng: np.random.Generator) -> SwarmWorld:
@@ -229,156 +587,73 @@ class SwarmWorld:
             terminal=sc.terminal, reward_fallthrough=sc.reward_fallthrough,
         )  # fmt: skip
 
+    @property
+    def home(self) -> frozenset[tuple[int, int]]:
+        """The home cells of the map (a pushed food never lands on one)."""
+        inner = self.arrays.cells[self.pad : self.pad + self.width, self.pad : self.pad + self.height]
+        return frozenset((x, y) for x, y in np.argwhere(inner & HOME).tolist())
+
+    @home.setter
+    def home(self, cells: frozenset[tuple[int, int]]) -> None:
+        inner = self.arrays.cells[self.pad : self.pad + self.width, self.pad : self.pad + self.height]
+        inner &= ~HOME
+        for x, y in cells:
+            inner[x, y] |= HOME
+
+    @property
+    def delivered(self) -> int:
+        return int(self.arrays.params[P_DELIVERED])
+
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
 
-    # -- perception ---------------------------------------------------------------------------------
+    def _virtual_rows(self) -> np.ndarray:
+        rows = np.zeros((max(1, len(self.virtual)), N_VIRTUAL), dtype=np.int64)
+        for j, ((x, y), a) in enumerate(self.virtual):
+            m = a.memory
+            rows[j] = (x, y, a.id, a.personality, a.has_food, a.battery, m.last_success_x, m.last_success_y,
+                       m.last_failure_x, m.last_failure_y, m.last_approach_dir)  # fmt: skip
+        return rows
+
     def observe(self, robot: int) -> SwarmObservation:
-        r = self.robots[robot]
-        return SwarmObservation(r.x, r.y, r.has_food, r.battery, self.submap(r.x, r.y, self.perception_range, robot))
+        a = self.arrays
+        need = self._entries.shape[0] + (2 * self.perception_range + 1) ** 2 * len(self.virtual)
+        if need > self._entries.shape[0]:
+            self._entries = np.zeros((need, ENTRY_FIELDS), dtype=np.int64)
+        n = perceive(robot, a.cells, a.robots, a.memory, a.params, self._virtual_rows(), len(self.virtual),
+                     self._entries)  # fmt: skip
+        r = a.robots[robot]
+        return SwarmObservation(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY]),
+                                entries_of(self._entries, n))  # fmt: skip
 
-    def submap(self, qx: int, qy: int, radius: int, query: int = -1) -> tuple[Entry, ...]:
-        """The perception entries around (qx, qy) (§2.6); ``query`` is the perceiving robot."""
-        p = self._pad
-        if radius > p:
-            raise ValueError(f"perception radius {radius} exceeds the world's padding {p}")
-        window = self._cells[qx + p - radius : qx + p + radius + 1, qy + p - radius : qy + p + radius + 1]
-        side = 2 * radius + 1
-        codes = window.ravel().tolist()
-        nonempty = [k for k, code in enumerate(codes) if code]  # (numpy per-call overhead on 25 cells)
-        virtual: dict[tuple[int, int], list[PerceivedRobot]] = {}
-        if self.virtual:
-            x0, x1, y0, y1 = qx - radius, qx + radius, qy - radius, qy + radius
-            for (x, y), agent in self.virtual:
-                if x0 <= x <= x1 and y0 <= y <= y1 and (x != qx or y != qy):
-                    virtual.setdefault((x - qx, y - qy), []).append(agent)
-            if virtual:
-                nonempty = sorted(set(nonempty) | {(dx + radius) * side + dy + radius for dx, dy in virtual})
-        entries: list[Entry] = []
-        append = entries.append
-        omit = self.out_of_map == "omit"
-        for k in nonempty:
-            dx, dy = k // side - radius, k % side - radius
-            code = codes[k]
-            if code & _OUTSIDE:
-                if not omit:
-                    append(Entry(dx, dy, EntryKind.OBSTACLE))
-                continue
-            h = code & 15
-            if h:
-                append(Entry(dx, dy, EntryKind.FOOD, h))
-            if code & _HOME:
-                append(Entry(dx, dy, EntryKind.HOME))
-            if code & _OBSTACLE:
-                append(Entry(dx, dy, EntryKind.OBSTACLE))
-            other = (code >> _ROBOT_SHIFT) - 1
-            if other >= 0 and other != query:
-                o = self.robots[other]
-                seen = PerceivedRobot(other, o.personality, o.has_food, o.battery, o.memory, False)
-                append(Entry(dx, dy, EntryKind.ROBOT, seen))
-                append(Entry(dx, dy, EntryKind.OBSTACLE))
-            if virtual:
-                for agent in virtual.get((dx, dy), ()):
-                    append(Entry(dx, dy, EntryKind.ROBOT, agent))
-        return tuple(entries)
-
-    # -- dynamics -------------------------------------------------------------------------------------
-    def _blocked(self, cell: tuple[int, int]) -> bool:
-        return not self.inside(*cell) or cell in self.obstacles or cell in self.occupied
+    def _drain(self, events: list[Any]) -> None:
+        events.extend(self._events.events())
+        self._events.clear()
 
     def begin_turn(self, robot: int, step: int, events: list[Event]) -> None:
         """Heading change at the start of the robot's turn, if ``step`` is a change time."""
-        if step in self.heading_change_times:
-            r = self.robots[robot]
-            old = r.heading
-            r.heading = heading_after_change(old, self.heading_change)
-            events.append(HeadingChangedEvent(step=step, agent=robot, old=old, new=r.heading))
+        a = self.arrays
+        begin_turn(robot, step, a.robots, a.params, a.change_at, self._events.rows, self._events.count)
+        self._drain(events)
 
     def apply(self, robot: int, action: int, step: int, events: list[Event]) -> int:
         """Execute ``action`` for ``robot`` with transition model B; append events; return the reward."""
-        r = self.robots[robot]
-        battery, had_food = r.battery, r.has_food
-        start = (r.x, r.y)
-        start_home = self.at_home(*start)
-        if action == Action.GRAB:
-            if not had_food and battery > 0 and start in self.food:
-                heading = self.food[start]
-                success = self.rng.random() < true_grab_probability(r.heading, heading)
-                events.append(
-                    GrabEvent(step=step, agent=robot, x=start[0], y=start[1], success=success, food_heading=heading)
-                )
-                if success:
-                    r.has_food = True
-                    del self.food[start]
-                    r.carrying = (start[0], start[1], heading)
-            elif not had_food:
-                events.append(
-                    GrabEvent(step=step, agent=robot, x=start[0], y=start[1], success=False, food_heading=None)
-                )
-        elif action == Action.DROP:
-            if had_food and start_home:
-                r.has_food = False
-                self.delivered += 1
-                fx, fy, fh = r.carrying if r.carrying is not None else (None, None, None)
-                events.append(
-                    DeliveryEvent(step=step, agent=robot, x=start[0], y=start[1], food_x=fx, food_y=fy, food_heading=fh)
-                )
-                r.carrying = None
-        elif 1 <= action <= 8 and battery > 0:
-            dx, dy = DELTAS[action]
-            target = (start[0] + dx, start[1] + dy)
-            if self.inside(*target) and target not in self.obstacles and target not in self.occupied:
-                del self.occupied[start]
-                self.occupied[target] = robot
-                r.x, r.y = target
-                if self.food_pushing and target in self.food:
-                    self._push(robot, r, action, target, step, events)
-        # Battery: decided by the cell before the move.
-        if start_home:
-            r.battery = self.battery_size - 1
-        elif 1 <= action <= 8:
-            r.battery = max(battery - 1, 0)
-        # Reward (§2.11), first match wins.
-        if r.battery == 0:
-            if battery > 0:
-                events.append(BatteryDiedEvent(step=step, agent=robot, x=r.x, y=r.y))
-                return -1000
-            return 0
-        if 1 <= action <= 8:
-            return -1
-        if action == Action.STAY:
-            return 0
-        if action == Action.GRAB:
-            if not r.has_food:
-                return -20
-            return 20 if not had_food else self.reward_fallthrough
-        if action == Action.DROP and had_food and not r.has_food and start_home:
-            return 100
-        return self.reward_fallthrough
-
-    def _push(
-        self, index: int, r: _Robot, direction: int, cell: tuple[int, int], step: int, events: list[Event]
-    ) -> None:
-        p = PUSH_PROBABILITY[(direction - r.heading) % 8]
-        u = self.rng.random()
-        if u >= p:
-            return
-        dx, dy = DELTAS[direction]
-        dest = (cell[0] + dx, cell[1] + dy)
-        if dest in self.food or self._blocked(dest) or dest in self.home:
-            return
-        self.food[dest] = self.food.pop(cell)
-        events.append(
-            FoodPushedEvent(step=step, agent=index, from_x=cell[0], from_y=cell[1], to_x=dest[0], to_y=dest[1])
-        )
+        a, s = self.arrays, self._streams
+        s.ensure()
+        reward, status = apply(robot, action, step, a.cells, a.robots, a.params, a.home_x, a.home_y, s.words,
+                               s.state, self._events.rows, self._events.count)  # fmt: skip
+        if status <= 0:
+            raise RuntimeError("the world ran out of draws or event space")
+        self._drain(events)
+        return int(reward)
 
     def frozen(self) -> bool:
         """The original's terminal quirk: everything delivered, no respawn → later robots stop acting."""
-        return self.terminal == "freeze" and not self.food_respawn and self.delivered >= len(self.original_food)
+        return bool(frozen(self.arrays.params))
 
     def end_step(self) -> None:
         """Food respawn after every robot has acted (if enabled)."""
-        if self.food_respawn:
-            for cell, heading in self.original_food.items():
-                if cell not in self.food and self.rng.random() < 0.01:
-                    self.food[cell] = heading
+        a, s = self.arrays, self._streams
+        s.ensure(len(a.food) + 1)
+        if not end_step(a.cells, a.params, a.food, s.words, s.state):
+            raise RuntimeError("the world ran out of draws")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from policies import HomeArea
 from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, GrabEvent, Step, summarize
 
 MAP = "...\n.H.\na..\n"
@@ -83,5 +84,5 @@ def write_episode(
         writer.abort()
         return writer.partial
     final = [(a.x, a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
-    summary = summarize(all_steps, events, final, lambda x, y: (x, y) == (1, 1))
+    summary = summarize(all_steps, events, final, HomeArea([(1, 1)]))
     return writer.finish(summary)

@@ -1,0 +1,12 @@
+"""The trial loop of each world: full-map (:mod:`.fullmap`), swarm, compiled (:mod:`.swarm`), traffic (:mod:`.traffic`).
+
+Each loop gets the arm, its scenario, an open episode writer and the trial's generators, runs the
+steps, writes their messages as they happen and returns the trial's summary.
+"""
+
+from .fullmap import run_fullmap
+from .steps import FoxgloveTopics, write_step
+from .swarm import SwarmKit, run_swarm
+from .traffic import run_traffic
+
+__all__ = ["FoxgloveTopics", "SwarmKit", "run_fullmap", "run_swarm", "run_traffic", "write_step"]

@@ -1,0 +1,291 @@
+"""The trial loop of the swarm world, compiled: a whole AT&E (or baseline) trial in one call.
+
+Each step, robots act one after another in id order (spec ``foraging.md`` §2.8): a robot past
+the first stops acting for good once everything is delivered (``terminal = "freeze"``); otherwise
+its heading may change at the start of its turn, it perceives its submap (with the virtual agents
+of the step, Groundhog Day), the AT&E rules decide (:func:`policies.swarm.act`) and the world
+applies the action (:mod:`record.worlds.swarm`); the memory it now shares is what later robots
+perceive. After every robot, food may respawn. The loop composes those rules and keeps what it saw
+as arrays — every agent's step row, the event and note logs — which
+:func:`record.episode.swarm_json.encode_trial` turns into the episode's messages.
+
+Draws come from one stream per generator (:mod:`policies.draws`): stream 0 the world's, stream
+i + 1 robot i's, words drawn before the loop. If a stream, a log or the message buffer runs short,
+the loop is run again from the start with more room — the trial is a pure function of its seed,
+so the result is the same. ``NUMBA_DISABLE_JIT=1`` runs the same loop as plain Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from policies import HomeArea, njit
+from policies.draws import new_streams
+from policies.swarm import ENTRY_FIELDS, NoteLog, SwarmState, act
+from policies.swarm.ate import EXHAUSTED, LOG_FULL, STUCK
+from policies.swarm.state import S_MEMORY
+
+from ...config.maps import GridMap
+from ...config.scenario import SwarmScenario
+from ...config.study import Arm
+from ...episode.schema import AgentStep, EpisodeSummary, SharedMemory
+from ...episode.summary import summarize_arrays
+from ...episode.swarm_json import (
+    S_ACTION,
+    S_BATTERY,
+    S_HAS_FOOD,
+    S_HEADING,
+    S_PERSONALITY,
+    S_REWARD,
+    S_TASK,
+    S_X,
+    S_Y,
+    STEP_FIELDS,
+    TASK_CODES,
+    TOPIC_NAMES,
+    TOPIC_STEP,
+    encode_trial,
+)
+from ...episode.swarm_json import S_MEMORY as STEP_MEMORY
+from ...episode.writer import EpisodeWriter
+from ...errors import RecordError
+from ...worlds.swarm import (
+    N_VIRTUAL,
+    P_PAD,
+    R_BATTERY,
+    R_HAS_FOOD,
+    R_HEADING,
+    R_PERSONALITY,
+    R_X,
+    R_Y,
+    EventLog,
+    SwarmArrays,
+    apply,
+    begin_turn,
+    end_step,
+    frozen,
+    heading_of,
+    perceive,
+)
+from ..decision_makers import ate_options, swarm_knowledge
+from ..resources import Resources
+from ..virtual_agents import VirtualAgents
+from .steps import FoxgloveTopics
+
+__all__ = ["SwarmKit", "run_swarm"]
+
+_FROZEN = TASK_CODES.index("FROZEN")
+_OK = 0
+
+
+@njit
+def _trial(steps_n, cells, robots, memory, params, home_x, home_y, food, change_at, config, state, heard_ids,
+           heard_memory, failed, failed_mask, g, g_top, ate_home_x, ate_home_y, words, wstate, virtual, n_virtual,
+           note_rows, note_weights, note_count, event_rows, event_count, steps, notes_end, events_end, entries,
+           visible, blocked, snapshots, keep_snapshots) -> int:  # fmt: skip
+    """One whole trial (see the module); 0, or the code of what ran short (EXHAUSTED, LOG_FULL) or
+    went wrong (STUCK)."""
+    n = robots.shape[0]
+    pad = params[P_PAD]
+    width, height = home_x.shape[0], home_y.shape[0]
+    for t in range(steps_n):
+        frame = virtual[t if n_virtual else 0]
+        if keep_snapshots:
+            for x in range(width):
+                for y in range(height):
+                    snapshots[t, x, y] = cells[x + pad, y + pad] & 15
+        for i in range(n):
+            row = steps[t, i]
+            r = robots[i]
+            if i > 0 and frozen(params):  # the original's terminal quirk: robot 0 keeps acting
+                row[S_X], row[S_Y], row[S_HAS_FOOD], row[S_BATTERY] = r[R_X], r[R_Y], r[R_HAS_FOOD], r[R_BATTERY]
+                row[S_HEADING], row[S_TASK], row[S_ACTION], row[S_REWARD] = r[R_HEADING], _FROZEN, 0, 0
+                row[S_PERSONALITY] = r[R_PERSONALITY]
+                for c in range(5):
+                    row[STEP_MEMORY + c] = memory[i, c]
+                continue
+            if not begin_turn(i, t, robots, params, change_at, event_rows, event_count):
+                return LOG_FULL
+            x, y, has_food, battery = r[R_X], r[R_Y], r[R_HAS_FOOD], r[R_BATTERY]
+            row[S_X], row[S_Y], row[S_HAS_FOOD], row[S_BATTERY], row[S_HEADING] = x, y, has_food, battery, r[R_HEADING]
+            n_entries = perceive(i, cells, robots, memory, params, frame, n_virtual, entries)
+            action, task = act(i, x, y, has_food != 0, battery, entries, n_entries, t, config, state, heard_ids,
+                               heard_memory, failed, failed_mask, g, g_top, ate_home_x, ate_home_y, words, wstate,
+                               i + 1,
+                               note_rows, note_weights, note_count, visible, blocked)  # fmt: skip
+            if action < 0:
+                return action
+            reward, status = apply(i, action, t, cells, robots, params, home_x, home_y, words, wstate, event_rows,
+                                   event_count)  # fmt: skip
+            if status <= 0:
+                return EXHAUSTED if status == 0 else LOG_FULL
+            row[S_TASK], row[S_ACTION], row[S_REWARD] = task, action, reward
+            row[S_PERSONALITY] = r[R_PERSONALITY]
+            for c in range(5):
+                memory[i, c] = state[i, S_MEMORY + c]
+                row[STEP_MEMORY + c] = memory[i, c]
+        if not end_step(cells, params, food, words, wstate):
+            return EXHAUSTED
+        notes_end[t] = note_count[0]
+        events_end[t] = event_count[0]
+    return _OK
+
+
+class SwarmKit:
+    """Everything one process needs to run the trials of one swarm arm, allocated once: the world's
+    and the robots' arrays, the logs, the scratch rows and the output buffers (grown when short).
+
+    Args:
+        sc: the arm's scenario (robot counts resolved).
+        grid: its map.
+        virtual: how many virtual agents every step holds (Groundhog Day).
+    """
+
+    def __init__(self, sc: SwarmScenario, grid: GridMap, virtual: int = 0) -> None:
+        personalities = sc.personalities
+        n = len(personalities)
+        self.steps_n = sc.steps
+        self.world = SwarmArrays(
+            grid, battery_size=sc.battery_size, personalities=personalities,
+            headings=[heading_of(p) for p in personalities], perception_range=sc.perception_range,
+            food_pushing=sc.food_pushing, heading_change_times=sc.heading_change_times,
+            heading_change=sc.heading_change, out_of_map=sc.out_of_map, food_respawn=sc.food_respawn,
+            terminal=sc.terminal, reward_fallthrough=sc.reward_fallthrough,
+        )  # fmt: skip
+        self.robots = SwarmState(
+            [swarm_knowledge(sc, grid, i) for i in range(n)], [ate_options(sc, p) for p in personalities], n + virtual
+        )
+        side = 2 * sc.perception_range + 1
+        self.entries = np.zeros((side * side * (5 + virtual), ENTRY_FIELDS), dtype=np.int64)
+        self.visible = np.zeros((self.entries.shape[0], 2), dtype=np.int64)
+        self.blocked = np.zeros(self.entries.shape[0] + 64, dtype=np.int64)
+        self.notes = NoteLog(n * sc.steps + 256)
+        self.events = EventLog(3 * n * sc.steps + 64)
+        self.steps = np.zeros((sc.steps, n, STEP_FIELDS), dtype=np.int64)
+        self.notes_end = np.zeros(sc.steps, dtype=np.int64)
+        self.events_end = np.zeros(sc.steps, dtype=np.int64)
+        self.words_per_stream = sc.steps + 64
+        self.buffer = np.zeros(sc.steps * (260 * n + 256) + 65536, dtype=np.uint8)
+        self.msg_topic = np.zeros(sc.steps * 4 + 1024, dtype=np.int64)
+        self.msg_step = np.zeros_like(self.msg_topic)
+        self.msg_end = np.zeros_like(self.msg_topic)
+        self.snapshots = np.zeros((1, 1, 1), dtype=np.int64)
+        self.ids = np.arange(n, dtype=np.int64)
+        self.home = HomeArea(grid.home)
+
+    def run(self, generators: Sequence[np.random.Generator], virtual: VirtualAgents | None, foxglove: bool) -> None:
+        """Run one trial from the generators' current (fresh) states, growing whatever ran short."""
+        saved = [g.bit_generator.state for g in generators]
+        if virtual is not None:
+            rows = virtual.rows()
+            n_virtual = len(virtual.sources)
+        else:
+            rows = np.zeros((1, 1, N_VIRTUAL), dtype=np.int64)
+            n_virtual = 0
+        if foxglove and self.snapshots.shape[0] != self.steps_n:
+            size = self.world.grid.width, self.world.grid.height
+            self.snapshots = np.zeros((self.steps_n, *size), dtype=np.int64)
+        for _attempt in range(12):
+            for g, s in zip(generators, saved, strict=True):
+                g.bit_generator.state = s
+            words, wstate = new_streams(list(generators), self.words_per_stream)
+            self.world.reset()
+            self.robots.reset()
+            self.notes.clear()
+            self.events.clear()
+            w, r = self.world, self.robots
+            status = _trial(self.steps_n, w.cells, w.robots, w.memory, w.params, w.home_x, w.home_y, w.food,
+                            w.change_at, r.config, r.state, r.heard_ids, r.heard_memory, r.failed, r.failed_mask,
+                            r.g, r.g_top, r.home_x, r.home_y, words, wstate, rows, n_virtual, self.notes.rows,
+                            self.notes.weights, self.notes.count, self.events.rows, self.events.count, self.steps,
+                            self.notes_end, self.events_end, self.entries, self.visible, self.blocked,
+                            self.snapshots, foxglove)  # fmt: skip
+            if status == _OK:
+                return
+            if status == EXHAUSTED:
+                self.words_per_stream *= 2
+            elif status == LOG_FULL:
+                self.notes = NoteLog(self.notes.rows.shape[0] * 2)
+                self.events = EventLog(self.events.rows.shape[0] * 2)
+            elif status == STUCK:
+                raise RecordError("the AT&E FSM did not emit an action in 64 state changes")
+            else:
+                raise RecordError(f"the swarm trial loop failed (status {status})")
+        raise RecordError("the swarm trial loop ran short of room twelve times")
+
+    def encode(self, virtual: VirtualAgents | None) -> int:
+        """Encode the trial's messages into the buffer; return how many (growing the buffer if short)."""
+        if virtual is not None:
+            vjson, vstart = virtual.json()
+        else:
+            vjson, vstart = np.zeros(1, dtype=np.uint8), np.zeros(self.steps_n + 1, dtype=np.int64)
+        for _attempt in range(8):
+            n = encode_trial(self.steps, self.ids, self.notes.rows, self.notes.weights, self.notes_end,
+                             self.events.rows, self.events_end, vjson, vstart, self.buffer, self.msg_topic,
+                             self.msg_step, self.msg_end)  # fmt: skip
+            if n >= 0:
+                return int(n)
+            if n == -2:
+                raise RecordError("a θ_A weight is not a whole number; it cannot be encoded as recorded")
+            self.buffer = np.zeros(self.buffer.size * 2, dtype=np.uint8)
+            self.msg_topic = np.zeros(self.msg_topic.size * 2, dtype=np.int64)
+            self.msg_step = np.zeros_like(self.msg_topic)
+            self.msg_end = np.zeros_like(self.msg_topic)
+        raise RecordError("the swarm trial's messages did not fit the buffer")
+
+
+def run_swarm(
+    arm: Arm,
+    sc: SwarmScenario,
+    grid: GridMap,
+    writer: EpisodeWriter,
+    world_rng: np.random.Generator,
+    agent_rngs: list[np.random.Generator],
+    resources: Resources,
+    viz: FoxgloveTopics | None,
+    swarm: VirtualAgents | None,
+) -> EpisodeSummary:
+    """Run a swarm trial compiled and write its messages; return its summary."""
+    n_virtual = len(swarm.sources) if swarm is not None else 0
+    kit = resources.built(
+        (arm.scenario_sha256, grid.sha256, "swarm-kit", n_virtual), lambda: SwarmKit(sc, grid, n_virtual)
+    )
+    kit.run([world_rng, *agent_rngs], swarm, viz is not None)
+    n_messages = kit.encode(swarm)
+    if viz is None:
+        writer.write_encoded_many(TOPIC_NAMES, kit.msg_topic[:n_messages], kit.msg_step[:n_messages], kit.buffer,
+                                  kit.msg_end[:n_messages])  # fmt: skip
+    else:  # the Foxglove topics of a step go between its events and its /step message
+        data, start = kit.buffer, 0
+        ends, topics, steps = kit.msg_end[:n_messages].tolist(), kit.msg_topic[:n_messages].tolist(), kit.msg_step
+        for m in range(n_messages):
+            end, topic, t = ends[m], topics[m], int(steps[m])
+            if topic == TOPIC_STEP:
+                _foxglove_step(viz, kit, t, swarm)
+            writer.write_encoded(TOPIC_NAMES[topic], data[start:end].tobytes(), t)
+            if topic == TOPIC_STEP:
+                writer.end_step()
+            start = end
+    robots = kit.world.robots
+    final = [(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY])) for r in robots]
+    events = kit.events.events()
+    return summarize_arrays(kit.ids.tolist(), kit.steps[:, :, S_X], kit.steps[:, :, S_Y], kit.steps[:, :, S_REWARD],
+                            events, final, kit.home)  # fmt: skip
+
+
+def _foxglove_step(viz: FoxgloveTopics, kit: SwarmKit, t: int, swarm: VirtualAgents | None) -> None:
+    """The Foxglove topics of step t (the food and the agents at its start)."""
+    snap = kit.snapshots[t]
+    food = {(int(x), int(y)): int(snap[x, y]) for x, y in np.argwhere(snap).tolist()}
+    agents = [
+        AgentStep(id=k, x=int(row[S_X]), y=int(row[S_Y]), has_food=bool(row[S_HAS_FOOD]), battery=int(row[S_BATTERY]),
+                  heading=int(row[S_HEADING]), task=TASK_CODES[int(row[S_TASK])], action=int(row[S_ACTION]),
+                  reward=int(row[S_REWARD]), personality=int(row[S_PERSONALITY]),
+                  memory=SharedMemory(*(int(v) for v in row[STEP_MEMORY : STEP_MEMORY + 5])))
+        for k, row in enumerate(kit.steps[t])
+    ]  # fmt: skip
+    if swarm is not None:
+        agents += list(swarm.frame(t)[1])
+    viz.step(t, food, agents)
