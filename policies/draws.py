@@ -11,8 +11,9 @@ handed to the loop, which turns them into exactly the numbers NumPy would have r
   ``integers(1)`` draws nothing.
 
 A stream is one row of ``words`` plus its cursor state (``pos``, the buffered half-word flag and
-value); :func:`new_streams` makes the arrays and :func:`refill` tops a stream up. A stream that
-runs out returns ``-1`` (:func:`next_double` returns ``-1.0``) and sets its ``pos`` past the row,
+value, the number of words drawn); :func:`new_streams` makes the arrays and :func:`refill` tops a
+stream up. A stream that runs out returns ``-1`` (:func:`next_double` returns ``-1.0``) and sets
+its ``pos`` past its words,
 so the caller can draw more words and run again from the start — the draws are a pure function of
 the seed. Verified against NumPy over many streams in ``tests/policies/test_draws.py``.
 """
@@ -33,8 +34,9 @@ __all__ = [
     "refill",
 ]
 
-#: Columns of a stream's state row: next word, whether a 32-bit half is buffered, the half.
-STREAM_POS, STREAM_HAS32, STREAM_U32 = 0, 1, 2
+#: Columns of a stream's state row: next word, whether a 32-bit half is buffered, the half, and how
+#: many words of the stream's row are drawn.
+STREAM_POS, STREAM_HAS32, STREAM_U32, STREAM_LEN = 0, 1, 2, 3
 
 _TWO_TO_MINUS_53 = 1.0 / 9007199254740992.0
 _LOW32 = np.uint64(0xFFFFFFFF)
@@ -49,35 +51,38 @@ def new_streams(generators: list[np.random.Generator], words: int) -> tuple[np.n
         if bits.state["bit_generator"] != "PCG64" or bits.state["has_uint32"]:
             raise ValueError("draw streams replay fresh PCG64 generators only")
         out[k] = bits.random_raw(words)
-    return out, np.zeros((len(generators), 3), dtype=np.uint64)
+    state = np.zeros((len(generators), 4), dtype=np.uint64)
+    state[:, STREAM_LEN] = words
+    return out, state
 
 
 def refill(words: np.ndarray, state: np.ndarray, k: int, generator: np.random.Generator, more: int) -> np.ndarray:
     """Words with stream ``k``'s unread words kept and ``more`` fresh ones from ``generator``
     appended (its cursor reset to the first unread word; other streams unchanged)."""
-    pos = int(state[k, STREAM_POS])
-    rest = words[k, pos:]
+    pos, end = int(state[k, STREAM_POS]), int(state[k, STREAM_LEN])
+    rest = words[k, pos:end]
     fresh = generator.bit_generator.random_raw(more)
     width = max(words.shape[1], rest.size + more)
     out = np.zeros((words.shape[0], width), dtype=np.uint64)
     out[:, : words.shape[1]] = words
+    out[k, :] = 0
     out[k, : rest.size] = rest
     out[k, rest.size : rest.size + more] = fresh
-    out[k, rest.size + more :] = 0
     state[k, STREAM_POS] = 0
+    state[k, STREAM_LEN] = rest.size + more
     return out
 
 
 def exhausted(words: np.ndarray, state: np.ndarray) -> bool:
-    """Whether any stream ran out (its cursor is past its row)."""
-    return bool((state[:, STREAM_POS] > words.shape[1]).any())
+    """Whether any stream ran out (its cursor is past its words)."""
+    return bool((state[:, STREAM_POS] > state[:, STREAM_LEN]).any())
 
 
 @njit
 def _next_word(words: np.ndarray, state: np.ndarray, k: int) -> tuple[bool, np.uint64]:
     pos = state[k, STREAM_POS]
-    if pos >= words.shape[1]:
-        state[k, STREAM_POS] = words.shape[1] + 1  # mark the stream exhausted
+    if pos >= state[k, STREAM_LEN]:
+        state[k, STREAM_POS] = state[k, STREAM_LEN] + np.uint64(1)  # mark the stream exhausted
         return False, np.uint64(0)
     state[k, STREAM_POS] = pos + np.uint64(1)
     return True, words[k, pos]
@@ -151,5 +156,5 @@ class Streams:
     def ensure(self, minimum: int = 64) -> None:
         """Top up every stream with fewer than ``minimum`` unread words."""
         for k, g in enumerate(self.generators):
-            if self.words.shape[1] - int(self.state[k, STREAM_POS]) < minimum:
+            if int(self.state[k, STREAM_LEN]) - int(self.state[k, STREAM_POS]) < minimum:
                 self.words = refill(self.words, self.state, k, g, self._chunk)

@@ -187,7 +187,7 @@ class SwarmKit:
         if foxglove and self.snapshots.shape[0] != self.steps_n:
             size = self.world.grid.width, self.world.grid.height
             self.snapshots = np.zeros((self.steps_n, *size), dtype=np.int64)
-        for _attempt in range(12):
+        for _attempt in range(40):
             for g, s in zip(generators, saved, strict=True):
                 g.bit_generator.state = s
             words, wstate = new_streams(list(generators), self.words_per_stream)
@@ -205,15 +205,15 @@ class SwarmKit:
             if status == _OK:
                 return
             if status == EXHAUSTED:
-                self.words_per_stream *= 2
+                self.words_per_stream *= 4
             elif status == LOG_FULL:
-                self.notes = NoteLog(self.notes.rows.shape[0] * 2)
-                self.events = EventLog(self.events.rows.shape[0] * 2)
+                self.notes = NoteLog(self.notes.rows.shape[0] * 4)
+                self.events = EventLog(self.events.rows.shape[0] * 4)
             elif status == STUCK:
                 raise RecordError("the AT&E FSM did not emit an action in 64 state changes")
             else:
                 raise RecordError(f"the swarm trial loop failed (status {status})")
-        raise RecordError("the swarm trial loop ran short of room twelve times")
+        raise RecordError("the swarm trial loop ran short of room forty times")
 
     def encode(self, virtual: VirtualAgents | None) -> int:
         """Encode the trial's messages into the buffer; return how many (growing the buffer if short)."""
@@ -221,7 +221,7 @@ class SwarmKit:
             vjson, vstart = virtual.json()
         else:
             vjson, vstart = np.zeros(1, dtype=np.uint8), np.zeros(self.steps_n + 1, dtype=np.int64)
-        for _attempt in range(8):
+        for _attempt in range(16):
             n = encode_trial(self.steps, self.ids, self.notes.rows, self.notes.weights, self.notes_end,
                              self.events.rows, self.events_end, vjson, vstart, self.buffer, self.msg_topic,
                              self.msg_step, self.msg_end)  # fmt: skip
@@ -229,8 +229,8 @@ class SwarmKit:
                 return int(n)
             if n == -2:
                 raise RecordError("a θ_A weight is not a whole number; it cannot be encoded as recorded")
-            self.buffer = np.zeros(self.buffer.size * 2, dtype=np.uint8)
-            self.msg_topic = np.zeros(self.msg_topic.size * 2, dtype=np.int64)
+            self.buffer = np.zeros(self.buffer.size * 4, dtype=np.uint8)
+            self.msg_topic = np.zeros(self.msg_topic.size * 4, dtype=np.int64)
             self.msg_step = np.zeros_like(self.msg_topic)
             self.msg_end = np.zeros_like(self.msg_topic)
         raise RecordError("the swarm trial's messages did not fit the buffer")
