@@ -28,7 +28,6 @@ __all__ = ["run_benchmarks"]
 ORIGINAL_VI_SECONDS = 9 * 60  # "the original took about 9 minutes" per model
 ORIGINAL_AGENT_STEPS = 3_900  # original single-robot simulator, no recording
 ORIGINAL_SWARM_AGENT_STEPS = 390  # original swarm simulator: 6.2 s per 8-agent, 300-step trial
-TARGET_SWARM_AGENT_STEPS = 100_000
 TARGET_AGENT_STEPS = 50_000  # per core, recording included
 TARGET_ROWS = 300_000  # MCAP → Parquet agent-rows/s
 
@@ -140,39 +139,108 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Stu
     return dirs
 
 
-def bench_swarm(trials: int, repeat: int, workers: int | None) -> None:
-    from record.config import load_study, resolve_study
-    from record.run import record_study
+#: The last commit before the compiled trial loops: ``bench swarm`` measures it as the reference.
+REFERENCE_COMMIT = "59d13a7"
+TARGET_COMPILED_SWARM = 250_000  # agent-steps/s per core, 8 AT&E agents, recording included
+_SWARM_CASES = (
+    ("swarm-both-ambiguities", "ate-b", "AT&E, 8 agents"),
+    ("swarm-both-ambiguities", "baseline-b", "baseline, 8 agents"),
+    ("swarm-agent-count", "ate-n4", "AT&E, 4 agents"),
+    ("swarm-agent-count", "ate-n12", "AT&E, 12 agents"),
+    ("swarm-perception-range", "ate-pr3", "AT&E, 8 agents, perception 3"),
+)
+# One measurement in a fresh process (its peak RSS is one worker's): record TRIALS trials of an arm
+# in this process, REPEAT times, after one warm-up trial; print the times as JSON. Only the public
+# API is used, so the same script measures the reference code.
+_MEASURE = """
+import json, pathlib, resource, shutil, sys, tempfile, time
+from record import load_study, resolve_study
+from replay import record_study
+study, arm, trials, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+s = load_study(resolve_study(study))
+t0 = time.perf_counter()
+work = pathlib.Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
+record_study(s, out=work, trials=1, arms=[arm], workers=1, progress=False)
+first = time.perf_counter() - t0
+runs = []
+for k in range(repeat):
+    t0 = time.perf_counter()
+    record_study(s, out=work / str(k), trials=trials, arms=[arm], workers=1, progress=False)
+    runs.append(time.perf_counter() - t0)
+shutil.rmtree(work, ignore_errors=True)
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"first": first, "runs": runs, "rss": rss}))
+"""
 
-    print(f"\n## Swarm trial throughput, recording included ({trials} trials of 300 steps per measurement)")
-    cases = [("swarm-both-ambiguities", "ate-b", "AT&E, 8 agents, map b"),
-             ("swarm-both-ambiguities", "baseline-b", "baseline, 8 agents, map b"),
-             ("swarm-agent-count", "ate-n12", "AT&E, 12 agents, map b")]  # fmt: skip
-    n_workers = workers or os.cpu_count() or 1
-    for study_name, arm, label in cases:
-        study = load_study(resolve_study(study_name))
-        grid = study.arm(arm).grid
+
+def _reference_tree(reference: Path | None) -> Path | None:
+    """A source tree of the reference code: ``reference`` as given, or the reference commit extracted
+    from this checkout's git history (None outside a git checkout)."""
+    import subprocess
+
+    if reference is not None:
+        return reference
+    repo = Path(__file__).resolve().parents[1]
+    target = Path(tempfile.mkdtemp(prefix="groundhog-reference-"))
+    try:
+        archive = subprocess.run(["git", "-C", str(repo), "archive", REFERENCE_COMMIT], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(target)], input=archive.stdout, check=True)
+    except (OSError, subprocess.CalledProcessError):
+        shutil.rmtree(target, ignore_errors=True)
+        return None
+    return target
+
+
+def _measure(study: str, arm: str, trials: int, repeat: int, *, source: Path | None = None,
+             env: dict[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
+    import json
+    import subprocess
+    import sys
+
+    environ = {**os.environ, **(env or {})}
+    if source is not None:
+        environ["PYTHONPATH"] = str(source)
+    # (from a neutral folder: a checkout's own packages must not shadow the reference's)
+    out = subprocess.run([sys.executable, "-c", _MEASURE, study, arm, str(trials), str(repeat)], capture_output=True,
+                         text=True, check=True, env=environ, cwd=tempfile.gettempdir())  # fmt: skip
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path | None = None) -> None:
+    """Swarm trials in one worker, recording included: agent-steps/s, the ratio to the reference code
+    measured in the same run, peak RSS of the worker, and the compiled loop's cold and warm start."""
+    from record.config import load_study, resolve_study
+
+    print(f"\n## Swarm trials, one worker, recording included ({trials} trials of 300 steps per measurement)")
+    tree = _reference_tree(reference)
+    if tree is None:
+        print("  reference: not measured (no git checkout with the reference commit; pass --reference DIR)")
+    else:
+        print(f"  reference: the code at {REFERENCE_COMMIT} (before the compiled loops), measured in this run")
+    cold_dir = Path(tempfile.mkdtemp(prefix="groundhog-numba-cache-"))
+    cold = _measure("swarm-both-ambiguities", "ate-b", 1, 1, env={"NUMBA_CACHE_DIR": str(cold_dir)})
+    warm = _measure("swarm-both-ambiguities", "ate-b", 1, 1, env={"NUMBA_CACHE_DIR": str(cold_dir)})
+    shutil.rmtree(cold_dir, ignore_errors=True)
+    print(f"  start: first trial of a fresh process {cold['first']:.1f} s with an empty compile cache (compiling), "
+          f"{warm['first']:.2f} s with it warm")  # fmt: skip
+    for study_name, arm, label in _SWARM_CASES:
+        grid = load_study(resolve_study(study_name)).arm(arm).grid
         assert grid is not None
-        agents = len(grid.robots)
-        for procs in sorted({1, n_workers}):
-            runs = []
-            for _ in range(repeat):
-                tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
-                t0 = time.perf_counter()
-                record_study(study, out=tmp, trials=trials, arms=[arm], workers=procs, progress=False)
-                runs.append(time.perf_counter() - t0)
-                shutil.rmtree(tmp)
-            t = statistics.median(runs)
-            rate = trials * 300 * agents / t
-            per_core = rate / procs
-            print(
-                f"  {label:26s} {procs} process{'es' if procs > 1 else '  '}: {rate:9,.0f} agent-steps/s"
-                f"  ({t / trials * 1e3:6.1f} ms/trial)   ×{per_core / ORIGINAL_SWARM_AGENT_STEPS:,.0f} the original's "
-                f"{ORIGINAL_SWARM_AGENT_STEPS}/s per core (quoted)   target {TARGET_SWARM_AGENT_STEPS:,}/core: "
-                f"{'met' if per_core >= TARGET_SWARM_AGENT_STEPS else 'NOT met'}"
-            )
-    own, children = _peak_rss_mb()
-    print(f"  peak RSS: runner {own:,.0f} MB, largest worker {children:,.0f} MB")
+        steps = trials * 300 * len(grid.robots)
+        now = _measure(study_name, arm, trials, repeat)
+        rate = steps / statistics.median(now["runs"])
+        line = f"  {label:30s} {rate:9,.0f} agent-steps/s   peak RSS {now['rss']:5.0f} MB"
+        if tree is not None:
+            ref_trials = max(2, trials // 8)
+            ref = _measure(study_name, arm, ref_trials, repeat, source=tree)
+            ref_rate = ref_trials * 300 * len(grid.robots) / statistics.median(ref["runs"])
+            line += f"   reference {ref_rate:7,.0f}/s (RSS {ref['rss']:4.0f} MB): ×{rate / ref_rate:.1f}"
+        if arm == "ate-b":
+            line += f"   target {TARGET_COMPILED_SWARM:,}: {'met' if rate >= TARGET_COMPILED_SWARM else 'NOT met'}"
+        print(line)
+    if tree is not None and reference is None:
+        shutil.rmtree(tree, ignore_errors=True)
 
 
 def _unseen_swarm(*args: Any, **kwargs: Any) -> Any:
@@ -352,7 +420,10 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
     shutil.rmtree(work, ignore_errors=True)
 
 
-def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None) -> None:
+def run_benchmarks(
+    what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None,
+    reference: Path | None = None,
+) -> None:  # fmt: skip
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
     ``traffic`` or ``all``); print the figures."""
     chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)
@@ -366,7 +437,7 @@ def run_benchmarks(what: Sequence[str], *, trials: int = 500, repeat: int = 3, w
     if "export" in chosen:
         bench_export(dirs, repeat, workers)
     if "swarm" in chosen:
-        bench_swarm(max(4, trials // 25), repeat, workers)
+        bench_swarm(max(20, trials // 5), repeat, workers, reference)
     if "replay" in chosen:
         bench_replay(max(10, trials // 10), repeat)
     solved = bench_pomdp(repeat) if "pomdp" in chosen else None

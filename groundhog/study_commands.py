@@ -157,6 +157,12 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
     p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")
+    p.add_argument(
+        "--reference",
+        type=Path,
+        help="a source tree of the code to compare the swarm trials with (default: the last commit before the "
+        "compiled loops, from this checkout's git history)",
+    )
 
 
 def bench(args: argparse.Namespace) -> int:
@@ -167,7 +173,8 @@ def bench(args: argparse.Namespace) -> int:
         print(f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected {', '.join(BENCHMARKS)}",
               file=sys.stderr)  # fmt: skip
         return 2
-    run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers)
+    run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers,
+                   reference=args.reference)  # fmt: skip
     return 0
 
 

@@ -6,17 +6,37 @@ policy its static knowledge at construction and an observation every step; the p
 
 The decision-makers live in families: :mod:`policies.fullmap` (the single-robot MDP, FSM,
 multi-model and MCTS robots), :mod:`policies.swarm` (AT&E), :mod:`policies.pomdp` (POMDP models
-and solvers) and :mod:`policies.traffic` (the signal controllers). This face holds what they share.
+and solvers) and :mod:`policies.traffic` (the signal controllers). This face holds what they share;
+the compiled parts (``njit``, the geometry of moves, ``check_policy``) are imported on first use,
+so reading or analysing episodes never loads the compiler.
 """
 
-from .actions import DELTAS, DX, DY, MOVE_ACTIONS, Action, Direction, HomeArea, chebyshev, move_toward
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from .actions import DELTAS, DX, DY, MOVE_ACTIONS, Action, Direction, HomeArea
 from .bum import bum_update
-from .checks import check_policy
 from .decision import Arbitration, Decision, FullMapObservation
 from .errors import GroundhogError, ModelError, PolicyCheckError, PolicyError
 from .interfaces import ForagingPolicy, TrafficController
-from .jit import njit
 from .sampling import weighted_index
+
+if TYPE_CHECKING:
+    from .checks import check_policy
+    from .geometry import chebyshev, move_toward
+    from .jit import njit
+
+_LAZY = {"check_policy": "checks", "chebyshev": "geometry", "move_toward": "geometry", "njit": "jit"}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'policies' has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{module}", __name__), name)
+
 
 __all__ = [
     # errors

@@ -2,7 +2,8 @@
 
 Numbering follows the dissertation's code (spec ``foraging.md`` §2.1): directions are numbered
 counter-clockwise in 45° steps starting at East, with North = +y, and move action *k* moves in
-direction *k*.
+direction *k*. The compiled geometry of moves (``move_toward``, ``chebyshev``) is in
+:mod:`policies.geometry`.
 """
 
 from __future__ import annotations
@@ -12,9 +13,7 @@ from enum import IntEnum, unique
 
 import numpy as np
 
-from .jit import njit
-
-__all__ = ["DELTAS", "DX", "DY", "MOVE_ACTIONS", "Action", "Direction", "HomeArea", "chebyshev", "move_toward"]
+__all__ = ["DELTAS", "DX", "DY", "MOVE_ACTIONS", "Action", "Direction", "HomeArea"]
 
 
 @unique
@@ -67,26 +66,6 @@ MOVE_ACTIONS: tuple[Action, ...] = tuple(Action(k) for k in range(1, 9))
 #: DELTAS as arrays, for compiled rules: ``DX[k], DY[k]`` of direction k.
 DX = np.array([d[0] for d in DELTAS], dtype=np.int64)
 DY = np.array([d[1] for d in DELTAS], dtype=np.int64)
-
-# Direction code for (sign dx + 1, sign dy + 1).
-_DIR_OF_SIGN = np.zeros((3, 3), dtype=np.int64)
-for _k, (_dx, _dy) in enumerate(DELTAS):
-    _DIR_OF_SIGN[_dx + 1, _dy + 1] = _k
-
-
-@njit
-def chebyshev(ax: int, ay: int, bx: int, by: int) -> int:
-    """Chebyshev distance max(|dx|, |dy|) between two cells."""
-    return max(abs(ax - bx), abs(ay - by))
-
-
-@njit
-def move_toward(x: int, y: int, gx: int, gy: int) -> int:
-    """Move-to-goal helper: the action moving by (sign(gx - x), sign(gy - y)); STAY when there."""
-    sx = int(gx > x) - int(gx < x)
-    sy = int(gy > y) - int(gy < y)
-    return int(_DIR_OF_SIGN[sx + 1, sy + 1])
-
 
 class HomeArea:
     """The home region and the original's "at home" test (spec ``foraging.md`` §2.3).

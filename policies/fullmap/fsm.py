@@ -20,8 +20,9 @@ from enum import Enum, unique
 
 import numpy as np
 
-from ..actions import Action, chebyshev, move_toward
+from ..actions import Action
 from ..decision import Decision, FullMapObservation
+from ..geometry import chebyshev, move_toward
 from ..sampling import weighted_index
 from .knowledge import FullMapKnowledge
 

@@ -41,11 +41,24 @@ from enum import Enum, unique
 
 import numpy as np
 
-from ..actions import DX, DY, Action, chebyshev, move_toward
+from ..actions import DX, DY, Action
 from ..draws import next_double, next_index
+from ..geometry import chebyshev, move_toward
 from ..jit import njit
 from .avoidance import avoid_move, blocked_of_block, blocked_of_entries, draw_direction, leaky
-from .notes import APPROACH_MPM, APPROACH_SAMPLED, GOAL_SAMPLED, HEARD, N_MEMORY, SEARCH_MPM, log_note
+from .notes import (
+    APPROACH_MPM,
+    APPROACH_SAMPLED,
+    GOAL_SAMPLED,
+    HEARD,
+    N_A,
+    N_AGENT,
+    N_B,
+    N_KIND,
+    N_MEMORY,
+    N_STEP,
+    SEARCH_MPM,
+)
 from .observation import (
     E_DX,
     E_DY,
@@ -102,7 +115,7 @@ from .state import (
 )
 from .theta import apply_memory, draw_goal, theta_g_map, visible_versus_elsewhere
 
-__all__ = ["EXHAUSTED", "LOG_FULL", "STUCK", "SwarmTask", "act"]
+__all__ = ["EXHAUSTED", "LOG_FULL", "STUCK", "SwarmTask", "act", "log_note"]
 
 
 @unique
@@ -121,6 +134,17 @@ EXHAUSTED, STUCK, LOG_FULL = -1, -2, -3
 _CONTINUE = -10  # a state handed over to the next one without acting
 
 _GRAB, _DROP, _STAY = int(Action.GRAB), int(Action.DROP), int(Action.STAY)
+
+
+@njit
+def log_note(rows: np.ndarray, count: np.ndarray, kind: int, step: int, agent: int, a: int, b: int) -> int:
+    """Append a note row; return its index (``-1`` when the log is full)."""
+    k = count[0]
+    if k >= rows.shape[0]:
+        return -1
+    rows[k, N_KIND], rows[k, N_STEP], rows[k, N_AGENT], rows[k, N_A], rows[k, N_B] = kind, step, agent, a, b
+    count[0] = k + 1
+    return k
 
 
 @njit

@@ -20,19 +20,17 @@ stream of :mod:`policies.draws` and a rule returns ``-1`` if its stream ran out.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Literal, get_args
 
 import numpy as np
 
-from ..actions import move_toward
 from ..draws import Streams, next_double, next_index, next_integer
+from ..geometry import move_toward
 from ..jit import njit
+from .knowledge import AVOIDANCE_MODES, AvoidanceMode
 from .observation import E_DX, E_DY, E_KIND, K_OBSTACLE, K_ROBOT, Entry, entry_rows
 
 __all__ = ["AVOIDANCE_MODES", "AvoidanceMode", "avoid", "blocked_directions", "random_move"]
 
-AvoidanceMode = Literal["original", "clean", "bug", "bug-fixed"]
-AVOIDANCE_MODES: tuple[AvoidanceMode, ...] = get_args(AvoidanceMode)
 #: Mode codes of the compiled rules, in the order of :data:`AVOIDANCE_MODES`.
 ORIGINAL, CLEAN, BUG, BUG_FIXED = 0, 1, 2, 3
 

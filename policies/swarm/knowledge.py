@@ -6,15 +6,26 @@ from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 from ..actions import HomeArea
-from .avoidance import AVOIDANCE_MODES, AvoidanceMode
 
-__all__ = ["AfterDrop", "ATEOptions", "ListenRule", "SearchMPMRule", "SwarmKnowledge", "ThetaG"]
+__all__ = [
+    "AVOIDANCE_MODES",
+    "AfterDrop",
+    "ATEOptions",
+    "AvoidanceMode",
+    "ListenRule",
+    "SearchMPMRule",
+    "SwarmKnowledge",
+    "ThetaG",
+]
 
 #: The AT&E switches (spec ``foraging.md`` §3.5, §13); the first value of each is the code at HEAD.
 ThetaG = Literal["code", "dissertation"]
 SearchMPMRule = Literal["own", "communicated"]
 ListenRule = Literal["carrying-first", "any"]
 AfterDrop = Literal["go_to_init", "search"]
+#: Obstacle avoidance (:mod:`policies.swarm.avoidance`).
+AvoidanceMode = Literal["original", "clean", "bug", "bug-fixed"]
+AVOIDANCE_MODES: tuple[AvoidanceMode, ...] = get_args(AvoidanceMode)
 
 
 @dataclass(frozen=True, kw_only=True)

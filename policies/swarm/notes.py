@@ -1,8 +1,8 @@
 """What the AT&E search reports about its decisions (recorded on ``/ate`` and ``/interactions``).
 
-The compiled rules append notes to a log — rows of an ``int64`` array, columns :data:`N_KIND` …
-(the θ_A weights of an ``ApproachSampled`` note in a parallel ``float64`` array) — and
-:func:`notes_of` turns rows back into the named tuples below.
+The compiled rules append notes to a log (:func:`policies.swarm.ate.log_note`) — rows of an
+``int64`` array, columns :data:`N_KIND` … (the θ_A weights of an ``ApproachSampled`` note in a
+parallel ``float64`` array) — and :func:`notes_of` turns rows back into the named tuples below.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..jit import njit
 from .observation import SharedMemory
 
 __all__ = [
@@ -23,7 +22,6 @@ __all__ = [
     "Note",
     "NoteLog",
     "SearchMPM",
-    "log_note",
     "notes_of",
 ]
 
@@ -89,17 +87,6 @@ class NoteLog:
     def notes(self, start: int = 0) -> list[tuple[int, int, Note]]:
         """``(step, agent, note)`` of the rows from ``start`` on."""
         return notes_of(self.rows, self.weights, start, int(self.count[0]))
-
-
-@njit
-def log_note(rows: np.ndarray, count: np.ndarray, kind: int, step: int, agent: int, a: int, b: int) -> int:
-    """Append a note row; return its index (``-1`` when the log is full)."""
-    k = count[0]
-    if k >= rows.shape[0]:
-        return -1
-    rows[k, N_KIND], rows[k, N_STEP], rows[k, N_AGENT], rows[k, N_A], rows[k, N_B] = kind, step, agent, a, b
-    count[0] = k + 1
-    return k
 
 
 def notes_of(rows: np.ndarray, weights: np.ndarray, start: int, end: int) -> list[tuple[int, int, Note]]:

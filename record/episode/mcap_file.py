@@ -35,8 +35,6 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from policies import njit
-
 __all__ = ["McapFile"]
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -47,27 +45,36 @@ _ZSTD = zstandard.ZstdCompressor(level=3)
 _RECORD_HEAD = 31  # opcode, record length, channel, sequence, log time, publish time
 
 
-@njit
-def _put_le(out, pos, value, size) -> int:
-    for k in range(size):
-        out[pos + k] = (value >> (8 * k)) & 0xFF
-    return pos + size
-
-
-@njit
 def _pack_messages(channel_ids, log_times, data, starts, ends, out) -> None:
-    """Message records (publish time = log time, sequence 0) of every message, one after another."""
+    """Message records (publish time = log time, sequence 0) of every message, one after another,
+    integers little-endian (the compiled form is :func:`_packer`'s)."""
     pos = 0
     for m in range(starts.shape[0]):
         size = ends[m] - starts[m]
         out[pos] = 0x05  # MESSAGE
-        pos = _put_le(out, pos + 1, 22 + size, 8)
-        pos = _put_le(out, pos, channel_ids[m], 2)
-        pos = _put_le(out, pos, 0, 4)
-        pos = _put_le(out, pos, log_times[m], 8)
-        pos = _put_le(out, pos, log_times[m], 8)
-        out[pos : pos + size] = data[starts[m] : ends[m]]
+        fields = (22 + size, channel_ids[m], 0, log_times[m], log_times[m])
+        widths = (8, 2, 4, 8, 8)
+        pos += 1
+        for f in range(5):
+            value = fields[f]
+            for k in range(widths[f]):
+                out[pos + k] = (value >> (8 * k)) & 0xFF
+            pos += widths[f]
+        for k in range(size):
+            out[pos + k] = data[starts[m] + k]
         pos += size
+
+
+_COMPILED: list = []
+
+
+def _packer():  # -> the compiled _pack_messages
+    """:func:`_pack_messages` compiled (on first use: reading episodes never loads the compiler)."""
+    if not _COMPILED:
+        from policies import njit
+
+        _COMPILED.append(njit(_pack_messages))
+    return _COMPILED[0]
 
 
 def _message_index(channel_id: int, times: list[int], offsets: list[int]) -> bytes:
@@ -212,8 +219,8 @@ class McapFile:
             k = i + int(over[0]) if over.size else total - 1  # the message that closes the chunk (or the last)
             n = k + 1 - i
             records = np.empty(int(grown[n - 1]) - self._chunk_len, dtype=np.uint8)
-            _pack_messages(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1],
-                           records)  # fmt: skip
+            _packer()(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1],
+                      records)  # fmt: skip
             offsets = self._chunk_len + np.concatenate(([0], np.cumsum(sizes[i:k])))
             channels = channel_ids[i : k + 1]
             times = log_times[i : k + 1]

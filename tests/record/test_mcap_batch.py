@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from itertools import pairwise
 
 import numpy as np
 from hypothesis import given
@@ -40,7 +41,7 @@ def test_batches_write_the_same_file(messages, cuts, chunk_size):
     channels = np.array([m[0] for m in messages], dtype=np.int64)
     times = np.array([m[1] for m in messages], dtype=np.int64)
     bounds = sorted({0, len(messages), *(c for c in cuts if c <= len(messages))})
-    for a, b in zip(bounds, bounds[1:], strict=False):
+    for a, b in pairwise(bounds):
         many.add_messages(channels[a:b], times[a:b], data, starts[a:b], ends[a:b])
     many.finish()
     assert many_out.getvalue() == one_out.getvalue()

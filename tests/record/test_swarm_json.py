@@ -100,9 +100,12 @@ def test_event_messages_match_msgspec(rows):
         assert data == msgspec.json.encode(message)
 
 
-@given(rows=st.lists(st.tuples(st.sampled_from([GOAL_SAMPLED, APPROACH_SAMPLED, SEARCH_MPM, APPROACH_MPM, HEARD]),
-                               ints, ints, ints, st.integers(0, 1), memory,
-                               st.lists(st.integers(1, 30), min_size=8, max_size=8)), min_size=1, max_size=20))  # fmt: skip
+NOTE_KINDS = st.sampled_from([GOAL_SAMPLED, APPROACH_SAMPLED, SEARCH_MPM, APPROACH_MPM, HEARD])
+WEIGHTS = st.lists(st.integers(1, 30), min_size=8, max_size=8)
+
+
+@given(rows=st.lists(st.tuples(NOTE_KINDS, ints, ints, ints, st.integers(0, 1), memory, WEIGHTS), min_size=1,
+                     max_size=20))  # fmt: skip
 def test_note_messages_match_msgspec(rows):
     notes = np.array([[k, s, a, x, y, *m] for k, s, a, x, y, m, _w in rows], dtype=np.int64)
     weights = np.array([[float(v) for v in w] for *_rest, w in rows])
