@@ -35,6 +35,8 @@ from record.collector import paused_gc
 from record.episode import PARTIAL_SUFFIX, DeliveryEvent, StudyLayout, is_episode_file, read_episode
 from record.errors import EpisodeError
 
+from .step_columns import COLUMNS, step_columns
+
 __all__ = [
     "DELIVERIES_SCHEMA",
     "EPISODES_SCHEMA",
@@ -206,14 +208,17 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
                 path = Path(path_text)
                 try:
                     ep = read_episode(path)
-                    steps = ep.steps()
-                    events = ep.decode_all("/events") if info_has_personalities(steps) else []
+                    cols, personalities, tasks = _steps_of(ep)
+                    first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
+                    personality = {int(a): (int(p) if p >= 0 else None)
+                                   for a, p in zip(cols[1][first], personalities[first], strict=True)}  # fmt: skip
+                    swarm = bool(first.any()) and personalities[0] >= 0
+                    events = ep.decode_all("/events") if swarm else []
                 except EpisodeError as exc:
                     part.invalid.append((path, exc.detail))
                     continue
                 info, summary = ep.info, ep.summary
                 assert summary is not None
-                personality = {a.id: a.personality for a in steps[0].agents} if steps else {}
                 if events:
                     width, height = _map_size(ep)
                     for e in events:
@@ -246,7 +251,7 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
                     ep_cols["file"].append(path.name)
                     ep_cols["file_size"].append(size)
                     ep_cols["personality"].append(personality.get(a.id))
-                buffer.add(info.episode_id, info.trial, steps)
+                buffer.add(info.episode_id, info.trial, cols, tasks)
                 part.trials.append(info.trial)
                 if len(buffer) >= _ROW_GROUP:
                     part.rows += buffer.flush(writer)
@@ -255,11 +260,6 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
             writer.close()
     os.replace(tmp, steps_path)
     return part
-
-
-def info_has_personalities(steps: list) -> bool:
-    """Swarm episodes (agents with a personality) also feed the deliveries table."""
-    return bool(steps) and steps[0].agents[0].personality is not None
 
 
 def _map_size(ep) -> tuple[int, int]:
@@ -347,42 +347,80 @@ def export_arm(layout: StudyLayout, arm: str, *, workers: int | None = 1) -> Arm
 
 
 class _StepBuffer:
-    """Rows of the steps table waiting to be written; the per-episode keys are kept once per episode."""
+    """Rows of the steps table waiting to be written, as columns per episode."""
 
     def __init__(self) -> None:
         self.clear()
 
     def clear(self) -> None:
-        self.rows: list[tuple] = []
-        self.episodes: list[str] = []
-        self.trials: list[int] = []
-        self.counts: list[int] = []
+        self.parts: list[tuple[str, int, np.ndarray, list[str | None]]] = []
+        self.rows = 0
 
     def __len__(self) -> int:
-        return len(self.rows)
+        return self.rows
 
-    def add(self, episode_id: str, trial: int, steps: list) -> None:
-        before = len(self.rows)
-        self.rows.extend(
-            (s.step, a.id, a.x, a.y, a.has_food, a.battery, a.heading, a.task, a.action, a.reward, a.virtual)
-            for s in steps
-            for a in s.agents
-        )
-        self.episodes.append(episode_id)
-        self.trials.append(trial)
-        self.counts.append(len(self.rows) - before)
+    def add(self, episode_id: str, trial: int, columns: np.ndarray, tasks: list[str | None]) -> None:
+        """An episode's rows: ``columns`` (:data:`analyze.step_columns.COLUMNS` × rows, task as a
+        code into ``tasks``, −1 for null)."""
+        self.parts.append((episode_id, trial, columns, tasks))
+        self.rows += columns.shape[1]
 
     def flush(self, writer: pq.ParquetWriter) -> int:
-        n = len(self.rows)
+        n = self.rows
         if not n:
             return 0
-        owner = pa.array(np.repeat(np.arange(len(self.counts)), self.counts))
-        columns = [
-            pa.array(self.episodes, type=pa.string()).take(owner),
-            pa.array(self.trials, type=pa.int32()).take(owner),
+        counts = [c.shape[1] for _e, _t, c, _k in self.parts]
+        owner = pa.array(np.repeat(np.arange(len(counts)), counts))
+        cols = np.concatenate([c for _e, _t, c, _k in self.parts], axis=1)
+        tasks = pa.concat_arrays(
+            [pa.array([*k, None], type=pa.string()).take(pa.array(np.where(c[7] < 0, len(k), c[7])))
+             for _e, _t, c, k in self.parts]
+        )  # fmt: skip
+        arrays = [
+            pa.array([e for e, _t, _c, _k in self.parts], type=pa.string()).take(owner),
+            pa.array([t for _e, t, _c, _k in self.parts], type=pa.int32()).take(owner),
         ]
-        fields = list(STEPS_SCHEMA)[2:]
-        columns += [pa.array(col, type=f.type) for col, f in zip(zip(*self.rows, strict=True), fields, strict=True)]
-        writer.write_table(pa.Table.from_arrays(columns, schema=STEPS_SCHEMA))
+        for k, column in enumerate(list(STEPS_SCHEMA)[2:]):
+            if column.name == "task":
+                arrays.append(tasks)
+            elif pa.types.is_boolean(column.type):
+                arrays.append(pa.array(cols[k] != 0))
+            else:
+                arrays.append(pa.array(cols[k].astype(column.type.to_pandas_dtype())))
+        writer.write_table(pa.Table.from_arrays(arrays, schema=STEPS_SCHEMA))
         self.clear()
         return n
+
+
+#: The range of each integer column of the steps table (a value outside makes an episode invalid).
+_RANGES = {f.name: (np.iinfo(f.type.to_pandas_dtype()).min, np.iinfo(f.type.to_pandas_dtype()).max)
+           for f in STEPS_SCHEMA if pa.types.is_integer(f.type)}  # fmt: skip
+
+
+def _steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
+    """The episode's ``/step`` rows as columns (compiled parse; the strict decoder when the file is
+    not in Groundhog's own encoding), checked against the table's column ranges.
+
+    Raises:
+        EpisodeError: a message does not decode, or a value does not fit its column.
+    """
+    fast = step_columns(ep.payloads("/step"))
+    if fast is None:
+        steps = ep.steps()
+        rows = [(s.step, a.id, a.x, a.y, a.has_food, a.battery, a.heading, a.task, a.action, a.reward, a.virtual,
+                 a.personality) for s in steps for a in s.agents]  # fmt: skip
+        names = list(dict.fromkeys(r[7] for r in rows if r[7] is not None))
+        code = {name: k for k, name in enumerate(names)}
+        cols = np.array([[*r[:7], -1 if r[7] is None else code[r[7]], *r[8:11]] for r in rows], dtype=object)
+        cols = cols.T.astype(np.int64) if rows else np.zeros((len(COLUMNS), 0), dtype=np.int64)
+        if any(r[11] is not None and r[11] < 0 for r in rows):
+            raise EpisodeError(ep.path, "/step field personality: a negative value", topic="/step")
+        personality = np.array([-1 if r[11] is None else r[11] for r in rows], dtype=np.int64)
+        fast = (cols, personality, list(names))
+    cols = fast[0]
+    for k, name in enumerate(COLUMNS):
+        if name in _RANGES and cols.shape[1]:
+            low, high = _RANGES[name]
+            if cols[k].min() < low or cols[k].max() > high:
+                raise EpisodeError(ep.path, f"/step field {name}: a value outside {low}..{high}", topic="/step")
+    return fast

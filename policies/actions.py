@@ -67,6 +67,7 @@ MOVE_ACTIONS: tuple[Action, ...] = tuple(Action(k) for k in range(1, 9))
 DX = np.array([d[0] for d in DELTAS], dtype=np.int64)
 DY = np.array([d[1] for d in DELTAS], dtype=np.int64)
 
+
 class HomeArea:
     """The home region and the original's "at home" test (spec ``foraging.md`` §2.3).
 

@@ -1,0 +1,231 @@
+"""The ``/step`` messages of an episode as columns, parsed by compiled code (the steps table's fast path).
+
+Building the steps table decodes every agent of every step: 2,400 rows per 8-robot trial. Decoding
+them into message objects and reading the objects back field by field costs about a microsecond
+per row; :func:`step_columns` parses the JSON straight into columns instead. It accepts only the
+exact encoding Groundhog writes — the keys of :class:`record.episode.AgentStep` in their order, no
+spaces, no escapes, every value of its declared type — and returns None for anything else, so the
+caller falls back to the strict decoder, which decides (a valid file written another way still
+converts; an invalid one is reported). Both paths give the same rows for every file both accept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from policies import njit
+
+__all__ = ["COLUMNS", "step_columns"]
+
+#: The columns :func:`step_columns` returns, in order.
+COLUMNS = ("step", "agent", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual")
+
+_MAX_TASKS, _MAX_TASK_LEN = 64, 64
+_INT_MIN, _INT_MAX = -(2**62), 2**62  # well inside int64: larger values take the strict path
+
+
+def _text(s: str) -> np.ndarray:
+    return np.frombuffer(s.encode(), dtype=np.uint8).copy()
+
+
+_STEP = _text('{"step":')
+_AGENTS = _text(',"agents":[')
+_KEYS = (
+    _text('{"id":'),
+    _text(',"x":'),
+    _text(',"y":'),
+    _text(',"has_food":'),
+    _text(',"battery":'),
+    _text(',"heading":'),
+    _text(',"task":'),
+    _text(',"action":'),
+    _text(',"reward":'),
+    _text(',"virtual":'),
+    _text(',"personality":'),
+    _text(',"memory":'),
+)
+_MEMORY_KEYS = (
+    _text('{"last_success_x":'),
+    _text(',"last_success_y":'),
+    _text(',"last_failure_x":'),
+    _text(',"last_failure_y":'),
+    _text(',"last_approach_dir":'),
+)
+_TRUE, _FALSE, _NULL = _text("true"), _text("false"), _text("null")
+
+
+@njit
+def _expect(data, pos, end, text) -> int:
+    """Position after ``text`` at ``pos``, or −1 when the bytes differ."""
+    n = text.shape[0]
+    if pos + n > end:
+        return -1
+    for k in range(n):
+        if data[pos + k] != text[k]:
+            return -1
+    return pos + n
+
+
+@njit
+def _int(data, pos, end) -> tuple[int, int]:
+    """A canonical JSON integer at ``pos``: (position after it, value); position −1 if not one."""
+    negative = False
+    if pos < end and data[pos] == 45:  # '-'
+        negative = True
+        pos += 1
+    start = pos
+    value = 0
+    while pos < end and 48 <= data[pos] <= 57:
+        value = value * 10 + (data[pos] - 48)
+        pos += 1
+        if value > _INT_MAX:
+            return -1, 0
+    if pos == start or (data[start] == 48 and pos - start > 1) or (negative and value == 0):
+        return -1, 0  # no digits, a leading zero, or "-0"
+    return pos, -value if negative else value
+
+
+@njit
+def _bool(data, pos, end) -> tuple[int, int]:
+    p = _expect(data, pos, end, _TRUE)
+    if p >= 0:
+        return p, 1
+    p = _expect(data, pos, end, _FALSE)
+    return p, 0
+
+
+@njit
+def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
+    """A task string (letters, digits, '_') or null: (position after it, code in the table, −1 for null)."""
+    p = _expect(data, pos, end, _NULL)
+    if p >= 0:
+        return p, -1
+    if pos >= end or data[pos] != 34:  # '"'
+        return -1, 0
+    start = pos + 1
+    pos = start
+    while pos < end and data[pos] != 34:
+        c = data[pos]
+        if not (65 <= c <= 90 or 97 <= c <= 122 or 48 <= c <= 57 or c == 95):
+            return -1, 0  # anything else (escapes, non-ASCII) takes the strict path
+        pos += 1
+    n = pos - start
+    if pos >= end or n > _MAX_TASK_LEN:
+        return -1, 0
+    for t in range(count[0]):
+        if lengths[t] == n:
+            same = True
+            for k in range(n):
+                if table[t, k] != data[start + k]:
+                    same = False
+                    break
+            if same:
+                return pos + 1, t
+    t = count[0]
+    if t >= _MAX_TASKS:
+        return -1, 0
+    for k in range(n):
+        table[t, k] = data[start + k]
+    lengths[t] = n
+    count[0] = t + 1
+    return pos + 1, t
+
+
+@njit
+def _parse(data, starts, ends, cols, personality, table, lengths, count) -> int:
+    """Parse every message ``data[starts[m]:ends[m]]`` into rows of ``cols`` (one column per
+    :data:`COLUMNS` entry) and ``personality`` (−1: null); return the rows, or −1 at the first
+    deviation from the canonical encoding."""
+    row = 0
+    for m in range(starts.shape[0]):
+        pos, end = starts[m], ends[m]
+        pos = _expect(data, pos, end, _STEP)
+        if pos < 0:
+            return -1
+        pos, step = _int(data, pos, end)
+        if pos < 0:
+            return -1
+        pos = _expect(data, pos, end, _AGENTS)
+        if pos < 0:
+            return -1
+        first = True
+        while True:
+            if pos < end and data[pos] == 93:  # ']' ends the agents
+                pos += 1
+                break
+            if not first:
+                if pos >= end or data[pos] != 44:  # ','
+                    return -1
+                pos += 1
+            first = False
+            if row >= cols.shape[1]:
+                return -1
+            cols[0, row] = step
+            for k in range(12):
+                pos = _expect(data, pos, end, _KEYS[k])
+                if pos < 0:
+                    return -1
+                if k == 3 or k == 9:  # has_food, virtual
+                    pos, v = _bool(data, pos, end)
+                    cols[4 if k == 3 else 10, row] = v
+                elif k == 6:  # task
+                    pos, v = _task(data, pos, end, table, lengths, count)
+                    cols[7, row] = v
+                elif k == 10:  # personality: int or null
+                    p = _expect(data, pos, end, _NULL)
+                    if p >= 0:
+                        pos, v = p, -1
+                    else:
+                        pos, v = _int(data, pos, end)
+                        if v < 0:
+                            return -1  # a negative personality would read as null
+                    personality[row] = v
+                elif k == 11:  # memory: object of five ints, or null
+                    p = _expect(data, pos, end, _NULL)
+                    if p >= 0:
+                        pos = p
+                    else:
+                        for j in range(5):
+                            pos = _expect(data, pos, end, _MEMORY_KEYS[j])
+                            if pos < 0:
+                                return -1
+                            pos, _v = _int(data, pos, end)
+                            if pos < 0:
+                                return -1
+                        if pos >= end or data[pos] != 125:  # '}'
+                            return -1
+                        pos += 1
+                else:  # id, x, y, battery, heading, action, reward
+                    pos, v = _int(data, pos, end)
+                    cols[(1, 2, 3, 0, 5, 6, 0, 8, 9)[k], row] = v
+                if pos < 0:
+                    return -1
+            if pos >= end or data[pos] != 125:  # '}' ends the agent
+                return -1
+            pos += 1
+            row += 1
+        if pos >= end or data[pos] != 125 or pos + 1 != end:  # '}' ends the message
+            return -1
+    return row
+
+
+def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[str | None]] | None:
+    """The rows of ``/step`` messages: ``(columns, personality, tasks)`` — an ``int64`` array of
+    :data:`COLUMNS` × rows (``task`` as a code into ``tasks``, −1 for null), each row's personality
+    (−1: null) — or None when a message is not in Groundhog's own encoding."""
+    data = np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8)
+    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    # a /step message of n agents is at least 150 bytes per agent: this bounds the rows
+    capacity = int(data.size // 100 + len(payloads) + 1)
+    cols = np.zeros((len(COLUMNS), capacity), dtype=np.int64)
+    personality = np.zeros(capacity, dtype=np.int64)
+    table = np.zeros((_MAX_TASKS, _MAX_TASK_LEN), dtype=np.uint8)
+    task_lengths = np.zeros(_MAX_TASKS, dtype=np.int64)
+    count = np.zeros(1, dtype=np.int64)
+    rows = _parse(data, starts, ends, cols, personality, table, task_lengths, count)
+    if rows < 0:
+        return None
+    tasks: list[str | None] = [bytes(table[t, : task_lengths[t]]).decode() for t in range(int(count[0]))]
+    return cols[:, :rows], personality[:rows], tasks

@@ -1,0 +1,128 @@
+"""The compiled /step parser gives the strict decoder's rows, and refuses what it does not own."""
+
+from __future__ import annotations
+
+import json
+
+import msgspec
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analyze.step_columns import COLUMNS, step_columns
+from policies.swarm import SharedMemory
+from record.episode import AgentStep, Step
+
+_ints = st.integers(-(2**40), 2**40)
+_memory = st.builds(SharedMemory, _ints, _ints, _ints, _ints, _ints)
+_tasks = st.none() | st.sampled_from(["go_home", "SEARCH", "grab2", "x"])
+_agents = st.builds(
+    AgentStep,
+    id=st.integers(0, 2**31 - 1),
+    x=_ints,
+    y=_ints,
+    has_food=st.booleans(),
+    battery=_ints,
+    heading=_ints,
+    task=_tasks,
+    action=_ints,
+    reward=_ints,
+    virtual=st.booleans(),
+    personality=st.none() | st.integers(0, 2**31 - 1),
+    memory=st.none() | _memory,
+)
+_steps = st.lists(st.builds(Step, step=st.integers(0, 10**6), agents=st.lists(_agents, max_size=5)), max_size=6)
+
+
+def _strict_rows(payloads: list[bytes]) -> list[tuple]:
+    rows = []
+    for payload in payloads:
+        s = msgspec.json.decode(payload, type=Step)
+        for a in s.agents:
+            rows.append((s.step, a.id, a.x, a.y, int(a.has_food), a.battery, a.heading, a.task, a.action,
+                         a.reward, int(a.virtual), a.personality))  # fmt: skip
+    return rows
+
+
+def _fast_rows(result: tuple[np.ndarray, np.ndarray, list[str | None]]) -> list[tuple]:
+    cols, personality, tasks = result
+    task = COLUMNS.index("task")
+    rows = []
+    for r in range(cols.shape[1]):
+        row = [int(v) for v in cols[:, r]]
+        row[task] = None if row[task] < 0 else tasks[row[task]]  # type: ignore[call-overload]
+        rows.append((*row, None if personality[r] < 0 else int(personality[r])))
+    return rows
+
+
+@settings(max_examples=150, deadline=None)
+@given(_steps)
+def test_the_compiled_parse_gives_the_strict_decoders_rows(steps: list[Step]) -> None:
+    payloads = [msgspec.json.encode(s) for s in steps]
+    fast = step_columns(payloads)
+    assert fast is not None, "Groundhog's own encoding must take the fast path"
+    assert _fast_rows(fast) == _strict_rows(payloads)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.builds(Step, step=st.integers(0, 99), agents=st.lists(_agents, min_size=1, max_size=3)),
+                min_size=1, max_size=3))  # fmt: skip
+def test_another_valid_encoding_is_left_to_the_strict_decoder(steps: list[Step]) -> None:
+    # the same content, re-encoded with spaces: still valid JSON the strict decoder reads
+    payloads = [json.dumps(json.loads(msgspec.json.encode(s)), indent=1).encode() for s in steps]
+    assert step_columns(payloads) is None
+    assert len(_strict_rows(payloads)) == sum(len(s.agents) for s in steps)
+
+
+def test_deviations_take_the_strict_path() -> None:
+    good = msgspec.json.encode(Step(step=1, agents=[AgentStep(id=0, x=1, y=2, has_food=False, battery=5,
+                                                              heading=1, task=None, action=0, reward=0)]))  # fmt: skip
+    assert step_columns([good]) is not None
+    for bad in (
+        good.replace(b'"x":1', b'"x":01'),  # a leading zero is not JSON
+        good.replace(b'"x":1', b'"x":-0'),
+        good.replace(b'"x":1', b'"x":1.0'),  # a float where an int belongs
+        good.replace(b'"task":null', b'"task":"a\\u0062"'),  # an escape
+        good.replace(b'"personality":null', b'"personality":-3'),  # would read as null
+        good.replace(b'"x":1', b'"x":99999999999999999999'),  # beyond int64
+        good + b" ",  # trailing bytes
+        good[:-1],  # truncated
+        good.replace(b'"id":0,"x":1', b'"x":1,"id":0'),  # another key order
+    ):
+        assert step_columns([good, bad]) is None, bad
+
+
+def test_no_messages_no_rows() -> None:
+    fast = step_columns([])
+    assert fast is not None and fast[0].shape == (len(COLUMNS), 0)
+
+
+class _Episode:
+    """The two views of an episode that the steps table reads."""
+
+    def __init__(self, payloads: list[bytes]) -> None:
+        self.path = "forged.mcap"
+        self._payloads = payloads
+
+    def payloads(self, topic: str) -> list[bytes]:
+        return self._payloads
+
+    def steps(self) -> list[Step]:
+        return [msgspec.json.decode(p, type=Step) for p in self._payloads]
+
+
+def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None:
+    import pytest
+
+    from analyze.export import _steps_of
+    from record.errors import EpisodeError
+
+    agent = AgentStep(id=0, x=2**40, y=2, has_food=False, battery=5, heading=1, task=None, action=0, reward=0)
+    own = msgspec.json.encode(Step(step=1, agents=[agent]))
+    spaced = json.dumps(json.loads(own), indent=1).encode()
+    for payload in (own, spaced):
+        with pytest.raises(EpisodeError, match="field x: a value outside"):
+            _steps_of(_Episode([payload]))
+    negative = own.replace(b'"x":1099511627776', b'"x":1').replace(b'"personality":null', b'"personality":-2')
+    with pytest.raises(EpisodeError, match="personality: a negative value"):
+        _steps_of(_Episode([negative]))
