@@ -7,7 +7,7 @@ policy its static knowledge at construction and an observation every step; the p
 The decision-makers live in families: :mod:`policies.fullmap` (the single-robot MDP, FSM,
 multi-model and MCTS robots), :mod:`policies.swarm` (AT&E), :mod:`policies.pomdp` (POMDP models
 and solvers) and :mod:`policies.traffic` (the signal controllers). This face holds what they share;
-the compiled parts (``njit``, the geometry of moves, ``check_policy``) are imported on first use,
+the compiled parts (``njit``, the geometry of moves, ``weighted_index``, ``check_policy``) are imported on first use,
 so reading or analysing episodes never loads the compiler.
 """
 
@@ -21,14 +21,15 @@ from .bum import bum_update
 from .decision import Arbitration, Decision, FullMapObservation
 from .errors import GroundhogError, ModelError, PolicyCheckError, PolicyError
 from .interfaces import ForagingPolicy, TrafficController
-from .sampling import weighted_index
 
 if TYPE_CHECKING:
     from .checks import check_policy
     from .geometry import chebyshev, move_toward
     from .jit import njit
+    from .sampling import weighted_index
 
-_LAZY = {"check_policy": "checks", "chebyshev": "geometry", "move_toward": "geometry", "njit": "jit"}
+_LAZY = {"check_policy": "checks", "chebyshev": "geometry", "move_toward": "geometry", "njit": "jit",
+         "weighted_index": "sampling"}  # fmt: skip
 
 
 def __getattr__(name: str) -> Any:

@@ -157,4 +157,4 @@ class Streams:
         """Top up every stream with fewer than ``minimum`` unread words."""
         for k, g in enumerate(self.generators):
             if int(self.state[k, STREAM_LEN]) - int(self.state[k, STREAM_POS]) < minimum:
-                self.words = refill(self.words, self.state, k, g, self._chunk)
+                self.words = refill(self.words, self.state, k, g, max(self._chunk, minimum))

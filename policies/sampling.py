@@ -1,33 +1,45 @@
 """Seeded weighted sampling shared by the stochastic policies.
 
-Every draw comes from a ``numpy.random.Generator`` handed to the policy in ``reset``; nothing here
-creates a generator.
+Every draw comes from a draw stream (:mod:`policies.draws`) over the ``numpy.random.Generator``
+handed to the policy in ``reset``; nothing here creates a generator. Compiled, so compiled search
+loops and the Python faces of the policies call the same rule.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
-__all__ = ["weighted_index"]
+from .draws import next_double
+from .jit import njit
+
+__all__ = ["NO_POSITIVE_WEIGHT", "weighted_index"]
+
+#: :func:`weighted_index`'s answer when the weights do not have a positive sum.
+NO_POSITIVE_WEIGHT = -2
 
 
-def weighted_index(rng: np.random.Generator, weights: Sequence[float]) -> int:
-    """Index *i* drawn with probability ``weights[i] / sum(weights)`` from one uniform draw.
+@njit
+def weighted_index(words: np.ndarray, state: np.ndarray, k: int, weights: np.ndarray, n: int) -> int:
+    """Index *i* < ``n`` drawn with probability ``weights[i] / sum(weights[:n])`` from one uniform
+    draw (``Generator.random()``) of stream ``k``: the first *i* whose running sum exceeds
+    ``u · total``, the last positive weight when rounding leaves ``u · total`` past the sum.
 
-    Raises:
-        ValueError: if the weights do not have a positive sum.
+    Returns −1 when the stream ran out, :data:`NO_POSITIVE_WEIGHT` (nothing drawn) when the weights
+    do not have a positive sum.
     """
     total = 0.0
-    for w in weights:
-        total += w
+    for i in range(n):
+        total += weights[i]
     if not total > 0.0:
-        raise ValueError(f"weights must have a positive sum, got {list(weights)!r}")
-    u = rng.random() * total
+        return NO_POSITIVE_WEIGHT
+    u = next_double(words, state, k)
+    if u < 0.0:
+        return -1
+    u *= total
     acc = 0.0
     last = 0
-    for i, w in enumerate(weights):
+    for i in range(n):
+        w = weights[i]
         if w > 0.0:
             acc += w
             last = i

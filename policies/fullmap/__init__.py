@@ -9,7 +9,7 @@ baseline, the single MDP robot, the multi-model MDP robot with its arbitration r
 
 from .fsm import ForagingFSM, FSMTask
 from .knowledge import FullMapKnowledge
-from .mcts import MCTS, MCTSAgent, MCTSSettings, TabularModel
+from .mcts import MCTS, MCTSAgent, MCTSSettings, SearchNode, TabularModel
 from .mdp_agent import MDPAgent
 from .model import CLUSTER_GRAB_MODELS, FullMapMDP, ModelOutcomes, grab_model, policy_hash
 from .value_iteration import Solution, policy_iteration, value_iteration
@@ -29,6 +29,7 @@ __all__ = [
     "ModelOutcomes",
     "MultiModelMDP",
     "Solution",
+    "SearchNode",
     "SolvedModel",
     "TabularModel",
     "grab_model",

@@ -12,6 +12,10 @@ Implements personality 1 of the dissertation code as it ran in April 2022 (spec 
 ``selection="nearest"`` gives personality 0 (deterministic nearest food, first in food order).
 The full-map world has no obstacles or other robots, so obstacle avoidance never triggers and is
 not applied here.
+
+The machine itself is one compiled function over arrays (:func:`fsm_act`), so the UCT search's
+FSM rollouts (:mod:`policies.fullmap.mcts`) run the very rule the baseline robot runs;
+:class:`ForagingFSM` is its face for the step-by-step world loop.
 """
 
 from __future__ import annotations
@@ -22,11 +26,13 @@ import numpy as np
 
 from ..actions import Action
 from ..decision import Decision, FullMapObservation
+from ..draws import Streams
 from ..geometry import chebyshev, move_toward
+from ..jit import njit
 from ..sampling import weighted_index
 from .knowledge import FullMapKnowledge
 
-__all__ = ["FSMTask", "ForagingFSM"]
+__all__ = ["FSMArrays", "FSMTask", "ForagingFSM", "fsm_act", "fsm_reset"]
 
 
 @unique
@@ -38,7 +44,117 @@ class FSMTask(Enum):
     GO_TO_INIT = "GO_TO_INIT"
 
 
+#: Task codes of the compiled machine: the index in this tuple.
+TASKS: tuple[FSMTask, ...] = tuple(FSMTask)
+_SELECT_TARGET, _APPROACH, _GO_HOME, _CONFIRM_COLLECT, _GO_TO_INIT = range(5)
 _SELECTIONS = ("weighted", "nearest")
+
+# Columns of the machine's state row (``fsm``) and of its facts (``facts``).
+_TASK, _FAILED, _TARGET = 0, 1, 2
+_HOME_X, _HOME_Y, _INIT_X, _INIT_Y, _THRESHOLD, _NEAREST = range(6)
+#: :func:`fsm_act`'s action when its draw stream ran out.
+FSM_EXHAUSTED = -1
+
+
+class FSMArrays:
+    """The facts the compiled machine reads, as arrays: ``facts`` (home target, start cell, battery
+    threshold, selection), ``food`` (F × 2 cells in food order), ``home_x`` / ``home_y`` (the home
+    area's membership per coordinate, see :class:`policies.actions.HomeArea`)."""
+
+    __slots__ = ("facts", "food", "home_x", "home_y", "weights")
+
+    def __init__(self, knowledge: FullMapKnowledge, selection: str) -> None:
+        hx, hy = knowledge.home_pos
+        ix, iy = knowledge.init_pos
+        nearest = int(selection == "nearest")
+        self.facts = np.array([hx, hy, ix, iy, knowledge.battery_size // 2, nearest], dtype=np.int64)
+        self.food = np.array(knowledge.food_cells, dtype=np.int64).reshape(-1, 2)
+        self.home_x = np.zeros(knowledge.width, dtype=np.bool_)
+        self.home_y = np.zeros(knowledge.height, dtype=np.bool_)
+        for x, y in knowledge.home_cells:
+            self.home_x[x], self.home_y[y] = True, True
+        self.weights = np.zeros(max(1, len(knowledge.food_cells)), dtype=np.float64)  # scratch
+
+
+@njit
+def fsm_reset(fsm: np.ndarray) -> None:
+    """Start a trial (or a rollout): SELECT_TARGET, no failures, no target."""
+    fsm[_TASK], fsm[_FAILED], fsm[_TARGET] = _SELECT_TARGET, 0, -1
+
+
+@njit
+def _select(x, y, mask, facts, food, weights, words, streams, k) -> int:
+    """SELECT_TARGET's choice among the foods still present: −1 when none is; nearest (first in
+    food order on ties) or drawn with weight 1 / (d + 1); ``FSM_EXHAUSTED - 1`` when the stream ran
+    out."""
+    count = 0
+    best, best_d = -1, 0
+    for i in range(food.shape[0]):
+        if (mask >> i) & 1:
+            d = chebyshev(x, y, food[i, 0], food[i, 1])
+            if best < 0 or d < best_d:
+                best, best_d = i, d
+            weights[count] = 1.0 / (d + 1)
+            count += 1
+    if count == 0 or facts[_NEAREST]:
+        return best
+    j = weighted_index(words, state=streams, k=k, weights=weights, n=count)
+    if j < 0:
+        return FSM_EXHAUSTED - 1
+    for i in range(food.shape[0]):  # the j-th present food
+        if (mask >> i) & 1:
+            if j == 0:
+                return i
+            j -= 1
+    return -1
+
+
+@njit
+def fsm_act(x, y, has_food, battery, mask, fsm, facts, food, home_x, home_y, weights, words, streams, k):
+    """Iterate the machine ``fsm`` (its state row) on the robot's state until it emits an action:
+    ``(action, code of the task it was emitted from)``; action :data:`FSM_EXHAUSTED` when draw
+    stream ``k`` ran out."""
+    while True:
+        task = fsm[_TASK]
+        if task == _SELECT_TARGET:
+            fsm[_FAILED] = 0
+            target = _select(x, y, mask, facts, food, weights, words, streams, k)
+            if target < -1:
+                return FSM_EXHAUSTED, task
+            if target >= 0:
+                fsm[_TARGET] = target
+                fsm[_TASK] = _APPROACH
+            else:
+                fsm[_TASK] = _GO_TO_INIT
+        elif task == _APPROACH:
+            target = fsm[_TARGET]
+            if battery < facts[_THRESHOLD]:
+                fsm[_TASK] = _GO_HOME
+            elif not (mask >> target) & 1:
+                fsm[_TASK] = _SELECT_TARGET
+            else:
+                tx, ty = food[target, 0], food[target, 1]
+                if x == tx and y == ty:
+                    fsm[_TASK] = _CONFIRM_COLLECT
+                    return 9, task  # GRAB
+                return move_toward(x, y, tx, ty), task
+        elif task == _GO_HOME:
+            fsm[_FAILED] = 0
+            if home_x[x] and home_y[y]:
+                fsm[_TASK] = _SELECT_TARGET
+                return (10 if has_food else 0), task  # DROP / STAY
+            return move_toward(x, y, facts[_HOME_X], facts[_HOME_Y]), task
+        elif task == _CONFIRM_COLLECT:
+            if has_food:
+                fsm[_TASK] = _GO_HOME
+            else:
+                fsm[_FAILED] += 1
+                if fsm[_FAILED] >= 2:
+                    fsm[_TASK] = _SELECT_TARGET
+        else:  # GO_TO_INIT
+            if battery > 1:
+                return move_toward(x, y, facts[_INIT_X], facts[_INIT_Y]), task
+            return 0, task  # STAY
 
 
 class ForagingFSM:
@@ -55,72 +171,33 @@ class ForagingFSM:
         self.knowledge = knowledge
         self.selection = selection
         self.battery_threshold = knowledge.battery_size // 2
-        self._rng: np.random.Generator | None = None
-        self._task = FSMTask.SELECT_TARGET
-        self._failed = 0
-        self._target = -1
+        self.arrays = FSMArrays(knowledge, selection)
+        self._fsm = np.zeros(3, dtype=np.int64)
+        self._streams: Streams | None = None
+        fsm_reset(self._fsm)
+
+    @property
+    def _target(self) -> int:
+        return int(self._fsm[_TARGET])
+
+    @property
+    def _failed(self) -> int:
+        return int(self._fsm[_FAILED])
 
     def reset(self, *, rng: np.random.Generator) -> None:
-        """Start a trial: FSM in SELECT_TARGET, draws from ``rng``."""
-        self._rng = rng
-        self._task = FSMTask.SELECT_TARGET
-        self._failed = 0
-        self._target = -1
+        """Start a trial: FSM in SELECT_TARGET, draws from ``rng`` (read ahead through a stream)."""
+        self._streams = Streams([rng], words=64)
+        fsm_reset(self._fsm)
 
     def act(self, obs: FullMapObservation) -> Decision:
         """Iterate the FSM until it emits an action."""
-        if self._rng is None:
+        streams = self._streams
+        if streams is None:
             raise RuntimeError("call reset(rng=...) before act()")
-        k = self.knowledge
-        T = FSMTask
-        while True:
-            task = self._task
-            if task is T.SELECT_TARGET:
-                self._failed = 0
-                target = self._select(obs)
-                if target >= 0:
-                    self._target = target
-                    self._task = T.APPROACH
-                else:
-                    self._task = T.GO_TO_INIT
-            elif task is T.APPROACH:
-                if obs.battery < self.battery_threshold:
-                    self._task = T.GO_HOME
-                elif not (obs.food_mask >> self._target) & 1:
-                    self._task = T.SELECT_TARGET
-                else:
-                    tx, ty = k.food_cells[self._target]
-                    if (obs.x, obs.y) == (tx, ty):
-                        self._task = T.CONFIRM_COLLECT
-                        return Decision(Action.GRAB, task.value)
-                    return Decision(move_toward(obs.x, obs.y, tx, ty), task.value)
-            elif task is T.GO_HOME:
-                self._failed = 0
-                if k.at_home(obs.x, obs.y):
-                    self._task = T.SELECT_TARGET
-                    return Decision(Action.DROP if obs.has_food else Action.STAY, task.value)
-                hx, hy = k.home_pos
-                return Decision(move_toward(obs.x, obs.y, hx, hy), task.value)
-            elif task is T.CONFIRM_COLLECT:
-                if obs.has_food:
-                    self._task = T.GO_HOME
-                else:
-                    self._failed += 1
-                    if self._failed >= 2:
-                        self._task = T.SELECT_TARGET
-            else:  # GO_TO_INIT
-                if obs.battery > 1:
-                    ix, iy = k.init_pos
-                    return Decision(move_toward(obs.x, obs.y, ix, iy), task.value)
-                return Decision(Action.STAY, task.value)
-
-    def _select(self, obs: FullMapObservation) -> int:
-        present = [i for i in range(self.knowledge.num_food) if (obs.food_mask >> i) & 1]
-        if not present:
-            return -1
-        cells = self.knowledge.food_cells
-        if self.selection == "nearest":
-            return min(present, key=lambda i: chebyshev(obs.x, obs.y, *cells[i]))
-        weights = [1.0 / (chebyshev(obs.x, obs.y, *cells[i]) + 1) for i in present]
-        assert self._rng is not None
-        return present[weighted_index(self._rng, weights)]
+        streams.ensure(self.knowledge.num_food + 2)  # at most one draw per food still present
+        a = self.arrays
+        action, task = fsm_act(obs.x, obs.y, bool(obs.has_food), obs.battery, obs.food_mask, self._fsm, a.facts,
+                               a.food, a.home_x, a.home_y, a.weights, streams.words, streams.state, 0)  # fmt: skip
+        if action < 0:
+            raise RuntimeError("the FSM's draw stream ran out")  # ensure() above rules this out
+        return Decision(Action(action), TASKS[task].value)

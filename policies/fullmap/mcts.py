@@ -26,21 +26,30 @@ model's own VI values, i.e. MCTS as a sampled lookahead on top of value iteratio
 
 The model is any MDP given by two-outcome arrays (:class:`policies.fullmap.model.ModelOutcomes`):
 next states, probabilities and rewards of outcome 1 and 2, admissible actions and terminal states.
+
+The search is compiled (:mod:`policies.jit`): the tree lives in arrays — per node its state, its
+visit count, per action n and q, and per (action, outcome) the child node — and the draws come
+from a stream over the robot's generator (:mod:`policies.draws`), in the order listed above, so a
+seed gives the same tree and the same actions as the step-by-step description. :class:`MCTS` is
+the face that keeps the arrays, grows them and tops up the stream between iterations.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..decision import Decision, FullMapObservation
+from ..draws import STREAM_LEN, STREAM_POS, Streams, next_double, next_index
+from ..jit import njit
+from .fsm import FSMArrays, fsm_act, fsm_reset
 from .model import FullMapMDP
 
-__all__ = ["FSMRollout", "MCTS", "MCTSAgent", "MCTSSettings", "RolloutPolicy", "TabularModel"]
+__all__ = ["MCTS", "MCTSAgent", "MCTSSettings", "SearchNode", "TabularModel"]
+
+_ROLLOUTS = ("random", "safe-random", "fsm")
 
 
 @dataclass(frozen=True)
@@ -64,161 +73,387 @@ class MCTSSettings:
             raise ValueError(f"gamma must lie in (0, 1], got {self.gamma}")
         if self.leaf not in ("none", "value-iteration"):
             raise ValueError(f"leaf must be 'none' or 'value-iteration', got {self.leaf!r}")
-        if self.rollout not in ("random", "safe-random", "fsm"):
+        if self.rollout not in _ROLLOUTS:
             raise ValueError(f"rollout must be 'random', 'safe-random' or 'fsm', got {self.rollout!r}")
 
 
-class RolloutPolicy(Protocol):
-    """A default policy for rollouts: ``begin`` starts a rollout, ``act`` picks the action of a state."""
-
-    def begin(self, rng: np.random.Generator) -> None: ...
-
-    def act(self, s: int) -> int: ...
-
-
-class FSMRollout:
-    """Roll out with the full-map FSM (the single-robot baseline) acting on decoded states."""
-
-    def __init__(self, mdp: FullMapMDP) -> None:
-        from .fsm import ForagingFSM
-
-        self.mdp = mdp
-        self.fsm = ForagingFSM(mdp.knowledge)
-
-    def begin(self, rng: np.random.Generator) -> None:
-        self.fsm.reset(rng=rng)
-
-    def act(self, s: int) -> int:
-        return int(self.fsm.act(FullMapObservation(*self.mdp.decode(s))).action)
-
-
 class TabularModel:
-    """An MDP in lookup form: per state, the admissible actions and each action's outcomes."""
+    """An MDP in lookup form for the search: per (state, action) both outcomes' next state,
+    probability and reward (``next``, ``prob``, ``reward``: S × A × 2), the admissible actions and
+    the "safe" ones — none of whose outcomes is terminal, all admissible ones where no action is
+    safe (S × A), the terminal states, and what the FSM rollout needs to decode a state."""
 
     def __init__(self, mdp: FullMapMDP) -> None:
         out = mdp.outcomes()
-        adm = mdp.admissible()
-        term = mdp.terminal()
-        self.terminal = term.tolist()
-        self.actions = [np.flatnonzero(row).tolist() for row in adm]
-        # Actions none of whose outcomes is terminal (the "safe" rollout's choices; all if none is).
+        adm = np.ascontiguousarray(mdp.admissible(), dtype=np.bool_)
+        term = np.ascontiguousarray(mdp.terminal(), dtype=np.bool_)
+        self.next = np.ascontiguousarray(np.stack([out.next1, out.next2], axis=-1), dtype=np.int64)
+        self.prob = np.ascontiguousarray(np.stack([out.p1, out.p2], axis=-1), dtype=np.float64)
+        self.reward = np.ascontiguousarray(np.stack([out.r1, out.r2], axis=-1), dtype=np.float64)
+        self.admissible = adm
+        self.terminal = term
         dies = term[out.next1] | ((out.p2 > 0) & term[out.next2])
-        self.safe_actions = [
-            np.flatnonzero(a & ~d).tolist() or np.flatnonzero(a).tolist() for a, d in zip(adm, dies, strict=True)
-        ]
-        self._n1, self._p1, self._r1 = out.next1.tolist(), out.p1.tolist(), out.r1.tolist()
-        self._n2, self._p2, self._r2 = out.next2.tolist(), out.p2.tolist(), out.r2.tolist()
+        safe = adm & ~dies
+        none_safe = ~safe.any(axis=1)
+        safe[none_safe] = adm[none_safe]
+        self.safe = np.ascontiguousarray(safe)
+        self.dims = np.array([mdp.height, mdp.battery_size, mdp.num_masks], dtype=np.int64)
+        self.fsm = FSMArrays(mdp.knowledge, "weighted")
+        self.num_food = mdp.num_food
+
+    def actions(self, s: int) -> list[int]:
+        """The admissible actions of state ``s``, in action order."""
+        return np.flatnonzero(self.admissible[s]).tolist()
 
     def sample(self, s: int, a: int, u: float) -> tuple[int, float]:
         """The outcome of (s, a) for a uniform draw ``u``: (next state, reward)."""
-        if u < self._p1[s][a] or self._p2[s][a] <= 0.0:
-            return self._n1[s][a], self._r1[s][a]
-        return self._n2[s][a], self._r2[s][a]
+        k = _outcome(self.prob, s, a, u)
+        return int(self.next[s, a, k]), float(self.reward[s, a, k])
 
 
-@dataclass
-class _Node:
-    state: int
-    actions: list[int]
-    visits: int = 0
-    n: dict[int, int] = field(default_factory=dict)
-    q: dict[int, float] = field(default_factory=dict)
-    children: dict[tuple[int, int], _Node] = field(default_factory=dict)
+# -- the compiled search ---------------------------------------------------------------------------
+
+# Rollout policies (MCTSSettings.rollout) and the search's answers.
+_RANDOM, _SAFE_RANDOM, _FSM = 0, 1, 2
+_DONE, _NEED_WORDS, _NEED_NODES, _EXHAUSTED, _NO_ACTION = 0, 1, 2, 3, 4
+# The tree's counters (``meta``): nodes in use, the deepest simulation (samples drawn in one).
+_COUNT, _DEEPEST = 0, 1
+
+
+@njit
+def _outcome(prob, s, a, u) -> int:
+    """Outcome 1 (index 0) when ``u`` falls under its probability or outcome 2 is impossible."""
+    return 0 if u < prob[s, a, 0] or prob[s, a, 1] <= 0.0 else 1
+
+
+@njit
+def _kth(flags, s, k) -> int:
+    """The k-th action a with ``flags[s, a]``."""
+    for a in range(flags.shape[1]):
+        if flags[s, a]:
+            if k == 0:
+                return a
+            k -= 1
+    return -1
+
+
+@njit
+def _new_node(s, node_state, visits, n, q, child, meta) -> int:
+    i = meta[_COUNT]
+    meta[_COUNT] = i + 1
+    node_state[i], visits[i] = s, 0
+    n[i, :] = 0
+    q[i, :] = 0.0
+    child[i, :, :] = -1
+    return i
+
+
+@njit
+def _select(node, st, adm, n, q, visits, c, words, streams) -> int:
+    """An untried action (uniformly among them, no draw when one is left), else the UCB1 argmax
+    (first on ties); −1 when the stream ran out, −2 when the state has no action."""
+    untried = 0
+    first_untried = -1
+    for a in range(adm.shape[1]):
+        if adm[st, a] and n[node, a] == 0:
+            if untried == 0:
+                first_untried = a
+            untried += 1
+    if untried == 1:
+        return first_untried
+    if untried > 1:
+        j = next_index(words, streams, 0, untried)
+        if j < 0:
+            return -1
+        for a in range(adm.shape[1]):
+            if adm[st, a] and n[node, a] == 0:
+                if j == 0:
+                    return a
+                j -= 1
+    log_n = math.log(visits[node])
+    best, best_a = -math.inf, _kth(adm, st, 0)
+    if best_a < 0:
+        return -2
+    for a in range(adm.shape[1]):
+        if adm[st, a]:
+            score = q[node, a] / n[node, a] + c * math.sqrt(log_n / n[node, a])
+            if score > best:
+                best, best_a = score, a
+    return best_a
+
+
+@njit
+def _rollout(s, depth, kind, gamma, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm, facts,
+             food, home_x, home_y, weights, words, streams) -> tuple[float, int]:  # fmt: skip
+    """The discounted return of ``depth`` rollout steps from ``s`` (stopping at a terminal state),
+    plus γ^depth · V at the depth limit with a value leaf, and the steps taken (−1 when the stream
+    ran out)."""
+    total, discount = 0.0, 1.0
+    if kind == _FSM:
+        fsm_reset(fsm)
+    flags = safe if kind == _SAFE_RANDOM else adm
+    for step in range(depth):
+        if term[s]:
+            return total, step
+        if kind == _FSM:
+            rest, mask = divmod(s, dims[2])
+            rest, battery = divmod(rest, dims[1])
+            rest, has_food = divmod(rest, 2)
+            x, y = divmod(rest, dims[0])
+            a, _task = fsm_act(x, y, has_food == 1, battery, mask, fsm, facts, food, home_x, home_y, weights,
+                               words, streams, 0)  # fmt: skip
+            if a < 0:
+                return total, -1
+        else:
+            count = 0
+            for b in range(flags.shape[1]):
+                if flags[s, b]:
+                    count += 1
+            j = next_index(words, streams, 0, count)
+            if j < 0:
+                return total, -1
+            a = _kth(flags, s, j)
+        u = next_double(words, streams, 0)
+        if u < 0.0:
+            return total, -1
+        k = _outcome(prob, s, a, u)
+        r = rew[s, a, k]
+        s = nxt[s, a, k]
+        total += discount * r
+        discount *= gamma
+    if use_leaf and not term[s]:
+        total += discount * values[s]
+    return total, depth
+
+
+@njit
+def _simulate(root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm, facts,
+              food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node, path_a, path_r,
+              words, streams) -> bool:  # fmt: skip
+    """One simulation from ``root``: select down the tree, expand one outcome and roll out from it
+    (or stop at a terminal state or the depth limit), back the discounted return up the path.
+    False when the stream ran out (or a state has no action)."""
+    node, d, level = root, depth, 0
+    ret = 0.0
+    samples = 0
+    while True:
+        st = node_state[node]
+        a = _select(node, st, adm, n, q, visits, c, words, streams)
+        if a < 0:
+            return False
+        u = next_double(words, streams, 0)
+        if u < 0.0:
+            return False
+        k = _outcome(prob, st, a, u)
+        s2, r = nxt[st, a, k], rew[st, a, k]
+        samples += 1
+        path_node[level], path_a[level], path_r[level] = node, a, r
+        level += 1
+        slot = 0 if s2 == nxt[st, a, 0] else 1
+        nxt_node = child[node, a, slot]
+        if term[s2]:
+            ret = r
+        elif d <= 1:
+            ret = r + (gamma * values[s2] if use_leaf else 0.0)
+        elif nxt_node < 0:
+            child[node, a, slot] = _new_node(s2, node_state, visits, n, q, child, meta)
+            tail, steps = _rollout(s2, d - 1, kind, gamma, use_leaf, values, nxt, prob, rew, adm, safe, term, dims,
+                                fsm, facts, food, home_x, home_y, weights, words, streams)  # fmt: skip
+            if steps < 0:
+                return False
+            ret = r + gamma * tail
+            samples += steps
+        else:
+            node, d = nxt_node, d - 1
+            continue
+        break
+    meta[_DEEPEST] = max(meta[_DEEPEST], samples)
+    for i in range(level - 1, -1, -1):
+        if i < level - 1:
+            ret = path_r[i] + gamma * ret
+        p, a = path_node[i], path_a[i]
+        visits[p] += 1
+        n[p, a] += 1
+        q[p, a] += ret
+    return True
+
+
+@njit
+def _iterate(iterations, need, root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims,
+             fsm, facts, food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node, path_a,
+             path_r, words, streams) -> tuple[int, int]:  # fmt: skip
+    """Run up to ``iterations`` simulations: (status, simulations run). Stops early, before a
+    simulation, when the tree has no room for a node or the stream fewer than ``need`` words."""
+    for it in range(iterations):
+        if meta[_COUNT] >= node_state.shape[0]:
+            return _NEED_NODES, it
+        if streams[0, STREAM_LEN] - streams[0, STREAM_POS] < need:
+            return _NEED_WORDS, it
+        if not _simulate(root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm,
+                         facts, food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node,
+                         path_a, path_r, words, streams):  # fmt: skip
+            return _EXHAUSTED, it
+    return _DONE, iterations
+
+
+@njit
+def _best(node, st, adm, n, q, by_visits) -> int:
+    """The tried root action with the best mean (ties: more visits), or the most visits (ties:
+    better mean) with ``by_visits``; the first such action on full ties; −1 if none was tried."""
+    best_a, key1, key2 = -1, 0.0, 0.0
+    for a in range(adm.shape[1]):
+        if adm[st, a] and n[node, a] > 0:
+            mean = q[node, a] / n[node, a]
+            k1, k2 = (float(n[node, a]), mean) if by_visits else (mean, float(n[node, a]))
+            if best_a < 0 or k1 > key1 or (k1 == key1 and k2 > key2):
+                best_a, key1, key2 = a, k1, k2
+    return best_a
+
+
+class SearchNode:
+    """A read-only view of one node of a search tree (for inspecting a search)."""
+
+    __slots__ = ("_tree", "index")
+
+    def __init__(self, tree: MCTS, index: int) -> None:
+        self._tree, self.index = tree, index
+
+    @property
+    def state(self) -> int:
+        return int(self._tree._state[self.index])
+
+    @property
+    def visits(self) -> int:
+        return int(self._tree._visits[self.index])
+
+    @property
+    def n(self) -> dict[int, int]:
+        """Visits of each tried action."""
+        row = self._tree._n[self.index]
+        return {int(a): int(row[a]) for a in np.flatnonzero(row)}
+
+    @property
+    def q(self) -> dict[int, float]:
+        """Summed return of each tried action."""
+        row, q = self._tree._n[self.index], self._tree._q[self.index]
+        return {int(a): float(q[a]) for a in np.flatnonzero(row)}
+
+    @property
+    def children(self) -> dict[tuple[int, int], SearchNode]:
+        """The expanded outcomes: (action, next state) → node."""
+        tree, out = self._tree, {}
+        nxt = tree.model.next
+        for a, k in zip(*np.nonzero(tree._child[self.index] >= 0), strict=True):
+            out[(int(a), int(nxt[self.state, a, k]))] = SearchNode(tree, int(tree._child[self.index, a, k]))
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, SearchNode) and other._tree is self._tree and other.index == self.index
+
+    def __hash__(self) -> int:
+        return hash((id(self._tree), self.index))
 
 
 class MCTS:
-    """UCT over a :class:`TabularModel`; the tree persists between decisions (re-rooted by :meth:`advance`)."""
+    """UCT over a :class:`TabularModel`; the tree persists between decisions (re-rooted by :meth:`advance`).
 
-    def __init__(
-        self,
-        model: TabularModel,
-        settings: MCTSSettings,
-        rng: np.random.Generator,
-        *,
-        rollout: RolloutPolicy | None = None,
-        heuristic: Callable[[int], float] | None = None,
-    ) -> None:
-        self.model, self.settings, self.rng = model, settings, rng
-        self._rollout_policy = rollout
-        self._heuristic = heuristic
-        self.root: _Node | None = None
+    Args:
+        model: the decision-maker's model.
+        settings: the search's knobs.
+        rng: the generator every draw of the search comes from (read ahead through a stream: give
+            the search a generator of its own).
+        values: V of the model's value iteration: a simulation reaching the depth limit adds
+            γ^M · V(s) (``leaf = "value-iteration"``); None: no leaf value.
+    """
 
-    def _node(self, s: int) -> _Node:
-        return _Node(s, list(self.model.actions[s]))
+    def __init__(self, model: TabularModel, settings: MCTSSettings, rng: np.random.Generator, *,
+                 values: np.ndarray | None = None) -> None:  # fmt: skip
+        self.model, self.settings = model, settings
+        self._values = (np.ascontiguousarray(values, dtype=np.float64) if values is not None
+                        else np.zeros(1, dtype=np.float64))  # fmt: skip
+        self._use_leaf = values is not None
+        self._kind = _ROLLOUTS.index(settings.rollout)
+        per_step = 3 + model.num_food if self._kind == _FSM else 2
+        # Words one simulation may need beyond PCG64's rare rejections (one draw each), with room.
+        self._need = settings.depth * per_step + 64
+        self._streams = Streams([rng], words=max(4096, 4 * self._need))
+        self._fsm = np.zeros(3, dtype=np.int64)
+        self._path_node = np.zeros(settings.depth, dtype=np.int64)
+        self._path_a = np.zeros(settings.depth, dtype=np.int64)
+        self._path_r = np.zeros(settings.depth, dtype=np.float64)
+        self._meta = np.zeros(2, dtype=np.int64)
+        self._allocate(max(256, settings.iterations + 1))
+        self._root = -1
+
+    def _allocate(self, capacity: int) -> None:
+        actions = self.model.admissible.shape[1]
+        self._state = np.zeros(capacity, dtype=np.int64)
+        self._visits = np.zeros(capacity, dtype=np.int64)
+        self._n = np.zeros((capacity, actions), dtype=np.int64)
+        self._q = np.zeros((capacity, actions), dtype=np.float64)
+        self._child = np.full((capacity, actions, 2), -1, dtype=np.int64)
+
+    def _grow(self) -> None:
+        old = (self._state, self._visits, self._n, self._q, self._child)
+        self._allocate(2 * old[0].shape[0])
+        for new, was in zip((self._state, self._visits, self._n, self._q, self._child), old, strict=True):
+            new[: was.shape[0]] = was
+
+    @property
+    def root(self) -> SearchNode | None:
+        """The current root (None before a search, or after re-rooting on an outcome never seen)."""
+        return SearchNode(self, self._root) if self._root >= 0 else None
+
+    @property
+    def deepest(self) -> int:
+        """The most samples any simulation of this tree drew (never more than the depth)."""
+        return int(self._meta[_DEEPEST])
 
     def search(self, s: int) -> int:
         """Run the simulations from ``s`` (re-using the tree if its root is ``s``) and choose an action."""
-        if self.root is None or self.root.state != s:
-            self.root = self._node(s)
-        root = self.root
-        if self.model.terminal[s] or not root.actions:
+        model, settings = self.model, self.settings
+        if self._root < 0 or self._state[self._root] != s:
+            if self._meta[_COUNT] >= self._state.shape[0]:
+                self._grow()
+            self._root = _new_node(s, self._state, self._visits, self._n, self._q, self._child, self._meta)
+        if model.terminal[s] or not model.admissible[s].any():
             return 0
-        for _ in range(self.settings.iterations):
-            self._simulate(root, self.settings.depth)
-        return self.best(root)
-
-    def best(self, node: _Node) -> int:
-        tried = [a for a in node.actions if node.n.get(a)]
-        if self.settings.final == "visits":
-            return max(tried, key=lambda a: (node.n[a], node.q[a] / node.n[a]))
-        return max(tried, key=lambda a: (node.q[a] / node.n[a], node.n[a]))
+        left = settings.iterations
+        fsm = model.fsm
+        while left > 0:
+            streams = self._streams
+            status, done = _iterate(
+                left, self._need, self._root, settings.depth, settings.exploration, settings.gamma, self._kind,
+                self._use_leaf, self._values, model.next, model.prob, model.reward, model.admissible, model.safe,
+                model.terminal, model.dims, self._fsm, fsm.facts, fsm.food, fsm.home_x, fsm.home_y, fsm.weights,
+                self._state, self._visits, self._n, self._q, self._child, self._meta, self._path_node, self._path_a,
+                self._path_r, streams.words, streams.state,
+            )  # fmt: skip
+            left -= done
+            if status == _NEED_NODES:
+                self._grow()
+            elif status == _NEED_WORDS:
+                streams.ensure(4 * self._need)
+            elif status != _DONE:
+                raise RuntimeError("the search's draw stream ran out within one simulation")
+        a = _best(self._root, s, model.admissible, self._n, self._q, settings.final == "visits")
+        if a < 0:
+            raise RuntimeError("no root action was tried")
+        return a
 
     def advance(self, action: int, s_next: int) -> None:
         """Keep the subtree of the realised (action, next state); discard the rest."""
-        child = self.root.children.get((action, s_next)) if self.root is not None else None
-        self.root = child
-
-    def _select(self, node: _Node) -> int:
-        untried = [a for a in node.actions if a not in node.n]
-        if untried:
-            return untried[int(self.rng.integers(len(untried)))] if len(untried) > 1 else untried[0]
-        c, log_n = self.settings.exploration, math.log(node.visits)
-        best, best_a = -math.inf, node.actions[0]
-        for a in node.actions:
-            n = node.n[a]
-            score = node.q[a] / n + c * math.sqrt(log_n / n)
-            if score > best:
-                best, best_a = score, a
-        return best_a
-
-    def _simulate(self, node: _Node, depth: int) -> float:
-        model, gamma = self.model, self.settings.gamma
-        a = self._select(node)
-        s2, r = model.sample(node.state, a, self.rng.random())
-        key = (a, s2)
-        child = node.children.get(key)
-        if model.terminal[s2]:
-            ret = r
-        elif depth <= 1:
-            ret = r + (gamma * self._heuristic(s2) if self._heuristic is not None else 0.0)
-        elif child is None:
-            child = node.children[key] = self._node(s2)
-            ret = r + gamma * self._rollout(s2, depth - 1)
+        root = self._root
+        if root < 0:
+            return
+        st = self._state[root]
+        nxt = self.model.next
+        if nxt[st, action, 0] == s_next:
+            self._root = int(self._child[root, action, 0])
+        elif nxt[st, action, 1] == s_next:
+            self._root = int(self._child[root, action, 1])
         else:
-            ret = r + gamma * self._simulate(child, depth - 1)
-        node.visits += 1
-        node.n[a] = node.n.get(a, 0) + 1
-        node.q[a] = node.q.get(a, 0.0) + ret
-        return ret
-
-    def _rollout(self, s: int, depth: int) -> float:
-        model, gamma, rng = self.model, self.settings.gamma, self.rng
-        total, discount = 0.0, 1.0
-        safe = self.settings.rollout == "safe-random"
-        policy = self._rollout_policy
-        if policy is not None:
-            policy.begin(rng)
-        for _ in range(depth):
-            if model.terminal[s]:
-                return total
-            actions = model.safe_actions[s] if safe else model.actions[s]
-            a = policy.act(s) if policy is not None else actions[int(rng.integers(len(actions)))]
-            s, r = model.sample(s, a, rng.random())
-            total += discount * r
-            discount *= gamma
-        if self._heuristic is not None and not model.terminal[s]:
-            total += discount * self._heuristic(s)
-        return total
+            self._root = -1
 
 
 class MCTSAgent:
@@ -238,15 +473,12 @@ class MCTSAgent:
         self.mdp = mdp
         self.settings = settings
         self.model = model if model is not None else TabularModel(mdp)
-        self._values = values.tolist() if values is not None else None
+        self._values = values if settings.leaf == "value-iteration" else None
         self._search: MCTS | None = None
         self._last: int | None = None
 
     def reset(self, *, rng: np.random.Generator) -> None:
-        rollout = FSMRollout(self.mdp) if self.settings.rollout == "fsm" else None
-        values = self._values
-        heuristic = values.__getitem__ if values is not None and self.settings.leaf == "value-iteration" else None
-        self._search = MCTS(self.model, self.settings, rng, rollout=rollout, heuristic=heuristic)
+        self._search = MCTS(self.model, self.settings, rng, values=self._values)
         self._last = None
 
     def act(self, obs: FullMapObservation) -> Decision:

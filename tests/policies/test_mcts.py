@@ -25,16 +25,15 @@ def test_mcts_picks_the_value_iteration_action_at_the_start(setup):
     best = set(np.flatnonzero(q >= q.max() - 1e-9).tolist())
     assert best == {2, 3}  # MOVE_NE and MOVE_N tie in value iteration (it plays the higher index)
     settings = MCTSSettings(iterations=500, depth=3, exploration=30.0, leaf="value-iteration")
-    leaf = sol.V.tolist().__getitem__
     hits = sum(
-        MCTS(model, settings, np.random.default_rng(seed), heuristic=leaf).search(s0) in best for seed in range(40)
+        MCTS(model, settings, np.random.default_rng(seed), values=sol.V).search(s0) in best for seed in range(40)
     )
     assert hits >= 38  # ≥ 95 % of seeds
 
 
 def test_every_action_is_tried_first_and_visits_add_up(setup):
     _mdp, _sol, model, s0 = setup
-    actions = model.actions[s0]
+    actions = model.actions(s0)
     m = MCTS(model, MCTSSettings(iterations=len(actions)), np.random.default_rng(0))
     m.search(s0)
     assert sorted(m.root.n) == sorted(actions) and set(m.root.n.values()) == {1}
@@ -65,7 +64,7 @@ def test_same_seed_same_tree_and_re_rooting(setup):
     (key, child), *_ = sorted(((k, c) for k, c in m.root.children.items() if k[0] == a), key=lambda kc: -kc[1].visits)
     visits, n = child.visits, dict(child.n)
     m.advance(*key)
-    assert m.root is child and m.root.visits == visits and m.root.n == n
+    assert m.root == child and m.root.visits == visits and m.root.n == n
     m.search(key[1])
     assert m.root.visits == visits + 400  # the kept subtree grows on
     m.advance(a, -1)  # an outcome the tree never saw: start afresh
@@ -74,20 +73,32 @@ def test_same_seed_same_tree_and_re_rooting(setup):
 
 def test_simulations_never_exceed_the_depth(setup):
     _mdp, _sol, model, s0 = setup
-    calls = []
+    for depth in (1, 3, 6):
+        m = MCTS(model, MCTSSettings(iterations=300, depth=depth), np.random.default_rng(0))
+        m.search(s0)
+        assert m.deepest == depth  # some simulation goes all the way, none further
 
-    class Counting:
-        actions, safe_actions, terminal = model.actions, model.safe_actions, model.terminal
 
-        def sample(self, s, a, u):
-            calls[-1] += 1
-            return model.sample(s, a, u)
+def test_rollout_policies_and_final_choices_are_deterministic_per_seed(setup):
+    _mdp, sol, model, s0 = setup
+    for rollout in ("random", "safe-random", "fsm"):
+        for final in ("mean", "visits"):
+            settings = MCTSSettings(iterations=150, depth=8, rollout=rollout, final=final)
+            runs = []
+            for _ in range(2):
+                m = MCTS(model, settings, np.random.default_rng(3), values=sol.V)
+                runs.append((m.search(s0), m.root.n, m.root.q))
+            assert runs[0] == runs[1]
+            a, n, q = runs[0]
+            key = (n[a], q[a] / n[a]) if final == "visits" else (q[a] / n[a], n[a])
+            assert all(key >= ((n[b], q[b] / n[b]) if final == "visits" else (q[b] / n[b], n[b])) for b in n)
 
-    m = MCTS(Counting(), MCTSSettings(iterations=1, depth=6), np.random.default_rng(0))  # type: ignore[arg-type]
-    for _ in range(200):
-        calls.append(0)
-        m._simulate(m._node(s0), 6)
-    assert max(calls) <= 6
+
+def test_a_long_search_grows_its_tree_and_stream(setup):
+    _mdp, _sol, model, s0 = setup
+    m = MCTS(model, MCTSSettings(iterations=5000, depth=12, rollout="fsm"), np.random.default_rng(5))
+    m.search(s0)
+    assert m.root.visits == 5000 and len(m.root.children) > 1
 
 
 def test_the_single_robot_study_has_an_mcts_arm():
