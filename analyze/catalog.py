@@ -175,45 +175,56 @@ def refresh(root: Path, *, progress: bool = False) -> Refresh:
     return Refresh(path, kept, reread, added, dropped)
 
 
-_COLUMNS = "study, arm, trial, agents, steps, U_total, U_mean, size, status, path"
+_COLUMNS = ("study", "arm", "trial", "agents", "steps", "U_total", "U_mean", "size", "status", "path")
 
 
 def ls(
     root: Path,
     *,
     where: str | None = None,
-    columns: str = _COLUMNS,
+    columns: tuple[str, ...] = _COLUMNS,
     split: str | None = None,
     progress: bool = False,
 ) -> tuple[list[str], list[tuple]]:
     """Refresh the catalog and list its rows (filtered by the SQL ``where``), ordered by study, arm, trial.
 
-    With ``split``, the part each episode has in that split (:func:`analyze.curation.split`) is a
-    column ``part`` (null for episodes added since).
+    ``where`` is one SQL expression over the catalog's columns, nothing more
+    (:func:`analyze.sql_filter.where_expression`), run in a connection that can read nothing but
+    the catalog (:func:`analyze.sql_filter.sandbox`). With ``split``, the part each episode has in
+    that split (:func:`analyze.curation.split`) is a column ``part`` (null for episodes added since).
 
     Raises:
-        AnalyzeError: the ``where`` clause is not valid SQL over the catalog's columns.
+        AnalyzeError: ``where`` is not one expression over the catalog's columns, or fails on them.
     """
     import duckdb
 
+    from .sql_filter import sandbox, where_expression
+
+    names = [f.name for f in CATALOG_SCHEMA]
+    unknown = [c for c in columns if c not in names]
+    if unknown:
+        raise AnalyzeError(f"no catalog column {unknown[0]!r} (columns: {', '.join(names)})")
     info = refresh(root, progress=progress)
-    source = "'" + str(info.path).replace("'", "''") + "'"
-    query = f"SELECT {columns} FROM read_parquet({source})"
+    tables = {"catalog": pq.read_table(info.path)}
+    selected = ", ".join(f'c."{c}"' for c in columns)
+    query = f"SELECT {selected} FROM catalog c"
     if split is not None:
         split_file = split_path(root, split)
         if not split_file.exists():
             raise AnalyzeError(f"{root}: no split named {split!r} (see `groundhog datasets split --help`)")
-        quoted = "'" + str(split_file).replace("'", "''") + "'"
-        query = (f"SELECT {columns}, s.part FROM read_parquet({source}) c "
-                 f"LEFT JOIN (SELECT path, part FROM read_parquet({quoted})) s USING (path)")  # fmt: skip
+        tables["split"] = pq.read_table(split_file, columns=["path", "part"])
+        query = f"SELECT {selected}, s.part FROM catalog c LEFT JOIN split s USING (path)"
+        names.append("part")
     if where:
-        query += f" WHERE {where}"
-    query += " ORDER BY study NULLS LAST, arm, trial, path"
+        query += f" WHERE ({where_expression(where, names)})"
+    query += " ORDER BY c.study NULLS LAST, c.arm, c.trial, c.path"
+    con = sandbox(tables)
     try:
-        rel = duckdb.sql(query)
+        rel = con.sql(query)
+        assert rel is not None  # a SELECT always gives a relation
+        return list(rel.columns), rel.fetchall()
     except duckdb.Error as exc:
-        names = ", ".join(f.name for f in CATALOG_SCHEMA)
         detail = " ".join(str(exc).split())  # DuckDB's message spans lines; the CLI prints one
-        raise AnalyzeError(f"--where {where!r}: {detail} (columns: {names})") from None
-    assert rel is not None  # a SELECT always gives a relation
-    return list(rel.columns), rel.fetchall()
+        raise AnalyzeError(f"--where {where!r}: {detail} (columns: {', '.join(names)})") from None
+    finally:
+        con.close()

@@ -61,3 +61,57 @@ def test_cli_ls_and_info(root, capsys):
     assert "episode_id: single-fsm-vs-mdp/mdp-T2/000000" in out
     assert "/step: 100 messages, schema groundhog.foraging.Step/1" in out
     assert "U -1943.0" in out
+
+
+#: Filters an attacker would try: statements, sub-queries, file readers, settings, comments.
+HOSTILE_WHERE = [
+    "1=1; COPY (SELECT 1) TO 'x.csv'; --",
+    "1=0 UNION ALL SELECT line, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL FROM read_csv('/etc/passwd')",
+    "1=1; ATTACH 'evil.db' AS e; --",
+    "1=1; INSTALL httpfs; --",
+    "1=1; LOAD httpfs; --",
+    "1=1; SET enable_external_access = true; --",
+    "1=1; PRAGMA database_list; --",
+    "1=1; CREATE TABLE t AS SELECT 1; --",
+    "1=1; DROP TABLE catalog; --",
+    "1=1; EXPORT DATABASE 'dump'; --",
+    "1=1; CALL pragma_version(); --",
+    "EXISTS (SELECT * FROM read_csv('/etc/passwd'))",
+    "trial IN (SELECT 1)",
+    "(SELECT count(*) FROM glob('/*')) > 0",
+    "read_text('/etc/passwd') IS NOT NULL",
+    "read_blob('/etc/passwd') IS NOT NULL",
+    "length(getenv('HOME')) > 0",
+    "current_setting('enable_external_access') = 'true'",
+    "trial > 1) OR (1=1",
+    "trial > 1)); SELECT 1; --",
+    "1=1 ORDER BY 1; --",
+    "1=1 LIMIT 1",
+    "trial > 1, arm = 'x'",
+    "arm = 'x' UNION SELECT * FROM catalog",
+    "no_such_column > 1",
+    "sha256 = sha256 WITH x AS (SELECT 1)",
+    "1=1\x00; COPY (SELECT 1) TO 'y.csv'",
+    "U_total > (VALUES (1))",
+    "arm = 'x'; DELETE FROM catalog",
+    "len((FROM catalog SELECT path)) > 0",
+    "list_value(1) = [1] /* */; COPY catalog TO 'z.parquet'",
+    "trial = 1 INTERSECT SELECT 1",
+]
+
+
+@pytest.mark.parametrize("where", HOSTILE_WHERE)
+def test_a_hostile_filter_is_refused_or_harmless(root, where, monkeypatch, tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("cwd")
+    monkeypatch.chdir(cwd)
+    ls(root)
+    before = sorted(p for p in root.rglob("*"))
+    try:
+        _columns, rows = ls(root, where=where)
+    except AnalyzeError as exc:
+        assert "--where" in str(exc)  # refused, naming the option
+    else:
+        assert len(rows) <= 6 and all(len(r) == 10 for r in rows)  # only catalog rows, only its columns
+    assert not list(cwd.iterdir()), "a filter wrote a file"
+    after = sorted(p for p in root.rglob("*"))
+    assert after == before

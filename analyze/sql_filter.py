@@ -1,0 +1,115 @@
+"""User-written SQL filters, run where they can do nothing but filter.
+
+A filter such as ``datasets ls --where "arm = 'mdp-T2' AND U_total < 0"`` is the user's string,
+and so is a filter in a script that lists a dataset somebody sent. It must not become a second
+statement, read a file or change DuckDB's settings. Two fences:
+
+* :func:`where_expression` accepts exactly one SQL expression — DuckDB's own expression parser
+  decides (``1=1; COPY …`` and ``… UNION ALL SELECT …`` are not one expression) — with no
+  sub-query (no ``SELECT`` anywhere) and naming only the columns of the table it filters;
+* :func:`sandbox` is a fresh in-memory DuckDB connection with file system and network access
+  switched off and its configuration locked, holding only the tables handed to it as Arrow data.
+
+Either fence alone stops the known attacks; both hold for the ones nobody has thought of yet.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
+import pyarrow as pa
+
+from .errors import AnalyzeError
+
+if TYPE_CHECKING:
+    import duckdb
+
+__all__ = ["sandbox", "where_expression"]
+
+#: Words that only a statement or a sub-query needs.
+_STATEMENT_WORDS = frozenset(
+    [
+        "select",
+        "from",
+        "union",
+        "intersect",
+        "except",
+        "copy",
+        "attach",
+        "detach",
+        "pragma",
+        "set",
+        "reset",
+        "install",
+        "load",
+        "call",
+        "export",
+        "import",
+        "create",
+        "drop",
+        "alter",
+        "insert",
+        "update",
+        "delete",
+        "with",
+        "values",
+        "table",
+        "describe",
+        "summarize",
+        "checkpoint",
+        "vacuum",
+        "use",
+        "begin",
+        "commit",
+        "rollback",
+    ]
+)
+
+
+def sandbox(tables: dict[str, pa.Table]) -> duckdb.DuckDBPyConnection:
+    """An in-memory connection holding ``tables`` (registered by name), that can read nothing else."""
+    import duckdb
+
+    con = duckdb.connect(":memory:", config={"enable_external_access": False, "autoinstall_known_extensions": False,
+                                             "autoload_known_extensions": False})  # fmt: skip
+    for name, table in tables.items():
+        con.register(name, table)
+    con.execute("SET lock_configuration = true")
+    return con
+
+
+def where_expression(text: str, columns: Iterable[str], *, option: str = "--where") -> str:
+    """``text`` checked to be one SQL expression over ``columns`` (returned as given).
+
+    Raises:
+        AnalyzeError: naming the option and the value: not one expression, a sub-query or statement
+            word, or a name that is not a column.
+    """
+    import duckdb
+
+    names = {c.lower() for c in columns}
+    known = ", ".join(columns)
+    if "\x00" in text:
+        raise AnalyzeError(f"{option} {text!r}: holds a NUL character")
+    try:
+        duckdb.SQLExpression(text)
+    except duckdb.Error as exc:
+        detail = " ".join(str(exc).split())
+        raise AnalyzeError(f"{option} {text!r}: not one SQL expression over the columns ({known}): {detail}") from None
+    try:
+        tokens = duckdb.tokenize(text)
+    except duckdb.Error as exc:  # pragma: no cover - the parser above accepted it
+        raise AnalyzeError(f"{option} {text!r}: {exc}") from None
+    ends = [start for start, _kind in tokens[1:]] + [len(text)]
+    for (start, kind), end in zip(tokens, ends, strict=True):
+        word = text[start:end].strip()
+        if kind == duckdb.token_type.keyword and word.lower() in _STATEMENT_WORDS:
+            raise AnalyzeError(f"{option} {text!r}: {word!r} has no place in a filter: one expression over the "
+                               f"columns ({known}), no statement or sub-query")  # fmt: skip
+        if kind == duckdb.token_type.identifier:
+            name = word.strip('"').lower()
+            after = text[end:].lstrip()
+            if not after.startswith("(") and name not in names:
+                raise AnalyzeError(f"{option} {text!r}: no column {word!r} (columns: {known})")
+    return text
