@@ -80,7 +80,7 @@ def validate(args: argparse.Namespace) -> int:
 
 def _ls_args(ls: argparse.ArgumentParser) -> None:
     ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
-    ls.add_argument("--where", help="SQL condition, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
+    ls.add_argument("--where", help="one SQL expression over the columns, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
     ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
     ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
 
@@ -287,8 +287,9 @@ VERBS = (
     Verb(("datasets", "ls"), "list the episodes under a root (a catalog kept current)",
          "One row per episode file under ROOT from the catalog ROOT/.groundhog/catalog.parquet, which is brought up "
          "to date first (new, changed and removed files; changes detected by size and mtime, confirmed by sha256). "
-         "Filter with an SQL condition over the columns path, size, mtime_ns, sha256, status, reason, episode_id, "
-         "study, arm, trial, world, policy, content, source, agents, steps, U_total, U_mean, code_version.",
+         "Filter with --where: one SQL expression (no statement, no sub-query) over the columns path, size, "
+         "mtime_ns, sha256, status, reason, episode_id, study, arm, trial, world, policy, content, source, agents, "
+         "steps, U_total, U_mean, code_version; it runs where it can read nothing but the catalog.",
          _ls_args, ls),
     Verb(("datasets", "split"), "assign the episodes of a root to seeded parts (e.g. train/test)",
          "A seeded split of the valid episodes under ROOT, by trial index (every arm's trial k in the same part), "
