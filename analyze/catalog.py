@@ -189,8 +189,8 @@ def ls(
     """Refresh the catalog and list its rows (filtered by the SQL ``where``), ordered by study, arm, trial.
 
     ``where`` is one SQL expression over the catalog's columns, nothing more
-    (:func:`analyze.sql_filter.where_expression`), run in a connection that can read nothing but
-    the catalog (:func:`analyze.sql_filter.sandbox`). With ``split``, the part each episode has in
+    (:func:`analyze.sql.where_expression`), run in a connection that can read nothing but
+    the catalog (:func:`analyze.sql.sandbox`). With ``split``, the part each episode has in
     that split (:func:`analyze.curation.split`) is a column ``part`` (null for episodes added since).
 
     Raises:
@@ -198,7 +198,7 @@ def ls(
     """
     import duckdb
 
-    from .sql_filter import sandbox, where_expression
+    from .sql import sandbox, where_expression
 
     names = [f.name for f in CATALOG_SCHEMA]
     unknown = [c for c in columns if c not in names]

@@ -40,7 +40,9 @@ ORDER BY d.arm, d.personality, d.cluster
 
 def specialization_table(layout: StudyLayout, arms: list[str]) -> list[tuple[str, int, str, int, int, float]]:
     """Rows ``(arm, personality, cluster, food delivered, robot-trials, food per robot-trial)``."""
-    import duckdb
+    from .sql import local_connection
+
+    con = local_connection()
 
     def quote(glob: str) -> str:
         return "'" + glob.replace("'", "''") + "'"
@@ -48,9 +50,10 @@ def specialization_table(layout: StudyLayout, arms: list[str]) -> list[tuple[str
     query = _QUERY.format(
         episodes=quote(layout.table_glob("episodes")), deliveries=quote(layout.table_glob("deliveries"))
     )
-    relation = duckdb.sql(query)
+    relation = con.sql(query)
     assert relation is not None  # a SELECT always gives a relation
     rows = relation.fetchall()
+    con.close()
     wanted = set(arms)
     return [(a, int(p), c, int(f), int(n), float(x)) for a, p, c, f, n, x in rows if a in wanted and c is not None]
 

@@ -83,12 +83,14 @@ def arm_statistics(episodes_glob: str) -> dict[str, ArmStatistics]:
         episodes_glob: the episodes table's files, e.g. ``OUT/<study>/tables/episodes/*/*.parquet``
             (a local path or, with DuckDB's httpfs extension, an object-store URL).
     """
-    import duckdb
+    from .sql import local_connection
 
+    con = local_connection()
     source = "'" + episodes_glob.replace("'", "''") + "'"
-    relation = duckdb.sql(_QUERY.format(source=source))
+    relation = con.sql(_QUERY.format(source=source))
     assert relation is not None  # a SELECT always gives a relation
     rows = relation.fetchall()
+    con.close()
     out: dict[str, ArmStatistics] = {}
     for arm, n, *values in rows:
         stats = dict(zip(STATISTICS, (float(v) for v in values[:7]), strict=True))

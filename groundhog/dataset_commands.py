@@ -80,7 +80,8 @@ def validate(args: argparse.Namespace) -> int:
 
 def _ls_args(ls: argparse.ArgumentParser) -> None:
     ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
-    ls.add_argument("--where", help="one SQL expression over the columns, e.g. \"study = 'gd-recursive' AND U_mean > 100\"")
+    ls.add_argument("--where", help="one SQL expression over the columns, "
+                    "e.g. \"study = 'gd-recursive' AND U_mean > 100\"")  # fmt: skip
     ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
     ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
 

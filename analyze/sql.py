@@ -1,4 +1,4 @@
-"""User-written SQL filters, run where they can do nothing but filter.
+"""Where Groundhog runs SQL: user-written filters in a sandbox, its own queries deterministically.
 
 A filter such as ``datasets ls --where "arm = 'mdp-T2' AND U_total < 0"`` is the user's string,
 and so is a filter in a script that lists a dataset somebody sent. It must not become a second
@@ -11,6 +11,10 @@ statement, read a file or change DuckDB's settings. Two fences:
   switched off and its configuration locked, holding only the tables handed to it as Arrow data.
 
 Either fence alone stops the known attacks; both hold for the ones nobody has thought of yet.
+
+Groundhog's own queries over the tables it wrote (the statistics, the specialization table) run on
+:func:`local_connection`: one thread, so every aggregate adds its rows in the same order and the
+same episodes give the same statistics to the last digit, run after run.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from .errors import AnalyzeError
 if TYPE_CHECKING:
     import duckdb
 
-__all__ = ["sandbox", "where_expression"]
+__all__ = ["local_connection", "sandbox", "where_expression"]
 
 #: Words that only a statement or a sub-query needs.
 _STATEMENT_WORDS = frozenset(
@@ -65,6 +69,14 @@ _STATEMENT_WORDS = frozenset(
         "rollback",
     ]
 )
+
+
+def local_connection() -> duckdb.DuckDBPyConnection:
+    """An in-memory connection for Groundhog's own queries over its own tables: one thread, so
+    results do not depend on how the work was split."""
+    import duckdb
+
+    return duckdb.connect(":memory:", config={"threads": 1})
 
 
 def sandbox(tables: dict[str, pa.Table]) -> duckdb.DuckDBPyConnection:
