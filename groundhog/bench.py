@@ -420,12 +420,55 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
     shutil.rmtree(work, ignore_errors=True)
 
 
+ORIGINAL_REPRODUCE_MINUTES = 85  # every bundled study at 1000 trials before the compiled loops (issue 11, quoted)
+TARGET_REPRODUCE_MINUTES = 15
+TARGET_REPRODUCE_RSS_MB = 1500
+
+
+def bench_reproduce(trials: int, workers: int | None) -> None:
+    """``groundhog reproduce --trials N`` in a fresh output folder, timed, with the peak resident
+    memory of the whole process tree (sampled 4× a second) and of its largest process."""
+    import subprocess
+    import sys
+
+    from .process_tree import TreeMemory
+
+    out = Path(tempfile.mkdtemp(prefix="groundhog-bench-reproduce-"))
+    command = [sys.executable, "-m", "groundhog", "reproduce", "--trials", str(trials), "--out", str(out),
+               "--no-progress"] + (["--workers", str(workers)] if workers else [])  # fmt: skip
+    print(f"\n## Every bundled study, `groundhog reproduce --trials {trials}` ({workers or os.cpu_count()} workers)")
+    t0 = time.perf_counter()
+    cpu0 = os.times()
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    with TreeMemory(proc.pid) as memory:
+        lines = proc.communicate()[0].splitlines()
+    dt = time.perf_counter() - t0
+    cpu1 = os.times()
+    cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system - cpu0.children_system)
+    if proc.returncode:
+        print(f"  reproduce failed (exit {proc.returncode})")
+    for line in lines:
+        if line.startswith(("Table", "Figure")):
+            print("  " + line)
+    minutes = dt / 60
+    scaled = minutes * 1000 / trials
+    verdict = "met" if scaled < TARGET_REPRODUCE_MINUTES else "NOT met"
+    print(f"  wall {minutes:.1f} min, CPU {cpu / dt:.0%} of one core; at 1000 trials ≈ {scaled:.1f} min "
+          f"(target < {TARGET_REPRODUCE_MINUTES} min: {verdict}; ×{ORIGINAL_REPRODUCE_MINUTES / scaled:.1f} "
+          f"against ~{ORIGINAL_REPRODUCE_MINUTES} min before the compiled loops, quoted)")  # fmt: skip
+    peak = memory.peak_sum / 2**20
+    rss_verdict = "met" if peak < TARGET_REPRODUCE_RSS_MB else "NOT met"
+    print(f"  peak RSS of all processes together {peak:,.0f} MB (target < {TARGET_REPRODUCE_RSS_MB} MB: "
+          f"{rss_verdict}); largest single process {memory.peak_process / 2**20:,.0f} MB")  # fmt: skip
+    shutil.rmtree(out, ignore_errors=True)
+
+
 def run_benchmarks(
     what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None,
     reference: Path | None = None,
 ) -> None:  # fmt: skip
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
-    ``traffic`` or ``all``); print the figures."""
+    ``traffic`` or ``all``; ``reproduce`` only when named); print the figures."""
     chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
@@ -443,6 +486,8 @@ def run_benchmarks(
     solved = bench_pomdp(repeat) if "pomdp" in chosen else None
     if "traffic" in chosen:
         bench_traffic(max(10, trials * 2), workers, solved)
+    if "reproduce" in what:
+        bench_reproduce(trials, workers)
     if solved is not None:
         shutil.rmtree(solved, ignore_errors=True)
     for d in dirs.values():

@@ -62,17 +62,9 @@ class MultiModelMDP:
         self._encoder = models[0].mdp
         # votes[s] = the action of every model's policy in state s
         self._votes: list[tuple[int, ...]] = list(zip(*(m.pi.tolist() for m in models), strict=True))
-        # The outcomes of every model side by side, so one lookup serves the BUM update:
-        # row [s, a] = next1 of each model, p1 of each, next2 of each, p2 of each.
-        outs = [m.mdp.outcomes() for m in models]
-        self._k = len(models)
-        self._transitions = np.concatenate(
-            [
-                np.stack([getattr(o, f) for o in outs], axis=-1).astype(np.float64)
-                for f in ("next1", "p1", "next2", "p2")
-            ],
-            axis=-1,
-        )
+        # Each model's outcome arrays, read per step for the BUM update (not stacked: a stacked copy
+        # of five models' outcomes costs 56 MB per decision-maker on the 5x5 map).
+        self._outcomes = [(o.next1, o.p1, o.next2, o.p2) for o in (m.mdp.outcomes() for m in models)]
         self._weights: tuple[float, ...] = ()
         self._prev_state = -1
         self._prev_action = int(Action.STAY)
@@ -91,13 +83,11 @@ class MultiModelMDP:
 
     def _likelihoods(self, s: int, a: int, s_next: int) -> list[float]:
         """T_k(s, a, s') of every model k (the sum over the outcomes landing in s')."""
-        row = self._transitions[s, a].tolist()
-        k = self._k
         out = []
-        for i in range(k):
-            p = row[k + i] if row[i] == s_next else 0.0
-            if row[2 * k + i] == s_next and row[3 * k + i] > 0.0:
-                p += row[3 * k + i]
+        for next1, p1, next2, p2 in self._outcomes:
+            p = p1.item(s, a) if next1.item(s, a) == s_next else 0.0
+            if next2.item(s, a) == s_next and p2.item(s, a) > 0.0:
+                p += p2.item(s, a)
             out.append(p)
         return out
 
