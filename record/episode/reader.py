@@ -20,9 +20,11 @@ from types import GenericAlias
 from typing import Any, NamedTuple
 
 import msgspec
+import numpy as np
 from mcap.records import Attachment, Channel, Metadata, Schema
 
 from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
+from .content import StepArrays, check_foraging, check_identity, check_traffic
 from .mcap_scan import ScanResult, scan
 from .metadata import decode_metadata
 from .schema import (
@@ -334,11 +336,16 @@ def check_episode(path: Path) -> Episode:
     info = episode.info
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
+    check_identity(path, info, episode.attachments)
     expected_step = 0
     step_topic = STEP_TOPICS.get(info.world, "/step")
     ids: list[int] | None = None
+    steps: list[Any] = []
+    events: list[tuple[int, Any]] = []
     for m in episode.raw:
         msg = episode.decode(m)
+        if m.topic == "/events":
+            events.append((m.log_time, msg))
         if m.log_time % NS_PER_STEP:
             raise EpisodeError(path, "log time is not a whole step", topic=m.topic, log_time=m.log_time)
         if m.topic != step_topic and m.topic != "/step":
@@ -351,6 +358,7 @@ def check_episode(path: Path) -> Episode:
                 log_time=m.log_time,
             )
         expected_step += 1
+        steps.append(msg)
         if m.topic == "/step":
             step_ids = [a.id for a in msg.agents]
             if ids is None:
@@ -396,7 +404,24 @@ def check_episode(path: Path) -> Episode:
         )
     if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
         raise EpisodeError(path, "summary agents do not match the agents of /step")
+    if info.world == "traffic":
+        check_traffic(path, info, episode.summary, steps, episode.attachments)
+    else:
+        check_foraging(path, info, episode.summary, step_arrays(steps, info.agents), events, episode.attachments)
     return episode
+
+
+def step_arrays(steps: list[Step], agents: int) -> StepArrays:
+    """The first ``agents`` (the real ones) of every ``/step`` message as ``(steps, agents)`` arrays."""
+    ids = [a.id for a in steps[0].agents[:agents]] if steps else []
+    n = len(ids)
+
+    def column(name: str) -> np.ndarray:
+        values = [getattr(a, name) for s in steps for a in s.agents[:n]]
+        return np.array(values, dtype=np.int64).reshape(len(steps), n)
+
+    return StepArrays(ids, column("x"), column("y"), column("has_food").astype(bool), column("battery"),
+                      column("action"), column("reward"))  # fmt: skip
 
 
 def salvage_episode(path: Path) -> Salvage:

@@ -5,9 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from policies import HomeArea
+from record.config import scenario_sha256
 from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, GrabEvent, Step, summarize
 
 MAP = "...\n.H.\na..\n"
+SCENARIO = b"world = 'x'\n"
 
 
 def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/a/000000", **over) -> EpisodeInfo:
@@ -27,26 +29,32 @@ def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/a/000000", **o
         steps=steps,
         agents=agents,
         code_version="groundhog test",
-        scenario_sha256="0" * 64,
+        scenario_sha256=scenario_sha256(SCENARIO.decode()),
     )
     fields.update(over)
     return EpisodeInfo(**fields)
 
 
+def _x(t: int) -> int:
+    """The cell along x at step t: a grab at every even step, a move east at every odd one (to x = 2)."""
+    return min((t + 1) // 2, 2)
+
+
 def steps(n: int, agents: int = 1) -> list[Step]:
+    """A trial that obeys the world's rules: GRAB at even steps, MOVE_E at odd ones."""
     return [
         Step(
             step=t,
             agents=[
                 AgentStep(
                     id=i,
-                    x=t % 3,
+                    x=_x(t),
                     y=i % 3,
                     has_food=False,
                     battery=9,
                     heading=1,
                     task="SEARCH",
-                    action=1,
+                    action=9 if t % 2 == 0 else 1,
                     reward=-1,
                 )
                 for i in range(agents)
@@ -65,7 +73,7 @@ def write_episode(
         path,
         ep_info,
         attachments={
-            "scenario.toml": ("application/toml", b"world = 'x'\n"),
+            "scenario.toml": ("application/toml", SCENARIO),
             "map.txt": ("text/plain", MAP.encode()),
         },
         chunk_size=chunk_size,
@@ -75,7 +83,7 @@ def write_episode(
     events = []
     for s in all_steps:
         if s.step % 2 == 0:
-            e = GrabEvent(step=s.step, agent=0, x=0, y=0, success=False, food_heading=None)
+            e = GrabEvent(step=s.step, agent=0, x=_x(s.step), y=0, success=False, food_heading=None)
             events.append(e)
             writer.write("/events", e, s.step)
         writer.write("/step", s, s.step)
@@ -83,6 +91,6 @@ def write_episode(
         writer._writer.flush()  # the complete chunks reach the file; no summary
         writer.abort()
         return writer.partial
-    final = [(a.x, a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
+    final = [(_x(n), a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
     summary = summarize(all_steps, events, final, HomeArea([(1, 1)]))
     return writer.finish(summary)
