@@ -35,8 +35,6 @@ from record.collector import paused_gc
 from record.episode import PARTIAL_SUFFIX, DeliveryEvent, StudyLayout, is_episode_file, read_episode
 from record.errors import EpisodeError
 
-from .step_columns import COLUMNS, step_columns
-
 __all__ = [
     "DELIVERIES_SCHEMA",
     "EPISODES_SCHEMA",
@@ -404,6 +402,8 @@ def _steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
     Raises:
         EpisodeError: a message does not decode, or a value does not fit its column.
     """
+    from .step_columns import COLUMNS, step_columns  # compiled: loaded when a table is built, not to read one
+
     fast = step_columns(ep.payloads("/step"))
     if fast is None:
         steps = ep.steps()
