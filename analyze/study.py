@@ -1,7 +1,7 @@
 """Analyse a recorded study: episodes → tables → statistics → percent-change tables and figures.
 
 Everything is derived from the episode files under ``OUT/<study>/episodes`` (through the Parquet
-cache of :mod:`analyze.export`); nothing is simulated. Outputs go to ``OUT/<study>/reports``:
+cache of :mod:`analyze.tables.export`); nothing is simulated. Outputs go to ``OUT/<study>/reports``:
 
 * ``percent_change.md`` and ``percent_change.csv`` — one table per comparison and method;
 * ``statistics.md`` and ``statistics.csv`` — the statistics of every arm;
@@ -27,11 +27,11 @@ from record.episode import StudyLayout
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError
-from .export import ArmExport, export_arms
 from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .specialization import specialization_table, write_specialization
 from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics, arm_statistics, trial_values
+from .tables.export import ArmExport, export_arms
 
 __all__ = ["StudyAnalysis", "analyze_study"]
 

@@ -292,7 +292,7 @@ def bench_replay(trials: int, repeat: int) -> None:
 
 
 def bench_export(dirs: dict[str, StudyLayout], repeat: int, workers: int | None) -> None:
-    from analyze.export import export_arm, export_arms
+    from analyze.tables.export import export_arm, export_arms
 
     print("\n## MCAP → Parquet conversion (episodes and steps tables)")
     for arm, layout in dirs.items():

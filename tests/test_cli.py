@@ -142,7 +142,8 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
     from tests.record.episodes import info, steps
 
     corpus = tmp_path / "corpus"
-    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/a/{k:06d}") for k in range(3)]
+    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/a/{k:06d}", trial=k, spawn_key=[0, k])
+            for k in range(3)]  # fmt: skip
     truncated = write_episode(corpus / "truncated.mcap", n=40, episode_id="s/b/000000")
     truncated.write_bytes(truncated.read_bytes()[:-300])
     bad_crc = write_episode(corpus / "bad-crc.mcap", n=40, episode_id="s/b/000001")

@@ -6,7 +6,7 @@
   salvage; :mod:`.salvage` — rewriting a crashed recording's complete steps;
 * :mod:`.summary` — the per-agent metrics computed from an episode's own records;
 * :mod:`.layout` — episode ids, file names, the folders of a dataset and the file hash;
-* :mod:`.mcap_file` and :mod:`.mcap_scan` — the lean MCAP writer and scanner underneath.
+* :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
 from .foxglove import BLACK, food_color, robot_color

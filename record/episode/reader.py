@@ -1,13 +1,14 @@
 """Strict reading, validation and salvage of episode files.
 
-Every function here makes one linear pass over the file (:mod:`record.episode.mcap_scan`: every CRC the
-file carries is checked — chunks, attachments, data section, summary), so it reads a file from a
-dataset, a pipe or a crashed recording the same way:
+Every function here makes one linear pass over the file (:mod:`record.episode.container.mcap_scan`:
+every CRC the file carries is checked — chunks, attachments, data section, summary), so it reads a
+file from a dataset, a pipe or a crashed recording the same way:
 
 * :func:`read_episode` — the episode's records, typed, refusing unknown format or schema versions
   and reporting a file without ``summary`` as incomplete;
-* :func:`check_episode` — everything :func:`read_episode` checks plus the summary CRC, every
-  message decoded against its type, contiguous steps and consistent agents;
+* :func:`check_episode` — everything :func:`read_episode` checks plus CRCs present, every message
+  decoded against its type, contiguous steps, consistent agents, and the content checks of
+  :mod:`record.episode.content` (identity, the summary recomputed, the rules every trial obeys);
 * :func:`salvage_episode` — the complete steps of a truncated ``.partial`` file.
 """
 
@@ -24,8 +25,8 @@ import numpy as np
 from mcap.records import Attachment, Channel, Metadata, Schema
 
 from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
+from .container import ScanResult, scan
 from .content import StepArrays, check_foraging, check_identity, check_traffic
-from .mcap_scan import ScanResult, scan
 from .metadata import decode_metadata
 from .schema import (
     CONTENTS,
@@ -85,6 +86,8 @@ class Episode:
     topics: dict[str, str]
     _messages: list[tuple[int, int, bytes]] = field(repr=False)
     _channel_topics: dict[int, str] = field(repr=False)
+    #: Records and sections whose CRC field is 0 (not computed, so not checked).
+    missing_crcs: tuple[str, ...] = ()
 
     @property
     def raw(self) -> list[RawMessage]:
@@ -236,10 +239,6 @@ def _collect(
     messages = scan.messages
     summary_record: Metadata | None = None
     for before, record in scan.records[1:]:
-        if summary_record is not None:
-            raise EpisodeError(
-                path, f"metadata 'summary' must be the last record, found {type(record).__name__} after it"
-            )
         if isinstance(record, Schema):
             _check_schema(path, record)
             schemas[record.id] = record
@@ -262,8 +261,10 @@ def _collect(
         elif isinstance(record, Metadata):
             if record.name != "summary":
                 raise EpisodeError(path, f"unexpected metadata record {record.name!r}")
-            if before != len(messages):
-                raise EpisodeError(path, "metadata 'summary' must be the last record, found messages after it")
+            if summary_record is not None:
+                raise EpisodeError(path, "two metadata 'summary' records")
+            # Groundhog writes it last, but where it sits is the container's business: a file
+            # rewritten by MCAP tools (re-chunked, recovered) may hold it before its last chunk.
             summary_record = record
     # Every message must be on a channel declared before it.
     used = {m[0] for m in messages}
@@ -322,7 +323,7 @@ def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
             path, "the episode is incomplete: it has no 'summary' record (the trial did not finish)"
         )
     library = result.header.library if result.header is not None else ""
-    return Episode(path, library, info, summary, attachments, topics, messages, channels)
+    return Episode(path, library, info, summary, attachments, topics, messages, channels, tuple(result.missing_crcs))
 
 
 def check_episode(path: Path) -> Episode:
@@ -333,10 +334,12 @@ def check_episode(path: Path) -> Episode:
     """
     path = Path(path)
     episode = read_episode(path)
+    if episode.missing_crcs:
+        raise EpisodeError(path, f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content cannot "
+                                 "be checked; Groundhog always writes CRCs")  # fmt: skip
     info = episode.info
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
-    check_identity(path, info, episode.attachments)
     expected_step = 0
     step_topic = STEP_TOPICS.get(info.world, "/step")
     ids: list[int] | None = None
@@ -386,6 +389,7 @@ def check_episode(path: Path) -> Episode:
                     log_time=m.log_time,
                 )
     assert episode.summary is not None
+    check_identity(path, info, episode.attachments)
     if info.content == "summary-only":
         if expected_step:
             raise EpisodeError(path, f"a 'summary-only' episode holds {expected_step} /step messages")

@@ -410,7 +410,7 @@ class AgentSummary(_Meta, frozen=True):
 
 
 class EpisodeSummary(_Meta, frozen=True):
-    """Metadata record ``summary`` — the last record; its absence marks an unfinished trial.
+    """Metadata record ``summary`` — written last; its absence marks an unfinished trial.
 
     Attributes:
         format: ``groundhog.summary/1``.

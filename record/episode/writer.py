@@ -25,8 +25,8 @@ import numpy as np
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ..version import CODE_VERSION
+from .container import McapFile
 from .layout import final_path, partial_path
-from .mcap_file import McapFile
 from .metadata import encode_metadata
 from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
 

@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analyze.step_columns import COLUMNS, step_columns
+from analyze.tables.step_columns import COLUMNS, step_columns
 from policies.swarm import SharedMemory
 from record.episode import AgentStep, Step
 
@@ -114,7 +114,7 @@ class _Episode:
 def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None:
     import pytest
 
-    from analyze.export import _steps_of
+    from analyze.tables.export import _steps_of
     from record.errors import EpisodeError
 
     agent = AgentStep(id=0, x=2**40, y=2, has_food=False, battery=5, heading=1, task=None, action=0, reward=0)

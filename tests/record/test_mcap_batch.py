@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from record.episode.mcap_file import McapFile
+from record.episode.container import McapFile
 
 
 @given(

@@ -2,8 +2,9 @@
 
 ``mcap.stream_reader.StreamReader`` builds a Python object per message, which dominates the cost
 of reading many small episodes. This scanner walks the records with ``struct.unpack_from``,
-decompresses chunks, checks every CRC the file carries (chunks, attachments, data section and
-summary), and returns messages as plain ``(channel id, log time, payload)`` tuples; every other
+decompresses chunks (zstd, lz4 or none), checks every CRC the file carries (chunks, attachments,
+data section and summary) and notes every one that is missing (0), and returns messages as plain
+``(channel id, log time, payload)`` tuples; every other
 record is parsed by ``mcap.records``. It stops at the end of the data section: what follows is the
 summary section, whose CRC is checked against the footer.
 
@@ -44,6 +45,10 @@ class ScanResult:
         data_end: a DataEnd record was reached.
         footer: the Footer, when the file is complete.
         error: why the scan stopped early (None when it read the whole file).
+        missing_crcs: the chunks, attachments and summary section whose CRC field is 0 — MCAP's
+            "not computed", so their content was not checked (Groundhog always writes them;
+            validation refuses such files). A data-section CRC of 0 is not listed: standard MCAP
+            writers leave it 0 by default.
     """
 
     header: Header | None = None
@@ -52,6 +57,7 @@ class ScanResult:
     data_end: bool = False
     footer: Footer | None = None
     error: str | None = None
+    missing_crcs: list[str] = field(default_factory=list)
 
 
 _U32 = struct.Struct("<I")
@@ -185,13 +191,19 @@ def scan(data: bytes) -> ScanResult:
                     raw = _ZSTD.decompress(payload, max_output_size=size)
                 elif compression == "":
                     raw = payload
+                elif compression == "lz4":
+                    import lz4.frame  # type: ignore[import-untyped]
+
+                    raw = lz4.frame.decompress(payload)
                 else:
                     result.error = f"unsupported chunk compression {compression!r} at byte {pos}"
                     return result
                 if len(raw) != size:
                     result.error = f"chunk at byte {pos} decompresses to {len(raw)} bytes, expected {size}"
                     return result
-                if crc and zlib.crc32(raw) != crc:
+                if not crc:
+                    result.missing_crcs.append(f"the chunk at byte {pos}")
+                elif zlib.crc32(raw) != crc:
                     result.error = f"CRC mismatch in the chunk at byte {pos}: its data is corrupted"
                     return result
                 _inner(result, raw)
@@ -203,7 +215,9 @@ def scan(data: bytes) -> ScanResult:
             elif opcode == Opcode.ATTACHMENT:
                 body = data[start:stop]
                 (recorded,) = struct.unpack_from("<I", body, len(body) - 4)
-                if recorded and zlib.crc32(body[:-4]) != recorded:
+                if not recorded:
+                    result.missing_crcs.append(f"the attachment at byte {pos}")
+                elif zlib.crc32(body[:-4]) != recorded:
                     result.error = f"CRC mismatch in the attachment at byte {pos}"
                     return result
                 records.append((len(messages), _attachment(body)))
@@ -214,6 +228,8 @@ def scan(data: bytes) -> ScanResult:
                 result.header = Header(profile=profile, library=library)
             elif opcode == Opcode.DATA_END:
                 (recorded,) = struct.unpack_from("<I", data, start)
+                # 0 is tolerated here: the mcap library leaves it 0 unless asked (enable_data_crcs), so a
+                # file rewritten by standard tools has none; chunks and attachments carry their own.
                 if recorded and zlib.crc32(data[:pos]) != recorded:
                     result.error = "CRC mismatch of the data section: the file is corrupted"
                     return result
@@ -233,7 +249,9 @@ def scan(data: bytes) -> ScanResult:
             result.error = "the file does not end with a footer (truncated or corrupted)"
             return result
         summary_start, summary_offset_start, summary_crc = _FOOTER.unpack_from(data, footer_at + 9)
-        if summary_crc and summary_start:
+        if summary_start and not summary_crc:
+            result.missing_crcs.append("the summary section")
+        elif summary_crc and summary_start:
             computed = zlib.crc32(data[summary_start : end - 8 - 4])
             if computed != summary_crc:
                 result.error = "CRC mismatch of the summary section: the file is corrupted"

@@ -358,7 +358,7 @@ class _StepBuffer:
         return self.rows
 
     def add(self, episode_id: str, trial: int, columns: np.ndarray, tasks: list[str | None]) -> None:
-        """An episode's rows: ``columns`` (:data:`analyze.step_columns.COLUMNS` × rows, task as a
+        """An episode's rows: ``columns`` (:data:`analyze.tables.step_columns.COLUMNS` × rows, task as a
         code into ``tasks``, −1 for null)."""
         self.parts.append((episode_id, trial, columns, tasks))
         self.rows += columns.shape[1]
