@@ -32,7 +32,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.collector import paused_gc
-from record.episode import PARTIAL_SUFFIX, DeliveryEvent, StudyLayout, is_episode_file, read_episode
+from record.episode import (
+    PARTIAL_SUFFIX,
+    AgentStep,
+    DeliveryEvent,
+    Step,
+    StudyLayout,
+    field_ranges,
+    is_episode_file,
+    read_episode,
+)
 from record.errors import EpisodeError
 
 __all__ = [
@@ -390,9 +399,22 @@ class _StepBuffer:
         return n
 
 
-#: The range of each integer column of the steps table (a value outside makes an episode invalid).
-_RANGES = {f.name: (np.iinfo(f.type.to_pandas_dtype()).min, np.iinfo(f.type.to_pandas_dtype()).max)
-           for f in STEPS_SCHEMA if pa.types.is_integer(f.type)}  # fmt: skip
+def _column_ranges() -> dict[str, tuple[int, int]]:
+    """The range of each integer column of the steps table: what its Parquet type holds, narrowed
+    to the range declared on the message type (a value outside makes an episode invalid)."""
+    declared = {("agent" if k == "id" else k): v for k, v in field_ranges(AgentStep).items()}
+    declared.update(field_ranges(Step))
+    out = {}
+    for f in STEPS_SCHEMA:
+        if pa.types.is_integer(f.type):
+            info = np.iinfo(f.type.to_pandas_dtype())
+            low, high = declared.get(f.name, (None, None))
+            out[f.name] = (int(info.min if low is None else max(low, info.min)),
+                           int(info.max if high is None else min(high, info.max)))  # fmt: skip
+    return out
+
+
+_RANGES = _column_ranges()
 
 
 def _steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
@@ -413,8 +435,6 @@ def _steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
         code = {name: k for k, name in enumerate(names)}
         cols = np.array([[*r[:7], -1 if r[7] is None else code[r[7]], *r[8:11]] for r in rows], dtype=object)
         cols = cols.T.astype(np.int64) if rows else np.zeros((len(COLUMNS), 0), dtype=np.int64)
-        if any(r[11] is not None and r[11] < 0 for r in rows):
-            raise EpisodeError(ep.path, "/step field personality: a negative value", topic="/step")
         personality = np.array([-1 if r[11] is None else r[11] for r in rows], dtype=np.int64)
         fast = (cols, personality, list(names))
     cols = fast[0]

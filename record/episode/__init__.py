@@ -60,6 +60,7 @@ from .schema import (
     SharedMemory,
     Step,
     TrafficStep,
+    field_ranges,
     json_schema,
     schema_name,
 )
@@ -95,6 +96,7 @@ __all__ = [
     "SharedMemory",
     "Step",
     "TrafficStep",
+    "field_ranges",
     "json_schema",
     "schema_name",
     # writing, reading, checking

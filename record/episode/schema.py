@@ -10,7 +10,7 @@ that breaks either rule bumps the schema version, and readers refuse versions th
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import msgspec
 
@@ -44,6 +44,7 @@ __all__ = [
     "NS_PER_STEP",
     "Step",
     "TrafficStep",
+    "field_ranges",
     "json_schema",
     "schema_name",
 ]
@@ -52,6 +53,24 @@ EPISODE_FORMAT = "groundhog.episode/1"
 SUMMARY_FORMAT = "groundhog.summary/1"
 #: Every message of step s is logged at s seconds of simulated time (log time s × 10⁹ ns).
 NS_PER_STEP = 1_000_000_000
+
+
+# Value ranges, declared once: the strict decoder enforces them and the embedded JSON Schema carries
+# them (``minimum`` / ``maximum``), so a reader without Groundhog can check them too.
+#: An index, a count, a cell coordinate or a step: 0 or more.
+Count = Annotated[int, msgspec.Meta(ge=0)]
+#: An action code 0..10, or −1 where the source did not record it.
+ActionCode = Annotated[int, msgspec.Meta(ge=-1, le=10)]
+#: An action a decision-maker proposes or plays: 0..10.
+Action = Annotated[int, msgspec.Meta(ge=0, le=10)]
+#: A heading 1..8 (E, NE, N, … SE), or 0 where it is not known (real robots, imports).
+Heading = Annotated[int, msgspec.Meta(ge=0, le=8)]
+#: A weight of the belief of the uncertainty model: a probability.
+Probability = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+#: The traffic light or the light an action sets: 0 north–south open, 1 east–west open.
+Light = Annotated[int, msgspec.Meta(ge=0, le=1)]
+#: A traffic sensor reading: 0 none, 1 low, 2 high.
+Reading = Annotated[int, msgspec.Meta(ge=0, le=2)]
 
 
 class _Message(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True, gc=False):
@@ -66,7 +85,8 @@ class AgentStep(_Message, frozen=True):
         x, y: cell at the start of the step.
         has_food: carrying food at the start of the step.
         battery: battery level at the start of the step (0 = dead).
-        heading: hidden true heading 1..8 (for analysis only; policies never see it).
+        heading: hidden true heading 1..8 (for analysis only; policies never see it); 0 where
+            it is not known (real robots, imported recordings).
         task: FSM task the action was emitted from, or null for non-FSM policies.
         action: action code 0..10 (STAY, MOVE_E .. MOVE_SE, GRAB, DROP); −1 when not recorded
             (an imported legacy recording, ``content = "states-only"``).
@@ -76,77 +96,77 @@ class AgentStep(_Message, frozen=True):
         memory: the AT&E memory the agent shares after the step (swarm worlds).
     """
 
-    id: int
-    x: int
-    y: int
+    id: Count
+    x: Count
+    y: Count
     has_food: bool
-    battery: int
-    heading: int
+    battery: Count
+    heading: Heading
     task: str | None
-    action: int
+    action: ActionCode
     reward: int
     virtual: bool = False
-    personality: int | None = None
+    personality: Count | None = None
     memory: SharedMemory | None = None
 
 
 class Step(_Message, frozen=True):
     """Topic ``/step``: one message per world step, holding every agent (log time = step s)."""
 
-    step: int
+    step: Count
     agents: list[AgentStep]
 
 
 class GrabEvent(_Message, tag="grab", tag_field="kind", frozen=True):
     """A GRAB action: success or failure, the cell and the heading of the food there (null: none)."""
 
-    step: int
-    agent: int
-    x: int
-    y: int
+    step: Count
+    agent: Count
+    x: Count
+    y: Count
     success: bool
-    food_heading: int | None
+    food_heading: Heading | None
 
 
 class DeliveryEvent(_Message, tag="delivery", tag_field="kind", frozen=True):
     """Food dropped at home (delivered), with where the food was picked up and its heading."""
 
-    step: int
-    agent: int
-    x: int
-    y: int
-    food_x: int | None = None
-    food_y: int | None = None
-    food_heading: int | None = None
+    step: Count
+    agent: Count
+    x: Count
+    y: Count
+    food_x: Count | None = None
+    food_y: Count | None = None
+    food_heading: Heading | None = None
 
 
 class BatteryDiedEvent(_Message, tag="battery_died", tag_field="kind", frozen=True):
     """The battery reached 0 in this step (charged -1000 once)."""
 
-    step: int
-    agent: int
-    x: int
-    y: int
+    step: Count
+    agent: Count
+    x: Count
+    y: Count
 
 
 class FoodPushedEvent(_Message, tag="food_pushed", tag_field="kind", frozen=True):
     """A robot moving onto food pushed it one cell further."""
 
-    step: int
-    agent: int
-    from_x: int
-    from_y: int
-    to_x: int
-    to_y: int
+    step: Count
+    agent: Count
+    from_x: Count
+    from_y: Count
+    to_x: Count
+    to_y: Count
 
 
 class HeadingChangedEvent(_Message, tag="heading_changed", tag_field="kind", frozen=True):
     """The hidden heading of an agent changed (time-varying ambiguity)."""
 
-    step: int
-    agent: int
-    old: int
-    new: int
+    step: Count
+    agent: Count
+    old: Heading
+    new: Heading
 
 
 #: Topic ``/events``: any of the event kinds, told apart by ``kind``.
@@ -156,9 +176,9 @@ Event = GrabEvent | DeliveryEvent | BatteryDiedEvent | FoodPushedEvent | Heading
 class Interaction(_Message, frozen=True):
     """Topic ``/interactions``: a listener took a snapshot of a neighbour's memory."""
 
-    step: int
-    listener: int
-    speaker: int
+    step: Count
+    listener: Count
+    speaker: Count
     speaker_virtual: bool
     heard: SharedMemory
 
@@ -166,36 +186,36 @@ class Interaction(_Message, frozen=True):
 class GoalSampled(_Message, tag="goal_sampled", tag_field="kind", frozen=True):
     """θ_G: a search goal was drawn."""
 
-    step: int
-    agent: int
-    x: int
-    y: int
+    step: Count
+    agent: Count
+    x: Count
+    y: Count
 
 
 class ApproachSampled(_Message, tag="approach_sampled", tag_field="kind", frozen=True):
     """θ_A: an approach direction was drawn with these weights over directions 1..8."""
 
-    step: int
-    agent: int
-    direction: int
-    weights: list[float]
+    step: Count
+    agent: Count
+    direction: Heading
+    weights: list[Annotated[float, msgspec.Meta(ge=0.0)]]
 
 
 class SearchMPM(_Message, tag="search_mpm", tag_field="kind", frozen=True):
     """The search MPM fired after ``empty_goals`` search goals without food."""
 
-    step: int
-    agent: int
-    empty_goals: int
+    step: Count
+    agent: Count
+    empty_goals: Count
 
 
 class ApproachMPM(_Message, tag="approach_mpm", tag_field="kind", frozen=True):
     """θ_A was forgotten after a failed grab at (x, y)."""
 
-    step: int
-    agent: int
-    x: int
-    y: int
+    step: Count
+    agent: Count
+    x: Count
+    y: Count
 
 
 #: Topic ``/ate``: what the AT&E search sampled and when its MPMs fired.
@@ -217,14 +237,14 @@ class ArbitrationMsg(_Message, frozen=True):
             expected queues ``[E m, E n]`` before this step's decision); null where not kept.
     """
 
-    step: int
-    agent: int
+    step: Count
+    agent: Count
     method: str
     models: list[str]
-    votes: list[int]
-    weights: list[float]
+    votes: list[Action]
+    weights: list[Probability]
     scores: list[float]
-    chosen: int
+    chosen: Action
     beliefs: list[list[float]] | None = None
 
 
@@ -241,13 +261,13 @@ class TrafficStep(_Message, frozen=True):
         reward: −(m + n).
     """
 
-    step: int
-    light: int
-    m: int
-    n: int
-    action: int
-    observation: list[int]
-    reward: int
+    step: Count
+    light: Light
+    m: Count
+    n: Count
+    action: Light
+    observation: Annotated[list[Reading], msgspec.Meta(min_length=2, max_length=2)]
+    reward: Annotated[int, msgspec.Meta(le=0)]
 
 
 class RealPose(_Message, frozen=True):
@@ -259,7 +279,7 @@ class RealPose(_Message, frozen=True):
         food: every visible puck's ``[x, y]``.
     """
 
-    step: int
+    step: Count
     robot_x: float
     robot_y: float
     food: list[list[float]]
@@ -291,6 +311,24 @@ def _foxglove_schema(name: str) -> bytes:
 
 #: Schemas embedded as they are rather than generated from the declared type.
 FOREIGN_SCHEMAS = ("foxglove.Grid", "foxglove.SceneUpdate")
+
+
+def field_ranges(typ: Any) -> dict[str, tuple[int | float | None, int | float | None]]:
+    """The declared ``(minimum, maximum)`` of every constrained number field of a message type
+    (None: unbounded), for readers that check values without decoding into the type."""
+    import msgspec.inspect as mi
+
+    out: dict[str, tuple[int | float | None, int | float | None]] = {}
+    info = mi.type_info(typ)
+    assert isinstance(info, mi.StructType)
+    for f in info.fields:
+        t = f.type
+        if isinstance(t, mi.UnionType):  # e.g. Count | None
+            numbers = [u for u in t.types if isinstance(u, mi.IntType | mi.FloatType)]
+            t = numbers[0] if len(numbers) == 1 else t
+        if isinstance(t, mi.IntType | mi.FloatType) and (t.ge is not None or t.le is not None):
+            out[f.name] = (t.ge, t.le)
+    return out
 
 
 def schema_name(topic: str) -> str:
@@ -365,11 +403,11 @@ class EpisodeInfo(_Meta, frozen=True):
     world: str
     policy: str
     true_model: str
-    trial: int
+    trial: Count
     seed_entropy: int
     spawn_key: list[int]
-    steps: int
-    agents: int
+    steps: Count
+    agents: Count
     code_version: str
     scenario_sha256: str
     replayed: list[str] = []
@@ -396,17 +434,17 @@ class AgentSummary(_Meta, frozen=True):
             recorded by the source of an imported episode).
     """
 
-    id: int
+    id: Count
     U: float | None
-    food_delivered: int
-    failed_grabs: int | None
+    food_delivered: Count
+    failed_grabs: Count | None
     battery_died: bool
-    home_visits: int
-    distance: int
-    final_x: int | None
-    final_y: int | None
+    home_visits: Count
+    distance: Count
+    final_x: Count | None
+    final_y: Count | None
     final_has_food: bool | None
-    final_battery: int | None
+    final_battery: Count | None
 
 
 class EpisodeSummary(_Meta, frozen=True):
@@ -422,8 +460,8 @@ class EpisodeSummary(_Meta, frozen=True):
     """
 
     format: str
-    steps_run: int
+    steps_run: Count
     agents: list[AgentSummary]
     U_total: float | None
-    food_delivered_total: int
+    food_delivered_total: Count
     salvaged: bool = False

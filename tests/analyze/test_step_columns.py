@@ -14,18 +14,19 @@ from policies.swarm import SharedMemory
 from record.episode import AgentStep, Step
 
 _ints = st.integers(-(2**40), 2**40)
+_counts = st.integers(0, 2**40)
 _memory = st.builds(SharedMemory, _ints, _ints, _ints, _ints, _ints)
 _tasks = st.none() | st.sampled_from(["go_home", "SEARCH", "grab2", "x"])
 _agents = st.builds(
     AgentStep,
     id=st.integers(0, 2**31 - 1),
-    x=_ints,
-    y=_ints,
+    x=_counts,
+    y=_counts,
     has_food=st.booleans(),
-    battery=_ints,
-    heading=_ints,
+    battery=_counts,
+    heading=st.integers(0, 8),
     task=_tasks,
-    action=_ints,
+    action=st.integers(-1, 10),
     reward=_ints,
     virtual=st.booleans(),
     personality=st.none() | st.integers(0, 2**31 - 1),
@@ -108,7 +109,12 @@ class _Episode:
         return self._payloads
 
     def steps(self) -> list[Step]:
-        return [msgspec.json.decode(p, type=Step) for p in self._payloads]
+        from record.errors import EpisodeError
+
+        try:
+            return [msgspec.json.decode(p, type=Step) for p in self._payloads]
+        except msgspec.ValidationError as exc:  # as Episode.steps reports it
+            raise EpisodeError(self.path, str(exc), topic="/step") from None
 
 
 def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None:
@@ -124,5 +130,10 @@ def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None
         with pytest.raises(EpisodeError, match="field x: a value outside"):
             _steps_of(_Episode([payload]))
     negative = own.replace(b'"x":1099511627776', b'"x":1').replace(b'"personality":null', b'"personality":-2')
-    with pytest.raises(EpisodeError, match="personality: a negative value"):
+    with pytest.raises(EpisodeError, match="personality"):
         _steps_of(_Episode([negative]))
+    # a value the message type declares out of range (heading 0..8) is refused on both paths
+    heading = own.replace(b'"x":1099511627776', b'"x":1').replace(b'"heading":1', b'"heading":9')
+    for payload in (heading, json.dumps(json.loads(heading), indent=1).encode()):
+        with pytest.raises(EpisodeError, match="heading"):
+            _steps_of(_Episode([payload]))

@@ -31,8 +31,8 @@ from tests.record.episodes import info, steps, write_episode
 agent_steps = st.builds(
     AgentStep,
     id=st.integers(0, 1000),
-    x=st.integers(-5, 100),
-    y=st.integers(-5, 100),
+    x=st.integers(0, 100),
+    y=st.integers(0, 100),
     has_food=st.booleans(),
     battery=st.integers(0, 100),
     heading=st.integers(0, 8),
@@ -249,3 +249,29 @@ def test_salvage_recovers_the_complete_steps(tmp_path):
     assert -float(s.steps) == ep.summary.agents[0].U
     with pytest.raises(FileExistsError):
         salvage_to_episode(partial)
+
+
+def test_declared_ranges_are_enforced_and_embedded(tmp_path):
+    """A value outside its declared range is refused by the strict decoder, naming topic, time and
+    field; the embedded JSON Schema carries the same range."""
+    import json as _json
+
+    import msgspec
+
+    from record.episode import TrafficStep
+
+    schema = _json.loads(json_schema(TrafficStep, title="groundhog.traffic.Step/1"))
+    props = schema["$defs"]["TrafficStep"]["properties"]
+    assert props["action"]["minimum"] == 0 and props["action"]["maximum"] == 1
+    assert props["observation"]["minItems"] == 2 and props["observation"]["items"]["maximum"] == 2
+    agent = _json.loads(json_schema(AgentStep, title="x"))["$defs"]["AgentStep"]["properties"]
+    assert agent["heading"]["maximum"] == 8 and agent["x"]["minimum"] == 0
+    with pytest.raises(msgspec.ValidationError, match=r"Expected `int` <= 1 - at `\$.action`"):
+        msgspec.json.decode(b'{"step":0,"light":0,"m":0,"n":0,"action":2,"observation":[0,0],"reward":0}',
+                            type=TrafficStep)  # fmt: skip
+    path = write_episode(tmp_path / "r.mcap", n=3)
+    ep = read_episode(path)
+    bad = [m for m in ep.raw if m.topic == "/step"][1]
+    forged = bad.data.replace(b'"x":', b'"x":-', 1)
+    with pytest.raises(EpisodeError, match=r"/step.*x"):
+        ep.decode(type(bad)(bad.topic, bad.log_time, forged))
