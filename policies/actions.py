@@ -68,6 +68,17 @@ DX = np.array([d[0] for d in DELTAS], dtype=np.int64)
 DY = np.array([d[1] for d in DELTAS], dtype=np.int64)
 
 
+def _members(values: np.ndarray, allowed: frozenset[int]) -> np.ndarray:
+    """Whether each integer of ``values`` is in ``allowed`` (a lookup table: ``np.isin`` costs more
+    than the summary it serves on arrays this small)."""
+    if values.size == 0 or not allowed:
+        return np.zeros(values.shape, dtype=bool)
+    low = min(int(values.min()), min(allowed))
+    table = np.zeros(max(int(values.max()), max(allowed)) - low + 1, dtype=bool)
+    table[[a - low for a in allowed]] = True
+    return table[values - low]
+
+
 class HomeArea:
     """The home region and the original's "at home" test (spec ``foraging.md`` §2.3).
 
@@ -89,7 +100,7 @@ class HomeArea:
 
     def contains_all(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """:meth:`contains` of every cell (xs[k], ys[k]), as a boolean array."""
-        return np.isin(xs, list(self.xs)) & np.isin(ys, list(self.ys))
+        return _members(np.asarray(xs), self.xs) & _members(np.asarray(ys), self.ys)
 
     def __repr__(self) -> str:
         return f"HomeArea({list(self.cells)!r})"

@@ -37,7 +37,9 @@ from record.episode import (
     AgentStep,
     DeliveryEvent,
     Step,
+    StepArrays,
     StudyLayout,
+    check_content,
     field_ranges,
     is_episode_file,
     read_episode,
@@ -220,7 +222,9 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
                     personality = {int(a): (int(p) if p >= 0 else None)
                                    for a, p in zip(cols[1][first], personalities[first], strict=True)}  # fmt: skip
                     swarm = bool(first.any()) and personalities[0] >= 0
-                    events = ep.decode_all("/events") if swarm else []
+                    timed = ep.timed("/events")
+                    _check(ep, cols, timed)  # only episodes that pass validation's content checks
+                    events = [e for _t, e in timed] if swarm else []
                 except EpisodeError as exc:
                     part.invalid.append((path, exc.detail))
                     continue
@@ -267,6 +271,26 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
             writer.close()
     os.replace(tmp, steps_path)
     return part
+
+
+def _check(ep, cols: np.ndarray, events: list[tuple[int, object]]) -> None:
+    """``datasets validate``'s content checks (:func:`record.episode.content.check_content`) on
+    the columns already parsed: the real agents come first in every step."""
+    from .step_columns import COLUMNS
+
+    n = ep.info.agents
+    real = cols[:, cols[COLUMNS.index("virtual")] == 0]
+    steps = real.shape[1] // n if n else 0
+    if real.shape[1] != steps * n:
+        raise EpisodeError(ep.path, f"/step holds {real.shape[1]} real agent rows, not a multiple of {n} agents")
+
+    def column(name: str) -> np.ndarray:
+        return real[COLUMNS.index(name)].reshape(steps, n)
+
+    ids = [int(i) for i in real[COLUMNS.index("agent"), :n]]
+    arrays = StepArrays(ids, column("x"), column("y"), column("has_food").astype(bool), column("battery"),
+                        column("action"), column("reward"))  # fmt: skip
+    check_content(ep, arrays, events)
 
 
 def _map_size(ep) -> tuple[int, int]:

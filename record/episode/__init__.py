@@ -9,6 +9,7 @@
 * :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
+from .content import StepArrays, check_content
 from .foxglove import BLACK, food_color, robot_color
 from .layout import (
     PARTIAL_SUFFIX,
@@ -133,6 +134,8 @@ __all__ = [
     "partial_path",
     "replayed_episode_path",
     "safe_component",
+    "StepArrays",
+    "check_content",
     "split_path",
     "training_arm_name",
     "trial_of_file",

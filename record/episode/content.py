@@ -31,6 +31,7 @@ import re
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -38,14 +39,14 @@ import numpy as np
 
 from policies import HomeArea
 
-from ..config.maps import parse_map
+from ..config.maps import GridMap, parse_map
 from ..config.scenario import scenario_sha256
 from ..errors import EpisodeError, MapError
 from .layout import episode_id
 from .schema import NS_PER_STEP, DeliveryEvent, EpisodeInfo, EpisodeSummary, GrabEvent
 from .summary import summarize_arrays
 
-__all__ = ["StepArrays", "check_foraging", "check_identity", "check_traffic"]
+__all__ = ["StepArrays", "check_content", "check_foraging", "check_identity", "check_traffic"]
 
 _TRIAL_FILE = re.compile(r"trial-(\d+)\.mcap(?:\.partial)?")
 _GRAB, _DROP = 9, 10
@@ -105,6 +106,13 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
                                      f"{info.scenario_sha256[:12]}…)")  # fmt: skip
 
 
+@lru_cache(maxsize=64)
+def _map(text: bytes) -> tuple[GridMap, HomeArea]:
+    """A map attachment decoded (the episodes of a study share a handful of maps)."""
+    grid = parse_map(text.decode("utf-8"), name="map.txt")
+    return grid, HomeArea(grid.home)
+
+
 def _first(mask: np.ndarray) -> tuple[int, int]:
     t, k = np.argwhere(mask)[0]
     return int(t), int(k)
@@ -141,7 +149,7 @@ def check_foraging(
     map_text = attachments.get("map.txt")
     if map_text is not None and n_steps:
         try:
-            grid = parse_map(map_text.decode("utf-8"), name="map.txt")
+            grid, home = _map(map_text)
         except (UnicodeDecodeError, MapError) as exc:
             raise EpisodeError(path, f"attachment 'map.txt' is not a valid map: {exc}") from None
         for name, values, size in (("x", x, grid.width), ("y", y, grid.height)):
@@ -151,7 +159,6 @@ def check_foraging(
                 raise EpisodeError(path, f"field agents[{k}].{name}: {int(values[t, k])} is off the "
                                          f"{grid.width}x{grid.height} map", topic="/step",
                                    log_time=t * NS_PER_STEP)  # fmt: skip
-        home = HomeArea(grid.home)
     else:
         home = HomeArea([(0, 0)])
     battery_size = _scenario(path, attachments).get("battery_size")
@@ -240,3 +247,25 @@ def check_traffic(
         have = agents[0].U if len(agents) == 1 else [a.U for a in agents]
         raise EpisodeError(path, f"metadata 'summary' field U_total / agents[0].U: records {summary.U_total!r} / "
                                  f"{have!r}, the rewards add up to {float(total)!r}")  # fmt: skip
+
+
+def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple[int, Any]]) -> None:
+    """Every check of this module on a read episode (:class:`record.episode.Episode`): CRCs
+    present, identity, then the world's rules and the summary. ``steps`` are its real agents' step
+    arrays (ignored for the traffic world, whose ``/traffic/step`` is decoded here), ``events`` its
+    ``(log time, event)`` pairs of ``/events``.
+
+    Raises:
+        EpisodeError: the first claim the content does not bear out.
+    """
+    path, info, summary = episode.path, episode.info, episode.summary
+    if episode.missing_crcs:
+        raise EpisodeError(path, f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content "
+                                 "cannot be checked; Groundhog always writes CRCs")  # fmt: skip
+    check_identity(path, info, episode.attachments)
+    if summary is None or info.content == "summary-only":
+        return
+    if info.world == "traffic":
+        check_traffic(path, info, summary, episode.decode_all("/traffic/step"), episode.attachments)
+    elif steps is not None:
+        check_foraging(path, info, summary, steps, events, episode.attachments)

@@ -26,7 +26,7 @@ from mcap.records import Attachment, Channel, Metadata, Schema
 
 from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .container import ScanResult, scan
-from .content import StepArrays, check_foraging, check_identity, check_traffic
+from .content import StepArrays, check_content
 from .metadata import decode_metadata
 from .schema import (
     CONTENTS,
@@ -121,6 +121,12 @@ class Episode:
             raise EpisodeError(
                 self.path, f"message is not valid JSON: {exc}", topic=m.topic, log_time=m.log_time
             ) from None
+
+    def timed(self, topic: str) -> list[tuple[int, Any]]:
+        """``(log time, message)`` of every message of ``topic``, decoded strictly in one pass."""
+        ids = {c for c, t in self._channel_topics.items() if t == topic}
+        times = [t for c, t, _d in self._messages if c in ids]
+        return list(zip(times, self.decode_all(topic), strict=True))
 
     def steps(self) -> list[Step]:
         """Every ``/step`` message, decoded, in file (= time) order."""
@@ -334,9 +340,6 @@ def check_episode(path: Path) -> Episode:
     """
     path = Path(path)
     episode = read_episode(path)
-    if episode.missing_crcs:
-        raise EpisodeError(path, f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content cannot "
-                                 "be checked; Groundhog always writes CRCs")  # fmt: skip
     info = episode.info
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
@@ -389,8 +392,8 @@ def check_episode(path: Path) -> Episode:
                     log_time=m.log_time,
                 )
     assert episode.summary is not None
-    check_identity(path, info, episode.attachments)
     if info.content == "summary-only":
+        check_content(episode, None, events)
         if expected_step:
             raise EpisodeError(path, f"a 'summary-only' episode holds {expected_step} /step messages")
         if episode.summary.steps_run != info.steps:
@@ -408,10 +411,7 @@ def check_episode(path: Path) -> Episode:
         )
     if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
         raise EpisodeError(path, "summary agents do not match the agents of /step")
-    if info.world == "traffic":
-        check_traffic(path, info, episode.summary, steps, episode.attachments)
-    else:
-        check_foraging(path, info, episode.summary, step_arrays(steps, info.agents), events, episode.attachments)
+    check_content(episode, None if info.world == "traffic" else step_arrays(steps, info.agents), events)
     return episode
 
 
