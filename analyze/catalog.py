@@ -2,7 +2,8 @@
 
 ``<root>/.groundhog/catalog.parquet`` holds, per episode file (``*.mcap`` and unfinished
 ``*.mcap.partial``): its path relative to the root, size, modification time and sha256, its
-status (``ok``, ``incomplete``, ``invalid``, with the reason), and what its ``episode`` and
+status — exactly ``groundhog datasets validate``'s verdict (:mod:`record.episode.validation`):
+``ok``, ``incomplete`` or ``invalid``, with the reason — and what its ``episode`` and
 ``summary`` records say (id, study, arm, trial, world, policy, content, source, agents, steps,
 U total and per agent). :func:`refresh` brings it up to date: a file whose size and mtime match
 its row keeps the row; a changed one is re-read (and when its sha256 did not change, only the
@@ -21,9 +22,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from record.episode import PARTIAL_SUFFIX, file_sha256, is_episode_file, read_episode, split_path
+from record.episode import Verdict, file_sha256, is_episode_file, split_path, verdicts
 from record.episode import catalog_path as _catalog_file
-from record.errors import EpisodeError, IncompleteEpisodeError
 
 from .errors import AnalyzeError
 
@@ -50,7 +50,9 @@ CATALOG_SCHEMA = pa.schema(
         ("U_total", pa.float64()),
         ("U_mean", pa.float64()),
         ("code_version", pa.string()),
-    ]
+    ],
+    # The verdict's rules are part of the cache: a catalog written under other rules is rebuilt.
+    metadata={b"groundhog.catalog": b"2: status = datasets validate's verdict"},
 )
 
 
@@ -70,32 +72,38 @@ def catalog_path(root: Path) -> Path:
     return _catalog_file(root)
 
 
-def _row(root: Path, path: Path, st: os.stat_result, sha: str | None = None) -> dict[str, Any]:
+def _row(root: Path, v: Verdict, st: os.stat_result, sha: str) -> dict[str, Any]:
+    """A catalog row: the file's facts and validation's verdict (:mod:`record.episode.validation`)."""
     row: dict[str, Any] = {f.name: None for f in CATALOG_SCHEMA}
-    row.update(path=str(path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns)
-    row["sha256"] = sha if sha is not None else file_sha256(path)
-    partial = path.name.endswith(PARTIAL_SUFFIX)
-    try:
-        ep = read_episode(path, allow_incomplete=partial)
-        row["status"] = "ok" if ep.summary is not None and not partial else "incomplete"
-        if partial:
-            row["reason"] = "an unfinished recording (.partial; `groundhog datasets validate --salvage` recovers it)"
-    except IncompleteEpisodeError as exc:
-        row.update(status="incomplete", reason=exc.detail)
-        return row
-    except EpisodeError as exc:  # a crashed recording's .partial file is cut short: incomplete
-        row.update(status="incomplete" if partial else "invalid", reason=exc.detail)
-        return row
-    info, summary = ep.info, ep.summary
-    row.update(
-        episode_id=info.episode_id, study=info.study, arm=info.arm, trial=info.trial, world=info.world,
-        policy=info.policy, content=info.content, source=info.source, agents=info.agents, steps=info.steps,
-        code_version=info.code_version,
-    )  # fmt: skip
+    row.update(path=str(v.path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns, sha256=sha,
+               status=v.status, reason=v.reason)  # fmt: skip
+    info, summary = v.info, v.summary
+    if info is not None:
+        row.update(
+            episode_id=info.episode_id, study=info.study, arm=info.arm, trial=info.trial, world=info.world,
+            policy=info.policy, content=info.content, source=info.source, agents=info.agents, steps=info.steps,
+            code_version=info.code_version,
+        )  # fmt: skip
     if summary is not None and summary.U_total is not None:
         row["U_total"] = summary.U_total
         row["U_mean"] = summary.U_total / max(len(summary.agents), 1)
     return row
+
+
+_DUPLICATE = "duplicate episode id "
+
+
+def _mark_duplicates(rows: list[dict[str, Any]]) -> None:
+    """Validation's rule between files, applied afresh to the whole catalog: of the ``ok`` files
+    sharing an episode id, the first in path order keeps it and the others are ``invalid``."""
+    seen: dict[str, str] = {}
+    for row in rows:
+        if row["status"] == "invalid" and (row["reason"] or "").startswith(_DUPLICATE):
+            row.update(status="ok", reason=None)  # re-decided below: the first file may have gone
+        if row["status"] == "ok" and row["episode_id"] is not None:
+            first = seen.setdefault(row["episode_id"], row["path"])
+            if first != row["path"]:
+                row.update(status="invalid", reason=f"{_DUPLICATE}{row['episode_id']!r} (also in {first})")
 
 
 def _files(root: Path) -> dict[str, Path]:
@@ -109,10 +117,11 @@ def _files(root: Path) -> dict[str, Path]:
     return out
 
 
-def refresh(root: Path, *, progress: bool = False) -> Refresh:
+def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -> Refresh:
     """Bring ``root``'s catalog up to date with the episode files under it (see the module doc).
 
-    ``progress`` shows a bar on stderr while more than 200 files have to be read.
+    ``progress`` shows a bar on stderr while more than 200 files have to be read; ``workers``
+    processes (None: one per core) validate new and changed files.
 
     Raises:
         AnalyzeError: ``root`` is not a directory.
@@ -125,7 +134,7 @@ def refresh(root: Path, *, progress: bool = False) -> Refresh:
     if path.exists():
         try:
             table = pq.read_table(path)
-            if table.schema.equals(CATALOG_SCHEMA):
+            if table.schema.equals(CATALOG_SCHEMA, check_metadata=True):
                 old = {r["path"]: r for r in table.to_pylist()}
         except (OSError, pa.ArrowInvalid):
             old = {}  # a damaged catalog is rebuilt
@@ -137,29 +146,37 @@ def refresh(root: Path, *, progress: bool = False) -> Refresh:
         from tqdm import tqdm
 
         bar = tqdm(total=len(files), desc=f"cataloguing {root}", unit="file", dynamic_ncols=True)
+    todo: list[tuple[int, Path, os.stat_result, str]] = []  # (row index, file, stat, sha256) to validate
     for rel, p in sorted(files.items()):
-        if bar is not None:
-            bar.update(1)
         st = p.stat()
         prev = old.get(rel)
         if prev is not None and prev["size"] == st.st_size and prev["mtime_ns"] == st.st_mtime_ns:
             rows.append(prev)
             kept += 1
+            if bar is not None:
+                bar.update(1)
+            continue
+        sha = file_sha256(p)
+        if prev is not None and sha == prev["sha256"]:  # touched, not changed: the verdict stands
+            rows.append({**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns})
+            kept += 1
+            touched += 1
+            if bar is not None:
+                bar.update(1)
             continue
         if prev is not None:
-            sha = file_sha256(p)
-            if sha == prev["sha256"]:  # touched, not changed: confirmed by the hash
-                rows.append({**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns})
-                kept += 1
-                touched += 1
-                continue
-            rows.append(_row(root, p, st, sha))
             reread += 1
         else:
-            rows.append(_row(root, p, st))
             added += 1
+        todo.append((len(rows), p, st, sha))
+        rows.append({})
+    for (index, _p, st, sha), v in zip(todo, verdicts([t[1] for t in todo], workers=workers), strict=True):
+        rows[index] = _row(root, v, st, sha)
+        if bar is not None:
+            bar.update(1)
     if bar is not None:
         bar.close()
+    _mark_duplicates(rows)
     dropped = len(set(old) - set(files))
     if reread or added or dropped or touched or not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)

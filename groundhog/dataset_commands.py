@@ -32,19 +32,21 @@ def _validate_args(v: argparse.ArgumentParser) -> None:
         help="rewrite recoverable .partial files into complete episodes marked salvaged",
     )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
+    v.add_argument("--workers", type=int, default=None, help="processes checking files (default: one per core)")
 
 
 def validate(args: argparse.Namespace) -> int:
-    from record.episode import PARTIAL_SUFFIX, check_episode, salvage_episode, salvage_to_episode
+    from record.episode import PARTIAL_SUFFIX, salvage_episode, salvage_to_episode, validate_files
     from record.errors import EpisodeError
 
     good = bad = 0
-    seen: dict[str, Path] = {}  # episode id → the first file that holds it
-    for path in episode_files(args.paths):
-        if not path.exists():
-            print(f"{path}: no such file")
-            bad += 1
-            continue
+    paths = list(episode_files(args.paths))
+    missing = [p for p in paths if not p.exists()]
+    for path in missing:
+        print(f"{path}: no such file")
+        bad += 1
+    for v in validate_files([p for p in paths if p.exists()], workers=args.workers):
+        path = v.path
         if path.name.endswith(PARTIAL_SUFFIX):
             try:
                 if args.salvage:
@@ -60,15 +62,8 @@ def validate(args: argparse.Namespace) -> int:
                 print(f"{path}: incomplete and not recoverable: {exc}")
             bad += 1
             continue
-        try:
-            ep = check_episode(path)
-        except EpisodeError as exc:
-            print(str(exc))
-            bad += 1
-            continue
-        first = seen.setdefault(ep.info.episode_id, path)
-        if first != path:
-            print(f"{path}: duplicate episode id {ep.info.episode_id!r} (also in {first})")
+        if not v.ok:
+            print(f"{path}: {v.reason}")
             bad += 1
             continue
         good += 1

@@ -142,7 +142,7 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
     from tests.record.episodes import info, steps
 
     corpus = tmp_path / "corpus"
-    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/a/{k:06d}", trial=k, spawn_key=[0, k])
+    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])
             for k in range(3)]  # fmt: skip
     truncated = write_episode(corpus / "truncated.mcap", n=40, episode_id="s/b/000000")
     truncated.write_bytes(truncated.read_bytes()[:-300])
@@ -193,7 +193,7 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
         violating: ("Expected `int`, got `str`",),
         no_summary: ("no 'summary' record",),
         non_contiguous: ("steps are not contiguous",),
-        duplicate: ("duplicate episode id 's/a/000000'",),
+        duplicate: ("duplicate episode id 's/g-c/000000'",),
     }
     assert set(by_file) == {str(p) for p in expected}, lines
     for path, reasons in expected.items():

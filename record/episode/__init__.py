@@ -66,6 +66,7 @@ from .schema import (
     schema_name,
 )
 from .summary import FinalState, summarize, summarize_arrays
+from .validation import Verdict, mark_duplicates, validate_files, verdict, verdicts
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
@@ -136,6 +137,11 @@ __all__ = [
     "safe_component",
     "StepArrays",
     "check_content",
+    "Verdict",
+    "mark_duplicates",
+    "validate_files",
+    "verdict",
+    "verdicts",
     "split_path",
     "training_arm_name",
     "trial_of_file",

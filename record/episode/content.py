@@ -5,7 +5,9 @@ still lie: a summary with a forged U, a ``trial`` that is not the one in its id 
 ``scenario.toml`` that is not the one whose hash the episode records, a queue longer than the
 scenario allows. What a file's own content implies is checked here, against what it says:
 
-* **identity** — the episode id is ``<study>/<arm>/<trial>`` of its own fields; inside a dataset
+* **identity** — the episode id is ``<study>/<arm>/<trial>`` of its own fields, the arm of
+  an episode a study recorded is its group and column (``<group>-<column>``, ``.training`` for
+  Groundhog Day training; live and imported arms are named freely); inside a dataset
   (``…/episodes/<arm>/trial-NNNNNN.mcap`` or ``…/training/…``) the folder is the arm and the name
   the trial; a simulated episode's spawn key ends with its trial; the stored ``scenario.toml``
   hashes to ``scenario_sha256``;
@@ -16,8 +18,10 @@ scenario allows. What a file's own content implies is checked here, against what
 * **the rules every trial obeys** — cells on the map, batteries below the scenario's size, at most
   one cell of movement per step (simulated worlds: a tracked real robot may jump), every grab and
   delivery event backed by the GRAB or DROP action of that agent in that step and a delivery by an
-  agent carrying food; for the traffic world, the light each step is the previous action,
-  queues within ``0 … c_max`` moving by at most one car, and the reward ``−(m + n)``.
+  agent carrying food — and, in simulated worlds, exactly one grab event per GRAB of an agent not
+  carrying food and one delivery per DROP at home of an agent carrying food; for the traffic
+  world, one controller, the light each step is the previous action, queues within ``0 … c_max``
+  moving by at most one car, and the reward ``−(m + n)``.
 
 Value ranges that need no context (action codes, headings, sensor readings) are declared on the
 message types themselves (:mod:`record.episode.schema`) and enforced by the strict decoder. What
@@ -43,7 +47,7 @@ from ..config.maps import GridMap, parse_map
 from ..config.scenario import scenario_sha256
 from ..errors import EpisodeError, MapError
 from .layout import episode_id
-from .schema import NS_PER_STEP, DeliveryEvent, EpisodeInfo, EpisodeSummary, GrabEvent
+from .schema import NS_PER_STEP, BatteryDiedEvent, DeliveryEvent, EpisodeInfo, EpisodeSummary, GrabEvent
 from .summary import summarize_arrays
 
 __all__ = ["StepArrays", "check_content", "check_foraging", "check_identity", "check_traffic"]
@@ -91,6 +95,10 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
         if path.parent.name != info.arm:
             raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r}, but the file is in the folder "
                                      f"of arm {path.parent.name!r}")  # fmt: skip
+    arms = (f"{info.group}-{info.column}", f"{info.group}-{info.column}.training")
+    if not info.source and info.world != "foraging-real" and info.arm not in arms:  # live arms are named freely
+        raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r} is not the arm of its group "
+                                 f"{info.group!r} and column {info.column!r}")  # fmt: skip
     if not info.source and list(info.spawn_key[-1:]) != [info.trial]:
         raise EpisodeError(path, f"metadata 'episode' field spawn_key: {list(info.spawn_key)} does not end with "
                                  f"the trial {info.trial}")  # fmt: skip
@@ -179,10 +187,16 @@ def check_foraging(
                                log_time=(t + 1) * NS_PER_STEP)  # fmt: skip
     column = {agent: k for k, agent in enumerate(steps.ids)}
     has_actions = info.content == "full"
+    seen: dict[tuple[str, int, int], int] = {}
     for log_time, e in events:
-        if not isinstance(e, GrabEvent | DeliveryEvent) or e.agent not in column:
+        if isinstance(e, GrabEvent | DeliveryEvent | BatteryDiedEvent) and e.agent not in column:
+            raise EpisodeError(path, f"field agent: {e.agent} is not one of the episode's real agents {steps.ids}",
+                               topic="/events", log_time=log_time)  # fmt: skip
+        if not isinstance(e, GrabEvent | DeliveryEvent):
             continue
         t, k = e.step, column[e.agent]
+        key = (type(e).__name__, t, k)
+        seen[key] = seen.get(key, 0) + 1
         if log_time != t * NS_PER_STEP or not 0 <= t < n_steps:
             raise EpisodeError(path, f"field step: {t} is not the step of its log time", topic="/events",
                                log_time=log_time)  # fmt: skip
@@ -197,6 +211,24 @@ def check_foraging(
         if wanted == _DROP and not steps.has_food[t, k]:
             raise EpisodeError(path, f"field kind: a delivery by agent {e.agent}, who carries no food in that step",
                                topic="/events", log_time=log_time)  # fmt: skip
+    if simulated and has_actions and n_steps:
+        # In a simulated world every GRAB by an agent not carrying food, and every DROP at home by an
+        # agent carrying food, is exactly one event of that step (and no event comes without one).
+        for kind, action, mask in (
+            ("GrabEvent", _GRAB, ~steps.has_food),
+            ("DeliveryEvent", _DROP, steps.has_food & home.contains_all(x, y)),
+        ):
+            expected = {(kind, int(t), int(k)) for t, k in np.argwhere((steps.action == action) & mask)}
+            have = {key for key in seen if key[0] == kind}
+            odd = sorted((expected ^ have) | {key for key in have if seen[key] > 1})
+            if odd:
+                _kind, t, k = odd[0]
+                name = "grab" if kind == "GrabEvent" else "delivery"
+                told = "none" if (kind, t, k) not in have else f"{seen[(kind, t, k)]}"
+                raise EpisodeError(path, f"{name} events of agent {steps.ids[k]}: {told} in this step, but its action "
+                                         f"is {int(steps.action[t, k])} with has_food "
+                                         f"{bool(steps.has_food[t, k])}", topic="/events",
+                                   log_time=t * NS_PER_STEP)  # fmt: skip
     if len(summary.agents) != n or [a.id for a in summary.agents] != steps.ids:
         raise EpisodeError(path, f"metadata 'summary' field agents: ids {[a.id for a in summary.agents]}, the "
                                  f"steps' real agents are {steps.ids}")  # fmt: skip
@@ -216,6 +248,9 @@ def check_traffic(
     """A traffic episode follows Appendix A's rules and its summary adds up its rewards.
 
     ``steps`` are the decoded ``/traffic/step`` messages."""
+    if info.agents != 1:
+        raise EpisodeError(path, f"metadata 'episode' field agents: {info.agents}, but a traffic episode has one "
+                                 "controller")  # fmt: skip
     c_max = _scenario(path, attachments).get("c_max")
     light = 0
     previous: Any = None

@@ -12,12 +12,12 @@ MAP = "...\n.H.\na..\n"
 SCENARIO = b"world = 'x'\n"
 
 
-def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/a/000000", **over) -> EpisodeInfo:
+def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/g-c/000000", **over) -> EpisodeInfo:
     fields = dict(
         format=EPISODE_FORMAT,
         episode_id=episode_id,
         study="s",
-        arm="a",
+        arm="g-c",
         group="g",
         column="c",
         world="foraging-fullmap",

@@ -4,7 +4,6 @@ does not validate."""
 
 from __future__ import annotations
 
-import io
 import shutil
 import struct
 from pathlib import Path
@@ -12,7 +11,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from analyze.tables.export import export_arm
 from record.config import load_study
@@ -20,38 +19,7 @@ from record.episode import StudyLayout, check_episode, read_episode
 from record.errors import EpisodeError
 from record.run import record_study
 from tests.conftest import STUDIES
-
-
-def rewrite(src: Path, dst: Path, *, compression: CompressionType, chunk_size: int, summary_first: bool) -> None:
-    """Copy every record of ``src`` into ``dst`` with the `mcap` library's writer."""
-    with open(src, "rb") as f:
-        reader = make_reader(f)
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        attachments = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
-        messages = list(reader.iter_messages(log_time_order=False))
-    out = io.BytesIO()
-    writer = Writer(out, compression=compression, chunk_size=chunk_size)
-    writer.start(profile="", library="rewritten by the mcap library")
-    writer.add_metadata("episode", metadata["episode"])
-    for name, media, data in attachments:
-        writer.add_attachment(create_time=0, log_time=0, name=name, media_type=media, data=data)
-    if summary_first:
-        writer.add_metadata("summary", metadata["summary"])
-    schemas: dict[int, int] = {}
-    channels: dict[int, int] = {}
-    for schema, channel, message in messages:
-        if schema.id not in schemas:
-            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
-        if channel.id not in channels:
-            channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
-                                                           schemas[schema.id], dict(channel.metadata))  # fmt: skip
-        writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time,
-                           message.sequence)  # fmt: skip
-    if not summary_first:
-        writer.add_metadata("summary", metadata["summary"])
-    writer.finish()
-    dst.write_bytes(out.getvalue())
-
+from tests.record.forgery import forge
 
 VARIANTS = {
     "decompressed": dict(compression=CompressionType.NONE, chunk_size=1 << 20, summary_first=False),
@@ -80,7 +48,7 @@ def test_a_rewritten_episode_validates_and_analyses_like_the_original(recorded, 
     shutil.rmtree(copied.tables, ignore_errors=True)
     for src in sorted(layout.arm_dir(arm).glob("*.mcap")):
         dst = copied.arm_dir(arm) / src.name
-        rewrite(src, dst, **VARIANTS[variant])
+        forge(src, dst, **VARIANTS[variant])  # no change of content: only the container differs
         assert dst.read_bytes() != src.read_bytes()
         original, again = check_episode(src), check_episode(dst)
         assert [(m.topic, m.log_time, m.data) for m in again.raw] == [

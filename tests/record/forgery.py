@@ -1,0 +1,93 @@
+"""Rewrite an episode with the `mcap` library, changing what a forger would change.
+
+The result is a well-formed MCAP file with correct CRCs: only its content lies.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import msgspec
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from record.episode import EpisodeInfo, EpisodeSummary, decode_metadata, encode_metadata
+
+#: A change of one message: ``(topic, log time, payload)`` → the new payload, or None to drop it.
+Payload = Callable[[str, int, bytes], bytes | None]
+
+
+def _same(topic: str, log_time: int, data: bytes) -> bytes | None:
+    return data
+
+
+def forge(
+    src: Path,
+    dst: Path,
+    *,
+    info: Callable[[EpisodeInfo], EpisodeInfo] | None = None,
+    summary: Callable[[EpisodeSummary], EpisodeSummary] | None = None,
+    payload: Payload = _same,
+    attachments: Callable[[str, bytes], bytes] | None = None,
+    compression: CompressionType = CompressionType.ZSTD,
+    chunk_size: int = 1 << 20,
+    summary_first: bool = False,
+) -> Path:
+    """Copy ``src`` to ``dst`` through the `mcap` library's writer, passing the episode and summary
+    records, every message payload and every attachment through the given changes."""
+    with open(src, "rb") as f:
+        reader = make_reader(f)
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        files = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
+        messages = list(reader.iter_messages(log_time_order=False))
+    episode = decode_metadata(EpisodeInfo, metadata["episode"], record_name="episode")
+    closing = decode_metadata(EpisodeSummary, metadata["summary"], record_name="summary")
+    if info is not None:
+        episode = info(episode)
+    if summary is not None:
+        closing = summary(closing)
+    out = io.BytesIO()
+    writer = Writer(out, compression=compression, chunk_size=chunk_size)
+    writer.start(profile="", library="forged with the mcap library")
+    writer.add_metadata("episode", encode_metadata(episode))
+    for name, media, data in files:
+        data = attachments(name, data) if attachments is not None else data
+        writer.add_attachment(create_time=0, log_time=0, name=name, media_type=media, data=data)
+    if summary_first:
+        writer.add_metadata("summary", encode_metadata(closing))
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    for schema, channel, message in messages:
+        if schema.id not in schemas:
+            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        if channel.id not in channels:
+            channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
+                                                           schemas[schema.id], dict(channel.metadata))  # fmt: skip
+        data = payload(channel.topic, message.log_time, message.data)
+        if data is not None:
+            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time, message.sequence)
+    if not summary_first:
+        writer.add_metadata("summary", encode_metadata(closing))
+    writer.finish()
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_bytes(out.getvalue())
+    return dst
+
+
+def replace(struct: Any, **changes: Any) -> Any:
+    """A copy of a frozen record with ``changes``."""
+    return msgspec.structs.replace(struct, **changes)
+
+
+def at_step(topic: str, step: int, change: Callable[[dict], dict]) -> Payload:
+    """A payload change: the message of ``topic`` at ``step``, as JSON, through ``change``."""
+
+    def edit(t: str, log_time: int, data: bytes) -> bytes | None:
+        if t != topic or log_time != step * 1_000_000_000:
+            return data
+        return msgspec.json.encode(change(msgspec.json.decode(data)))
+
+    return edit

@@ -1,0 +1,312 @@
+"""A forgery corpus: CRC-valid episodes whose content lies. ``datasets validate`` rejects every
+one with a one-line reason, the catalog lists it invalid, and the honest copies pass."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import pytest
+from mcap.reader import make_reader
+
+from analyze.catalog import ls
+from record.config import load_study
+from record.episode import StudyLayout, check_episode, read_episode, verdict
+from record.errors import EpisodeError
+from record.run import record_study
+from tests.conftest import STUDIES
+from tests.record.forgery import at_step, forge, replace
+from tests.record.test_traffic import small_study
+
+NS = 1_000_000_000
+Forgery = dict[str, Any]
+
+
+def _agents(field: str, change: Callable[[Any], Any], agent: int = 0) -> Callable[[dict], dict]:
+    def edit(msg: dict) -> dict:
+        msg["agents"][agent][field] = change(msg["agents"][agent][field])
+        return msg
+
+    return edit
+
+
+def _set(field: str, value: Any) -> Callable[[dict], dict]:
+    def edit(msg: dict) -> dict:
+        msg[field] = value
+        return msg
+
+    return edit
+
+
+def _summary_agent(k: int, **changes: Any) -> Callable[[Any], Any]:
+    def edit(s: Any) -> Any:
+        agents = list(s.agents)
+        agents[k] = replace(agents[k], **{f: (v(getattr(agents[k], f)) if callable(v) else v)
+                                          for f, v in changes.items()})  # fmt: skip
+        return replace(s, agents=agents)
+
+    return edit
+
+
+def _drop(topic: str, step: int, nth: int = 0) -> Callable[[str, int, bytes], bytes | None]:
+    seen = {"n": 0}
+
+    def edit(t: str, log_time: int, data: bytes) -> bytes | None:
+        if t == topic and log_time == step * NS:
+            seen["n"] += 1
+            if seen["n"] - 1 == nth:
+                return None
+        return data
+
+    return edit
+
+
+def _first_event(ep, kind: str) -> tuple[int, int] | None:
+    """(log time, index among that step's events) of the first event of ``kind``."""
+    counts: dict[int, int] = {}
+    for m in ep.raw:
+        if m.topic == "/events":
+            e = msgspec.json.decode(m.data)
+            k = counts.get(m.log_time, 0)
+            counts[m.log_time] = k + 1
+            if e["kind"] == kind:
+                return m.log_time, k
+    return None
+
+
+def _event_edit(log_time: int, nth: int, change: Callable[[dict], dict | None]):
+    seen = {"n": 0}
+
+    def edit(t: str, lt: int, data: bytes) -> bytes | None:
+        if t == "/events" and lt == log_time:
+            seen["n"] += 1
+            if seen["n"] - 1 == nth:
+                out = change(msgspec.json.decode(data))
+                return None if out is None else msgspec.json.encode(out)
+        return data
+
+    return edit
+
+
+def _info(**changes: Any) -> Forgery:
+    return {"info": lambda i: replace(i, **{k: (v(i) if callable(v) else v) for k, v in changes.items()})}
+
+
+def _attachment(name: str, change: Callable[[bytes], bytes]) -> Forgery:
+    return {"attachments": lambda n, d: change(d) if n == name else d}
+
+
+def _relabelled(trial: int) -> Forgery:
+    """The episode claims to be another trial, consistently everywhere a name or id says so."""
+    return _info(trial=trial, episode_id=lambda i: f"{i.study}/{i.arm}/{trial:06d}",
+                 spawn_key=lambda i: [*i.spawn_key[:-1], trial])  # fmt: skip
+
+
+def _identity(ep) -> dict[str, Forgery]:
+    step_topic = "/traffic/step" if ep.info.world == "traffic" else "/step"
+    return {
+        "episode_id": _info(episode_id=lambda i: i.episode_id[:-1] + "9"),
+        "trial": _info(trial=lambda i: i.trial + 1),
+        "arm": _info(arm=lambda i: i.arm + "x", episode_id=lambda i: f"{i.study}/{i.arm}x/{i.trial:06d}"),
+        "group": _info(group=lambda i: i.group + "x"),
+        "study": _info(study=lambda i: i.study + "x"),
+        "spawn_key": _info(spawn_key=lambda i: [*i.spawn_key[:-1], i.spawn_key[-1] + 1]),
+        "scenario_sha256": _info(scenario_sha256="0" * 64),
+        "scenario-text": _attachment("scenario.toml", lambda d: d + b"\n# edited\n"),
+        "scenario-value": _attachment("scenario.toml", lambda d: d.replace(b"steps = ", b"steps = 1", 1)),
+        "steps": _info(steps=lambda i: i.steps - 1),
+        "agents": _info(agents=lambda i: i.agents + 1),
+        "content": _info(content="summary-only"),
+        "zero-crc": {"zero_crc": True, "payload": at_step(step_topic, 3, _set("step", 3))},
+    }
+
+
+def _foraging(ep, battery_size: int, width: int) -> dict[str, Forgery]:
+    last = ep.info.steps - 1
+    n = len(ep.summary.agents)
+    out: dict[str, Forgery] = {
+        "U_total": {"summary": lambda s: replace(s, U_total=s.U_total + 1)},
+        "U_total-99763": {"summary": lambda s: replace(s, U_total=99763.0)},
+        "U": {"summary": _summary_agent(0, U=lambda u: u + 1)},
+        "U-last-agent": {"summary": _summary_agent(n - 1, U=lambda u: u - 5)},
+        "food_delivered_total": {"summary": lambda s: replace(s, food_delivered_total=s.food_delivered_total + 1)},
+        "food_delivered": {"summary": _summary_agent(0, food_delivered=lambda v: v + 1)},
+        "failed_grabs": {"summary": _summary_agent(0, failed_grabs=lambda v: v + 1)},
+        "distance": {"summary": _summary_agent(0, distance=lambda v: v + 1)},
+        "home_visits": {"summary": _summary_agent(0, home_visits=lambda v: v + 1)},
+        "battery_died": {"summary": _summary_agent(0, battery_died=lambda v: not v)},
+        "final_x-null": {"summary": _summary_agent(0, final_x=None)},
+        "steps_run": {"summary": lambda s: replace(s, steps_run=s.steps_run - 1)},
+        "summary-agent-id": {"summary": _summary_agent(0, id=lambda v: v + 100)},
+        "reward-early": {"payload": at_step("/step", 5, _agents("reward", lambda r: r + 1))},
+        "reward-late": {"payload": at_step("/step", last - 1, _agents("reward", lambda r: r - 3))},
+        "reward-last-agent": {"payload": at_step("/step", last, _agents("reward", lambda r: r + 10, n - 1))},
+        "x-jump": {"payload": at_step("/step", 10, _agents("x", lambda x: x + 2 if x + 2 < width else x - 2))},
+        "x-off-map": {"payload": at_step("/step", 10, _agents("x", lambda x: width))},
+        "x-negative": {"payload": at_step("/step", 10, _agents("x", lambda x: -1))},
+        "battery-too-big": {"payload": at_step("/step", 7, _agents("battery", lambda b: battery_size))},
+        "battery-negative": {"payload": at_step("/step", 7, _agents("battery", lambda b: -1))},
+        "heading-9": {"payload": at_step("/step", 4, _agents("heading", lambda h: 9))},
+        "action-11": {"payload": at_step("/step", 4, _agents("action", lambda a: 11))},
+        "action-unrecorded": {"payload": at_step("/step", 4, _agents("action", lambda a: -1))},
+        "step-number": {"payload": at_step("/step", 6, _set("step", 7))},
+        "step-dropped": {"payload": _drop("/step", 6)},
+        "agent-id": {"payload": at_step("/step", 6, _agents("id", lambda i: i + 50))},
+        "has_food-type": {"payload": at_step("/step", 6, _agents("has_food", lambda h: 1))},
+        "unknown-field": {"payload": at_step("/step", 6, lambda m: {**m, "extra": 1})},
+    }
+    grab = _first_event(ep, "grab")
+    if grab is not None:
+        t, k = grab
+        out["grab-moved"] = {"payload": _event_edit(t, k, lambda e: {**e, "step": e["step"] + 1})}
+        out["grab-cell"] = {"payload": _event_edit(t, k, lambda e: {**e, "x": (e["x"] + 1) % width})}
+        out["grab-dropped"] = {"payload": _event_edit(t, k, lambda e: None)}
+        out["grab-agent"] = {"payload": _event_edit(t, k, lambda e: {**e, "agent": e["agent"] + 100})}
+    delivery = _first_event(ep, "delivery")
+    if delivery is not None:
+        t, k = delivery
+        out["delivery-dropped"] = {"payload": _event_edit(t, k, lambda e: None)}
+        out["delivery-cell"] = {"payload": _event_edit(t, k, lambda e: {**e, "y": (e["y"] + 1) % width})}
+    return out
+
+
+def _queue_jump(m: dict) -> dict:
+    """Two more cars (mod 3) north–south than the step before allows, the reward kept consistent."""
+    queue = (m["m"] + 2) % 3
+    return {**m, "m": queue, "reward": -(queue + m["n"])}
+
+
+def _every(field: str, value: Any) -> Callable[[dict], dict]:
+    return lambda m: {**m, field: [value] * len(m[field])}
+
+
+def _traffic(ep) -> dict[str, Forgery]:
+    last = ep.info.steps - 1
+    out: dict[str, Forgery] = {
+        "U_total": {"summary": lambda s: replace(s, U_total=s.U_total + 1)},
+        "U": {"summary": _summary_agent(0, U=lambda u: u - 1)},
+        "steps_run": {"summary": lambda s: replace(s, steps_run=s.steps_run + 1)},
+        "reward": {"payload": at_step("/traffic/step", 9, lambda m: {**m, "reward": m["reward"] - 1})},
+        "reward-positive": {"payload": at_step("/traffic/step", 9, lambda m: {**m, "reward": 3})},
+        "m-over-c_max": {"payload": at_step("/traffic/step", last, lambda m: {**m, "m": 3, "reward": -(3 + m["n"])})},
+        "m-jump": {"payload": at_step("/traffic/step", 20, _queue_jump)},
+        "light": {"payload": at_step("/traffic/step", 30, lambda m: {**m, "light": 1 - m["light"]})},
+        "action-2": {"payload": at_step("/traffic/step", 30, lambda m: {**m, "action": 2})},
+        "observation-3": {"payload": at_step("/traffic/step", 30, lambda m: {**m, "observation": [3, 0]})},
+        "observation-three": {"payload": at_step("/traffic/step", 30, lambda m: {**m, "observation": [0, 0, 0]})},
+        "step-dropped": {"payload": _drop("/traffic/step", 40)},
+        "step-number": {"payload": at_step("/traffic/step", 40, lambda m: {**m, "step": 41})},
+    }
+    if "/arbitration" in ep.topics:
+        out["weight-over-1"] = {"payload": at_step("/arbitration", 10, _every("weights", 1.5))}
+        out["chosen-11"] = {"payload": at_step("/arbitration", 10, _set("chosen", 11))}
+        out["vote-negative"] = {"payload": at_step("/arbitration", 10, _every("votes", -1))}
+    return out
+
+
+def _zero_crcs(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    with open(path, "rb") as f:
+        for index in make_reader(f).get_summary().chunk_indexes:
+            struct.pack_into("<I", data, index.chunk_start_offset + 9 + 24, 0)
+    path.write_bytes(bytes(data))
+
+
+@pytest.fixture(scope="module")
+def bases(tmp_path_factory) -> list[tuple[Path, int, int]]:
+    """(episode, battery_size, map width) of each base: a swarm arm, its baseline, a single robot,
+    and two traffic controllers."""
+    out = tmp_path_factory.mktemp("bases")
+    found = []
+    for name, arms in (("swarm-map-d.toml", 2), ("single-fsm-vs-mdp.toml", 1)):
+        study = load_study(STUDIES / name)
+        chosen = [a.name for a in study.arms[:arms]]
+        record_study(study, out=out, trials=1, arms=chosen, workers=1, progress=False)
+        for arm in chosen:
+            a = study.arm(arm)
+            found.append((StudyLayout.of(out, study.name).episode(arm, 0), a.scenario.battery_size, a.grid.width))
+    traffic = load_study(small_study(tmp_path_factory.mktemp("traffic")))
+    record_study(traffic, out=out, trials=1, arms=["wmv-T1O0", "fsm-T1O0"], workers=1, progress=False)
+    for arm in ("wmv-T1O0", "fsm-T1O0"):
+        found.append((StudyLayout.of(out, traffic.name).episode(arm, 0), 0, 0))
+    return found
+
+
+def _corpus(bases) -> list[tuple[str, Path, Forgery]]:
+    corpus = []
+    for path, battery_size, width in bases:
+        ep = read_episode(path)
+        world = _traffic(ep) if ep.info.world == "traffic" else _foraging(ep, battery_size, width)
+        kinds = {**_identity(ep), **world}
+        corpus += [(f"{ep.info.arm}-{name}", path, forgery) for name, forgery in kinds.items()]
+    return corpus
+
+
+def _place(root: Path, src: Path, forgery: Forgery) -> Path:
+    """Forge ``src`` and file it where its forged records say it belongs (``<study>/episodes/<arm>/
+    trial-NNNNNN.mcap`` under ``root``), as a forger would, so that only its content can give it away."""
+    tmp = forge(src, root / "forging.mcap", **{k: v for k, v in forgery.items() if k != "zero_crc"})
+    if forgery.get("zero_crc"):
+        _zero_crcs(tmp)
+    with open(tmp, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}["episode"]
+    dst = root / meta["study"] / "episodes" / meta["arm"] / f"trial-{int(meta['trial']):06d}.mcap"
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    return tmp.rename(dst)
+
+
+def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
+    corpus = _corpus(bases)
+    assert len(corpus) >= 150, len(corpus)
+    root = tmp_path / "dataset"
+    passed = []
+    for name, src, forgery in corpus:
+        dst = _place(root / name, src, forgery)
+        v = verdict(dst)
+        if v.ok:
+            passed.append(name)
+            continue
+        assert v.reason and "\n" not in v.reason, (name, v.reason)
+    assert not passed, f"forgeries that validated: {passed}"
+    honest = tmp_path / "honest"
+    for path, _b, _w in bases:
+        ep = read_episode(path)
+        copy = forge(path, honest / ep.info.study / "episodes" / ep.info.arm / path.name, summary_first=True)
+        check_episode(copy)  # rewritten by another writer, content unchanged: valid
+
+
+def test_the_catalog_status_is_the_verdict(bases, tmp_path):
+    path, _b, _w = bases[0]
+    root = tmp_path / "root"
+    ep = read_episode(path)
+    honest = root / ep.info.study / "episodes" / ep.info.arm / "trial-000000.mcap"
+    forge(path, honest)
+    forged = root / ep.info.study / "episodes" / ep.info.arm / "trial-000001.mcap"
+    forge(path, forged, summary=lambda s: replace(s, U_total=99763.0), **_relabelled(1))
+    duplicate = root / "zz-copy" / "episodes" / ep.info.arm / "trial-000000.mcap"  # after the original
+    forge(path, duplicate)
+    _columns, rows = ls(root, columns=("path", "status", "reason"))
+    status = {r[0]: (r[1], r[2]) for r in rows}
+    assert status[str(honest.relative_to(root))][0] == "ok"
+    assert status[str(forged.relative_to(root))][0] == "invalid"
+    assert "U_total" in status[str(forged.relative_to(root))][1]
+    dup = status[str(duplicate.relative_to(root))]
+    assert dup[0] == "invalid" and "duplicate episode id" in dup[1]
+    with pytest.raises(EpisodeError, match="U_total"):
+        check_episode(forged)
+
+
+def test_a_consistently_relabelled_trial_validates_but_does_not_verify(bases, tmp_path):
+    """Nothing in an episode's content implies which trial's draws made it: a copy that claims to be
+    trial 7 everywhere (id, trial, spawn key, file name) is well formed and self-consistent, so
+    validation passes it; re-simulating it from its claimed seed and spawn key does not."""
+    from replay.verify import verify_episode
+
+    path, _b, _w = bases[2]  # the single robot
+    forged = _place(tmp_path, path, _relabelled(7))
+    assert verdict(forged).ok
+    result = verify_episode(forged)
+    assert not result.ok and result.difference
