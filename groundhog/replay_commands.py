@@ -48,6 +48,9 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
     ve.add_argument("paths", nargs="+", type=Path, metavar="EPISODE", help="episode files or directories")
     ve.add_argument("--workers", type=int, default=1, help="processes re-simulating in parallel (default 1)")
     ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
+    ve.add_argument("--fresh-policies", action="store_true",
+                    help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
+                         "policy cache: also proves the policies; slower (traffic: about 9 s per policy)")  # fmt: skip
 
 
 def verify(args: argparse.Namespace) -> int:
@@ -56,7 +59,7 @@ def verify(args: argparse.Namespace) -> int:
 
     good = bad = 0
     paths = [p for p in episode_files(args.paths) if not p.name.endswith(PARTIAL_SUFFIX)]
-    for result in verify_episodes(paths, workers=args.workers):
+    for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies):
         path = result.path
         if result.error is not None:
             print(f"{path}: cannot verify: {result.error}")
@@ -83,6 +86,9 @@ VERBS = (
          _play_args, play),
     Verb(("replay", "verify"), "re-simulate episodes from their stored scenario and seed and compare every step",
          "The determinism check for data you received: re-run each episode from its scenario.toml, map and seed "
-         "(and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs.",
+         "(and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs. "
+         "It proves that this code, on this machine, turns the stored inputs into the stored episode; it assumes "
+         "the solved policies it loads from the policy cache are honest (they are checked, not re-derived) unless "
+         "--fresh-policies solves them again.",
          _verify_args, verify),
 )  # fmt: skip

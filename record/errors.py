@@ -14,6 +14,7 @@ __all__ = [
     "ImportSourceError",
     "IncompleteEpisodeError",
     "MapError",
+    "PolicyCacheWarning",
     "RecordError",
     "UnsupportedFormatError",
 ]
@@ -100,3 +101,7 @@ class IncompleteEpisodeError(EpisodeError):
 
 class UnsupportedFormatError(EpisodeError):
     """The episode (or one of its schemas) has a format version this reader does not read."""
+
+
+class PolicyCacheWarning(UserWarning):
+    """A file of the solved-policy cache was damaged, changed or stale and is being solved again."""

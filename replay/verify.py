@@ -47,40 +47,50 @@ class Verification:
     error: str | None = None
 
 
-def _verify_one(path: Path) -> Verification:
+def _verify_one(job: tuple[Path, str | None]) -> Verification:
+    path, cache_dir = job
     try:
-        return verify_episode(path, resources=_process_resources())
+        return verify_episode(path, resources=_process_resources(cache_dir))
     except (EpisodeError, ReplayError) as exc:
         return Verification(path, False, 0, None, str(exc))
 
 
-_RESOURCES: list[Resources] = []
+_RESOURCES: dict[str | None, Resources] = {}
 
 
-def _process_resources() -> Resources:
-    """One set of resources per process (solved policies and built decision-makers are reused)."""
-    if not _RESOURCES:
-        _RESOURCES.append(Resources())
-    return _RESOURCES[0]
+def _process_resources(cache_dir: str | None) -> Resources:
+    """One set of resources per process and cache (solved policies and decision-makers are reused)."""
+    if cache_dir not in _RESOURCES:
+        _RESOURCES[cache_dir] = Resources.at(cache_dir)
+    return _RESOURCES[cache_dir]
 
 
-def verify_episodes(paths: Iterable[Path], *, workers: int = 1) -> Iterator[Verification]:
+def verify_episodes(paths: Iterable[Path], *, workers: int = 1, fresh_policies: bool = False) -> Iterator[Verification]:
     """Verify many episodes (in ``workers`` processes), yielding results in the order given.
 
     An episode that cannot be re-simulated (unreadable, a real or imported trial, replayed
     episodes missing) yields a failed :class:`Verification` whose ``error`` says why.
+
+    Args:
+        fresh_policies: solve every MDP and POMDP policy the episodes need again, in a private
+            cache that lives as long as this call, instead of loading them from the user's policy
+            cache (whose files are checked — manifest, sha256, values against the model — but were
+            written by whoever could write that folder).
     """
     paths = [Path(p) for p in paths]
-    if workers <= 1 or len(paths) < 2:
-        for p in paths:
-            yield _verify_one(p)
-        return
-    import multiprocessing
-    import sys
+    with tempfile.TemporaryDirectory(prefix="groundhog-verify-policies-") as private:
+        cache_dir = private if fresh_policies else None
+        jobs = [(p, cache_dir) for p in paths]
+        if workers <= 1 or len(paths) < 2:
+            for job in jobs:
+                yield _verify_one(job)
+            return
+        import multiprocessing
+        import sys
 
-    method = "fork" if sys.platform.startswith("linux") else "spawn"
-    with multiprocessing.get_context(method).Pool(workers) as pool:
-        yield from pool.imap(_verify_one, paths, chunksize=4)
+        method = "fork" if sys.platform.startswith("linux") else "spawn"
+        with multiprocessing.get_context(method).Pool(workers) as pool:
+            yield from pool.imap(_verify_one, jobs, chunksize=4)
 
 
 def _replayed_paths(path: Path, replayed: list[str]) -> list[Path]:

@@ -12,7 +12,7 @@ from .knowledge import FullMapKnowledge
 from .mcts import MCTS, MCTSAgent, MCTSSettings, SearchNode, TabularModel
 from .mdp_agent import MDPAgent
 from .model import CLUSTER_GRAB_MODELS, FullMapMDP, ModelOutcomes, grab_model, policy_hash
-from .value_iteration import Solution, policy_iteration, value_iteration
+from .value_iteration import Solution, check_solution, policy_iteration, value_iteration
 from .voting import ARBITRATIONS, MultiModelMDP, SolvedModel
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "ModelOutcomes",
     "MultiModelMDP",
     "Solution",
+    "check_solution",
     "SearchNode",
     "SolvedModel",
     "TabularModel",

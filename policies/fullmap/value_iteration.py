@@ -20,7 +20,7 @@ import numpy as np
 
 from .model import FullMapMDP, ModelOutcomes
 
-__all__ = ["Solution", "policy_iteration", "value_iteration"]
+__all__ = ["Solution", "check_solution", "policy_iteration", "value_iteration"]
 
 
 @dataclass(frozen=True)
@@ -123,3 +123,59 @@ def policy_iteration(
         pi = new_pi
     Q = np.where(admissible & live[:, None], _q_values(out, V, gamma), 0.0)
     return Solution(pi=pi, V=np.where(live, V, 0.0), Q=Q, iterations=iterations)
+
+
+def check_solution(
+    mdp: FullMapMDP,
+    solution: Solution,
+    *,
+    solver: str,
+    gamma: float,
+    epsilon: float,
+    max_iterations: int,
+) -> str | None:
+    """Why ``solution`` cannot be what ``solver`` computes for ``mdp`` — or None if it can be.
+
+    One Bellman backup of the stored values, far cheaper than a solve, checks a stored solution
+    against its model: the policy is the greedy action of Q on every live state (ties to the highest
+    index for value iteration, within 1e-9 for policy iteration) and 0 on terminal ones, V is the
+    value of that action, Q is zero outside admissible live entries, and Q is the backup of V — exactly
+    for policy iteration, within γ·ε for value iteration (whose last Q is the backup of the previous
+    sweep's V, at most ε from the last). A solution that stopped at ``max_iterations`` is not held to
+    the last bound. Changed values, a changed action or a solution of another model fail.
+    """
+    S, A = mdp.num_states, mdp.admissible().shape[1]
+    pi, V, Q = np.asarray(solution.pi), np.asarray(solution.V), np.asarray(solution.Q)
+    if pi.shape != (S,) or V.shape != (S,) or Q.shape != (S, A):
+        return f"shapes pi {pi.shape}, V {V.shape}, Q {Q.shape} are not those of a model of {S} states and {A} actions"
+    if not (np.isfinite(V).all() and np.isfinite(Q).all()):
+        return "values that are not finite"
+    if not 1 <= solution.iterations <= max_iterations:
+        return f"{solution.iterations} iterations, outside 1..{max_iterations}"
+    out, admissible, live = mdp.outcomes(), mdp.admissible(), ~mdp.terminal()
+    valid = admissible & live[:, None]
+    if np.any(Q[~valid] != 0.0):
+        return "a nonzero Q value of an inadmissible action or a terminal state"
+    if np.any(pi[~live] != 0) or np.any((pi < 0) | (pi >= A)):
+        return "an action out of range or a terminal state with an action other than 0"
+    if not admissible[np.flatnonzero(live), pi[live]].all():
+        return "an inadmissible action in the policy"
+    best, greedy = _greedy(Q, admissible)
+    chosen = Q[np.arange(S), pi]
+    backup = np.where(valid, _q_values(out, V, gamma), 0.0)
+    residual = float(np.max(np.abs(backup - Q))) if S else 0.0
+    if solver == "value-iteration":
+        if np.any(pi[live] != greedy[live]) or np.any(np.where(live, best, 0.0) != V):
+            return "a policy or V that is not the greedy value of its own Q"
+        bound = gamma * max(epsilon, 1e-6) * (1.0 + 1e-9) + 1e-9
+        if solution.iterations < max_iterations and residual > bound:
+            return f"Q is {residual:.3g} from the backup of V (at most {bound:.3g} after value iteration)"
+    elif solver == "policy-iteration":
+        if np.any(chosen[live] < best[live] - 1e-9 * (1.0 + np.abs(best[live]))):
+            return "an action that is not greedy in its own Q"
+        scale = 1.0 + float(np.max(np.abs(V))) if S else 1.0
+        if np.any(np.abs(np.where(live, chosen, 0.0) - V) > 1e-6 * scale) or residual > 1e-12 * scale:
+            return "V and Q that are not the exact values of the policy"
+    else:
+        return f"unknown solver {solver!r}"
+    return None

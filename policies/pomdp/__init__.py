@@ -8,7 +8,7 @@ A :class:`POMDP` holds dense transition, observation and reward arrays; a solved
 from .alpha_vectors import AlphaVectorPolicy
 from .exact import ExactSolution, dp_backup, prune, solve_exact
 from .model import POMDP, ObservationModel, RewardModel, TransitionModel, belief_update
-from .perseus import PerseusSolution, point_backup, sample_beliefs, solve_perseus
+from .perseus import PerseusSolution, check_perseus_policy, point_backup, sample_beliefs, solve_perseus
 
 __all__ = [
     "POMDP",
@@ -19,6 +19,7 @@ __all__ = [
     "RewardModel",
     "TransitionModel",
     "belief_update",
+    "check_perseus_policy",
     "dp_backup",
     "point_backup",
     "prune",

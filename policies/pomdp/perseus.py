@@ -25,7 +25,7 @@ import numpy as np
 from .alpha_vectors import AlphaVectorPolicy
 from .model import POMDP, belief_update
 
-__all__ = ["PerseusSolution", "point_backup", "sample_beliefs", "solve_perseus"]
+__all__ = ["PerseusSolution", "check_perseus_policy", "point_backup", "sample_beliefs", "solve_perseus"]
 
 
 @dataclass(frozen=True)
@@ -147,3 +147,25 @@ def solve_perseus(
         if improvement <= tol:
             return PerseusSolution(policy, iteration, True, history, len(beliefs), time.perf_counter() - t0)
     return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0)
+
+
+def check_perseus_policy(model: POMDP, policy: AlphaVectorPolicy) -> str | None:
+    """Why ``policy`` cannot be a Perseus solution of ``model`` — or None if it can be.
+
+    Perseus starts from the constant vector min R / (1 − γ) and every later vector is a backup of
+    lower bounds, so every entry of every vector lies in [min R / (1 − γ), max R / (1 − γ)]; every
+    action is one of the model's. A stored policy outside these bounds was changed. (The bounds do
+    not pin the values down: a change within them is caught only by the cache's own hash.)
+    """
+    if policy.n_states != model.n_states:
+        return f"α-vectors over {policy.n_states} states, but the model has {model.n_states}"
+    if np.any((policy.actions < 0) | (policy.actions >= model.n_actions)):
+        return f"an action outside 0..{model.n_actions - 1}"
+    gamma = model.discount
+    if gamma < 1:
+        low, high = float(model.R.min()) / (1.0 - gamma), float(model.R.max()) / (1.0 - gamma)
+        slack = 1e-9 * (1.0 + max(abs(low), abs(high)))
+        if policy.vectors.min() < low - slack or policy.vectors.max() > high + slack:
+            return (f"α-vector entries in [{policy.vectors.min():.6g}, {policy.vectors.max():.6g}], outside the "
+                    f"model's bounds [{low:.6g}, {high:.6g}]")  # fmt: skip
+    return None

@@ -5,8 +5,18 @@ What is *built* from a policy (a decision-maker in its lookup form) is kept per 
 
 Solving one 5x5 model takes well under a second, so nothing solved is committed: the first trial
 that needs a policy solves it, and every later one (in any process) loads it from
-``$GROUNDHOG_CACHE/policies/<key>.npz`` (default ``~/.cache/groundhog``). Files are plain numpy
-archives read with ``allow_pickle=False``; a file that does not load is solved again.
+``$GROUNDHOG_CACHE/policies/<key>.npz`` (default ``~/.cache/groundhog``).
+
+The cache is addressed by what was solved and checked before it is used. The key is a hash of
+the model's facts and every solver setting; the file is a plain numpy archive (read with
+``allow_pickle=False``) whose ``manifest`` entry records the file format, the key and the full
+settings it was solved for, the solver's version and the sha256 of its arrays. A file is used only
+if all of these match and its values pass a check against the model
+(:func:`policies.fullmap.check_solution`: the MDP policy and values are one Bellman backup from
+consistent; :func:`policies.pomdp.check_perseus_policy`: α-vectors within the model's value
+bounds). Anything else — a truncated or garbage file, another key's file, changed values, an
+older solver — is reported as a :class:`~record.errors.PolicyCacheWarning` and solved again, and
+the new solution replaces the file.
 """
 
 from __future__ import annotations
@@ -15,20 +25,97 @@ import hashlib
 import json
 import os
 import tempfile
-from collections.abc import Callable
+import warnings
+import zipfile
+from collections.abc import Callable, Mapping
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from policies.fullmap import FullMapKnowledge, FullMapMDP, Solution, policy_iteration, value_iteration
-from policies.pomdp import POMDP, AlphaVectorPolicy, sample_beliefs, solve_perseus
+from policies.errors import ModelError
+from policies.fullmap import (
+    FullMapKnowledge,
+    FullMapMDP,
+    Solution,
+    check_solution,
+    policy_iteration,
+    value_iteration,
+)
+from policies.pomdp import POMDP, AlphaVectorPolicy, check_perseus_policy, sample_beliefs, solve_perseus
 from policies.traffic import traffic_pomdp
+
+from ..errors import PolicyCacheWarning
+from ..version import __version__
 
 __all__ = ["PolicyCache", "default_cache_dir"]
 
 _MODEL_VERSION = "fullmap-mdp/1"
 _TRAFFIC_VERSION = "traffic-pomdp/1"
+#: The layout of a cache file; files of another format are solved again.
+_FORMAT = "groundhog-policy-cache/2"
+#: Bumped when a solver's result for the same settings changes; older files are solved again.
+SOLVER_VERSIONS = {"value-iteration": "1", "policy-iteration": "1", "perseus": "1"}
+
+
+def _digest(arrays: Mapping[str, np.ndarray]) -> str:
+    """sha256 over every array's name, dtype, shape and bytes, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(json.dumps([name, a.dtype.str, list(a.shape)]).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _key(spec: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:32]
+
+
+def _read(
+    path: Path, key: str, spec: Mapping[str, Any], names: tuple[str, ...]
+) -> tuple[dict[str, np.ndarray] | None, str]:
+    """The arrays of a cache file, or None and why it cannot be used ('' when there is no file)."""
+    if not path.exists():
+        return None, ""
+    if not zipfile.is_zipfile(path):
+        return None, "not a numpy archive"
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            if "manifest" not in f.files:
+                return None, ""  # a file of the first format: solved again without a warning
+            manifest = json.loads(str(f["manifest"][()]))
+            arrays = {name: f[name] for name in names}
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as e:
+        return None, f"unreadable ({type(e).__name__}: {e})"
+    if not isinstance(manifest, dict):
+        return None, "a manifest that is not a JSON object"
+    solver = str(spec.get("solver"))
+    for field, wanted in (("format", _FORMAT), ("key", key), ("spec", json.loads(json.dumps(spec))),
+                          ("solver_version", SOLVER_VERSIONS.get(solver))):  # fmt: skip
+        if manifest.get(field) != wanted:
+            return None, f"manifest field {field!r} is {manifest.get(field)!r}, expected {wanted!r}"
+    if manifest.get("sha256") != _digest(arrays):
+        return None, "its arrays do not match the sha256 in its manifest (damaged or changed)"
+    return arrays, ""
+
+
+def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
+    """Write a cache file atomically (temporary file, then rename)."""
+    manifest = {
+        "format": _FORMAT, "key": key, "spec": spec, "solver_version": SOLVER_VERSIONS[str(spec["solver"])],
+        "sha256": _digest(arrays), "written_by": f"groundhog {__version__}",
+    }  # fmt: skip
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, manifest=np.array(json.dumps(manifest, sort_keys=True)), **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def default_cache_dir() -> Path:
@@ -39,7 +126,7 @@ def default_cache_dir() -> Path:
 
 
 class PolicyCache:
-    """Solve-or-load for full-map MDP policies.
+    """Solve-or-load for full-map MDP policies and the traffic POMDP policies.
 
     Args:
         root: cache directory (default :func:`default_cache_dir`).
@@ -52,8 +139,12 @@ class PolicyCache:
         #: Called with a line of text before and after a long solve (the CLI prints it).
         self.announce: Callable[[str], None] | None = None
 
+    def _rejected(self, path: Path, reason: str) -> None:
+        if reason:
+            warnings.warn(f"policy cache {path}: {reason}; solving it again", PolicyCacheWarning, stacklevel=3)
+
     @staticmethod
-    def key(
+    def _mdp_spec(
         knowledge: FullMapKnowledge,
         grab_probs: tuple[float, float],
         *,
@@ -62,7 +153,7 @@ class PolicyCache:
         gamma: float,
         epsilon: float,
         max_iterations: int,
-    ) -> str:
+    ) -> dict[str, Any]:
         facts = {k: v for k, v in asdict(knowledge).items() if not k.startswith("_")}
         # init_pos does not change the MDP; keep it out so every start cell shares a policy.
         facts.pop("init_pos", None)
@@ -76,8 +167,12 @@ class PolicyCache:
             "epsilon": epsilon,
             "max_iterations": max_iterations,
         }
-        blob = json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()
-        return hashlib.sha256(blob).hexdigest()[:32]
+        return json.loads(json.dumps(spec, sort_keys=True))  # tuples as lists, as the manifest holds them
+
+    @classmethod
+    def key(cls, knowledge: FullMapKnowledge, grab_probs: tuple[float, float], **settings: Any) -> str:
+        """The cache key of an MDP policy: a hash of the model's facts and every solver setting."""
+        return _key(cls._mdp_spec(knowledge, grab_probs, **settings))
 
     def solve(
         self,
@@ -90,30 +185,32 @@ class PolicyCache:
         epsilon: float = 1.0,
         max_iterations: int = 10000,
     ) -> tuple[FullMapMDP, Solution]:
-        """The MDP and its solution, from memory, disk, or solved now (and stored)."""
-        key = self.key(
-            knowledge,
-            grab_probs,
-            reward_fallthrough=reward_fallthrough,
-            solver=solver,
-            gamma=gamma,
-            epsilon=epsilon,
-            max_iterations=max_iterations,
-        )
+        """The MDP and its solution, from memory, disk (checked), or solved now (and stored)."""
+        if solver not in ("value-iteration", "policy-iteration"):
+            raise ValueError(f"unknown solver {solver!r}")
+        settings = dict(solver=solver, gamma=gamma, epsilon=epsilon, max_iterations=max_iterations)
+        spec = self._mdp_spec(knowledge, grab_probs, reward_fallthrough=reward_fallthrough, **settings)  # type: ignore[arg-type]
+        key = _key(spec)
         hit = self._memory.get(key)
         if hit is not None:
             return hit
         mdp = FullMapMDP(knowledge, grab_probs, reward_fallthrough=reward_fallthrough)
         path = self.root / "policies" / f"{key}.npz"
-        solution = self._load(path, mdp.num_states)
+        arrays, reason = _read(path, key, spec, ("pi", "V", "Q", "iterations"))
+        solution = None
+        if arrays is not None:
+            solution = Solution(pi=arrays["pi"], V=arrays["V"], Q=arrays["Q"], iterations=int(arrays["iterations"]))
+            reason = check_solution(mdp, solution, **settings) or ""  # type: ignore[arg-type]
+            if reason:
+                solution, reason = None, f"values that fail the check against their model ({reason})"
+        self._rejected(path, reason)
         if solution is None:
             if solver == "value-iteration":
                 solution = value_iteration(mdp, gamma=gamma, epsilon=epsilon, max_iterations=max_iterations)
-            elif solver == "policy-iteration":
-                solution = policy_iteration(mdp, gamma=gamma, max_iterations=max_iterations)
             else:
-                raise ValueError(f"unknown solver {solver!r}")
-            self._store(path, solution)
+                solution = policy_iteration(mdp, gamma=gamma, max_iterations=max_iterations)
+            _write(path, key, spec, {"pi": solution.pi, "V": solution.V, "Q": solution.Q,
+                                     "iterations": np.array(solution.iterations, dtype=np.int64)})  # fmt: skip
         self._memory[key] = (mdp, solution)
         return mdp, solution
 
@@ -132,7 +229,7 @@ class PolicyCache:
         solver_seed: int = 0,
         tolerance: float = 1e-6,
     ) -> tuple[POMDP, AlphaVectorPolicy]:
-        """A traffic decision-maker's POMDP and its Perseus policy, from memory, disk or solved now.
+        """A traffic decision-maker's POMDP and its Perseus policy, from memory, disk (checked) or solved now.
 
         The belief set is half from random walks from the start state and half from the uniform
         belief (the policy must serve both the point start and well-mixed beliefs).
@@ -143,7 +240,7 @@ class PolicyCache:
             "solve_observations": solve_observations, "solver": "perseus", "beliefs": beliefs,
             "solver_seed": solver_seed, "tolerance": tolerance,
         }  # fmt: skip
-        key = hashlib.sha256(json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:32]
+        key = _key(spec)
         model = traffic_pomdp(
             transition, observation, c_max=c_max, with_light=with_light, boundary=boundary,  # type: ignore[arg-type]
             t4=t4, observations=solve_observations, discount=discount,  # type: ignore[arg-type]
@@ -152,14 +249,17 @@ class PolicyCache:
         if hit is not None:
             return model, hit
         path = self.root / "policies" / f"traffic-{key}.npz"
+        arrays, reason = _read(path, key, spec, ("vectors", "actions"))
         policy = None
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                policy = AlphaVectorPolicy(f["vectors"], f["actions"])
-            if policy.n_states != model.n_states:
-                policy = None
-        except (OSError, KeyError, ValueError):
-            policy = None
+        if arrays is not None:
+            try:
+                policy = AlphaVectorPolicy(arrays["vectors"], arrays["actions"])
+                reason = check_perseus_policy(model, policy) or ""
+            except ModelError as e:
+                reason = str(e)
+            if reason:
+                policy, reason = None, f"values that fail the check against their model ({reason})"
+        self._rejected(path, reason)
         if policy is None:
             rng = np.random.default_rng(solver_seed)
             half = max(beliefs // 2, 1)
@@ -175,37 +275,6 @@ class PolicyCache:
             policy = solution.policy
             if self.announce is not None:
                 self.announce(f"  {len(policy)} vectors in {solution.seconds:.1f} s")
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    np.savez(f, vectors=policy.vectors, actions=policy.actions)
-                os.replace(tmp, path)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+            _write(path, key, spec, {"vectors": policy.vectors, "actions": policy.actions})
         self._traffic[key] = policy
         return model, policy
-
-    @staticmethod
-    def _load(path: Path, num_states: int) -> Solution | None:
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                sol = Solution(pi=f["pi"], V=f["V"], Q=f["Q"], iterations=int(f["iterations"]))
-        except (OSError, KeyError, ValueError):
-            return None
-        if sol.pi.shape != (num_states,) or sol.Q.shape[0] != num_states:
-            return None
-        return sol
-
-    @staticmethod
-    def _store(path: Path, sol: Solution) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, pi=sol.pi, V=sol.V, Q=sol.Q, iterations=np.int64(sol.iterations))
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise

@@ -1,13 +1,18 @@
-"""Solved policies are cached on disk, keyed by model and solver settings, and never unpickled."""
+"""Solved policies are cached on disk, keyed by model and solver settings, never unpickled, and checked
+(manifest, sha256, values against the model) before they are used."""
 
 from __future__ import annotations
+
+import json
+import warnings
 
 import numpy as np
 import pytest
 
 import record.run.policy_cache as policy_cache
-from policies.fullmap import grab_model, policy_hash
-from record.run import PolicyCache
+from policies.fullmap import FullMapMDP, check_solution, grab_model, policy_hash, policy_iteration, value_iteration
+from record.errors import PolicyCacheWarning
+from record.run import PolicyCache, record_study
 
 
 def test_solve_once_then_load(tmp_path, knowledge_5x5, monkeypatch):
@@ -40,7 +45,8 @@ def test_a_damaged_cache_file_is_solved_again(tmp_path, knowledge_5x5):
     PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
     (path,) = (tmp_path / "policies").glob("*.npz")
     path.write_bytes(b"not a numpy archive")
-    _, sol = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+    with pytest.warns(PolicyCacheWarning, match="not a numpy archive"):
+        _, sol = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
     assert policy_hash(sol.pi) == "ea90fa83ca980021"
 
 
@@ -51,11 +57,128 @@ def test_pickled_arrays_are_refused(tmp_path, knowledge_5x5):
                     gamma=0.9, epsilon=1.0, max_iterations=10000)  # fmt: skip
     path = tmp_path / "policies" / f"{key}.npz"
     path.parent.mkdir(parents=True)
-    np.savez(path, pi=np.array([object()], dtype=object), V=np.zeros(1), Q=np.zeros((1, 11)), iterations=1)
-    _, sol = cache.solve(knowledge_5x5, grab_model("T2"))
+    manifest = np.array("{}")
+    np.savez(path, manifest=manifest, pi=np.array([object()], dtype=object), V=np.zeros(1), Q=np.zeros((1, 11)),
+             iterations=1)  # fmt: skip
+    with pytest.warns(PolicyCacheWarning, match="pickled"):
+        _, sol = cache.solve(knowledge_5x5, grab_model("T2"))
     assert policy_hash(sol.pi) == "8a65b33216554d2a"
 
 
 def test_unknown_solver_is_rejected(tmp_path, knowledge_5x5):
     with pytest.raises(ValueError, match="unknown solver"):
         PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"), solver="mcts")
+
+
+# --- the cache is checked before it is trusted -------------------------------------------------
+
+
+def _rewrite(path, change, *, reseal: bool) -> None:
+    """Change the arrays of a cache file; ``reseal`` also recomputes the manifest's sha256 (a forger)."""
+    with np.load(path, allow_pickle=False) as f:
+        arrays = {name: f[name].copy() for name in f.files}
+    change(arrays)
+    if reseal:
+        manifest = json.loads(str(arrays["manifest"][()]))
+        manifest["sha256"] = policy_cache._digest({k: v for k, v in arrays.items() if k != "manifest"})
+        arrays["manifest"] = np.array(json.dumps(manifest))
+    np.savez(path, **arrays)
+
+
+def _flip_one_action(arrays) -> None:
+    pi = arrays["pi"]
+    s = int(np.flatnonzero(pi)[0])
+    pi[s] = 0 if pi[s] != 0 else 1
+
+
+def _raise_one_value(arrays) -> None:
+    arrays["Q"][np.unravel_index(np.argmax(arrays["Q"]), arrays["Q"].shape)] += 5.0
+
+
+MDP_POISONS = {
+    "action-flipped": (_flip_one_action, False),
+    "action-flipped-resealed": (_flip_one_action, True),
+    "q-raised-resealed": (_raise_one_value, True),
+    "v-scaled-resealed": (lambda a: a.__setitem__("V", a["V"] * 1.01), True),
+    "iterations-resealed": (lambda a: a.__setitem__("iterations", np.int64(0)), True),
+}
+
+
+@pytest.mark.parametrize("poison", sorted(MDP_POISONS))
+def test_a_poisoned_mdp_cache_file_is_detected_and_solved_again(tmp_path, knowledge_5x5, poison):
+    _, clean = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+    (path,) = (tmp_path / "policies").glob("*.npz")
+    change, reseal = MDP_POISONS[poison]
+    _rewrite(path, change, reseal=reseal)
+    with pytest.warns(PolicyCacheWarning, match="solving it again"):
+        _, again = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+    assert np.array_equal(again.pi, clean.pi) and np.array_equal(again.Q, clean.Q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the re-solved file replaced the poisoned one
+        PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+
+
+def test_a_truncated_cache_file_is_solved_again_with_a_warning(tmp_path, knowledge_5x5):
+    PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+    (path,) = (tmp_path / "policies").glob("*.npz")
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.warns(PolicyCacheWarning, match="not a numpy archive|unreadable"):
+        _, sol = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+    assert policy_hash(sol.pi) == "ea90fa83ca980021"
+
+
+def test_another_keys_file_is_not_used(tmp_path, knowledge_5x5):
+    cache = PolicyCache(tmp_path)
+    cache.solve(knowledge_5x5, grab_model("T0"))
+    cache.solve(knowledge_5x5, grab_model("T1"))
+    a, b = sorted((tmp_path / "policies").glob("*.npz"))
+    a.write_bytes(b.read_bytes())  # a valid file, sealed, but solved for the other model
+    with pytest.warns(PolicyCacheWarning, match="manifest field 'key'"):
+        PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+        PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+
+
+@pytest.mark.parametrize("solver", ["value-iteration", "policy-iteration"])
+def test_check_solution_accepts_what_the_solver_computes(knowledge_5x5, solver):
+    for model in ("T0", "T1", "T2"):
+        mdp = FullMapMDP(knowledge_5x5, grab_model(model))
+        solve = value_iteration if solver == "value-iteration" else policy_iteration
+        settings = dict(gamma=0.9, epsilon=1.0, max_iterations=10000)
+        sol = solve(mdp, **({k: v for k, v in settings.items() if solver == "value-iteration" or k != "epsilon"}))
+        assert check_solution(mdp, sol, solver=solver, **settings) is None
+        other = FullMapMDP(knowledge_5x5, grab_model("T2" if model != "T2" else "T0"))
+        assert check_solution(other, sol, solver=solver, **settings) is not None
+
+
+def test_a_poisoned_traffic_cache_file_is_detected_and_solved_again(tmp_path):
+    settings = dict(c_max=2, discount=0.95, beliefs=100, tolerance=1e-3)
+    _, clean = PolicyCache(tmp_path).traffic_policy("T0", "O0", **settings)
+    (path,) = (tmp_path / "policies").glob("traffic-*.npz")
+    for change, reseal, reason in (
+        (lambda a: a["vectors"].__setitem__((0, 0), a["vectors"][0, 0] + 1e-3), False, "sha256"),
+        (lambda a: a["vectors"].__setitem__((0, 0), 1.0), True, "bounds"),  # above max R / (1 − γ) = 0
+        (lambda a: a["actions"].__setitem__(0, 7), True, "action outside"),
+    ):
+        _rewrite(path, change, reseal=reseal)
+        with pytest.warns(PolicyCacheWarning, match=reason):
+            _, again = PolicyCache(tmp_path).traffic_policy("T0", "O0", **settings)
+        assert np.array_equal(again.vectors, clean.vectors) and np.array_equal(again.actions, clean.actions)
+
+
+def test_episodes_recorded_after_a_poisoned_cache_are_byte_identical_to_a_clean_run(tmp_path, fsm_vs_mdp):
+    arms = ["mdp-T0", "mdp-T1"]
+    record_study(fsm_vs_mdp, out=tmp_path / "clean", trials=3, arms=arms, workers=1, progress=False,
+                 cache_dir=tmp_path / "cache")  # fmt: skip
+    for i, path in enumerate(sorted((tmp_path / "cache" / "policies").glob("*.npz"))):
+        if i % 2:
+            path.write_bytes(path.read_bytes()[:1000])  # truncated
+        else:
+            _rewrite(path, _flip_one_action, reseal=True)  # poisoned by someone who knows the format
+    with pytest.warns(PolicyCacheWarning):
+        record_study(fsm_vs_mdp, out=tmp_path / "again", trials=3, arms=arms, workers=1, progress=False,
+                     cache_dir=tmp_path / "cache")  # fmt: skip
+    clean = sorted((tmp_path / "clean").rglob("*.mcap"))
+    again = sorted((tmp_path / "again").rglob("*.mcap"))
+    assert len(clean) == len(again) == 6
+    for a, b in zip(clean, again, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name

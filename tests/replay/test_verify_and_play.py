@@ -100,3 +100,26 @@ def test_an_episode_written_before_a_scenario_field_existed_still_verifies(recor
             w.write(topic, msg, t // 1_000_000_000)
         w.finish(ep.summary)
     assert verify_episode(older).ok
+
+
+def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, monkeypatch):
+    """A cache file forged with care (actions swapped, sha256 resealed, values within the model's
+    bounds) passes the cache's checks and misleads a default verify — which is why verify says it
+    assumes the cache is honest; ``fresh_policies`` solves again and is not misled."""
+    import replay.verify as verify_module
+    from record.run import record_study as record
+    from tests.record.test_policy_cache import _rewrite
+    from tests.record.test_traffic import small_study
+
+    monkeypatch.setenv("GROUNDHOG_CACHE", str(tmp_path / "cache"))
+    study = load_study(small_study(tmp_path))
+    record(study, out=tmp_path / "out", trials=1, arms=["pomdp-T0O0"], workers=1, progress=False)
+    (episode,) = sorted((tmp_path / "out").rglob("*.mcap"))
+    assert verify_episode(episode).ok
+    for path in (tmp_path / "cache" / "policies").glob("traffic-*.npz"):
+        _rewrite(path, lambda a: a.__setitem__("actions", 1 - a["actions"]), reseal=True)
+    monkeypatch.setattr(verify_module, "_RESOURCES", {})
+    (trusting,) = verify_module.verify_episodes([episode])
+    assert not trusting.ok and "action" in trusting.difference
+    (fresh,) = verify_module.verify_episodes([episode], fresh_policies=True)
+    assert fresh.ok, fresh.difference
