@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from .escaping import markdown_text
 from .stats import STATISTIC_LABELS, STATISTICS
 
 __all__ = [
@@ -91,8 +92,8 @@ def write_markdown(
     cell = {(r.comparison, r.column, r.statistic): r for r in rows}
     out: list[str] = []
     for key, title in comparisons:
-        out.append(f"### {title}\n")
-        out.append("| Statistic | " + " | ".join(label for _, label in columns) + " |")
+        out.append(f"### {markdown_text(title)}\n")
+        out.append("| Statistic | " + " | ".join(markdown_text(label) for _, label in columns) + " |")
         out.append("|---|" + "---:|" * len(columns))
         for stat in STATISTICS:
             values = []

@@ -27,6 +27,7 @@ import numpy as np
 from record.config import Study
 from record.version import CODE_VERSION
 
+from .escaping import latex_text
 from .percent_change import format_percent, percent_change
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .stats import STATISTIC_LABELS, STATISTICS, describe
@@ -268,24 +269,17 @@ def _evidence_table(cells: list[ColumnEvidence]) -> str:
     return head + rows + "</table>"
 
 
-def _tex_escape(s: str) -> str:
-    for a, b in (("\\", "\\textbackslash{}"), ("&", "\\&"), ("%", "\\%"), ("_", "\\_"), ("#", "\\#"),
-                 ("^", "\\^{}"), ("$", "\\$"), ("{", "\\{"), ("}", "\\}")):  # fmt: skip
-        s = s.replace(a, b)
-    return s
-
-
 def _latex(
     title: str, rows: list, cells: list[ColumnEvidence], study: Study, cols: list[str], provenance: str
 ) -> list[str]:
     by = {(r.column, r.statistic): r.percent_change for r in rows}
     labels = dict(study.column_labels)
     keys = [k for k, v in labels.items() if v in cols]
-    fmt = lambda v: _tex_escape(format_percent(v))  # noqa: E731
+    fmt = lambda v: latex_text(format_percent(v))  # noqa: E731
     out = [
-        "\\begin{table}[ht]", "\\centering", f"\\caption{{{_tex_escape(title)}}}",
+        "\\begin{table}[ht]", "\\centering", f"\\caption{{{latex_text(title)}}}",
         "\\begin{tabular}{l" + "r" * len(keys) + "}", "\\toprule",
-        "Statistic & " + " & ".join(_tex_escape(labels[k]) for k in keys) + " \\\\", "\\midrule",
+        "Statistic & " + " & ".join(latex_text(labels[k]) for k in keys) + " \\\\", "\\midrule",
     ]  # fmt: skip
     for stat in STATISTICS:
         out.append(
@@ -299,6 +293,6 @@ def _latex(
         "Lower quartile 95\\,\\% CI & " + " & ".join(f"[{fmt(e.lq_ci[0])}, {fmt(e.lq_ci[1])}]" for e in cells) + " \\\\"
     )
     out.append("Mann--Whitney $p$ (FDR) & " + " & ".join(f"{e.mwu_q:.2g}" for e in cells) + " \\\\")
-    out += ["\\bottomrule", "\\end{tabular}", f"\\par\\smallskip{{\\footnotesize {_tex_escape(provenance)}}}",
+    out += ["\\bottomrule", "\\end{tabular}", f"\\par\\smallskip{{\\footnotesize {latex_text(provenance)}}}",
             "\\end{table}", ""]  # fmt: skip
     return out

@@ -16,6 +16,7 @@ import numpy as np
 
 from record.episode import StudyLayout
 
+from .escaping import markdown_text
 from .plots import _save, plt
 
 __all__ = ["specialization_plot", "specialization_table", "write_specialization"]
@@ -89,7 +90,7 @@ def write_specialization(rows, *, labels: dict[str, str], layout: StudyLayout) -
           "| Arm | Personality | Cluster | Food delivered | Robot-trials | Per robot-trial |",
           "|---|---:|---|---:|---:|---:|"]  # fmt: skip
     for arm, p, c, food, n, per in rows:
-        md.append(f"| {labels.get(arm, arm)} | {p} | {c} | {food} | {n} | {per:.3f} |")
+        md.append(f"| {markdown_text(labels.get(arm, arm))} | {p} | {c} | {food} | {n} | {per:.3f} |")
     reports = layout.reports
     md_path = reports / "specialization.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")

@@ -9,6 +9,7 @@ hive-partitioned Parquet tables; :func:`describe` is the same for a sample in me
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,17 +77,20 @@ ORDER BY t.arm
 """
 
 
-def arm_statistics(episodes_glob: str) -> dict[str, ArmStatistics]:
+def arm_statistics(episodes: str | Sequence[str]) -> dict[str, ArmStatistics]:
     """Statistics of every arm, computed by DuckDB over the hive-partitioned episodes table.
 
     Args:
-        episodes_glob: the episodes table's files, e.g. ``OUT/<study>/tables/episodes/*/*.parquet``
-            (a local path or, with DuckDB's httpfs extension, an object-store URL).
+        episodes: the episodes table's files — a glob such as
+            ``OUT/<study>/tables/episodes/*/*.parquet`` (a local path or, with DuckDB's httpfs
+            extension, an object-store URL) or a list of files (analysis passes exactly the parts of
+            the study's arms, so a stray ``arm=…`` folder in a received dataset is never read).
     """
     from .sql import local_connection
 
     con = local_connection()
-    source = "'" + episodes_glob.replace("'", "''") + "'"
+    files = [episodes] if isinstance(episodes, str) else list(episodes)
+    source = "[" + ", ".join("'" + f.replace("'", "''") + "'" for f in files) + "]"
     relation = con.sql(_QUERY.format(source=source))
     assert relation is not None  # a SELECT always gives a relation
     rows = relation.fetchall()

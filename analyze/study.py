@@ -27,6 +27,7 @@ from record.episode import StudyLayout
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError
+from .escaping import markdown_text
 from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .specialization import specialization_table, write_specialization
@@ -113,7 +114,7 @@ def analyze_study(
         for a in recorded
     ]
     episodes = pl.concat(frames)
-    result.statistics = arm_statistics(layout.table_glob("episodes"))
+    result.statistics = arm_statistics([str(layout.table_part("episodes", a.name)) for a in recorded])
     per_trial = trial_values(episodes)
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
 
@@ -174,9 +175,9 @@ def analyze_study(
 def _header(study: Study, result: StudyAnalysis) -> str:
     n = sum(e.episodes for e in result.arms.values())
     lines = [
-        f"# {study.title}",
+        f"# {markdown_text(study.title)}",
         "",
-        f"Study `{study.name}` — reproduces {study.reproduces}. "
+        f"Study `{study.name}` — reproduces {markdown_text(study.reproduces)}. "
         f"{n} episodes; study file sha256 `{study.sha256[:16]}`; {CODE_VERSION}.",
         "",
     ]
@@ -231,7 +232,7 @@ def _write_statistics(study: Study, result: StudyAnalysis, reports: Path, header
             extra = [s.food_delivered_mean, s.battery_died_percent, s.distance_mean, s.home_visits_mean]
             w.writerow([arm.name, arm.group, arm.column, s.n, *map(repr, vals), *map(repr, extra)])
             md.append(
-                f"| {arm.name} | {arm.group_label} | {arm.column_label} | {s.n} | "
+                f"| {arm.name} | {markdown_text(arm.group_label)} | {markdown_text(arm.column_label)} | {s.n} | "
                 + " | ".join(f"{v:.2f}" for v in vals)
                 + " | "
                 + " | ".join(f"{v:.2f}" for v in extra)

@@ -71,6 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(text: str) -> str:
+    """``text`` with every control character (newline, escape, NUL, …) written as a Python escape, so
+    that a name from a dataset can neither break an error into several lines nor drive the terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command ``argv`` (default: ``sys.argv``); return the exit code (docs/cli.md)."""
     args = build_parser().parse_args(argv)
@@ -79,7 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GroundhogError as exc:
         if args.debug:
             traceback.print_exc()
-        print(f"groundhog: error: {exc}", file=sys.stderr)
+        print(f"groundhog: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("groundhog: interrupted", file=sys.stderr)

@@ -90,7 +90,7 @@ def _cell(v: object) -> str:
 
 
 def ls(args: argparse.Namespace) -> int:
-    from analyze.catalog import ls as list_catalog
+    from analyze.datasets.catalog import ls as list_catalog
 
     columns, rows = list_catalog(args.root, where=args.where, split=args.split, progress=True)
     shown = rows if args.limit is None else rows[: args.limit]
@@ -114,7 +114,7 @@ def _split_args(sp: argparse.ArgumentParser) -> None:
 
 
 def split(args: argparse.Namespace) -> int:
-    from analyze.curation import split as split_dataset
+    from analyze.datasets.curation import split as split_dataset
 
     try:
         ratios = [float(x) for x in args.ratios.split(",")]
@@ -138,7 +138,7 @@ def _merge_args(mg: argparse.ArgumentParser) -> None:
 
 
 def merge(args: argparse.Namespace) -> int:
-    from analyze.curation import merge as merge_datasets
+    from analyze.datasets.curation import merge as merge_datasets
 
     r = merge_datasets(args.a, args.b, out=args.out, force=args.force)
     print(f"{r.out}: {r.linked} episodes linked, {r.duplicates} identical duplicates kept once")

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from analyze.escaping import markdown_text
 from analyze.study import analyze_study
 from record.config import Study, data_dir, load_study
 from record.episode import StudyLayout
@@ -108,10 +109,11 @@ def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
     for d in done:
         rel = d.reports.relative_to(out)
         lines.append(
-            f"| {d.reproduces} | {d.name} — {d.title} | {d.trials} | {d.recorded} ({d.skipped}) | "
+            f"| {markdown_text(d.reproduces)} | {d.name} — {markdown_text(d.title)} | {d.trials} | "
+            f"{d.recorded} ({d.skipped}) | "
             f"{d.record_seconds:.1f} s | {d.analyze_seconds:.1f} s | [table]({rel}/percent_change.md), "
             f"[statistics]({rel}/statistics.md), [figures]({rel}/figures) |"
-            + (" " + "; ".join(d.notes) if d.notes else "")
+            + (" " + markdown_text("; ".join(d.notes)) if d.notes else "")
         )
     (out / "index.md").write_text("\n".join(lines) + "\n")
     rows = "\n".join(

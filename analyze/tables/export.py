@@ -11,9 +11,11 @@ For every arm of a study two tables are written under ``OUT/<study>/tables/``:
   episodes, so the slices of every arm convert in parallel.
 
 Tables are derived data: they are rebuilt from the episode files whenever the set of files, a
-size or a modification time differs from the manifest stored beside them, and can be deleted at
-any time. Conversion streams: rows are written in row groups, so memory does not grow with the
-number of trials. Incomplete (``.partial``) and invalid episodes are listed, never counted.
+size or a modification time differs from the manifest stored beside them — which also lists every
+table file it vouches for, and is used only if this user sealed it (:mod:`analyze.datasets.seal`), so the
+tables of a received dataset are rebuilt from its episodes — and can be deleted at any time.
+Conversion streams: rows are written in row groups, so memory does not grow with the number of
+trials. Incomplete (``.partial``) and invalid episodes are listed, never counted.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ from record.episode import (
     read_episode,
 )
 from record.errors import EpisodeError
+
+from ..datasets.seal import is_sealed, seal_file
 
 __all__ = [
     "DELIVERIES_SCHEMA",
@@ -120,7 +124,7 @@ STEPS_SCHEMA = pa.schema(
 )
 
 _ROW_GROUP = 256 * 1024
-_MANIFEST_VERSION = 2
+_MANIFEST_VERSION = 3
 
 
 @dataclass
@@ -189,18 +193,33 @@ def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
     files = [(e.path, st.st_size, st.st_mtime_ns) for e, st in zip(entries, stats, strict=True)]
     fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(entries, stats, strict=True)]
     manifest_path = layout.manifest(arm)
-    if manifest_path.exists() and layout.table_part("episodes", arm).exists():
+    if manifest_path.exists() and layout.table_part("episodes", arm).exists() and is_sealed(manifest_path):
         try:
             manifest = json.loads(manifest_path.read_text())
         except (OSError, ValueError):
             manifest = None
-        if manifest and manifest.get("version") == _MANIFEST_VERSION and manifest.get("files") == fingerprint:
+        if (
+            isinstance(manifest, dict)
+            and manifest.get("version") == _MANIFEST_VERSION
+            and manifest.get("files") == fingerprint
+            and manifest.get("tables") == _table_fingerprint(layout, arm)
+        ):
             result.episodes = len(manifest["trials"])
             result.trials = list(manifest["trials"])
             result.invalid = [(Path(p), r) for p, r in manifest.get("invalid", [])]
             result.rows = manifest.get("rows", 0)
             return result
     return _Plan(arm, layout, files, fingerprint, result)
+
+
+def _table_fingerprint(layout: StudyLayout, arm: str) -> list[list]:
+    """``[relative path, size, mtime_ns]`` of every table file of ``arm`` (what a manifest vouches for)."""
+    out = []
+    for table in ("episodes", "deliveries", "steps"):
+        for part in sorted(layout.table_dir(table, arm).glob("*.parquet")):
+            st = part.stat()
+            out.append([part.relative_to(layout.tables).as_posix(), st.st_size, st.st_mtime_ns])
+    return out
 
 
 def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
@@ -324,9 +343,11 @@ def _finish(plan: _Plan, parts: list[_Part]) -> ArmExport:
                 "trials": result.trials,
                 "rows": result.rows,
                 "invalid": [[str(p), r] for p, r in result.invalid],
+                "tables": _table_fingerprint(plan.layout, plan.arm),
             }
         )
     )
+    seal_file(manifest_path)
     result.rebuilt = True
     return result
 

@@ -55,15 +55,21 @@ TRAINING_STREAM = 10_000
 TABLES = ("episodes", "steps", "deliveries")
 _META_DIR = ".groundhog"
 _TRIAL_FILE = re.compile(r"^trial-(\d{6,})\.mcap$")
+#: The longest study, arm or split name.
+MAX_NAME = 100
 _SAFE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 
 
 def safe_component(value: str, what: str) -> str:
-    """``value`` if it is one safe path component (letters, digits, ``_ . -``; not ``.``/``..``)."""
-    if not isinstance(value, str) or not _SAFE.match(value) or value in (".", "..") or ".." in value:
+    """``value`` if it is one safe path component: ASCII letters, digits, ``_ . -``, starting with
+    a letter or digit, without ``..``, at most :data:`MAX_NAME` characters (a file system's limit
+    is 255 bytes for the whole component, which holds ``arm=`` or ``.json`` around the name)."""
+    if (not isinstance(value, str) or not _SAFE.match(value) or value in (".", "..") or ".." in value
+            or len(value) > MAX_NAME):  # fmt: skip
+        shown = value if not isinstance(value, str) or len(value) <= 60 else f"{value[:40]}… ({len(value)} characters)"
         raise RecordError(
-            f"{what} {value!r} cannot name a folder: use letters, digits, '_', '.' or '-', "
-            "starting with a letter or digit, without '..'"
+            f"{what} {shown!r} cannot name a folder: use letters, digits, '_', '.' or '-', "
+            f"starting with a letter or digit, without '..', at most {MAX_NAME} characters"
         )
     return value
 

@@ -47,6 +47,7 @@ from policies import DELTAS, Action, HomeArea
 from ..config.maps import GridMap, load_map
 from ..config.resources import resolve_map
 from ..config.scenario import AgentGroup, SwarmScenario, scenario_sha256, scenario_toml
+from ..episode.container.mcap_crc import check_crcs
 from ..episode.layout import file_sha256
 from ..episode.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, Event, RealPose, Step
 from ..episode.summary import summarize
@@ -221,7 +222,7 @@ def _segment(path: Path, options: Ros2ImportOptions, counts: Counter[str]) -> li
     current: list[_Step] = []
     state = _State()
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         bag = _Bag(path, topics, reader)
         counts.update(bag.counts)
 
@@ -328,6 +329,12 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
     grid: GridMap = load_map(resolve_map(options.map))
     report = ImportReport(bag, file_sha256(bag))
     counts = report.counts
+    with open(bag, "rb") as f:
+        crcs = check_crcs(f)
+    if crcs.error is not None:
+        raise ImportSourceError(bag, f"not imported: {crcs.error}")
+    if crcs.unchecked:
+        counts["records whose writer left the CRC 0 (content not checked)"] += len(crcs.unchecked)
     try:
         trials = _segment(bag, options, counts)
     except ImportSourceError:

@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from analyze.catalog import catalog_path, ls, refresh
+from analyze.datasets.catalog import catalog_path, ls, refresh
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
 from record.run import record_study

@@ -6,8 +6,8 @@ import shutil
 
 import pytest
 
-from analyze.catalog import ls
-from analyze.curation import merge, split
+from analyze.datasets.catalog import ls
+from analyze.datasets.curation import merge, split
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
 from record.run import record_study

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mcap_ros2.writer import Writer
@@ -63,10 +64,10 @@ T0 = 1_700_000_000 * NS
 class BagWriter:
     """A thin typed layer over mcap-ros2-support's writer."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, **writer_options: Any) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
-        self.w = Writer(self._file)
+        self.w = Writer(self._file, **writer_options)
         self.transform = self.w.register_msgdef("geometry_msgs/msg/TransformStamped", TRANSFORM_STAMPED)
         self.twist = self.w.register_msgdef("geometry_msgs/msg/Twist", TWIST)
         self.bool = self.w.register_msgdef("std_msgs/msg/Bool", BOOL)

@@ -12,7 +12,7 @@ import msgspec
 import pytest
 from mcap.reader import make_reader
 
-from analyze.catalog import ls
+from analyze.datasets.catalog import ls
 from record.config import load_study
 from record.episode import StudyLayout, check_episode, read_episode, verdict
 from record.errors import EpisodeError

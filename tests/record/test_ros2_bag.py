@@ -23,9 +23,9 @@ def _live(path: Path, steps: int, seed: int = 3) -> LiveTrial:
     return LiveTrial(path, grid=arm.grid, scenario=scenario, seed=seed)
 
 
-def _bag(tmp_path: Path, steps: int = 200, **kw) -> tuple[Path, LiveTrial, list[int]]:
+def _bag(tmp_path: Path, steps: int = 200, writer: dict | None = None, **kw) -> tuple[Path, LiveTrial, list[int]]:
     path = tmp_path / "run.mcap"
-    bag = BagWriter(path)
+    bag = BagWriter(path, **(writer or {}))
     live = _live(tmp_path / "live" / "trial-000000.mcap", steps)
     published, _ = record_bag(bag, live, **kw)
     bag.close()
@@ -130,7 +130,7 @@ def test_pucks_off_the_grid_are_counted_not_food(tmp_path):
 def test_not_a_bag(tmp_path):
     path = tmp_path / "x.mcap"
     path.write_bytes(b"not an mcap file at all")
-    with pytest.raises(ImportSourceError, match="cannot read the bag"):
+    with pytest.raises(ImportSourceError, match="not an MCAP file"):
         import_ros2_bag(path, tmp_path / "out")
     with pytest.raises(ImportSourceError, match="no such file"):
         import_ros2_bag(tmp_path / "nope.mcap", tmp_path / "out")
@@ -154,3 +154,28 @@ def test_imported_real_trials_replay_as_virtual_agents(tmp_path):
     first = ep.steps()[0].agents[0]
     served = swarm.frame(0)[1][0]
     assert served.virtual and (served.x, served.y, served.battery) == (first.x, first.y, first.battery)
+
+
+def test_a_tampered_bag_is_refused_naming_the_record(tmp_path):
+    """A changed byte inside a chunk keeps the file well-formed; only the chunk's CRC tells."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType
+
+    bag, _, _ = _bag(tmp_path, steps=40, writer={"compression": CompressionType.NONE})
+    data = bytearray(bag.read_bytes())
+    with open(bag, "rb") as f:
+        message = next(m for _s, c, m in make_reader(f).iter_messages() if c.topic == Ros2Topics().waypoint)
+    at = data.find(message.data)
+    assert at > 0
+    data[at + len(message.data) - 1] ^= 0x40  # the last byte of a waypoint's coordinates
+    bag.write_bytes(bytes(data))
+    with pytest.raises(ImportSourceError, match=r"not imported: CRC mismatch in the chunk at byte \d+"):
+        import_ros2_bag(bag, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bag_without_crcs_imports_and_says_so(tmp_path):
+    bag, _, _ = _bag(tmp_path, steps=40, writer={"enable_crcs": False})
+    report = import_ros2_bag(bag, tmp_path / "out")
+    assert report.counts["records whose writer left the CRC 0 (content not checked)"] >= 1
+    assert len(report.episodes) == 1

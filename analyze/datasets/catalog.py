@@ -25,7 +25,8 @@ import pyarrow.parquet as pq
 from record.episode import Verdict, file_sha256, is_episode_file, split_path, verdicts
 from record.episode import catalog_path as _catalog_file
 
-from .errors import AnalyzeError
+from ..errors import AnalyzeError
+from .seal import is_sealed, seal_file
 
 __all__ = ["CATALOG_SCHEMA", "Refresh", "catalog_path", "ls", "refresh"]
 
@@ -131,7 +132,7 @@ def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -
         raise AnalyzeError(f"{root}: not a directory")
     path = catalog_path(root)
     old: dict[str, dict[str, Any]] = {}
-    if path.exists():
+    if path.exists() and is_sealed(path):  # a catalog this user did not write is rebuilt (analyze.datasets.seal)
         try:
             table = pq.read_table(path)
             if table.schema.equals(CATALOG_SCHEMA, check_metadata=True):
@@ -189,6 +190,7 @@ def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+        seal_file(path)
     return Refresh(path, kept, reread, added, dropped)
 
 
@@ -208,14 +210,14 @@ def ls(
     ``where`` is one SQL expression over the catalog's columns, nothing more
     (:func:`analyze.sql.where_expression`), run in a connection that can read nothing but
     the catalog (:func:`analyze.sql.sandbox`). With ``split``, the part each episode has in
-    that split (:func:`analyze.curation.split`) is a column ``part`` (null for episodes added since).
+    that split (:func:`analyze.datasets.curation.split`) is a column ``part`` (null for episodes added since).
 
     Raises:
         AnalyzeError: ``where`` is not one expression over the catalog's columns, or fails on them.
     """
     import duckdb
 
-    from .sql import sandbox, where_expression
+    from ..sql import sandbox, where_expression
 
     names = [f.name for f in CATALOG_SCHEMA]
     unknown = [c for c in columns if c not in names]

@@ -1,6 +1,6 @@
 """Dataset curation: seeded splits and safe merges of episode trees (``groundhog datasets split/merge``).
 
-Both work from the catalog (:mod:`analyze.catalog`) and never move or delete an episode:
+Both work from the catalog (:mod:`analyze.datasets.catalog`) and never move or delete an episode:
 
 * :func:`split` assigns every valid episode of a root to a part (``train``/``test`` or any names)
   by trial index (every arm's trial k lands in the same part — paired comparisons stay paired), by
@@ -27,10 +27,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from record.episode import split_path
+from record.episode import safe_component, split_path
 
+from ..errors import AnalyzeError
 from .catalog import refresh
-from .errors import AnalyzeError
 
 __all__ = ["MergeResult", "merge", "split"]
 
@@ -41,11 +41,25 @@ def _catalog_rows(root: Path) -> list[dict]:
 
 
 def _link(src: Path, dst: Path) -> None:
+    """``dst`` as a hard link to ``src`` (a copy across file systems), replacing what was there."""
     dst.parent.mkdir(parents=True, exist_ok=True)
+    if dst.exists() and dst.samefile(src):
+        return
+    dst.unlink(missing_ok=True)
     try:
         os.link(src, dst)
     except OSError:
         shutil.copy2(src, dst)
+
+
+def _outside(out: Path, *roots: Path) -> None:
+    """Refuse an ``out`` inside one of ``roots`` (its links would become episodes of that root) or
+    one holding a root."""
+    o = out.resolve()
+    for root in roots:
+        r = root.resolve()
+        if o == r or r in o.parents or o in r.parents:
+            raise AnalyzeError(f"--out {out} overlaps the dataset root {root}: choose a folder outside it")
 
 
 def split(
@@ -68,6 +82,12 @@ def split(
     names = names or (["train", "test"] if len(ratios) == 2 else [f"part{k}" for k in range(len(ratios))])
     if len(names) != len(ratios):
         raise AnalyzeError(f"{len(names)} part names for {len(ratios)} ratios")
+    if len(set(names)) != len(names):
+        raise AnalyzeError(f"part names repeat: {names}")
+    for part in names:
+        safe_component(part, "part name")  # each part is a folder under --out
+    if out is not None:
+        _outside(Path(out), root)
     target = split_path(root, name)
     if target.exists() and not force:
         raise AnalyzeError(f"split {name!r} exists ({target}); use --force to replace it or choose another --name")
@@ -122,6 +142,7 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
             content, or the roots mix episode format versions.
     """
     out = Path(out)
+    _outside(out, Path(a), Path(b))
     if out.exists() and any(out.iterdir()) and not force:
         raise AnalyzeError(f"{out} exists and is not empty; use --force or another --out")
     sources = [(Path(a), _catalog_rows(Path(a))), (Path(b), _catalog_rows(Path(b)))]

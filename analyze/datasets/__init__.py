@@ -1,0 +1,3 @@
+"""A dataset root as a whole: its catalog (:mod:`.catalog`, behind ``datasets ls``), its curation
+(:mod:`.curation`: ``split`` and ``merge``), and the seals that decide whether a derived file inside
+it was written by this user (:mod:`.seal`)."""

@@ -1,0 +1,162 @@
+"""Check every CRC of an MCAP file of any size, streaming (for ROS 2 bags before they are imported).
+
+:func:`~.mcap_scan.scan` checks the CRCs of an episode it holds in memory; a bag can be many
+gigabytes, so this walks its records from a stream, one at a time: each chunk is decompressed and
+its CRC compared, each attachment's CRC compared, the data section's CRC (in the DataEnd record)
+computed as the bytes go by, and the summary section's CRC (in the footer) over the bytes from the
+summary's start to the footer's CRC field. A CRC field of 0 means "not computed" in MCAP; such
+records are counted, not failed — bags come from writers Groundhog does not control.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+from typing import BinaryIO
+
+import zstandard
+from mcap.opcode import Opcode
+
+from .mcap_scan import MAGIC
+
+__all__ = ["CrcReport", "check_crcs"]
+
+_RECORD = struct.Struct("<BQ")
+_CHUNK_HEAD = struct.Struct("<QQQI")
+_FOOTER = struct.Struct("<QQI")
+#: The largest record read into memory (a chunk is typically well under 100 MB).
+MAX_RECORD = 1 << 32
+
+
+@dataclass
+class CrcReport:
+    """The outcome: ``error`` names the first record whose CRC (or framing) is wrong, or is None.
+
+    ``checked`` counts the CRCs compared, ``unchecked`` the records whose CRC field was 0.
+    """
+
+    error: str | None = None
+    checked: int = 0
+    unchecked: list[str] = field(default_factory=list)
+
+
+def _decompress(compression: str, payload: bytes, size: int) -> bytes:
+    if compression == "":
+        return payload
+    if compression == "zstd":
+        return zstandard.ZstdDecompressor().decompress(payload, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame  # type: ignore[import-untyped]
+
+        return lz4.frame.decompress(payload)
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+def check_crcs(stream: BinaryIO) -> CrcReport:
+    """Walk every record of the MCAP file in ``stream`` and compare every CRC it carries."""
+    report = CrcReport()
+    head = stream.read(len(MAGIC))
+    if head != MAGIC:
+        report.error = "not an MCAP file (bad magic)"
+        return report
+    data_crc = zlib.crc32(head)
+    pos = len(MAGIC)
+    summary_crc = 0
+    summary_start: int | None = None
+    try:
+        while True:
+            header = stream.read(_RECORD.size)
+            if len(header) < _RECORD.size:
+                report.error = f"the file ends inside a record header at byte {pos}"
+                return report
+            opcode, length = _RECORD.unpack(header)
+            if length > MAX_RECORD:
+                report.error = f"the record at byte {pos} claims {length} bytes"
+                return report
+            body = stream.read(length)
+            if len(body) < length:
+                report.error = f"the file ends inside a record (opcode {opcode:#04x}) at byte {pos}"
+                return report
+            where = f"byte {pos}"
+            if opcode == Opcode.DATA_END:
+                (recorded,) = struct.unpack_from("<I", body, 0)
+                if recorded:
+                    report.checked += 1
+                    if recorded != data_crc:
+                        report.error = "CRC mismatch of the data section (DataEnd record)"
+                        return report
+                else:
+                    report.unchecked.append("the data section")
+                summary_start = pos + _RECORD.size + length
+                summary_crc = zlib.crc32(b"")
+                pos = summary_start
+                break
+            data_crc = zlib.crc32(body, zlib.crc32(header, data_crc))
+            if opcode == Opcode.CHUNK:
+                _s, _e, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+                (clen,) = struct.unpack_from("<I", body, 28)
+                compression = body[32 : 32 + clen].decode()
+                (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
+                payload = body[40 + clen : 40 + clen + dlen]
+                raw = _decompress(compression, payload, size)
+                if len(raw) != size:
+                    report.error = f"the chunk at {where} decompresses to {len(raw)} bytes, expected {size}"
+                    return report
+                if crc:
+                    report.checked += 1
+                    if zlib.crc32(raw) != crc:
+                        report.error = f"CRC mismatch in the chunk at {where}: its messages are not what was written"
+                        return report
+                else:
+                    report.unchecked.append(f"the chunk at {where}")
+            elif opcode == Opcode.ATTACHMENT:
+                (crc,) = struct.unpack_from("<I", body, len(body) - 4)
+                if crc:
+                    report.checked += 1
+                    if zlib.crc32(body[:-4]) != crc:
+                        report.error = f"CRC mismatch in the attachment at {where}"
+                        return report
+                else:
+                    report.unchecked.append(f"the attachment at {where}")
+            elif opcode == Opcode.FOOTER:
+                report.error = f"a footer before the end of the data section at {where}"
+                return report
+            pos += _RECORD.size + length
+        # The summary section, up to and including the footer's fields before its CRC.
+        while True:
+            header = stream.read(_RECORD.size)
+            if len(header) < _RECORD.size:
+                report.error = "the file ends before its footer (truncated)"
+                return report
+            opcode, length = _RECORD.unpack(header)
+            if length > MAX_RECORD:
+                report.error = f"the summary record at byte {pos} claims {length} bytes"
+                return report
+            body = stream.read(length)
+            if len(body) < length:
+                report.error = "the file ends inside the summary section (truncated)"
+                return report
+            if opcode == Opcode.FOOTER:
+                if length != _FOOTER.size:
+                    report.error = "a footer of the wrong size"
+                    return report
+                start, _offsets, recorded = _FOOTER.unpack(body)
+                if start and recorded:
+                    report.checked += 1
+                    if start != summary_start:
+                        report.error = f"the footer puts the summary at byte {start}, but it starts at {summary_start}"
+                        return report
+                    if zlib.crc32(body[:-4], zlib.crc32(header, summary_crc)) != recorded:
+                        report.error = "CRC mismatch of the summary section (footer)"
+                        return report
+                elif start:
+                    report.unchecked.append("the summary section")
+                if stream.read(len(MAGIC)) != MAGIC:
+                    report.error = "the file does not end with the MCAP magic (truncated)"
+                return report
+            summary_crc = zlib.crc32(body, zlib.crc32(header, summary_crc))
+            pos += _RECORD.size + length
+    except (struct.error, UnicodeDecodeError, ValueError, zstandard.ZstdError, EOFError, RuntimeError) as exc:
+        report.error = f"a corrupted record near byte {pos}: {exc}"
+    return report
