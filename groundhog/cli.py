@@ -27,7 +27,7 @@ from policies.errors import GroundhogError
 from record.version import __version__
 
 from . import dataset_commands, replay_commands, study_commands
-from .verbs import Verb
+from .verbs import Verb, one_line
 
 __all__ = ["GROUPS", "VERBS", "build_parser", "main"]
 
@@ -69,14 +69,6 @@ def build_parser() -> argparse.ArgumentParser:
         verb.arguments(p)
         p.set_defaults(run=verb.run)
     return parser
-
-
-def one_line(text: str) -> str:
-    """``text`` with every control character (newline, escape, NUL, …) written as a Python escape, so
-    that a name from a dataset can neither break an error into several lines nor drive the terminal."""
-    if text.isprintable():
-        return text
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

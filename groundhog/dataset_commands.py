@@ -8,7 +8,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from .verbs import DEFAULT_OUT, Verb
+from .verbs import DEFAULT_OUT, Verb, say
 
 __all__ = ["VERBS", "episode_files"]
 
@@ -43,7 +43,7 @@ def validate(args: argparse.Namespace) -> int:
     paths = list(episode_files(args.paths))
     missing = [p for p in paths if not p.exists()]
     for path in missing:
-        print(f"{path}: no such file")
+        say(f"{path}: no such file")
         bad += 1
     for v in validate_files([p for p in paths if p.exists()], workers=args.workers):
         path = v.path
@@ -51,25 +51,25 @@ def validate(args: argparse.Namespace) -> int:
             try:
                 if args.salvage:
                     out, s = salvage_to_episode(path)
-                    print(f"{path}: incomplete; salvaged {s.steps} complete steps into {out}")
+                    say(f"{path}: incomplete; salvaged {s.steps} complete steps into {out}")
                 else:
                     s = salvage_episode(path)
-                    print(
+                    say(
                         f"{path}: incomplete (unfinished recording); {s.steps} complete steps recoverable "
                         "with --salvage"
                     )
             except (EpisodeError, FileExistsError) as exc:
-                print(f"{path}: incomplete and not recoverable: {exc}")
+                say(f"{path}: incomplete and not recoverable: {exc}")
             bad += 1
             continue
         if not v.ok:
-            print(f"{path}: {v.reason}")
+            say(f"{path}: {v.reason}")
             bad += 1
             continue
         good += 1
         if not args.quiet:
-            print(f"{path}: ok")
-    print(f"{good} valid, {bad} invalid or incomplete")
+            say(f"{path}: ok")
+    say(f"{good} valid, {bad} invalid or incomplete")
     return 1 if bad else 0
 
 
@@ -95,10 +95,10 @@ def ls(args: argparse.Namespace) -> int:
     columns, rows = list_catalog(args.root, where=args.where, split=args.split, progress=True)
     shown = rows if args.limit is None else rows[: args.limit]
     widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
-    print("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
+    say("  ".join(c.ljust(w) for c, w in zip(columns, widths, strict=True)))
     for r in shown:
-        print("  ".join(_cell(v).ljust(w) for v, w in zip(r, widths, strict=True)))
-    print(f"{len(rows)} episode(s)" + (f", {len(shown)} shown" if len(shown) != len(rows) else ""))
+        say("  ".join(_cell(v).ljust(w) for v, w in zip(r, widths, strict=True)))
+    say(f"{len(rows)} episode(s)" + (f", {len(shown)} shown" if len(shown) != len(rows) else ""))
     return 0
 
 
@@ -155,31 +155,31 @@ def info(args: argparse.Namespace) -> int:
     from record.episode import encode_metadata, read_episode
 
     ep = read_episode(args.episode, allow_incomplete=True)
-    print(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
-    print("episode:")
+    say(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
+    say("episode:")
     for key, value in encode_metadata(ep.info).items():
         if key not in ("replayed",):
-            print(f"  {key}: {value}")
-    print("attachments:")
+            say(f"  {key}: {value}")
+    say("attachments:")
     for name, data in ep.attachments.items():
-        print(f"  {name}: {len(data):,} bytes")
+        say(f"  {name}: {len(data):,} bytes")
     counts = Counter(m.topic for m in ep.raw)
-    print("topics:")
+    say("topics:")
     for topic, schema in ep.topics.items():
-        print(f"  {topic}: {counts.get(topic, 0):,} messages, schema {schema}")
+        say(f"  {topic}: {counts.get(topic, 0):,} messages, schema {schema}")
     if ep.summary is None:
-        print("summary: none (the trial did not finish)")
+        say("summary: none (the trial did not finish)")
     else:
         s = ep.summary
-        print(f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
+        say(f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
               + (", salvaged" if s.salvaged else ""))  # fmt: skip
         for a in s.agents:
-            print(f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
+            say(f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
                   f"battery died {a.battery_died}, home visits {a.home_visits}, distance {a.distance}")  # fmt: skip
-    print("provenance:")
-    print(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
+    say("provenance:")
+    say(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
     for r in ep.info.replayed:
-        print(f"  replayed: {r}")
+        say(f"  replayed: {r}")
     return 0
 
 

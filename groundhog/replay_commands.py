@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .dataset_commands import episode_files
-from .verbs import Verb
+from .verbs import Verb, say
 
 __all__ = ["VERBS"]
 
@@ -62,15 +62,15 @@ def verify(args: argparse.Namespace) -> int:
     for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies):
         path = result.path
         if result.error is not None:
-            print(f"{path}: cannot verify: {result.error}")
+            say(f"{path}: cannot verify: {result.error}")
             bad += 1
         elif result.ok:
             good += 1
             if not args.quiet:
-                print(f"{path}: ok ({result.steps} steps re-simulated identically)")
+                say(f"{path}: ok ({result.steps} steps re-simulated identically)")
         else:
             bad += 1
-            print(f"{path}: DIFFERS at {result.difference}")
+            say(f"{path}: DIFFERS at {result.difference}")
     print(f"{good} reproduced, {bad} differ or cannot be verified")
     return 1 if bad else 0
 

@@ -7,9 +7,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["DEFAULT_OUT", "Verb", "add_out", "add_study"]
+__all__ = ["DEFAULT_OUT", "Verb", "add_out", "add_study", "one_line", "say"]
 
 DEFAULT_OUT = Path("out")
+
+
+def one_line(text: str) -> str:
+    """``text`` with every control character (newline, escape, NUL, …) written as a Python escape, so
+    that a name from a dataset can neither break a message into several lines nor drive the terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def say(text: str) -> None:
+    """Print one line to stdout that may hold text from a dataset (see :func:`one_line`)."""
+    print(one_line(text))
 
 
 @dataclass(frozen=True)

@@ -199,3 +199,15 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
     for path, reasons in expected.items():
         assert any(r in by_file[str(path)] for r in reasons), by_file[str(path)]
     assert lines[-1] == "3 valid, 7 invalid or incomplete"
+
+
+def test_text_from_a_dataset_cannot_drive_the_terminal(tmp_path, capsys):
+    """A file name (or any text from a dataset) with control characters prints them as escapes."""
+    evil = tmp_path / "evil\x1b[2J\n.mcap"
+    write_episode(evil, n=5, episode_id="s/g-c/000000")
+    assert main(["datasets", "validate", str(evil)]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\\x1b[2J\\n.mcap" in out
+    assert out.count("\n") == 2  # the file's line and the total
+    assert main(["datasets", "info", str(evil)]) == 0
+    assert "\x1b" not in capsys.readouterr().out

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 from types import GenericAlias
 from typing import Any, NamedTuple
@@ -343,54 +344,49 @@ def check_episode(path: Path) -> Episode:
     info = episode.info
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
-    expected_step = 0
     step_topic = STEP_TOPICS.get(info.world, "/step")
     ids: list[int] | None = None
-    steps: list[Any] = []
-    events: list[tuple[int, Any]] = []
-    for m in episode.raw:
-        msg = episode.decode(m)
-        if m.topic == "/events":
-            events.append((m.log_time, msg))
-        if m.log_time % NS_PER_STEP:
-            raise EpisodeError(path, "log time is not a whole step", topic=m.topic, log_time=m.log_time)
-        if m.topic != step_topic and m.topic != "/step":
-            continue
-        if msg.step != expected_step or m.log_time != msg.step * NS_PER_STEP:
-            raise EpisodeError(
-                path,
-                f"steps are not contiguous: expected step {expected_step}, found step {msg.step}",
-                topic=m.topic,
-                log_time=m.log_time,
-            )
-        expected_step += 1
-        steps.append(msg)
-        if m.topic == "/step":
-            step_ids = [a.id for a in msg.agents]
-            if ids is None:
-                ids = step_ids
-                real = sum(1 for a in msg.agents if not a.virtual)
-                if real != info.agents:
-                    raise EpisodeError(
-                        path,
-                        f"episode declares {info.agents} agents, step 0 holds {real} real agents",
-                        topic=m.topic,
-                        log_time=m.log_time,
-                    )
-            elif step_ids != ids:
-                raise EpisodeError(
-                    path,
-                    f"agents changed: expected ids {ids}, found {step_ids}",
-                    topic=m.topic,
-                    log_time=m.log_time,
-                )
-            if info.content == "full" and any(a.action < 0 for a in msg.agents if not a.virtual):
-                raise EpisodeError(
-                    path,
-                    "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
-                    topic=m.topic,
-                    log_time=m.log_time,
-                )
+    # Every message decoded strictly, one batch per topic (naming the first bad one if any).
+    decoded = {topic: episode.decode_all(topic) for topic in episode.topics}
+    messages, topic_of = episode._messages, episode._channel_topics
+    times_of: dict[str, list[int]] = {topic: [] for topic in episode.topics}
+    for c, log_time, _data in messages:
+        times_of[topic_of[c]].append(log_time)
+        if log_time % NS_PER_STEP:
+            raise EpisodeError(path, "log time is not a whole step", topic=topic_of[c], log_time=log_time)
+    events = list(zip(times_of.get("/events", []), decoded.get("/events", []), strict=True))
+    if step_topic != "/step" and decoded.get("/step") and decoded.get(step_topic):
+        raise EpisodeError(path, f"holds both /step and {step_topic} messages", topic="/step")
+    topic = step_topic if decoded.get(step_topic) else "/step"
+    steps = decoded.get(topic, [])
+    times = np.array(times_of.get(topic, []), dtype=np.int64)
+    numbers = np.fromiter((m.step for m in steps), dtype=np.int64, count=len(steps))
+    wrong = np.flatnonzero((numbers != np.arange(len(steps))) | (times != numbers * NS_PER_STEP))
+    if wrong.size:
+        k = int(wrong[0])
+        raise EpisodeError(path, f"steps are not contiguous: expected step {k}, found step {int(numbers[k])}",
+                           topic=topic, log_time=int(times[k]))  # fmt: skip
+    expected_step = len(steps)
+    table = None
+    if topic == "/step":
+        table = _agent_table(steps)
+        if table is None:  # not every step holds as many agents as the first
+            counts = [len(m.agents) for m in steps]
+            k = next(k for k, c in enumerate(counts) if c != counts[0])
+            found = [a.id for a in steps[k].agents]
+            raise EpisodeError(path, f"agents changed: expected ids {[a.id for a in steps[0].agents]}, found {found}",
+                               topic=topic, log_time=int(times[k]))  # fmt: skip
+        id_table = table["id"]
+        ids = [int(i) for i in id_table[0]] if steps else None
+        real = int((table["virtual"][0] == 0).sum()) if steps else info.agents
+        if real != info.agents:
+            raise EpisodeError(path, f"episode declares {info.agents} agents, step 0 holds {real} real agents",
+                               topic=topic, log_time=int(times[0]))  # fmt: skip
+        changed = np.flatnonzero((id_table != id_table[:1]).any(axis=1))
+        if changed.size:
+            k = int(changed[0])
+            raise EpisodeError(path, f"agents changed: expected ids {ids}, found {[int(i) for i in id_table[k]]}",
+                               topic=topic, log_time=int(times[k]))  # fmt: skip
     assert episode.summary is not None
     if info.content == "summary-only":
         check_content(episode, None, events)
@@ -411,21 +407,39 @@ def check_episode(path: Path) -> Episode:
         )
     if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
         raise EpisodeError(path, "summary agents do not match the agents of /step")
-    check_content(episode, None if info.world == "traffic" else step_arrays(steps, info.agents), events)
+    arrays = None
+    if info.world != "traffic" and table is not None:
+        arrays = _step_arrays(table, info.agents)
+        if info.content == "full" and arrays.action.size and arrays.action.min() < 0:
+            t = int(np.argwhere(arrays.action < 0)[0][0])
+            raise EpisodeError(path, "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
+                               topic="/step", log_time=t * NS_PER_STEP)  # fmt: skip
+    check_content(episode, arrays, events)
     return episode
 
 
-def step_arrays(steps: list[Step], agents: int) -> StepArrays:
-    """The first ``agents`` (the real ones) of every ``/step`` message as ``(steps, agents)`` arrays."""
-    ids = [a.id for a in steps[0].agents[:agents]] if steps else []
-    n = len(ids)
+_AGENT_FIELDS = ("id", "virtual", "x", "y", "has_food", "battery", "action", "reward")
 
-    def column(name: str) -> np.ndarray:
-        values = [getattr(a, name) for s in steps for a in s.agents[:n]]
-        return np.array(values, dtype=np.int64).reshape(len(steps), n)
 
-    return StepArrays(ids, column("x"), column("y"), column("has_food").astype(bool), column("battery"),
-                      column("action"), column("reward"))  # fmt: skip
+def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
+    """Every field the checks use of every agent of every step, as ``(steps, agents)`` arrays — or
+    None when the steps do not all hold the same number of agents."""
+    width = len(steps[0].agents) if steps else 0
+    if any(len(s.agents) != width for s in steps):
+        return None
+    agents = [a for s in steps for a in s.agents]
+    return {
+        name: np.fromiter(map(attrgetter(name), agents), dtype=np.int64, count=len(agents)).reshape(len(steps), width)
+        for name in _AGENT_FIELDS
+    }
+
+
+def _step_arrays(table: dict[str, np.ndarray], agents: int) -> StepArrays:
+    n = min(agents, table["id"].shape[1])
+    col = {name: np.ascontiguousarray(table[name][:, :n]) for name in _AGENT_FIELDS}
+    ids = [int(i) for i in col["id"][0]] if len(col["id"]) else []
+    return StepArrays(ids, col["x"], col["y"], col["has_food"].astype(bool), col["battery"], col["action"],
+                      col["reward"])  # fmt: skip
 
 
 def salvage_episode(path: Path) -> Salvage:
