@@ -463,12 +463,60 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
     shutil.rmtree(out, ignore_errors=True)
 
 
+TARGET_VALIDATE_SECONDS = 30  # 10,000 episodes on 2 cores
+
+
+def bench_validate(trials: int, workers: int | None) -> None:
+    """``groundhog datasets validate`` over the episodes of two swarm studies (14 arms × ``trials``),
+    in a subprocess; the per-episode cost of the compiled and the strict path measured side by side."""
+    import subprocess
+    import sys
+
+    from record.config import load_study, resolve_study
+    from record.episode.validation import verdict
+    from record.run import record_study
+
+    n_workers = workers or 2
+    out = Path(tempfile.mkdtemp(prefix="groundhog-bench-validate-"))
+    for name in ("swarm-both-ambiguities", "swarm-time-varying"):
+        record_study(load_study(resolve_study(name)), out=out, trials=trials, workers=workers, progress=False)
+    files = sorted(out.rglob("*.mcap"))
+    print(f"\n## `groundhog datasets validate` on {len(files):,} swarm episodes ({n_workers} workers)")
+    sample = files[:: max(1, len(files) // 200)][:200]
+    for path in sample[:3]:
+        verdict(path, compiled=True)  # compile or load the parser once
+    per = {}
+    for compiled in (False, True):
+        t0 = time.process_time()
+        for path in sample:
+            verdict(path, compiled=compiled)
+        per[compiled] = (time.process_time() - t0) / len(sample) * 1000
+    print(f"  per episode, one core: strict decoder {per[False]:.2f} ms, compiled /step parse {per[True]:.2f} ms "
+          f"(×{per[False] / per[True]:.2f}, measured)")  # fmt: skip
+    command = [sys.executable, "-m", "groundhog", "datasets", "validate", str(out), "--quiet",
+               "--workers", str(n_workers)]  # fmt: skip
+    walls = []
+    for _ in range(3):
+        shutil.rmtree(out / ".groundhog", ignore_errors=True)
+        t0 = time.perf_counter()
+        subprocess.run(command, check=False, stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - t0)
+    wall = statistics.median(walls)
+    scaled = wall * 10_000 / len(files)
+    verdict_text = "met" if scaled < TARGET_VALIDATE_SECONDS else "NOT met"
+    print(f"  wall {wall:.1f} s (median of 3), {len(files) / wall:,.0f} episodes/s; at 10,000 episodes ≈ "
+          f"{scaled:.1f} s (target < {TARGET_VALIDATE_SECONDS} s on 2 cores: {verdict_text})")  # fmt: skip
+    own, children = _peak_rss_mb()
+    print(f"  peak RSS: this process {own:.0f} MB, largest child {children:.0f} MB")
+    shutil.rmtree(out, ignore_errors=True)
+
+
 def run_benchmarks(
     what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None,
     reference: Path | None = None,
 ) -> None:  # fmt: skip
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
-    ``traffic`` or ``all``; ``reproduce`` only when named); print the figures."""
+    ``traffic`` or ``all``; ``reproduce`` and ``validate`` only when named); print the figures."""
     chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
@@ -488,6 +536,8 @@ def run_benchmarks(
         bench_traffic(max(10, trials * 2), workers, solved)
     if "reproduce" in what:
         bench_reproduce(trials, workers)
+    if "validate" in what:
+        bench_validate(trials, workers)
     if solved is not None:
         shutil.rmtree(solved, ignore_errors=True)
     for d in dirs.values():

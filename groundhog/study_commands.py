@@ -10,7 +10,7 @@ from .verbs import Verb, add_out, add_study
 
 __all__ = ["VERBS"]
 
-BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "reproduce", "all")
+BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "reproduce", "validate", "all")
 
 
 def _load(study: str):  # -> record.config.Study
@@ -155,7 +155,9 @@ def demo(args: argparse.Namespace) -> int:
 def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("what", nargs="*", metavar="|".join(BENCHMARKS),
                    help="what to measure (default: all; 'reproduce' — every bundled study at --trials, in a "
-                   "subprocess, with the peak memory of all its processes together — only when named)")  # fmt: skip
+                   "subprocess, with the peak memory of all its processes together — and 'validate' — "
+                   "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — only when "
+                   "named)")  # fmt: skip
     p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
     p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")

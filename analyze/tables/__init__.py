@@ -1,2 +1,2 @@
-"""Episodes → Parquet: the episodes, steps and deliveries tables of an arm (:mod:`.export`) and the
-compiled parser that turns ``/step`` JSON into columns (:mod:`.step_columns`)."""
+"""Episodes → Parquet: the episodes, steps and deliveries tables of an arm (:mod:`.export`); the
+``/step`` JSON is parsed into columns by :mod:`record.episode.compiled.step_columns`."""

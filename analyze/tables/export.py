@@ -295,7 +295,7 @@ def _convert(files: list[tuple[str, int, int]], steps_path: Path) -> _Part:
 def _check(ep, cols: np.ndarray, events: list[tuple[int, object]]) -> None:
     """``datasets validate``'s content checks (:func:`record.episode.content.check_content`) on
     the columns already parsed: the real agents come first in every step."""
-    from .step_columns import COLUMNS
+    from record.episode.compiled.step_columns import COLUMNS
 
     n = ep.info.agents
     real = cols[:, cols[COLUMNS.index("virtual")] == 0]
@@ -412,7 +412,7 @@ class _StepBuffer:
         return self.rows
 
     def add(self, episode_id: str, trial: int, columns: np.ndarray, tasks: list[str | None]) -> None:
-        """An episode's rows: ``columns`` (:data:`analyze.tables.step_columns.COLUMNS` × rows, task as a
+        """An episode's rows: ``columns`` (:data:`record.episode.compiled.step_columns.COLUMNS` × rows, task as a
         code into ``tasks``, −1 for null)."""
         self.parts.append((episode_id, trial, columns, tasks))
         self.rows += columns.shape[1]
@@ -469,7 +469,10 @@ def _steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
     Raises:
         EpisodeError: a message does not decode, or a value does not fit its column.
     """
-    from .step_columns import COLUMNS, step_columns  # compiled: loaded when a table is built, not to read one
+    from record.episode.compiled.step_columns import (  # compiled: loaded when a table is built, not to read one
+        COLUMNS,
+        step_columns,
+    )
 
     fast = step_columns(ep.payloads("/step"))
     if fast is None:

@@ -333,8 +333,12 @@ def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
     return Episode(path, library, info, summary, attachments, topics, messages, channels, tuple(result.missing_crcs))
 
 
-def check_episode(path: Path) -> Episode:
+def check_episode(path: Path, *, compiled: bool = False) -> Episode:
     """Validate an episode completely (the check behind ``groundhog datasets validate``).
+
+    ``compiled`` reads ``/step`` with the compiled parser when the file is in Groundhog's own
+    encoding (same verdict, a few milliseconds less per episode; worth its start-up of about a
+    second only for many files).
 
     Raises:
         EpisodeError: the first defect found, naming the topic, time and field where one applies.
@@ -346,8 +350,11 @@ def check_episode(path: Path) -> Episode:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
     step_topic = STEP_TOPICS.get(info.world, "/step")
     ids: list[int] | None = None
-    # Every message decoded strictly, one batch per topic (naming the first bad one if any).
-    decoded = {topic: episode.decode_all(topic) for topic in episode.topics}
+    # Every message decoded strictly, one batch per topic (naming the first bad one if any); with
+    # ``compiled``, /step in Groundhog's own encoding, every value in range, is parsed instead — a
+    # parse that accepts only what the strict decoder accepts, and reads the same values.
+    parsed = _parsed_steps(episode) if compiled and step_topic == "/step" else None
+    decoded = {topic: episode.decode_all(topic) for topic in episode.topics if parsed is None or topic != "/step"}
     messages, topic_of = episode._messages, episode._channel_topics
     times_of: dict[str, list[int]] = {topic: [] for topic in episode.topics}
     for c, log_time, _data in messages:
@@ -360,16 +367,19 @@ def check_episode(path: Path) -> Episode:
     topic = step_topic if decoded.get(step_topic) else "/step"
     steps = decoded.get(topic, [])
     times = np.array(times_of.get(topic, []), dtype=np.int64)
-    numbers = np.fromiter((m.step for m in steps), dtype=np.int64, count=len(steps))
-    wrong = np.flatnonzero((numbers != np.arange(len(steps))) | (times != numbers * NS_PER_STEP))
+    if parsed is not None:
+        numbers = parsed.message_steps
+    else:
+        numbers = np.fromiter((m.step for m in steps), dtype=np.int64, count=len(steps))
+    wrong = np.flatnonzero((numbers != np.arange(len(numbers))) | (times != numbers * NS_PER_STEP))
     if wrong.size:
         k = int(wrong[0])
         raise EpisodeError(path, f"steps are not contiguous: expected step {k}, found step {int(numbers[k])}",
                            topic=topic, log_time=int(times[k]))  # fmt: skip
-    expected_step = len(steps)
+    expected_step = len(numbers)
     table = None
     if topic == "/step":
-        table = _agent_table(steps)
+        table = _agent_table(steps) if parsed is None else _parsed_table(parsed)
         if table is None:  # not every step holds as many agents as the first
             counts = [len(m.agents) for m in steps]
             k = next(k for k, c in enumerate(counts) if c != counts[0])
@@ -377,8 +387,8 @@ def check_episode(path: Path) -> Episode:
             raise EpisodeError(path, f"agents changed: expected ids {[a.id for a in steps[0].agents]}, found {found}",
                                topic=topic, log_time=int(times[k]))  # fmt: skip
         id_table = table["id"]
-        ids = [int(i) for i in id_table[0]] if steps else None
-        real = int((table["virtual"][0] == 0).sum()) if steps else info.agents
+        ids = [int(i) for i in id_table[0]] if len(id_table) else None
+        real = int((table["virtual"][0] == 0).sum()) if len(id_table) else info.agents
         if real != info.agents:
             raise EpisodeError(path, f"episode declares {info.agents} agents, step 0 holds {real} real agents",
                                topic=topic, log_time=int(times[0]))  # fmt: skip
@@ -432,6 +442,29 @@ def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
         name: np.fromiter(map(attrgetter(name), agents), dtype=np.int64, count=len(agents)).reshape(len(steps), width)
         for name in _AGENT_FIELDS
     }
+
+
+def _parsed_steps(episode: Episode) -> Any:
+    """The ``/step`` messages by the compiled parser, if they are in Groundhog's own encoding, every
+    value in its declared range and every step of as many agents as the first (else None: the
+    strict decoder then reads them and names what is wrong)."""
+    from .compiled.step_columns import parse_steps
+
+    parsed = parse_steps(episode.payloads("/step"))
+    if parsed is None or not parsed.within_declared_ranges():
+        return None
+    if parsed.message_rows.size and (parsed.message_rows != parsed.message_rows[0]).any():
+        return None
+    return parsed
+
+
+def _parsed_table(parsed: Any) -> dict[str, np.ndarray]:
+    from .compiled.step_columns import COLUMNS
+
+    steps = parsed.message_rows.size
+    width = int(parsed.message_rows[0]) if steps else 0
+    return {name: parsed.columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width)
+            for name in _AGENT_FIELDS}  # fmt: skip
 
 
 def _step_arrays(table: dict[str, np.ndarray], agents: int) -> StepArrays:

@@ -13,6 +13,7 @@ import os
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -46,8 +47,9 @@ class Verdict:
         return self.status == "ok"
 
 
-def verdict(path: Path) -> Verdict:
-    """Validate one file (duplicates are a matter between files: :func:`mark_duplicates`)."""
+def verdict(path: Path, *, compiled: bool = False) -> Verdict:
+    """Validate one file (duplicates are a matter between files: :func:`mark_duplicates`);
+    ``compiled``: see :func:`~record.episode.reader.check_episode` (the same verdict)."""
     path = Path(path)
     if path.name.endswith(PARTIAL_SUFFIX):
         reason = "an unfinished recording (.partial; `groundhog datasets validate --salvage` recovers it)"
@@ -57,7 +59,7 @@ def verdict(path: Path) -> Verdict:
             return Verdict(path, "incomplete", reason)
         return Verdict(path, "incomplete", reason, ep.info, ep.summary)
     try:
-        ep = check_episode(path)
+        ep = check_episode(path, compiled=compiled)
     except IncompleteEpisodeError as exc:
         return Verdict(path, "incomplete", exc.detail)
     except EpisodeError as exc:
@@ -78,16 +80,21 @@ def mark_duplicates(verdicts: Iterable[Verdict]) -> Iterator[Verdict]:
         yield v
 
 
+#: From this many files on, validation runs in worker processes and reads /step compiled.
+_MANY = 64
+
+
 def verdicts(paths: Iterable[Path], *, workers: int | None = 1) -> Iterator[Verdict]:
     """:func:`verdict` of every file of ``paths``, in order (duplicates not marked); ``workers``
     processes (None: one per core) check the files in parallel."""
     files = [Path(p) for p in paths]
     n = (os.cpu_count() or 1) if workers is None else max(1, workers)
-    if n == 1 or len(files) < 64:
-        yield from map(verdict, files)
+    check = partial(verdict, compiled=len(files) >= _MANY)  # the compiled /step parser pays off for many
+    if n == 1 or len(files) < _MANY:
+        yield from map(check, files)
         return
     with ProcessPoolExecutor(n, mp_context=get_context("spawn")) as pool:
-        yield from pool.map(verdict, files, chunksize=16)
+        yield from pool.map(check, files, chunksize=16)
 
 
 def validate_files(paths: Iterable[Path], *, workers: int | None = 1) -> Iterator[Verdict]:

@@ -152,7 +152,7 @@ class EpisodeWriter:
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
-        what the topic's type encodes; :mod:`record.episode.swarm_json`)."""
+        what the topic's type encodes; :mod:`record.episode.compiled.swarm_json`)."""
         channel_id = self._channels.get(topic)
         if channel_id is None:
             channel_id = self._register(topic)

@@ -266,6 +266,8 @@ def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
     for name, src, forgery in corpus:
         dst = _place(root / name, src, forgery)
         v = verdict(dst)
+        fast = verdict(dst, compiled=True)  # /step read by the compiled parser: the same verdict
+        assert (fast.status, fast.reason) == (v.status, v.reason), name
         if v.ok:
             passed.append(name)
             continue
@@ -276,6 +278,7 @@ def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
         ep = read_episode(path)
         copy = forge(path, honest / ep.info.study / "episodes" / ep.info.arm / path.name, summary_first=True)
         check_episode(copy)  # rewritten by another writer, content unchanged: valid
+        check_episode(copy, compiled=True)
 
 
 def test_the_catalog_status_is_the_verdict(bases, tmp_path):

@@ -23,7 +23,7 @@ from record.episode import (
     SharedMemory,
     Step,
 )
-from record.episode.swarm_json import STEP_FIELDS, TASK_CODES, TOPIC_NAMES, encode_trial
+from record.episode.compiled.swarm_json import STEP_FIELDS, TASK_CODES, TOPIC_NAMES, encode_trial
 
 ints = st.integers(-(10**12), 10**12)
 small = st.integers(-1, 30)

@@ -7,7 +7,7 @@ of the step, Groundhog Day), the AT&E rules decide (:func:`policies.swarm.act`) 
 applies the action (:mod:`record.worlds.swarm`); the memory it now shares is what later robots
 perceive. After every robot, food may respawn. The loop composes those rules and keeps what it saw
 as arrays — every agent's step row, the event and note logs — which
-:func:`record.episode.swarm_json.encode_trial` turns into the episode's messages.
+:func:`record.episode.compiled.swarm_json.encode_trial` turns into the episode's messages.
 
 Draws come from one stream per generator (:mod:`policies.draws`): stream 0 the world's, stream
 i + 1 robot i's, words drawn before the loop. If a stream, a log or the message buffer runs short,
@@ -30,9 +30,7 @@ from policies.swarm.state import S_MEMORY
 from ...config.maps import GridMap
 from ...config.scenario import SwarmScenario
 from ...config.study import Arm
-from ...episode.schema import AgentStep, EpisodeSummary, SharedMemory
-from ...episode.summary import summarize_arrays
-from ...episode.swarm_json import (
+from ...episode.compiled.swarm_json import (
     S_ACTION,
     S_BATTERY,
     S_HAS_FOOD,
@@ -48,7 +46,9 @@ from ...episode.swarm_json import (
     TOPIC_STEP,
     encode_trial,
 )
-from ...episode.swarm_json import S_MEMORY as STEP_MEMORY
+from ...episode.compiled.swarm_json import S_MEMORY as STEP_MEMORY
+from ...episode.schema import AgentStep, EpisodeSummary, SharedMemory
+from ...episode.summary import summarize_arrays
 from ...episode.writer import EpisodeWriter
 from ...errors import RecordError
 from ...worlds.swarm import (

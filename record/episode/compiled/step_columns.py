@@ -11,11 +11,13 @@ converts; an invalid one is reported). Both paths give the same rows for every f
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from policies import njit
 
-__all__ = ["COLUMNS", "step_columns"]
+__all__ = ["COLUMNS", "StepColumns", "parse_steps", "step_columns"]
 
 #: The columns :func:`step_columns` returns, in order.
 COLUMNS = ("step", "agent", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual")
@@ -132,19 +134,21 @@ def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
 
 
 @njit
-def _parse(data, starts, ends, cols, personality, table, lengths, count) -> int:
+def _parse(data, starts, ends, cols, personality, table, lengths, count, message_steps, message_rows) -> int:
     """Parse every message ``data[starts[m]:ends[m]]`` into rows of ``cols`` (one column per
-    :data:`COLUMNS` entry) and ``personality`` (−1: null); return the rows, or −1 at the first
-    deviation from the canonical encoding."""
+    :data:`COLUMNS` entry) and ``personality`` (−1: null), and each message's step number and number
+    of agents; return the rows, or −1 at the first deviation from the canonical encoding."""
     row = 0
     for m in range(starts.shape[0]):
         pos, end = starts[m], ends[m]
+        first_row = row
         pos = _expect(data, pos, end, _STEP)
         if pos < 0:
             return -1
         pos, step = _int(data, pos, end)
         if pos < 0:
             return -1
+        message_steps[m] = step
         pos = _expect(data, pos, end, _AGENTS)
         if pos < 0:
             return -1
@@ -206,13 +210,63 @@ def _parse(data, starts, ends, cols, personality, table, lengths, count) -> int:
             row += 1
         if pos >= end or data[pos] != 125 or pos + 1 != end:  # '}' ends the message
             return -1
+        message_rows[m] = row - first_row
     return row
 
 
-def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[str | None]] | None:
-    """The rows of ``/step`` messages: ``(columns, personality, tasks)`` — an ``int64`` array of
-    :data:`COLUMNS` × rows (``task`` as a code into ``tasks``, −1 for null), each row's personality
-    (−1: null) — or None when a message is not in Groundhog's own encoding."""
+@dataclass(frozen=True)
+class StepColumns:
+    """The ``/step`` messages of an episode as columns.
+
+    Attributes:
+        columns: ``int64``, :data:`COLUMNS` × rows (one row per agent per step; ``task`` as a code
+            into ``tasks``, −1 for null).
+        personality: each row's personality (−1: null).
+        tasks: the task names the codes stand for.
+        message_steps, message_rows: each message's ``step`` and number of agents.
+    """
+
+    columns: np.ndarray
+    personality: np.ndarray
+    tasks: list[str | None]
+    message_steps: np.ndarray
+    message_rows: np.ndarray
+
+    def within_declared_ranges(self) -> bool:
+        """Whether every value lies in the range its field declares (:func:`record.episode.schema.field_ranges`).
+
+        Together with the canonical encoding :func:`parse_steps` accepts, this makes the parse a
+        proof: msgspec's strict decoder accepts the same messages and reads the same values (the
+        fields without a declared range — ``reward``, the memory — are plain integers, and the
+        parser takes only integers well inside ``int64``)."""
+        checks = [(self.columns[k], low, high) for k, low, high in _RANGES]
+        checks.append((self.message_steps, *_STEP_RANGE))
+        checks.append((self.personality[self.personality >= 0], *_PERSONALITY_RANGE))
+        for values, low, high in checks:
+            if values.size and ((low is not None and values.min() < low) or (high is not None and values.max() > high)):
+                return False
+        return True
+
+
+Bound = float | None
+
+
+def _declared_ranges() -> tuple[list[tuple[int, Bound, Bound]], tuple[Bound, Bound], tuple[Bound, Bound]]:
+    """The declared ranges by column (``id`` is the ``agent`` column), of ``step``, of ``personality``."""
+    from ..schema import AgentStep, Step, field_ranges
+
+    agent = field_ranges(AgentStep)
+    personality = agent.pop("personality", (None, None))
+    columns = [(COLUMNS.index("agent" if name == "id" else name), low, high) for name, (low, high) in agent.items()]
+    return columns, field_ranges(Step).get("step", (None, None)), personality
+
+
+_RANGES, _STEP_RANGE, _PERSONALITY_RANGE = _declared_ranges()
+
+
+def parse_steps(payloads: list[bytes]) -> StepColumns | None:
+    """The ``/step`` messages ``payloads`` as columns, or None when one is not in Groundhog's own
+    encoding (the caller then decodes them strictly)."""
     data = np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8)
     lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
     ends = np.cumsum(lengths)
@@ -224,8 +278,17 @@ def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[st
     table = np.zeros((_MAX_TASKS, _MAX_TASK_LEN), dtype=np.uint8)
     task_lengths = np.zeros(_MAX_TASKS, dtype=np.int64)
     count = np.zeros(1, dtype=np.int64)
-    rows = _parse(data, starts, ends, cols, personality, table, task_lengths, count)
+    message_steps = np.zeros(len(payloads), dtype=np.int64)
+    message_rows = np.zeros(len(payloads), dtype=np.int64)
+    rows = _parse(data, starts, ends, cols, personality, table, task_lengths, count, message_steps, message_rows)
     if rows < 0:
         return None
     tasks: list[str | None] = [bytes(table[t, : task_lengths[t]]).decode() for t in range(int(count[0]))]
-    return cols[:, :rows], personality[:rows], tasks
+    return StepColumns(cols[:, :rows], personality[:rows], tasks, message_steps, message_rows)
+
+
+def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[str | None]] | None:
+    """The rows of ``/step`` messages: ``(columns, personality, tasks)`` of :func:`parse_steps`, or
+    None when a message is not in Groundhog's own encoding."""
+    parsed = parse_steps(payloads)
+    return None if parsed is None else (parsed.columns, parsed.personality, parsed.tasks)

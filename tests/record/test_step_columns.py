@@ -6,12 +6,12 @@ import json
 
 import msgspec
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from analyze.tables.step_columns import COLUMNS, step_columns
 from policies.swarm import SharedMemory
 from record.episode import AgentStep, Step
+from record.episode.compiled.step_columns import COLUMNS, parse_steps, step_columns
 
 _ints = st.integers(-(2**40), 2**40)
 _counts = st.integers(0, 2**40)
@@ -137,3 +137,37 @@ def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None
     for payload in (heading, json.dumps(json.loads(heading), indent=1).encode()):
         with pytest.raises(EpisodeError, match="heading"):
             _steps_of(_Episode([payload]))
+
+
+_wild = st.one_of(st.integers(-(2**63), 2**63 - 1), st.sampled_from([-1, -3, 9, 11, 2**62, -(2**62), 2**62 + 1]),
+                  st.booleans(), st.none(), st.text(max_size=3))  # fmt: skip
+_FIELDS = ("id", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual", "personality")
+
+
+@settings(max_examples=400, deadline=None)
+@given(_steps, st.data())
+def test_what_the_parse_accepts_in_range_the_strict_decoder_accepts_alike(steps, data) -> None:
+    """Soundness of validation's fast path: a valid episode's /step with one value replaced by
+    anything (out of range, another type) or one byte changed — whatever the compiled parse accepts
+    with every value in its declared range decodes strictly to the same rows."""
+    raw = [msgspec.to_builtins(s) for s in steps]
+    with_agents = [s for s in raw if s["agents"]]
+    if with_agents and data.draw(st.booleans()):
+        agent = data.draw(st.sampled_from(with_agents))["agents"]
+        agent[data.draw(st.integers(0, len(agent) - 1))][data.draw(st.sampled_from(_FIELDS))] = data.draw(_wild)
+    elif raw and data.draw(st.booleans()):
+        data.draw(st.sampled_from(raw))["step"] = data.draw(_wild)
+    payloads = [msgspec.json.encode(s) for s in raw]
+    if payloads and data.draw(st.booleans()):
+        k = data.draw(st.integers(0, len(payloads) - 1))
+        changed = bytearray(payloads[k])
+        changed[data.draw(st.integers(0, len(changed) - 1))] = data.draw(st.sampled_from(b'0123456789-,:{}[]"ntfe.x '))
+        payloads[k] = bytes(changed)
+    parsed = parse_steps(payloads)
+    event("fast path" if parsed is not None and parsed.within_declared_ranges() else "strict path")
+    if parsed is None or not parsed.within_declared_ranges():
+        return
+    strict = _strict_rows(payloads)  # raises if the strict decoder refuses: the fast path was unsound
+    assert _fast_rows((parsed.columns, parsed.personality, parsed.tasks)) == strict
+    assert [msgspec.json.decode(p, type=Step).step for p in payloads] == parsed.message_steps.tolist()
+    assert [len(msgspec.json.decode(p, type=Step).agents) for p in payloads] == parsed.message_rows.tolist()
