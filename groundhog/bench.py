@@ -473,6 +473,7 @@ def bench_validate(trials: int, workers: int | None) -> None:
     import sys
 
     from record.config import load_study, resolve_study
+    from record.episode import catalog_path
     from record.episode.validation import verdict
     from record.run import record_study
 
@@ -497,7 +498,7 @@ def bench_validate(trials: int, workers: int | None) -> None:
                "--workers", str(n_workers)]  # fmt: skip
     walls = []
     for _ in range(3):
-        shutil.rmtree(out / ".groundhog", ignore_errors=True)
+        catalog_path(out).unlink(missing_ok=True)  # validate afresh each time
         t0 = time.perf_counter()
         subprocess.run(command, check=False, stdout=subprocess.DEVNULL)
         walls.append(time.perf_counter() - t0)

@@ -29,6 +29,11 @@ def _record_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite episodes recorded with another seed or scenario")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
+        "--wait",
+        action="store_true",
+        help="if another groundhog is recording this study into OUT, wait for it (default: refuse)",
+    )
+    p.add_argument(
         "--foxglove",
         action="store_true",
         help="also record foxglove.Grid and foxglove.SceneUpdate topics (open the episode in Foxglove)",
@@ -59,9 +64,11 @@ def record(args: argparse.Namespace) -> int:
         force=args.force,
         foxglove=args.foxglove,
         engine=args.engine,
+        wait=args.wait,
     )
     line = (
         f"{report.study}: {report.recorded} recorded, {report.skipped} already present"
+        + (f" ({report.recovered} finished by an interrupted run, committed now)" if report.recovered else "")
         + (f", {report.training} training episodes recorded" if report.training else "")
         + (f", {report.redone} redone" if report.redone else "")
         + f" in {report.seconds:.1f} s → {report.out / 'episodes'}"

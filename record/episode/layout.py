@@ -7,6 +7,7 @@ A study's files go under ``OUT/<study>/``::
     tables/<table>/arm=<arm>/part-<k>.parquet      derived tables (episodes, steps, deliveries)
     tables/_manifests/<arm>.json                   what each arm's tables were built from
     reports/                                       tables, CSV and the report; figures/ below
+    .lock                                          held by the one ``record`` writing the study
 
 and any root holding episodes (a study tree, an import, a merge) keeps its catalog and splits in
 ``ROOT/.groundhog/``. Episode ids are ``<study>/<arm>/<trial:06d>``. Names that become path
@@ -16,8 +17,12 @@ anything else, so no name from a study file or a dataset can place a file outsid
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
+import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -212,3 +217,28 @@ class StudyLayout:
 
     def manifest(self, arm: str) -> Path:
         return self.tables / "_manifests" / f"{safe_component(arm, 'arm name')}.json"
+
+    @contextmanager
+    def writing(self, *, wait: bool = False) -> Iterator[None]:
+        """Hold ``OUT/<study>/.lock`` (``flock``, the holder's pid inside) while recording.
+
+        Raises:
+            RecordError: another process holds it and ``wait`` is off (naming its pid).
+        """
+        self.root.mkdir(parents=True, exist_ok=True)
+        path = self.root / ".lock"
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            except BlockingIOError:
+                holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+                raise RecordError(
+                    f"{self.root} is being recorded by another groundhog process (pid {holder}); wait for it to "
+                    "finish, record into another --out, or pass --wait to start when it is done"
+                ) from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+            yield
+        finally:
+            os.close(fd)  # closing releases the lock

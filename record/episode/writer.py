@@ -236,13 +236,25 @@ class EpisodeWriter:
 
 
 def commit_episodes(partials: list[Path]) -> list[Path]:
-    """Make finished ``.partial`` episodes durable (one ``os.sync``), then rename each."""
+    """Make finished ``.partial`` episodes durable (``fsync`` of each file), then rename each to its
+    final name and make the renames durable (``fsync`` of their folders)."""
     if not partials:
         return []
-    os.sync()
+    for partial in partials:
+        fd = os.open(partial, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
     done = []
     for partial in partials:
         final = final_path(partial)
         os.replace(partial, final)
         done.append(final)
+    for folder in {p.parent for p in done}:
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
     return done

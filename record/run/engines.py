@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -82,24 +83,44 @@ class Work:
         return [(arm, trials[k : k + size]) for arm, trials in self.todo.items() for k in range(0, len(trials), size)]
 
 
-def run_batch(
-    ctx: TrialContext, trials: list[int], study_root: Path, resources: Resources, stop: StopRequest | None = None
-) -> int:
-    """Record ``trials`` of ``ctx.arm`` and commit them together; return how many were committed.
+#: A finished trial is committed (made durable under its final name) within about this many seconds.
+COMMIT_SECONDS = 1.0
 
-    With ``stop``, the batch ends early (committing what it finished) once a stop is requested.
+
+class _Stopping(Protocol):
+    def is_set(self) -> bool: ...
+
+
+def run_batch(
+    ctx: TrialContext,
+    trials: list[int],
+    study_root: Path,
+    resources: Resources,
+    stop: StopRequest | _Stopping | None = None,
+) -> int:
+    """Record ``trials`` of ``ctx.arm``; return how many were committed.
+
+    Finished trials are committed together — one ``fsync`` each, then the renames — as soon as
+    :data:`COMMIT_SECONDS` have passed since the last commit, and at the end, so a kill loses at
+    most about a second of finished work. With ``stop`` (a :class:`StopRequest` or an event), the
+    batch ends early, committing what it finished, once a stop is requested.
     """
     layout = StudyLayout(study_root)
     partials: list[Path] = []
+    committed = 0
+    last = time.monotonic()
     try:
         with paused_gc():
             for t in trials:
                 partials.append(run_trial(ctx, t, layout.episode(ctx.arm.name, t), resources, defer_commit=True))
-                if stop is not None and stop.requested:
+                if time.monotonic() - last >= COMMIT_SECONDS:
+                    committed += len(commit_episodes(partials))
+                    partials, last = [], time.monotonic()
+                if stop is not None and (stop.requested if isinstance(stop, StopRequest) else stop.is_set()):
                     break
     finally:
-        commit_episodes(partials)
-    return len(partials)
+        committed += len(commit_episodes(partials))
+    return committed
 
 
 class Engine(Protocol):
@@ -126,40 +147,88 @@ class InlineEngine:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(contexts: Mapping[str, TrialContext], study_root: str, cache_dir: str) -> None:
+def _die_with_parent() -> None:
+    """Ask Linux to kill this worker when its parent dies (a SIGKILLed ``record`` leaves no workers)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - another libc
+        return
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _init_worker(contexts: Mapping[str, TrialContext], study_root: str, cache_dir: str, stop: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides how to stop
+    _die_with_parent()
     _WORKER["contexts"] = contexts
     _WORKER["root"] = Path(study_root)
     _WORKER["resources"] = Resources.at(cache_dir)
+    _WORKER["stop"] = stop
 
 
 def _pool_batch(arm: str, trials: list[int]) -> int:
-    return run_batch(_WORKER["contexts"][arm], trials, _WORKER["root"], _WORKER["resources"])
+    return run_batch(_WORKER["contexts"][arm], trials, _WORKER["root"], _WORKER["resources"], _WORKER["stop"])
 
 
 class PoolEngine:
-    """Batches in ``workers`` local processes (forked on Linux)."""
+    """Batches in ``workers`` local processes (forked on Linux).
+
+    After the first Ctrl-C no batch starts; the running ones stop after their current trial and
+    commit what they finished. A second Ctrl-C ends the workers at once. A worker that dies
+    (killed, out of memory) ends the run with a message naming the trials it had; every episode
+    committed before stays, and a new run resumes.
+    """
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
     def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
+        from concurrent.futures.process import BrokenProcessPool
+
+        context = get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        halt = context.Event()
         queue = list(reversed(work.batches(self.workers)))
-        pending: set[Future[int]] = set()
-        with ProcessPoolExecutor(
+        pending: dict[Future[int], tuple[str, list[int]]] = {}
+        executor = ProcessPoolExecutor(
             max_workers=self.workers,
-            mp_context=get_context("fork" if sys.platform.startswith("linux") else "spawn"),
+            mp_context=context,
             initializer=_init_worker,
-            initargs=(dict(work.contexts), str(work.study_root), str(work.cache_dir)),
-        ) as executor:
-            # After Ctrl-C nothing new starts; the batches already running finish and commit.
+            initargs=(dict(work.contexts), str(work.study_root), str(work.cache_dir), halt),
+        )
+        try:
             while pending or (queue and not stop.requested):
+                if stop.requested:
+                    halt.set()
+                    for fut in [f for f in pending if f.cancel()]:
+                        del pending[fut]  # queued, not started: nothing to commit
                 while queue and not stop.requested and len(pending) < self.workers * 2:
                     arm, trials = queue.pop()
-                    pending.add(executor.submit(_pool_batch, arm, trials))
-                finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    pending[executor.submit(_pool_batch, arm, trials)] = (arm, trials)
+                finished, _running = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 for fut in finished:
-                    done(fut.result())
+                    arm, trials = pending.pop(fut)
+                    try:
+                        done(fut.result())
+                    except BrokenProcessPool:
+                        lost = sorted({f"{a} trials {t[0]}–{t[-1]}" for a, t in [(arm, trials), *pending.values()]})
+                        raise RecordError(
+                            "a worker process died (killed, or out of memory) while recording "
+                            + "; ".join(lost)
+                            + ": every episode committed before is kept; "
+                            "run the same command again to resume"
+                        ) from None
+        except KeyboardInterrupt:  # the second Ctrl-C: stop the workers now
+            halt.set()
+            for process in list(getattr(executor, "_processes", {}).values()):
+                process.kill()
+            executor.shutdown(wait=False, cancel_futures=True)
+            raise
+        finally:
+            executor.shutdown(wait=True, cancel_futures=True)
 
 
 # -- Ray -------------------------------------------------------------------------------------------

@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Literal
 
 from ..config.study import Arm
-from ..episode.layout import PARTIAL_SUFFIX, StudyLayout, episode_id
+from ..episode.layout import PARTIAL_SUFFIX, StudyLayout, episode_id, final_path, trial_of_file
 from ..episode.reader import read_episode
+from ..episode.writer import commit_episodes
 from ..errors import EpisodeError, RecordError
 from .trial import TrialContext
 
@@ -50,12 +51,15 @@ class Plan:
         planned: trials selected (arms × trials, after sharding).
         skipped: valid episodes already present.
         redone: broken or unfinished files that will be recorded again.
+        recovered: complete ``.partial`` files (finished, not yet committed when a run was killed)
+            committed now, counted among ``skipped`` when they are in the plan.
     """
 
     todo: dict[str, list[int]] = field(default_factory=dict)
     planned: int = 0
     skipped: int = 0
     redone: int = 0
+    recovered: int = 0
 
     @property
     def total(self) -> int:
@@ -71,7 +75,8 @@ def plan_trials(
     shard: tuple[int, int] | None = None,
     force: bool = False,
 ) -> Plan:
-    """List what exists for ``arms`` and what remains (removing unfinished ``.partial`` files).
+    """List what exists for ``arms`` and what remains (committing complete ``.partial`` files of this
+    plan, removing unfinished ones). Call it only while holding :meth:`StudyLayout.writing`.
 
     Raises:
         RecordError: episodes of another seed or scenario exist and ``force`` is off.
@@ -82,8 +87,15 @@ def plan_trials(
         ctx = contexts[arm.name]
         arm_dir = layout.arm_dir(arm.name)
         if arm_dir.is_dir():
-            for stale in arm_dir.glob(f"*{PARTIAL_SUFFIX}"):
-                stale.unlink()
+            for stale in sorted(arm_dir.glob(f"*{PARTIAL_SUFFIX}")):
+                # A run killed between finishing a trial and committing it leaves a complete .partial:
+                # when it is exactly the episode this run would record, commit it instead of redoing it.
+                t = trial_of_file(stale.name.removesuffix(PARTIAL_SUFFIX))
+                if t is not None and not final_path(stale).exists() and existing_status(stale, ctx, t) == "valid":
+                    commit_episodes([stale])
+                    plan.recovered += 1
+                else:
+                    stale.unlink()
         for t in range(n_trials):
             if shard is not None and t % shard[1] != shard[0]:
                 continue

@@ -9,10 +9,11 @@ execution engine (:mod:`.engines`: this process, a local pool, Ray). A trial is 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,7 @@ class RecordReport:
         skipped: valid episodes that were already present.
         redone: broken or unfinished files that were recorded again.
         training: Groundhog Day training episodes recorded in this run.
+        recovered: finished trials a killed run had not committed, committed now (in ``skipped``).
         seconds: wall time of the run.
         interrupted: the run was stopped by Ctrl-C (re-run to resume).
     """
@@ -54,6 +56,7 @@ class RecordReport:
     skipped: int = 0
     redone: int = 0
     training: int = 0
+    recovered: int = 0
     seconds: float = 0.0
     interrupted: bool = False
     arms: list[str] = field(default_factory=list)
@@ -100,6 +103,7 @@ def record_study(
     foxglove: bool = False,
     virtual_agents: VirtualAgentsLoader | None = None,
     engine: str = "local",
+    wait: bool = False,
 ) -> RecordReport:
     """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
 
@@ -119,6 +123,8 @@ def record_study(
         virtual_agents: opens prior episodes as virtual agents, needed by Groundhog Day arms
             (``replay.record_study`` passes it; ``record`` cannot import ``replay``).
         engine: ``local`` (this process or a local pool) or ``ray``.
+        wait: when another process is recording the same study under ``out``, wait for it instead
+            of refusing.
 
     Raises:
         RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
@@ -135,49 +141,65 @@ def record_study(
     report = RecordReport(study=study.name, out=layout.root, arms=[a.name for a in selected])
     resources = Resources(PolicyCache(cache_dir))
     contexts = {a.name: TrialContext(study.name, a, root_seed, foxglove) for a in selected}
-    # Groundhog Day arms: record (or find) their training episodes first, then replay them.
-    for arm in selected:
-        if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
-            if virtual_agents is None:
-                raise RecordError(
-                    f"arm {arm.name} replays prior episodes (Groundhog Day); record it with `groundhog record` "
-                    "or replay.record_study, which provide the virtual-agent loader"
-                )
-            paths, recorded = record_training(study.name, arm, layout, root_seed, resources, virtual_agents,
-                                              force=force)  # fmt: skip
-            report.training += recorded
-            contexts[arm.name] = TrialContext(study.name, arm, root_seed, foxglove, tuple(paths), virtual_agents)
-
-    plan = plan_trials(layout, selected, contexts, n_trials, shard=shard, force=force)
-    report.planned, report.skipped, report.redone = plan.planned, plan.skipped, plan.redone
-
-    announce = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
-    for arm in selected:
-        if arm.name in plan.todo:
-            prepare_arm(arm, resources.policies, announce=announce)
-
-    n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
-    work = Work(plan.todo, contexts, layout.root, resources.policies.root)
-    bar = _progress(work.total, study.name, progress)
-
-    def done(n: int) -> None:
-        report.recorded += n
-        if bar is not None:
-            bar.update(n)
-
     stop = StopRequest()
-    try:
-        with stop:
-            if work.total:
-                make_engine(engine, n_workers, work.total, resources).run(work, done, stop)
-    except KeyboardInterrupt:
-        stop.requested = True
-    finally:
-        if bar is not None:
-            bar.close()
+    with layout.writing(wait=wait):
+        # Groundhog Day arms: record (or find) their training episodes first, then replay them.
+        for arm in selected:
+            if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
+                if virtual_agents is None:
+                    raise RecordError(
+                        f"arm {arm.name} replays prior episodes (Groundhog Day); record it with `groundhog record` "
+                        "or replay.record_study, which provide the virtual-agent loader"
+                    )
+                paths, recorded = record_training(study.name, arm, layout, root_seed, resources, virtual_agents,
+                                                  force=force)  # fmt: skip
+                report.training += recorded
+                contexts[arm.name] = TrialContext(study.name, arm, root_seed, foxglove, tuple(paths), virtual_agents)
+
+        plan = plan_trials(layout, selected, contexts, n_trials, shard=shard, force=force)
+        report.planned, report.skipped, report.redone = plan.planned, plan.skipped, plan.redone
+        report.recovered = plan.recovered
+
+        announce = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+        for arm in selected:
+            if arm.name in plan.todo:
+                prepare_arm(arm, resources.policies, announce=announce)
+
+        n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
+        work = Work(plan.todo, contexts, layout.root, resources.policies.root)
+        bar = _progress(work.total, study.name, progress)
+
+        def done(n: int) -> None:
+            report.recorded += n
+            if bar is not None:
+                bar.update(n)
+
+        begun = time.time_ns()
+        try:
+            with stop:
+                if work.total:
+                    make_engine(engine, n_workers, work.total, resources).run(work, done, stop)
+        except KeyboardInterrupt:
+            stop.requested = True
+        finally:
+            if bar is not None:
+                bar.close()
+            if stop.requested or sys.exc_info()[0] is not None:
+                report.recorded = _committed_since(layout, plan.todo, begun)
     report.interrupted = stop.requested
     report.seconds = time.perf_counter() - started
     return report
+
+
+def _committed_since(layout: StudyLayout, todo: Mapping[str, list[int]], begun_ns: int) -> int:
+    """How many trials of ``todo`` have an episode under its final name written since ``begun_ns``
+    (the count of an interrupted run, whatever its workers managed to report)."""
+    count = 0
+    for arm, trials in todo.items():
+        for t in trials:
+            with contextlib.suppress(FileNotFoundError):
+                count += layout.episode(arm, t).stat().st_mtime_ns >= begun_ns
+    return count
 
 
 def _progress(total: int, name: str, enabled: bool):  # -> tqdm | None

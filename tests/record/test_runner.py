@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -74,10 +75,15 @@ def test_rerun_skips_valid_episodes_and_redoes_broken_ones(tmp_path, fsm_vs_mdp)
     arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "mdp-T0"
     good = (arm_dir / "trial-000002.mcap").read_bytes()
     (arm_dir / "trial-000002.mcap").write_bytes(good[:100])  # damaged
-    (arm_dir / "trial-000003.mcap").rename(arm_dir / "trial-000003.mcap.partial")  # unfinished
+    finished = (arm_dir / "trial-000003.mcap").read_bytes()
+    (arm_dir / "trial-000003.mcap").rename(arm_dir / "trial-000003.mcap.partial")  # finished, not committed
+    unfinished = arm_dir / "trial-000001.mcap"
+    unfinished.rename(arm_dir / "trial-000001.mcap.partial")
+    (arm_dir / "trial-000001.mcap.partial").write_bytes(good[:-200])  # cut short by a kill
     again = record_study(fsm_vs_mdp, out=tmp_path, trials=4, arms=["mdp-T0"], workers=1, progress=False)
-    assert (again.skipped, again.recorded, again.redone) == (2, 2, 1)
+    assert (again.skipped, again.recorded, again.redone, again.recovered) == (2, 2, 1, 1)
     assert (arm_dir / "trial-000002.mcap").read_bytes() == good
+    assert (arm_dir / "trial-000003.mcap").read_bytes() == finished  # committed, not recorded again
     assert not list(arm_dir.glob("*.partial"))
 
 
@@ -130,7 +136,9 @@ def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
         check_episode(f)  # whatever has a final name is complete
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert f"{len(finished)} already present" in done.stdout
+    present = int(re.search(r"(\d+) already present", done.stdout).group(1))  # type: ignore[union-attr]
+    recovered = re.search(r"\((\d+) finished by an interrupted run", done.stdout)
+    assert present == len(finished) + (int(recovered.group(1)) if recovered else 0), done.stdout
     reference = tmp_path / "reference"
     subprocess.run([*cmd[:6], str(reference), *cmd[7:]], env=env, check=True, capture_output=True, timeout=300)
     resumed = sorted(arm_dir.glob("*.mcap"))
