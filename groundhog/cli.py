@@ -19,9 +19,12 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import errno
+import os
 import sys
 import traceback
 from collections.abc import Sequence
+from typing import Any, NoReturn
 
 from policies.errors import GroundhogError
 from record.version import __version__
@@ -46,15 +49,20 @@ GROUPS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line that says where the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``groundhog`` argument parser, built from :data:`VERBS`."""
-    parser = argparse.ArgumentParser(
-        prog="groundhog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = _Parser(prog="groundhog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"groundhog {__version__}")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    groups: dict[str, argparse._SubParsersAction[argparse.ArgumentParser]] = {}
+    groups: dict[str, Any] = {}
     for verb in VERBS:
         first = verb.path[0]
         if len(verb.path) == 1:
@@ -81,9 +89,38 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         print(f"groundhog: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `groundhog datasets validate … | head`: the reader has had enough
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
+        return 141
+    except OSError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"groundhog: error: {one_line(os_error_message(exc))}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("groundhog: interrupted", file=sys.stderr)
         return 130
+
+
+def os_error_message(exc: OSError) -> str:
+    """One line for a failure of the file system the user can cause and fix: what, where, what to do."""
+    where = exc.filename if exc.filename is not None else "a file"
+    fixes = {
+        errno.ENOSPC: "no space left on its device: free some space or choose another --out; every episode "
+                      "committed so far is intact and a new run resumes",
+        errno.EDQUOT: "disk quota exceeded: free some space or choose another --out",
+        errno.EROFS: "the file system is read-only: choose another --out",
+        errno.EACCES: "permission denied: choose a folder you can write (--out) or fix its permissions",
+        errno.EPERM: "operation not permitted: choose a folder you can write (--out)",
+        errno.ENOTDIR: "a part of this path is a file, not a folder: choose another --out",
+        errno.EISDIR: "this is a folder, where a file was expected",
+        errno.EEXIST: "already exists (and is not what was expected there): choose another --out",
+        errno.ENAMETOOLONG: "the path is too long for the file system",
+        errno.ENOENT: "no such file or folder",
+    }  # fmt: skip
+    fix = fixes.get(exc.errno or 0, exc.strerror or str(exc))
+    return f"{where}: {fix}"
 
 
 if __name__ == "__main__":

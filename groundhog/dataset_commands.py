@@ -8,7 +8,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from .verbs import DEFAULT_OUT, Verb, say
+from .verbs import DEFAULT_OUT, Verb, bounded, say
 
 __all__ = ["VERBS", "episode_files"]
 
@@ -32,7 +32,9 @@ def _validate_args(v: argparse.ArgumentParser) -> None:
         help="rewrite recoverable .partial files into complete episodes marked salvaged",
     )
     v.add_argument("--quiet", action="store_true", help="print only bad files and the total")
-    v.add_argument("--workers", type=int, default=None, help="processes checking files (default: one per core)")
+    v.add_argument(
+        "--workers", type=bounded(1, 1024), default=None, help="processes checking files (default: one per core)"
+    )
 
 
 def validate(args: argparse.Namespace) -> int:
@@ -41,6 +43,9 @@ def validate(args: argparse.Namespace) -> int:
 
     good = bad = 0
     paths = list(episode_files(args.paths))
+    if not paths:
+        print(f"groundhog: error: no episodes found under {', '.join(map(str, args.paths))}", file=sys.stderr)
+        return 1
     missing = [p for p in paths if not p.exists()]
     for path in missing:
         say(f"{path}: no such file")
@@ -77,7 +82,7 @@ def _ls_args(ls: argparse.ArgumentParser) -> None:
     ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
     ls.add_argument("--where", help="one SQL expression over the columns, "
                     "e.g. \"study = 'gd-recursive' AND U_mean > 100\"")  # fmt: skip
-    ls.add_argument("--limit", type=int, default=None, help="print at most this many rows")
+    ls.add_argument("--limit", type=bounded(0), default=None, help="print at most this many rows")
     ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
 
 
@@ -90,8 +95,12 @@ def _cell(v: object) -> str:
 
 
 def ls(args: argparse.Namespace) -> int:
+    from analyze.datasets.catalog import kept_in
     from analyze.datasets.catalog import ls as list_catalog
 
+    meta, elsewhere = kept_in(args.root)
+    if elsewhere:
+        print(f"{args.root} is read-only: its catalog is kept in {meta}", file=sys.stderr)
     columns, rows = list_catalog(args.root, where=args.where, split=args.split, progress=True)
     shown = rows if args.limit is None else rows[: args.limit]
     widths = [max(len(c), *(len(_cell(r[i])) for r in shown)) if shown else len(c) for i, c in enumerate(columns)]
@@ -107,7 +116,7 @@ def _split_args(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--by", choices=("trial", "episode", "arm"), default="trial", help="what stays together")
     sp.add_argument("--ratios", default="0.8,0.2", help="comma-separated fractions summing to 1 (default 0.8,0.2)")
     sp.add_argument("--names", help="comma-separated part names (default train,test for two parts)")
-    sp.add_argument("--seed", type=int, required=True, help="seed of the permutation")
+    sp.add_argument("--seed", type=bounded(0), required=True, help="seed of the permutation")
     sp.add_argument("--name", default="split", help="name of the split (default: split)")
     sp.add_argument("--out", type=Path, help="materialise the parts as hard links under OUT/<part>/")
     sp.add_argument("--force", action="store_true", help="replace an existing split / non-empty --out")
@@ -188,10 +197,12 @@ def _import_ros2_args(im: argparse.ArgumentParser) -> None:
     im.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
     im.add_argument("--study", default="real", help="study name of the episodes")
     im.add_argument("--arm", default="real", help="arm name of the episodes")
-    im.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    im.add_argument("--first-trial", type=bounded(0), default=0, help="index of the first trial written")
     im.add_argument("--map", default="40x20-air-hockey", help="the grid: a bundled map name or a map file")
-    im.add_argument("--battery", type=int, default=60, help="battery size of the robot")
-    im.add_argument("--perception-range", type=int, default=5, help="perception range (recorded in the scenario)")
+    im.add_argument("--battery", type=bounded(1, 10**6), default=60, help="battery size of the robot")
+    im.add_argument(
+        "--perception-range", type=bounded(0, 1000), default=5, help="perception range (recorded in the scenario)"
+    )
     im.add_argument("--personality", type=int, default=16, choices=range(13, 19), metavar="13..18",
                     help="the robot's AT&E personality")  # fmt: skip
     im.add_argument("--robot-topic", default="/vicon/turtle1/turtle1", help="robot pose (TransformStamped)")
@@ -204,7 +215,7 @@ def _import_ros2_args(im: argparse.ArgumentParser) -> None:
     im.add_argument("--robot-y-offset", type=float, default=-0.0254, help="y offset of the robot's pose (m)")
     im.add_argument("--food-y-offset", type=float, default=0.0, help="y offset of the pucks' poses (m)")
     im.add_argument("--trial-gap", type=float, default=30.0, help="seconds without a command that start a new trial")
-    im.add_argument("--steps-per-trial", type=int, default=None, help="start a new trial after this many steps")
+    im.add_argument("--steps-per-trial", type=bounded(1), default=None, help="start a new trial after this many steps")
     im.add_argument("--settle", type=float, default=6.0, help="seconds after a command at which its outcome is read")
     im.add_argument(
         "--off-grid",
@@ -244,17 +255,19 @@ def _import_npz_args(nz: argparse.ArgumentParser) -> None:
     nz.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
     nz.add_argument("--study", default="legacy", help="study name of the episodes")
     nz.add_argument("--arm", default=None, help="arm name (default: each file's stem)")
-    nz.add_argument("--first-trial", type=int, default=0, help="index of the first trial written")
+    nz.add_argument("--first-trial", type=bounded(0), default=0, help="index of the first trial written")
     nz.add_argument(
         "--world",
         default="foraging-swarm",
         choices=("foraging-swarm", "foraging-fullmap", "foraging-real"),
         help="the world a results file came from",
     )
-    nz.add_argument("--steps", type=int, default=0, help="steps per trial of a results file (0: unknown)")
+    nz.add_argument("--steps", type=bounded(0, 10**7), default=0, help="steps per trial of a results file (0: unknown)")
     nz.add_argument("--map", default=None, help="the map a recording was made on (required for recordings)")
-    nz.add_argument("--battery", type=int, default=50, help="battery size of a recording's robots")
-    nz.add_argument("--perception-range", type=int, default=2, help="perception range of a recording's robots")
+    nz.add_argument("--battery", type=bounded(1, 10**6), default=50, help="battery size of a recording's robots")
+    nz.add_argument(
+        "--perception-range", type=bounded(0, 1000), default=2, help="perception range of a recording's robots"
+    )
 
 
 def import_npz(args: argparse.Namespace) -> int:

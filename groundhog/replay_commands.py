@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .dataset_commands import episode_files
-from .verbs import Verb, say
+from .verbs import Verb, bounded, say
 
 __all__ = ["VERBS"]
 
@@ -15,10 +15,12 @@ __all__ = ["VERBS"]
 def _render_args(r: argparse.ArgumentParser) -> None:
     r.add_argument("episode", type=Path, help="an episode file (.mcap)")
     r.add_argument("--out", type=Path, required=True, help="output file: .png, .gif or .mp4 (mp4 needs ffmpeg)")
-    r.add_argument("--step", type=int, help="the step to draw for .png (default: the last)")
-    r.add_argument("--fps", type=float, default=8.0, help="frames per second of an animation (default: 8)")
-    r.add_argument("--every", type=int, default=1, help="draw every N-th step of an animation (default: 1)")
-    r.add_argument("--scale", type=int, default=16, help="pixels per cell in a GIF (default: 16)")
+    r.add_argument("--step", type=bounded(0), help="the step to draw for .png (default: the last)")
+    r.add_argument(
+        "--fps", type=bounded(0.1, 1000, kind=float), default=8.0, help="frames per second of an animation (default: 8)"
+    )
+    r.add_argument("--every", type=bounded(1), default=1, help="draw every N-th step of an animation (default: 1)")
+    r.add_argument("--scale", type=bounded(1, 256), default=16, help="pixels per cell in a GIF (default: 16)")
 
 
 def render(args: argparse.Namespace) -> int:
@@ -31,9 +33,14 @@ def render(args: argparse.Namespace) -> int:
 
 def _play_args(pl: argparse.ArgumentParser) -> None:
     pl.add_argument("episode", type=Path, help="an episode file (.mcap)")
-    pl.add_argument("--rate", type=float, default=0.0, help="speed: 1 = one step per second; 0 = no waiting (default)")
-    pl.add_argument("--from", dest="start", type=int, help="first step to play")
-    pl.add_argument("--to", dest="end", type=int, help="last step to play (inclusive)")
+    pl.add_argument(
+        "--rate",
+        type=bounded(0, 10**6, kind=float),
+        default=0.0,
+        help="speed: 1 = one step per second; 0 = no waiting (default)",
+    )
+    pl.add_argument("--from", dest="start", type=bounded(0), help="first step to play")
+    pl.add_argument("--to", dest="end", type=bounded(0), help="last step to play (inclusive)")
     pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (e.g. /step /events)")
 
 
@@ -46,7 +53,9 @@ def play(args: argparse.Namespace) -> int:
 
 def _verify_args(ve: argparse.ArgumentParser) -> None:
     ve.add_argument("paths", nargs="+", type=Path, metavar="EPISODE", help="episode files or directories")
-    ve.add_argument("--workers", type=int, default=1, help="processes re-simulating in parallel (default 1)")
+    ve.add_argument(
+        "--workers", type=bounded(1, 1024), default=1, help="processes re-simulating in parallel (default 1)"
+    )
     ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
     ve.add_argument("--fresh-policies", action="store_true",
                     help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
@@ -59,6 +68,9 @@ def verify(args: argparse.Namespace) -> int:
 
     good = bad = 0
     paths = [p for p in episode_files(args.paths) if not p.name.endswith(PARTIAL_SUFFIX)]
+    if not paths:
+        print(f"groundhog: error: no episodes found under {', '.join(map(str, args.paths))}", file=sys.stderr)
+        return 1
     for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies):
         path = result.path
         if result.error is not None:

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .verbs import Verb, add_out, add_study
+from .verbs import Verb, add_out, add_study, bounded
 
 __all__ = ["VERBS"]
 
@@ -21,10 +21,10 @@ def _load(study: str):  # -> record.config.Study
 
 def _record_args(p: argparse.ArgumentParser) -> None:
     add_study(p)
-    p.add_argument("--trials", type=int, help="trials per arm (default: the study's `trials`)")
+    p.add_argument("--trials", type=bounded(1), help="trials per arm (default: the study's `trials`)")
     p.add_argument("--arms", nargs="+", metavar="ARM", help="arms (or groups, or columns) to record; default: all")
-    p.add_argument("--seed", type=int, help="root seed (default: the study's `seed`)")
-    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--seed", type=bounded(0), help="root seed (default: the study's `seed`)")
+    p.add_argument("--workers", type=bounded(1, 1024), help="worker processes (default: one per core)")
     p.add_argument("--shard", metavar="i/N", help="record only the trials with trial %% N == i (for job arrays)")
     p.add_argument("--force", action="store_true", help="overwrite episodes recorded with another seed or scenario")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -82,7 +82,7 @@ def record(args: argparse.Namespace) -> int:
 
 def _analyze_args(p: argparse.ArgumentParser) -> None:
     add_study(p)
-    p.add_argument("--trials", type=int, help="trials expected per arm, for the missing-trial report")
+    p.add_argument("--trials", type=bounded(1), help="trials expected per arm, for the missing-trial report")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument(
         "--report",
@@ -115,9 +115,9 @@ def analyze(args: argparse.Namespace) -> int:
 
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
     add_out(p)
-    p.add_argument("--trials", type=int, help="trials per arm (default: each study's own)")
+    p.add_argument("--trials", type=bounded(1), help="trials per arm (default: each study's own)")
     p.add_argument("--only", nargs="+", metavar="TABLE", default=(), help="e.g. 'Table 4.5.2' or gd-recursive")
-    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--workers", type=bounded(1, 1024), help="worker processes (default: one per core)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
 
@@ -148,8 +148,8 @@ def studies(args: argparse.Namespace) -> int:
 
 def _demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("groundhog-demo"), help="output root (default: groundhog-demo)")
-    p.add_argument("--trials", type=int, default=100, help="trials per arm (default: 100)")
-    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--trials", type=bounded(1), default=100, help="trials per arm (default: 100)")
+    p.add_argument("--workers", type=bounded(1, 1024), help="worker processes (default: one per core)")
 
 
 def demo(args: argparse.Namespace) -> int:
@@ -165,9 +165,9 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
                    "subprocess, with the peak memory of all its processes together — and 'validate' — "
                    "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — only when "
                    "named)")  # fmt: skip
-    p.add_argument("--trials", type=int, default=500, help="trials per measurement (default: 500)")
-    p.add_argument("--repeat", type=int, default=3, help="repeats; medians are reported (default: 3)")
-    p.add_argument("--workers", type=int, help="also measure a pool of this many workers (default: cores)")
+    p.add_argument("--trials", type=bounded(1), default=500, help="trials per measurement (default: 500)")
+    p.add_argument("--repeat", type=bounded(1, 100), default=3, help="repeats; medians are reported (default: 3)")
+    p.add_argument("--workers", type=bounded(1, 1024), help="also measure a pool of this many workers (default: cores)")
     p.add_argument(
         "--reference",
         type=Path,

@@ -6,8 +6,9 @@ import argparse
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-__all__ = ["DEFAULT_OUT", "Verb", "add_out", "add_study", "one_line", "say"]
+__all__ = ["DEFAULT_OUT", "Verb", "add_out", "add_study", "bounded", "one_line", "say"]
 
 DEFAULT_OUT = Path("out")
 
@@ -18,6 +19,24 @@ def one_line(text: str) -> str:
     if text.isprintable():
         return text
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def bounded(low: float, high: float | None = None, *, kind: type = int) -> Callable[[str], Any]:
+    """An argparse ``type``: a number of ``kind`` in ``[low, high]``, refused with the range otherwise."""
+    span = f"at least {low}" if high is None else f"between {low} and {high}"
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'} {span}, got "
+                                             f"{text!r}") from None  # fmt: skip
+        if value != value or value < low or (high is not None and value > high):  # value != value: NaN
+            raise argparse.ArgumentTypeError(f"expected {span}, got {text}")
+        return value
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
 
 
 def say(text: str) -> None:

@@ -13,6 +13,7 @@ a stale row. The file is replaced atomically. :func:`ls` queries it with DuckDB.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from dataclasses import dataclass
@@ -22,13 +23,13 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from record.episode import Verdict, file_sha256, is_episode_file, split_path, verdicts
+from record.episode import Verdict, file_sha256, is_episode_file, meta_dir, split_path, verdicts
 from record.episode import catalog_path as _catalog_file
 
 from ..errors import AnalyzeError
 from .seal import is_sealed, seal_file
 
-__all__ = ["CATALOG_SCHEMA", "Refresh", "catalog_path", "ls", "refresh"]
+__all__ = ["CATALOG_SCHEMA", "Refresh", "catalog_path", "kept_in", "ls", "refresh"]
 
 CATALOG_SCHEMA = pa.schema(
     [
@@ -68,9 +69,28 @@ class Refresh:
     dropped: int
 
 
+def kept_in(root: Path) -> tuple[Path, bool]:
+    """The folder holding ``root``'s catalog and splits, and whether it is elsewhere than
+    ``ROOT/.groundhog`` — in the Groundhog cache folder, because the root cannot be written (a
+    read-only copy of a dataset, a shared drive)."""
+    meta = meta_dir(root)
+    try:
+        meta.mkdir(exist_ok=True)
+        if os.access(meta, os.W_OK):
+            return meta, False
+    except OSError:
+        pass
+    from record.run import default_cache_dir
+
+    digest = hashlib.sha256(str(Path(root).resolve()).encode()).hexdigest()[:16]
+    return default_cache_dir() / "catalogs" / digest, True
+
+
 def catalog_path(root: Path) -> Path:
-    """Where the catalog of ``root`` is kept (:func:`record.episode.catalog_path`)."""
-    return _catalog_file(root)
+    """Where the catalog of ``root`` is kept (:func:`record.episode.catalog_path`, or in the cache
+    folder when the root is read-only: :func:`kept_in`)."""
+    meta, elsewhere = kept_in(root)
+    return _catalog_file(root, meta=meta if elsewhere else None)
 
 
 def _row(root: Path, v: Verdict, st: os.stat_result, sha: str) -> dict[str, Any]:
@@ -186,6 +206,7 @@ def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -
         os.close(fd)
         try:
             pq.write_table(table, tmp)
+            os.chmod(tmp, 0o644)  # readable like the episodes beside it (mkstemp makes 0600)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
@@ -228,7 +249,8 @@ def ls(
     selected = ", ".join(f'c."{c}"' for c in columns)
     query = f"SELECT {selected} FROM catalog c"
     if split is not None:
-        split_file = split_path(root, split)
+        meta, elsewhere = kept_in(root)
+        split_file = split_path(root, split, meta=meta if elsewhere else None)
         if not split_file.exists():
             raise AnalyzeError(f"{root}: no split named {split!r} (see `groundhog datasets split --help`)")
         tables["split"] = pq.read_table(split_file, columns=["path", "part"])

@@ -30,7 +30,7 @@ import pyarrow.parquet as pq
 from record.episode import safe_component, split_path
 
 from ..errors import AnalyzeError
-from .catalog import refresh
+from .catalog import kept_in, refresh
 
 __all__ = ["MergeResult", "merge", "split"]
 
@@ -88,7 +88,8 @@ def split(
         safe_component(part, "part name")  # each part is a folder under --out
     if out is not None:
         _outside(Path(out), root)
-    target = split_path(root, name)
+    meta, elsewhere = kept_in(root)
+    target = split_path(root, name, meta=meta if elsewhere else None)
     if target.exists() and not force:
         raise AnalyzeError(f"split {name!r} exists ({target}); use --force to replace it or choose another --name")
     if out is not None and Path(out).exists() and any(Path(out).iterdir()) and not force:

@@ -158,10 +158,21 @@ def parse_map(text: str, *, name: str = "<map>") -> GridMap:
     )
 
 
+#: The largest map file read (a 1000 x 1000 map is about a megabyte).
+MAX_MAP_BYTES = 4 << 20
+
+
 def load_map(path: Path) -> GridMap:
-    """Read and decode a map file."""
+    """Read and decode a map file (at most :data:`MAX_MAP_BYTES`)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            data = f.read(MAX_MAP_BYTES + 1)
     except OSError as exc:
         raise MapError(path, f"cannot read the map: {exc.strerror}") from None
+    if len(data) > MAX_MAP_BYTES:
+        raise MapError(path, f"larger than {MAX_MAP_BYTES >> 20} MB: not a text map (a 1000 x 1000 map is about 1 MB)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MapError(path, f"not UTF-8 text (byte {exc.start}): not a text map") from None
     return parse_map(text, name=path.stem)

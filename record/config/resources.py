@@ -44,5 +44,10 @@ def resolve_study(name_or_path: str) -> Path:
         return path
     candidate = data_dir() / "studies" / f"{name_or_path}.toml"
     if not candidate.exists():
-        raise ConfigError(name_or_path, f"no study file and no bundled study of that name ({candidate})")
+        import difflib
+
+        names = sorted(p.stem for p in (data_dir() / "studies").glob("*.toml"))
+        close = difflib.get_close_matches(name_or_path, names, n=3)
+        hint = f"did you mean {' or '.join(close)}?" if close else "`groundhog studies` lists them"
+        raise ConfigError(name_or_path, f"no study file and no bundled study of that name; {hint}")
     return candidate

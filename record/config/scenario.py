@@ -42,6 +42,33 @@ class _Config(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=T
     pass
 
 
+#: The largest values a scenario may ask for, each far beyond every study of the dissertation (100–300
+#: steps, batteries of 10–60, perception 1–3, c_max 5, 100 MCTS simulations) and below what would
+#: exhaust a workstation: a value beyond is refused when the study is loaded, with the reason.
+LIMITS = {
+    "steps": (100_000, "an episode holds every step; 100,000 steps of 12 robots are about 300 MB"),
+    "battery_size": (100_000, "battery levels beyond any robot's"),
+    "perception_range": (1_000, "the whole map is in range long before"),
+    "c_max": (
+        30,
+        "the traffic POMDP has 2·(c_max + 1)² states and dense tables: c_max 30 needs about 60 MB"
+        " per model, and solving it takes minutes",
+    ),
+    "iterations": (1_000_000, "simulations per decision; 10⁶ already take about a second each"),
+    "depth": (1_000, "search depth"),
+    "max_iterations": (10_000_000, "solver sweeps"),
+    "replay_count": (10_000, "episodes replayed per trial"),
+    "beliefs": (100_000, "belief points of Perseus; each backs up every α-vector"),
+}
+
+
+def _within_limits(config: msgspec.Struct) -> None:
+    for name, (limit, why) in LIMITS.items():
+        value = getattr(config, name, None)
+        if isinstance(value, int) and value > limit:
+            raise ValueError(f"{name} = {value} is beyond the limit of {limit:,} ({why})")
+
+
 class FSMPolicy(_Config, tag="fsm", tag_field="kind", kw_only=True, frozen=True):
     """FSM baseline (§3.2). ``selection``: ``weighted`` (personality 1) or ``nearest`` (0)."""
 
@@ -56,6 +83,7 @@ class _Solver(_Config, kw_only=True, frozen=True):
     t2_west_grab: float = 0.5
 
     def __post_init__(self) -> None:
+        _within_limits(self)
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
         if self.epsilon <= 0.0:
@@ -124,6 +152,7 @@ class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_onl
     reward_fallthrough: int = 0
 
     def __post_init__(self) -> None:
+        _within_limits(self)
         if self.steps <= 0:
             raise ValueError(f"steps must be positive, got {self.steps}")
         if self.battery_size < 2:
@@ -204,6 +233,7 @@ class SwarmScenario(_Config, tag="foraging-swarm", tag_field="world", kw_only=Tr
     replay_allow_short: bool = False
 
     def __post_init__(self) -> None:
+        _within_limits(self)
         if self.replay_count <= 0:
             raise ValueError(f"replay_count must be positive, got {self.replay_count}")
         if self.steps <= 0:
@@ -262,6 +292,7 @@ class _POMDPSolver(_Config, kw_only=True, frozen=True):
     solve_observations: Literal["normalised", "as-printed"] = "normalised"
 
     def __post_init__(self) -> None:
+        _within_limits(self)
         if self.beliefs < 1:
             raise ValueError(f"beliefs must be positive, got {self.beliefs}")
         if not self.tolerance > 0:
@@ -325,6 +356,7 @@ class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True, f
     initial_belief: Literal["point", "uniform"] = "point"
 
     def __post_init__(self) -> None:
+        _within_limits(self)
         if self.c_max < 1:
             raise ValueError(f"c_max must be at least 1, got {self.c_max}")
         if self.steps <= 0:

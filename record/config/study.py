@@ -27,6 +27,8 @@ from .maps import GridMap, load_map
 from .resources import resolve_map
 from .scenario import (
     SCENARIO_TYPES,
+    FSMPolicy,
+    FullMapScenario,
     Scenario,
     SwarmScenario,
     TrafficScenario,
@@ -113,6 +115,10 @@ class Study:
 
     def arm_for(self, group: str, column: str) -> Arm:
         return self.arm(f"{group}-{column}")
+
+
+#: The largest full-map MDP a study may ask to solve (states × 11 actions × a few float64 tables).
+MAX_MDP_STATES = 4_000_000
 
 
 def _fail(path: Path, detail: str) -> ConfigError:
@@ -246,6 +252,17 @@ def load_study(path: Path) -> Study:
                     scenario = scenario.with_robots(len(grid.robots))
                 except ValueError as exc:
                     raise _fail(path, f"{exc} (map {grid.name}) - at `$.{where}.agents`") from None
+            if isinstance(scenario, FullMapScenario) and not isinstance(scenario.policy, FSMPolicy):
+                assert grid is not None
+                food = len(grid.food)
+                states = grid.width * grid.height * 2 * scenario.battery_size * 2.0**food
+                if states > MAX_MDP_STATES:
+                    maker = type(scenario.policy).__struct_config__.tag
+                    raise _fail(path, f"the {maker} decision-maker's MDP would have {states:,.0f} states "
+                                      f"({grid.width}x{grid.height} cells × 2 × battery {scenario.battery_size} × "
+                                      f"2^{food} food masks), beyond the limit of {MAX_MDP_STATES:,} (about "
+                                      f"{MAX_MDP_STATES * 11 * 8 * 6 / 2**30:.0f} GB to solve): use a smaller map, "
+                                      f"fewer food cells or a smaller battery - at `$.{where}`")  # fmt: skip
             text = scenario_toml(scenario)
             arms.append(
                 Arm(

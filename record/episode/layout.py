@@ -42,6 +42,7 @@ __all__ = [
     "final_path",
     "is_episode_file",
     "is_training_arm",
+    "meta_dir",
     "parse_episode_id",
     "partial_path",
     "replayed_episode_path",
@@ -140,14 +141,20 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def catalog_path(root: Path) -> Path:
-    """The catalog of every episode file under ``root``."""
-    return Path(root) / _META_DIR / "catalog.parquet"
+def meta_dir(root: Path) -> Path:
+    """Where a root keeps its catalog and splits: ``ROOT/.groundhog``."""
+    return Path(root) / _META_DIR
 
 
-def split_path(root: Path, name: str) -> Path:
-    """The stored assignment of split ``name`` of ``root``."""
-    return Path(root) / _META_DIR / "splits" / f"{safe_component(name, 'split name')}.parquet"
+def catalog_path(root: Path, *, meta: Path | None = None) -> Path:
+    """The catalog of every episode file under ``root`` (in ``meta`` instead of
+    :func:`meta_dir` when the root cannot hold it)."""
+    return (meta or meta_dir(root)) / "catalog.parquet"
+
+
+def split_path(root: Path, name: str, *, meta: Path | None = None) -> Path:
+    """The stored assignment of split ``name`` of ``root`` (in ``meta``: see :func:`catalog_path`)."""
+    return (meta or meta_dir(root)) / "splits" / f"{safe_component(name, 'split name')}.parquet"
 
 
 def replayed_episode_path(episode: Path, replayed_id: str) -> Path:

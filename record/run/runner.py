@@ -133,6 +133,9 @@ def record_study(
     n_trials = study.trials if trials is None else trials
     if n_trials <= 0:
         raise RecordError(f"--trials must be positive, got {n_trials}")
+    if n_trials > MAX_TRIALS:
+        raise RecordError(f"--trials {n_trials:,} is beyond the limit of {MAX_TRIALS:,} trials per arm (each is a "
+                          "file of 10–100 KB): record in shards (--shard i/N) into separate outputs")  # fmt: skip
     root_seed = study.seed if seed is None else seed
     if root_seed < 0:
         raise RecordError(f"--seed must be non-negative, got {root_seed}")
@@ -189,6 +192,10 @@ def record_study(
     report.interrupted = stop.requested
     report.seconds = time.perf_counter() - started
     return report
+
+
+#: The most trials per arm one ``record`` run accepts.
+MAX_TRIALS = 10_000_000
 
 
 def _committed_since(layout: StudyLayout, todo: Mapping[str, list[int]], begun_ns: int) -> int:

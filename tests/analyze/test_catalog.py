@@ -115,3 +115,40 @@ def test_a_hostile_filter_is_refused_or_harmless(root, where, monkeypatch, tmp_p
     assert not list(cwd.iterdir()), "a filter wrote a file"
     after = sorted(p for p in root.rglob("*"))
     assert after == before
+
+
+def test_a_read_only_dataset_is_listed_with_its_catalog_kept_elsewhere(root, monkeypatch, capsys, tmp_path_factory):
+    """A root that cannot be written (a read-only mount, a shared drive): nothing is written under it;
+    the catalog goes to the Groundhog cache folder and the command says so."""
+    import errno
+    import pathlib
+
+    cache = tmp_path_factory.mktemp("cache")
+    monkeypatch.setenv("GROUNDHOG_CACHE", str(cache))
+    shutil.rmtree(root / ".groundhog", ignore_errors=True)
+    real_mkdir, real_open = pathlib.Path.mkdir, os.open
+
+    def inside(p) -> bool:
+        return pathlib.Path(p).resolve().is_relative_to(root.resolve())
+
+    def mkdir(self, *args, **kwargs):
+        if inside(self):
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return real_mkdir(self, *args, **kwargs)
+
+    def open_(path, flags, *args, **kwargs):
+        if flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT) and inside(path):
+            raise OSError(errno.EROFS, "Read-only file system", str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    monkeypatch.setattr(os, "open", open_)
+    before = sorted(p for p in root.rglob("*"))
+    assert main(["datasets", "ls", str(root)]) == 0
+    captured = capsys.readouterr()
+    assert "is read-only: its catalog is kept in" in captured.err and str(cache) in captured.err
+    assert "6 episode(s)" in captured.out
+    assert sorted(p for p in root.rglob("*")) == before
+    assert main(["datasets", "split", str(root), "--seed", "1"]) == 0
+    assert sorted(p for p in root.rglob("*")) == before
+    assert list((cache / "catalogs").glob("*/splits/split.parquet"))
