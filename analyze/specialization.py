@@ -25,12 +25,13 @@ _QUERY = """
 WITH robots AS (
     SELECT arm, personality, count(*) AS robot_trials
     FROM read_parquet({episodes}, hive_partitioning = true)
-    WHERE personality IS NOT NULL
+    WHERE personality IS NOT NULL AND trial < {trials}
     GROUP BY arm, personality
 ),
 delivered AS (
     SELECT arm, personality, cluster, count(*) AS food
     FROM read_parquet({deliveries}, hive_partitioning = true)
+    WHERE trial < {trials}
     GROUP BY arm, personality, cluster
 )
 SELECT d.arm, d.personality, d.cluster, d.food, r.robot_trials, d.food / r.robot_trials AS per_robot
@@ -39,18 +40,20 @@ ORDER BY d.arm, d.personality, d.cluster
 """
 
 
-def specialization_table(layout: StudyLayout, arms: list[str]) -> list[tuple[str, int, str, int, int, float]]:
-    """Rows ``(arm, personality, cluster, food delivered, robot-trials, food per robot-trial)``."""
+def specialization_table(
+    layout: StudyLayout, arms: list[str], *, trials: int | None = None
+) -> list[tuple[str, int, str, int, int, float]]:
+    """Rows ``(arm, personality, cluster, food delivered, robot-trials, food per robot-trial)`` of
+    the trials ``0 … trials − 1`` of ``arms`` (None: every trial)."""
     from .sql import local_connection
 
     con = local_connection()
 
-    def quote(glob: str) -> str:
-        return "'" + glob.replace("'", "''") + "'"
+    def files(table: str) -> str:
+        return "[" + ", ".join("'" + str(layout.table_part(table, a)).replace("'", "''") + "'" for a in arms) + "]"
 
-    query = _QUERY.format(
-        episodes=quote(layout.table_glob("episodes")), deliveries=quote(layout.table_glob("deliveries"))
-    )
+    limit = 2**62 if trials is None else int(trials)
+    query = _QUERY.format(episodes=files("episodes"), deliveries=files("deliveries"), trials=limit)
     relation = con.sql(query)
     assert relation is not None  # a SELECT always gives a relation
     rows = relation.fetchall()

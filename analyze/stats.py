@@ -55,6 +55,7 @@ WITH trials AS (
     SELECT arm, trial, sum(U) / any_value(n_agents) AS U
     FROM read_parquet({source}, hive_partitioning = true)
     WHERE U IS NOT NULL  -- imported episodes whose source recorded no rewards
+      AND trial < {trials}
     GROUP BY arm, trial
 ),
 agents AS (
@@ -64,6 +65,7 @@ agents AS (
            avg(distance) AS distance_mean,
            avg(home_visits) AS home_visits_mean
     FROM read_parquet({source}, hive_partitioning = true)
+    WHERE trial < {trials}
     GROUP BY arm
 )
 SELECT t.arm, count(*) AS n,
@@ -77,7 +79,7 @@ ORDER BY t.arm
 """
 
 
-def arm_statistics(episodes: str | Sequence[str]) -> dict[str, ArmStatistics]:
+def arm_statistics(episodes: str | Sequence[str], *, trials: int | None = None) -> dict[str, ArmStatistics]:
     """Statistics of every arm, computed by DuckDB over the hive-partitioned episodes table.
 
     Args:
@@ -85,13 +87,15 @@ def arm_statistics(episodes: str | Sequence[str]) -> dict[str, ArmStatistics]:
             ``OUT/<study>/tables/episodes/*/*.parquet`` (a local path or, with DuckDB's httpfs
             extension, an object-store URL) or a list of files (analysis passes exactly the parts of
             the study's arms, so a stray ``arm=…`` folder in a received dataset is never read).
+        trials: use only trials ``0 … trials − 1`` of each arm (None: every trial in the table).
     """
     from .sql import local_connection
 
     con = local_connection()
     files = [episodes] if isinstance(episodes, str) else list(episodes)
     source = "[" + ", ".join("'" + f.replace("'", "''") + "'" for f in files) + "]"
-    relation = con.sql(_QUERY.format(source=source))
+    limit = 2**62 if trials is None else int(trials)
+    relation = con.sql(_QUERY.format(source=source, trials=limit))
     assert relation is not None  # a SELECT always gives a relation
     rows = relation.fetchall()
     con.close()

@@ -57,6 +57,14 @@ class StudyAnalysis:
     percent_change: list[PercentChangeRow] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
     missing: dict[str, int] = field(default_factory=dict)
+    #: The trials per arm the analysis was asked for (and uses: trials 0 … expected − 1).
+    expected: int = 0
+
+    @property
+    def used(self) -> int:
+        """The episodes the statistics rest on (each arm's trials below ``expected``)."""
+        return sum(s.n for s in self.statistics.values())
+
     seconds: float = 0.0
 
 
@@ -89,8 +97,13 @@ def analyze_study(
     started = time.perf_counter()
     layout = StudyLayout.of(out, study.name)
     reports = layout.reports
-    result = StudyAnalysis(study=study.name, reports=reports)
     expected = study.trials if trials is None else trials
+    result = StudyAnalysis(study=study.name, reports=reports, expected=expected)
+    if not any(layout.arm_dir(a.name).is_dir() for a in study.arms):  # nothing to convert: write nothing
+        raise NoEpisodesError(
+            f"study {study.name}: no episodes under {layout.episodes}; run `groundhog record {study.name} "
+            f"--out {out}` first"
+        )
     exports = export_arms(layout, [a.name for a in study.arms], workers=workers)
     for arm, exp in zip(study.arms, exports, strict=True):
         result.arms[arm.name] = exp
@@ -106,15 +119,16 @@ def analyze_study(
     if all(result.arms[n].episodes == 0 for n in needed):
         raise NoEpisodesError(
             f"study {study.name}: no complete episode for any arm under {layout.episodes}; "
-            f"run `groundhog record {study.path}` first"
+            f"run `groundhog record {study.name} --out {out}` first"
         )
     # Arms without episodes are reported as missing; their table cells stay empty.
     frames = [
         pl.read_parquet(layout.table_part("episodes", a.name)).with_columns(pl.lit(a.name).alias("arm"))
         for a in recorded
     ]
-    episodes = pl.concat(frames)
-    result.statistics = arm_statistics([str(layout.table_part("episodes", a.name)) for a in recorded])
+    episodes = pl.concat(frames).filter(pl.col("trial") < expected)  # exactly the trials asked for
+    result.statistics = arm_statistics([str(layout.table_part("episodes", a.name)) for a in recorded],
+                                       trials=expected)  # fmt: skip
     per_trial = trial_values(episodes)
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
 
@@ -155,13 +169,13 @@ def analyze_study(
     if report:
         from .report import write_report
 
-        n_episodes = sum(e.episodes for e in result.arms.values())
+        n_episodes = result.used
         result.files += write_report(study, samples, result.percent_change, reports, episodes=n_episodes)
     diverse = [
         a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
     ]
     if diverse:
-        rows = specialization_table(layout, diverse)
+        rows = specialization_table(layout, diverse, trials=expected)
         if rows:
             labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}
             result.files += write_specialization(rows, labels=labels, layout=layout)
@@ -173,7 +187,7 @@ def analyze_study(
 
 
 def _header(study: Study, result: StudyAnalysis) -> str:
-    n = sum(e.episodes for e in result.arms.values())
+    n = result.used
     lines = [
         f"# {markdown_text(study.title)}",
         "",

@@ -49,6 +49,16 @@ GROUPS = {
 }
 
 
+class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults in ``--help``, except where there is none or the help already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default is None or "(default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with a usage error as one line that says where the help is."""
 
@@ -72,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                 g = sub.add_parser(first, help=GROUPS[first], description=GROUPS[first].capitalize() + ".")
                 groups[first] = g.add_subparsers(dest=f"{first}_command", required=True, metavar="VERB")
             target = groups[first]
-        formatter = argparse.ArgumentDefaultsHelpFormatter if verb.defaults else argparse.HelpFormatter
+        formatter = _Defaults if verb.defaults else argparse.HelpFormatter
         p = target.add_parser(verb.path[-1], help=verb.help, description=verb.description, formatter_class=formatter)
         verb.arguments(p)
         p.set_defaults(run=verb.run)

@@ -112,7 +112,7 @@ def ls(args: argparse.Namespace) -> int:
 
 
 def _split_args(sp: argparse.ArgumentParser) -> None:
-    sp.add_argument("root", type=Path, metavar="ROOT")
+    sp.add_argument("root", type=Path, metavar="ROOT", help="the dataset root whose valid episodes are split")
     sp.add_argument("--by", choices=("trial", "episode", "arm"), default="trial", help="what stays together")
     sp.add_argument("--ratios", default="0.8,0.2", help="comma-separated fractions summing to 1 (default 0.8,0.2)")
     sp.add_argument("--names", help="comma-separated part names (default train,test for two parts)")
@@ -140,10 +140,10 @@ def split(args: argparse.Namespace) -> int:
 
 
 def _merge_args(mg: argparse.ArgumentParser) -> None:
-    mg.add_argument("a", type=Path, metavar="A")
-    mg.add_argument("b", type=Path, metavar="B")
-    mg.add_argument("--out", type=Path, required=True)
-    mg.add_argument("--force", action="store_true")
+    mg.add_argument("a", type=Path, metavar="A", help="the first dataset root")
+    mg.add_argument("b", type=Path, metavar="B", help="the second dataset root")
+    mg.add_argument("--out", type=Path, required=True, help="the new root (outside A and B; empty unless --force)")
+    mg.add_argument("--force", action="store_true", help="merge into a non-empty --out")
 
 
 def merge(args: argparse.Namespace) -> int:

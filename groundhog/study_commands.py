@@ -74,10 +74,33 @@ def record(args: argparse.Namespace) -> int:
         + f" in {report.seconds:.1f} s → {report.out / 'episodes'}"
     )
     print(line)
+    if args.foxglove and report.skipped:
+        print(f"note: the {report.skipped} episodes already present were kept as they are (only episodes "
+              "recorded now carry the Foxglove topics); record into another --out to have them all",
+              file=sys.stderr)  # fmt: skip
     if report.interrupted:
         print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
         return 130
     return 0
+
+
+def _warn_missing(result, args: argparse.Namespace) -> None:
+    """What is missing, in as few lines as say it: arms not recorded, arms with fewer trials than
+    expected (and the --trials that matches what was recorded), incomplete and invalid files."""
+    expected = args.trials or result.expected
+    absent = [arm for arm, e in result.arms.items() if e.episodes == 0]
+    short = {arm: e.episodes for arm, e in result.arms.items() if e.episodes > 0 and result.missing[arm]}
+    if absent:
+        print(f"warning: {len(absent)} arm(s) not recorded: {', '.join(absent)}", file=sys.stderr)
+    if short:
+        counts = sorted(set(short.values()))
+        hint = f"; pass --trials {counts[0]} to analyse the first {counts[0]} of each" if args.trials is None else ""
+        print(f"warning: {len(short)} arm(s) hold fewer than the {expected} trials expected "
+              f"({', '.join(f'{a}: {n}' for a, n in short.items())}){hint}", file=sys.stderr)  # fmt: skip
+    for arm, e in result.arms.items():
+        if e.incomplete or e.invalid:
+            print(f"warning: arm {arm}: {len(e.incomplete)} incomplete, {len(e.invalid)} invalid episode file(s) "
+                  "left out (`groundhog datasets validate` names them)", file=sys.stderr)  # fmt: skip
 
 
 def _analyze_args(p: argparse.ArgumentParser) -> None:
@@ -96,15 +119,9 @@ def analyze(args: argparse.Namespace) -> int:
 
     study = _load(args.study)
     result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report)
-    for arm, missing in result.missing.items():
-        exp = result.arms[arm]
-        if missing or exp.incomplete or exp.invalid:
-            print(
-                f"warning: arm {arm}: {exp.episodes} episodes, {missing} expected trials missing, "
-                f"{len(exp.incomplete)} incomplete, {len(exp.invalid)} invalid",
-                file=sys.stderr,
-            )
-    print(f"{study.name}: {sum(e.episodes for e in result.arms.values())} episodes analysed in {result.seconds:.1f} s")
+    _warn_missing(result, args)
+    print(f"{study.name}: {result.used} episodes analysed (trials 0–{result.expected - 1} of each arm) in "
+          f"{result.seconds:.1f} s")  # fmt: skip
     print(f"  tables:  {result.reports / 'percent_change.md'}")
     print(f"           {result.reports / 'percent_change.csv'}")
     print(f"           {result.reports / 'statistics.md'}")

@@ -21,6 +21,7 @@ Two kinds of file exist, told apart by their arrays; both are read with
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -96,8 +97,8 @@ def _load(path: Path) -> dict[str, np.ndarray]:
         raise ImportSourceError(path, "no such file") from None
     except ValueError as exc:  # object arrays need pickle: refused
         raise ImportSourceError(path, f"refused: {exc} (legacy files are read without pickle)") from None
-    except (OSError, EOFError) as exc:
-        raise ImportSourceError(path, f"not a readable .npz file: {exc}") from None
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:
+        raise ImportSourceError(path, f"not a readable .npz file (damaged or cut short): {exc}") from None
 
 
 def _check(path: Path, arrays: dict[str, np.ndarray], key: str, shape: tuple[int, ...], kind: str) -> np.ndarray:

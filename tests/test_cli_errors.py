@@ -1,0 +1,163 @@
+"""Every way a user (or a file) can get a command wrong ends in one line: the exit code of
+docs/cli.md, a message naming the cause, no traceback, nothing left behind."""
+
+from __future__ import annotations
+
+import errno
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundhog.cli import main
+from tests.conftest import REPO, STUDIES
+
+
+def _study(tmp: Path, name: str, source: str, *replacements: tuple[str, str]) -> str:
+    text = (STUDIES / f"{source}.toml").read_text()
+    for old, new in replacements:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp / f"{name}.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def _map(tmp: Path, name: str, rows: list[str]) -> str:
+    path = tmp / f"{name}.txt"
+    path.write_text("\n".join(rows) + "\n")
+    return str(path)
+
+
+def _cases(tmp: Path) -> dict[str, tuple[list[str], int, str]]:
+    """name → (argv, exit code, a phrase the one-line message must hold)."""
+    a_file = tmp / "a-file"
+    a_file.write_text("not a folder")
+    garbage = tmp / "garbage.npz"
+    garbage.write_bytes(b"PK\x03\x04 and then nothing a zip holds")
+    np.savez(tmp / "whole.npz", a=np.zeros(1000))
+    cut = tmp / "cut.npz"
+    cut.write_bytes((tmp / "whole.npz").read_bytes()[:300])
+    empty = tmp / "empty"
+    empty.mkdir()
+    crowded = _map(tmp, "crowded", ["1111111", "1111111", "1111111", "111....", "a.H....", ".......", "......."])
+    huge = tmp / "huge.txt"
+    with open(huge, "w") as f:
+        f.write(("." * 3000 + "\n") * 1500)
+    record = ["record", "--trials", "2", "--workers", "1", "--no-progress"]
+    return {
+        "record --out is a file": ([*record, "single-fsm-vs-mdp", "--out", str(a_file)], 3, "is a file, not a folder"),
+        "demo --out is a file": (["demo", "--trials", "2", "--out", str(a_file)], 3, "is a file, not a folder"),
+        "analyze with nothing recorded": (["analyze", "single-fsm-vs-mdp", "--out", str(tmp / "none")], 2,
+                                          "run `groundhog record single-fsm-vs-mdp --out"),
+        "render --fps 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--fps", "0"], 2, "--fps: expected"),
+        "render --every 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--every", "0"], 2, "--every"),
+        "render --every -1": (["replay", "render", "x.mcap", "--out", "x.gif", "--every", "-1"], 2, "at least 1"),
+        "render --scale 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--scale", "0"], 2, "--scale"),
+        "ls --limit -1": (["datasets", "ls", str(empty), "--limit", "-1"], 2, "--limit: expected at least 0"),
+        "import-npz garbage": (["datasets", "import-npz", str(garbage), "--out", str(tmp / "o")], 2,
+                               "not a readable .npz file"),
+        "import-npz cut short": (["datasets", "import-npz", str(cut), "--out", str(tmp / "o")], 2,
+                                 "not a readable .npz file"),
+        "--trials 10**12": ([*record[:1], "single-fsm-vs-mdp", "--trials", str(10**12), "--out", str(tmp / "o")], 2,
+                            "beyond the limit of 10,000,000 trials"),
+        "steps 10**12": ([*record, _study(tmp, "steps", "swarm-map-d", ("steps = 300", "steps = 1000000000000")),
+                          "--out", str(tmp / "o")], 2, "steps = 1000000000000 is beyond the limit"),
+        "perception 10**6": ([*record, _study(tmp, "perception", "swarm-map-d",
+                                              ("perception_range = 2", "perception_range = 1000000")),
+                              "--out", str(tmp / "o")], 2, "perception_range = 1000000 is beyond"),
+        "c_max 10**6": ([*record, _study(tmp, "cmax", "traffic-mm-pomdp", ("c_max = 5", "c_max = 1000000")),
+                         "--out", str(tmp / "o")], 2, "c_max = 1000000 is beyond the limit of 30"),
+        "MCTS iterations 10**12": ([*record, _study(tmp, "mcts", "single-fsm-vs-mdp",
+                                                    ("iterations = 100", "iterations = 1000000000000")),
+                                    "--out", str(tmp / "o")], 2, "iterations = 1000000000000 is beyond"),
+        "battery 10**9 for an MDP": ([*record, _study(tmp, "battery", "single-fsm-vs-mdp",
+                                                      ("battery_size = 10", "battery_size = 1000000000")),
+                                      "--out", str(tmp / "o")], 2, "battery_size = 1000000000 is beyond"),
+        "7x7 map with 24 food for an MDP": ([*record, _study(tmp, "crowded", "single-fsm-vs-mdp",
+                                                             ('map = "5x5-t0"', f'map = "{crowded}"')),
+                                             "--out", str(tmp / "o")], 2, "MDP would have"),
+        "3000x1500 map": ([*record, _study(tmp, "huge", "single-fsm-vs-mdp", ('map = "5x5-t0"', f'map = "{huge}"')),
+                           "--out", str(tmp / "o")], 2, "larger than 4 MB"),
+        "map /dev/zero": ([*record, _study(tmp, "zero", "single-fsm-vs-mdp", ('map = "5x5-t0"', 'map = "/dev/zero"')),
+                           "--out", str(tmp / "o")], 2, "not a text map"),
+        "validate on no episodes": (["datasets", "validate", str(empty)], 1, "no episodes found under"),
+        "verify on no episodes": (["replay", "verify", str(empty)], 1, "no episodes found under"),
+        "a misspelled study": ([*record, "single-fsm-vs-mpd", "--out", str(tmp / "o")], 2,
+                               "did you mean single-fsm-vs-mdp?"),
+    }  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cli-errors")
+    return tmp, _cases(tmp)
+
+
+NAMES = [
+    "record --out is a file", "demo --out is a file", "analyze with nothing recorded", "render --fps 0",
+    "render --every 0", "render --every -1", "render --scale 0", "ls --limit -1", "import-npz garbage",
+    "import-npz cut short", "--trials 10**12", "steps 10**12", "perception 10**6", "c_max 10**6",
+    "MCTS iterations 10**12", "battery 10**9 for an MDP", "7x7 map with 24 food for an MDP", "3000x1500 map",
+    "map /dev/zero", "validate on no episodes", "verify on no episodes", "a misspelled study",
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_bad_command_ends_in_one_line(cases, name, capsys):
+    tmp, table = cases
+    argv, code, phrase = table[name]
+    before = sorted(tmp.rglob("*"))
+    try:
+        got = main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        got = exc.code
+    err = capsys.readouterr().err
+    assert got == code, (name, got, err)
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert phrase in err, (phrase, err)
+    assert sorted(tmp.rglob("*")) == before, f"{name} left files behind"
+
+
+def test_every_case_is_listed(cases):
+    assert sorted(NAMES) == sorted(cases[1])
+
+
+def test_disk_full_is_one_line_and_keeps_what_was_committed(tmp_path, capsys, monkeypatch):
+    """ENOSPC while committing: exit 3, the cause and what to do, the episodes committed before kept."""
+    import record.run.engines as engines
+
+    real = engines.commit_episodes
+    calls = {"n": 0}
+
+    def commit(partials):
+        if not partials:
+            return []
+        calls["n"] += 1
+        if calls["n"] > 1:
+            raise OSError(errno.ENOSPC, "No space left on device", str(partials[0]))
+        return real(partials)
+
+    monkeypatch.setattr(engines, "COMMIT_SECONDS", 0.0)  # commit after every trial
+    monkeypatch.setattr(engines, "commit_episodes", commit)
+    code = main(["record", "single-fsm-vs-mdp", "--arms", "fsm-T0", "--trials", "5", "--workers", "1",
+                 "--no-progress", "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 3 and err.count("\n") == 1, err
+    assert "no space left on its device" in err and "every episode committed so far is intact" in err
+    assert len(list(tmp_path.rglob("*.mcap"))) == 1
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    from tests.record.episodes import write_episode
+
+    for k in range(30):
+        write_episode(tmp_path / f"e{k}.mcap", n=3, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    proc = subprocess.run(f"{sys.executable} -m groundhog datasets validate {tmp_path} | head -1", shell=True,
+                          env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.stdout.count("\n") == 1
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
