@@ -78,10 +78,21 @@ class _Tokens:
         return np.array(out)
 
 
+#: The largest model the reader accepts: per dimension, and of its dense tables (rewards are held
+#: over action × state × next state × observation).
+MAX_SIZE = 100_000
+MAX_TABLE_BYTES = 2 << 30
+
+
 def _names(tokens: _Tokens, what: str) -> list[str]:
     first = tokens.next()
     if _NUMBER.match(first) and "." not in first:
-        return [str(i) for i in range(int(first))]
+        count = int(first)
+        if count < 1:
+            raise tokens.fail(f"{what}: {count}, but a model needs at least one")
+        if count > MAX_SIZE:
+            raise tokens.fail(f"{what}: {count:,} is beyond the reader's limit of {MAX_SIZE:,}")
+        return [str(i) for i in range(count)]
     names = [first]
     while tokens.peek() is not None and not tokens.at_statement():
         names.append(tokens.next())
@@ -113,9 +124,11 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(path, f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, f"not UTF-8 text (byte {exc.start}): not a .pomdp file") from None
     tokens = _Tokens(path, text)
     discount: float | None = None
     sign = 1.0
@@ -158,6 +171,10 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
             if states is None or actions is None or observations is None:
                 raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
             S, A, Z = len(states), len(actions), len(observations)
+            if T is None and A * S * S * Z * 8 > MAX_TABLE_BYTES:
+                raise tokens.fail(f"{S:,} states, {A:,} actions and {Z:,} observations need "
+                                  f"{A * S * S * Z * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's limit of "
+                                  f"{MAX_TABLE_BYTES >> 30} GB")  # fmt: skip
             if T is None:
                 T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), np.zeros((A, S, S, Z))
             assert O is not None and R4 is not None

@@ -167,6 +167,29 @@ def test_bad_rows_and_files_are_refused(tmp_path):
         AlphaVectorPolicy(np.zeros((0, 2)), np.zeros(0))
 
 
+@pytest.mark.parametrize(
+    ("preamble", "message"),
+    [
+        ("states: 0\nactions: 2\nobservations: 2", "states: 0, but a model needs at least one"),
+        ("states: -3\nactions: 2\nobservations: 2", "states: -3, but a model needs at least one"),
+        ("states: 2\nactions: 2\nobservations: 0", "observations: 0, but a model needs at least one"),
+        ("states: 2\nactions: 0\nobservations: 2", "actions: 0, but a model needs at least one"),
+        ("states: 99999999999\nactions: 2\nobservations: 2", "beyond the reader's limit of 100,000"),
+        ("states: 5000\nactions: 5\nobservations: 30", "GB of dense tables, beyond the reader's limit"),
+    ],
+)
+def test_sizes_a_model_cannot_have_are_refused_before_any_table_is_built(tmp_path, preamble, message):
+    from record.errors import ConfigError
+
+    path = tmp_path / "m.pomdp"
+    path.write_text(f"discount: 0.95\nvalues: reward\n{preamble}\nT: * identity\n")
+    with pytest.raises(ConfigError, match=message):
+        read_pomdp(path)
+    path.write_bytes(b"discount: 0.95\nstates: 2 \xff\xfe\n")
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        read_pomdp(path)
+
+
 def _pomdp_py_value(model: POMDP, b: np.ndarray, horizon: int) -> float:
     """V_h(b) by pomdp-py's exact tree enumeration, on adapters over our arrays."""
     import pomdp_py
