@@ -161,3 +161,18 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
                           env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.stdout.count("\n") == 1
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
+
+
+def test_a_run_that_cannot_fit_on_the_disk_is_refused_before_it_starts(tmp_path, capsys, monkeypatch):
+    from collections import namedtuple
+
+    import record.run.runner as runner
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(runner.shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 10**5, 10**5))
+    code = main(["record", "single-fsm-vs-mdp", "--arms", "fsm-T0", "--trials", "500", "--workers", "1",
+                 "--no-progress", "--out", str(tmp_path)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "the 500 episodes to record need about" in err and "GB are free under" in err
+    assert not list(tmp_path.rglob("*.mcap*"))

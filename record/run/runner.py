@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..config.scenario import SwarmScenario
 from ..config.study import Arm, Study
@@ -168,6 +170,7 @@ def record_study(
             if arm.name in plan.todo:
                 prepare_arm(arm, resources.policies, announce=announce)
 
+        _check_space(layout, plan.todo, contexts, announce)
         n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
         work = Work(plan.todo, contexts, layout.root, resources.policies.root)
         bar = _progress(work.total, study.name, progress)
@@ -192,6 +195,32 @@ def record_study(
     report.interrupted = stop.requested
     report.seconds = time.perf_counter() - started
     return report
+
+
+def _episode_bytes(arm_dir: Path, scenario: Any) -> float:
+    """About how large one episode of this arm is: the mean of those present, else a rule of thumb
+    from the world (bytes per agent-step measured on the bundled studies, and the attachments)."""
+    present = sorted(arm_dir.glob("*.mcap"))[:20] if arm_dir.is_dir() else []
+    if present:
+        return sum(p.stat().st_size for p in present) / len(present)
+    agents = len(scenario.personalities) if isinstance(scenario, SwarmScenario) else 1
+    return 12_000 + scenario.steps * agents * 40
+
+
+def _check_space(layout: StudyLayout, todo: Mapping[str, list[int]], contexts: Mapping[str, TrialContext],
+                 announce: Any) -> None:  # fmt: skip
+    """Refuse a run whose episodes would not fit on the output's device; say how large a big one is."""
+    need = sum(len(trials) * _episode_bytes(layout.arm_dir(arm), contexts[arm].arm.scenario)
+               for arm, trials in todo.items())  # fmt: skip
+    if need < 1 << 20:
+        return
+    free = shutil.disk_usage(layout.root).free
+    if need > 0.95 * free:
+        raise RecordError(f"the {sum(map(len, todo.values())):,} episodes to record need about {need / 2**30:,.1f} GB, "
+                          f"but {free / 2**30:,.1f} GB are free under {layout.root}: free some space, choose another "
+                          "--out, or record fewer --trials (or shards, --shard i/N)")  # fmt: skip
+    if need > 1 << 30 and announce is not None:
+        announce(f"recording about {need / 2**30:,.1f} GB of episodes ({free / 2**30:,.0f} GB free)")
 
 
 #: The most trials per arm one ``record`` run accepts.
