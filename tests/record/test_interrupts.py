@@ -139,3 +139,36 @@ def test_the_first_ctrl_c_stops_within_seconds_and_counts_what_it_committed(tmp_
     finished = _finished(out)
     assert f"{len(finished)} recorded" in stdout, (stdout, len(finished))
     assert not list((out / STUDY).rglob("*.partial"))
+
+
+def test_workers_die_with_their_parent(tmp_path):
+    out = tmp_path / "out"
+    proc = _start(_command(out, 3000))
+    _wait_for(lambda: len(_finished(out)) >= 10)
+    workers = _children(proc.pid)
+    assert workers
+    os.kill(proc.pid, signal.SIGKILL)  # the parent alone, as the out-of-memory killer would
+    proc.communicate()
+    _wait_for(lambda: not any(Path(f"/proc/{w}").exists() and "zombie" not in _state(w) for w in workers), 10)
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0].lower()
+    except (FileNotFoundError, IndexError):
+        return "zombie"
+
+
+def test_a_second_ctrl_c_stops_at_once(tmp_path):
+    out = tmp_path / "out"
+    proc = _start(_command(out, 3000))
+    _wait_for(lambda: len(_finished(out)) >= 10)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.05)
+    asked = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _stdout, stderr = proc.communicate(timeout=30)
+    assert time.monotonic() - asked < 3
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    for f in _finished(out):
+        check_episode(f)  # whatever carries a final name is complete
