@@ -5,7 +5,9 @@ A :class:`POMDP` holds three separate objects — :class:`TransitionModel` T(s' 
 format) and :class:`RewardModel` R(s, a) — plus the discount and optional names. Every table is
 checked on construction: each row of T and O must sum to 1 within ``atol`` (1e-9 by default; the
 :mod:`record.importers.pomdp_file` reader accepts Cassandra's 1e-5), unless ``allow_unnormalized`` is set
-to mimic solvers that check nothing.
+to mimic solvers that check nothing. Rows accepted within the tolerance but off 1 by more than
+1e-12, and a start belief off by up to 1e-5, are rescaled to sum to 1 here, once, so that every
+solver and sampler downstream sees distributions.
 
 The belief update (eq. 3.11)::
 
@@ -43,6 +45,21 @@ def _check_rows(name: str, table: np.ndarray, axis_names: tuple[str, str], atol:
         )
 
 
+#: Rows (and start beliefs) that sum to 1 only within a model's tolerance are divided by their sum;
+#: rows within this of 1 — every table this package builds itself — are kept bit for bit.
+EXACT = 1e-12
+
+
+def _normalised(table: np.ndarray) -> np.ndarray:
+    """``table`` with every last-axis row whose sum is off 1 by more than :data:`EXACT` rescaled to sum
+    to 1 (a file's ``0.333333 0.333333 0.333334`` is accepted within 1e-5; sampling needs 1)."""
+    sums = table.sum(axis=-1, keepdims=True)
+    off = np.abs(sums - 1.0) > EXACT
+    if not off.any():
+        return table
+    return np.where(off, table / np.where(sums > 0, sums, 1.0), table)
+
+
 @dataclass(frozen=True)
 class TransitionModel:
     """T(s' | s, a) as an array of shape (actions, states, states); each row sums to 1."""
@@ -57,6 +74,7 @@ class TransitionModel:
             raise ModelError(f"transition table must have shape (A, S, S), got {p.shape}")
         if not self.allow_unnormalized:
             _check_rows("transition table", p, ("action", "state"), self.atol)
+            p = _normalised(p)
         p.setflags(write=False)
         object.__setattr__(self, "probs", p)
 
@@ -75,6 +93,7 @@ class ObservationModel:
             raise ModelError(f"observation table must have shape (A, S, Z), got {p.shape}")
         if not self.allow_unnormalized:
             _check_rows("observation table", p, ("action", "next state"), self.atol)
+            p = _normalised(p)
         p.setflags(write=False)
         object.__setattr__(self, "probs", p)
 
@@ -123,8 +142,9 @@ class POMDP:
                 raise ModelError(f"{len(names)} {name} names for {n} {name}")
         if self.start is not None:
             b = np.asarray(self.start, dtype=float)
-            if b.shape != (S,) or (b < 0).any() or abs(b.sum() - 1) > 1e-6:
-                raise ModelError(f"start belief must be a distribution over the {S} states")
+            if b.shape != (S,) or (b < 0).any() or abs(b.sum() - 1) > 1e-5:
+                raise ModelError(f"start belief must be a distribution over the {S} states (summing to 1 within 1e-5)")
+            b = _normalised(b)
             b.setflags(write=False)
             object.__setattr__(self, "start", b)
         if not self.states:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -38,6 +39,9 @@ class PerseusSolution:
     history: list[float]
     beliefs: int
     seconds: float
+    #: The largest gain a full backup of every belief point would still bring (the Bellman
+    #: residual on the belief set) in the last iteration: at most ``tol`` when ``converged``.
+    residual: float = float("nan")
 
 
 def sample_beliefs(
@@ -98,6 +102,7 @@ def solve_perseus(
     max_iterations: int = 5000,
     start: np.ndarray | None = None,
     progress: Callable[[int, int, float], None] | None = None,
+    stopping: Literal["residual", "stage"] = "residual",
 ) -> PerseusSolution:
     """Perseus from the lower bound min R / (1 − γ).
 
@@ -106,6 +111,11 @@ def solve_perseus(
         tol: stop when no belief's value improves by more than this in an iteration.
         start: the belief whose value is tracked in ``history`` (default: the model's start belief).
         progress: called with (iteration, number of vectors, value at the start belief).
+        stopping: ``residual`` (sound): stop when the last stage improved no belief by more than
+            ``tol`` *and* no belief's own backup would gain more than ``tol``; ``stage``: the first
+            condition alone — what this package used before, kept because the traffic study's
+            recorded policies were solved with it. It can stop early: with rewards ≥ 0 the floor is
+            0, and a first vector worth 0 at every belief ends the solve at V = 0 (``cheese.95``).
     """
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
@@ -121,6 +131,7 @@ def solve_perseus(
     for iteration in range(1, max_iterations + 1):
         new_alpha, new_action = point_backup(model, policy, beliefs)
         backed = np.einsum("ns,ns->n", beliefs, new_alpha)
+        residual = float((backed - old).max())
         old_best = values.argmax(axis=1)
         todo = np.ones(len(beliefs), dtype=bool)
         current = np.full(len(beliefs), -np.inf)
@@ -144,9 +155,12 @@ def solve_perseus(
         history.append(policy.value(b_start))
         if progress is not None:
             progress(iteration, len(policy), history[-1])
-        if improvement <= tol:
-            return PerseusSolution(policy, iteration, True, history, len(beliefs), time.perf_counter() - t0)
-    return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0)
+        # Converged only when no belief's own backup would gain more than tol: a stage that improved
+        # nothing because one backed-up vector happened to cover every belief is not a fixed point
+        # (with rewards ≥ 0 the floor is 0, and a first vector worth 0 everywhere ended the solve).
+        if improvement <= tol and (residual <= tol or stopping == "stage"):
+            return PerseusSolution(policy, iteration, True, history, len(beliefs), time.perf_counter() - t0, residual)
+    return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0, residual)
 
 
 def check_perseus_policy(model: POMDP, policy: AlphaVectorPolicy) -> str | None:

@@ -271,7 +271,9 @@ class PolicyCache:
             if self.announce is not None:
                 self.announce(f"solving the {transition}/{observation} POMDP (c_max {c_max}, Perseus, "
                               f"{len(points)} beliefs); cached for later runs")  # fmt: skip
-            solution = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed)
+            # The stage rule the recorded traffic episodes were solved with (policies.pomdp.solve_perseus:
+            # it can stop early; T3/O1 stops at 418 vectors where the sound rule goes on to 433).
+            solution = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed, stopping="stage")
             policy = solution.policy
             if self.announce is not None:
                 self.announce(f"  {len(policy)} vectors in {solution.seconds:.1f} s")
