@@ -106,14 +106,29 @@ def _envelope_margins(lines: np.ndarray, idx: list[int]) -> np.ndarray:
 
 
 def _prune_two_states(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact pruning for |S| = 2: the upper envelope of lines over b = (1 − p, p), p ∈ [0, 1]."""
+    """Exact pruning for |S| = 2: the upper envelope of lines over b = (1 − p, p), p ∈ [0, 1].
+
+    Lines whose slopes differ by no more than 1e-12 (relative) are parallel for this purpose — over
+    p ∈ [0, 1] they differ by a constant to within 1e-12 — and of each such group only the one with
+    the highest intercept can be on the envelope. The group is formed first, and its best line
+    chosen, before any is compared with the hull: deciding pair by pair in slope order let a flat
+    line with the higher intercept come second and be dropped under rounding noise.
+    """
     a = vectors[:, 0]
     c = vectors[:, 1] - vectors[:, 0]
-    order = np.lexsort((-a, c))  # by slope, then highest intercept first
+    order = np.argsort(c, kind="stable").tolist()
+    lines: list[int] = []
+    start = 0
+    while start < len(order):
+        end = start + 1
+        base = c[order[start]]
+        while end < len(order) and c[order[end]] - base <= 1e-12 * max(1.0, abs(base)):
+            end += 1
+        group = order[start:end]
+        lines.append(max(group, key=lambda i: (a[i], -i)))  # highest intercept (first index on ties)
+        start = end
     hull: list[int] = []
-    for i in order.tolist():
-        if hull and abs(c[hull[-1]] - c[i]) <= 1e-15:
-            continue  # same slope, lower (or equal) intercept
+    for i in lines:
         while len(hull) >= 2:
             j, k = hull[-2], hull[-1]
             # k is useless if i overtakes j no later than k does

@@ -225,3 +225,17 @@ def test_exact_finite_horizon_values_agree_with_pomdp_py(which):
         policy = solve_exact(model, horizon=h).policy
         for b in beliefs:
             assert policy.value(b) == pytest.approx(_pomdp_py_value(model, b, h), abs=1e-6), (h, b)
+
+
+@pytest.mark.parametrize("stay", [0.999999999, 1 - 1e-9, 1 - 1e-12])
+def test_the_two_state_envelope_is_exact_under_near_ties(stay):
+    """Tiger with the listen transition written as 0.999999999 (as pomdp-py writes it) or with a
+    tiny leak: the slopes of two envelope lines then differ by rounding noise; the flat line with
+    the higher intercept must not be dropped (V₃(b0) was −0.2714 instead of 2.3098)."""
+    m = tiger()
+    T = np.array(m.T)
+    T[LISTEN] = [[stay, 1 - stay], [1 - stay, stay]]
+    leaky = POMDP.from_arrays(T, m.O, m.R, 0.95)
+    for h, value in enumerate(TIGER_FINITE[:6], start=1):
+        assert solve_exact(leaky, horizon=h).policy.value(B0) == pytest.approx(value, abs=1e-5), h
+    assert solve_exact(leaky, tol=1e-9, max_epochs=2000).converged
