@@ -3,11 +3,13 @@
 So models and policies move between Groundhog and other POMDP tools (pomdp-solve, SARSOP,
 SolvePOMDP, pomdp-py). The subset read is the one those tools write and the format's examples
 use: the preamble (``discount``, ``values: reward|cost``, ``states``/``actions``/``observations`` as
-a count or names, ``start:`` as a vector, a state or ``uniform``), and ``T``/``O``/``R`` entries in
-their element, row and matrix forms, ``identity``/``uniform`` matrices, names or 0-based indices,
-and the ``*`` wildcard; a later entry overrides an earlier one. ``start include/exclude`` is
-refused. Rewards R(s, a, s', o) are reduced to the expected R(s, a) the solvers use. Rows of T and
-O must sum to 1 within 1e-5 (as pomdp-solve and SARSOP require) unless ``allow_unnormalized``.
+a count or names, ``start:`` as a vector, a state or ``uniform``, ``start include:`` /
+``start exclude:`` with state names or indices — uniform over the listed states, or over the
+others), and ``T``/``O``/``R`` entries in their element, row and matrix forms,
+``identity``/``uniform`` matrices, names or 0-based indices, and the ``*`` wildcard; a later
+entry overrides an earlier one. Rewards R(s, a, s', o) are reduced to the expected R(s, a) the
+solvers use. Rows of T and O must sum to 1 within 1e-5 (as pomdp-solve and SARSOP require) unless
+``allow_unnormalized``.
 
 ``.alpha`` files hold, per vector, a line with its action index and a line with its |S| values.
 """
@@ -66,6 +68,9 @@ class _Tokens:
             raise self.fail(f"expected {tok!r}, found {got!r}")
 
     def at_statement(self) -> bool:
+        """At ``keyword :`` — or at ``start include :`` / ``start exclude :``."""
+        if self.peek() == "start" and self.peek(1) in ("include", "exclude"):
+            return self.peek(2) == ":"
         return self.peek() in _KEYWORDS and self.peek(1) == ":"
 
     def numbers(self, n: int) -> np.ndarray:
@@ -139,6 +144,8 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
         if not tokens.at_statement():
             raise tokens.fail(f"expected a statement (discount:, states:, T:, …), found {tokens.peek()!r}")
         key = tokens.next()
+        if key == "start" and tokens.peek() in ("include", "exclude"):
+            key = f"start {tokens.next()}"
         tokens.expect(":")
         if key == "discount":
             discount = float(tokens.numbers(1)[0])
@@ -155,9 +162,16 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
                 actions = names
             else:
                 observations = names
+        elif key in ("start include", "start exclude"):
+            if states is None:
+                raise tokens.fail(f"{key}: comes before states:")
+            listed: list[int] = []
+            while tokens.peek() is not None and not tokens.at_statement():
+                listed += _index(tokens, states, "state")
+            if not listed:
+                raise tokens.fail(f"{key}: names no state")
+            start_spec = (key.split()[1], listed)
         elif key == "start":
-            if tokens.peek() in ("include", "exclude"):
-                raise tokens.fail("start include/exclude is not supported; give the start belief as a vector")
             if tokens.peek() == "uniform":
                 tokens.next()
                 start_spec = ("uniform", None)
@@ -195,6 +209,14 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
             start = np.full(len(states), 1.0 / len(states))
         elif kind == "state":
             start = np.eye(len(states))[states.index(str(value))]
+        elif kind in ("include", "exclude"):
+            chosen = np.zeros(len(states), dtype=bool)
+            chosen[list(value)] = True  # type: ignore[call-overload]
+            if kind == "exclude":
+                chosen = ~chosen
+            if not chosen.any():
+                raise ConfigError(path, "start exclude: excludes every state")
+            start = chosen / chosen.sum()
         else:
             start = np.asarray(value)
     try:

@@ -239,3 +239,36 @@ def test_the_two_state_envelope_is_exact_under_near_ties(stay):
     for h, value in enumerate(TIGER_FINITE[:6], start=1):
         assert solve_exact(leaky, horizon=h).policy.value(B0) == pytest.approx(value, abs=1e-5), h
     assert solve_exact(leaky, tol=1e-9, max_epochs=2000).converged
+
+
+@pytest.mark.parametrize(
+    ("start", "belief"),
+    [
+        ("start include: tiger-left", [1.0, 0.0]),
+        ("start include: 0 1", [0.5, 0.5]),
+        ("start exclude: tiger-left", [0.0, 1.0]),
+        ("start exclude: 1", [1.0, 0.0]),
+    ],
+)
+def test_start_include_and_exclude_after_the_observations(tmp_path, start, belief):
+    """The construct follows ``observations:`` in most files; its words used to become observation
+    names and the start belief was silently ignored."""
+    text = dumps_pomdp(tiger())
+    head, _, rest = text.partition("\nT:")
+    lines = [line for line in head.splitlines() if not line.startswith("start")]
+    path = tmp_path / "tiger-start.pomdp"
+    path.write_text("\n".join(lines) + f"\n{start}\n\nT:" + rest)
+    model = read_pomdp(path)
+    assert model.n_observations == 2
+    assert model.start_belief() == pytest.approx(belief)
+
+
+def test_start_exclude_of_every_state_is_refused(tmp_path):
+    from record.errors import ConfigError
+
+    text = dumps_pomdp(tiger())
+    head, _, rest = text.partition("\nT:")
+    path = tmp_path / "none.pomdp"
+    path.write_text(head + "\nstart exclude: 0 1\n\nT:" + rest)
+    with pytest.raises(ConfigError, match="excludes every state"):
+        read_pomdp(path)
