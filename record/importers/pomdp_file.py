@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -185,23 +186,28 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
             if states is None or actions is None or observations is None:
                 raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
             S, A, Z = len(states), len(actions), len(observations)
-            if T is None and A * S * S * Z * 8 > MAX_TABLE_BYTES:
+            if T is None and A * S * max(S, Z) * 8 > MAX_TABLE_BYTES:
                 raise tokens.fail(f"{S:,} states, {A:,} actions and {Z:,} observations need "
-                                  f"{A * S * S * Z * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's limit of "
-                                  f"{MAX_TABLE_BYTES >> 30} GB")  # fmt: skip
+                                  f"{A * S * (S + Z) * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's "
+                                  f"limit of {MAX_TABLE_BYTES >> 30} GB")  # fmt: skip
             if T is None:
-                T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), np.zeros((A, S, S, Z))
+                T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), _Rewards(A, S, Z)
             assert O is not None and R4 is not None
             if key == "T":
                 _entry_T(tokens, T, actions, states)
             elif key == "O":
                 _entry_O(tokens, O, actions, states, observations)
             else:
-                _entry_R(tokens, R4, actions, states, observations, sign)
+                try:
+                    _entry_R(tokens, R4, actions, states, observations, sign)
+                except MemoryError:
+                    raise tokens.fail(f"rewards that depend on the next state or observation need "
+                                      f"{A * S * S * Z * 8 / 2**30:,.1f} GB as a dense table, beyond the reader's "
+                                      f"limit of {MAX_TABLE_BYTES >> 30} GB") from None  # fmt: skip
     if discount is None or states is None or actions is None or observations is None or T is None:
         raise ConfigError(path, "the file needs discount:, states:, actions:, observations: and T/O/R entries")
     assert O is not None and R4 is not None
-    R = np.einsum("ast,atz,astz->as", T, O, R4)  # expected reward of (s, a)
+    R = R4.expected(T, O)  # expected reward of (s, a)
     start = None
     if start_spec is not None:
         kind, value = start_spec
@@ -290,7 +296,51 @@ def _entry_O(tokens: _Tokens, O: np.ndarray, actions: list[str], states: list[st
             O[ai, si, o] = p
 
 
-def _entry_R(tokens: _Tokens, R4: np.ndarray, actions: list[str], states: list[str], observations: list[str],
+class _Rewards:
+    """R(s, a, s', o) as the file gives it, held as R(a, s) while every entry so far covers every
+    next state and observation (``R: a : s : * : * v`` — most files), and as the dense
+    (A, S, S, Z) table only from the first entry that does not (bounded by ``MAX_TABLE_BYTES``).
+    Later entries override earlier ones in both forms."""
+
+    def __init__(self, A: int, S: int, Z: int) -> None:
+        self.shape = (A, S, S, Z)
+        self.flat: np.ndarray | None = np.zeros((A, S))
+        self.dense: np.ndarray | None = None
+
+    def set(self, a: list[int], s: list[int], s2: list[int] | None, o: list[int] | None, value: Any) -> None:
+        """R[a, s, s2, o] = value (``None``: every next state / observation)."""
+        _A, S, _S, Z = self.shape
+        covers = (s2 is None or len(s2) == S) and (o is None or len(o) == Z) and np.ndim(value) == 0
+        if self.flat is not None and covers:
+            self.flat[np.ix_(a, s)] = value
+            return
+        if self.dense is None:
+            if int(np.prod(self.shape)) * 8 > MAX_TABLE_BYTES:
+                raise MemoryError
+            assert self.flat is not None
+            self.dense = np.broadcast_to(self.flat[:, :, None, None], self.shape).copy()
+            self.flat = None
+        target = self.dense
+        for ai in a:
+            for si in s:
+                if s2 is None:
+                    target[ai, si] = value
+                elif o is None:
+                    for s2i in s2:
+                        target[ai, si, s2i] = value
+                else:
+                    for s2i in s2:
+                        target[ai, si, s2i, o] = value
+
+    def expected(self, T: np.ndarray, O: np.ndarray) -> np.ndarray:
+        """Σ_{s', o} T(s' | s, a) O(o | s', a) R(s, a, s', o), per (a, s)."""
+        if self.flat is not None:  # constant over (s', o): times the mass of T·O (1 for stochastic rows)
+            return self.flat * np.einsum("ast,atz->as", T, O)
+        assert self.dense is not None
+        return np.einsum("ast,atz,astz->as", T, O, self.dense)
+
+
+def _entry_R(tokens: _Tokens, R4: _Rewards, actions: list[str], states: list[str], observations: list[str],
              sign: float) -> None:  # fmt: skip
     a = _index(tokens, actions, "action")
     S, Z = len(states), len(observations)
@@ -298,25 +348,18 @@ def _entry_R(tokens: _Tokens, R4: np.ndarray, actions: list[str], states: list[s
     s = _index(tokens, states, "state")
     if tokens.peek() != ":":
         m = tokens.numbers(S * Z).reshape(S, Z) * sign
-        for ai in a:
-            for si in s:
-                R4[ai, si] = m
+        R4.set(a, s, None, None, m)
         return
     tokens.expect(":")
     s2 = _index(tokens, states, "state")
     if tokens.peek() != ":":
         row = tokens.numbers(Z) * sign
-        for ai in a:
-            for si in s:
-                R4[ai, si, s2] = row
+        R4.set(a, s, s2, None, row)
         return
     tokens.expect(":")
     o = _index(tokens, observations, "observation")
     v = tokens.numbers(1)[0] * sign
-    for ai in a:
-        for si in s:
-            for s2i in s2:
-                R4[ai, si, s2i, o] = v
+    R4.set(a, s, s2, o, v)
 
 
 def dumps_pomdp(model: POMDP, *, comment: str = "") -> str:

@@ -175,7 +175,7 @@ def test_bad_rows_and_files_are_refused(tmp_path):
         ("states: 2\nactions: 2\nobservations: 0", "observations: 0, but a model needs at least one"),
         ("states: 2\nactions: 0\nobservations: 2", "actions: 0, but a model needs at least one"),
         ("states: 99999999999\nactions: 2\nobservations: 2", "beyond the reader's limit of 100,000"),
-        ("states: 5000\nactions: 5\nobservations: 30", "GB of dense tables, beyond the reader's limit"),
+        ("states: 20000\nactions: 5\nobservations: 30", "GB of dense tables, beyond the reader's limit"),
     ],
 )
 def test_sizes_a_model_cannot_have_are_refused_before_any_table_is_built(tmp_path, preamble, message):
@@ -272,3 +272,22 @@ def test_start_exclude_of_every_state_is_refused(tmp_path):
     path.write_text(head + "\nstart exclude: 0 1\n\nT:" + rest)
     with pytest.raises(ConfigError, match="excludes every state"):
         read_pomdp(path)
+
+
+def test_rewards_are_expected_alike_whether_they_depend_on_the_outcome_or_not(tmp_path):
+    """R(s, a) from entries over every outcome (held as R(a, s)) equals R(s, a) from the same entries
+    with one outcome-dependent entry on top (held densely), where that entry changes nothing."""
+    from record.importers.pomdp_file import _Rewards
+
+    m = tiger()
+    flat, dense = _Rewards(3, 2, 2), _Rewards(3, 2, 2)
+    for r in (flat, dense):
+        r.set([0, 1, 2], [0, 1], None, None, 0.0)
+        r.set([0], [0, 1], None, None, -1.0)
+        r.set([1], [0], None, None, -100.0)
+        r.set([1], [1], None, None, 10.0)
+        r.set([2], [0], None, None, 10.0)
+        r.set([2], [1], None, None, -100.0)
+    dense.set([0], [0], [0], [0], -1.0)  # outcome-specific, same value: forces the dense table
+    assert flat.dense is None and dense.flat is None
+    assert np.array_equal(flat.expected(m.T, m.O), m.R) and np.allclose(dense.expected(m.T, m.O), m.R)
