@@ -489,13 +489,16 @@ def salvage_episode(path: Path) -> Salvage:
     messages = [RawMessage(channels[c], t, d) for c, t, d in tuples]
     step_topic = STEP_TOPICS.get(info.world, "/step")
     step_times = [m.log_time for m in messages if m.topic == step_topic]
-    # Steps 0..n-1 have /step messages; step k's outcome is known once step k+1 was recorded.
+    # Steps 0..n-1 have /step messages; step k's outcome is known once step k+1 was recorded —
+    # or, in a live recording, once its /real/outcome was (written with the step itself).
     n = 0
     for t in step_times:
         if t != n * NS_PER_STEP:
             break
         n += 1
-    complete = max(n - 1, 0) if _summary is None else n
+    outcomes = {m.log_time for m in messages if m.topic == "/real/outcome"}
+    last_known = n > 0 and (n - 1) * NS_PER_STEP in outcomes
+    complete = n if _summary is not None or last_known else max(n - 1, 0)
     limit = complete * NS_PER_STEP
     kept = [m for m in messages if m.log_time < limit or (m.topic == step_topic and m.log_time == limit)]
     return Salvage(path, info, attachments, topics, kept, complete, detail)

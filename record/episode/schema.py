@@ -20,6 +20,7 @@ from .foxglove import FoxgloveGrid, FoxgloveSceneUpdate
 
 __all__ = [
     "EPISODE_FORMAT",
+    "RealOutcome",
     "RealPose",
     "SCHEMAS",
     "SUMMARY_FORMAT",
@@ -285,6 +286,24 @@ class RealPose(_Message, frozen=True):
     food: list[list[float]]
 
 
+class RealOutcome(_Message, frozen=True):
+    """Topic ``/real/outcome`` (live recordings): the robot's discretised state after the action of
+    a step — what the next ``/step`` will show as its state before. Written in the same chunk as
+    the step, so that a recording cut off before the next decision still knows how its last
+    finished step ended (salvage keeps it).
+
+    Attributes:
+        step: the step whose outcome this is.
+        x, y, has_food, battery: the cell, the magnet's load and the battery after the step.
+    """
+
+    step: Count
+    x: Count
+    y: Count
+    has_food: bool
+    battery: Count
+
+
 #: Topic → (schema name, message type) of every topic of format version 1.
 TOPICS: dict[str, tuple[str, Any]] = {
     "/step": ("groundhog.foraging.Step/1", Step),
@@ -293,6 +312,7 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/interactions": ("groundhog.foraging.Interaction/1", Interaction),
     "/ate": ("groundhog.foraging.ATE/1", ATERecord),
     "/real/pose": ("groundhog.foraging.RealPose/1", RealPose),
+    "/real/outcome": ("groundhog.foraging.RealOutcome/1", RealOutcome),
     "/traffic/step": ("groundhog.traffic.Step/1", TrafficStep),
     # Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).
     "/foxglove/grid": ("foxglove.Grid", FoxgloveGrid),

@@ -6,7 +6,8 @@ the force sensor (:meth:`LiveTrial.decide`), receives the AT&E policy's action, 
 and the virtual neighbours of the step (Groundhog Day), executes the action on the hardware, and
 reports what it observes afterwards (:meth:`LiveTrial.report`). The recorder writes the same
 episode format as the simulator, with ``world = "foraging-real"``, the raw poses on
-``/real/pose``, and a chunk closed and fsynced after every step, so a crash mid-trial loses at
+``/real/pose``, each step's outcome (the discretised state after its action) on
+``/real/outcome``, and a chunk closed and fsynced after every step, so a crash mid-trial loses at
 most the unfinished step (``groundhog datasets validate --salvage`` recovers the rest).
 
 The real interface's rules (pose → cell, battery, rewards; spec ``foraging.md`` §7) live in
@@ -36,6 +37,7 @@ from ..episode.schema import (
     AgentStep,
     EpisodeInfo,
     Event,
+    RealOutcome,
     RealPose,
     Step,
 )
@@ -221,6 +223,8 @@ class LiveTrial:
             self.writer.write("/events", e, t)
         step = Step(step=t, agents=step_agents)
         self.writer.write("/step", step, t)
+        outcome = RealOutcome(step=t, x=cell[0], y=cell[1], has_food=has_food, battery=new_battery)
+        self.writer.write("/real/outcome", outcome, t)
         self.writer.end_step()
         self.steps.append(step)
         self.events.extend(events)

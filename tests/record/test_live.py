@@ -97,7 +97,7 @@ def test_a_live_trial_killed_midway_is_salvageable(tmp_path):
     partial = path.with_name(path.name + ".partial")
     assert partial.exists() and not path.exists()
     s = salvage_episode(partial)
-    assert s.steps == 80  # steps 0..80 recorded; the last one's outcome is its own successor's state
+    assert s.steps == 81  # steps 0..80 finished and fsynced: each with its outcome (/real/outcome), none lost
     from record.episode import salvage_to_episode
 
     out, _ = salvage_to_episode(partial)
