@@ -21,13 +21,13 @@ def run_demo(*, out: Path, trials: int = 100, workers: int | None = None, progre
     for name in DEMO_STUDIES:
         study = load_study(resolve_study(name))
         rec = record_study(study, out=out, trials=trials, workers=workers, progress=progress)
-        result = analyze_study(study, out=out, trials=trials)
+        result = analyze_study(study, out=out, trials=trials, report=True)
         print(
             f"{study.name} ({study.reproduces}): {rec.recorded} trials recorded, "
-            f"{rec.skipped} already present; tables and figures in {result.reports}"
+            f"{rec.skipped} already present; tables, figures and report in {result.reports}"
         )
         reports.append(result.reports)
     print(f"demo finished in {time.perf_counter() - started:.1f} s. Start with:")
     for r in reports:
-        print(f"  {r / 'percent_change.md'}")
+        print(f"  {r / 'report.html'}  (or {r / 'percent_change.md'})")
     return reports

@@ -11,4 +11,5 @@ def test_demo_writes_both_reports(tmp_path, capsys):
     for r in reports:
         assert (r / "percent_change.md").exists() and (r / "percent_change.csv").exists()
         assert list((r / "figures").glob("ecdf_*.png"))
+        assert (r / "report.html").stat().st_size > 10_000 and (r / "report.tex").exists()
     assert "demo finished" in capsys.readouterr().out
