@@ -167,6 +167,17 @@ def load_map(path: Path) -> GridMap:
     try:
         with open(path, "rb") as f:
             data = f.read(MAX_MAP_BYTES + 1)
+    except FileNotFoundError:
+        from .resources import data_dir
+
+        hint = ""
+        if path.parent == data_dir() / "maps":  # a bundled map's name, misspelled
+            import difflib
+
+            names = sorted(p.stem for p in path.parent.glob("*.txt"))
+            close = difflib.get_close_matches(path.stem, names, n=3)
+            hint = f"; did you mean {' or '.join(close)}?" if close else f"; bundled maps: {', '.join(names)}"
+        raise MapError(path, f"no such map{hint}") from None
     except OSError as exc:
         raise MapError(path, f"cannot read the map: {exc.strerror}") from None
     if len(data) > MAX_MAP_BYTES:

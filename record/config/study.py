@@ -125,11 +125,43 @@ def _fail(path: Path, detail: str) -> ConfigError:
     return ConfigError(path, detail)
 
 
+def _allowed(typ: Any, field: str, seen: set | None = None) -> list[str]:
+    """The literal values a field named ``field`` may take anywhere inside the struct type ``typ``."""
+    import msgspec.inspect as mi
+
+    seen = set() if seen is None else seen
+    found: list[str] = []
+
+    def walk(t: Any, name: str | None) -> None:
+        if isinstance(t, mi.LiteralType):
+            if name == field:
+                found.extend(str(v) for v in t.values if str(v) not in found)
+        elif isinstance(t, mi.UnionType):
+            for u in t.types:
+                walk(u, name)
+        elif isinstance(t, mi.ListType):
+            walk(t.item_type, name)
+        elif isinstance(t, mi.StructType) and t.cls not in seen:
+            seen.add(t.cls)
+            for f in t.fields:
+                walk(f.type, f.name)
+
+    walk(mi.type_info(typ), None)
+    return found
+
+
 def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
     try:
         return msgspec.convert(data, typ)
     except msgspec.ValidationError as exc:
         message = str(exc)
+        bad = re.match(r"Invalid enum value (.+?) - at `\$\.(?:.*\.)?([A-Za-z_]+)(?:\[\d+\])?`", message)
+        if bad:
+            allowed = _allowed(typ, bad.group(2))
+            if allowed:
+                choices = ", ".join(allowed)
+                message = message.replace(f"Invalid enum value {bad.group(1)}",
+                                          f"Invalid value {bad.group(1)}; expected one of {choices}")  # fmt: skip
         if where:
             message = message.replace("- at `$", f"- at `$.{where}")
             if "- at `$" not in message:

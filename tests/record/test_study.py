@@ -88,7 +88,10 @@ def test_layers_merge_defaults_then_column_then_group(tmp_path):
             r"study.toml: Object contains unknown field `speed` - at `\$.defaults`",
         ),
         (('map = "5x5-t0"', "map = 5"), r"Expected `str`, got `int` - at `\$.columns.T0.map`"),
-        (('model = "T1"', 'model = "T9"'), r"Invalid enum value 'T9' - at `\$.groups.mdp.policy.model`"),
+        (
+            ('model = "T1"', 'model = "T9"'),
+            r"Invalid value 'T9'; expected one of T0, T1, T2, T3, T4 - at `\$.groups.mdp.policy.model`",
+        ),
         (('kind = "fsm"', 'kind = "dqn"'), r"Invalid value 'dqn' - at `\$.groups.fsm.policy.kind`"),
         (("seed = 1", "seed = 1\nextra = true"), r"Object contains unknown field `extra`"),
         (
@@ -97,7 +100,8 @@ def test_layers_merge_defaults_then_column_then_group(tmp_path):
         ),
         (('methods = ["mdp"]', 'methods = ["pomdp"]'), r"unknown group 'pomdp'"),
         (("steps = 20", "steps = -1"), r"steps must be positive, got -1"),
-        (('map = "5x5-t0"', 'map = "nowhere"'), r"map 'nowhere': .*cannot read the map"),
+        (('map = "5x5-t0"', 'map = "nowhere"'), r"map 'nowhere': .*no such map; bundled maps: .*5x5-t0"),
+        (('map = "5x5-t0"', 'map = "5x5-t9"'), r"map '5x5-t9': .*no such map; did you mean 5x5-t"),
         (('world = "foraging-fullmap"', 'world = "mars"'), r"unknown world 'mars'"),
     ],
 )
