@@ -18,6 +18,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +53,10 @@ class ColumnEvidence:
     iqr_method: float
     mwu_p: float
     ks_p: float
+    #: The median's change in units of U (method − baseline) and its 95 % interval: beside the
+    #: percent change, which explodes when the baseline's median is near 0.
+    median_diff: float = math.nan
+    median_diff_ci: tuple[float, float] = (math.nan, math.nan)
     mwu_q: float = math.nan
     ks_q: float = math.nan
     verdict: str = ""
@@ -72,6 +77,15 @@ def bootstrap_ci(base: np.ndarray, method: np.ndarray, q: float, rng: np.random.
     if pct.size == 0:
         return math.nan, math.nan
     lo, hi = np.percentile(pct, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def bootstrap_diff_ci(base: np.ndarray, method: np.ndarray, q: float, rng: np.random.Generator,
+                      resamples: int = BOOTSTRAP) -> tuple[float, float]:  # fmt: skip
+    """95 % percentile interval of the difference of the q-quantiles (method − baseline)."""
+    b = base[rng.integers(len(base), size=(resamples, len(base)))]
+    m = method[rng.integers(len(method), size=(resamples, len(method)))]
+    lo, hi = np.percentile(np.quantile(m, q, axis=1) - np.quantile(b, q, axis=1), [2.5, 97.5])
     return float(lo), float(hi)
 
 
@@ -97,6 +111,8 @@ def column_evidence(column: str, base: np.ndarray, method: np.ndarray, rng: np.r
         iqr_method=iqr(method),
         mwu_p=mwu,
         ks_p=ks,
+        median_diff=float(dm["median"] - db["median"]),
+        median_diff_ci=bootstrap_diff_ci(base, method, 0.5, rng),
     )
 
 
@@ -105,7 +121,8 @@ def _verdict(e: ColumnEvidence, method: str, baseline: str, column: str) -> str:
     left = e.median_ci[1] < 0 and e.lq_ci[1] < 0
     steep = e.iqr_method <= e.iqr_base
     shift = (f"median {format_percent(e.median_pct)} [{format_percent(e.median_ci[0])}, "
-             f"{format_percent(e.median_ci[1])}], lower quartile {format_percent(e.lq_pct)} "
+             f"{format_percent(e.median_ci[1])}] ({e.median_diff:+.1f} U [{e.median_diff_ci[0]:+.1f}, "
+             f"{e.median_diff_ci[1]:+.1f}]), lower quartile {format_percent(e.lq_pct)} "
              f"[{format_percent(e.lq_ci[0])}, {format_percent(e.lq_ci[1])}]")  # fmt: skip
     spread = f"inter-quartile range {e.iqr_method:.1f} against {e.iqr_base:.1f}"
     p = f"Mann–Whitney p (FDR) = {e.mwu_q:.2g}"
@@ -123,6 +140,21 @@ def _verdict(e: ColumnEvidence, method: str, baseline: str, column: str) -> str:
         )
     return (f"No clear difference between {method} and {baseline} under {column}: the 95 % intervals of the "
             f"median and lower-quartile changes include 0 or disagree ({shift}; {spread}; {p}).")  # fmt: skip
+
+
+_SUP = re.compile(r"\^([A-Za-z0-9]+)")
+
+
+def label_html(text: str) -> str:
+    """A label as HTML: escaped, with ``X^t`` (the dissertation's T0^t) as X<sup>t</sup>."""
+    return _SUP.sub(r"<sup>\1</sup>", html.escape(text))
+
+
+def label_latex(text: str) -> str:
+    """A label as LaTeX: escaped, with ``X^t`` as X\textsuperscript{t}."""
+    parts = _SUP.split(text)  # text, superscript, text, …
+    return "".join(latex_text(p) if k % 2 == 0 else f"\\textsuperscript{{{latex_text(p)}}}"
+                   for k, p in enumerate(parts))  # fmt: skip
 
 
 def _bh(p: list[float]) -> list[float]:
@@ -185,16 +217,14 @@ def write_report(
         for k, (name, method, baseline, cells) in enumerate(sections):
             mlabel, blabel = study.group_labels[method], study.group_labels[baseline]
             title = f"{name + ': ' if name else ''}{mlabel} against {blabel}"
-            body.append(f"<h2>{html.escape(title)}</h2>")
+            body.append(f"<h2>{label_html(title)}</h2>")
             key = f"{method} vs {baseline}"
             rows = [r for r in percent_rows if r.comparison == key]
             cols = [e.column for e in cells]
             body.append(_percent_table(rows, study, cols))
             body.append(_arm_table(study, samples, baseline, method))
             body.append(_evidence_table(cells))
-            body.append(
-                "<ul class='verdicts'>" + "".join(f"<li>{html.escape(e.verdict)}</li>" for e in cells) + "</ul>"
-            )
+            body.append("<ul class='verdicts'>" + "".join(f"<li>{label_html(e.verdict)}</li>" for e in cells) + "</ul>")
             for column, clabel in study.column_labels.items():
                 b = samples.get(study.arm_for(baseline, column).name)
                 m = samples.get(study.arm_for(method, column).name)
@@ -202,13 +232,14 @@ def write_report(
                     continue
                 series = [(blabel, b), (mlabel, m)]
                 stem = Path(tmp) / f"c{k}-{column}"
+                counts = f"{len(b)} and {len(m)} episodes"
                 pngs = _png(ecdf_plot(series, title=clabel, xlim=xlim, path_stem=stem.with_name(stem.name + "-ecdf")))
                 pngs += _png(box_plot(series, title=clabel, xlim=xlim, path_stem=stem.with_name(stem.name + "-box")))
                 body.append("<figure>" + "".join(
                     f"<img alt='{html.escape(kind)} of U, {html.escape(clabel)}' src='data:image/png;base64,{p}'>"
                     for kind, p in zip(("eCDF", "box plot"), pngs, strict=False)
-                ) + f"<figcaption>{html.escape(clabel)}: eCDF and box plot of U ({html.escape(provenance)})"
-                    "</figcaption></figure>")  # fmt: skip
+                ) + f"<figcaption>{label_html(clabel)}: eCDF and box plot of U of {html.escape(blabel)} and "
+                    f"{html.escape(mlabel)} ({counts})</figcaption></figure>")  # fmt: skip
             body.append(f"<p class='prov'>{html.escape(provenance)}</p>")
             tex += _latex(title, rows, cells, study, cols, provenance)
     doc = (
@@ -216,7 +247,8 @@ def write_report(
         f"<title>{html.escape(study.title)} — resilience report</title><style>"
         "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
         "table{border-collapse:collapse;margin:1em 0}td,th{padding:3px 8px;border-bottom:1px solid #ccc;"
-        "text-align:right}th:first-child,td:first-child{text-align:left}img{max-width:48%}"
+        "text-align:right;white-space:nowrap}th:first-child,td:first-child{text-align:left;white-space:normal}"
+        "img{max-width:48%}"
         ".prov,figcaption{color:#555;font-size:90%}</style></head><body>" + "\n".join(body) + "</body></html>\n"
     )
     html_path = reports / "report.html"
@@ -230,7 +262,7 @@ def _percent_table(rows: list, study: Study, cols: list[str]) -> str:
     by = {(r.column, r.statistic): r.percent_change for r in rows}
     labels = dict(study.column_labels)
     keys = [k for k, v in labels.items() if v in cols]
-    out = ["<table><tr><th>Statistic</th>" + "".join(f"<th>{html.escape(labels[k])}</th>" for k in keys) + "</tr>"]
+    out = ["<table><tr><th>Statistic</th>" + "".join(f"<th>{label_html(labels[k])}</th>" for k in keys) + "</tr>"]
     for stat in STATISTICS:
         cells = "".join(f"<td>{format_percent(by.get((k, stat), math.nan))}</td>" for k in keys)
         out.append(f"<tr><td>{STATISTIC_LABELS[stat]}</td>{cells}</tr>")
@@ -249,18 +281,20 @@ def _arm_table(study: Study, samples: dict[str, np.ndarray], baseline: str, meth
                 continue
             d = describe(u)
             label = f"{study.group_labels[group]}, {clabel}"
-            rows.append(f"<tr><td>{html.escape(label)}</td><td>{len(u)}</td>"
+            rows.append(f"<tr><td>{label_html(label)}</td><td>{len(u)}</td>"
                         + "".join(f"<td>{d[s]:.2f}</td>" for s in STATISTICS) + "</tr>")  # fmt: skip
     return head + "".join(rows) + "</table>"
 
 
 def _evidence_table(cells: list[ColumnEvidence]) -> str:
     head = ("<table><tr><th>Column</th><th>n (base, method)</th><th>median Δ [95 % CI]</th>"
+            "<th>median difference in U [95 % CI]</th>"
             "<th>lower quartile Δ [95 % CI]</th><th>IQR (base, method)</th><th>Mann–Whitney p (FDR)</th>"
             "<th>KS p (FDR)</th></tr>")  # fmt: skip
     rows = "".join(
-        f"<tr><td>{html.escape(e.column)}</td><td>{e.n_base}, {e.n_method}</td>"
+        f"<tr><td>{label_html(e.column)}</td><td>{e.n_base}, {e.n_method}</td>"
         f"<td>{format_percent(e.median_pct)} [{format_percent(e.median_ci[0])}, {format_percent(e.median_ci[1])}]</td>"
+        f"<td>{e.median_diff:+.1f} [{e.median_diff_ci[0]:+.1f}, {e.median_diff_ci[1]:+.1f}]</td>"
         f"<td>{format_percent(e.lq_pct)} [{format_percent(e.lq_ci[0])}, {format_percent(e.lq_ci[1])}]</td>"
         f"<td>{e.iqr_base:.1f}, {e.iqr_method:.1f}</td><td>{e.mwu_p:.2g} ({e.mwu_q:.2g})</td>"
         f"<td>{e.ks_p:.2g} ({e.ks_q:.2g})</td></tr>"
@@ -277,9 +311,9 @@ def _latex(
     keys = [k for k, v in labels.items() if v in cols]
     fmt = lambda v: latex_text(format_percent(v))  # noqa: E731
     out = [
-        "\\begin{table}[ht]", "\\centering", f"\\caption{{{latex_text(title)}}}",
+        "\\begin{table}[ht]", "\\centering", f"\\caption{{{label_latex(title)}}}",
         "\\begin{tabular}{l" + "r" * len(keys) + "}", "\\toprule",
-        "Statistic & " + " & ".join(latex_text(labels[k]) for k in keys) + " \\\\", "\\midrule",
+        "Statistic & " + " & ".join(label_latex(labels[k]) for k in keys) + " \\\\", "\\midrule",
     ]  # fmt: skip
     for stat in STATISTICS:
         out.append(
@@ -291,6 +325,11 @@ def _latex(
     )
     out.append(
         "Lower quartile 95\\,\\% CI & " + " & ".join(f"[{fmt(e.lq_ci[0])}, {fmt(e.lq_ci[1])}]" for e in cells) + " \\\\"
+    )
+    out.append(
+        "Median difference in $U$ & "
+        + " & ".join(f"{e.median_diff:+.1f} [{e.median_diff_ci[0]:+.1f}, {e.median_diff_ci[1]:+.1f}]" for e in cells)
+        + " \\\\"
     )
     out.append("Mann--Whitney $p$ (FDR) & " + " & ".join(f"{e.mwu_q:.2g}" for e in cells) + " \\\\")
     out += ["\\bottomrule", "\\end{tabular}", f"\\par\\smallskip{{\\footnotesize {latex_text(provenance)}}}",

@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from analyze.escaping import latex_text, markdown_text
+from analyze.report import label_latex
 from analyze.study import analyze_study
 from record.config import load_study
 from tests.conftest import STUDIES
@@ -53,4 +54,5 @@ def test_a_hostile_label_is_inert_in_every_report(tmp_path, recorded_fsm_vs_mdp)
     html = (result.reports / "report.html").read_text()
     assert "<script>alert" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
     tex = (result.reports / "report.tex").read_text()
-    assert latex_text(hostile) in tex and r"\textbackslash\{\}" not in tex
+    assert label_latex(hostile) in tex and r"\textbackslash\{\}" not in tex
+    assert r"T0\textsuperscript{t}" in tex

@@ -51,7 +51,9 @@ def test_the_html_report_holds_every_table_figure_and_verdict(report):
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"  # embedded, self-contained
     text = " ".join(page.text)
     assert text.count("study file sha256 " + study.sha256[:16]) >= methods
-    assert "MDP is less resilient than FSM (baseline) under T2^t" in text  # stuck at -1943 every trial
+    assert "MDP is less resilient than FSM (baseline) under T2 t" in text  # stuck at -1943 every trial
+    assert "under T2<sup>t</sup>" in html_path.read_text()  # the dissertation's T2^t, typeset
+    assert "median difference in U" in text
     assert "Evidence: strong" in text
 
 
