@@ -29,7 +29,7 @@ from typing import Any, NoReturn
 from policies.errors import GroundhogError
 from record.version import __version__
 
-from . import dataset_commands, replay_commands, study_commands
+from . import dataset_commands, pomdp_commands, replay_commands, study_commands
 from .verbs import Verb, one_line
 
 __all__ = ["GROUPS", "VERBS", "build_parser", "main"]
@@ -39,6 +39,7 @@ VERBS: tuple[Verb, ...] = (
     *study_commands.VERBS[:2],  # record, analyze
     *dataset_commands.VERBS,
     *replay_commands.VERBS,
+    *pomdp_commands.VERBS,
     *study_commands.VERBS[2:],  # reproduce, studies, demo, bench
 )
 
@@ -46,6 +47,7 @@ VERBS: tuple[Verb, ...] = (
 GROUPS = {
     "datasets": "dataset tools (validate, ls, info, split, merge, import-ros2, import-npz)",
     "replay": "render, play back and re-simulate (verify) episodes",
+    "pomdp": "solve and simulate models in Cassandra's .pomdp format",
 }
 
 

@@ -9,10 +9,12 @@ from .alpha_vectors import AlphaVectorPolicy
 from .exact import ExactSolution, dp_backup, prune, solve_exact
 from .model import POMDP, ObservationModel, RewardModel, TransitionModel, belief_update
 from .perseus import PerseusSolution, check_perseus_policy, point_backup, sample_beliefs, solve_perseus
+from .simulation import Evaluation, simulate
 
 __all__ = [
     "POMDP",
     "AlphaVectorPolicy",
+    "Evaluation",
     "ExactSolution",
     "ObservationModel",
     "PerseusSolution",
@@ -25,5 +27,6 @@ __all__ = [
     "prune",
     "sample_beliefs",
     "solve_exact",
+    "simulate",
     "solve_perseus",
 ]

@@ -291,3 +291,29 @@ def test_rewards_are_expected_alike_whether_they_depend_on_the_outcome_or_not(tm
     dense.set([0], [0], [0], [0], -1.0)  # outcome-specific, same value: forces the dense table
     assert flat.dense is None and dense.flat is None
     assert np.array_equal(flat.expected(m.T, m.O), m.R) and np.allclose(dense.expected(m.T, m.O), m.R)
+
+
+def test_the_simulated_average_discounted_reward_of_the_optimal_tiger_policy_is_its_value(converged):
+    from policies.pomdp import simulate
+
+    e = simulate(tiger(), converged.policy, runs=4000, steps=150, rng=np.random.default_rng(3))
+    assert abs(e.adr - 19.3713684) < 3 * e.standard_error, e
+    with pytest.raises(ValueError, match="runs and steps"):
+        simulate(tiger(), converged.policy, runs=0, steps=1, rng=np.random.default_rng(0))
+
+
+def test_pomdp_solve_and_simulate_from_the_command_line(tmp_path, capsys):
+    from groundhog.cli import main
+
+    model = tmp_path / "tiger.pomdp"
+    model.write_text(dumps_pomdp(tiger()))
+    assert (
+        main(["pomdp", "solve", str(model), "--solver", "exact", "--tol", "1e-9", "--out", str(tmp_path / "t.alpha")])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "exact converged" in out and "9 vectors, V(b0) = 19.371368" in out
+    policy = read_alpha(tmp_path / "t.alpha", 2)
+    assert len(policy) == 9
+    assert main(["pomdp", "simulate", str(model), str(tmp_path / "t.alpha"), "--runs", "500", "--steps", "100"]) == 0
+    assert "average discounted reward" in capsys.readouterr().out

@@ -1,0 +1,88 @@
+"""The ``pomdp`` verbs: ``solve`` a Cassandra ``.pomdp`` file into a pomdp-solve ``.alpha`` policy,
+and ``simulate`` a policy for its average discounted reward."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from .verbs import Verb, bounded
+
+__all__ = ["VERBS"]
+
+
+def _solve_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", type=Path, metavar="FILE.pomdp", help="a model in Cassandra's .pomdp format")
+    p.add_argument("--out", type=Path, required=True, help="where to write the policy (pomdp-solve's .alpha format)")
+    p.add_argument(
+        "--solver",
+        choices=("perseus", "exact"),
+        default="perseus",
+        help="point-based Perseus (any size) or exact value iteration with incremental pruning (small)",
+    )
+    p.add_argument("--beliefs", type=bounded(1, 100_000), default=1000, help="Perseus: belief points sampled")
+    p.add_argument("--seed", type=bounded(0), default=0, help="Perseus: seed of the belief sampling")
+    p.add_argument("--tol", type=bounded(1e-12, 1.0, kind=float), default=1e-6, help="convergence threshold")
+    p.add_argument("--max-iterations", type=bounded(1, 10**6), default=5000, help="stages or epochs at most")
+    p.add_argument("--allow-unnormalized", action="store_true",
+                   help="accept T and O rows that do not sum to 1 (as solvers that check nothing do)")  # fmt: skip
+
+
+def solve(args: argparse.Namespace) -> int:
+    from policies.pomdp import solve_exact, solve_perseus
+    from record.importers import read_pomdp, write_alpha
+
+    model = read_pomdp(args.model, allow_unnormalized=args.allow_unnormalized)
+    started = time.perf_counter()
+    if args.solver == "perseus":
+        result = solve_perseus(model, n_beliefs=args.beliefs, seed=args.seed, tol=args.tol,
+                               max_iterations=args.max_iterations)  # fmt: skip
+        policy, iterations, converged = result.policy, result.iterations, result.converged
+        detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
+    else:
+        exact = solve_exact(model, tol=args.tol, max_epochs=args.max_iterations)
+        policy, iterations, converged = exact.policy, exact.epochs, exact.converged
+        detail = "exact value iteration"
+    seconds = time.perf_counter() - started
+    write_alpha(policy, args.out)
+    state = "converged" if converged else f"NOT converged within {args.max_iterations}"
+    print(f"{args.model.name}: {model.n_states} states, {model.n_actions} actions, {model.n_observations} "
+          f"observations; {args.solver} {state} after {iterations} iterations in {seconds:.1f} s ({detail}); "
+          f"{len(policy)} vectors, V(b0) = {policy.value(model.start_belief()):.6f} → {args.out}")  # fmt: skip
+    return 0 if converged else 1
+
+
+def _simulate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", type=Path, metavar="FILE.pomdp", help="the model the policy was solved for")
+    p.add_argument("policy", type=Path, metavar="POLICY.alpha", help="α-vectors in pomdp-solve's .alpha format")
+    p.add_argument("--runs", type=bounded(1, 10**7), default=1000, help="episodes simulated")
+    p.add_argument("--steps", type=bounded(1, 10**6), default=250, help="steps per episode")
+    p.add_argument("--seed", type=bounded(0), default=0, help="seed of the simulation")
+
+
+def simulate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from policies.pomdp import simulate as run
+    from record.importers import read_alpha, read_pomdp
+
+    model = read_pomdp(args.model)
+    policy = read_alpha(args.policy, model.n_states)
+    e = run(model, policy, runs=args.runs, steps=args.steps, rng=np.random.default_rng(args.seed))
+    v0 = policy.value(model.start_belief())
+    print(f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
+          f"{e.standard_error:.4f} (standard error; {e.runs} runs of {e.steps} steps, V(b0) = {v0:.4f})")  # fmt: skip
+    return 0
+
+
+VERBS = (
+    Verb(("pomdp", "solve"), "solve a .pomdp file into an .alpha policy (Perseus or exact)",
+         "Read a model in Cassandra's .pomdp format (as pomdp-solve, SARSOP and pomdp-py write it), solve it with "
+         "point-based Perseus or exact value iteration, and write the α-vectors in pomdp-solve's .alpha format. "
+         "Exit 1 if it did not converge.", _solve_args, solve, defaults=True),
+    Verb(("pomdp", "simulate"), "the average discounted reward of an .alpha policy on its model",
+         "Simulate RUNS episodes of STEPS steps from the model's start belief, the policy acting on its "
+         "Bayes-updated belief, and print the average discounted reward with its standard error (the figure "
+         "point-based solvers are compared by).", _simulate_args, simulate, defaults=True),
+)  # fmt: skip
