@@ -59,6 +59,9 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=bounded(1, 10**7), default=1000, help="episodes simulated")
     p.add_argument("--steps", type=bounded(1, 10**6), default=250, help="steps per episode")
     p.add_argument("--seed", type=bounded(0), default=0, help="seed of the simulation")
+    p.add_argument("--stop-at-terminal", action="store_true",
+                   help="end a run on entering a goal state (one that resets to the start belief, or absorbs "
+                        "without reward), as Hallway and Tag are usually scored")  # fmt: skip
 
 
 def simulate(args: argparse.Namespace) -> int:
@@ -69,7 +72,8 @@ def simulate(args: argparse.Namespace) -> int:
 
     model = read_pomdp(args.model)
     policy = read_alpha(args.policy, model.n_states)
-    e = run(model, policy, runs=args.runs, steps=args.steps, rng=np.random.default_rng(args.seed))
+    e = run(model, policy, runs=args.runs, steps=args.steps, rng=np.random.default_rng(args.seed),
+            stop_at_terminal=args.stop_at_terminal)  # fmt: skip
     v0 = policy.value(model.start_belief())
     print(f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
           f"{e.standard_error:.4f} (standard error; {e.runs} runs of {e.steps} steps, V(b0) = {v0:.4f})")  # fmt: skip

@@ -18,7 +18,7 @@ import numpy as np
 from .alpha_vectors import AlphaVectorPolicy
 from .model import POMDP
 
-__all__ = ["Evaluation", "simulate"]
+__all__ = ["Evaluation", "simulate", "terminal_states"]
 
 
 @dataclass(frozen=True)
@@ -38,8 +38,30 @@ def _draw(probabilities: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.minimum((cumulative <= u).sum(axis=1), probabilities.shape[1] - 1)
 
 
-def simulate(model: POMDP, policy: AlphaVectorPolicy, *, runs: int, steps: int, rng: np.random.Generator) -> Evaluation:
-    """The policy's average discounted reward on ``model`` over ``runs`` runs of ``steps`` steps."""
+def terminal_states(model: POMDP, *, atol: float = 1e-9) -> np.ndarray:
+    """The states a run ends in when asked to stop at the goal: those from which every action resets
+    to the start belief (Hallway's goal: the files encode "episode over" as a reset), and absorbing
+    states without reward (Tag's "tagged")."""
+    T, R = model.T, model.R
+    start = model.start_belief()
+    resets = np.all(np.abs(T - start[None, None, :]).max(axis=2) <= atol, axis=0)
+    stay = np.all(np.abs(np.diagonal(T, axis1=1, axis2=2) - 1.0) <= atol, axis=0)
+    absorbing = stay & np.all(np.abs(R) <= atol, axis=0)
+    return resets | absorbing
+
+
+def simulate(
+    model: POMDP,
+    policy: AlphaVectorPolicy,
+    *,
+    runs: int,
+    steps: int,
+    rng: np.random.Generator,
+    stop_at_terminal: bool = False,
+) -> Evaluation:
+    """The policy's average discounted reward on ``model`` over ``runs`` runs of ``steps`` steps;
+    with ``stop_at_terminal`` a run ends on entering one of :func:`terminal_states` (how Hallway,
+    Tag and similar benchmarks are usually scored)."""
     if runs < 1 or steps < 1:
         raise ValueError(f"runs and steps must be at least 1, got {runs} and {steps}")
     if policy.n_states != model.n_states:
@@ -50,11 +72,17 @@ def simulate(model: POMDP, policy: AlphaVectorPolicy, *, runs: int, steps: int, 
     states = _draw(beliefs, rng)
     total = np.zeros(runs)
     weight = 1.0
+    alive = np.ones(runs, dtype=bool)
+    terminal = terminal_states(model) if stop_at_terminal else np.zeros(model.n_states, dtype=bool)
+    alive &= ~terminal[states]
     for _ in range(steps):
+        if not alive.any():
+            break
         actions = policy.actions[np.argmax(beliefs @ policy.vectors.T, axis=1)]
-        total += weight * R[actions, states]
+        total += weight * R[actions, states] * alive
         weight *= model.discount
         states = _draw(T[actions, states], rng)
+        alive &= ~terminal[states]
         observations = _draw(O[actions, states], rng)
         for a in np.unique(actions):
             idx = np.flatnonzero(actions == a)

@@ -73,3 +73,16 @@ def test_1d_solves():
     model = read_pomdp(_file("1d.POMDP"))
     solution = solve_perseus(model, n_beliefs=200, seed=0, tol=1e-6)
     assert solution.converged and solution.policy.value(model.start_belief()) > 1.0
+
+
+def test_hallways_goal_states_are_its_terminal_states():
+    """Hallway resets to the start belief from its four goal states; Tiger has no terminal state
+    (opening a door resets, listening does not)."""
+    import numpy as np
+
+    from policies.pomdp.simulation import terminal_states
+    from tests.policies.test_pomdp import tiger
+
+    assert not terminal_states(tiger()).any()
+    model = read_pomdp(_file("Hallway.pomdp"))
+    assert np.flatnonzero(terminal_states(model)).tolist() == [56, 57, 58, 59]
