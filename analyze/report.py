@@ -180,16 +180,26 @@ def write_report(
     *,
     episodes: int,
     seed: int = 0,
+    progress: bool = False,
 ) -> list[Path]:
-    """Write ``report.html`` and ``report.tex`` under ``reports``; returns their paths."""
+    """Write ``report.html`` and ``report.tex`` under ``reports``; returns their paths (``progress``:
+    a bar on stderr over the comparisons' columns, whose bootstrap intervals and figures take the time)."""
     rng = np.random.default_rng(seed)
     provenance = (f"study file sha256 {study.sha256[:16]} · {episodes} episodes · {CODE_VERSION} · "
                   f"{BOOTSTRAP} bootstrap resamples")  # fmt: skip
     sections: list[tuple[str, str, str, list[ColumnEvidence]]] = []
+    n_cells = sum(len(c.methods) for c in study.comparisons) * len(study.column_labels)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=2 * n_cells, desc=f"report {study.name}", unit="cell", dynamic_ncols=True)
     for comp in study.comparisons:
         for method in comp.methods:
             cells = []
             for column, clabel in study.column_labels.items():
+                if bar is not None:
+                    bar.update(1)
                 b = samples.get(study.arm_for(comp.baseline, column).name)
                 m = samples.get(study.arm_for(method, column).name)
                 if b is None or m is None or not len(b) or not len(m):
@@ -226,6 +236,8 @@ def write_report(
             body.append(_evidence_table(cells))
             body.append("<ul class='verdicts'>" + "".join(f"<li>{label_html(e.verdict)}</li>" for e in cells) + "</ul>")
             for column, clabel in study.column_labels.items():
+                if bar is not None:
+                    bar.update(1)
                 b = samples.get(study.arm_for(baseline, column).name)
                 m = samples.get(study.arm_for(method, column).name)
                 if b is None or m is None:
@@ -251,6 +263,8 @@ def write_report(
         "img{max-width:48%}"
         ".prov,figcaption{color:#555;font-size:90%}</style></head><body>" + "\n".join(body) + "</body></html>\n"
     )
+    if bar is not None:
+        bar.close()
     html_path = reports / "report.html"
     html_path.write_text(doc, encoding="utf-8")
     tex_path = reports / "report.tex"

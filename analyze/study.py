@@ -80,16 +80,19 @@ def analyze_study(
     figures: bool = True,
     workers: int | None = None,
     report: bool = False,
+    progress: bool = False,
 ) -> StudyAnalysis:
     """Analyse the episodes of ``study`` recorded under ``OUT/<study>``.
 
     Args:
         study: the decoded study.
         out: output root (the same as for ``record``).
-        trials: trials expected per arm, for the missing-trial report (default: the study's).
+        trials: the trials per arm to analyse — trials 0 … trials − 1 of each arm, the rest left out —
+            and to report missing (default: the study's).
         figures: also draw the figures.
         workers: processes converting arms to Parquet in parallel (default: one per core).
         report: also write the resilience report (``report.html``, ``report.tex``; :mod:`analyze.report`).
+        progress: show a progress bar on stderr while the report is written.
 
     Raises:
         NoEpisodesError: an arm of a comparison has no complete episode.
@@ -170,7 +173,8 @@ def analyze_study(
         from .report import write_report
 
         n_episodes = result.used
-        result.files += write_report(study, samples, result.percent_change, reports, episodes=n_episodes)
+        result.files += write_report(study, samples, result.percent_change, reports, episodes=n_episodes,
+                                     progress=progress)  # fmt: skip
     diverse = [
         a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
     ]

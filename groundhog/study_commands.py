@@ -118,7 +118,8 @@ def analyze(args: argparse.Namespace) -> int:
     from analyze import analyze_study
 
     study = _load(args.study)
-    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report)
+    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report,
+                           progress=True)  # fmt: skip
     _warn_missing(result, args)
     print(f"{study.name}: {result.used} episodes analysed (trials 0–{result.expected - 1} of each arm) in "
           f"{result.seconds:.1f} s")  # fmt: skip
