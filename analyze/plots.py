@@ -8,6 +8,7 @@ Figures are written as PNG and SVG without timestamps, so reruns give the same f
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,22 @@ _STYLE: dict[RcKeyType, Any] = {
     "axes.labelweight": "bold",
     "svg.hashsalt": "groundhog",
 }
+
+
+_SUP = re.compile(r"\^([A-Za-z0-9]+)")
+_SUPERSCRIPT = dict(zip("0123456789abcdefghijklmnoprstuvwxyzABDEGHIJKLMNOPRTUVW",
+                        "⁰¹²³⁴⁵⁶⁷⁸⁹ᵃᵇᶜᵈᵉᶠᵍʰⁱʲᵏˡᵐⁿᵒᵖʳˢᵗᵘᵛʷˣʸᶻᴬᴮᴰᴱᴳᴴᴵᴶᴷᴸᴹᴺᴼᴾᴿᵀᵁⱽᵂ", strict=True))  # fmt: skip
+
+
+def plot_label(text: str) -> str:
+    """A label for a figure: ``T0^t`` with the t as a superscript character (T0ᵗ); a superscript
+    without a character of its own keeps its caret. No mathtext: a label's ``$`` stays a dollar."""
+
+    def sup(m: re.Match[str]) -> str:
+        chars = m.group(1)
+        return "".join(_SUPERSCRIPT[c] for c in chars) if all(c in _SUPERSCRIPT for c in chars) else m.group(0)
+
+    return _SUP.sub(sup, text).replace("$", r"\$")
 
 
 def ecdf_points(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -76,15 +93,23 @@ def ecdf_plot(
             if len(u) == 0:
                 continue
             x, f = ecdf_points(u)
-            ax.step(x, f, where="post", label=f"{label} (n={len(u)})", linewidth=2)
+            ax.step(x, f, where="post", label=f"{plot_label(label)} (n={len(u)})", linewidth=2)
         ax.set_xlim(*xlim)
         ax.set_ylim(0.0, 1.02)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("Probability")
-        ax.set_title(title)
+        ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
         ax.legend(loc="best", fontsize=10)
         return _save(fig, path_stem)
+
+
+def _notch_inside(u: np.ndarray) -> bool:
+    if len(u) < 2:
+        return False
+    q1, med, q3 = np.quantile(u, [0.25, 0.5, 0.75])
+    half = 1.57 * (q3 - q1) / np.sqrt(len(u))
+    return bool(q1 <= med - half and med + half <= q3)
 
 
 def box_plot(
@@ -93,21 +118,31 @@ def box_plot(
     title: str,
     xlim: tuple[float, float],
     path_stem: Path,
-    xlabel: str = "Total Reward",
+    xlabel: str = "Total reward",
 ) -> list[Path]:
-    """Horizontal, notched, filled box plots, one per (label, sample)."""
+    """Horizontal, filled box plots, one per (label, sample), the size of :func:`ecdf_plot`'s figure and
+    in the same colours, in the same order (series k in matplotlib's colour Ck). Notched — the
+    median's approximate 95 % interval, ±1.57·IQR/√n — only when every notch lies inside its box:
+    at small n it would reach past the quartiles and fold back, which reads as an error."""
     with plt.rc_context(_STYLE):
-        fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.7 * len(series)))
+        fig, ax = plt.subplots(figsize=(7.0, 4.5))
         data = [np.asarray(u, dtype=float) for _, u in series]
-        ax.boxplot(
+        notch = all(_notch_inside(u) for u in data)
+        boxes = ax.boxplot(
             data,
             orientation="horizontal",
-            notch=True,
+            notch=notch,
             patch_artist=True,
-            tick_labels=[lbl for lbl, _ in series],
+            widths=0.5,
+            tick_labels=[f"{plot_label(lbl)}\n(n={len(u)})" for (lbl, _), u in zip(series, data, strict=True)],
         )
+        for k, box in enumerate(boxes["boxes"]):
+            box.set_facecolor(f"C{k}")
+            box.set_alpha(0.7)
+        for median in boxes["medians"]:
+            median.set_color("black")
         ax.set_xlim(*xlim)
         ax.set_xlabel(xlabel)
-        ax.set_title(title)
+        ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
         return _save(fig, path_stem)

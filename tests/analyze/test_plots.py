@@ -1,0 +1,37 @@
+"""Figures a paper can use: the box plot beside its eCDF at the same size and in the same colours,
+notches only where they mean something, the dissertation's labels typeset."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from analyze.plots import _notch_inside, box_plot, ecdf_plot, plot_label
+
+
+def _png_size(path) -> tuple[int, int]:
+    with open(path, "rb") as f:
+        head = f.read(24)
+    return struct.unpack(">II", head[16:24])
+
+
+def test_the_box_plot_is_the_size_of_the_ecdf(tmp_path):
+    rng = np.random.default_rng(0)
+    series = [("FSM (baseline)", rng.normal(600, 50, 40)), ("MDP", rng.normal(500, 120, 40))]
+    box = box_plot(series, title="T1^t", xlim=(0, 900), path_stem=tmp_path / "box")
+    ecdf = ecdf_plot(series, title="T1^t", xlim=(0, 900), path_stem=tmp_path / "ecdf")
+    assert _png_size(box[0]) == _png_size(ecdf[0])
+
+
+def test_notches_only_inside_their_boxes():
+    rng = np.random.default_rng(1)
+    assert _notch_inside(rng.normal(0, 1, 400))
+    assert not _notch_inside(np.array([0.0, 1.0, 2.0, 10.0]))  # n = 4: the notch passes the quartiles
+    assert not _notch_inside(np.array([5.0]))
+
+
+def test_labels_are_typeset_without_mathtext():
+    assert plot_label("T0^t") == "T0ᵗ"
+    assert plot_label("Model^2, q^q") == "Model², q^q"  # no superscript q: the caret stays
+    assert plot_label("cost in $") == r"cost in \$"
