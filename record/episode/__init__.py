@@ -32,7 +32,7 @@ from .layout import (
     trial_of_file,
 )
 from .metadata import decode_metadata, encode_metadata
-from .reader import Episode, RawMessage, Salvage, check_episode, read_episode, salvage_episode
+from .reader import Episode, RawMessage, Salvage, read_episode, salvage_episode
 from .salvage import salvage_to_episode
 from .schema import (
     CONTENTS,
@@ -68,7 +68,7 @@ from .schema import (
     schema_name,
 )
 from .summary import FinalState, summarize, summarize_arrays
-from .validation import Verdict, mark_duplicates, validate_files, verdict, verdicts
+from .validation import Verdict, check_episode, mark_duplicates, validate_files, verdict, verdicts
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [

@@ -1,4 +1,4 @@
-"""Strict reading, validation and salvage of episode files.
+"""Strict reading and salvage of episode files (their validation: :mod:`record.episode.validation`).
 
 Every function here makes one linear pass over the file (:mod:`record.episode.container.mcap_scan`:
 every CRC the file carries is checked — chunks, attachments, data section, summary), so it reads a
@@ -6,9 +6,6 @@ file from a dataset, a pipe or a crashed recording the same way:
 
 * :func:`read_episode` — the episode's records, typed, refusing unknown format or schema versions
   and reporting a file without ``summary`` as incomplete;
-* :func:`check_episode` — everything :func:`read_episode` checks plus CRCs present, every message
-  decoded against its type, contiguous steps, consistent agents, and the content checks of
-  :mod:`record.episode.content` (identity, the summary recomputed, the rules every trial obeys);
 * :func:`salvage_episode` — the complete steps of a truncated ``.partial`` file.
 """
 
@@ -16,21 +13,17 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-from operator import attrgetter
 from pathlib import Path
 from types import GenericAlias
 from typing import Any, NamedTuple
 
 import msgspec
-import numpy as np
 from mcap.records import Attachment, Channel, Metadata, Schema
 
 from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .container import ScanResult, scan
-from .content import StepArrays, check_content
 from .metadata import decode_metadata
 from .schema import (
-    CONTENTS,
     EPISODE_FORMAT,
     NS_PER_STEP,
     SCHEMAS,
@@ -45,7 +38,6 @@ __all__ = [
     "Episode",
     "RawMessage",
     "Salvage",
-    "check_episode",
     "read_episode",
     "salvage_episode",
 ]
@@ -331,148 +323,6 @@ def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
         )
     library = result.header.library if result.header is not None else ""
     return Episode(path, library, info, summary, attachments, topics, messages, channels, tuple(result.missing_crcs))
-
-
-def check_episode(path: Path, *, compiled: bool = False) -> Episode:
-    """Validate an episode completely (the check behind ``groundhog datasets validate``).
-
-    ``compiled`` reads ``/step`` with the compiled parser when the file is in Groundhog's own
-    encoding (same verdict, a few milliseconds less per episode; worth its start-up of about a
-    second only for many files).
-
-    Raises:
-        EpisodeError: the first defect found, naming the topic, time and field where one applies.
-    """
-    path = Path(path)
-    episode = read_episode(path)
-    info = episode.info
-    if info.content not in CONTENTS:
-        raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
-    step_topic = STEP_TOPICS.get(info.world, "/step")
-    ids: list[int] | None = None
-    # Every message decoded strictly, one batch per topic (naming the first bad one if any); with
-    # ``compiled``, /step in Groundhog's own encoding, every value in range, is parsed instead — a
-    # parse that accepts only what the strict decoder accepts, and reads the same values.
-    parsed = _parsed_steps(episode) if compiled and step_topic == "/step" else None
-    decoded = {topic: episode.decode_all(topic) for topic in episode.topics if parsed is None or topic != "/step"}
-    messages, topic_of = episode._messages, episode._channel_topics
-    times_of: dict[str, list[int]] = {topic: [] for topic in episode.topics}
-    for c, log_time, _data in messages:
-        times_of[topic_of[c]].append(log_time)
-        if log_time % NS_PER_STEP:
-            raise EpisodeError(path, "log time is not a whole step", topic=topic_of[c], log_time=log_time)
-    events = list(zip(times_of.get("/events", []), decoded.get("/events", []), strict=True))
-    if step_topic != "/step" and decoded.get("/step") and decoded.get(step_topic):
-        raise EpisodeError(path, f"holds both /step and {step_topic} messages", topic="/step")
-    topic = step_topic if decoded.get(step_topic) else "/step"
-    steps = decoded.get(topic, [])
-    times = np.array(times_of.get(topic, []), dtype=np.int64)
-    if parsed is not None:
-        numbers = parsed.message_steps
-    else:
-        numbers = np.fromiter((m.step for m in steps), dtype=np.int64, count=len(steps))
-    wrong = np.flatnonzero((numbers != np.arange(len(numbers))) | (times != numbers * NS_PER_STEP))
-    if wrong.size:
-        k = int(wrong[0])
-        raise EpisodeError(path, f"steps are not contiguous: expected step {k}, found step {int(numbers[k])}",
-                           topic=topic, log_time=int(times[k]))  # fmt: skip
-    expected_step = len(numbers)
-    table = None
-    if topic == "/step":
-        table = _agent_table(steps) if parsed is None else _parsed_table(parsed)
-        if table is None:  # not every step holds as many agents as the first
-            counts = [len(m.agents) for m in steps]
-            k = next(k for k, c in enumerate(counts) if c != counts[0])
-            found = [a.id for a in steps[k].agents]
-            raise EpisodeError(path, f"agents changed: expected ids {[a.id for a in steps[0].agents]}, found {found}",
-                               topic=topic, log_time=int(times[k]))  # fmt: skip
-        id_table = table["id"]
-        ids = [int(i) for i in id_table[0]] if len(id_table) else None
-        real = int((table["virtual"][0] == 0).sum()) if len(id_table) else info.agents
-        if real != info.agents:
-            raise EpisodeError(path, f"episode declares {info.agents} agents, step 0 holds {real} real agents",
-                               topic=topic, log_time=int(times[0]))  # fmt: skip
-        changed = np.flatnonzero((id_table != id_table[:1]).any(axis=1))
-        if changed.size:
-            k = int(changed[0])
-            raise EpisodeError(path, f"agents changed: expected ids {ids}, found {[int(i) for i in id_table[k]]}",
-                               topic=topic, log_time=int(times[k]))  # fmt: skip
-    assert episode.summary is not None
-    if info.content == "summary-only":
-        check_content(episode, None, events)
-        if expected_step:
-            raise EpisodeError(path, f"a 'summary-only' episode holds {expected_step} /step messages")
-        if episode.summary.steps_run != info.steps:
-            raise EpisodeError(path, f"episode declares {info.steps} steps; summary says {episode.summary.steps_run}")
-        if len(episode.summary.agents) != info.agents:
-            raise EpisodeError(
-                path, f"episode declares {info.agents} agents; summary holds {len(episode.summary.agents)}"
-            )
-        return episode
-    if expected_step != info.steps or episode.summary.steps_run != info.steps:
-        raise EpisodeError(
-            path,
-            f"episode declares {info.steps} steps; /step holds {expected_step}, "
-            f"summary says {episode.summary.steps_run}",
-        )
-    if ids is not None and [a.id for a in episode.summary.agents] != ids[: info.agents]:
-        raise EpisodeError(path, "summary agents do not match the agents of /step")
-    arrays = None
-    if info.world != "traffic" and table is not None:
-        arrays = _step_arrays(table, info.agents)
-        if info.content == "full" and arrays.action.size and arrays.action.min() < 0:
-            t = int(np.argwhere(arrays.action < 0)[0][0])
-            raise EpisodeError(path, "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
-                               topic="/step", log_time=t * NS_PER_STEP)  # fmt: skip
-    check_content(episode, arrays, events)
-    return episode
-
-
-_AGENT_FIELDS = ("id", "virtual", "x", "y", "has_food", "battery", "action", "reward")
-
-
-def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
-    """Every field the checks use of every agent of every step, as ``(steps, agents)`` arrays — or
-    None when the steps do not all hold the same number of agents."""
-    width = len(steps[0].agents) if steps else 0
-    if any(len(s.agents) != width for s in steps):
-        return None
-    agents = [a for s in steps for a in s.agents]
-    return {
-        name: np.fromiter(map(attrgetter(name), agents), dtype=np.int64, count=len(agents)).reshape(len(steps), width)
-        for name in _AGENT_FIELDS
-    }
-
-
-def _parsed_steps(episode: Episode) -> Any:
-    """The ``/step`` messages by the compiled parser, if they are in Groundhog's own encoding, every
-    value in its declared range and every step of as many agents as the first (else None: the
-    strict decoder then reads them and names what is wrong)."""
-    from .compiled.step_columns import parse_steps
-
-    parsed = parse_steps(episode.payloads("/step"))
-    if parsed is None or not parsed.within_declared_ranges():
-        return None
-    if parsed.message_rows.size and (parsed.message_rows != parsed.message_rows[0]).any():
-        return None
-    return parsed
-
-
-def _parsed_table(parsed: Any) -> dict[str, np.ndarray]:
-    from .compiled.step_columns import COLUMNS
-
-    steps = parsed.message_rows.size
-    width = int(parsed.message_rows[0]) if steps else 0
-    return {name: parsed.columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width)
-            for name in _AGENT_FIELDS}  # fmt: skip
-
-
-def _step_arrays(table: dict[str, np.ndarray], agents: int) -> StepArrays:
-    n = min(agents, table["id"].shape[1])
-    col = {name: np.ascontiguousarray(table[name][:, :n]) for name in _AGENT_FIELDS}
-    ids = [int(i) for i in col["id"][0]] if len(col["id"]) else []
-    return StepArrays(ids, col["x"], col["y"], col["has_food"].astype(bool), col["battery"], col["action"],
-                      col["reward"])  # fmt: skip
 
 
 def salvage_episode(path: Path) -> Salvage:

@@ -51,6 +51,10 @@ class StopRequest:
         if self._installed:
             signal.signal(signal.SIGINT, self._previous)
 
+    def is_set(self) -> bool:
+        """Whether a stop was requested (the interface run_batch shares with an Event)."""
+        return self.requested
+
     def _handle(self, signum: int, frame: object) -> None:
         if self.requested:
             raise KeyboardInterrupt
@@ -88,7 +92,7 @@ COMMIT_SECONDS = 1.0
 
 
 class _Stopping(Protocol):
-    def is_set(self) -> bool: ...
+    def is_set(self) -> bool: ...  # a StopRequest, or a multiprocessing Event shared with workers
 
 
 def run_batch(
@@ -96,7 +100,7 @@ def run_batch(
     trials: list[int],
     study_root: Path,
     resources: Resources,
-    stop: StopRequest | _Stopping | None = None,
+    stop: _Stopping | None = None,
 ) -> int:
     """Record ``trials`` of ``ctx.arm``; return how many were committed.
 
@@ -116,7 +120,7 @@ def run_batch(
                 if time.monotonic() - last >= COMMIT_SECONDS:
                     committed += len(commit_episodes(partials))
                     partials, last = [], time.monotonic()
-                if stop is not None and (stop.requested if isinstance(stop, StopRequest) else stop.is_set()):
+                if stop is not None and stop.is_set():
                     break
     finally:
         committed += len(commit_episodes(partials))

@@ -53,6 +53,24 @@ def _decompress(compression: str, payload: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
+class _Cut(Exception):
+    """The stream ends, or a record claims too much, where a record was expected."""
+
+
+def _record(stream: BinaryIO, pos: int, *, short_header: str, short_body: str, where: str) -> tuple[bytes, int, bytes]:
+    """The next record: its 9-byte header, opcode and body (raises :class:`_Cut` with the message)."""
+    header = stream.read(_RECORD.size)
+    if len(header) < _RECORD.size:
+        raise _Cut(short_header)
+    opcode, length = _RECORD.unpack(header)
+    if length > MAX_RECORD:
+        raise _Cut(f"the {where} at byte {pos} claims {length} bytes")
+    body = stream.read(length)
+    if len(body) < length:
+        raise _Cut(short_body.format(opcode=opcode))
+    return header, opcode, body
+
+
 def check_crcs(stream: BinaryIO) -> CrcReport:
     """Walk every record of the MCAP file in ``stream`` and compare every CRC it carries."""
     report = CrcReport()
@@ -66,18 +84,11 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
     summary_start: int | None = None
     try:
         while True:
-            header = stream.read(_RECORD.size)
-            if len(header) < _RECORD.size:
-                report.error = f"the file ends inside a record header at byte {pos}"
-                return report
-            opcode, length = _RECORD.unpack(header)
-            if length > MAX_RECORD:
-                report.error = f"the record at byte {pos} claims {length} bytes"
-                return report
-            body = stream.read(length)
-            if len(body) < length:
-                report.error = f"the file ends inside a record (opcode {opcode:#04x}) at byte {pos}"
-                return report
+            header, opcode, body = _record(
+                stream, pos, where="record", short_header=f"the file ends inside a record header at byte {pos}",
+                short_body=f"the file ends inside a record (opcode {{opcode:#04x}}) at byte {pos}",
+            )  # fmt: skip
+            length = len(body)
             where = f"byte {pos}"
             if opcode == Opcode.DATA_END:
                 (recorded,) = struct.unpack_from("<I", body, 0)
@@ -125,18 +136,11 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
             pos += _RECORD.size + length
         # The summary section, up to and including the footer's fields before its CRC.
         while True:
-            header = stream.read(_RECORD.size)
-            if len(header) < _RECORD.size:
-                report.error = "the file ends before its footer (truncated)"
-                return report
-            opcode, length = _RECORD.unpack(header)
-            if length > MAX_RECORD:
-                report.error = f"the summary record at byte {pos} claims {length} bytes"
-                return report
-            body = stream.read(length)
-            if len(body) < length:
-                report.error = "the file ends inside the summary section (truncated)"
-                return report
+            header, opcode, body = _record(
+                stream, pos, where="summary record", short_header="the file ends before its footer (truncated)",
+                short_body="the file ends inside the summary section (truncated)",
+            )  # fmt: skip
+            length = len(body)
             if opcode == Opcode.FOOTER:
                 if length != _FOOTER.size:
                     report.error = "a footer of the wrong size"
@@ -157,6 +161,8 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
                 return report
             summary_crc = zlib.crc32(body, zlib.crc32(header, summary_crc))
             pos += _RECORD.size + length
+    except _Cut as cut:
+        report.error = str(cut)
     except (struct.error, UnicodeDecodeError, ValueError, zstandard.ZstdError, EOFError, RuntimeError) as exc:
         report.error = f"a corrupted record near byte {pos}: {exc}"
     return report
