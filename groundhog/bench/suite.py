@@ -142,6 +142,7 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Stu
 #: The last commit before the compiled trial loops: ``bench swarm`` measures it as the reference.
 REFERENCE_COMMIT = "59d13a7"
 TARGET_COMPILED_SWARM = 250_000  # agent-steps/s per core, 8 AT&E agents, recording included
+TARGET_WORKER_RSS_MB = 150  # peak RSS of one worker recording them
 _SWARM_CASES = (
     ("swarm-both-ambiguities", "ate-b", "AT&E, 8 agents"),
     ("swarm-both-ambiguities", "baseline-b", "baseline, 8 agents"),
@@ -149,11 +150,14 @@ _SWARM_CASES = (
     ("swarm-agent-count", "ate-n12", "AT&E, 12 agents"),
     ("swarm-perception-range", "ate-pr3", "AT&E, 8 agents, perception 3"),
 )
-# One measurement in a fresh process (its peak RSS is one worker's): record TRIALS trials of an arm
-# in this process, REPEAT times, after one warm-up trial; print the times as JSON. Only the public
-# API is used, so the same script measures the reference code.
+# One measurement in a fresh process, the way a record run uses its processes: the process (the
+# runner) records one warm-up trial, which loads the compiled loops, then forks a worker that
+# records TRIALS trials REPEAT times and reports its times and its peak RSS ("rss"); afterwards the
+# runner records TRIALS trials once more itself, as `--workers 1` does, for a process that loads
+# everything alone ("rss_alone"). Only the public API is used, so the same script measures the
+# reference code.
 _MEASURE = """
-import json, pathlib, resource, shutil, sys, tempfile, time
+import json, os, pathlib, resource, shutil, sys, tempfile, time
 from record import load_study, resolve_study
 from replay import record_study
 study, arm, trials, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
@@ -162,14 +166,27 @@ t0 = time.perf_counter()
 work = pathlib.Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
 record_study(s, out=work, trials=1, arms=[arm], workers=1, progress=False)
 first = time.perf_counter() - t0
-runs = []
-for k in range(repeat):
-    t0 = time.perf_counter()
-    record_study(s, out=work / str(k), trials=trials, arms=[arm], workers=1, progress=False)
-    runs.append(time.perf_counter() - t0)
+read, write = os.pipe()
+pid = os.fork()
+if pid == 0:
+    os.close(read)
+    runs = []
+    for k in range(repeat):
+        t0 = time.perf_counter()
+        record_study(s, out=work / str(k), trials=trials, arms=[arm], workers=1, progress=False)
+        runs.append(time.perf_counter() - t0)
+    status = dict(line.split(":", 1) for line in open("/proc/self/status"))
+    with os.fdopen(write, "w") as pipe:
+        json.dump({"runs": runs, "rss": int(status["VmHWM"].split()[0]) / 1024}, pipe)
+    os._exit(0)
+os.close(write)
+with os.fdopen(read) as pipe:
+    worker = json.loads(pipe.read())
+os.waitpid(pid, 0)
+record_study(s, out=work / "alone", trials=trials, arms=[arm], workers=1, progress=False)
 shutil.rmtree(work, ignore_errors=True)
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-print(json.dumps({"first": first, "runs": runs, "rss": rss}))
+alone = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"first": first, **worker, "rss_alone": alone}))
 """
 
 
@@ -180,12 +197,18 @@ def _reference_tree(reference: Path | None) -> Path | None:
 
     if reference is not None:
         return reference
-    repo = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve().parent
     target = Path(tempfile.mkdtemp(prefix="groundhog-reference-"))
     try:
-        archive = subprocess.run(["git", "-C", str(repo), "archive", REFERENCE_COMMIT], capture_output=True, check=True)
+        # the whole commit, from the checkout's top (run in a subfolder, git archive takes only that)
+        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                             check=True).stdout.strip()  # fmt: skip
+        archive = subprocess.run(["git", "-C", top, "archive", REFERENCE_COMMIT], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", str(target)], input=archive.stdout, check=True)
     except (OSError, subprocess.CalledProcessError):
+        shutil.rmtree(target, ignore_errors=True)
+        return None
+    if not (target / "record" / "__init__.py").is_file():  # not the layout the measurement imports
         shutil.rmtree(target, ignore_errors=True)
         return None
     return target
@@ -230,14 +253,18 @@ def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path |
         steps = trials * 300 * len(grid.robots)
         now = _measure(study_name, arm, trials, repeat)
         rate = steps / statistics.median(now["runs"])
-        line = f"  {label:30s} {rate:9,.0f} agent-steps/s   peak RSS {now['rss']:5.0f} MB"
+        line = (f"  {label:30s} {rate:9,.0f} agent-steps/s   peak RSS {now['rss']:4.0f} MB per worker "
+                f"({now['rss_alone']:4.0f} MB recording alone)")  # fmt: skip
         if tree is not None:
             ref_trials = max(2, trials // 8)
             ref = _measure(study_name, arm, ref_trials, repeat, source=tree)
             ref_rate = ref_trials * 300 * len(grid.robots) / statistics.median(ref["runs"])
-            line += f"   reference {ref_rate:7,.0f}/s (RSS {ref['rss']:4.0f} MB): ×{rate / ref_rate:.1f}"
+            line += (f"   reference {ref_rate:7,.0f}/s (RSS {ref['rss']:4.0f} MB per worker, "
+                     f"{ref['rss_alone']:4.0f} alone): ×{rate / ref_rate:.1f}")  # fmt: skip
         if arm == "ate-b":
-            line += f"   target {TARGET_COMPILED_SWARM:,}: {'met' if rate >= TARGET_COMPILED_SWARM else 'NOT met'}"
+            met = rate >= TARGET_COMPILED_SWARM and now["rss"] < TARGET_WORKER_RSS_MB
+            line += (f"   targets {TARGET_COMPILED_SWARM:,}/s and < {TARGET_WORKER_RSS_MB} MB per worker: "
+                     f"{'met' if met else 'NOT met'}")  # fmt: skip
         print(line)
     if tree is not None and reference is None:
         shutil.rmtree(tree, ignore_errors=True)

@@ -8,6 +8,8 @@ batches run. After Ctrl-C (:class:`StopRequest`) no new batch starts; running on
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 import math
 import os
 import signal
@@ -165,12 +167,13 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _init_worker(contexts: Mapping[str, TrialContext], study_root: str, cache_dir: str, stop: Any) -> None:
+def _init_worker(contexts: Mapping[str, TrialContext], study_root: str, resources: Resources | str, stop: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides how to stop
     _die_with_parent()
     _WORKER["contexts"] = contexts
     _WORKER["root"] = Path(study_root)
-    _WORKER["resources"] = Resources.at(cache_dir)
+    # a forked worker shares the parent's resources; a spawned one gets the cache folder
+    _WORKER["resources"] = resources if isinstance(resources, Resources) else Resources.at(resources)
     _WORKER["stop"] = stop
 
 
@@ -181,19 +184,43 @@ def _pool_batch(arm: str, trials: list[int]) -> int:
 class PoolEngine:
     """Batches in ``workers`` local processes (forked on Linux).
 
+    On Linux the runner first records the first trial of every arm itself, which loads the arm's
+    compiled trial loop and builds its decision-makers, and only then forks the workers: they
+    inherit the loaded machine code and the built objects instead of each loading LLVM and building
+    them again (a forked swarm worker peaks near 100 MB RSS, a process that loads the compiled loops
+    itself near 180 MB; see BENCHMARKS.md). Elsewhere workers are spawned and load their own.
+
     After the first Ctrl-C no batch starts; the running ones stop after their current trial and
     commit what they finished. A second Ctrl-C ends the workers at once. A worker that dies
     (killed, out of memory) ends the run with a message naming the trials it had; every episode
     committed before stays, and a new run resumes.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, resources: Resources | None = None) -> None:
         self.workers = workers
+        self.resources = resources
 
     def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
+        fork = sys.platform.startswith("linux")
+        shared: Resources | str = str(work.cache_dir)
+        if fork:
+            resources = self.resources if self.resources is not None else Resources.at(work.cache_dir)
+            work = warm_up(work, resources, done, stop)
+            if stop.requested or not work.total:
+                return
+            shared = resources
+            gc.collect()
+            gc.freeze()  # what the workers inherit stays shared: their collector never writes to it
+        try:
+            self._run(work, done, stop, get_context("fork" if fork else "spawn"), shared)
+        finally:
+            if fork:
+                gc.unfreeze()
+
+    def _run(self, work: Work, done: Callable[[int], None], stop: StopRequest, context: Any,
+             shared: Resources | str) -> None:  # fmt: skip
         from concurrent.futures.process import BrokenProcessPool
 
-        context = get_context("fork" if sys.platform.startswith("linux") else "spawn")
         halt = context.Event()
         queue = list(reversed(work.batches(self.workers)))
         pending: dict[Future[int], tuple[str, list[int]]] = {}
@@ -201,7 +228,7 @@ class PoolEngine:
             max_workers=self.workers,
             mp_context=context,
             initializer=_init_worker,
-            initargs=(dict(work.contexts), str(work.study_root), str(work.cache_dir), halt),
+            initargs=(dict(work.contexts), str(work.study_root), shared, halt),
         )
         try:
             while pending or (queue and not stop.requested):
@@ -233,6 +260,21 @@ class PoolEngine:
             raise
         finally:
             executor.shutdown(wait=True, cancel_futures=True)
+
+
+def warm_up(work: Work, resources: Resources, done: Callable[[int], None], stop: StopRequest) -> Work:
+    """Record the first trial of every arm in this process; return the work that is left.
+
+    This loads each arm's compiled loop and builds its decision-makers here, once, so that workers
+    forked afterwards share them.
+    """
+    todo: dict[str, list[int]] = {}
+    for arm, trials in work.todo.items():
+        if trials and not stop.requested:
+            done(run_batch(work.contexts[arm], trials[:1], work.study_root, resources, stop))
+            trials = trials[1:]
+        todo[arm] = list(trials)
+    return dataclasses.replace(work, todo=todo)
 
 
 # -- Ray -------------------------------------------------------------------------------------------
@@ -296,4 +338,4 @@ def make_engine(name: str, workers: int, total: int, resources: Resources) -> En
         raise RecordError(f"unknown engine {name!r}; engines: {', '.join(ENGINES)}")
     if workers == 1 or total <= 8:
         return InlineEngine(resources)
-    return PoolEngine(workers)
+    return PoolEngine(workers, resources)

@@ -37,3 +37,29 @@ def test_a_sharded_run_is_byte_identical_to_a_local_one(local, tmp_path):
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is an optional extra (pip install '.[ray]')")
 def test_a_ray_run_is_byte_identical_to_a_local_one(local, tmp_path):
     assert _record(tmp_path, workers=2, engine="ray") == local  # a local Ray instance, started by the runner
+
+
+def test_a_pool_run_forks_its_workers_after_recording_each_arms_first_trial(tmp_path, monkeypatch):
+    import os
+
+    from record.run import engines
+
+    study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
+    arms = ["fsm-T1", "mdp-T0"]
+    record_study(study, out=tmp_path / "one", trials=10, arms=arms, workers=1, progress=False)
+    log = tmp_path / "batches.txt"
+    batch = engines.run_batch
+
+    def logged(ctx, trials, *args, **kwargs):  # runs in the workers too: they are forked
+        with log.open("a") as f:
+            f.write(f"{os.getpid()} {ctx.arm.name} {' '.join(map(str, trials))}\n")
+        return batch(ctx, trials, *args, **kwargs)
+
+    monkeypatch.setattr(engines, "run_batch", logged)
+    record_study(study, out=tmp_path / "two", trials=10, arms=arms, workers=2, progress=False)
+    assert _files(tmp_path / "two") == _files(tmp_path / "one") and len(_files(tmp_path / "one")) == 20
+    batches = [line.split() for line in log.read_text().splitlines()]
+    here = [(arm, trials) for pid, arm, *trials in batches if int(pid) == os.getpid()]
+    assert here == [("fsm-T1", ["0"]), ("mdp-T0", ["0"])]  # the warm-up, then the workers did the rest
+    done = sorted((arm, int(t)) for pid, arm, *trials in batches if int(pid) != os.getpid() for t in trials)
+    assert done == sorted((arm, t) for arm in arms for t in range(1, 10))
