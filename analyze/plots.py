@@ -32,6 +32,9 @@ _STYLE: dict[RcKeyType, Any] = {
 }
 
 
+#: The eCDF's y-axis label: F with a circumflex (U+0302), subscript n (U+2099), (U).
+ECDF_LABEL = "F\u0302\u2099(U)"
+
 _SUP = re.compile(r"\^([A-Za-z0-9]+)")
 _SUPERSCRIPT = dict(zip("0123456789abcdefghijklmnoprstuvwxyzABDEGHIJKLMNOPRTUVW",
                         "⁰¹²³⁴⁵⁶⁷⁸⁹ᵃᵇᶜᵈᵉᶠᵍʰⁱʲᵏˡᵐⁿᵒᵖʳˢᵗᵘᵛʷˣʸᶻᴬᴮᴰᴱᴳᴴᴵᴶᴷᴸᴹᴺᴼᴾᴿᵀᵁⱽᵂ", strict=True))  # fmt: skip
@@ -98,7 +101,9 @@ def ecdf_plot(
         ax.set_xlim(*xlim)
         ax.set_ylim(0.0, 1.02)
         ax.set_xlabel(xlabel)
-        ax.set_ylabel(r"$\hat{F}_n(U)$")  # the empirical CDF of U, as the dissertation labels it
+        # the empirical CDF of U, as the dissertation labels it: F̂ₙ(U) in plain Unicode (mathtext would
+        # look for bold Computer Modern and STIX faces, which do not exist, and warn on every figure)
+        ax.set_ylabel(ECDF_LABEL)
         ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
         ax.legend(loc="best", fontsize=10)

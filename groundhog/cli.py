@@ -31,7 +31,7 @@ from policies.errors import GroundhogError
 from record.version import __version__
 
 from . import dataset_commands, pomdp_commands, replay_commands, study_commands
-from .verbs import Verb, one_line
+from .verbs import Verb, one_line, warn
 
 __all__ = ["GROUPS", "VERBS", "build_parser", "main"]
 
@@ -103,7 +103,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                   file: TextIO | None = None, line: str | None = None) -> None:  # fmt: skip
     """A warning as one line for the user (``--debug`` has the tracebacks; the source line is noise)."""
-    print(f"groundhog: warning: {one_line(str(message))}", file=file or sys.stderr)
+    if file is None:
+        warn(str(message))
+    else:
+        print(f"groundhog: warning: {one_line(str(message))}", file=file)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from .verbs import DEFAULT_OUT, Verb, add_json, bounded, emit, say
+from .verbs import DEFAULT_OUT, Verb, add_json, bounded, emit, note, say
 
 __all__ = ["VERBS", "episode_files"]
 
@@ -132,7 +132,7 @@ def ls(args: argparse.Namespace) -> int:
 
     meta, elsewhere = kept_in(args.root)
     if elsewhere:
-        print(f"{args.root} is read-only: its catalog is kept in {meta}", file=sys.stderr)
+        note(f"{args.root} is read-only: its catalog is kept in {meta}")
     if args.json:
         from analyze.datasets.catalog import CATALOG_SCHEMA
 

@@ -29,6 +29,9 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=bounded(0), default=0, help="Perseus: seed of the belief sampling")
     p.add_argument("--tol", type=bounded(1e-12, 1.0, kind=float), default=1e-6, help="convergence threshold")
     p.add_argument("--max-iterations", type=bounded(1, 10**6), default=5000, help="stages or epochs at most")
+    p.add_argument("--horizon", type=bounded(1, 10**6), metavar="H",
+                   help="exact: the H-step value function (any discount, 1 included) instead of iterating "
+                        "to convergence")  # fmt: skip
     p.add_argument(
         "--time-limit",
         type=bounded(0.001, 10**7, kind=float),
@@ -46,6 +49,9 @@ def solve(args: argparse.Namespace) -> int:
     from record.importers import read_pomdp, write_alpha
     from record.replacing import replacing
 
+    if args.horizon is not None and args.method != "exact":
+        print("groundhog: error: --horizon goes with --method exact (Perseus values an endless run)", file=sys.stderr)
+        return 2
     model = read_pomdp(args.model, allow_unnormalized=args.allow_unnormalized)
     b0 = model.start_belief()
     log: list[dict[str, float]] = []
@@ -68,10 +74,10 @@ def solve(args: argparse.Namespace) -> int:
         detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
         extra = {"beliefs": result.beliefs, "residual": result.residual}
     else:
-        exact = solve_exact(model, tol=args.tol, max_epochs=args.max_iterations, progress=progress,
-                            time_limit=args.time_limit)  # fmt: skip
+        exact = solve_exact(model, horizon=args.horizon, tol=args.tol, max_epochs=args.max_iterations,
+                            progress=progress, time_limit=args.time_limit)  # fmt: skip
         policy, iterations, converged = exact.policy, exact.epochs, exact.converged
-        detail = "exact value iteration"
+        detail = "exact value iteration" + (f", horizon {args.horizon}" if args.horizon else "")
         extra = {}
     seconds = time.perf_counter() - started
     write_alpha(policy, args.out)
@@ -82,7 +88,7 @@ def solve(args: argparse.Namespace) -> int:
     record = {
         "model": str(args.model), "model_sha256": file_sha256(args.model), "method": args.method,
         "settings": {"beliefs": args.beliefs, "seed": args.seed, "tol": args.tol,
-                     "max_iterations": args.max_iterations, "time_limit": args.time_limit},
+                     "max_iterations": args.max_iterations, "time_limit": args.time_limit, "horizon": args.horizon},
         "states": model.n_states, "actions": model.n_actions, "observations": model.n_observations,
         "converged": converged, "iterations": iterations, "seconds": round(seconds, 3), "vectors": len(policy),
         "value_b0": value, "bounds_b0": {"lower": lower, "upper": upper}, **extra, "log": log,

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .dataset_commands import episode_files
-from .verbs import Verb, add_json, bounded, emit, say
+from .verbs import Verb, add_json, bounded, emit, say, warn
 
 __all__ = ["VERBS"]
 
@@ -117,7 +117,7 @@ def serve(args: argparse.Namespace) -> int:
 
     timeline = build_timeline(args.paths)  # errors before the server starts
     if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"warning: serving on {args.host}: anyone who reaches this port can read the episodes", file=sys.stderr)
+        warn(f"serving on {args.host}: anyone who reaches this port can read the episodes")
 
     def ready(server) -> None:
         n = len(timeline.entries)

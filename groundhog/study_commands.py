@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .verbs import Verb, add_json, add_out, add_study, bounded, emit
+from .verbs import Verb, add_json, add_out, add_study, bounded, emit, note, warn
 
 __all__ = ["VERBS"]
 
@@ -82,9 +82,10 @@ def record(args: argparse.Namespace) -> int:
     )
     print(line)
     if args.foxglove and report.skipped:
-        print(f"note: the {report.skipped} episodes already present were kept as they are (only episodes "
-              "recorded now carry the Foxglove topics); record into another --out to have them all",
-              file=sys.stderr)  # fmt: skip
+        note(
+            f"the {report.skipped} episodes already present were kept as they are (only episodes recorded now "
+            "carry the Foxglove topics); record into another --out to have them all"
+        )
     if report.interrupted:
         print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
         return 130
@@ -98,16 +99,20 @@ def _warn_missing(result, args: argparse.Namespace) -> None:
     absent = [arm for arm, e in result.arms.items() if e.episodes == 0]
     short = {arm: e.episodes for arm, e in result.arms.items() if e.episodes > 0 and result.missing[arm]}
     if absent:
-        print(f"warning: {len(absent)} arm(s) not recorded: {', '.join(absent)}", file=sys.stderr)
+        warn(f"{len(absent)} arm(s) not recorded: {', '.join(absent)}")
     if short:
         counts = sorted(set(short.values()))
         hint = f"; pass --trials {counts[0]} to analyse the first {counts[0]} of each" if args.trials is None else ""
-        print(f"warning: {len(short)} arm(s) hold fewer than the {expected} trials expected "
-              f"({', '.join(f'{a}: {n}' for a, n in short.items())}){hint}", file=sys.stderr)  # fmt: skip
+        warn(
+            f"{len(short)} arm(s) hold fewer than the {expected} trials expected "
+            f"({', '.join(f'{a}: {n}' for a, n in short.items())}){hint}"
+        )
     for arm, e in result.arms.items():
         if e.incomplete or e.invalid:
-            print(f"warning: arm {arm}: {len(e.incomplete)} incomplete, {len(e.invalid)} invalid episode file(s) "
-                  "left out (`groundhog datasets validate` names them)", file=sys.stderr)  # fmt: skip
+            warn(
+                f"arm {arm}: {len(e.incomplete)} incomplete, {len(e.invalid)} invalid episode file(s) left out "
+                "(`groundhog datasets validate` names them)"
+            )
 
 
 def _analyze_args(p: argparse.ArgumentParser) -> None:

@@ -4,12 +4,25 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_OUT", "Verb", "add_json", "add_out", "add_study", "bounded", "emit", "one_line", "say"]
+__all__ = [
+    "DEFAULT_OUT",
+    "Verb",
+    "add_json",
+    "add_out",
+    "add_study",
+    "bounded",
+    "emit",
+    "note",
+    "one_line",
+    "say",
+    "warn",
+]
 
 DEFAULT_OUT = Path("out")
 
@@ -43,6 +56,16 @@ def bounded(low: float, high: float | None = None, *, kind: type = int) -> Calla
 def say(text: str) -> None:
     """Print one line to stdout that may hold text from a dataset (see :func:`one_line`)."""
     print(one_line(text))
+
+
+def warn(text: str) -> None:
+    """One line on stderr: ``groundhog: warning: …`` (something the user should act on or know is missing)."""
+    print(f"groundhog: warning: {one_line(text)}", file=sys.stderr, flush=True)
+
+
+def note(text: str) -> None:
+    """One line on stderr: ``groundhog: note: …`` (how a command went about its work; nothing is wrong)."""
+    print(f"groundhog: note: {one_line(text)}", file=sys.stderr, flush=True)
 
 
 def add_json(p: argparse.ArgumentParser) -> None:

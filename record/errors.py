@@ -105,3 +105,7 @@ class UnsupportedFormatError(EpisodeError):
 
 class PolicyCacheWarning(UserWarning):
     """A file of the solved-policy cache was damaged, changed or stale and is being solved again."""
+
+
+class FewerWorkersWarning(UserWarning):
+    """A run records with fewer worker processes than asked, because they would not fit in memory."""

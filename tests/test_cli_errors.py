@@ -223,7 +223,7 @@ def test_workers_beyond_the_memory_available_are_fewer_and_said(tmp_path, capsys
     monkeypatch.setattr(runner, "available_memory", lambda: 2 * runner.WORKER_BYTES + 1)
     assert main([*argv, "--workers", "4", "--out", str(tmp_path / "four")]) == 0
     err = capsys.readouterr().err
-    assert "note: 4 workers need about 0.8 GB of memory" in err and "recording with 1" in err, err
+    assert "groundhog: warning: 4 workers need about 0.8 GB of memory" in err and "recording with 1" in err, err
     one, four = (sorted(p.read_bytes() for p in (tmp_path / d).rglob("*.mcap")) for d in ("one", "four"))
     assert one == four and len(one) == 4
 

@@ -384,7 +384,12 @@ def _export_arms(layout: StudyLayout, arms: Sequence[str], workers: int | None) 
     if n <= 1:
         parts = [_convert(files, path) for _, files, path in jobs]
     else:
-        context = get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        fork = sys.platform.startswith("linux")
+        if fork:  # forked workers then share the parser's machine code (LLVM is loaded once, here)
+            from record.episode.compiled.step_columns import load_parser
+
+            load_parser()
+        context = get_context("fork" if fork else "spawn")
         with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
             parts = list(pool.map(_convert, [j[1] for j in jobs], [j[2] for j in jobs]))
     by_plan: dict[int, list[_Part]] = {}

@@ -195,7 +195,8 @@ def solve_perseus(
     if not model.discount < 1:
         raise ModelError(f"discount {model.discount:g}: Perseus values an endless run, which needs a discount below 1 "
                          "(undiscounted, the value is unbounded and a first stage can look converged); solve a "
-                         "finite horizon with the exact solver (solve_exact(model, horizon=H)) instead")  # fmt: skip
+                         "finite horizon with the exact solver instead (solve_exact(model, horizon=H); "
+                         "groundhog pomdp solve --method exact --horizon H)")  # fmt: skip
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     if beliefs is None:

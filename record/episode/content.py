@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import re
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -46,13 +47,16 @@ from policies import HomeArea
 
 from ..config.maps import GridMap, parse_map
 from ..config.scenario import scenario_sha256
+from ..config.streams import SET_SUFFIX
 from ..errors import EpisodeError, MapError
-from .layout import episode_id
+from .layout import TRAINING_SUFFIX, episode_id
 from .schema import NS_PER_STEP, BatteryDiedEvent, DeliveryEvent, EpisodeInfo, EpisodeSummary, GrabEvent
 from .summary import summarize_arrays
 
 __all__ = ["StepArrays", "check_content", "check_foraging", "check_identity", "check_traffic"]
 
+#: What may follow ``<group>-<column>`` in an arm's name: a further training set, a training stage.
+_ARM_SUFFIXES = f"({re.escape(SET_SUFFIX)}[1-9][0-9]*)?({re.escape(TRAINING_SUFFIX)})?"
 _TRIAL_FILE = re.compile(r"trial-(\d+)\.mcap(?:\.partial)?")
 _GRAB, _DROP = 9, 10
 #: Worlds whose every step Groundhog simulates (a robot moves one cell per step at most).
@@ -72,14 +76,20 @@ class StepArrays:
     reward: np.ndarray
 
 
-def _scenario(path: Path, attachments: dict[str, bytes]) -> dict[str, Any]:
+def _scenario(path: Path, attachments: dict[str, bytes]) -> Mapping[str, Any]:
     text = attachments.get("scenario.toml")
     if text is None:
         return {}
     try:
-        return tomllib.loads(text.decode("utf-8"))
+        return _scenario_table(text)
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise EpisodeError(path, f"attachment 'scenario.toml' is not valid TOML: {exc}") from None
+
+
+@lru_cache(maxsize=64)
+def _scenario_table(text: bytes) -> Mapping[str, Any]:
+    """A scenario attachment parsed, read-only (the episodes of an arm share one)."""
+    return MappingProxyType(tomllib.loads(text.decode("utf-8")))
 
 
 def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes]) -> None:
@@ -97,7 +107,7 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
             raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r}, but the file is in the folder "
                                      f"of arm {path.parent.name!r}")  # fmt: skip
     # <group>-<column>, a further training set of it (.set<r>), or the training stage of either
-    own = re.fullmatch(re.escape(f"{info.group}-{info.column}") + r"(\.set[1-9][0-9]*)?(\.training)?", info.arm)
+    own = re.fullmatch(re.escape(f"{info.group}-{info.column}") + _ARM_SUFFIXES, info.arm)
     if not info.source and info.world != "foraging-real" and own is None:  # live arms are named freely
         raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r} is not the arm of its group "
                                  f"{info.group!r} and column {info.column!r}")  # fmt: skip

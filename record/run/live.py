@@ -45,7 +45,7 @@ from ..episode.summary import summarize
 from ..episode.writer import EpisodeWriter
 from ..version import CODE_VERSION
 from ..worlds.real import CELL_SIZE, ROBOT_Y_OFFSET, PoseGrid, real_outcome
-from ..worlds.swarm import SwarmWorld
+from ..worlds.swarm_world import SwarmWorld
 from .decision_makers import swarm_policies
 from .seeding import trial_generators
 

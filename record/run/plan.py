@@ -24,7 +24,7 @@ from ..replacing import replacing
 from .seeding import trial_spawn_key
 from .trial import TrialContext
 
-__all__ = ["Plan", "existing_status", "plan_trials"]
+__all__ = ["Plan", "existing_status", "plan_trials", "remember_recorded"]
 
 Status = Literal["valid", "broken", "foreign"]
 
@@ -90,6 +90,14 @@ class _Verified:
             self.entries[file.name] = identity
             self.changed = True
         return status
+
+    def add(self, file: Path) -> None:
+        """Remember ``file`` as valid (an episode this context has just recorded and committed)."""
+        try:
+            self.entries[file.name] = self._identity(file.stat())
+            self.changed = True
+        except OSError:
+            pass  # not committed after all: a later resume reads it
 
     def save(self) -> None:
         if not self.changed:
@@ -179,3 +187,15 @@ def plan_trials(
             f"(first: {foreign[0]}); use another --out, or --force to overwrite them"
         )
     return plan
+
+
+def remember_recorded(layout: StudyLayout, contexts: Mapping[str, TrialContext], todo: Mapping[str, list[int]]) -> None:
+    """Note the episodes a run has just recorded (those of ``todo`` now under their final names) as
+    valid in the resume cache, so that the next run over the same output need not read them."""
+    for arm, trials in todo.items():
+        verified = _Verified(layout.verified(arm), contexts[arm])
+        for t in trials:
+            path = layout.episode(arm, t)
+            if path.exists():
+                verified.add(path)
+        verified.save()

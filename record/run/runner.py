@@ -14,6 +14,7 @@ import os
 import shutil
 import sys
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,10 +23,10 @@ from typing import Any
 from ..config.scenario import SwarmScenario
 from ..config.study import Arm, Study
 from ..episode.layout import StudyLayout
-from ..errors import RecordError
+from ..errors import FewerWorkersWarning, RecordError
 from .decision_makers import prepare_arm
 from .engines import StopRequest, Work, make_engine
-from .plan import plan_trials
+from .plan import plan_trials, remember_recorded
 from .policy_cache import PolicyCache
 from .resources import Resources
 from .training import record_training
@@ -201,6 +202,7 @@ def record_study(
                 bar.close()
             if stop.requested or sys.exc_info()[0] is not None:
                 report.recorded = _committed_since(layout, plan.todo, begun)
+            remember_recorded(layout, contexts, plan.todo)
     report.interrupted = stop.requested
     report.seconds = time.perf_counter() - started
     return report
@@ -251,15 +253,16 @@ def available_memory() -> int | None:
 def _workers_that_fit(asked: int, busy: int) -> int:
     """``asked`` workers, or fewer when ``busy`` of them would not fit in the memory available.
 
-    Episodes do not depend on the number of workers, so fewer only means slower; it is said on stderr.
+    Episodes do not depend on the number of workers, so fewer only means slower; a
+    :class:`~record.errors.FewerWorkersWarning` says so.
     """
     free = available_memory()
     if free is None or busy * WORKER_BYTES <= 0.9 * free:
         return asked
     fit = max(1, int(0.9 * free) // WORKER_BYTES)
-    print(f"note: {busy} workers need about {busy * WORKER_BYTES / 2**30:.1f} GB of memory and "
-          f"{free / 2**30:.1f} GB are available: recording with {fit} (the episodes are the same; pass fewer "
-          "--workers to silence this)", file=sys.stderr, flush=True)  # fmt: skip
+    warnings.warn(f"{busy} workers need about {busy * WORKER_BYTES / 2**30:.1f} GB of memory and "
+                  f"{free / 2**30:.1f} GB are available: recording with {fit} (the episodes are the same; pass "
+                  "fewer --workers to silence this)", FewerWorkersWarning, stacklevel=2)  # fmt: skip
     return fit
 
 

@@ -36,3 +36,12 @@ def test_labels_are_typeset_without_mathtext():
     assert plot_label("T0^t") == "T0ᵗ"
     assert plot_label("Model^2, q^q") == "Model², q^q"  # no superscript q: the caret stays
     assert plot_label("cost in $") == r"cost in \$"
+
+
+def test_figures_draw_without_font_warnings(tmp_path, caplog):
+    """Every glyph of the figures exists in bold (no mathtext: its fonts have no bold faces)."""
+    series = [("FSM (baseline)", np.arange(40.0)), ("MDP", np.arange(40.0) * 2)]
+    with caplog.at_level("WARNING", logger="matplotlib"):
+        ecdf_plot(series, title="T1^t", xlim=(0, 90), path_stem=tmp_path / "ecdf")
+        box_plot(series, title="T1^t", xlim=(0, 90), path_stem=tmp_path / "box")
+    assert [r.getMessage() for r in caplog.records if r.name.startswith("matplotlib")] == []

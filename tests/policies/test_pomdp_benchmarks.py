@@ -186,3 +186,16 @@ def test_the_sparse_backup_is_the_dense_one():
     dense_alpha, dense_action = backup(policy)
     assert (action == dense_action).all()
     assert np.abs(alpha - dense_alpha).max() < 1e-10
+
+
+def test_pomdp_solve_takes_a_horizon_for_an_undiscounted_file(tmp_path, capsys):
+    from groundhog.cli import main
+
+    out = tmp_path / "ejs1.alpha"
+    assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--no-progress"]) == 2
+    assert "--method exact --horizon H" in capsys.readouterr().err  # Perseus refuses, and says what works
+    assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--method", "exact",
+                 "--horizon", "4", "--no-progress"]) == 0  # fmt: skip
+    assert "converged after 4 iterations" in capsys.readouterr().out and out.exists()
+    assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--horizon", "4"]) == 2
+    assert "--horizon goes with --method exact" in capsys.readouterr().err

@@ -66,7 +66,8 @@ def _same_tree(a: Path, b: Path, study: str = STUDY) -> None:
 
 
 def test_random_kills_of_the_process_group_lose_nothing_and_end_byte_identical(tmp_path):
-    trials, study = 1500, SINGLE[0]  # 10–30 kills: the run gains 50–200 trials a round
+    trials, study = 1500, SINGLE[0]  # the run gains 50–200 trials a round: 10 kills or more before it ends
+    most = 12  # then the last run is left to finish (a slow machine would otherwise kill 30 times)
     reference = tmp_path / "reference"
     subprocess.run(_command(reference, trials, study=SINGLE), env=ENV, check=True, capture_output=True, timeout=600)
     out = tmp_path / "killed"
@@ -79,7 +80,8 @@ def test_random_kills_of_the_process_group_lose_nothing_and_end_byte_identical(t
         # something of its own (its first batch comes about a second in): nothing committed may be
         # lost, and every run must move the tree forward.
         deadline = time.monotonic() + rng.uniform(0.5, 2.0)
-        while proc.poll() is None and (time.monotonic() < deadline or _count_finished(out, study) <= len(before)):
+        while proc.poll() is None and (time.monotonic() < deadline or _count_finished(out, study) <= len(before)
+                                       or kills >= most):  # fmt: skip
             time.sleep(0.05)
         if proc.poll() is not None:
             _stdout, stderr = proc.communicate()

@@ -36,19 +36,22 @@ def _reads(monkeypatch) -> list[str]:
     return seen
 
 
-def test_the_second_resume_reads_nothing_and_a_changed_file_is_read_again(recorded, monkeypatch) -> None:
+def test_a_resume_reads_nothing_the_run_recorded_and_a_changed_file_is_read_again(recorded, monkeypatch) -> None:
     study, out = recorded
+    cache = out / study.name / ".verified" / "fsm-T0.json"
+    assert cache.exists()  # the recording run remembered what it committed
     reads = _reads(monkeypatch)
     report = record_study(study, out=out, trials=6, arms=ARMS, workers=1, progress=False)
-    assert report.skipped == 6 and len(reads) == 6  # the first resume checks every file and remembers them
-    assert (out / study.name / ".verified" / "fsm-T0.json").exists()
-    reads.clear()
-    record_study(study, out=out, trials=6, arms=ARMS, workers=1, progress=False)
-    assert reads == []
+    assert report.skipped == 6 and reads == []
     touched = StudyLayout.of(out, study.name).episode("fsm-T0", 3)
     os.utime(touched, ns=(0, 0))  # same bytes, another modification time: checked again
     record_study(study, out=out, trials=6, arms=ARMS, workers=1, progress=False)
     assert reads == [touched.name]
+    cache.unlink()  # without the cache every file is read, once
+    reads.clear()
+    record_study(study, out=out, trials=6, arms=ARMS, workers=1, progress=False)
+    record_study(study, out=out, trials=6, arms=ARMS, workers=1, progress=False)
+    assert len(reads) == 6
 
 
 def test_another_seed_misses_the_cache_and_is_still_refused(recorded, monkeypatch) -> None:

@@ -9,7 +9,8 @@ from policies import Action
 from policies.swarm import EntryKind
 from record.config import parse_map
 from record.episode import BatteryDiedEvent, FoodPushedEvent, HeadingChangedEvent
-from record.worlds.swarm import PUSH_PROBABILITY, SwarmWorld, heading_after_change, heading_of
+from record.worlds.swarm import PUSH_PROBABILITY, heading_after_change, heading_of
+from record.worlds.swarm_world import SwarmWorld
 
 # 7x5 test map: home at (3,0); food heading E at (2,2) and (5,2); robots a (0,0), b (1,0).
 MAP = """\

@@ -17,7 +17,7 @@ import numpy as np
 
 from policies import njit
 
-__all__ = ["COLUMNS", "StepColumns", "parse_steps", "step_columns"]
+__all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_steps", "step_columns"]
 
 #: The columns :func:`step_columns` returns, in order.
 COLUMNS = ("step", "agent", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual")
@@ -292,3 +292,9 @@ def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[st
     None when a message is not in Groundhog's own encoding."""
     parsed = parse_steps(payloads)
     return None if parsed is None else (parsed.columns, parsed.personality, parsed.tasks)
+
+
+def load_parser() -> None:
+    """Load (or compile) the parser's machine code in this process, so that worker processes forked
+    afterwards share it instead of each loading numba's compiler and LLVM again."""
+    parse_steps([b"{}"])  # not a /step message: parsed (and refused) at once
