@@ -13,7 +13,7 @@ from .errors import AnalyzeError, NoEpisodesError
 # The rest is imported on first use, so commands that need only the catalog (``datasets ls``)
 # do not pay for matplotlib and polars at start-up.
 _LAZY = {
-    "EPISODES_SCHEMA": "tables.export", "STEPS_SCHEMA": "tables.export", "ArmExport": "tables.export",
+    "EPISODES_SCHEMA": "tables.schemas", "STEPS_SCHEMA": "tables.schemas", "ArmExport": "tables.export",
     "export_arm": "tables.export",
     "export_arms": "tables.export", "CSV_COLUMNS": "percent_change", "PercentChangeRow": "percent_change",
     "format_percent": "percent_change", "percent_change": "percent_change", "box_plot": "plots",

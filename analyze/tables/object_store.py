@@ -29,7 +29,7 @@ from record.episode import StudyLayout
 from record.episode.layout import TABLES
 
 from ..errors import AnalyzeError
-from .export import EPISODES_SCHEMA
+from .schemas import EPISODES_SCHEMA
 
 __all__ = ["ObjectStore"]
 

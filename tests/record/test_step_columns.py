@@ -120,7 +120,7 @@ class _Episode:
 def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None:
     import pytest
 
-    from analyze.tables.export import _steps_of
+    from analyze.tables.conversion import steps_of as _steps_of
     from record.errors import EpisodeError
 
     agent = AgentStep(id=0, x=2**40, y=2, has_food=False, battery=5, heading=1, task=None, action=0, reward=0)
