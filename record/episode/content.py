@@ -200,27 +200,33 @@ def check_foraging(
     column = {agent: k for k, agent in enumerate(steps.ids)}
     has_actions = info.content == "full"
     seen: dict[tuple[str, int, int], int] = {}
+    # as nested lists: one event reads a few cells, and a list item costs a tenth of an array item
+    xl, yl, actions, food = x.tolist(), y.tolist(), steps.action.tolist(), steps.has_food.tolist()
     for log_time, e in events:
-        if isinstance(e, GrabEvent | DeliveryEvent | BatteryDiedEvent) and e.agent not in column:
+        grab = isinstance(e, GrabEvent)
+        if not grab and not isinstance(e, DeliveryEvent):
+            if isinstance(e, BatteryDiedEvent) and e.agent not in column:
+                raise EpisodeError(path, f"field agent: {e.agent} is not one of the episode's real agents "
+                                         f"{steps.ids}", topic="/events", log_time=log_time)  # fmt: skip
+            continue
+        if e.agent not in column:
             raise EpisodeError(path, f"field agent: {e.agent} is not one of the episode's real agents {steps.ids}",
                                topic="/events", log_time=log_time)  # fmt: skip
-        if not isinstance(e, GrabEvent | DeliveryEvent):
-            continue
         t, k = e.step, column[e.agent]
-        key = (type(e).__name__, t, k)
+        key = ("GrabEvent" if grab else "DeliveryEvent", t, k)
         seen[key] = seen.get(key, 0) + 1
         if log_time != t * NS_PER_STEP or not 0 <= t < n_steps:
             raise EpisodeError(path, f"field step: {t} is not the step of its log time", topic="/events",
                                log_time=log_time)  # fmt: skip
-        if (int(x[t, k]), int(y[t, k])) != (e.x, e.y):
-            raise EpisodeError(path, f"field x/y: ({e.x}, {e.y}), but agent {e.agent} is at ({int(x[t, k])}, "
-                                     f"{int(y[t, k])}) in that step", topic="/events", log_time=log_time)  # fmt: skip
-        wanted = _GRAB if isinstance(e, GrabEvent) else _DROP
-        if has_actions and int(steps.action[t, k]) != wanted:
+        if xl[t][k] != e.x or yl[t][k] != e.y:
+            raise EpisodeError(path, f"field x/y: ({e.x}, {e.y}), but agent {e.agent} is at ({xl[t][k]}, "
+                                     f"{yl[t][k]}) in that step", topic="/events", log_time=log_time)  # fmt: skip
+        wanted = _GRAB if grab else _DROP
+        if has_actions and actions[t][k] != wanted:
             raise EpisodeError(path, f"field kind: a {'grab' if wanted == _GRAB else 'delivery'} event, but agent "
-                                     f"{e.agent}'s action in that step is {int(steps.action[t, k])}",
+                                     f"{e.agent}'s action in that step is {actions[t][k]}",
                                topic="/events", log_time=log_time)  # fmt: skip
-        if wanted == _DROP and not steps.has_food[t, k]:
+        if wanted == _DROP and not food[t][k]:
             raise EpisodeError(path, f"field kind: a delivery by agent {e.agent}, who carries no food in that step",
                                topic="/events", log_time=log_time)  # fmt: skip
     if simulated and has_actions and n_steps:
@@ -230,7 +236,7 @@ def check_foraging(
             ("GrabEvent", _GRAB, ~steps.has_food),
             ("DeliveryEvent", _DROP, steps.has_food & home.contains_all(x, y)),
         ):
-            expected = {(kind, int(t), int(k)) for t, k in np.argwhere((steps.action == action) & mask)}
+            expected = {(kind, t, k) for t, k in np.argwhere((steps.action == action) & mask).tolist()}
             have = {key for key in seen if key[0] == kind}
             odd = sorted((expected ^ have) | {key for key in have if seen[key] > 1})
             if odd:

@@ -87,14 +87,18 @@ def summarize_arrays(
         elif isinstance(e, BatteryDiedEvent):
             died[index[e.agent]] = True
     U = reward.sum(axis=0).tolist() if len(reward) else [0] * n
+    # every agent at once: its cells, then the cell after the last step (none without steps)
+    if len(x):
+        xs = np.vstack([x, np.array([[f[0] for f in final]], dtype=x.dtype).reshape(1, n)])
+        ys = np.vstack([y, np.array([[f[1] for f in final]], dtype=y.dtype).reshape(1, n)])
+    else:
+        xs, ys = x, y
+    moved = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
+    at_home = home.contains_all(xs, ys)
+    distances = moved.sum(axis=0).tolist()
+    visits = (moved & at_home[1:] & ~at_home[:-1]).sum(axis=0).tolist()
     agents = []
     for k in range(n):
-        xs = np.append(x[:, k], final[k][0]) if len(x) else x[:, k]
-        ys = np.append(y[:, k], final[k][1]) if len(y) else y[:, k]
-        moved = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
-        at_home = home.contains_all(xs, ys)
-        distance = int(moved.sum())
-        visits = int((moved & at_home[1:] & ~at_home[:-1]).sum())
         agents.append(
             AgentSummary(
                 id=ids[k],
@@ -102,8 +106,8 @@ def summarize_arrays(
                 food_delivered=delivered[k],
                 failed_grabs=failed[k],
                 battery_died=died[k],
-                home_visits=visits,
-                distance=distance,
+                home_visits=int(visits[k]),
+                distance=int(distances[k]),
                 final_x=final[k][0],
                 final_y=final[k][1],
                 final_has_food=final[k][2],
