@@ -76,7 +76,7 @@ def kept_in(root: Path) -> tuple[Path, bool]:
     meta = meta_dir(root)
     if os.access(meta if meta.is_dir() else root, os.W_OK):  # asked, not tried: nothing is created here
         return meta, False
-    from record.run import default_cache_dir
+    from record.user_cache import default_cache_dir
 
     digest = hashlib.sha256(str(Path(root).resolve()).encode()).hexdigest()[:16]
     return default_cache_dir() / "catalogs" / digest, True

@@ -10,7 +10,7 @@ episodes beside them.
 
 So every such file is sealed when it is written: ``<file>.seal`` holds the HMAC-SHA256 of the
 file's bytes under a key that never leaves this machine (``derived-files.key`` in the Groundhog
-cache folder, :func:`record.run.default_cache_dir`, created on first use with mode 0600). A file
+cache folder, :func:`record.user_cache.default_cache_dir`, created on first use with mode 0600). A file
 whose seal is missing or wrong — every derived file of a received dataset — is ignored and rebuilt
 from the episodes (and sealed then). Without a usable key (an unwritable cache folder) nothing is
 sealed and every derived file is rebuilt on every run: slower, never wrong.
@@ -25,7 +25,7 @@ import secrets
 from pathlib import Path
 
 from record.replacing import replacing
-from record.run import default_cache_dir
+from record.user_cache import default_cache_dir
 
 __all__ = ["is_sealed", "seal_file", "seal_path"]
 

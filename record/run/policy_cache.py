@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import warnings
 import zipfile
 from collections.abc import Callable, Mapping
@@ -47,6 +46,7 @@ from policies.traffic import traffic_pomdp
 
 from ..errors import PolicyCacheWarning
 from ..replacing import replacing
+from ..user_cache import default_cache_dir
 from ..version import __version__
 
 __all__ = ["PolicyCache", "default_cache_dir"]
@@ -114,13 +114,6 @@ def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, n
         warnings.warn(f"{path}: the solved policy could not be saved ({e.strerror or e}); it is solved again "
                       "next run (set GROUNDHOG_CACHE to a writable folder with space)", PolicyCacheWarning,
                       stacklevel=3)  # fmt: skip
-
-
-def default_cache_dir() -> Path:
-    env = os.environ.get("GROUNDHOG_CACHE")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "groundhog"
 
 
 class PolicyCache:
