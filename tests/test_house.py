@@ -73,6 +73,15 @@ def test_policies_import_no_world_no_mcap_and_no_files():
         assert not names & {"mcap", "zstandard", "pyarrow", "polars", "duckdb", "record", "os", "pathlib"}, p
 
 
+def test_reading_and_analysing_do_not_load_the_compiler_or_the_recorder():
+    """Start-up of ``analyze`` with cached tables, ``validate``, ``ls``: numba and the recording
+    machinery load only when a table is built or a trial is run."""
+    code = ("import sys, analyze.study, analyze.datasets, record.episode; "
+            "print(sorted(m for m in ('numba', 'record.run', 'record.worlds') if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 def test_no_module_outside_record_imports_a_private_record_module():
     private = re.compile(r"^record(\.\w+)*\._[A-Za-z]")
     offenders = [
