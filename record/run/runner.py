@@ -234,7 +234,8 @@ def _check_space(layout: StudyLayout, todo: Mapping[str, list[int]], contexts: M
         announce(f"recording about {need / 2**30:,.1f} GB of episodes ({free / 2**30:,.0f} GB free)")
 
 
-#: About the peak memory of one recording worker (BENCHMARKS.md: 175–185 MB RSS for a swarm worker).
+#: About the peak memory of one recording worker, counted in full though much of it is shared with the
+#: runner it was forked from (BENCHMARKS.md: 90–100 MB RSS for a swarm worker, 212 MB for a multi-model MDP one).
 WORKER_BYTES = 200 * 2**20
 
 
