@@ -67,7 +67,7 @@ class VoteSummary:
 def trial_vote(path: Path, true_pair: str) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """One episode: the true pair's BUM weight per step, whether each step chose its vote, and
     whether it leads the BUM at the end — or None when no decision-maker has that pair."""
-    steps = [msg for _t, msg in read_episode(path).timed("/arbitration")]
+    steps = [msg for _t, msg in read_episode(path, topics=("/arbitration",)).timed("/arbitration")]
     if not steps or true_pair not in steps[0].models:
         return None
     j = steps[0].models.index(true_pair)

@@ -26,6 +26,10 @@ from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA, STEPS_SCHEMA, food_clus
 
 __all__ = ["ConvertedPart", "convert", "steps_of"]
 
+#: The topics a conversion reads (and the content checks need); the others' messages are only
+#: checked by their chunks' CRCs.
+_TOPICS = ("/step", "/events", "/traffic/step")
+
 _ROW_GROUP = 256 * 1024
 
 
@@ -53,7 +57,7 @@ def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPar
             for path_text, size, _mtime in files:
                 path = Path(path_text)
                 try:
-                    ep = read_episode(path)
+                    ep = read_episode(path, topics=_TOPICS)
                     cols, personalities, tasks = steps_of(ep)
                     first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
                     personality = {int(a): (int(p) if p >= 0 else None)

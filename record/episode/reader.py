@@ -252,8 +252,11 @@ def _collect(
                 raise EpisodeError(
                     path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'"
                 )
+            if channels.get(record.id, record.topic) != record.topic:
+                raise EpisodeError(path, f"channel {record.id} is declared for {channels[record.id]} and again for "
+                                         f"{record.topic}")  # fmt: skip
             channels[record.id] = record.topic
-            channel_start[record.id] = before
+            channel_start.setdefault(record.id, before)
             topics[record.topic] = schema.name
         elif isinstance(record, Attachment):
             attachments[record.name] = record.data
@@ -293,12 +296,15 @@ def _collect(
     return info, attachments, topics, messages, channels, summary
 
 
-def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
+def read_episode(path: Path, *, allow_incomplete: bool = False, topics: Iterable[str] | None = None) -> Episode:
     """Read an episode file strictly.
 
     Args:
         path: the ``.mcap`` file.
         allow_incomplete: return an episode without ``summary`` instead of raising.
+        topics: keep only the messages of these topics (the others are checked by their chunks'
+            CRCs, not decoded or kept: a reader that needs two topics of a swarm episode saves
+            half the work); None keeps every message.
 
     Raises:
         UnsupportedFormatError: unknown episode, summary or schema version.
@@ -307,7 +313,7 @@ def read_episode(path: Path, *, allow_incomplete: bool = False) -> Episode:
     """
     path = Path(path)
     data = _read_bytes(path)
-    result = scan(data)
+    result = scan(data, topics=None if topics is None else frozenset(topics))
     if result.error is not None:
         # A readable prefix may still tell us the format version: refuse that first.
         if result.records and result.records[0][0] == 0:

@@ -35,6 +35,7 @@ def forge(
     compression: CompressionType = CompressionType.ZSTD,
     chunk_size: int = 1 << 20,
     summary_first: bool = False,
+    chunked: bool = True,
 ) -> Path:
     """Copy ``src`` to ``dst`` through the `mcap` library's writer, passing the episode and summary
     records, every message payload and every attachment through the given changes."""
@@ -50,7 +51,7 @@ def forge(
     if summary is not None:
         closing = summary(closing)
     out = io.BytesIO()
-    writer = Writer(out, compression=compression, chunk_size=chunk_size)
+    writer = Writer(out, compression=compression, chunk_size=chunk_size, use_chunking=chunked)
     writer.start(profile="", library="forged with the mcap library")
     writer.add_metadata("episode", encode_metadata(episode))
     for name, media, data in files:

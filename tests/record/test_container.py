@@ -87,3 +87,36 @@ def test_a_zeroed_crc_does_not_validate(recorded, tmp_path):
     assert read_episode(path).missing_crcs  # readable, but its content was not checked
     with pytest.raises(EpisodeError, match="has no CRC"):
         check_episode(path)
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_reading_some_topics_keeps_exactly_their_messages(recorded, tmp_path, variant):
+    out, study = recorded
+    src = sorted(StudyLayout.of(out, study.name).arm_dir(study.arms[0].name).glob("*.mcap"))[0]
+    path = forge(src, tmp_path / src.name, **VARIANTS[variant])
+    whole = read_episode(path)
+    wanted = ("/step", "/events")
+    some = read_episode(path, topics=wanted)
+    assert [(m.topic, m.log_time, m.data) for m in some.raw] == [
+        (m.topic, m.log_time, m.data) for m in whole.raw if m.topic in wanted
+    ]
+    assert len(some.raw) < len(whole.raw) and some.topics == whole.topics and some.summary == whole.summary
+
+
+def test_a_channel_declared_again_for_another_topic_is_refused(recorded, tmp_path):
+    """Channel ids are the file's: one declared for /step and again for /events would let a reader
+    of some topics and a reader of all of them disagree, so both refuse it."""
+    out, study = recorded
+    src = sorted(StudyLayout.of(out, study.name).arm_dir(study.arms[0].name).glob("*.mcap"))[0]
+    path = forge(src, tmp_path / src.name, chunked=False)  # records straight in the data section
+    data = bytearray(path.read_bytes())
+
+    def channel_id_at(topic: str) -> int:  # the id field of the data section's record of ``topic``
+        return bytes(data).index(struct.pack("<I", len(topic)) + topic.encode()) - 4
+
+    step_id = struct.unpack_from("<H", data, channel_id_at("/step"))[0]
+    struct.pack_into("<H", data, channel_id_at("/events"), step_id)
+    path.write_bytes(bytes(data))
+    for topics in (None, ("/events",)):
+        with pytest.raises(EpisodeError, match=f"channel {step_id} is declared for /step and again for /events"):
+            read_episode(path, topics=topics)

@@ -128,10 +128,17 @@ def _channel(body: bytes) -> Channel:
     return Channel(id=channel_id, schema_id=schema_id, topic=topic, message_encoding=encoding, metadata=mapping)
 
 
-_PARSERS = {Opcode.SCHEMA: _schema, Opcode.CHANNEL: _channel, Opcode.METADATA: _metadata}
+_PARSERS = {Opcode.SCHEMA: _schema, Opcode.METADATA: _metadata}
 
 
-def _inner(result: ScanResult, raw: bytes) -> None:
+def _declare(result: ScanResult, channel: Channel, topics: frozenset[str] | None, skip: set[int]) -> None:
+    """Keep a channel record; with ``topics``, note a channel of another topic as one to skip."""
+    result.records.append((len(result.messages), channel))
+    if topics is not None and channel.topic not in topics:
+        skip.add(channel.id)
+
+
+def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: set[int]) -> None:
     records, messages = result.records, result.messages
     append = messages.append
     pos, end = 0, len(raw)
@@ -143,7 +150,8 @@ def _inner(result: ScanResult, raw: bytes) -> None:
             stop = pos + 9 + length
             if stop > end or length < 22:
                 raise ValueError("a message inside a chunk overruns the chunk")
-            append((channel_id, log_time, raw[pos + 31 : stop]))
+            if channel_id not in skip:
+                append((channel_id, log_time, raw[pos + 31 : stop]))
             pos = stop
             continue
         if pos + 9 > end:
@@ -156,13 +164,19 @@ def _inner(result: ScanResult, raw: bytes) -> None:
         if opcode == Opcode.SCHEMA:
             records.append((len(messages), _schema(raw[start:stop])))
         elif opcode == Opcode.CHANNEL:
-            records.append((len(messages), _channel(raw[start:stop])))
+            _declare(result, _channel(raw[start:stop]), topics, skip)
         pos = stop
 
 
-def scan(data: bytes) -> ScanResult:
-    """Scan ``data`` (a whole MCAP file). Never raises on bad content: see ``error``."""
+def scan(data: bytes, *, topics: frozenset[str] | None = None) -> ScanResult:
+    """Scan ``data`` (a whole MCAP file). Never raises on bad content: see ``error``.
+
+    With ``topics``, the messages of channels declared with another topic are left out of
+    ``messages`` (their chunks are still decompressed and every CRC checked; a message on a channel
+    not declared before it is kept, for the reader to refuse).
+    """
     result = ScanResult()
+    skip: set[int] = set()
     records, messages = result.records, result.messages
     if not data.startswith(MAGIC):
         result.error = "not an MCAP file (bad magic)"
@@ -206,10 +220,13 @@ def scan(data: bytes) -> ScanResult:
                 elif zlib.crc32(raw) != crc:
                     result.error = f"CRC mismatch in the chunk at byte {pos}: its data is corrupted"
                     return result
-                _inner(result, raw)
+                _inner(result, raw, topics, skip)
             elif opcode == Opcode.MESSAGE:
                 channel_id, _seq, log_time, _publish = _MESSAGE.unpack_from(data, start)
-                messages.append((channel_id, log_time, data[start + 22 : stop]))
+                if channel_id not in skip:
+                    messages.append((channel_id, log_time, data[start + 22 : stop]))
+            elif opcode == Opcode.CHANNEL:
+                _declare(result, _channel(data[start:stop]), topics, skip)
             elif opcode in _PARSERS:
                 records.append((len(messages), _PARSERS[opcode](data[start:stop])))
             elif opcode == Opcode.ATTACHMENT:
