@@ -14,8 +14,13 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from record.episode import check_episode
 from tests.conftest import REPO
+
+#: These tests kill process groups and time Ctrl-C: one xdist process runs them, one after another.
+pytestmark = pytest.mark.xdist_group("processes")
 
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 STUDY = "swarm-map-d"  # two arms of 8-robot trials: fast, and compiled like every swarm study

@@ -23,6 +23,9 @@ from record.run import record_study
 from tests.conftest import STUDIES
 
 pytest.importorskip("ray", reason="Ray is an optional extra (pip install '.[ray]'); the test extra installs it")
+#: A local ray.init() connects to a cluster that `ray start` left on this machine: the Ray tests
+#: share one xdist process and never overlap.
+pytestmark = pytest.mark.xdist_group("processes")
 
 ARMS = {"single-fsm-vs-mdp": ["fsm-T1", "mdp-T0"], "swarm-map-d": ["ate-d"]}
 
