@@ -103,10 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                   file: TextIO | None = None, line: str | None = None) -> None:  # fmt: skip
     """A warning as one line for the user (``--debug`` has the tracebacks; the source line is noise)."""
-    if file is None:
-        warn(str(message))
-    else:
-        print(f"groundhog: warning: {one_line(str(message))}", file=file)
+    warn(str(message), file)
 
 
 def _run(args: argparse.Namespace) -> int:

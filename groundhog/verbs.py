@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 __all__ = [
     "DEFAULT_OUT",
@@ -58,9 +58,10 @@ def say(text: str) -> None:
     print(one_line(text))
 
 
-def warn(text: str) -> None:
-    """One line on stderr: ``groundhog: warning: …`` (something the user should act on or know is missing)."""
-    print(f"groundhog: warning: {one_line(text)}", file=sys.stderr, flush=True)
+def warn(text: str, file: TextIO | None = None) -> None:
+    """One line on stderr (or ``file``): ``groundhog: warning: …`` (something the user should act on
+    or know is missing)."""
+    print(f"groundhog: warning: {one_line(text)}", file=file or sys.stderr, flush=True)
 
 
 def note(text: str) -> None:
