@@ -11,14 +11,16 @@ handed to the loop, which turns them into exactly the numbers NumPy would have r
   ``integers(1)`` draws nothing.
 
 A stream is one row of ``words`` plus its cursor state (``pos``, the buffered half-word flag and
-value, the number of words drawn); :func:`new_streams` makes the arrays and :func:`refill` tops a
-stream up. A stream that runs out returns ``-1`` (:func:`next_double` returns ``-1.0``) and sets
-its ``pos`` past its words,
-so the caller can draw more words and run again from the start — the draws are a pure function of
+value, the number of words drawn); a set of streams travels as one :class:`Draws` record (the two
+arrays, by name), which :func:`new_streams` makes and :func:`refill` tops up. A stream that runs
+out returns ``-1`` (:func:`next_double` returns ``-1.0``) and sets its ``pos`` past its words, so
+the caller can draw more words and run again from the start — the draws are a pure function of
 the seed. Verified against NumPy over many streams in ``tests/policies/test_draws.py``.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,6 +28,7 @@ from .jit import njit
 
 __all__ = [
     "STREAM_POS",
+    "Draws",
     "exhausted",
     "new_streams",
     "next_double",
@@ -42,9 +45,17 @@ _TWO_TO_MINUS_53 = 1.0 / 9007199254740992.0
 _LOW32 = np.uint64(0xFFFFFFFF)
 
 
-def new_streams(generators: list[np.random.Generator], words: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(words, state)`` arrays for fresh generators: ``words[k]`` the next ``words`` raw outputs
-    of generator k's bit generator (consumed from it), ``state[k]`` the cursor (all zero)."""
+class Draws(NamedTuple):
+    """A set of draw streams: ``words[k]`` the raw words of stream k (uint64), ``state[k]`` its
+    cursor (uint64, columns ``STREAM_…``). Compiled functions take it whole."""
+
+    words: np.ndarray
+    state: np.ndarray
+
+
+def new_streams(generators: list[np.random.Generator], words: int) -> Draws:
+    """Streams over fresh generators: ``words[k]`` the next ``words`` raw outputs of generator
+    k's bit generator (consumed from it), ``state[k]`` the cursor (all zero)."""
     out = np.empty((len(generators), words), dtype=np.uint64)
     for k, g in enumerate(generators):
         bits = g.bit_generator
@@ -53,12 +64,14 @@ def new_streams(generators: list[np.random.Generator], words: int) -> tuple[np.n
         out[k] = bits.random_raw(words)
     state = np.zeros((len(generators), 4), dtype=np.uint64)
     state[:, STREAM_LEN] = words
-    return out, state
+    return Draws(out, state)
 
 
-def refill(words: np.ndarray, state: np.ndarray, k: int, generator: np.random.Generator, more: int) -> np.ndarray:
-    """Words with stream ``k``'s unread words kept and ``more`` fresh ones from ``generator``
-    appended (its cursor reset to the first unread word; other streams unchanged)."""
+def refill(draws: Draws, k: int, generator: np.random.Generator, more: int) -> Draws:
+    """The streams with stream ``k``'s unread words kept and ``more`` fresh ones from
+    ``generator`` appended (its cursor, updated in place, reset to the first unread word; other
+    streams unchanged)."""
+    words, state = draws
     pos, end = int(state[k, STREAM_POS]), int(state[k, STREAM_LEN])
     rest = words[k, pos:end]
     fresh = generator.bit_generator.random_raw(more)
@@ -70,16 +83,17 @@ def refill(words: np.ndarray, state: np.ndarray, k: int, generator: np.random.Ge
     out[k, rest.size : rest.size + more] = fresh
     state[k, STREAM_POS] = 0
     state[k, STREAM_LEN] = rest.size + more
-    return out
+    return Draws(out, state)
 
 
-def exhausted(words: np.ndarray, state: np.ndarray) -> bool:
+def exhausted(draws: Draws) -> bool:
     """Whether any stream ran out (its cursor is past its words)."""
-    return bool((state[:, STREAM_POS] > state[:, STREAM_LEN]).any())
+    return bool((draws.state[:, STREAM_POS] > draws.state[:, STREAM_LEN]).any())
 
 
 @njit
-def _next_word(words: np.ndarray, state: np.ndarray, k: int) -> tuple[bool, np.uint64]:
+def _next_word(draws: Draws, k: int) -> tuple[bool, np.uint64]:
+    words, state = draws.words, draws.state
     pos = state[k, STREAM_POS]
     if pos >= state[k, STREAM_LEN]:
         state[k, STREAM_POS] = state[k, STREAM_LEN] + np.uint64(1)  # mark the stream exhausted
@@ -89,20 +103,21 @@ def _next_word(words: np.ndarray, state: np.ndarray, k: int) -> tuple[bool, np.u
 
 
 @njit
-def next_double(words: np.ndarray, state: np.ndarray, k: int) -> float:
+def next_double(draws: Draws, k: int) -> float:
     """``Generator.random()`` of stream ``k`` (``-1.0`` when the stream ran out)."""
-    ok, w = _next_word(words, state, k)
+    ok, w = _next_word(draws, k)
     if not ok:
         return -1.0
     return float(w >> np.uint64(11)) * _TWO_TO_MINUS_53
 
 
 @njit
-def _next_uint32(words: np.ndarray, state: np.ndarray, k: int) -> tuple[bool, np.uint64]:
+def _next_uint32(draws: Draws, k: int) -> tuple[bool, np.uint64]:
+    state = draws.state
     if state[k, STREAM_HAS32]:
         state[k, STREAM_HAS32] = np.uint64(0)
         return True, state[k, STREAM_U32]
-    ok, w = _next_word(words, state, k)
+    ok, w = _next_word(draws, k)
     if not ok:
         return False, np.uint64(0)
     state[k, STREAM_HAS32] = np.uint64(1)
@@ -111,14 +126,14 @@ def _next_uint32(words: np.ndarray, state: np.ndarray, k: int) -> tuple[bool, np
 
 
 @njit
-def next_integer(words: np.ndarray, state: np.ndarray, k: int, low: int, high: int) -> int:
+def next_integer(draws: Draws, k: int, low: int, high: int) -> int:
     """``Generator.integers(low, high)`` (high exclusive, ``high - low`` ≤ 2³²) of stream ``k``;
     ``-1`` when the stream ran out."""
     rng = np.uint64(high - low - 1)
     if rng == np.uint64(0):
         return low
     rng_excl = rng + np.uint64(1)
-    ok, u = _next_uint32(words, state, k)
+    ok, u = _next_uint32(draws, k)
     if not ok:
         return -1
     m = u * rng_excl
@@ -126,7 +141,7 @@ def next_integer(words: np.ndarray, state: np.ndarray, k: int, low: int, high: i
     if leftover < rng_excl:
         threshold = (_LOW32 - rng) % rng_excl
         while leftover < threshold:
-            ok, u = _next_uint32(words, state, k)
+            ok, u = _next_uint32(draws, k)
             if not ok:
                 return -1
             m = u * rng_excl
@@ -135,9 +150,9 @@ def next_integer(words: np.ndarray, state: np.ndarray, k: int, low: int, high: i
 
 
 @njit
-def next_index(words: np.ndarray, state: np.ndarray, k: int, n: int) -> int:
+def next_index(draws: Draws, k: int, n: int) -> int:
     """``Generator.integers(n)``: an index 0 … n−1 (``-1`` when the stream ran out)."""
-    return next_integer(words, state, k, 0, n)
+    return next_integer(draws, k, 0, n)
 
 
 class Streams:
@@ -151,10 +166,11 @@ class Streams:
     def __init__(self, generators: list[np.random.Generator], *, words: int = 256) -> None:
         self.generators = list(generators)
         self._chunk = words
-        self.words, self.state = new_streams(self.generators, words)
+        self.draws = new_streams(self.generators, words)
 
     def ensure(self, minimum: int = 64) -> None:
         """Top up every stream with fewer than ``minimum`` unread words."""
         for k, g in enumerate(self.generators):
-            if int(self.state[k, STREAM_LEN]) - int(self.state[k, STREAM_POS]) < minimum:
-                self.words = refill(self.words, self.state, k, g, max(self._chunk, minimum))
+            state = self.draws.state
+            if int(state[k, STREAM_LEN]) - int(state[k, STREAM_POS]) < minimum:
+                self.draws = refill(self.draws, k, g, max(self._chunk, minimum))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .draws import next_double
+from .draws import Draws, next_double
 from .jit import njit
 
 __all__ = ["NO_POSITIVE_WEIGHT", "weighted_index"]
@@ -19,7 +19,7 @@ NO_POSITIVE_WEIGHT = -2
 
 
 @njit
-def weighted_index(words: np.ndarray, state: np.ndarray, k: int, weights: np.ndarray, n: int) -> int:
+def weighted_index(draws: Draws, k: int, weights: np.ndarray, n: int) -> int:
     """Index *i* < ``n`` drawn with probability ``weights[i] / sum(weights[:n])`` from one uniform
     draw (``Generator.random()``) of stream ``k``: the first *i* whose running sum exceeds
     ``u · total``, the last positive weight when rounding leaves ``u · total`` past the sum.
@@ -32,7 +32,7 @@ def weighted_index(words: np.ndarray, state: np.ndarray, k: int, weights: np.nda
         total += weights[i]
     if not total > 0.0:
         return NO_POSITIVE_WEIGHT
-    u = next_double(words, state, k)
+    u = next_double(draws, k)
     if u < 0.0:
         return -1
     u *= total

@@ -21,12 +21,13 @@ FSM rollouts (:mod:`policies.fullmap.mcts`) run the very rule the baseline robot
 from __future__ import annotations
 
 from enum import Enum, unique
+from typing import NamedTuple
 
 import numpy as np
 
 from ..actions import Action
 from ..decision import Decision, FullMapObservation
-from ..draws import Streams
+from ..draws import Draws, Streams
 from ..geometry import chebyshev, move_toward
 from ..jit import njit
 from ..sampling import weighted_index
@@ -56,24 +57,32 @@ _HOME_X, _HOME_Y, _INIT_X, _INIT_Y, _THRESHOLD, _NEAREST = range(6)
 FSM_EXHAUSTED = -1
 
 
-class FSMArrays:
-    """The facts the compiled machine reads, as arrays: ``facts`` (home target, start cell, battery
-    threshold, selection), ``food`` (F × 2 cells in food order), ``home_x`` / ``home_y`` (the home
-    area's membership per coordinate, see :class:`policies.actions.HomeArea`)."""
+class FSMArrays(NamedTuple):
+    """The facts the compiled machine reads, as one record of arrays: ``facts`` (home target,
+    start cell, battery threshold, selection), ``food`` (F × 2 cells in food order), ``home_x`` /
+    ``home_y`` (the home area's membership per coordinate, see :class:`policies.actions.HomeArea`)
+    and ``weights`` (scratch for the selection's draw)."""
 
-    __slots__ = ("facts", "food", "home_x", "home_y", "weights")
+    facts: np.ndarray
+    food: np.ndarray
+    home_x: np.ndarray
+    home_y: np.ndarray
+    weights: np.ndarray
 
-    def __init__(self, knowledge: FullMapKnowledge, selection: str) -> None:
+    @classmethod
+    def of(cls, knowledge: FullMapKnowledge, selection: str) -> FSMArrays:
+        """The arrays of a robot that knows ``knowledge`` and selects food by ``selection``."""
         hx, hy = knowledge.home_pos
         ix, iy = knowledge.init_pos
         nearest = int(selection == "nearest")
-        self.facts = np.array([hx, hy, ix, iy, knowledge.battery_size // 2, nearest], dtype=np.int64)
-        self.food = np.array(knowledge.food_cells, dtype=np.int64).reshape(-1, 2)
-        self.home_x = np.zeros(knowledge.width, dtype=np.bool_)
-        self.home_y = np.zeros(knowledge.height, dtype=np.bool_)
+        facts = np.array([hx, hy, ix, iy, knowledge.battery_size // 2, nearest], dtype=np.int64)
+        food = np.array(knowledge.food_cells, dtype=np.int64).reshape(-1, 2)
+        home_x = np.zeros(knowledge.width, dtype=np.bool_)
+        home_y = np.zeros(knowledge.height, dtype=np.bool_)
         for x, y in knowledge.home_cells:
-            self.home_x[x], self.home_y[y] = True, True
-        self.weights = np.zeros(max(1, len(knowledge.food_cells)), dtype=np.float64)  # scratch
+            home_x[x], home_y[y] = True, True
+        weights = np.zeros(max(1, len(knowledge.food_cells)), dtype=np.float64)
+        return cls(facts, food, home_x, home_y, weights)
 
 
 @njit
@@ -83,10 +92,11 @@ def fsm_reset(fsm: np.ndarray) -> None:
 
 
 @njit
-def _select(x, y, mask, facts, food, weights, words, streams, k) -> int:
+def _select(x: int, y: int, mask: int, arrays: FSMArrays, draws: Draws, k: int) -> int:
     """SELECT_TARGET's choice among the foods still present: −1 when none is; nearest (first in
     food order on ties) or drawn with weight 1 / (d + 1); ``FSM_EXHAUSTED - 1`` when the stream ran
     out."""
+    facts, food, weights = arrays.facts, arrays.food, arrays.weights
     count = 0
     best, best_d = -1, 0
     for i in range(food.shape[0]):
@@ -98,7 +108,7 @@ def _select(x, y, mask, facts, food, weights, words, streams, k) -> int:
             count += 1
     if count == 0 or facts[_NEAREST]:
         return best
-    j = weighted_index(words, state=streams, k=k, weights=weights, n=count)
+    j = weighted_index(draws, k, weights, count)
     if j < 0:
         return FSM_EXHAUSTED - 1
     for i in range(food.shape[0]):  # the j-th present food
@@ -110,15 +120,17 @@ def _select(x, y, mask, facts, food, weights, words, streams, k) -> int:
 
 
 @njit
-def fsm_act(x, y, has_food, battery, mask, fsm, facts, food, home_x, home_y, weights, words, streams, k):
+def fsm_act(x: int, y: int, has_food: bool, battery: int, mask: int, fsm: np.ndarray, arrays: FSMArrays, draws: Draws,
+            k: int) -> tuple[int, int]:
     """Iterate the machine ``fsm`` (its state row) on the robot's state until it emits an action:
     ``(action, code of the task it was emitted from)``; action :data:`FSM_EXHAUSTED` when draw
     stream ``k`` ran out."""
+    facts, food = arrays.facts, arrays.food
     while True:
         task = fsm[_TASK]
         if task == _SELECT_TARGET:
             fsm[_FAILED] = 0
-            target = _select(x, y, mask, facts, food, weights, words, streams, k)
+            target = _select(x, y, mask, arrays, draws, k)
             if target < -1:
                 return FSM_EXHAUSTED, task
             if target >= 0:
@@ -140,7 +152,7 @@ def fsm_act(x, y, has_food, battery, mask, fsm, facts, food, home_x, home_y, wei
                 return move_toward(x, y, tx, ty), task
         elif task == _GO_HOME:
             fsm[_FAILED] = 0
-            if home_x[x] and home_y[y]:
+            if arrays.home_x[x] and arrays.home_y[y]:
                 fsm[_TASK] = _SELECT_TARGET
                 return (10 if has_food else 0), task  # DROP / STAY
             return move_toward(x, y, facts[_HOME_X], facts[_HOME_Y]), task
@@ -171,7 +183,7 @@ class ForagingFSM:
         self.knowledge = knowledge
         self.selection = selection
         self.battery_threshold = knowledge.battery_size // 2
-        self.arrays = FSMArrays(knowledge, selection)
+        self.arrays = FSMArrays.of(knowledge, selection)
         self._fsm = np.zeros(3, dtype=np.int64)
         self._streams: Streams | None = None
         fsm_reset(self._fsm)
@@ -195,9 +207,8 @@ class ForagingFSM:
         if streams is None:
             raise RuntimeError("call reset(rng=...) before act()")
         streams.ensure(self.knowledge.num_food + 2)  # at most one draw per food still present
-        a = self.arrays
-        action, task = fsm_act(obs.x, obs.y, bool(obs.has_food), obs.battery, obs.food_mask, self._fsm, a.facts,
-                               a.food, a.home_x, a.home_y, a.weights, streams.words, streams.state, 0)  # fmt: skip
+        action, task = fsm_act(obs.x, obs.y, bool(obs.has_food), obs.battery, obs.food_mask, self._fsm, self.arrays,
+                               streams.draws, 0)
         if action < 0:
             raise RuntimeError("the FSM's draw stream ran out")  # ensure() above rules this out
         return Decision(Action(action), TASKS[task].value)

@@ -38,11 +38,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ..decision import Decision, FullMapObservation
-from ..draws import STREAM_LEN, STREAM_POS, Streams, next_double, next_index
+from ..draws import STREAM_LEN, STREAM_POS, Draws, Streams, next_double, next_index
 from ..jit import njit
 from .fsm import FSMArrays, fsm_act, fsm_reset
 from .model import FullMapMDP
@@ -77,6 +78,20 @@ class MCTSSettings:
             raise ValueError(f"rollout must be 'random', 'safe-random' or 'fsm', got {self.rollout!r}")
 
 
+class ModelArrays(NamedTuple):
+    """An MDP in lookup form, as the compiled search takes it: per (state, action) both outcomes'
+    next state, probability and reward (S × A × 2), the admissible and the "safe" actions (S × A),
+    the terminal states, and the sizes that decode a state for the FSM rollout."""
+
+    next: np.ndarray
+    prob: np.ndarray
+    reward: np.ndarray
+    admissible: np.ndarray
+    safe: np.ndarray
+    terminal: np.ndarray
+    dims: np.ndarray
+
+
 class TabularModel:
     """An MDP in lookup form for the search: per (state, action) both outcomes' next state,
     probability and reward (``next``, ``prob``, ``reward``: S × A × 2), the admissible actions and
@@ -98,8 +113,10 @@ class TabularModel:
         safe[none_safe] = adm[none_safe]
         self.safe = np.ascontiguousarray(safe)
         self.dims = np.array([mdp.height, mdp.battery_size, mdp.num_masks], dtype=np.int64)
-        self.fsm = FSMArrays(mdp.knowledge, "weighted")
+        self.fsm = FSMArrays.of(mdp.knowledge, "weighted")
         self.num_food = mdp.num_food
+        #: The same arrays as one record, for the compiled search.
+        self.packed = ModelArrays(self.next, self.prob, self.reward, adm, self.safe, term, self.dims)
 
     def actions(self, s: int) -> list[int]:
         """The admissible actions of state ``s``, in action order."""
@@ -120,14 +137,61 @@ _DONE, _NEED_WORDS, _NEED_NODES, _EXHAUSTED, _NO_ACTION = 0, 1, 2, 3, 4
 _COUNT, _DEEPEST = 0, 1
 
 
+class Knobs(NamedTuple):
+    """The search's settings as numbers: maximum depth M, exploration C, discount γ, the rollout
+    policy's code and whether a value leaf is added at the depth limit."""
+
+    depth: int
+    exploration: float
+    gamma: float
+    rollout: int
+    use_leaf: bool
+
+
+class Tree(NamedTuple):
+    """The search tree in arrays: per node its state, visit count, per action n and q, per (action,
+    outcome) the child node (−1: none); ``meta`` the counters (nodes in use, deepest simulation)."""
+
+    state: np.ndarray
+    visits: np.ndarray
+    n: np.ndarray
+    q: np.ndarray
+    child: np.ndarray
+    meta: np.ndarray
+
+    @classmethod
+    def empty(cls, capacity: int, actions: int, meta: np.ndarray) -> Tree:
+        """Room for ``capacity`` nodes of ``actions`` actions, counting into ``meta``."""
+        return cls(np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
+                   np.zeros((capacity, actions), dtype=np.int64), np.zeros((capacity, actions), dtype=np.float64),
+                   np.full((capacity, actions, 2), -1, dtype=np.int64), meta)
+
+
+class Rollout(NamedTuple):
+    """What a rollout reads besides the model: the leaf values V, and the FSM's state row and
+    facts (the ``fsm`` rollout)."""
+
+    values: np.ndarray
+    fsm: np.ndarray
+    fsm_arrays: FSMArrays
+
+
+class SimPath(NamedTuple):
+    """One simulation's path through the tree: per level the node, the action and the reward."""
+
+    node: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+
+
 @njit
-def _outcome(prob, s, a, u) -> int:
+def _outcome(prob: np.ndarray, s: int, a: int, u: float) -> int:
     """Outcome 1 (index 0) when ``u`` falls under its probability or outcome 2 is impossible."""
     return 0 if u < prob[s, a, 0] or prob[s, a, 1] <= 0.0 else 1
 
 
 @njit
-def _kth(flags, s, k) -> int:
+def _kth(flags: np.ndarray, s: int, k: int) -> int:
     """The k-th action a with ``flags[s, a]``."""
     for a in range(flags.shape[1]):
         if flags[s, a]:
@@ -138,20 +202,22 @@ def _kth(flags, s, k) -> int:
 
 
 @njit
-def _new_node(s, node_state, visits, n, q, child, meta) -> int:
+def _new_node(s: int, tree: Tree) -> int:
+    meta = tree.meta
     i = meta[_COUNT]
     meta[_COUNT] = i + 1
-    node_state[i], visits[i] = s, 0
-    n[i, :] = 0
-    q[i, :] = 0.0
-    child[i, :, :] = -1
+    tree.state[i], tree.visits[i] = s, 0
+    tree.n[i, :] = 0
+    tree.q[i, :] = 0.0
+    tree.child[i, :, :] = -1
     return i
 
 
 @njit
-def _select(node, st, adm, n, q, visits, c, words, streams) -> int:
+def _select(node: int, st: int, adm: np.ndarray, tree: Tree, c: float, draws: Draws) -> int:
     """An untried action (uniformly among them, no draw when one is left), else the UCB1 argmax
     (first on ties); −1 when the stream ran out, −2 when the state has no action."""
+    n, q = tree.n, tree.q
     untried = 0
     first_untried = -1
     for a in range(adm.shape[1]):
@@ -162,7 +228,7 @@ def _select(node, st, adm, n, q, visits, c, words, streams) -> int:
     if untried == 1:
         return first_untried
     if untried > 1:
-        j = next_index(words, streams, 0, untried)
+        j = next_index(draws, 0, untried)
         if j < 0:
             return -1
         for a in range(adm.shape[1]):
@@ -170,7 +236,7 @@ def _select(node, st, adm, n, q, visits, c, words, streams) -> int:
                 if j == 0:
                     return a
                 j -= 1
-    log_n = math.log(visits[node])
+    log_n = math.log(tree.visits[node])
     best, best_a = -math.inf, _kth(adm, st, 0)
     if best_a < 0:
         return -2
@@ -183,82 +249,100 @@ def _select(node, st, adm, n, q, visits, c, words, streams) -> int:
 
 
 @njit
-def _rollout(s, depth, kind, gamma, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm, facts,
-             food, home_x, home_y, weights, words, streams) -> tuple[float, int]:  # fmt: skip
+def _rollout_action(s: int, kind: int, model: ModelArrays, rollout: Rollout, draws: Draws) -> int:
+    """The rollout policy's action in ``s`` (−1 when the stream ran out)."""
+    if kind == _FSM:
+        dims = model.dims
+        rest, mask = divmod(s, dims[2])
+        rest, battery = divmod(rest, dims[1])
+        rest, has_food = divmod(rest, 2)
+        x, y = divmod(rest, dims[0])
+        a, _task = fsm_act(x, y, has_food == 1, battery, mask, rollout.fsm, rollout.fsm_arrays, draws, 0)
+        return a
+    flags = model.safe if kind == _SAFE_RANDOM else model.admissible
+    count = 0
+    for b in range(flags.shape[1]):
+        if flags[s, b]:
+            count += 1
+    j = next_index(draws, 0, count)
+    if j < 0:
+        return -1
+    return _kth(flags, s, j)
+
+
+@njit
+def _rollout(s: int, depth: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, draws: Draws) -> tuple[float, int]:
     """The discounted return of ``depth`` rollout steps from ``s`` (stopping at a terminal state),
     plus γ^depth · V at the depth limit with a value leaf, and the steps taken (−1 when the stream
     ran out)."""
     total, discount = 0.0, 1.0
+    kind = knobs.rollout
     if kind == _FSM:
-        fsm_reset(fsm)
-    flags = safe if kind == _SAFE_RANDOM else adm
+        fsm_reset(rollout.fsm)
+    term = model.terminal
     for step in range(depth):
         if term[s]:
             return total, step
-        if kind == _FSM:
-            rest, mask = divmod(s, dims[2])
-            rest, battery = divmod(rest, dims[1])
-            rest, has_food = divmod(rest, 2)
-            x, y = divmod(rest, dims[0])
-            a, _task = fsm_act(x, y, has_food == 1, battery, mask, fsm, facts, food, home_x, home_y, weights,
-                               words, streams, 0)  # fmt: skip
-            if a < 0:
-                return total, -1
-        else:
-            count = 0
-            for b in range(flags.shape[1]):
-                if flags[s, b]:
-                    count += 1
-            j = next_index(words, streams, 0, count)
-            if j < 0:
-                return total, -1
-            a = _kth(flags, s, j)
-        u = next_double(words, streams, 0)
+        a = _rollout_action(s, kind, model, rollout, draws)
+        if a < 0:
+            return total, -1
+        u = next_double(draws, 0)
         if u < 0.0:
             return total, -1
-        k = _outcome(prob, s, a, u)
-        r = rew[s, a, k]
-        s = nxt[s, a, k]
+        k = _outcome(model.prob, s, a, u)
+        r = model.reward[s, a, k]
+        s = model.next[s, a, k]
         total += discount * r
-        discount *= gamma
-    if use_leaf and not term[s]:
-        total += discount * values[s]
+        discount *= knobs.gamma
+    if knobs.use_leaf and not term[s]:
+        total += discount * rollout.values[s]
     return total, depth
 
 
 @njit
-def _simulate(root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm, facts,
-              food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node, path_a, path_r,
-              words, streams) -> bool:  # fmt: skip
+def _back_up(ret: float, level: int, gamma: float, tree: Tree, path: SimPath) -> None:
+    """Add the discounted return to every (node, action) on the path, deepest first."""
+    for i in range(level - 1, -1, -1):
+        if i < level - 1:
+            ret = path.reward[i] + gamma * ret
+        p, a = path.node[i], path.action[i]
+        tree.visits[p] += 1
+        tree.n[p, a] += 1
+        tree.q[p, a] += ret
+
+
+@njit
+def _simulate(root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tree: Tree, path: SimPath,
+              draws: Draws) -> bool:
     """One simulation from ``root``: select down the tree, expand one outcome and roll out from it
     (or stop at a terminal state or the depth limit), back the discounted return up the path.
     False when the stream ran out (or a state has no action)."""
-    node, d, level = root, depth, 0
+    nxt, term, gamma = model.next, model.terminal, knobs.gamma
+    node, d, level = root, knobs.depth, 0
     ret = 0.0
     samples = 0
     while True:
-        st = node_state[node]
-        a = _select(node, st, adm, n, q, visits, c, words, streams)
+        st = tree.state[node]
+        a = _select(node, st, model.admissible, tree, knobs.exploration, draws)
         if a < 0:
             return False
-        u = next_double(words, streams, 0)
+        u = next_double(draws, 0)
         if u < 0.0:
             return False
-        k = _outcome(prob, st, a, u)
-        s2, r = nxt[st, a, k], rew[st, a, k]
+        k = _outcome(model.prob, st, a, u)
+        s2, r = nxt[st, a, k], model.reward[st, a, k]
         samples += 1
-        path_node[level], path_a[level], path_r[level] = node, a, r
+        path.node[level], path.action[level], path.reward[level] = node, a, r
         level += 1
         slot = 0 if s2 == nxt[st, a, 0] else 1
-        nxt_node = child[node, a, slot]
+        nxt_node = tree.child[node, a, slot]
         if term[s2]:
             ret = r
         elif d <= 1:
-            ret = r + (gamma * values[s2] if use_leaf else 0.0)
+            ret = r + (gamma * rollout.values[s2] if knobs.use_leaf else 0.0)
         elif nxt_node < 0:
-            child[node, a, slot] = _new_node(s2, node_state, visits, n, q, child, meta)
-            tail, steps = _rollout(s2, d - 1, kind, gamma, use_leaf, values, nxt, prob, rew, adm, safe, term, dims,
-                                fsm, facts, food, home_x, home_y, weights, words, streams)  # fmt: skip
+            tree.child[node, a, slot] = _new_node(s2, tree)
+            tail, steps = _rollout(s2, d - 1, knobs, model, rollout, draws)
             if steps < 0:
                 return False
             ret = r + gamma * tail
@@ -267,39 +351,32 @@ def _simulate(root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm
             node, d = nxt_node, d - 1
             continue
         break
-    meta[_DEEPEST] = max(meta[_DEEPEST], samples)
-    for i in range(level - 1, -1, -1):
-        if i < level - 1:
-            ret = path_r[i] + gamma * ret
-        p, a = path_node[i], path_a[i]
-        visits[p] += 1
-        n[p, a] += 1
-        q[p, a] += ret
+    tree.meta[_DEEPEST] = max(tree.meta[_DEEPEST], samples)
+    _back_up(ret, level, gamma, tree, path)
     return True
 
 
 @njit
-def _iterate(iterations, need, root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims,
-             fsm, facts, food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node, path_a,
-             path_r, words, streams) -> tuple[int, int]:  # fmt: skip
+def _iterate(iterations: int, need: int, root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tree: Tree,
+             path: SimPath, draws: Draws) -> tuple[int, int]:
     """Run up to ``iterations`` simulations: (status, simulations run). Stops early, before a
     simulation, when the tree has no room for a node or the stream fewer than ``need`` words."""
+    streams = draws.state
     for it in range(iterations):
-        if meta[_COUNT] >= node_state.shape[0]:
+        if tree.meta[_COUNT] >= tree.state.shape[0]:
             return _NEED_NODES, it
         if streams[0, STREAM_LEN] - streams[0, STREAM_POS] < need:
             return _NEED_WORDS, it
-        if not _simulate(root, depth, c, gamma, kind, use_leaf, values, nxt, prob, rew, adm, safe, term, dims, fsm,
-                         facts, food, home_x, home_y, weights, node_state, visits, n, q, child, meta, path_node,
-                         path_a, path_r, words, streams):  # fmt: skip
+        if not _simulate(root, knobs, model, rollout, tree, path, draws):
             return _EXHAUSTED, it
     return _DONE, iterations
 
 
 @njit
-def _best(node, st, adm, n, q, by_visits) -> int:
+def _best(node: int, st: int, adm: np.ndarray, tree: Tree, by_visits: bool) -> int:
     """The tried root action with the best mean (ties: more visits), or the most visits (ties:
     better mean) with ``by_visits``; the first such action on full ties; −1 if none was tried."""
+    n, q = tree.n, tree.q
     best_a, key1, key2 = -1, 0.0, 0.0
     for a in range(adm.shape[1]):
         if adm[st, a] and n[node, a] > 0:
@@ -313,45 +390,46 @@ def _best(node, st, adm, n, q, by_visits) -> int:
 class SearchNode:
     """A read-only view of one node of a search tree (for inspecting a search)."""
 
-    __slots__ = ("_tree", "index")
+    __slots__ = ("_search", "index")
 
-    def __init__(self, tree: MCTS, index: int) -> None:
-        self._tree, self.index = tree, index
+    def __init__(self, search: MCTS, index: int) -> None:
+        self._search, self.index = search, index
 
     @property
     def state(self) -> int:
-        return int(self._tree._state[self.index])
+        return int(self._search.tree.state[self.index])
 
     @property
     def visits(self) -> int:
-        return int(self._tree._visits[self.index])
+        return int(self._search.tree.visits[self.index])
 
     @property
     def n(self) -> dict[int, int]:
         """Visits of each tried action."""
-        row = self._tree._n[self.index]
+        row = self._search.tree.n[self.index]
         return {int(a): int(row[a]) for a in np.flatnonzero(row)}
 
     @property
     def q(self) -> dict[int, float]:
         """Summed return of each tried action."""
-        row, q = self._tree._n[self.index], self._tree._q[self.index]
+        tree = self._search.tree
+        row, q = tree.n[self.index], tree.q[self.index]
         return {int(a): float(q[a]) for a in np.flatnonzero(row)}
 
     @property
     def children(self) -> dict[tuple[int, int], SearchNode]:
         """The expanded outcomes: (action, next state) → node."""
-        tree, out = self._tree, {}
-        nxt = tree.model.next
-        for a, k in zip(*np.nonzero(tree._child[self.index] >= 0), strict=True):
-            out[(int(a), int(nxt[self.state, a, k]))] = SearchNode(tree, int(tree._child[self.index, a, k]))
+        search, out = self._search, {}
+        child, nxt = search.tree.child, search.model.next
+        for a, k in zip(*np.nonzero(child[self.index] >= 0), strict=True):
+            out[(int(a), int(nxt[self.state, a, k]))] = SearchNode(search, int(child[self.index, a, k]))
         return out
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, SearchNode) and other._tree is self._tree and other.index == self.index
+        return isinstance(other, SearchNode) and other._search is self._search and other.index == self.index
 
     def __hash__(self) -> int:
-        return hash((id(self._tree), self.index))
+        return hash((id(self._search), self.index))
 
 
 class MCTS:
@@ -366,37 +444,30 @@ class MCTS:
             γ^M · V(s) (``leaf = "value-iteration"``); None: no leaf value.
     """
 
-    def __init__(self, model: TabularModel, settings: MCTSSettings, rng: np.random.Generator, *,
-                 values: np.ndarray | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, model: TabularModel, settings: MCTSSettings, rng: np.random.Generator, *, values: np.ndarray | None = None
+    ) -> None:
         self.model, self.settings = model, settings
-        self._values = (np.ascontiguousarray(values, dtype=np.float64) if values is not None
-                        else np.zeros(1, dtype=np.float64))  # fmt: skip
-        self._use_leaf = values is not None
-        self._kind = _ROLLOUTS.index(settings.rollout)
-        per_step = 3 + model.num_food if self._kind == _FSM else 2
+        kind = _ROLLOUTS.index(settings.rollout)
+        self._knobs = Knobs(settings.depth, settings.exploration, settings.gamma, kind, values is not None)
+        leaf = np.zeros(1, dtype=np.float64) if values is None else np.ascontiguousarray(values, dtype=np.float64)
+        self._rollout = Rollout(leaf, np.zeros(3, dtype=np.int64), model.fsm)
+        per_step = 3 + model.num_food if kind == _FSM else 2
         # Words one simulation may need beyond PCG64's rare rejections (one draw each), with room.
         self._need = settings.depth * per_step + 64
         self._streams = Streams([rng], words=max(4096, 4 * self._need))
-        self._fsm = np.zeros(3, dtype=np.int64)
-        self._path_node = np.zeros(settings.depth, dtype=np.int64)
-        self._path_a = np.zeros(settings.depth, dtype=np.int64)
-        self._path_r = np.zeros(settings.depth, dtype=np.float64)
-        self._meta = np.zeros(2, dtype=np.int64)
-        self._allocate(max(256, settings.iterations + 1))
+        depth = settings.depth
+        self._path = SimPath(np.zeros(depth, dtype=np.int64), np.zeros(depth, dtype=np.int64),
+                             np.zeros(depth, dtype=np.float64))
+        actions = model.admissible.shape[1]
+        #: The search tree (grown when full).
+        self.tree = Tree.empty(max(256, settings.iterations + 1), actions, np.zeros(2, dtype=np.int64))
         self._root = -1
 
-    def _allocate(self, capacity: int) -> None:
-        actions = self.model.admissible.shape[1]
-        self._state = np.zeros(capacity, dtype=np.int64)
-        self._visits = np.zeros(capacity, dtype=np.int64)
-        self._n = np.zeros((capacity, actions), dtype=np.int64)
-        self._q = np.zeros((capacity, actions), dtype=np.float64)
-        self._child = np.full((capacity, actions, 2), -1, dtype=np.int64)
-
     def _grow(self) -> None:
-        old = (self._state, self._visits, self._n, self._q, self._child)
-        self._allocate(2 * old[0].shape[0])
-        for new, was in zip((self._state, self._visits, self._n, self._q, self._child), old, strict=True):
+        old = self.tree
+        self.tree = Tree.empty(2 * old.state.shape[0], old.n.shape[1], old.meta)
+        for new, was in zip(self.tree[:5], old[:5], strict=True):
             new[: was.shape[0]] = was
 
     @property
@@ -407,36 +478,29 @@ class MCTS:
     @property
     def deepest(self) -> int:
         """The most samples any simulation of this tree drew (never more than the depth)."""
-        return int(self._meta[_DEEPEST])
+        return int(self.tree.meta[_DEEPEST])
 
     def search(self, s: int) -> int:
         """Run the simulations from ``s`` (re-using the tree if its root is ``s``) and choose an action."""
         model, settings = self.model, self.settings
-        if self._root < 0 or self._state[self._root] != s:
-            if self._meta[_COUNT] >= self._state.shape[0]:
+        if self._root < 0 or self.tree.state[self._root] != s:
+            if self.tree.meta[_COUNT] >= self.tree.state.shape[0]:
                 self._grow()
-            self._root = _new_node(s, self._state, self._visits, self._n, self._q, self._child, self._meta)
+            self._root = _new_node(s, self.tree)
         if model.terminal[s] or not model.admissible[s].any():
             return 0
         left = settings.iterations
-        fsm = model.fsm
         while left > 0:
-            streams = self._streams
-            status, done = _iterate(
-                left, self._need, self._root, settings.depth, settings.exploration, settings.gamma, self._kind,
-                self._use_leaf, self._values, model.next, model.prob, model.reward, model.admissible, model.safe,
-                model.terminal, model.dims, self._fsm, fsm.facts, fsm.food, fsm.home_x, fsm.home_y, fsm.weights,
-                self._state, self._visits, self._n, self._q, self._child, self._meta, self._path_node, self._path_a,
-                self._path_r, streams.words, streams.state,
-            )  # fmt: skip
+            status, done = _iterate(left, self._need, self._root, self._knobs, model.packed, self._rollout, self.tree,
+                                    self._path, self._streams.draws)
             left -= done
             if status == _NEED_NODES:
                 self._grow()
             elif status == _NEED_WORDS:
-                streams.ensure(4 * self._need)
+                self._streams.ensure(4 * self._need)
             elif status != _DONE:
                 raise RuntimeError("the search's draw stream ran out within one simulation")
-        a = _best(self._root, s, model.admissible, self._n, self._q, settings.final == "visits")
+        a = _best(self._root, s, model.admissible, self.tree, settings.final == "visits")
         if a < 0:
             raise RuntimeError("no root action was tried")
         return a
@@ -446,12 +510,12 @@ class MCTS:
         root = self._root
         if root < 0:
             return
-        st = self._state[root]
-        nxt = self.model.next
+        st = self.tree.state[root]
+        nxt, child = self.model.next, self.tree.child
         if nxt[st, action, 0] == s_next:
-            self._root = int(self._child[root, action, 0])
+            self._root = int(child[root, action, 0])
         elif nxt[st, action, 1] == s_next:
-            self._root = int(self._child[root, action, 1])
+            self._root = int(child[root, action, 1])
         else:
             self._root = -1
 
@@ -466,8 +530,14 @@ class MCTSAgent:
         values: V of the model's value iteration (required for that leaf).
     """
 
-    def __init__(self, mdp: FullMapMDP, settings: MCTSSettings, *, model: TabularModel | None = None,
-                 values: np.ndarray | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        mdp: FullMapMDP,
+        settings: MCTSSettings,
+        *,
+        model: TabularModel | None = None,
+        values: np.ndarray | None = None,
+    ) -> None:
         if settings.leaf == "value-iteration" and values is None:
             raise ValueError("a value-iteration leaf needs the model's values")
         self.mdp = mdp

@@ -31,11 +31,12 @@ from .observation import (
     EntryKind,
     PerceivedRobot,
     SharedMemory,
+    Sight,
     SwarmObservation,
     entries_of,
     entry_rows,
 )
-from .state import TASK_NAMES, SwarmState
+from .state import TASK_NAMES, ATEArrays, SwarmState
 
 if TYPE_CHECKING:
     from .ate import SwarmTask, act
@@ -64,6 +65,7 @@ __all__ = [
     "ENTRY_FIELDS",
     "NO_MEMORY",
     "TASK_NAMES",
+    "ATEArrays",
     "ATEOptions",
     "ATESearch",
     "AfterDrop",
@@ -81,6 +83,7 @@ __all__ = [
     "SearchMPM",
     "SearchMPMRule",
     "SharedMemory",
+    "Sight",
     "SwarmKnowledge",
     "SwarmObservation",
     "SwarmState",

@@ -32,17 +32,21 @@ The rules are compiled (:mod:`policies.jit`) and work on the arrays of
 :class:`policies.swarm.state.SwarmState`, so a whole swarm trial runs as one compiled loop;
 :class:`policies.swarm.robot.ATESearch` runs them for one robot from Python. One decision
 (:func:`act`) first listens, then runs the FSM's states until one emits an action: a state that
-changes the task without acting hands over to the next state in the same step.
+changes the task without acting hands over to the next state in the same step. The rules take
+their arrays as a few named records — the robots (:class:`~policies.swarm.state.ATEArrays`), what
+one robot sees (:class:`~policies.swarm.observation.Sight`), the draw streams
+(:class:`~policies.draws.Draws`), the note log and the scratch rows (:class:`Scratch`).
 """
 
 from __future__ import annotations
 
 from enum import Enum, unique
+from typing import NamedTuple
 
 import numpy as np
 
 from ..actions import DX, DY, Action
-from ..draws import next_double, next_index
+from ..draws import Draws, next_double, next_index
 from ..geometry import chebyshev, move_toward
 from ..jit import njit
 from .avoidance import avoid_move, blocked_of_block, blocked_of_entries, draw_direction, leaky
@@ -58,6 +62,7 @@ from .notes import (
     N_MEMORY,
     N_STEP,
     SEARCH_MPM,
+    NoteLog,
 )
 from .observation import (
     E_DX,
@@ -71,6 +76,7 @@ from .observation import (
     K_FOOD,
     K_OBSTACLE,
     K_ROBOT,
+    Sight,
 )
 from .state import (
     C_AFTER_DROP,
@@ -112,10 +118,11 @@ from .state import (
     T_GO_HOME,
     T_GO_TO_INIT,
     T_SEARCH,
+    ATEArrays,
 )
 from .theta import apply_memory, draw_goal, theta_g_map, visible_versus_elsewhere
 
-__all__ = ["EXHAUSTED", "LOG_FULL", "STUCK", "SwarmTask", "act", "log_note"]
+__all__ = ["EXHAUSTED", "LOG_FULL", "STUCK", "Scratch", "SwarmTask", "act", "log_note"]
 
 
 @unique
@@ -136,9 +143,23 @@ _CONTINUE = -10  # a state handed over to the next one without acting
 _GRAB, _DROP, _STAY = int(Action.GRAB), int(Action.DROP), int(Action.STAY)
 
 
+class Scratch(NamedTuple):
+    """Rows a decision writes into and forgets: the food cells in sight (``visible``, k × 2) and the
+    blocked directions (``blocked``)."""
+
+    visible: np.ndarray
+    blocked: np.ndarray
+
+    @classmethod
+    def empty(cls, rows: int) -> Scratch:
+        """Room for ``rows`` perception entries."""
+        return cls(np.zeros((rows, 2), dtype=np.int64), np.zeros(rows + 64, dtype=np.int64))
+
+
 @njit
-def log_note(rows: np.ndarray, count: np.ndarray, kind: int, step: int, agent: int, a: int, b: int) -> int:
+def log_note(notes: NoteLog, kind: int, step: int, agent: int, a: int, b: int) -> int:
     """Append a note row; return its index (``-1`` when the log is full)."""
+    rows, count = notes.rows, notes.used
     k = count[0]
     if k >= rows.shape[0]:
         return -1
@@ -148,44 +169,47 @@ def log_note(rows: np.ndarray, count: np.ndarray, kind: int, step: int, agent: i
 
 
 @njit
-def _ensure_g(i, state, heard_memory, g, g_top, config) -> None:
+def _ensure_g(i: int, ate: ATEArrays) -> None:
     """Bring robot i's θ_G map up to date: recompute it if its own memory or a memory heard changed
     since, or apply the memories heard since on top (the same operations in the same order)."""
-    st = state[i]
+    st, g = ate.state[i], ate.g
+    dissertation = ate.config[i, C_THETA_G] == 1
     listening = st[S_LOCAL] != 0
     heard = st[S_HEARD_N] if listening else 0
     if not st[S_G_VALID]:
-        theta_g_map(g[i], st[S_MEMORY : S_MEMORY + 5], heard_memory[i], heard, listening, config[i, C_THETA_G] == 1)
+        theta_g_map(g[i], st[S_MEMORY : S_MEMORY + 5], ate.heard_memory[i], heard, listening, dissertation)
     elif st[S_G_HEARD] < heard:
         for k in range(st[S_G_HEARD], heard):
-            apply_memory(g[i], heard_memory[i, k], config[i, C_THETA_G] == 1)
+            apply_memory(g[i], ate.heard_memory[i, k], dissertation)
     else:
         return
     st[S_G_VALID], st[S_G_HEARD] = 1, heard
-    g_top[i] = np.max(g[i])
+    ate.g_top[i] = np.max(g[i])
 
 
 @njit
-def _fail_food(i, x, y, state, failed, failed_mask, height) -> None:
+def _fail_food(i: int, x: int, y: int, ate: ATEArrays) -> None:
     """Remember (x, y) as food this robot failed at (until it next goes home)."""
-    cell = x * height + y
-    if not failed_mask[i, cell]:
-        failed_mask[i, cell] = 1
-        failed[i, state[i, S_FAILED_N]] = cell
-        state[i, S_FAILED_N] += 1
+    cell = x * ate.config[i, C_HEIGHT] + y
+    if not ate.failed_mask[i, cell]:
+        ate.failed_mask[i, cell] = 1
+        ate.failed[i, ate.state[i, S_FAILED_N]] = cell
+        ate.state[i, S_FAILED_N] += 1
 
 
 @njit
-def _visible_food(i, x, y, entries, n, exclude_robots, failed_mask, height, out) -> int:
+def _visible_food(i: int, x: int, y: int, sight: Sight, exclude_robots: bool, ate: ATEArrays, out: np.ndarray) -> int:
     """The food cells in sight, in submap order, without failed ones (and, if ``exclude_robots``,
     without those under a robot); written to ``out``, their number returned."""
+    entries, n = sight.entries, sight.n
+    height = ate.config[i, C_HEIGHT]
     count = 0
     for k in range(n):
         if entries[k, E_KIND] != K_FOOD:
             continue
         dx, dy = entries[k, E_DX], entries[k, E_DY]
         cx, cy = x + dx, y + dy
-        if failed_mask[i, cx * height + cy]:
+        if ate.failed_mask[i, cx * height + cy]:
             continue
         if exclude_robots:
             under_robot = False
@@ -201,31 +225,42 @@ def _visible_food(i, x, y, entries, n, exclude_robots, failed_mask, height, out)
 
 
 @njit
-def _obstacle_at(entries, n, dx, dy) -> bool:
-    for k in range(n):
+def _obstacle_at(sight: Sight, dx: int, dy: int) -> bool:
+    entries = sight.entries
+    for k in range(sight.n):
         if entries[k, E_KIND] == K_OBSTACLE and entries[k, E_DX] == dx and entries[k, E_DY] == dy:
             return True
     return False
 
 
 @njit
-def _move(i, x, y, gx, gy, entries, n, config, blocked, words, wstate, stream, block_r=-1, bx=0, by=0) -> int:
-    """Move-to-goal toward (gx, gy) with obstacle avoidance; with ``block_r`` ≥ 0 the cells
-    within ``block_r`` of the offset (bx, by) count as obstacles too."""
-    action = move_toward(x, y, gx, gy)
-    count = blocked_of_entries(entries, n, blocked, 0)
-    if block_r >= 0:
-        count = blocked_of_block(bx, by, block_r, blocked, count)
-    return avoid_move(action, blocked, count, config[i, C_AVOIDANCE], words, wstate, stream)
+def _move(i: int, x: int, y: int, gx: int, gy: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
+          stream: int) -> int:
+    """Move-to-goal toward (gx, gy) with obstacle avoidance."""
+    count = blocked_of_entries(sight.entries, sight.n, scratch.blocked, 0)
+    return avoid_move(move_toward(x, y, gx, gy), scratch.blocked, count, ate.config[i, C_AVOIDANCE], draws, stream)
 
 
 @njit
-def _listen(i, entries, n, step, config, state, heard_ids, heard_memory, note_rows, note_count) -> int:
+def _move_around(i: int, x: int, y: int, goal: tuple[int, int], sight: Sight, ate: ATEArrays, scratch: Scratch,
+                 draws: Draws, stream: int, block: tuple[int, int, int]) -> int:
+    """:func:`_move` toward ``goal`` with the cells within ``block[0]`` (when ≥ 0) of the offset
+    (``block[1]``, ``block[2]``) counted as obstacles too."""
+    count = blocked_of_entries(sight.entries, sight.n, scratch.blocked, 0)
+    if block[0] >= 0:
+        count = blocked_of_block(block[1], block[2], block[0], scratch.blocked, count)
+    action = move_toward(x, y, goal[0], goal[1])
+    return avoid_move(action, scratch.blocked, count, ate.config[i, C_AVOIDANCE], draws, stream)
+
+
+@njit
+def _listen(i: int, sight: Sight, step: int, ate: ATEArrays, notes: NoteLog) -> int:
     """Take snapshots of neighbours' memories (the listening rule); 0, or LOG_FULL."""
-    st = state[i]
-    me = config[i, C_PERSONALITY]
-    refresh = config[i, C_LISTEN_RULE] == 1
-    for k in range(n):
+    entries = sight.entries
+    st, heard_ids = ate.state[i], ate.heard_ids
+    me = ate.config[i, C_PERSONALITY]
+    refresh = ate.config[i, C_LISTEN_RULE] == 1
+    for k in range(sight.n):
         if entries[k, E_KIND] != K_ROBOT:
             continue
         if entries[k, E_PERSONALITY] != me or (not refresh and not entries[k, E_HAS_FOOD]):
@@ -249,21 +284,21 @@ def _listen(i, entries, n, step, config, state, heard_ids, heard_memory, note_ro
                 st[S_HEARD_N] = j + 1
             elif j < st[S_G_HEARD]:  # a memory already in the map changed
                 st[S_G_VALID] = 0
-            heard_memory[i, j, :] = entries[k, E_MEMORY : E_MEMORY + 5]
-            row = log_note(note_rows, note_count, HEARD, step, i, speaker, entries[k, E_VIRTUAL])
+            ate.heard_memory[i, j, :] = entries[k, E_MEMORY : E_MEMORY + 5]
+            row = log_note(notes, HEARD, step, i, speaker, entries[k, E_VIRTUAL])
             if row < 0:
                 return LOG_FULL
-            note_rows[row, N_MEMORY : N_MEMORY + 5] = entries[k, E_MEMORY : E_MEMORY + 5]
+            notes.rows[row, N_MEMORY : N_MEMORY + 5] = entries[k, E_MEMORY : E_MEMORY + 5]
     return 0
 
 
 @njit
-def _search(i, x, y, battery, entries, n, step, config, state, heard_memory, failed_mask, g, g_top, words, wstate,
-            stream, note_rows, note_count, visible, blocked) -> int:  # fmt: skip
+def _search(i: int, x: int, y: int, battery: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
+            notes: NoteLog, scratch: Scratch) -> int:
     """SEARCH: go home below half battery; approach visible food when θ_G rates it at least as high
     as anything out of sight; else walk to a search goal drawn from θ_G, counting goals reached
     empty (the search MPM after five)."""
-    st = state[i]
+    config, st = ate.config, ate.state[i]
     height = config[i, C_HEIGHT]
     pr = config[i, C_RANGE]
     st[S_REACHED] = 0
@@ -272,30 +307,31 @@ def _search(i, x, y, battery, entries, n, step, config, state, heard_memory, fai
         st[S_FAILED_SEARCHES] = 0
         st[S_TASK] = T_GO_HOME
         return _CONTINUE
-    n_visible = _visible_food(i, x, y, entries, n, False, failed_mask, height, visible)
+    visible = scratch.visible
+    n_visible = _visible_food(i, x, y, sight, False, ate, visible)
     if n_visible:
-        _ensure_g(i, state, heard_memory, g, g_top, config)
-        if visible_versus_elsewhere(g[i], g_top[i], visible, n_visible, x, y, pr):
+        _ensure_g(i, ate)
+        if visible_versus_elsewhere(ate.g[i], ate.g_top[i], visible, n_visible, x, y, pr):
             st[S_FAILED_SEARCHES] = 0
             st[S_TASK] = T_APPROACH
             return _CONTINUE
     if not st[S_HAS_GOAL]:
-        _ensure_g(i, state, heard_memory, g, g_top, config)
-        cell = draw_goal(g[i], x, y, pr, words, wstate, stream)
+        _ensure_g(i, ate)
+        cell = draw_goal(ate.g[i], x, y, pr, draws, stream)
         if cell < 0:
             return EXHAUSTED
         st[S_HAS_GOAL], st[S_GOAL_X], st[S_GOAL_Y] = 1, cell // height, cell % height
-        if log_note(note_rows, note_count, GOAL_SAMPLED, step, i, st[S_GOAL_X], st[S_GOAL_Y]) < 0:
+        if log_note(notes, GOAL_SAMPLED, step, i, st[S_GOAL_X], st[S_GOAL_Y]) < 0:
             return LOG_FULL
         # The original re-enters SEARCH here; nothing has changed, so it would move toward the new
         # goal, which lies outside the perception range and so is never the robot's cell.
-        return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], entries, n, config, blocked, words, wstate, stream)
+        return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], sight, ate, scratch, draws, stream)
     if x == st[S_GOAL_X] and y == st[S_GOAL_Y]:
         st[S_HAS_GOAL] = 0
         st[S_FAILED_SEARCHES] += 1
         own = config[i, C_SEARCH_MPM] == 0
         if (st[S_FAILED_SEARCHES] >= 5) if own else (st[S_FAILED_SEARCHES] > 5):
-            if log_note(note_rows, note_count, SEARCH_MPM, step, i, st[S_FAILED_SEARCHES], 0) < 0:
+            if log_note(notes, SEARCH_MPM, step, i, st[S_FAILED_SEARCHES], 0) < 0:
                 return LOG_FULL
             st[S_FAILED_SEARCHES] = 0
             if own:
@@ -305,64 +341,85 @@ def _search(i, x, y, battery, entries, n, step, config, state, heard_memory, fai
                 st[S_LOCAL] = 0
             st[S_G_VALID] = 0
         return _CONTINUE
-    return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], entries, n, config, blocked, words, wstate, stream)
+    return _move(i, x, y, st[S_GOAL_X], st[S_GOAL_Y], sight, ate, scratch, draws, stream)
 
 
 @njit
-def _approach(i, x, y, entries, n, step, config, state, heard_memory, failed, failed_mask, words, wstate, stream,
-              note_rows, note_weights, note_count, visible, blocked) -> int:  # fmt: skip
-    """APPROACH: pick a visible food (not under a robot) and the cell one footprint from it in
-    direction θ_A (drawn, weighted by what it heard, when unset); walk to that cell, then onto the
-    food and GRAB. An obstacle on the way, or an approach cell off the map, fails the food."""
-    st = state[i]
+def _draw_approach(i: int, step: int, ate: ATEArrays, draws: Draws, stream: int, notes: NoteLog) -> int:
+    """Draw θ_A over directions 1..8, each weighted 1 plus the times it was heard (while listening);
+    0, or EXHAUSTED / LOG_FULL."""
+    st = ate.state[i]
+    weights = np.ones(8)
+    if st[S_LOCAL]:
+        for h in range(st[S_HEARD_N]):
+            d = ate.heard_memory[i, h, 4]
+            if 1 <= d <= 8:
+                weights[d - 1] += 1.0
+    total = 0.0
+    for w in weights:
+        total += w
+    u = next_double(draws, stream)
+    if u < 0.0:
+        return EXHAUSTED
+    u *= total
+    acc, direction = 0.0, 8
+    for j in range(8):
+        acc += weights[j]
+        if u < acc:
+            direction = j + 1
+            break
+    st[S_MEMORY + 4] = direction
+    row = log_note(notes, APPROACH_SAMPLED, step, i, direction, 0)
+    if row < 0:
+        return LOG_FULL
+    notes.weights[row, :] = weights
+    return 0
+
+
+@njit
+def _pick_target(i: int, x: int, y: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
+                 notes: NoteLog, scratch: Scratch) -> int:
+    """APPROACH without a target: pick a visible food (not under a robot) and the cell one
+    footprint from it in direction θ_A (drawn when unset); an approach cell off the map fails the
+    food. With no food in sight, back to SEARCH with a random step."""
+    config, st = ate.config, ate.state[i]
     height = config[i, C_HEIGHT]
     footprint = config[i, C_FOOTPRINT]
+    visible = scratch.visible
+    n_visible = _visible_food(i, x, y, sight, True, ate, visible)
+    if n_visible == 0:
+        st[S_TASK] = T_SEARCH
+        count = blocked_of_entries(sight.entries, sight.n, scratch.blocked, 0)
+        return draw_direction(leaky(scratch.blocked, count), draws, stream)
+    if st[S_MEMORY + 4] < 0:
+        drawn = _draw_approach(i, step, ate, draws, stream, notes)
+        if drawn < 0:
+            return drawn
+    k = next_index(draws, stream, n_visible)
+    if k < 0:
+        return EXHAUSTED
+    tx, ty = visible[k, 0], visible[k, 1]
+    d = st[S_MEMORY + 4]
+    cx, cy = tx + footprint * DX[d], ty + footprint * DY[d]
+    if not (0 <= cx < config[i, C_WIDTH] and 0 <= cy < height):
+        _fail_food(i, tx, ty, ate)
+        st[S_MEMORY + 4] = -1
+        st[S_TASK] = T_SEARCH
+        return _CONTINUE
+    st[S_HAS_TARGET], st[S_TARGET_X], st[S_TARGET_Y], st[S_CELL_X], st[S_CELL_Y] = 1, tx, ty, cx, cy
+    return _CONTINUE
+
+
+@njit
+def _approach(i: int, x: int, y: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
+              notes: NoteLog, scratch: Scratch) -> int:
+    """APPROACH: pick a target (:func:`_pick_target`); walk to its approach cell, then onto the
+    food and GRAB. An obstacle on the way fails the food."""
+    config, st = ate.config, ate.state[i]
     st[S_HAS_GOAL] = 0
     st[S_FAILED_SEARCHES] = 0
     if not st[S_HAS_TARGET]:
-        n_visible = _visible_food(i, x, y, entries, n, True, failed_mask, height, visible)
-        if n_visible == 0:
-            st[S_TASK] = T_SEARCH
-            count = blocked_of_entries(entries, n, blocked, 0)
-            return draw_direction(leaky(blocked, count), words, wstate, stream)
-        if st[S_MEMORY + 4] < 0:
-            weights = np.ones(8)
-            if st[S_LOCAL]:
-                for h in range(st[S_HEARD_N]):
-                    d = heard_memory[i, h, 4]
-                    if 1 <= d <= 8:
-                        weights[d - 1] += 1.0
-            total = 0.0
-            for w in weights:
-                total += w
-            u = next_double(words, wstate, stream)
-            if u < 0.0:
-                return EXHAUSTED
-            u *= total
-            acc, direction = 0.0, 8
-            for j in range(8):
-                acc += weights[j]
-                if u < acc:
-                    direction = j + 1
-                    break
-            st[S_MEMORY + 4] = direction
-            row = log_note(note_rows, note_count, APPROACH_SAMPLED, step, i, direction, 0)
-            if row < 0:
-                return LOG_FULL
-            note_weights[row, :] = weights
-        k = next_index(words, wstate, stream, n_visible)
-        if k < 0:
-            return EXHAUSTED
-        tx, ty = visible[k, 0], visible[k, 1]
-        d = st[S_MEMORY + 4]
-        cx, cy = tx + footprint * DX[d], ty + footprint * DY[d]
-        if not (0 <= cx < config[i, C_WIDTH] and 0 <= cy < height):
-            _fail_food(i, tx, ty, state, failed, failed_mask, height)
-            st[S_MEMORY + 4] = -1
-            st[S_TASK] = T_SEARCH
-            return _CONTINUE
-        st[S_HAS_TARGET], st[S_TARGET_X], st[S_TARGET_Y], st[S_CELL_X], st[S_CELL_Y] = 1, tx, ty, cx, cy
-        return _CONTINUE
+        return _pick_target(i, x, y, sight, step, ate, draws, stream, notes, scratch)
     tx, ty, cx, cy = st[S_TARGET_X], st[S_TARGET_Y], st[S_CELL_X], st[S_CELL_Y]
     at_cell = x == cx and y == cy
     at_target = x == tx and y == ty
@@ -371,31 +428,32 @@ def _approach(i, x, y, entries, n, step, config, state, heard_memory, failed, fa
         st[S_REACHED] = 1
         return _CONTINUE
     if (st[S_REACHED] or (not latch and at_cell)) and not at_target:
-        if _obstacle_at(entries, n, tx - x, ty - y):
-            _fail_food(i, tx, ty, state, failed, failed_mask, height)
+        if _obstacle_at(sight, tx - x, ty - y):
+            _fail_food(i, tx, ty, ate)
             st[S_HAS_TARGET] = 0
             st[S_TASK] = T_SEARCH
             return _CONTINUE
-        return _move(i, x, y, tx, ty, entries, n, config, blocked, words, wstate, stream)
+        return _move(i, x, y, tx, ty, sight, ate, scratch, draws, stream)
     if at_target:
         st[S_HAS_TARGET] = 0
         st[S_TASK] = T_CONFIRM_COLLECT
         return _GRAB
-    if _obstacle_at(entries, n, cx - x, cy - y):
-        _fail_food(i, tx, ty, state, failed, failed_mask, height)
+    if _obstacle_at(sight, cx - x, cy - y):
+        _fail_food(i, tx, ty, ate)
         st[S_HAS_TARGET] = 0
         st[S_TASK] = T_SEARCH
         return _CONTINUE
-    return _move(i, x, y, cx, cy, entries, n, config, blocked, words, wstate, stream, footprint - 1, tx - x, ty - y)
+    block = (config[i, C_FOOTPRINT] - 1, tx - x, ty - y)
+    return _move_around(i, x, y, (cx, cy), sight, ate, scratch, draws, stream, block)
 
 
 @njit
-def _confirm(i, x, y, has_food, step, config, state, failed, failed_mask, note_rows, note_count) -> int:
+def _confirm(i: int, x: int, y: int, has_food: bool, step: int, ate: ATEArrays, notes: NoteLog) -> int:
     """CONFIRM_COLLECT: a success records the cell (forgetting a failure within range) and goes
     home; a failure records the cell, forgets θ_A (the approach MPM) and a success within range,
     and searches again."""
-    st = state[i]
-    pr = config[i, C_RANGE]
+    st = ate.state[i]
+    pr = ate.config[i, C_RANGE]
     st[S_HAS_GOAL] = 0
     st[S_HAS_TARGET] = 0
     st[S_REACHED] = 0
@@ -407,75 +465,71 @@ def _confirm(i, x, y, has_food, step, config, state, failed, failed_mask, note_r
             m[2], m[3] = -1, -1
         st[S_TASK] = T_GO_HOME
         return _CONTINUE
-    if log_note(note_rows, note_count, APPROACH_MPM, step, i, x, y) < 0:
+    if log_note(notes, APPROACH_MPM, step, i, x, y) < 0:
         return LOG_FULL
     m[4], m[2], m[3] = -1, x, y
     if chebyshev(m[0], m[1], m[2], m[3]) <= pr:
         m[0], m[1] = -1, -1
-    _fail_food(i, x, y, state, failed, failed_mask, config[i, C_HEIGHT])
+    _fail_food(i, x, y, ate)
     st[S_TASK] = T_SEARCH
     return _CONTINUE
 
 
 @njit
-def _go_home(i, x, y, has_food, entries, n, config, state, failed, failed_mask, home_x, home_y, blocked, words,
-             wstate, stream) -> int:  # fmt: skip
+def _go_home(i: int, x: int, y: int, has_food: bool, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
+             stream: int) -> int:
     """GO_HOME: forget goal, target, failed food and everything heard; at home DROP (or STAY) and
     go back to the start cell (or search: ``after_drop = "search"``); else walk home."""
-    st = state[i]
+    config, st = ate.config, ate.state[i]
     st[S_HAS_GOAL] = 0
     st[S_HAS_TARGET] = 0
     st[S_REACHED] = 0
     for k in range(st[S_FAILED_N]):
-        failed_mask[i, failed[i, k]] = 0
+        ate.failed_mask[i, ate.failed[i, k]] = 0
     st[S_FAILED_N] = 0
     if st[S_LOCAL] or st[S_HEARD_N]:
         st[S_LOCAL] = 0
         st[S_HEARD_N] = 0
         st[S_G_VALID] = 0
-    if home_x[x] and home_y[y]:
+    if ate.home_x[x] and ate.home_y[y]:
         st[S_TASK] = T_GO_TO_INIT if config[i, C_AFTER_DROP] == 0 else T_SEARCH
         return _DROP if has_food else _STAY
-    return _move(i, x, y, config[i, C_HOME_X], config[i, C_HOME_Y], entries, n, config, blocked, words, wstate,
-                 stream)  # fmt: skip
+    return _move(i, x, y, config[i, C_HOME_X], config[i, C_HOME_Y], sight, ate, scratch, draws, stream)
 
 
 @njit
-def _go_to_init(i, x, y, entries, n, config, state, blocked, words, wstate, stream) -> int:
+def _go_to_init(i: int, x: int, y: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
+                stream: int) -> int:
     """GO_TO_INIT: walk back to the start cell, then search."""
+    config = ate.config
     if x == config[i, C_INIT_X] and y == config[i, C_INIT_Y]:
-        state[i, S_TASK] = T_SEARCH
+        ate.state[i, S_TASK] = T_SEARCH
         return _CONTINUE
-    return _move(i, x, y, config[i, C_INIT_X], config[i, C_INIT_Y], entries, n, config, blocked, words, wstate,
-                 stream)  # fmt: skip
+    return _move(i, x, y, config[i, C_INIT_X], config[i, C_INIT_Y], sight, ate, scratch, draws, stream)
 
 
 @njit
-def act(i, x, y, has_food, battery, entries, n, step, config, state, heard_ids, heard_memory, failed, failed_mask, g,
-        g_top, home_x, home_y, words, wstate, stream, note_rows, note_weights, note_count, visible,
-        blocked) -> tuple[int, int]:  # fmt: skip
-    """Robot i's decision for the observation (x, y, has_food, battery, the first ``n`` rows of
-    ``entries``) at ``step``: ``(action, task code it was emitted from)``, or a negative code
-    (:data:`EXHAUSTED`, :data:`STUCK`, :data:`LOG_FULL`) as the action. Draws come from stream
-    ``stream``; notes go to the log; ``visible`` and ``blocked`` are scratch rows."""
-    if config[i, C_LISTEN]:
-        if _listen(i, entries, n, step, config, state, heard_ids, heard_memory, note_rows, note_count) < 0:
-            return LOG_FULL, state[i, S_TASK]
+def act(i: int, x: int, y: int, has_food: bool, battery: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws,
+        stream: int, notes: NoteLog, scratch: Scratch) -> tuple[int, int]:
+    """Robot i's decision for the observation (x, y, has_food, battery, what it sees) at ``step``:
+    ``(action, task code it was emitted from)``, or a negative code (:data:`EXHAUSTED`,
+    :data:`STUCK`, :data:`LOG_FULL`) as the action. Draws come from stream ``stream``; notes go to
+    the log."""
+    if ate.config[i, C_LISTEN]:
+        if _listen(i, sight, step, ate, notes) < 0:
+            return LOG_FULL, ate.state[i, S_TASK]
     for _ in range(64):
-        task = state[i, S_TASK]
+        task = ate.state[i, S_TASK]
         if task == T_SEARCH:
-            out = _search(i, x, y, battery, entries, n, step, config, state, heard_memory, failed_mask, g, g_top,
-                          words, wstate, stream, note_rows, note_count, visible, blocked)  # fmt: skip
+            out = _search(i, x, y, battery, sight, step, ate, draws, stream, notes, scratch)
         elif task == T_APPROACH:
-            out = _approach(i, x, y, entries, n, step, config, state, heard_memory, failed, failed_mask, words,
-                            wstate, stream, note_rows, note_weights, note_count, visible, blocked)  # fmt: skip
+            out = _approach(i, x, y, sight, step, ate, draws, stream, notes, scratch)
         elif task == T_CONFIRM_COLLECT:
-            out = _confirm(i, x, y, has_food, step, config, state, failed, failed_mask, note_rows, note_count)
+            out = _confirm(i, x, y, has_food, step, ate, notes)
         elif task == T_GO_HOME:
-            out = _go_home(i, x, y, has_food, entries, n, config, state, failed, failed_mask, home_x, home_y,
-                           blocked, words, wstate, stream)  # fmt: skip
+            out = _go_home(i, x, y, has_food, sight, ate, scratch, draws, stream)
         else:
-            out = _go_to_init(i, x, y, entries, n, config, state, blocked, words, wstate, stream)
+            out = _go_to_init(i, x, y, sight, ate, scratch, draws, stream)
         if out != _CONTINUE:
             return out, task
-    return STUCK, state[i, S_TASK]
+    return STUCK, ate.state[i, S_TASK]

@@ -23,7 +23,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..draws import Streams, next_double, next_index, next_integer
+from ..draws import Draws, Streams, next_double, next_index, next_integer
 from ..geometry import move_toward
 from ..jit import njit
 from .knowledge import AVOIDANCE_MODES, AvoidanceMode
@@ -76,12 +76,12 @@ def leaky(blocked: np.ndarray, count: int) -> np.ndarray:
 
 
 @njit
-def draw_direction(p: np.ndarray, words: np.ndarray, state: np.ndarray, stream: int) -> int:
+def draw_direction(p: np.ndarray, draws: Draws, stream: int) -> int:
     """A direction 1..8 drawn from the weights ``p`` with one uniform draw."""
     total = 0.0
     for v in p:
         total += v
-    u = next_double(words, state, stream)
+    u = next_double(draws, stream)
     if u < 0.0:
         return -1
     u *= total
@@ -105,14 +105,12 @@ def _is_blocked(blocked: np.ndarray, count: int, d: int) -> bool:
 
 
 @njit
-def avoid_move(
-    action: int, blocked: np.ndarray, count: int, mode: int, words: np.ndarray, state: np.ndarray, stream: int
-) -> int:
+def avoid_move(action: int, blocked: np.ndarray, count: int, mode: int, draws: Draws, stream: int) -> int:
     """The move to make instead of ``action`` given the ``count`` blocked directions (see the module)."""
     if not 1 <= action <= 8 or not _is_blocked(blocked, count, action):
         return action
     if mode == ORIGINAL:
-        return draw_direction(leaky(blocked, count), words, state, stream)
+        return draw_direction(leaky(blocked, count), draws, stream)
     if mode == CLEAN:
         free = np.zeros(8, dtype=np.int64)
         n_free = 0
@@ -122,13 +120,13 @@ def avoid_move(
                 n_free += 1
         if n_free == 0:
             return 0
-        k = next_index(words, state, stream, n_free)
+        k = next_index(draws, stream, n_free)
         return -1 if k < 0 else free[k]
     if mode == BUG:
         for d in range(1, 9):
             if not _is_blocked(blocked, count, d):
                 return action
-        return next_integer(words, state, stream, 1, 9)
+        return next_integer(draws, stream, 1, 9)
     d = action  # BUG_FIXED: clockwise to the first free direction
     for _ in range(8):
         d = 8 if d == 1 else d - 1
@@ -160,11 +158,11 @@ def avoid(action: int, blocked: list[int], rng: np.random.Generator, *, mode: Av
         raise ValueError(f"avoidance mode must be one of {AVOIDANCE_MODES}, got {mode!r}")
     streams = Streams([rng], words=64)
     arr = np.array(blocked or [0], dtype=np.int64)
-    return int(avoid_move(action, arr, len(blocked), AVOIDANCE_MODES.index(mode), streams.words, streams.state, 0))
+    return int(avoid_move(action, arr, len(blocked), AVOIDANCE_MODES.index(mode), streams.draws, 0))
 
 
 def random_move(blocked: list[int], rng: np.random.Generator) -> int:
     """A random move drawn from the ``original`` avoidance distribution of ``blocked``."""
     streams = Streams([rng], words=64)
     arr = np.array(blocked or [0], dtype=np.int64)
-    return int(draw_direction(leaky(arr, len(blocked)), streams.words, streams.state, 0))
+    return int(draw_direction(leaky(arr, len(blocked)), streams.draws, 0))

@@ -72,21 +72,26 @@ class Heard(NamedTuple):
 Note = GoalSampled | ApproachSampled | SearchMPM | ApproachMPM | Heard
 
 
-class NoteLog:
+class NoteLog(NamedTuple):
     """A log of notes: ``rows`` (int64, :data:`NOTE_FIELDS` columns), ``weights`` (float64, 8 per
-    row, for θ_A draws) and ``count`` (a one-element array: rows used)."""
+    row, for θ_A draws) and ``used`` (a one-element array: rows used). Compiled rules take it whole."""
 
-    def __init__(self, capacity: int) -> None:
-        self.rows = np.zeros((capacity, NOTE_FIELDS), dtype=np.int64)
-        self.weights = np.zeros((capacity, 8), dtype=np.float64)
-        self.count = np.zeros(1, dtype=np.int64)
+    rows: np.ndarray
+    weights: np.ndarray
+    used: np.ndarray
+
+    @classmethod
+    def empty(cls, capacity: int) -> NoteLog:
+        """A log with room for ``capacity`` notes."""
+        return cls(np.zeros((capacity, NOTE_FIELDS), dtype=np.int64), np.zeros((capacity, 8), dtype=np.float64),
+                   np.zeros(1, dtype=np.int64))
 
     def clear(self) -> None:
-        self.count[0] = 0
+        self.used[0] = 0
 
     def notes(self, start: int = 0) -> list[tuple[int, int, Note]]:
         """``(step, agent, note)`` of the rows from ``start`` on."""
-        return notes_of(self.rows, self.weights, start, int(self.count[0]))
+        return notes_of(self.rows, self.weights, start, int(self.used[0]))
 
 
 def notes_of(rows: np.ndarray, weights: np.ndarray, start: int, end: int) -> list[tuple[int, int, Note]]:

@@ -28,6 +28,7 @@ __all__ = [
     "EntryKind",
     "PerceivedRobot",
     "SharedMemory",
+    "Sight",
     "SwarmObservation",
     "entries_of",
     "entry_rows",
@@ -96,6 +97,14 @@ class SwarmObservation(NamedTuple):
     has_food: bool
     battery: int
     entries: tuple[Entry, ...]
+
+
+class Sight(NamedTuple):
+    """What a robot perceives, as the compiled rules take it: the first ``n`` rows of ``entries``
+    (columns ``E_…``)."""
+
+    entries: np.ndarray
+    n: int
 
 
 def entry_rows(entries: Iterable[Entry], capacity: int = 0) -> tuple[np.ndarray, int]:

@@ -12,10 +12,10 @@ import numpy as np
 
 from ..decision import Decision
 from ..draws import Streams
-from .ate import EXHAUSTED, LOG_FULL, STUCK, SwarmTask, act
+from .ate import EXHAUSTED, LOG_FULL, STUCK, Scratch, SwarmTask, act
 from .knowledge import ATEOptions, SwarmKnowledge
 from .notes import NoteLog
-from .observation import SharedMemory, SwarmObservation, entry_rows
+from .observation import SharedMemory, Sight, SwarmObservation, entry_rows
 from .state import (
     S_CELL_X,
     S_CELL_Y,
@@ -56,12 +56,11 @@ class ATESearch:
         self.knowledge = knowledge
         self.options = options or ATEOptions()
         self._swarm = SwarmState([knowledge], [self.options], _SPEAKERS)
-        self._notes = NoteLog(256)
+        self._notes = NoteLog.empty(256)
         self._streams: Streams | None = None
         side = 2 * knowledge.perception_range + 1
         self._capacity = side * side * 8 + 8
-        self._visible = np.zeros((self._capacity, 2), dtype=np.int64)
-        self._blocked = np.zeros(self._capacity + 64, dtype=np.int64)
+        self._scratch = Scratch.empty(self._capacity)
 
     def reset(self, *, rng: np.random.Generator) -> None:
         """Start a trial in SEARCH with empty memories; draws come from ``rng``."""
@@ -72,17 +71,13 @@ class ATESearch:
         if self._streams is None:
             raise RuntimeError("call reset(rng=...) before act()")
         rows, n = entry_rows(obs.entries, self._capacity)
-        if rows.shape[0] > self._visible.shape[0]:
-            self._visible = np.zeros((rows.shape[0], 2), dtype=np.int64)
-            self._blocked = np.zeros(rows.shape[0] + 64, dtype=np.int64)
+        if rows.shape[0] > self._scratch.visible.shape[0]:
+            self._scratch = Scratch.empty(rows.shape[0])
         self._streams.ensure()
         self._notes.clear()
-        s = self._swarm
-        words, wstate = self._streams.words, self._streams.state
-        action, task = act(0, obs.x, obs.y, obs.has_food, obs.battery, rows, n, 0, s.config, s.state, s.heard_ids,
-                           s.heard_memory, s.failed, s.failed_mask, s.g, s.g_top, s.home_x, s.home_y, words, wstate, 0,
-                           self._notes.rows, self._notes.weights, self._notes.count, self._visible,
-                           self._blocked)  # fmt: skip
+        draws = self._streams.draws
+        action, task = act(0, obs.x, obs.y, obs.has_food, obs.battery, Sight(rows, n), 0, self._swarm.packed, draws,
+                           0, self._notes, self._scratch)
         if action == STUCK:
             raise RuntimeError(f"the AT&E FSM did not emit an action (stuck in {self.task})")
         if action in (EXHAUSTED, LOG_FULL):
@@ -173,7 +168,7 @@ class ATESearch:
         from .ate import _ensure_g
 
         s = self._swarm
-        _ensure_g(0, s.state, s.heard_memory, s.g, s.g_top, s.config)
+        _ensure_g(0, s.packed)
         g = s.g[0].copy()
         w = np.array([[search_weight(g, x, y, obs.x, obs.y) for y in range(g.shape[1])] for x in range(g.shape[0])])
         return g, w

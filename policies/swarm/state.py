@@ -12,12 +12,13 @@ on top of the map).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from .knowledge import ATEOptions, SwarmKnowledge
 
-__all__ = ["N_CONFIG", "N_STATE", "TASK_NAMES", "SwarmState"]
+__all__ = ["N_CONFIG", "N_STATE", "TASK_NAMES", "ATEArrays", "SwarmState"]
 
 # config columns: knowledge, then switches
 C_WIDTH, C_HEIGHT, C_HOME_X, C_HOME_Y, C_INIT_X, C_INIT_Y, C_RANGE, C_BATTERY, C_PERSONALITY, C_FOOTPRINT = range(10)
@@ -39,6 +40,24 @@ _SEARCH_MPM = ("own", "communicated")
 _LISTEN_RULE = ("carrying-first", "any")
 _AFTER_DROP = ("go_to_init", "search")
 _AVOIDANCE = ("original", "clean", "bug", "bug-fixed")
+
+
+class ATEArrays(NamedTuple):
+    """The arrays of a swarm's AT&E robots as one record, the way the compiled rules take them
+    (:func:`policies.swarm.ate.act`): ``config`` and ``state`` (one row per robot, columns ``C_…``
+    and ``S_…``), the speakers heard and their memories, the failed-food cells (list and mask), each
+    robot's θ_G map and its largest value, and the "at home" test per coordinate."""
+
+    config: np.ndarray
+    state: np.ndarray
+    heard_ids: np.ndarray
+    heard_memory: np.ndarray
+    failed: np.ndarray
+    failed_mask: np.ndarray
+    g: np.ndarray
+    g_top: np.ndarray
+    home_x: np.ndarray
+    home_y: np.ndarray
 
 
 class SwarmState:
@@ -79,6 +98,9 @@ class SwarmState:
         self.failed_mask = np.zeros((n, width * height), dtype=np.uint8)
         self.g = np.zeros((n, width, height), dtype=np.float64)
         self.g_top = np.zeros(n, dtype=np.float64)
+        #: The same arrays as one record, for the compiled rules.
+        self.packed = ATEArrays(self.config, self.state, self.heard_ids, self.heard_memory, self.failed,
+                                self.failed_mask, self.g, self.g_top, self.home_x, self.home_y)
         self.reset()
 
     def reset(self) -> None:
@@ -86,8 +108,3 @@ class SwarmState:
         self.state[:] = 0
         self.state[:, S_MEMORY : S_MEMORY + 5] = -1
         self.failed_mask[:] = 0
-
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """What the compiled rules take, in order (see :func:`policies.swarm.ate.act`)."""
-        return (self.config, self.state, self.heard_ids, self.heard_memory, self.failed, self.failed_mask, self.g,
-                self.g_top, self.home_x, self.home_y)  # fmt: skip

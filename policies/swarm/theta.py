@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..draws import next_double
+from ..draws import Draws, next_double
 from ..jit import njit
 
 __all__ = ["apply_memory", "draw_goal", "search_weight", "theta_g_map", "visible_versus_elsewhere"]
@@ -110,9 +110,7 @@ def visible_versus_elsewhere(
 
 
 @njit
-def draw_goal(
-    g: np.ndarray, rx: int, ry: int, perception_range: int, words: np.ndarray, state: np.ndarray, stream: int
-) -> int:
+def draw_goal(g: np.ndarray, rx: int, ry: int, perception_range: int, draws: Draws, stream: int) -> int:
     """A search goal as the x-major cell index ``x · Y + y`` (``-1`` when the stream ran out)."""
     width, height = g.shape
     cdf = np.empty(width * height)
@@ -122,7 +120,7 @@ def draw_goal(
             if max(abs(x - rx), abs(y - ry)) > perception_range:
                 total += search_weight(g, x, y, rx, ry)
             cdf[x * height + y] = total
-    u = next_double(words, state, stream)
+    u = next_double(draws, stream)
     if u < 0.0:
         return -1
     u *= total

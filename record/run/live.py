@@ -45,6 +45,7 @@ from ..episode.summary import summarize
 from ..episode.writer import EpisodeWriter
 from ..version import CODE_VERSION
 from ..worlds.real import CELL_SIZE, ROBOT_Y_OFFSET, PoseGrid, real_outcome
+from ..worlds.swarm import SwarmRules
 from ..worlds.swarm_world import SwarmWorld
 from .decision_makers import swarm_policies
 from .seeding import trial_generators
@@ -96,14 +97,17 @@ class LiveTrial:
         self.poses = PoseGrid(cell_size, robot_y_offset, food_y_offset)
         self.virtual_swarm = virtual_swarm
         _world_rng, agent_rngs = trial_generators(seed, 0, trial, 1)
+        rules = SwarmRules(
+            battery_size=scenario.battery_size,
+            perception_range=scenario.perception_range,
+            out_of_map=scenario.out_of_map,
+        )
         self.world = SwarmWorld(
             grid,
-            battery_size=scenario.battery_size,
+            rules,
             personalities=scenario.personalities,
             headings=[1],
-            perception_range=scenario.perception_range,
             rng=np.random.default_rng(0),  # never drawn from: the hardware decides outcomes
-            out_of_map=scenario.out_of_map,
         )
         self.policy = swarm_policies(scenario, grid)[0]
         self.policy.reset(rng=agent_rngs[0])

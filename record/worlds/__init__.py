@@ -8,7 +8,7 @@
 
 from .fullmap import FullMapWorld, fullmap_knowledge, true_grab_probability
 from .real import CELL_SIZE, ROBOT_Y_OFFSET, PoseGrid, RealOutcome, real_outcome
-from .swarm import PUSH_PROBABILITY, heading_after_change, heading_of, listens
+from .swarm import PUSH_PROBABILITY, SwarmRules, heading_after_change, heading_of, listens
 from .swarm_world import SwarmWorld
 from .traffic import TrafficWorld
 
@@ -19,6 +19,7 @@ __all__ = [
     "FullMapWorld",
     "PoseGrid",
     "RealOutcome",
+    "SwarmRules",
     "SwarmWorld",
     "TrafficWorld",
     "fullmap_knowledge",

@@ -44,11 +44,13 @@ of a :mod:`policies.draws` stream set (grab outcomes, pushes, respawn), in that 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from policies import DX, DY, HomeArea, njit
-from policies.draws import next_double
+from policies.draws import Draws, next_double
 from policies.swarm.observation import (
     E_BATTERY,
     E_DX,
@@ -68,7 +70,7 @@ from policies.swarm.observation import (
 )
 
 from ..config.maps import GridMap
-from ..config.scenario import BatteryRule, HeadingChange, OutOfMap, Terminal
+from ..config.scenario import BatteryRule, HeadingChange, OutOfMap, SwarmScenario, Terminal
 from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, FoodPushedEvent, GrabEvent, HeadingChangedEvent
 from .fullmap import true_grab_probability
 
@@ -76,6 +78,8 @@ __all__ = [
     "PUSH_PROBABILITY",
     "EventLog",
     "SwarmArrays",
+    "SwarmRules",
+    "WorldArrays",
     "apply",
     "begin_turn",
     "end_step",
@@ -140,21 +144,25 @@ N_EVENT = 8
 GRAB, DELIVERY, BATTERY_DIED, FOOD_PUSHED, HEADING_CHANGED = range(5)
 
 
-class EventLog:
+class EventLog(NamedTuple):
     """Events as rows (columns ``EV_…``; per kind: grab x, y, success, food heading (−1: none);
     delivery x, y, food x, y, heading; battery died x, y; food pushed from x, y, to x, y; heading
-    changed old, new) and their count (a one-element array)."""
+    changed old, new) and ``used``, their count (a one-element array). Compiled rules take it whole."""
 
-    def __init__(self, capacity: int) -> None:
-        self.rows = np.zeros((capacity, N_EVENT), dtype=np.int64)
-        self.count = np.zeros(1, dtype=np.int64)
+    rows: np.ndarray
+    used: np.ndarray
+
+    @classmethod
+    def empty(cls, capacity: int) -> EventLog:
+        """A log with room for ``capacity`` events."""
+        return cls(np.zeros((capacity, N_EVENT), dtype=np.int64), np.zeros(1, dtype=np.int64))
 
     def clear(self) -> None:
-        self.count[0] = 0
+        self.used[0] = 0
 
     def events(self, start: int = 0, end: int | None = None) -> list[Event]:
         """The rows ``start … end − 1`` as event messages."""
-        return events_of(self.rows, start, int(self.count[0]) if end is None else end)
+        return events_of(self.rows, start, int(self.used[0]) if end is None else end)
 
 
 def events_of(rows: np.ndarray, start: int, end: int) -> list[Event]:
@@ -175,29 +183,64 @@ def events_of(rows: np.ndarray, start: int, end: int) -> list[Event]:
     return out
 
 
-class SwarmArrays:
-    """The state of a swarm world in arrays: ``cells`` (the padded bit-packed grid), ``robots``,
-    ``memory`` (what each robot shares), ``params`` (switches and counters), ``home_x`` /
-    ``home_y`` (the "at home" test), ``food`` (the original food cells and headings, map order) and
-    ``change_at`` (1 at the steps of a heading change)."""
+@dataclass(frozen=True)
+class SwarmRules:
+    """The switches of a swarm world (see the module): battery levels B (full = B − 1), the
+    perception (and communication) radius, food pushing, heading changes, cells outside the map,
+    food respawn, the terminal quirk, the fall-through reward and the battery rule."""
 
-    def __init__(
-        self,
-        grid: GridMap,
-        *,
-        battery_size: int,
-        personalities: Sequence[int],
-        headings: Sequence[int],
-        perception_range: int,
-        food_pushing: bool,
-        heading_change_times: Sequence[int],
-        heading_change: HeadingChange,
-        out_of_map: OutOfMap,
-        food_respawn: bool,
-        terminal: Terminal,
-        reward_fallthrough: int,
-        battery_rule: BatteryRule = "before-move",
-    ) -> None:
+    battery_size: int = 50
+    perception_range: int = 2
+    food_pushing: bool = True
+    heading_change_times: tuple[int, ...] = ()
+    heading_change: HeadingChange = "plus2"
+    out_of_map: OutOfMap = "obstacle"
+    food_respawn: bool = False
+    terminal: Terminal = "freeze"
+    reward_fallthrough: int = 0
+    battery_rule: BatteryRule = "before-move"
+
+    @classmethod
+    def of(cls, sc: SwarmScenario) -> SwarmRules:
+        """The rules a swarm scenario sets."""
+        return cls(
+            battery_size=sc.battery_size,
+            perception_range=sc.perception_range,
+            food_pushing=sc.food_pushing,
+            heading_change_times=tuple(sc.heading_change_times),
+            heading_change=sc.heading_change,
+            out_of_map=sc.out_of_map,
+            food_respawn=sc.food_respawn,
+            terminal=sc.terminal,
+            reward_fallthrough=sc.reward_fallthrough,
+            battery_rule=sc.battery_rule,
+        )
+
+
+class WorldArrays(NamedTuple):
+    """The arrays of a swarm world as one record, the way the compiled rules take them: ``cells``
+    (the padded bit-packed grid), ``robots`` (columns ``R_…``), ``memory`` (what each robot
+    shares), ``params`` (switches and counters, columns ``P_…``), ``home_x`` / ``home_y`` (the "at
+    home" test), ``food`` (the original food cells and headings, map order) and ``change_at`` (1 at
+    the steps of a heading change)."""
+
+    cells: np.ndarray
+    robots: np.ndarray
+    memory: np.ndarray
+    params: np.ndarray
+    home_x: np.ndarray
+    home_y: np.ndarray
+    food: np.ndarray
+    change_at: np.ndarray
+
+
+class SwarmArrays:
+    """The state of a swarm world in arrays (the fields of :class:`WorldArrays`, and ``packed``:
+    them as one record), built from the map, each robot's personality and hidden heading, and the
+    rules."""
+
+    def __init__(self, grid: GridMap, personalities: Sequence[int], headings: Sequence[int], rules: SwarmRules) -> None:
+        battery_size, perception_range = rules.battery_size, rules.perception_range
         n = len(grid.robots)
         if len(personalities) != n or len(headings) != n:
             raise ValueError(
@@ -214,20 +257,35 @@ class SwarmArrays:
             self.cells[x + pad, y + pad] |= OBSTACLE
         self.food = np.array([[x, y, h] for x, y, h in grid.food] or np.zeros((0, 3)), dtype=np.int64).reshape(-1, 3)
         self.params = np.zeros(N_PARAMS, dtype=np.int64)
-        self.params[:] = (width, height, pad, perception_range, battery_size, food_pushing, heading_change == "plus4",
-                          out_of_map == "omit", food_respawn, terminal == "freeze", reward_fallthrough, 0,
-                          len(self.food), battery_rule == "after-move")  # fmt: skip
+        self.params[:] = (
+            width,
+            height,
+            pad,
+            perception_range,
+            battery_size,
+            rules.food_pushing,
+            rules.heading_change == "plus4",
+            rules.out_of_map == "omit",
+            rules.food_respawn,
+            rules.terminal == "freeze",
+            rules.reward_fallthrough,
+            0,
+            len(self.food),
+            rules.battery_rule == "after-move",
+        )
         area = HomeArea(grid.home)
         self.home_x = np.zeros(width, dtype=np.uint8)
         self.home_y = np.zeros(height, dtype=np.uint8)
         self.home_x[list(area.xs)] = 1
         self.home_y[list(area.ys)] = 1
-        times = [t for t in heading_change_times if t >= 0]
+        times = [t for t in rules.heading_change_times if t >= 0]
         self.change_at = np.zeros(max(times, default=0) + 1, dtype=np.uint8)
         self.change_at[times] = 1
         self.robots = np.zeros((n, N_ROBOT), dtype=np.int64)
         self.memory = np.zeros((n, 5), dtype=np.int64)
         self._start = [(x, y, h, p) for (x, y), h, p in zip(grid.robots, headings, personalities, strict=True)]
+        self.packed = WorldArrays(self.cells, self.robots, self.memory, self.params, self.home_x, self.home_y,
+                                  self.food, self.change_at)
         self.reset()
 
     def reset(self) -> None:
@@ -248,7 +306,7 @@ class SwarmArrays:
 
 
 @njit
-def _row(entries, n, dx, dy, kind) -> int:
+def _row(entries: np.ndarray, n: int, dx: int, dy: int, kind: int) -> int:
     for c in range(ENTRY_FIELDS):
         entries[n, c] = 0
     entries[n, E_DX], entries[n, E_DY], entries[n, E_KIND] = dx, dy, kind
@@ -256,8 +314,25 @@ def _row(entries, n, dx, dy, kind) -> int:
 
 
 @njit
-def perceive(i, cells, robots, memory, params, virtual, n_virtual, entries) -> int:
+def _perceive_virtual(entries: np.ndarray, n: int, dx: int, dy: int, cell: tuple[int, int], virtual: np.ndarray,
+                      n_virtual: int) -> int:
+    """The ROBOT entries of the virtual agents on ``cell`` (offset dx, dy); the new row count."""
+    for j in range(n_virtual):
+        if virtual[j, V_X] == cell[0] and virtual[j, V_Y] == cell[1]:
+            n = _row(entries, n, dx, dy, K_ROBOT)
+            k = n - 1
+            entries[k, E_ID], entries[k, E_PERSONALITY] = virtual[j, V_ID], virtual[j, V_PERSONALITY]
+            entries[k, E_HAS_FOOD], entries[k, E_BATTERY] = virtual[j, V_HAS_FOOD], virtual[j, V_BATTERY]
+            for c in range(5):
+                entries[k, E_MEMORY + c] = virtual[j, V_MEMORY + c]
+            entries[k, E_VIRTUAL] = 1
+    return n
+
+
+@njit
+def perceive(i: int, world: WorldArrays, virtual: np.ndarray, n_virtual: int, entries: np.ndarray) -> int:
     """Robot i's perception submap as entry rows; returns the number of rows."""
+    cells, robots, memory, params = world.cells, world.robots, world.memory, world.params
     pad, r, omit = params[P_PAD], params[P_RANGE], params[P_OMIT] != 0
     qx, qy = robots[i, R_X], robots[i, R_Y]
     n = 0
@@ -293,53 +368,57 @@ def perceive(i, cells, robots, memory, params, virtual, n_virtual, entries) -> i
                     entries[k, E_MEMORY + c] = memory[other, c]
                 n = _row(entries, n, dx, dy, K_OBSTACLE)
             if seen_virtual:
-                for j in range(n_virtual):
-                    if virtual[j, V_X] == qx + dx and virtual[j, V_Y] == qy + dy:
-                        n = _row(entries, n, dx, dy, K_ROBOT)
-                        k = n - 1
-                        entries[k, E_ID], entries[k, E_PERSONALITY] = virtual[j, V_ID], virtual[j, V_PERSONALITY]
-                        entries[k, E_HAS_FOOD], entries[k, E_BATTERY] = virtual[j, V_HAS_FOOD], virtual[j, V_BATTERY]
-                        for c in range(5):
-                            entries[k, E_MEMORY + c] = virtual[j, V_MEMORY + c]
-                        entries[k, E_VIRTUAL] = 1
+                n = _perceive_virtual(entries, n, dx, dy, (qx + dx, qy + dy), virtual, n_virtual)
     return n
 
 
 @njit
-def _event(events, count, kind, step, agent, a, b, c=0, d=0, e=0) -> bool:
+def _event(events: EventLog, kind: int, step: int, agent: int, a: int, b: int, c: int = 0, d: int = 0,
+           e: int = 0) -> bool:
+    count = events.used
     k = count[0]
-    if k >= events.shape[0]:
+    if k >= events.rows.shape[0]:
         return False
-    ev = events[k]
+    ev = events.rows[k]
     ev[EV_KIND], ev[EV_STEP], ev[EV_AGENT], ev[EV_A], ev[EV_B], ev[EV_C], ev[EV_D], ev[EV_E] = (
-        kind, step, agent, a, b, c, d, e
-    )  # fmt: skip
+        kind,
+        step,
+        agent,
+        a,
+        b,
+        c,
+        d,
+        e,
+    )
     count[0] = k + 1
     return True
 
 
 @njit
-def begin_turn(i, step, robots, params, change_at, events, count) -> bool:
+def begin_turn(i: int, step: int, world: WorldArrays, events: EventLog) -> bool:
     """A heading change at the start of robot i's turn, if ``step`` is a change time; False when
     the event log is full."""
+    change_at, robots = world.change_at, world.robots
     if step < change_at.shape[0] and change_at[step]:
         old = robots[i, R_HEADING]
-        robots[i, R_HEADING] = heading_after_change_code(old, params[P_PLUS4] != 0)
-        return _event(events, count, HEADING_CHANGED, step, i, old, robots[i, R_HEADING])
+        robots[i, R_HEADING] = heading_after_change_code(old, world.params[P_PLUS4] != 0)
+        return _event(events, HEADING_CHANGED, step, i, old, robots[i, R_HEADING])
     return True
 
 
 @njit
-def _push(i, direction, x, y, step, cells, robots, params, words, wstate, events, count) -> int:
+def _push(i: int, direction: int, x: int, y: int, step: int, world: WorldArrays, draws: Draws,
+          events: EventLog) -> int:
     """Food on (x, y), just entered by robot i moving in ``direction``, is pushed one cell further;
     1 on success or no push, 0 when the draw stream ran out, −1 when the log is full."""
-    p = _PUSH[((direction - robots[i, R_HEADING]) % 8 + 8) % 8]
-    u = next_double(words, wstate, 0)
+    cells = world.cells
+    p = _PUSH[((direction - world.robots[i, R_HEADING]) % 8 + 8) % 8]
+    u = next_double(draws, 0)
     if u < 0.0:
         return 0
     if u >= p:
         return 1
-    pad = params[P_PAD]
+    pad = world.params[P_PAD]
     tx, ty = x + DX[direction], y + DY[direction]
     dest = cells[tx + pad, ty + pad]
     if dest & (FOOD_BITS | OUTSIDE | OBSTACLE | HOME) or dest >> ROBOT_SHIFT:
@@ -347,56 +426,86 @@ def _push(i, direction, x, y, step, cells, robots, params, words, wstate, events
     food = cells[x + pad, y + pad] & FOOD_BITS
     cells[x + pad, y + pad] &= ~FOOD_BITS
     cells[tx + pad, ty + pad] |= food
-    return 1 if _event(events, count, FOOD_PUSHED, step, i, x, y, tx, ty) else -1
+    return 1 if _event(events, FOOD_PUSHED, step, i, x, y, tx, ty) else -1
 
 
 @njit
-def apply(i, action, step, cells, robots, params, home_x, home_y, words, wstate, events, count) -> tuple[int, int]:
+def _grab(i: int, step: int, world: WorldArrays, draws: Draws, events: EventLog) -> int:
+    """GRAB: succeeds with the true grab probability on food, carrying nothing, alive; a grab on an
+    empty cell fails (logged). 1, 0 when the draw stream ran out, −1 when the log is full."""
+    r, cells = world.robots[i], world.cells
+    pad = world.params[P_PAD]
+    x, y = r[R_X], r[R_Y]
+    had_food = r[R_HAS_FOOD] != 0
+    food = cells[x + pad, y + pad] & FOOD_BITS
+    if not had_food and r[R_BATTERY] > 0 and food:
+        u = next_double(draws, 0)
+        if u < 0.0:
+            return 0
+        success = u < true_grab_probability(r[R_HEADING], food)
+        logged = _event(events, GRAB, step, i, x, y, 1 if success else 0, food)
+        if success:
+            r[R_HAS_FOOD] = 1
+            cells[x + pad, y + pad] &= ~FOOD_BITS
+            r[R_CARRY], r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H] = 1, x, y, food
+        return 1 if logged else -1
+    if not had_food:
+        return 1 if _event(events, GRAB, step, i, x, y, 0, -1) else -1
+    return 1
+
+
+@njit
+def _drop(i: int, step: int, start_home: bool, world: WorldArrays, events: EventLog) -> bool:
+    """DROP: delivers when carrying at home (no battery condition); False when the log is full."""
+    r = world.robots[i]
+    if not (r[R_HAS_FOOD] != 0 and start_home):
+        return True
+    r[R_HAS_FOOD] = 0
+    world.params[P_DELIVERED] += 1
+    x, y = r[R_X], r[R_Y]
+    if r[R_CARRY]:
+        logged = _event(events, DELIVERY, step, i, x, y, r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H])
+    else:  # food it did not pick up here (a robot placed carrying food)
+        logged = _event(events, DELIVERY, step, i, x, y, -1, -1, -1)
+    r[R_CARRY] = 0
+    return logged
+
+
+@njit
+def _step_to(i: int, action: int, step: int, world: WorldArrays, draws: Draws, events: EventLog) -> int:
+    """A move: refused off the map, into an obstacle or a real robot; entering food may push it.
+    1, 0 when the draw stream ran out, −1 when the log is full."""
+    r, cells = world.robots[i], world.cells
+    pad = world.params[P_PAD]
+    x, y = r[R_X], r[R_Y]
+    tx, ty = x + DX[action], y + DY[action]
+    target = cells[tx + pad, ty + pad]
+    if target & (OUTSIDE | OBSTACLE) or target >> ROBOT_SHIFT:
+        return 1
+    cells[x + pad, y + pad] &= (1 << ROBOT_SHIFT) - 1
+    cells[tx + pad, ty + pad] |= (i + 1) << ROBOT_SHIFT
+    r[R_X], r[R_Y] = tx, ty
+    if world.params[P_PUSHING] and target & FOOD_BITS:
+        return _push(i, action, tx, ty, step, world, draws, events)
+    return 1
+
+
+@njit
+def apply(i: int, action: int, step: int, world: WorldArrays, draws: Draws, events: EventLog) -> tuple[int, int]:
     """Execute robot i's action with transition model B; ``(reward, status)`` with status 1
     on success, 0 when the world's draw stream ran out and −1 when the event log is full."""
-    r = robots[i]
-    pad = params[P_PAD]
+    r, params, home_x, home_y = world.robots[i], world.params, world.home_x, world.home_y
     battery, had_food = r[R_BATTERY], r[R_HAS_FOOD] != 0
-    x, y = r[R_X], r[R_Y]
-    start_home = home_x[x] != 0 and home_y[y] != 0
-    logged = True
+    start_home = home_x[r[R_X]] != 0 and home_y[r[R_Y]] != 0
+    status = 1
     if action == 9:  # GRAB
-        food = cells[x + pad, y + pad] & FOOD_BITS
-        if not had_food and battery > 0 and food:
-            u = next_double(words, wstate, 0)
-            if u < 0.0:
-                return 0, 0
-            success = u < true_grab_probability(r[R_HEADING], food)
-            logged = _event(events, count, GRAB, step, i, x, y, 1 if success else 0, food)
-            if success:
-                r[R_HAS_FOOD] = 1
-                cells[x + pad, y + pad] &= ~FOOD_BITS
-                r[R_CARRY], r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H] = 1, x, y, food
-        elif not had_food:
-            logged = _event(events, count, GRAB, step, i, x, y, 0, -1)
+        status = _grab(i, step, world, draws, events)
     elif action == 10:  # DROP
-        if had_food and start_home:
-            r[R_HAS_FOOD] = 0
-            params[P_DELIVERED] += 1
-            if r[R_CARRY]:
-                logged = _event(events, count, DELIVERY, step, i, x, y, r[R_CARRY_X], r[R_CARRY_Y], r[R_CARRY_H])
-            else:  # food it did not pick up here (a robot placed carrying food)
-                logged = _event(events, count, DELIVERY, step, i, x, y, -1, -1, -1)
-            r[R_CARRY] = 0
+        status = 1 if _drop(i, step, start_home, world, events) else -1
     elif 1 <= action <= 8 and battery > 0:
-        tx, ty = x + DX[action], y + DY[action]
-        target = cells[tx + pad, ty + pad]
-        if not (target & (OUTSIDE | OBSTACLE)) and not (target >> ROBOT_SHIFT):
-            cells[x + pad, y + pad] &= (1 << ROBOT_SHIFT) - 1
-            cells[tx + pad, ty + pad] |= (i + 1) << ROBOT_SHIFT
-            r[R_X], r[R_Y] = tx, ty
-            if params[P_PUSHING] and target & FOOD_BITS:
-                pushed = _push(i, action, tx, ty, step, cells, robots, params, words, wstate, events, count)
-                if pushed == 0:
-                    return 0, 0
-                logged = pushed > 0
-    if not logged:
-        return 0, -1
+        status = _step_to(i, action, step, world, draws, events)
+    if status <= 0:
+        return 0, status
     # Battery: decided by the cell before the move (model B), or by the cell after it (the robot's interface).
     if (home_x[r[R_X]] != 0 and home_y[r[R_Y]] != 0) if params[P_AFTER_MOVE] else start_home:
         r[R_BATTERY] = params[P_BATTERY] - 1
@@ -405,7 +514,7 @@ def apply(i, action, step, cells, robots, params, home_x, home_y, words, wstate,
     # Reward, first match wins.
     if r[R_BATTERY] == 0:
         if battery > 0:
-            if not _event(events, count, BATTERY_DIED, step, i, r[R_X], r[R_Y]):
+            if not _event(events, BATTERY_DIED, step, i, r[R_X], r[R_Y]):
                 return 0, -1
             return -1000, 1
         return 0, 1
@@ -423,20 +532,21 @@ def apply(i, action, step, cells, robots, params, home_x, home_y, words, wstate,
 
 
 @njit
-def frozen(params) -> bool:
+def frozen(params: np.ndarray) -> bool:
     """The original's terminal quirk: everything delivered, no respawn → later robots stop acting."""
     return params[P_FREEZE] != 0 and params[P_RESPAWN] == 0 and params[P_DELIVERED] >= params[P_FOODS]
 
 
 @njit
-def end_step(cells, params, food, words, wstate) -> bool:
+def end_step(world: WorldArrays, draws: Draws) -> bool:
     """Food respawn after every robot has acted (if enabled); False when the draw stream ran out."""
+    cells, params, food = world.cells, world.params, world.food
     if params[P_RESPAWN]:
         pad = params[P_PAD]
         for k in range(food.shape[0]):
             x, y = food[k, 0], food[k, 1]
             if not cells[x + pad, y + pad] & FOOD_BITS:
-                u = next_double(words, wstate, 0)
+                u = next_double(draws, 0)
                 if u < 0.0:
                     return False
                 if u < 0.01:

@@ -9,9 +9,9 @@ interactively. There is one implementation of each rule: the one in :mod:`record
 from __future__ import annotations
 
 from collections.abc import Iterator, MutableMapping, Sequence
-from typing import Any
 
 import numpy as np
+from msgspec.structs import astuple
 
 from policies import HomeArea
 from policies.draws import Streams
@@ -19,7 +19,7 @@ from policies.swarm import PerceivedRobot, SharedMemory, SwarmObservation, entri
 from policies.swarm.observation import ENTRY_FIELDS
 
 from ..config.maps import GridMap
-from ..config.scenario import BatteryRule, HeadingChange, OutOfMap, SwarmScenario, Terminal
+from ..config.scenario import SwarmScenario
 from ..episode.schema import Event
 from .swarm import (
     FOOD_BITS,
@@ -36,6 +36,7 @@ from .swarm import (
     ROBOT_SHIFT,
     EventLog,
     SwarmArrays,
+    SwarmRules,
     apply,
     begin_turn,
     end_step,
@@ -115,8 +116,7 @@ class _Robot:
 
     @memory.setter
     def memory(self, m: SharedMemory) -> None:
-        self._w.arrays.memory[self._i] = (m.last_success_x, m.last_success_y, m.last_failure_x, m.last_failure_y,
-                                          m.last_approach_dir)  # fmt: skip
+        self._w.arrays.memory[self._i] = astuple(m)
 
 
 class SwarmWorld:
@@ -125,41 +125,26 @@ class SwarmWorld:
 
     Args:
         grid: the map with the robots' start cells.
-        battery_size: battery levels B (full = B − 1).
+        rules: the world's switches (battery, perception range, pushing, heading changes, …).
         personalities: personality of each robot, in id order.
         headings: hidden true heading of each robot.
-        perception_range: radius r of the perception (and communication) window.
         rng: the world's generator (grabs, pushes, respawn).
-        food_pushing, heading_change_times, heading_change, out_of_map, food_respawn, terminal,
-        reward_fallthrough: the options of the module docstring.
     """
 
     def __init__(
         self,
         grid: GridMap,
+        rules: SwarmRules,
         *,
-        battery_size: int,
         personalities: Sequence[int],
         headings: Sequence[int],
-        perception_range: int,
         rng: np.random.Generator,
-        food_pushing: bool = True,
-        heading_change_times: Sequence[int] = (),
-        heading_change: HeadingChange = "plus2",
-        out_of_map: OutOfMap = "obstacle",
-        food_respawn: bool = False,
-        terminal: Terminal = "freeze",
-        reward_fallthrough: int = 0,
-        battery_rule: BatteryRule = "before-move",
     ) -> None:
-        self.arrays = SwarmArrays(
-            grid, battery_size=battery_size, personalities=personalities, headings=headings,
-            perception_range=perception_range, food_pushing=food_pushing, heading_change_times=heading_change_times,
-            heading_change=heading_change, out_of_map=out_of_map, food_respawn=food_respawn, terminal=terminal,
-            reward_fallthrough=reward_fallthrough, battery_rule=battery_rule,
-        )  # fmt: skip
+        self.arrays = SwarmArrays(grid, personalities, headings, rules)
+        self.rules = rules
         self.grid = grid
         self.width, self.height = grid.width, grid.height
+        perception_range = rules.perception_range
         self.perception_range = perception_range
         self.pad = int(self.arrays.params[P_PAD])
         self.home_area = HomeArea(grid.home)
@@ -174,20 +159,15 @@ class SwarmWorld:
         self._streams = Streams([rng])
         side = 2 * perception_range + 1
         self._entries = np.zeros((side * side * 4, ENTRY_FIELDS), dtype=np.int64)
-        self._events = EventLog(64)
+        self._events = EventLog.empty(64)
 
     @classmethod
     def for_scenario(cls, grid: GridMap, sc: SwarmScenario, rng: np.random.Generator) -> SwarmWorld:
         """The world a swarm scenario describes: its robots' personalities (and so hidden headings),
         perception range, battery and every world switch of the scenario."""
         personalities = sc.personalities
-        return cls(
-            grid, battery_size=sc.battery_size, personalities=personalities,
-            headings=[heading_of(p) for p in personalities], perception_range=sc.perception_range, rng=rng,
-            food_pushing=sc.food_pushing, heading_change_times=sc.heading_change_times,
-            heading_change=sc.heading_change, out_of_map=sc.out_of_map, food_respawn=sc.food_respawn,
-            terminal=sc.terminal, reward_fallthrough=sc.reward_fallthrough, battery_rule=sc.battery_rule,
-        )  # fmt: skip
+        headings = [heading_of(p) for p in personalities]
+        return cls(grid, SwarmRules.of(sc), personalities=personalities, headings=headings, rng=rng)
 
     @property
     def home(self) -> frozenset[tuple[int, int]]:
@@ -212,38 +192,31 @@ class SwarmWorld:
     def _virtual_rows(self) -> np.ndarray:
         rows = np.zeros((max(1, len(self.virtual)), N_VIRTUAL), dtype=np.int64)
         for j, ((x, y), a) in enumerate(self.virtual):
-            m = a.memory
-            rows[j] = (x, y, a.id, a.personality, a.has_food, a.battery, m.last_success_x, m.last_success_y,
-                       m.last_failure_x, m.last_failure_y, m.last_approach_dir)  # fmt: skip
+            rows[j] = (x, y, a.id, a.personality, a.has_food, a.battery, *astuple(a.memory))
         return rows
 
     def observe(self, robot: int) -> SwarmObservation:
-        a = self.arrays
         need = self._entries.shape[0] + (2 * self.perception_range + 1) ** 2 * len(self.virtual)
         if need > self._entries.shape[0]:
             self._entries = np.zeros((need, ENTRY_FIELDS), dtype=np.int64)
-        n = perceive(robot, a.cells, a.robots, a.memory, a.params, self._virtual_rows(), len(self.virtual),
-                     self._entries)  # fmt: skip
-        r = a.robots[robot]
-        return SwarmObservation(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY]),
-                                entries_of(self._entries, n))  # fmt: skip
+        n = perceive(robot, self.arrays.packed, self._virtual_rows(), len(self.virtual), self._entries)
+        r = self.arrays.robots[robot]
+        entries = entries_of(self._entries, n)
+        return SwarmObservation(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY]), entries)
 
-    def _drain(self, events: list[Any]) -> None:
+    def _drain(self, events: list[Event]) -> None:
         events.extend(self._events.events())
         self._events.clear()
 
     def begin_turn(self, robot: int, step: int, events: list[Event]) -> None:
         """Heading change at the start of the robot's turn, if ``step`` is a change time."""
-        a = self.arrays
-        begin_turn(robot, step, a.robots, a.params, a.change_at, self._events.rows, self._events.count)
+        begin_turn(robot, step, self.arrays.packed, self._events)
         self._drain(events)
 
     def apply(self, robot: int, action: int, step: int, events: list[Event]) -> int:
         """Execute ``action`` for ``robot`` with transition model B; append events; return the reward."""
-        a, s = self.arrays, self._streams
-        s.ensure()
-        reward, status = apply(robot, action, step, a.cells, a.robots, a.params, a.home_x, a.home_y, s.words,
-                               s.state, self._events.rows, self._events.count)  # fmt: skip
+        self._streams.ensure()
+        reward, status = apply(robot, action, step, self.arrays.packed, self._streams.draws, self._events)
         if status <= 0:
             raise RuntimeError("the world ran out of draws or event space")
         self._drain(events)
@@ -255,7 +228,6 @@ class SwarmWorld:
 
     def end_step(self) -> None:
         """Food respawn after every robot has acted (if enabled)."""
-        a, s = self.arrays, self._streams
-        s.ensure(len(a.food) + 1)
-        if not end_step(a.cells, a.params, a.food, s.words, s.state):
+        self._streams.ensure(len(self.arrays.food) + 1)
+        if not end_step(self.arrays.packed, self._streams.draws):
             raise RuntimeError("the world ran out of draws")

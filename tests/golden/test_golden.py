@@ -55,6 +55,7 @@ def _golden(study: str, seed: int) -> dict[str, str]:
 def test_a_compiled_loop_that_runs_short_runs_again_with_more_room(tmp_path: Path, monkeypatch) -> None:
     """Too few draws, too small logs and message buffer: the loop grows them and gives the same episode."""
     from policies.swarm import NoteLog
+    from record.episode.compiled.swarm_json import Messages
     from record.run.loops import SwarmKit
     from record.worlds.swarm import EventLog
 
@@ -63,10 +64,8 @@ def test_a_compiled_loop_that_runs_short_runs_again_with_more_room(tmp_path: Pat
     def tiny(self, *args, **kwargs):
         init(self, *args, **kwargs)
         self.words_per_stream = 1
-        self.notes, self.events = NoteLog(1), EventLog(1)
-        self.buffer = self.buffer[:70000].copy()
-        self.msg_topic, self.msg_step, self.msg_end = (a[:2].copy() for a in (self.msg_topic, self.msg_step,
-                                                                               self.msg_end))  # fmt: skip
+        self.notes, self.events = NoteLog.empty(1), EventLog.empty(1)
+        self.messages = Messages.empty(70000, 2)
 
     monkeypatch.setattr(SwarmKit, "__init__", tiny)
     study = _study("swarm-both-ambiguities")

@@ -21,12 +21,12 @@ DRAWS = st.lists(
 )
 
 
-def _replay(words, state, k, draw):
+def _replay(draws, k, draw):
     if draw[0] == "random":
-        return next_double(words, state, k)
+        return next_double(draws, k)
     if draw[0] == "index":
-        return next_index(words, state, k, draw[1])
-    return next_integer(words, state, k, 1, 9)
+        return next_index(draws, k, draw[1])
+    return next_integer(draws, k, 1, 9)
 
 
 def _numpy(g, draw):
@@ -41,36 +41,36 @@ def _numpy(g, draw):
 def test_replayed_draws_equal_numpy(seed, key, draws):
     sequence = np.random.SeedSequence(seed, spawn_key=key)
     reference = np.random.Generator(np.random.PCG64(sequence))
-    words, state = new_streams([np.random.Generator(np.random.PCG64(sequence))], 1200)
+    streams = new_streams([np.random.Generator(np.random.PCG64(sequence))], 1200)
     for draw in draws:
-        assert _replay(words, state, 0, draw) == _numpy(reference, draw), draw
+        assert _replay(streams, 0, draw) == _numpy(reference, draw), draw
 
 
 def test_many_streams_side_by_side():
     """Streams of one array are independent: stream k replays generator k."""
     gens = [np.random.default_rng(s) for s in range(40)]
     refs = [np.random.default_rng(s) for s in range(40)]
-    words, state = new_streams(gens, 500)
+    draws = new_streams(gens, 500)
     order = np.random.default_rng(99).integers(0, 40, 4000)
     for k in order.tolist():
         if k % 3:
-            assert next_double(words, state, k) == refs[k].random()
+            assert next_double(draws, k) == refs[k].random()
         else:
-            assert next_index(words, state, k, 7) == refs[k].integers(7)
+            assert next_index(draws, k, 7) == refs[k].integers(7)
 
 
 def test_integers_of_one_draws_nothing():
     g = np.random.default_rng(3)
-    words, state = new_streams([g], 4)
-    assert [next_index(words, state, 0, 1) for _ in range(100)] == [0] * 100
-    assert int(state[0, STREAM_POS]) == 0
+    draws = new_streams([g], 4)
+    assert [next_index(draws, 0, 1) for _ in range(100)] == [0] * 100
+    assert int(draws.state[0, STREAM_POS]) == 0
 
 
 def test_a_stream_that_runs_out_says_so():
-    words, state = new_streams([np.random.default_rng(1)], 2)
-    assert next_double(words, state, 0) >= 0 and next_double(words, state, 0) >= 0
-    assert next_double(words, state, 0) == -1.0 and exhausted(words, state)
-    assert next_index(words, state, 0, 5) == -1
+    draws = new_streams([np.random.default_rng(1)], 2)
+    assert next_double(draws, 0) >= 0 and next_double(draws, 0) >= 0
+    assert next_double(draws, 0) == -1.0 and exhausted(draws)
+    assert next_index(draws, 0, 5) == -1
 
 
 def test_streams_top_up_and_stay_exact():
@@ -78,8 +78,8 @@ def test_streams_top_up_and_stay_exact():
     s = Streams([g], words=16)
     for _ in range(500):
         s.ensure(8)
-        assert next_double(s.words, s.state, 0) == reference.random()
-        assert next_index(s.words, s.state, 0, 9) == reference.integers(9)
+        assert next_double(s.draws, 0) == reference.random()
+        assert next_index(s.draws, 0, 9) == reference.integers(9)
 
 
 def test_only_fresh_pcg64_generators_are_replayed():

@@ -10,7 +10,7 @@ import pytest
 from policies import Decision, ForagingPolicy, PolicyCheckError, TrafficController, check_policy
 from record.config import FullMapScenario, SwarmScenario, TrafficScenario, load_study
 from record.run import PolicyCache, build_policy, swarm_policies, traffic_controller
-from record.worlds import FullMapWorld, SwarmWorld, TrafficWorld, heading_of
+from record.worlds import FullMapWorld, SwarmRules, SwarmWorld, TrafficWorld, heading_of
 from tests.conftest import STUDIES
 
 STEPS = 60
@@ -49,9 +49,9 @@ def _fullmap(arm, sc: FullMapScenario, cache: PolicyCache) -> tuple[object, list
 def _swarm(arm, sc: SwarmScenario) -> list[tuple[object, list]]:
     rng = np.random.default_rng(1)
     personalities = sc.personalities
-    world = SwarmWorld(arm.grid, battery_size=sc.battery_size, personalities=personalities,
-                       headings=[heading_of(p) for p in personalities], perception_range=sc.perception_range,
-                       rng=rng)  # fmt: skip
+    rules = SwarmRules(battery_size=sc.battery_size, perception_range=sc.perception_range)
+    world = SwarmWorld(arm.grid, rules, personalities=personalities, headings=[heading_of(p) for p in personalities],
+                       rng=rng)
     policies = swarm_policies(sc, arm.grid)
     observed: list[list] = [[] for _ in policies]
     for i, p in enumerate(policies):

@@ -23,7 +23,7 @@ from record.episode import (
     SharedMemory,
     Step,
 )
-from record.episode.compiled.swarm_json import STEP_FIELDS, TASK_CODES, TOPIC_NAMES, encode_trial
+from record.episode.compiled.swarm_json import STEP_FIELDS, TASK_CODES, TOPIC_NAMES, Messages, encode_trial
 
 ints = st.integers(-(10**12), 10**12)
 small = st.integers(-1, 30)
@@ -40,10 +40,10 @@ def _encode(steps, ids, notes=None, weights=None, notes_end=None, events=None, e
     vbuf = np.frombuffer(vjson or b" ", dtype=np.uint8)
     vstart = np.zeros(t + 1, dtype=np.int64)
     vstart[1:] = len(vjson)
-    buf = np.zeros(1 << 20, dtype=np.uint8)
-    topic, step, end = (np.zeros(4096, dtype=np.int64) for _ in range(3))
+    out = Messages.empty(1 << 20, 4096)
     n = encode_trial(steps, np.array(ids, dtype=np.int64), notes, weights, notes_end, events, events_end, vbuf, vstart,
-                     buf, topic, step, end)  # fmt: skip
+                     out)
+    buf, topic, step, end = out
     assert n >= 0
     out, start = [], 0
     for m in range(n):

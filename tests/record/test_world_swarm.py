@@ -9,7 +9,7 @@ from policies import Action
 from policies.swarm import EntryKind
 from record.config import parse_map
 from record.episode import BatteryDiedEvent, FoodPushedEvent, HeadingChangedEvent
-from record.worlds.swarm import PUSH_PROBABILITY, heading_after_change, heading_of
+from record.worlds.swarm import PUSH_PROBABILITY, SwarmRules, heading_after_change, heading_of
 from record.worlds.swarm_world import SwarmWorld
 
 # 7x5 test map: home at (3,0); food heading E at (2,2) and (5,2); robots a (0,0), b (1,0).
@@ -25,8 +25,11 @@ ab.H...
 def world(text=MAP, *, headings=None, pr=1, seed=0, **kw):
     grid = parse_map(text)
     n = len(grid.robots)
-    return SwarmWorld(grid, battery_size=10, personalities=[16] * n, headings=headings or [1] * n,
-                      perception_range=pr, rng=np.random.default_rng(seed), **kw)  # fmt: skip
+    kw.setdefault("heading_change_times", ())
+    kw["heading_change_times"] = tuple(kw["heading_change_times"])
+    rules = SwarmRules(battery_size=10, perception_range=pr, **kw)
+    rng = np.random.default_rng(seed)
+    return SwarmWorld(grid, rules, personalities=[16] * n, headings=headings or [1] * n, rng=rng)
 
 
 def place(w, i, x, y, *, battery=9, has_food=False):

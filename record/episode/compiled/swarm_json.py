@@ -12,6 +12,8 @@ every message kind against msgspec's own encoding of the same values.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from policies import njit
@@ -27,6 +29,7 @@ __all__ = [
     "TOPIC_INTERACTIONS",
     "TOPIC_STEP",
     "TASK_CODES",
+    "Messages",
     "encode_trial",
 ]
 
@@ -39,6 +42,24 @@ TASK_CODES = ("SEARCH", "APPROACH", "CONFIRM_COLLECT", "GO_HOME", "GO_TO_INIT", 
 #: Topic codes of the encoded messages.
 TOPIC_STEP, TOPIC_EVENTS, TOPIC_ATE, TOPIC_INTERACTIONS = 0, 1, 2, 3
 TOPIC_NAMES = ("/step", "/events", "/ate", "/interactions")
+
+
+
+class Messages(NamedTuple):
+    """Encoded messages: their bytes back to back in ``buf``, and per message its topic code
+    (``TOPIC_…``), step and end offset in ``buf``."""
+
+    buf: np.ndarray
+    topic: np.ndarray
+    step: np.ndarray
+    end: np.ndarray
+
+    @classmethod
+    def empty(cls, size: int, count: int) -> Messages:
+        """Room for ``size`` bytes and ``count`` messages."""
+        topic = np.zeros(count, dtype=np.int64)
+        return cls(np.zeros(size, dtype=np.uint8), topic, np.zeros_like(topic), np.zeros_like(topic))
+
 
 # event kinds and columns (record.worlds.swarm)
 _EV_GRAB, _EV_DELIVERY, _EV_DIED, _EV_PUSHED = 0, 1, 2, 3
@@ -292,16 +313,18 @@ def _put_note(buf, pos, note, weights) -> tuple[int, int]:
 
 
 @njit
-def encode_trial(steps, agent_ids, notes, weights, notes_end, events, events_end, virtual_json, virtual_start,
-                 buf, msg_topic, msg_step, msg_end) -> int:  # fmt: skip
-    """Encode a trial's messages into ``buf`` in file order; ``msg_end[m]`` is where message m ends.
+def encode_trial(steps: np.ndarray, agent_ids: np.ndarray, notes: np.ndarray, weights: np.ndarray,
+                 notes_end: np.ndarray, events: np.ndarray, events_end: np.ndarray, virtual_json: np.ndarray,
+                 virtual_start: np.ndarray, out: Messages) -> int:
+    """Encode a trial's messages into ``out`` in file order; ``out.end[m]`` is where message m ends.
 
     ``steps[t, k]`` is agent k's step row, ``agent_ids[k]`` its id; the notes and events of step t
     are the log rows before ``notes_end[t]`` and ``events_end[t]``; ``virtual_json`` from
     ``virtual_start[t]`` to ``virtual_start[t + 1]`` is step t's replayed agents, encoded already.
-    Returns the number of messages, or −1 when ``buf`` or the message arrays are too small, −2
-    for a θ_A weight that is not a whole number.
+    Returns the number of messages, or −1 when ``out`` is too small, −2 for a θ_A weight that is
+    not a whole number.
     """
+    buf, msg_topic, msg_step, msg_end = out.buf, out.topic, out.step, out.end
     pos = 0
     m = 0
     note, event = 0, 0

@@ -17,15 +17,17 @@ so the result is the same. ``NUMBA_DISABLE_JIT=1`` runs the same loop as plain P
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
 from policies import HomeArea, njit
-from policies.draws import new_streams
-from policies.swarm import ENTRY_FIELDS, NoteLog, SwarmState, act
-from policies.swarm.ate import EXHAUSTED, LOG_FULL, STUCK
-from policies.swarm.state import S_MEMORY
+from policies.draws import Draws, new_streams
+from policies.swarm import ENTRY_FIELDS, NoteLog, Sight, SwarmState, act
+from policies.swarm.ate import EXHAUSTED, LOG_FULL, STUCK, Scratch
+from policies.swarm.state import S_MEMORY, ATEArrays
 
 from ...config.maps import GridMap
 from ...config.scenario import SwarmScenario
@@ -44,6 +46,7 @@ from ...episode.compiled.swarm_json import (
     TASK_CODES,
     TOPIC_NAMES,
     TOPIC_STEP,
+    Messages,
     encode_trial,
 )
 from ...episode.compiled.swarm_json import S_MEMORY as STEP_MEMORY
@@ -62,6 +65,8 @@ from ...worlds.swarm import (
     R_Y,
     EventLog,
     SwarmArrays,
+    SwarmRules,
+    WorldArrays,
     apply,
     begin_turn,
     end_step,
@@ -80,56 +85,69 @@ _FROZEN = TASK_CODES.index("FROZEN")
 _OK = 0
 
 
+class TrialLog(NamedTuple):
+    """What a compiled trial keeps besides the events and notes: every agent's step row
+    (``steps[t, k]``, columns ``S_…`` of :mod:`record.episode.compiled.swarm_json`), where the notes
+    and events of each step end, and the food layer at the start of each step (``snapshots``, for
+    the Foxglove topics)."""
+
+    steps: np.ndarray
+    notes_end: np.ndarray
+    events_end: np.ndarray
+    snapshots: np.ndarray
+
+
 @njit
-def _trial(steps_n, cells, robots, memory, params, home_x, home_y, food, change_at, config, state, heard_ids,
-           heard_memory, failed, failed_mask, g, g_top, ate_home_x, ate_home_y, words, wstate, virtual, n_virtual,
-           note_rows, note_weights, note_count, event_rows, event_count, steps, notes_end, events_end, entries,
-           visible, blocked, snapshots, keep_snapshots) -> int:  # fmt: skip
+def _frozen_row(row: np.ndarray, r: np.ndarray, memory: np.ndarray) -> None:
+    """The step row of a robot that no longer acts (the terminal quirk)."""
+    row[S_X], row[S_Y], row[S_HAS_FOOD], row[S_BATTERY] = r[R_X], r[R_Y], r[R_HAS_FOOD], r[R_BATTERY]
+    row[S_HEADING], row[S_TASK], row[S_ACTION], row[S_REWARD] = r[R_HEADING], _FROZEN, 0, 0
+    row[S_PERSONALITY] = r[R_PERSONALITY]
+    for c in range(5):
+        row[STEP_MEMORY + c] = memory[c]
+
+
+@njit
+def _trial(world: WorldArrays, ate: ATEArrays, draws: Draws, virtual: np.ndarray, n_virtual: int, notes: NoteLog,
+           events: EventLog, log: TrialLog, entries: np.ndarray, scratch: Scratch, keep_snapshots: bool) -> int:
     """One whole trial (see the module); 0, or the code of what ran short (EXHAUSTED, LOG_FULL) or
     went wrong (STUCK)."""
+    robots, memory, params, cells = world.robots, world.memory, world.params, world.cells
     n = robots.shape[0]
     pad = params[P_PAD]
-    width, height = home_x.shape[0], home_y.shape[0]
-    for t in range(steps_n):
+    width, height = world.home_x.shape[0], world.home_y.shape[0]
+    for t in range(log.steps.shape[0]):
         frame = virtual[t if n_virtual else 0]
         if keep_snapshots:
             for x in range(width):
                 for y in range(height):
-                    snapshots[t, x, y] = cells[x + pad, y + pad] & 15
+                    log.snapshots[t, x, y] = cells[x + pad, y + pad] & 15
         for i in range(n):
-            row = steps[t, i]
+            row = log.steps[t, i]
             r = robots[i]
             if i > 0 and frozen(params):  # the original's terminal quirk: robot 0 keeps acting
-                row[S_X], row[S_Y], row[S_HAS_FOOD], row[S_BATTERY] = r[R_X], r[R_Y], r[R_HAS_FOOD], r[R_BATTERY]
-                row[S_HEADING], row[S_TASK], row[S_ACTION], row[S_REWARD] = r[R_HEADING], _FROZEN, 0, 0
-                row[S_PERSONALITY] = r[R_PERSONALITY]
-                for c in range(5):
-                    row[STEP_MEMORY + c] = memory[i, c]
+                _frozen_row(row, r, memory[i])
                 continue
-            if not begin_turn(i, t, robots, params, change_at, event_rows, event_count):
+            if not begin_turn(i, t, world, events):
                 return LOG_FULL
             x, y, has_food, battery = r[R_X], r[R_Y], r[R_HAS_FOOD], r[R_BATTERY]
             row[S_X], row[S_Y], row[S_HAS_FOOD], row[S_BATTERY], row[S_HEADING] = x, y, has_food, battery, r[R_HEADING]
-            n_entries = perceive(i, cells, robots, memory, params, frame, n_virtual, entries)
-            action, task = act(i, x, y, has_food != 0, battery, entries, n_entries, t, config, state, heard_ids,
-                               heard_memory, failed, failed_mask, g, g_top, ate_home_x, ate_home_y, words, wstate,
-                               i + 1,
-                               note_rows, note_weights, note_count, visible, blocked)  # fmt: skip
+            sight = Sight(entries, perceive(i, world, frame, n_virtual, entries))
+            action, task = act(i, x, y, has_food != 0, battery, sight, t, ate, draws, i + 1, notes, scratch)
             if action < 0:
                 return action
-            reward, status = apply(i, action, t, cells, robots, params, home_x, home_y, words, wstate, event_rows,
-                                   event_count)  # fmt: skip
+            reward, status = apply(i, action, t, world, draws, events)
             if status <= 0:
                 return EXHAUSTED if status == 0 else LOG_FULL
             row[S_TASK], row[S_ACTION], row[S_REWARD] = task, action, reward
             row[S_PERSONALITY] = r[R_PERSONALITY]
             for c in range(5):
-                memory[i, c] = state[i, S_MEMORY + c]
+                memory[i, c] = ate.state[i, S_MEMORY + c]
                 row[STEP_MEMORY + c] = memory[i, c]
-        if not end_step(cells, params, food, words, wstate):
+        if not end_step(world, draws):
             return EXHAUSTED
-        notes_end[t] = note_count[0]
-        events_end[t] = event_count[0]
+        log.notes_end[t] = notes.used[0]
+        log.events_end[t] = events.used[0]
     return _OK
 
 
@@ -147,33 +165,28 @@ class SwarmKit:
         personalities = sc.personalities
         n = len(personalities)
         self.steps_n = sc.steps
-        self.world = SwarmArrays(
-            grid, battery_size=sc.battery_size, personalities=personalities,
-            headings=[heading_of(p) for p in personalities], perception_range=sc.perception_range,
-            food_pushing=sc.food_pushing, heading_change_times=sc.heading_change_times,
-            heading_change=sc.heading_change, out_of_map=sc.out_of_map, food_respawn=sc.food_respawn,
-            terminal=sc.terminal, reward_fallthrough=sc.reward_fallthrough,
-        )  # fmt: skip
+        rules = dataclasses.replace(SwarmRules.of(sc), battery_rule="before-move")  # TEMP: the old loop's rule
+        self.world = SwarmArrays(grid, personalities, [heading_of(p) for p in personalities], rules)
         self.robots = SwarmState(
             [swarm_knowledge(sc, grid, i) for i in range(n)], [ate_options(sc, p) for p in personalities], n + virtual
         )
         side = 2 * sc.perception_range + 1
         self.entries = np.zeros((side * side * (5 + virtual), ENTRY_FIELDS), dtype=np.int64)
-        self.visible = np.zeros((self.entries.shape[0], 2), dtype=np.int64)
-        self.blocked = np.zeros(self.entries.shape[0] + 64, dtype=np.int64)
-        self.notes = NoteLog(n * sc.steps + 256)
-        self.events = EventLog(3 * n * sc.steps + 64)
-        self.steps = np.zeros((sc.steps, n, STEP_FIELDS), dtype=np.int64)
-        self.notes_end = np.zeros(sc.steps, dtype=np.int64)
-        self.events_end = np.zeros(sc.steps, dtype=np.int64)
+        self.scratch = Scratch.empty(self.entries.shape[0])
+        self.notes = NoteLog.empty(n * sc.steps + 256)
+        self.events = EventLog.empty(3 * n * sc.steps + 64)
+        no_snapshots = np.zeros((1, 1, 1), dtype=np.int64)
+        steps = np.zeros((sc.steps, n, STEP_FIELDS), dtype=np.int64)
+        self.log = TrialLog(steps, np.zeros(sc.steps, dtype=np.int64), np.zeros(sc.steps, dtype=np.int64), no_snapshots)
         self.words_per_stream = sc.steps + 64
-        self.buffer = np.zeros(sc.steps * (260 * n + 256) + 65536, dtype=np.uint8)
-        self.msg_topic = np.zeros(sc.steps * 4 + 1024, dtype=np.int64)
-        self.msg_step = np.zeros_like(self.msg_topic)
-        self.msg_end = np.zeros_like(self.msg_topic)
-        self.snapshots = np.zeros((1, 1, 1), dtype=np.int64)
+        self.messages = Messages.empty(sc.steps * (260 * n + 256) + 65536, sc.steps * 4 + 1024)
         self.ids = np.arange(n, dtype=np.int64)
         self.home = HomeArea(grid.home)
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Every agent's step row of the last trial (``steps[t, k]``)."""
+        return self.log.steps
 
     def run(self, generators: Sequence[np.random.Generator], virtual: VirtualAgents | None, foxglove: bool) -> None:
         """Run one trial from the generators' current (fresh) states, growing whatever ran short."""
@@ -184,31 +197,26 @@ class SwarmKit:
         else:
             rows = np.zeros((1, 1, N_VIRTUAL), dtype=np.int64)
             n_virtual = 0
-        if foxglove and self.snapshots.shape[0] != self.steps_n:
+        if foxglove and self.log.snapshots.shape[0] != self.steps_n:
             size = self.world.grid.width, self.world.grid.height
-            self.snapshots = np.zeros((self.steps_n, *size), dtype=np.int64)
+            self.log = self.log._replace(snapshots=np.zeros((self.steps_n, *size), dtype=np.int64))
         for _attempt in range(40):
             for g, s in zip(generators, saved, strict=True):
                 g.bit_generator.state = s
-            words, wstate = new_streams(list(generators), self.words_per_stream)
+            draws = new_streams(list(generators), self.words_per_stream)
             self.world.reset()
             self.robots.reset()
             self.notes.clear()
             self.events.clear()
-            w, r = self.world, self.robots
-            status = _trial(self.steps_n, w.cells, w.robots, w.memory, w.params, w.home_x, w.home_y, w.food,
-                            w.change_at, r.config, r.state, r.heard_ids, r.heard_memory, r.failed, r.failed_mask,
-                            r.g, r.g_top, r.home_x, r.home_y, words, wstate, rows, n_virtual, self.notes.rows,
-                            self.notes.weights, self.notes.count, self.events.rows, self.events.count, self.steps,
-                            self.notes_end, self.events_end, self.entries, self.visible, self.blocked,
-                            self.snapshots, foxglove)  # fmt: skip
+            status = _trial(self.world.packed, self.robots.packed, draws, rows, n_virtual, self.notes, self.events,
+                            self.log, self.entries, self.scratch, foxglove)
             if status == _OK:
                 return
             if status == EXHAUSTED:
                 self.words_per_stream *= 4
             elif status == LOG_FULL:
-                self.notes = NoteLog(self.notes.rows.shape[0] * 4)
-                self.events = EventLog(self.events.rows.shape[0] * 4)
+                self.notes = NoteLog.empty(self.notes.rows.shape[0] * 4)
+                self.events = EventLog.empty(self.events.rows.shape[0] * 4)
             elif status == STUCK:
                 raise RecordError("the AT&E FSM did not emit an action in 64 state changes")
             else:
@@ -216,23 +224,20 @@ class SwarmKit:
         raise RecordError("the swarm trial loop ran short of room forty times")
 
     def encode(self, virtual: VirtualAgents | None) -> int:
-        """Encode the trial's messages into the buffer; return how many (growing the buffer if short)."""
+        """Encode the trial's messages into ``messages``; return how many (growing it if short)."""
         if virtual is not None:
             vjson, vstart = virtual.json()
         else:
             vjson, vstart = np.zeros(1, dtype=np.uint8), np.zeros(self.steps_n + 1, dtype=np.int64)
+        log, notes = self.log, self.notes
         for _attempt in range(16):
-            n = encode_trial(self.steps, self.ids, self.notes.rows, self.notes.weights, self.notes_end,
-                             self.events.rows, self.events_end, vjson, vstart, self.buffer, self.msg_topic,
-                             self.msg_step, self.msg_end)  # fmt: skip
+            n = encode_trial(log.steps, self.ids, notes.rows, notes.weights, log.notes_end, self.events.rows,
+                             log.events_end, vjson, vstart, self.messages)
             if n >= 0:
                 return int(n)
             if n == -2:
                 raise RecordError("a θ_A weight is not a whole number; it cannot be encoded as recorded")
-            self.buffer = np.zeros(self.buffer.size * 4, dtype=np.uint8)
-            self.msg_topic = np.zeros(self.msg_topic.size * 4, dtype=np.int64)
-            self.msg_step = np.zeros_like(self.msg_topic)
-            self.msg_end = np.zeros_like(self.msg_topic)
+            self.messages = Messages.empty(self.messages.buf.size * 4, self.messages.topic.size * 4)
         raise RecordError("the swarm trial's messages did not fit the buffer")
 
 
@@ -254,12 +259,13 @@ def run_swarm(
     )
     kit.run([world_rng, *agent_rngs], swarm, viz is not None)
     n_messages = kit.encode(swarm)
+    out = kit.messages
     if viz is None:
-        writer.write_encoded_many(TOPIC_NAMES, kit.msg_topic[:n_messages], kit.msg_step[:n_messages], kit.buffer,
-                                  kit.msg_end[:n_messages])  # fmt: skip
+        writer.write_encoded_many(TOPIC_NAMES, out.topic[:n_messages], out.step[:n_messages], out.buf,
+                                  out.end[:n_messages])
     else:  # the Foxglove topics of a step go between its events and its /step message
-        data, start = kit.buffer, 0
-        ends, topics, steps = kit.msg_end[:n_messages].tolist(), kit.msg_topic[:n_messages].tolist(), kit.msg_step
+        data, start = out.buf, 0
+        ends, topics, steps = out.end[:n_messages].tolist(), out.topic[:n_messages].tolist(), out.step
         for m in range(n_messages):
             end, topic, t = ends[m], topics[m], int(steps[m])
             if topic == TOPIC_STEP:
@@ -271,13 +277,14 @@ def run_swarm(
     robots = kit.world.robots
     final = [(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY])) for r in robots]
     events = kit.events.events()
-    return summarize_arrays(kit.ids.tolist(), kit.steps[:, :, S_X], kit.steps[:, :, S_Y], kit.steps[:, :, S_REWARD],
-                            events, final, kit.home)  # fmt: skip
+    steps = kit.steps
+    return summarize_arrays(kit.ids.tolist(), steps[:, :, S_X], steps[:, :, S_Y], steps[:, :, S_REWARD], events,
+                            final, kit.home)
 
 
 def _foxglove_step(viz: FoxgloveTopics, kit: SwarmKit, t: int, swarm: VirtualAgents | None) -> None:
     """The Foxglove topics of step t (the food and the agents at its start)."""
-    snap = kit.snapshots[t]
+    snap = kit.log.snapshots[t]
     food = {(int(x), int(y)): int(snap[x, y]) for x, y in np.argwhere(snap).tolist()}
     agents = [
         AgentStep(id=k, x=int(row[S_X]), y=int(row[S_Y]), has_food=bool(row[S_HAS_FOOD]), battery=int(row[S_BATTERY]),
