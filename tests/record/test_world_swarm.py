@@ -206,3 +206,38 @@ def test_virtual_agents_are_seen_but_never_block():
     assert not any(e.kind is EntryKind.OBSTACLE and (e.dx, e.dy) == (0, 1) for e in entries)
     w.apply(0, Action.MOVE_N, 0, [])
     assert (w.robots[0].x, w.robots[0].y) == (0, 1)
+
+
+@pytest.mark.parametrize("arm_name", ["baseline-robot", "baseline-air"])
+def test_the_compiled_trial_and_the_python_world_make_the_same_trial(arm_name, tmp_path):
+    """The world driven step by step from Python (SwarmWorld with ATESearch robots) and the compiled
+    trial loop apply the same rules to the same draws: every step of the recorded episode is what
+    the Python loop sees. The robot arm runs the real robot's battery rule (``after-move``), which the
+    compiled loop once ignored."""
+    from record import load_study, read_episode, record_study, resolve_study
+    from record.run import swarm_policies
+    from record.run.seeding import trial_generators
+
+    study = load_study(resolve_study("air-hockey-sim"))
+    arm = next(a for a in study.arms if a.name == arm_name)
+    record_study(study, out=tmp_path, trials=1, arms=[arm.name], workers=1, progress=False)
+    episode = read_episode(tmp_path / study.name / "episodes" / arm.name / "trial-000000.mcap")
+    sc = arm.scenario
+    world_rng, agent_rngs = trial_generators(study.seed, arm.stream_index, 0, len(sc.personalities))
+    w = SwarmWorld.for_scenario(arm.grid, sc, world_rng)
+    robots = swarm_policies(sc, arm.grid)
+    for robot, rng in zip(robots, agent_rngs, strict=True):
+        robot.reset(rng=rng)
+    seen = []
+    for t in range(sc.steps):
+        for i, robot in enumerate(robots):
+            w.begin_turn(i, t, [])
+            obs = w.observe(i)
+            decision = robot.act(obs)
+            reward = w.apply(i, decision.action, t, [])
+            w.robots[i].memory = decision.memory
+            seen.append((t, i, obs.x, obs.y, obs.has_food, obs.battery, decision.action, reward))
+        w.end_step()
+    recorded = [(s.step, a.id, a.x, a.y, a.has_food, a.battery, a.action, a.reward)
+                for s in episode.steps() for a in s.agents]  # fmt: skip
+    assert recorded == seen

@@ -17,7 +17,6 @@ so the result is the same. ``NUMBA_DISABLE_JIT=1`` runs the same loop as plain P
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -165,8 +164,7 @@ class SwarmKit:
         personalities = sc.personalities
         n = len(personalities)
         self.steps_n = sc.steps
-        rules = dataclasses.replace(SwarmRules.of(sc), battery_rule="before-move")  # TEMP: the old loop's rule
-        self.world = SwarmArrays(grid, personalities, [heading_of(p) for p in personalities], rules)
+        self.world = SwarmArrays(grid, personalities, [heading_of(p) for p in personalities], SwarmRules.of(sc))
         self.robots = SwarmState(
             [swarm_knowledge(sc, grid, i) for i in range(n)], [ate_options(sc, p) for p in personalities], n + virtual
         )
