@@ -13,14 +13,28 @@ from .errors import AnalyzeError, NoEpisodesError
 # The rest is imported on first use, so commands that need only the catalog (``datasets ls``)
 # do not pay for matplotlib and polars at start-up.
 _LAZY = {
-    "EPISODES_SCHEMA": "tables.schemas", "STEPS_SCHEMA": "tables.schemas", "ArmExport": "tables.export",
+    "EPISODES_SCHEMA": "tables.schemas",
+    "STEPS_SCHEMA": "tables.schemas",
+    "ArmExport": "tables.export",
     "export_arm": "tables.export",
-    "export_arms": "tables.export", "CSV_COLUMNS": "percent_change", "PercentChangeRow": "percent_change",
-    "format_percent": "percent_change", "percent_change": "percent_change", "box_plot": "plots",
-    "ecdf_plot": "plots", "ecdf_points": "plots", "STATISTICS": "stats", "ArmStatistics": "stats",
-    "describe": "stats", "trial_values": "stats", "StudyAnalysis": "study", "analyze_study": "study",
-    "Dataset": "datasets.dataset", "open_dataset": "datasets.dataset", "ObjectStore": "tables.object_store",
-}  # fmt: skip
+    "export_arms": "tables.export",
+    "CSV_COLUMNS": "percent_change",
+    "PercentChangeRow": "percent_change",
+    "format_percent": "percent_change",
+    "percent_change": "percent_change",
+    "box_plot": "plots",
+    "ecdf_plot": "plots",
+    "ecdf_points": "plots",
+    "STATISTICS": "stats",
+    "ArmStatistics": "stats",
+    "describe": "stats",
+    "trial_values": "stats",
+    "StudyAnalysis": "study",
+    "analyze_study": "study",
+    "Dataset": "datasets.dataset",
+    "open_dataset": "datasets.dataset",
+    "ObjectStore": "tables.object_store",
+}
 
 
 def __getattr__(name: str) -> Any:

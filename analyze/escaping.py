@@ -15,11 +15,21 @@ _MARKDOWN = {ord(c): "\\" + c for c in "\\`*_[]<>|&~!"}
 _MARKDOWN.update({ord("\n"): " ", ord("\r"): " "})
 
 _LATEX = {
-    ord("\\"): r"\textbackslash{}", ord("&"): r"\&", ord("%"): r"\%", ord("$"): r"\$", ord("#"): r"\#",
-    ord("_"): r"\_", ord("{"): r"\{", ord("}"): r"\}", ord("~"): r"\textasciitilde{}",
-    ord("^"): r"\textasciicircum{}", ord("<"): r"\textless{}", ord(">"): r"\textgreater{}",
-    ord("\n"): " ", ord("\r"): " ",
-}  # fmt: skip
+    ord("\\"): r"\textbackslash{}",
+    ord("&"): r"\&",
+    ord("%"): r"\%",
+    ord("$"): r"\$",
+    ord("#"): r"\#",
+    ord("_"): r"\_",
+    ord("{"): r"\{",
+    ord("}"): r"\}",
+    ord("~"): r"\textasciitilde{}",
+    ord("^"): r"\textasciicircum{}",
+    ord("<"): r"\textless{}",
+    ord(">"): r"\textgreater{}",
+    ord("\n"): " ",
+    ord("\r"): " ",
+}
 
 
 def markdown_text(text: str) -> str:

@@ -18,6 +18,7 @@ from .stats import STATISTIC_LABELS, STATISTICS
 __all__ = [
     "CSV_COLUMNS",
     "PercentChangeRow",
+    "comparison_key",
     "format_percent",
     "percent_change",
     "write_csv",
@@ -25,6 +26,11 @@ __all__ = [
 ]
 
 CSV_COLUMNS = ("comparison", "column", "statistic", "baseline", "method", "percent_change")
+
+
+def comparison_key(method: str, baseline: str) -> str:
+    """How a comparison of group ``method`` against group ``baseline`` is keyed in every table and report."""
+    return f"{method} vs {baseline}"
 
 
 def percent_change(x: float, base: float) -> float:

@@ -30,7 +30,7 @@ from record.config import Study
 from record.version import CODE_VERSION
 
 from .escaping import latex_text
-from .percent_change import format_percent, percent_change
+from .percent_change import comparison_key, format_percent, percent_change
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .stats import STATISTIC_LABELS, STATISTICS, describe
 
@@ -76,8 +76,9 @@ def _pct(x: np.ndarray, base: np.ndarray) -> np.ndarray:
         return (x - base) / np.abs(base) * 100.0
 
 
-def bootstrap_ci(base: np.ndarray, method: np.ndarray, q: float, rng: np.random.Generator,
-                 resamples: int = BOOTSTRAP) -> tuple[float, float]:  # fmt: skip
+def bootstrap_ci(
+    base: np.ndarray, method: np.ndarray, q: float, rng: np.random.Generator, resamples: int = BOOTSTRAP
+) -> tuple[float, float]:
     """95 % percentile interval of the percent change of the q-quantile (both samples resampled)."""
     b = base[rng.integers(len(base), size=(resamples, len(base)))]
     m = method[rng.integers(len(method), size=(resamples, len(method)))]
@@ -89,8 +90,9 @@ def bootstrap_ci(base: np.ndarray, method: np.ndarray, q: float, rng: np.random.
     return float(lo), float(hi)
 
 
-def bootstrap_diff_ci(base: np.ndarray, method: np.ndarray, q: float, rng: np.random.Generator,
-                      resamples: int = BOOTSTRAP) -> tuple[float, float]:  # fmt: skip
+def bootstrap_diff_ci(
+    base: np.ndarray, method: np.ndarray, q: float, rng: np.random.Generator, resamples: int = BOOTSTRAP
+) -> tuple[float, float]:
     """95 % percentile interval of the difference of the q-quantiles (method − baseline)."""
     b = base[rng.integers(len(base), size=(resamples, len(base)))]
     m = method[rng.integers(len(method), size=(resamples, len(method)))]
@@ -130,34 +132,54 @@ def _verdict(e: ColumnEvidence, method: str, baseline: str, column: str) -> str:
     right = e.median_ci[0] > 0 and e.lq_ci[0] > 0
     left = e.median_ci[1] < 0 and e.lq_ci[1] < 0
     steep = e.iqr_method <= e.iqr_base
-    shift = (f"median {format_percent(e.median_pct)} [{format_percent(e.median_ci[0])}, "
-             f"{format_percent(e.median_ci[1])}] ({e.median_diff:+.1f} U [{e.median_diff_ci[0]:+.1f}, "
-             f"{e.median_diff_ci[1]:+.1f}]), lower quartile {format_percent(e.lq_pct)} "
-             f"[{format_percent(e.lq_ci[0])}, {format_percent(e.lq_ci[1])}]")  # fmt: skip
+    shift = (
+        f"median {format_percent(e.median_pct)} [{format_percent(e.median_ci[0])}, "
+        f"{format_percent(e.median_ci[1])}] ({e.median_diff:+.1f} U [{e.median_diff_ci[0]:+.1f}, "
+        f"{e.median_diff_ci[1]:+.1f}]), lower quartile {format_percent(e.lq_pct)} "
+        f"[{format_percent(e.lq_ci[0])}, {format_percent(e.lq_ci[1])}]"
+    )
     spread = f"inter-quartile range {e.iqr_method:.1f} against {e.iqr_base:.1f}"
     p = f"Mann–Whitney p (FDR) = {e.mwu_q:.2g}"
-    caution = (f" Caution: the baseline's median ({e.base_median:.1f}) is near 0 against its inter-quartile range "
-               f"({e.iqr_base:.1f}), so the percent changes are unstable; read the difference in U."
-               if e.near_zero else "")  # fmt: skip
+    caution = (
+        f" Caution: the baseline's median ({e.base_median:.1f}) is near 0 against its inter-quartile range "
+        f"({e.iqr_base:.1f}), so the percent changes are unstable; read the difference in U."
+        if e.near_zero
+        else ""
+    )
     return _reading(e, method, baseline, column, right, left, steep, shift, spread, p) + caution
 
 
-def _reading(e: ColumnEvidence, method: str, baseline: str, column: str, right: bool, left: bool, steep: bool,
-             shift: str, spread: str, p: str) -> str:  # fmt: skip
+def _reading(
+    e: ColumnEvidence,
+    method: str,
+    baseline: str,
+    column: str,
+    right: bool,
+    left: bool,
+    steep: bool,
+    shift: str,
+    spread: str,
+    p: str,
+) -> str:
     if right and steep:
         strength = "strong" if e.mwu_q < 0.01 else "moderate" if e.mwu_q < 0.05 else "weak"
-        return (f"{method} is more resilient than {baseline} under {column}: {shift}; {spread}. "
-                f"Evidence: {strength} ({p}).")  # fmt: skip
+        return (
+            f"{method} is more resilient than {baseline} under {column}: {shift}; {spread}. Evidence: {strength} ({p})."
+        )
     if right:
-        return (f"{method} performs better than {baseline} under {column} ({shift}) but spreads wider "
-                f"({spread}), so it is not more resilient by the dissertation's reading ({p}).")  # fmt: skip
+        return (
+            f"{method} performs better than {baseline} under {column} ({shift}) but spreads wider "
+            f"({spread}), so it is not more resilient by the dissertation's reading ({p})."
+        )
     if left:
         strength = "strong" if e.mwu_q < 0.01 else "moderate" if e.mwu_q < 0.05 else "weak"
         return (
             f"{method} is less resilient than {baseline} under {column}: {shift}; {spread}. Evidence: {strength} ({p})."
         )
-    return (f"No clear difference between {method} and {baseline} under {column}: the 95 % intervals of the "
-            f"median and lower-quartile changes include 0 or disagree ({shift}; {spread}; {p}).")  # fmt: skip
+    return (
+        f"No clear difference between {method} and {baseline} under {column}: the 95 % intervals of the "
+        f"median and lower-quartile changes include 0 or disagree ({shift}; {spread}; {p})."
+    )
 
 
 _SUP = re.compile(r"\^([A-Za-z0-9]+)")
@@ -171,8 +193,9 @@ def label_html(text: str) -> str:
 def label_latex(text: str) -> str:
     """A label as LaTeX: escaped, with ``X^t`` as X\textsuperscript{t}."""
     parts = _SUP.split(text)  # text, superscript, text, …
-    return "".join(latex_text(p) if k % 2 == 0 else f"\\textsuperscript{{{latex_text(p)}}}"
-                   for k, p in enumerate(parts))  # fmt: skip
+    return "".join(
+        latex_text(p) if k % 2 == 0 else f"\\textsuperscript{{{latex_text(p)}}}" for k, p in enumerate(parts)
+    )
 
 
 def _bh(p: list[float]) -> list[float]:
@@ -205,8 +228,10 @@ def write_report(
     a bar on stderr over the comparisons' columns, whose bootstrap intervals and figures take the time;
     ``sections``: further HTML sections of study-specific analyses, appended in order)."""
     rng = np.random.default_rng(seed)
-    provenance = (f"study file sha256 {study.sha256[:16]} · {episodes} episodes · {CODE_VERSION} · "
-                  f"{BOOTSTRAP} bootstrap resamples")  # fmt: skip
+    provenance = (
+        f"study file sha256 {study.sha256[:16]} · {episodes} episodes · {CODE_VERSION} · "
+        f"{BOOTSTRAP} bootstrap resamples"
+    )
     compared: list[tuple[str, str, str, list[ColumnEvidence]]] = []
     n_cells = sum(len(c.methods) for c in study.comparisons) * len(study.column_labels)
     bar = None
@@ -236,9 +261,11 @@ def write_report(
 
     present = [s for s in samples.values() if len(s)]
     xlim = shared_xlim(present) if present else (0.0, 1.0)
-    body = [f"<h1>{html.escape(study.title)}</h1>",
-            f"<p>Study <code>{html.escape(study.name)}</code> reproduces {html.escape(study.reproduces)}.</p>",
-            f"<p>{html.escape(study.description.strip())}</p>"]  # fmt: skip
+    body = [
+        f"<h1>{html.escape(study.title)}</h1>",
+        f"<p>Study <code>{html.escape(study.name)}</code> reproduces {html.escape(study.reproduces)}.</p>",
+        f"<p>{html.escape(study.description.strip())}</p>",
+    ]
     tex = [
         "% Resilience tables generated by groundhog; needs \\usepackage{booktabs}",
         f"% {provenance}",
@@ -248,7 +275,7 @@ def write_report(
             mlabel, blabel = study.group_labels[method], study.group_labels[baseline]
             title = f"{name + ': ' if name else ''}{mlabel} against {blabel}"
             body.append(f"<h2>{label_html(title)}</h2>")
-            key = f"{method} vs {baseline}"
+            key = comparison_key(method, baseline)
             rows = [r for r in percent_rows if r.comparison == key]
             cols = [e.column for e in cells]
             body.append(_percent_table(rows, study, cols))
@@ -278,11 +305,15 @@ def write_report(
                         series, title=f"{study.name}: {clabel}", xlim=xlim, path_stem=stem.with_name(stem.name + "-box")
                     )
                 )
-                body.append("<figure>" + "".join(
-                    f"<img alt='{html.escape(kind)} of U, {html.escape(clabel)}' src='data:image/png;base64,{p}'>"
-                    for kind, p in zip(("eCDF", "box plot"), pngs, strict=False)
-                ) + f"<figcaption>{label_html(clabel)}: eCDF and box plot of U of {html.escape(blabel)} and "
-                    f"{html.escape(mlabel)} ({counts})</figcaption></figure>")  # fmt: skip
+                body.append(
+                    "<figure>"
+                    + "".join(
+                        f"<img alt='{html.escape(kind)} of U, {html.escape(clabel)}' src='data:image/png;base64,{p}'>"
+                        for kind, p in zip(("eCDF", "box plot"), pngs, strict=False)
+                    )
+                    + f"<figcaption>{label_html(clabel)}: eCDF and box plot of U of {html.escape(blabel)} and "
+                    f"{html.escape(mlabel)} ({counts})</figcaption></figure>"
+                )
             body.append(f"<p class='prov'>{html.escape(provenance)}</p>")
             tex += _latex(title, rows, cells, study, cols, provenance)
     body += sections
@@ -337,16 +368,21 @@ def _arm_table(study: Study, samples: dict[str, np.ndarray], baseline: str, meth
                 continue
             d = describe(u)
             label = f"{study.group_labels[group]}, {clabel}"
-            rows.append(f"<tr><td>{label_html(label)}</td><td>{len(u)}</td>"
-                        + "".join(f"<td>{d[s]:.2f}</td>" for s in STATISTICS) + "</tr>")  # fmt: skip
+            rows.append(
+                f"<tr><td>{label_html(label)}</td><td>{len(u)}</td>"
+                + "".join(f"<td>{d[s]:.2f}</td>" for s in STATISTICS)
+                + "</tr>"
+            )
     return head + "".join(rows) + "</table>"
 
 
 def _evidence_table(cells: list[ColumnEvidence]) -> str:
-    head = ("<table><tr><th>Column</th><th>n (base, method)</th><th>median Δ [95 % CI]</th>"
-            "<th>median difference in U [95 % CI]</th>"
-            "<th>lower quartile Δ [95 % CI]</th><th>IQR (base, method)</th><th>Mann–Whitney p (FDR)</th>"
-            "<th>KS p (FDR)</th></tr>")  # fmt: skip
+    head = (
+        "<table><tr><th>Column</th><th>n (base, method)</th><th>median Δ [95 % CI]</th>"
+        "<th>median difference in U [95 % CI]</th>"
+        "<th>lower quartile Δ [95 % CI]</th><th>IQR (base, method)</th><th>Mann–Whitney p (FDR)</th>"
+        "<th>KS p (FDR)</th></tr>"
+    )
     rows = "".join(
         f"<tr><td>{label_html(e.column)}</td><td>{e.n_base}, {e.n_method}</td>"
         f"<td>{_n(format_percent(e.median_pct))} [{_n(format_percent(e.median_ci[0]))}, "
@@ -358,9 +394,12 @@ def _evidence_table(cells: list[ColumnEvidence]) -> str:
         f"<td>{_n(f'{e.ks_p:.2g}')} ({_n(f'{e.ks_q:.2g}')})</td></tr>"
         for e in cells
     )
-    note = ("<p class='prov'>† The baseline's median is within a tenth of its inter-quartile range of 0: the "
-            "percent change divides by almost nothing; read the difference in U.</p>"
-            if any(e.near_zero for e in cells) else "")  # fmt: skip
+    note = (
+        "<p class='prov'>† The baseline's median is within a tenth of its inter-quartile range of 0: the "
+        "percent change divides by almost nothing; read the difference in U.</p>"
+        if any(e.near_zero for e in cells)
+        else ""
+    )
     return head + rows + "</table>" + note
 
 
@@ -372,10 +411,14 @@ def _latex(
     keys = [k for k, v in labels.items() if v in cols]
     fmt = lambda v: latex_text(format_percent(v))  # noqa: E731
     out = [
-        "\\begin{table}[ht]", "\\centering", f"\\caption{{{label_latex(title)}}}",
-        "\\begin{tabular}{l" + "r" * len(keys) + "}", "\\toprule",
-        "Statistic & " + " & ".join(label_latex(labels[k]) for k in keys) + " \\\\", "\\midrule",
-    ]  # fmt: skip
+        "\\begin{table}[ht]",
+        "\\centering",
+        f"\\caption{{{label_latex(title)}}}",
+        "\\begin{tabular}{l" + "r" * len(keys) + "}",
+        "\\toprule",
+        "Statistic & " + " & ".join(label_latex(labels[k]) for k in keys) + " \\\\",
+        "\\midrule",
+    ]
     for stat in STATISTICS:
         out.append(
             f"{STATISTIC_LABELS[stat]} & " + " & ".join(fmt(by.get((k, stat), math.nan)) for k in keys) + " \\\\"
@@ -393,6 +436,11 @@ def _latex(
         + " \\\\"
     )
     out.append("Mann--Whitney $p$ (FDR) & " + " & ".join(f"{e.mwu_q:.2g}" for e in cells) + " \\\\")
-    out += ["\\bottomrule", "\\end{tabular}", f"\\par\\smallskip{{\\footnotesize {latex_text(provenance)}}}",
-            "\\end{table}", ""]  # fmt: skip
+    out += [
+        "\\bottomrule",
+        "\\end{tabular}",
+        f"\\par\\smallskip{{\\footnotesize {latex_text(provenance)}}}",
+        "\\end{table}",
+        "",
+    ]
     return out

@@ -88,10 +88,14 @@ def specialization_plot(rows, *, labels: dict[str, str], path_stem: Path) -> lis
 
 def write_specialization(rows, *, labels: dict[str, str], layout: StudyLayout) -> list[Path]:
     """``specialization.md``, ``specialization.csv`` and the figure."""
-    md = ["# Specialisation: food delivered per personality and cluster", "",
-          "Mean food delivered per robot and trial, by the quadrant the food came from.", "",
-          "| Arm | Personality | Cluster | Food delivered | Robot-trials | Per robot-trial |",
-          "|---|---:|---|---:|---:|---:|"]  # fmt: skip
+    md = [
+        "# Specialisation: food delivered per personality and cluster",
+        "",
+        "Mean food delivered per robot and trial, by the quadrant the food came from.",
+        "",
+        "| Arm | Personality | Cluster | Food delivered | Robot-trials | Per robot-trial |",
+        "|---|---:|---|---:|---:|---:|",
+    ]
     for arm, p, c, food, n, per in rows:
         md.append(f"| {markdown_text(labels.get(arm, arm))} | {p} | {c} | {food} | {n} | {per:.3f} |")
     reports = layout.reports

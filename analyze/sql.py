@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING
 
 import pyarrow as pa
 
+from policies.errors import parameter
+
 from .errors import AnalyzeError
 
 if TYPE_CHECKING:
@@ -83,25 +85,32 @@ def sandbox(tables: dict[str, pa.Table]) -> duckdb.DuckDBPyConnection:
     """An in-memory connection holding ``tables`` (registered by name), that can read nothing else."""
     import duckdb
 
-    con = duckdb.connect(":memory:", config={"enable_external_access": False, "autoinstall_known_extensions": False,
-                                             "autoload_known_extensions": False})  # fmt: skip
+    con = duckdb.connect(
+        ":memory:",
+        config={
+            "enable_external_access": False,
+            "autoinstall_known_extensions": False,
+            "autoload_known_extensions": False,
+        },
+    )
     for name, table in tables.items():
         con.register(name, table)
     con.execute("SET lock_configuration = true")
     return con
 
 
-def where_expression(text: str, columns: Iterable[str], *, option: str = "--where") -> str:
+def where_expression(text: str, columns: Iterable[str], *, option: str = "where") -> str:
     """``text`` checked to be one SQL expression over ``columns`` (returned as given).
 
     Raises:
-        AnalyzeError: naming the option and the value: not one expression, a sub-query or statement
+        AnalyzeError: naming the parameter ``option`` and the value: not one expression, a sub-query or statement
             word, or a name that is not a column.
     """
     import duckdb
 
     names = {c.lower() for c in columns}
     known = ", ".join(columns)
+    option = parameter(option)
     if "\x00" in text:
         raise AnalyzeError(f"{option} {text!r}: holds a NUL character")
     try:
@@ -117,8 +126,10 @@ def where_expression(text: str, columns: Iterable[str], *, option: str = "--wher
     for (start, kind), end in zip(tokens, ends, strict=True):
         word = text[start:end].strip()
         if kind == duckdb.token_type.keyword and word.lower() in _STATEMENT_WORDS:
-            raise AnalyzeError(f"{option} {text!r}: {word!r} has no place in a filter: one expression over the "
-                               f"columns ({known}), no statement or sub-query")  # fmt: skip
+            raise AnalyzeError(
+                f"{option} {text!r}: {word!r} has no place in a filter: one expression over the "
+                f"columns ({known}), no statement or sub-query"
+            )
         if kind == duckdb.token_type.identifier:
             name = word.strip('"').lower()
             after = text[end:].lstrip()

@@ -22,20 +22,21 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from record.config import MultiModelPOMDPPolicy, Study, SwarmScenario, TrafficScenario
+from record.config import Arm, MultiModelPOMDPPolicy, Study, SwarmScenario, TrafficScenario
 from record.episode import StudyLayout
 from record.version import CODE_VERSION
 
 from .errors import NoEpisodesError
 from .escaping import markdown_text
-from .percent_change import PercentChangeRow, percent_change, write_csv, write_markdown
+from .percent_change import PercentChangeRow, comparison_key, percent_change, write_csv, write_markdown
 from .plots import box_plot, ecdf_plot, shared_xlim
 from .specialization import specialization_table, write_specialization
 from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics, arm_statistics, trial_values
-from .tables.export import ArmExport, export_arms
+from .tables.export import ArmExport
 from .tables.object_store import ObjectStore
+from .tables.source import LocalTables, StoredTables, TableSource
 
-__all__ = ["StudyAnalysis", "analyze_study"]
+__all__ = ["StudyAnalysis", "analyze_study", "comparison_titles", "percent_change_rows"]
 
 
 @dataclass
@@ -69,10 +70,6 @@ class StudyAnalysis:
     seconds: float = 0.0
 
 
-def _comparison_key(method: str, baseline: str) -> str:
-    return f"{method} vs {baseline}"
-
-
 def analyze_study(
     study: Study,
     *,
@@ -101,80 +98,93 @@ def analyze_study(
             the diverse swarms' specialization — need the episodes and are left out).
 
     Raises:
-        NoEpisodesError: an arm of a comparison has no complete episode.
+        NoEpisodesError: no arm of a comparison has a complete episode.
     """
     started = time.perf_counter()
     layout = StudyLayout.of(out, study.name)
-    reports = layout.reports
+    source: TableSource = StoredTables(tables_from) if tables_from is not None else LocalTables(layout)
     expected = study.trials if trials is None else trials
-    result = StudyAnalysis(study=study.name, reports=reports, expected=expected)
-    remote: dict[str, pl.DataFrame] = {}
-    if tables_from is not None:
-        exports = []
-        for a in study.arms:
-            table = tables_from.episodes(study.name, a.name)
-            frame = pl.DataFrame() if table is None else pl.from_arrow(table)
-            assert isinstance(frame, pl.DataFrame)
-            trials_in = sorted(set(frame["trial"].to_list())) if len(frame) else []
-            exports.append(ArmExport(arm=a.name, episodes=len(trials_in), trials=trials_in))
-            if len(frame):
-                remote[a.name] = frame.with_columns(pl.lit(a.name).alias("arm"))
-    elif not any(layout.arm_dir(a.name).is_dir() for a in study.arms):  # nothing to convert: write nothing
-        raise NoEpisodesError(
-            f"study {study.name}: no episodes under {layout.episodes}; run `groundhog record {study.name} "
-            f"--out {out}` first"
-        )
-    else:
-        exports = export_arms(layout, [a.name for a in study.arms], workers=workers)
-    for arm, exp in zip(study.arms, exports, strict=True):
-        result.arms[arm.name] = exp
-        present = {t for t in exp.trials if t < expected}
-        result.missing[arm.name] = expected - len(present)
-    recorded = [a for a in study.arms if result.arms[a.name].episodes > 0]
+    result = StudyAnalysis(study=study.name, reports=layout.reports, expected=expected)
+    tables = source.read(study.name, [a.name for a in study.arms], workers=workers)
+    for exp in tables.exports:
+        result.arms[exp.arm] = exp
+        result.missing[exp.arm] = expected - len({t for t in exp.trials if t < expected})
+    recorded = [a for a in study.arms if a.name in tables.frames]
     needed = {
         study.arm_for(g, c).name
         for comp in study.comparisons
         for g in (comp.baseline, *comp.methods)
         for c in study.column_labels
     }
-    if all(result.arms[n].episodes == 0 for n in needed):
-        where = tables_from.url if tables_from is not None else layout.episodes
+    if not needed & set(tables.frames):
         raise NoEpisodesError(
-            f"study {study.name}: no complete episode for any arm under {where}; "
-            f"run `groundhog record {study.name} --out {out}` first"
+            f"study {study.name}: no complete episode for any arm under {source.where}: record the study into "
+            f"{out} first"
         )
     # Arms without episodes are reported as missing; their table cells stay empty.
-    if tables_from is not None:
-        frames = [remote[a.name] for a in recorded]
-        result.statistics = arm_statistics(pl.concat(frames).to_arrow(), trials=expected)
-    else:
-        frames = [
-            pl.read_parquet(layout.table_part("episodes", a.name)).with_columns(pl.lit(a.name).alias("arm"))
-            for a in recorded
-        ]
-        result.statistics = arm_statistics([str(layout.table_part("episodes", a.name)) for a in recorded],
-                                           trials=expected)  # fmt: skip
-    episodes = pl.concat(frames).filter(pl.col("trial") < expected)  # exactly the trials asked for
-    per_trial = trial_values(episodes)
+    episodes = pl.concat([tables.frames[a.name] for a in recorded])
+    result.statistics = arm_statistics(episodes.to_arrow(), trials=expected)
+    per_trial = trial_values(episodes.filter(pl.col("trial") < expected))  # exactly the trials asked for
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
+    result.percent_change = percent_change_rows(study, result.statistics)
+    spread_html = _write_tables(study, result)
+    if figures:
+        result.files += _figures(study, result, samples, layout.figures)
+    sections = _traffic_vote(study, recorded, layout, expected, workers, result) if source.has_episodes else []
+    sections += spread_html
+    if report:
+        from .report import write_report
 
-    # Percent-change tables.
-    comparison_titles: list[tuple[str, str]] = []
+        result.files += write_report(
+            study,
+            samples,
+            result.percent_change,
+            layout.reports,
+            episodes=result.used,
+            progress=progress,
+            sections=sections,
+        )
+    if source.has_episodes:
+        _specialization(study, recorded, layout, expected, result)
+    result.seconds = time.perf_counter() - started
+    summary = layout.reports / "summary.json"
+    summary.write_text(json.dumps(_summary(study, result), indent=2) + "\n", encoding="utf-8")
+    result.files.append(summary)
+    return result
+
+
+def comparison_titles(study: Study) -> list[tuple[str, str]]:
+    """Every (comparison key, title) of the study, in table order."""
+    titles: list[tuple[str, str]] = []
     for comp in study.comparisons:
         for method in comp.methods:
-            key = _comparison_key(method, comp.baseline)
             title = f"{study.group_labels[method]} against {study.group_labels[comp.baseline]}"
-            if comp.name:
-                title = f"{comp.name}: {title}"
-            comparison_titles.append((key, title))
+            titles.append((comparison_key(method, comp.baseline), f"{comp.name}: {title}" if comp.name else title))
+    return titles
+
+
+def percent_change_rows(study: Study, statistics: dict[str, ArmStatistics]) -> list[PercentChangeRow]:
+    """Every cell of every percent-change table: each method against its baseline, per column and
+    statistic (cells whose arms have no episodes are left out)."""
+    rows: list[PercentChangeRow] = []
+    for comp in study.comparisons:
+        for method in comp.methods:
+            key = comparison_key(method, comp.baseline)
             for column in study.column_labels:
-                base = result.statistics.get(study.arm_for(comp.baseline, column).name)
-                meth = result.statistics.get(study.arm_for(method, column).name)
+                base = statistics.get(study.arm_for(comp.baseline, column).name)
+                meth = statistics.get(study.arm_for(method, column).name)
                 if base is None or meth is None:
                     continue
                 for stat in STATISTICS:
                     b, m = base.values[stat], meth.values[stat]
-                    result.percent_change.append(PercentChangeRow(key, column, stat, b, m, percent_change(m, b)))
+                    rows.append(PercentChangeRow(key, column, stat, b, m, percent_change(m, b)))
+    return rows
+
+
+def _write_tables(study: Study, result: StudyAnalysis) -> list[str]:
+    """The percent-change and statistics tables (Markdown and CSV); returns the report's HTML
+    sections of the training-set spread, if any."""
+    reports = result.reports
     reports.mkdir(parents=True, exist_ok=True)
     columns = list(study.column_labels.items())
     pct_md = reports / "percent_change.md"
@@ -183,7 +193,7 @@ def analyze_study(
     pct_md.write_text(
         header
         + "\n## Percent change against the baseline\n\n"
-        + write_markdown(result.percent_change, comparisons=comparison_titles, columns=columns)
+        + write_markdown(result.percent_change, comparisons=comparison_titles(study), columns=columns)
         + spread_md,
         encoding="utf-8",
     )
@@ -191,34 +201,25 @@ def analyze_study(
     write_csv(result.percent_change, pct_csv)
     stats_md, stats_csv = _write_statistics(study, result, reports, header)
     result.files += [pct_md, pct_csv, stats_md, stats_csv]
+    return spread_html
 
-    if figures:
-        result.files += _figures(study, result, samples, layout.figures)
-    sections = [] if tables_from is not None else _traffic_vote(study, recorded, layout, expected, workers, result)
-    sections += spread_html
-    if report:
-        from .report import write_report
 
-        n_episodes = result.used
-        result.files += write_report(study, samples, result.percent_change, reports, episodes=n_episodes,
-                                     progress=progress, sections=sections)  # fmt: skip
+def _specialization(study: Study, recorded: list[Arm], layout: StudyLayout, trials: int, result: StudyAnalysis) -> None:
+    """The diverse swarms' specialization table (:mod:`analyze.specialization`), if any arm is diverse."""
     diverse = [
         a.name for a in recorded if isinstance(a.scenario, SwarmScenario) and len(set(a.scenario.personalities)) > 1
     ]
-    if diverse and tables_from is None:
-        rows = specialization_table(layout, diverse, trials=expected)
-        if rows:
-            labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}
-            result.files += write_specialization(rows, labels=labels, layout=layout)
-    result.seconds = time.perf_counter() - started
-    summary = reports / "summary.json"
-    summary.write_text(json.dumps(_summary(study, result), indent=2) + "\n", encoding="utf-8")
-    result.files.append(summary)
-    return result
+    if not diverse:
+        return
+    rows = specialization_table(layout, diverse, trials=trials)
+    if rows:
+        labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}
+        result.files += write_specialization(rows, labels=labels, layout=layout)
 
 
-def _traffic_vote(study: Study, recorded: list, layout: StudyLayout, trials: int, workers: int | None,
-                  result: StudyAnalysis) -> list[str]:  # fmt: skip
+def _traffic_vote(
+    study: Study, recorded: list[Arm], layout: StudyLayout, trials: int, workers: int | None, result: StudyAnalysis
+) -> list[str]:
     """The vote analysis of the multi-model traffic arms (:mod:`analyze.traffic_vote`); its report section."""
     voting = [
         (a.name, a.scenario.policy.arbitration, f"{a.scenario.true_transition}/{a.scenario.true_observation}")

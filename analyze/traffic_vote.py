@@ -118,12 +118,21 @@ def vote_summary(
         agree = np.stack([a[:n] for _w, a, _l in runs])
         held = weights >= HALF
         first = [int(np.argmax(h)) for h in held if h.any()]
-        summaries.append(VoteSummary(
-            arm=arm, method=method, true_pair=pair, trials=len(runs), steps=n, weight=weights.mean(axis=0),
-            agreement=float(agree.mean()), agreement_after=float(agree[held].mean()) if held.any() else None,
-            reached=len(first), median_first=float(np.median(first)) if first else None,
-            leads_at_end=sum(lead for _w, _a, lead in runs),
-        ))  # fmt: skip
+        summaries.append(
+            VoteSummary(
+                arm=arm,
+                method=method,
+                true_pair=pair,
+                trials=len(runs),
+                steps=n,
+                weight=weights.mean(axis=0),
+                agreement=float(agree.mean()),
+                agreement_after=float(agree[held].mean()) if held.any() else None,
+                reached=len(first),
+                median_first=float(np.median(first)) if first else None,
+                leads_at_end=sum(lead for _w, _a, lead in runs),
+            )
+        )
     return summaries
 
 
@@ -152,14 +161,18 @@ def _cell(value: float | None, fmt: str) -> str:
 
 def write_vote_analysis(summaries: Sequence[VoteSummary], *, labels: dict[str, str], layout: StudyLayout) -> list[Path]:
     """``traffic_vote.md``, ``traffic_vote.csv`` and the figure ``traffic_bum``."""
-    md = ["# The multi-model vote", "",
-          "For each multi-model arm whose true model is one of its decision-makers' own: how often the action "
-          "chosen was that decision-maker's vote (over all steps, and over the steps where the belief of the "
-          "uncertainty model already gave the true model at least 0.5), in how many trials the BUM ever gave "
-          "the true model ≥ 0.5 and from which step (median), and in how many it led at the last step.", "",
-          "| Arm | Trials | Chose the true model's vote | … once BUM ≥ 0.5 | BUM ≥ 0.5 reached | Median first step "
-          "| True model leads at the end | Mean BUM weight, last step |",
-          "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    md = [
+        "# The multi-model vote",
+        "",
+        "For each multi-model arm whose true model is one of its decision-makers' own: how often the action "
+        "chosen was that decision-maker's vote (over all steps, and over the steps where the belief of the "
+        "uncertainty model already gave the true model at least 0.5), in how many trials the BUM ever gave "
+        "the true model ≥ 0.5 and from which step (median), and in how many it led at the last step.",
+        "",
+        "| Arm | Trials | Chose the true model's vote | … once BUM ≥ 0.5 | BUM ≥ 0.5 reached | Median first step "
+        "| True model leads at the end | Mean BUM weight, last step |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for s in summaries:
         md.append(
             f"| {markdown_text(labels.get(s.arm, s.arm))} | {s.trials} | {s.agreement:.1%} | "
@@ -172,13 +185,35 @@ def write_vote_analysis(summaries: Sequence[VoteSummary], *, labels: dict[str, s
     csv_path = reports / "traffic_vote.csv"
     with open(csv_path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(["arm", "method", "true_model", "trials", "agreement", "agreement_once_half", "reached_half",
-                    "median_first_step_half", "leads_at_end", "mean_weight_last_step"])  # fmt: skip
+        w.writerow(
+            [
+                "arm",
+                "method",
+                "true_model",
+                "trials",
+                "agreement",
+                "agreement_once_half",
+                "reached_half",
+                "median_first_step_half",
+                "leads_at_end",
+                "mean_weight_last_step",
+            ]
+        )
         for s in summaries:
-            w.writerow([s.arm, s.method, s.true_pair, s.trials, repr(s.agreement),
-                        "" if s.agreement_after is None else repr(s.agreement_after), s.reached,
-                        "" if s.median_first is None else repr(s.median_first), s.leads_at_end,
-                        repr(float(s.weight[-1]))])  # fmt: skip
+            w.writerow(
+                [
+                    s.arm,
+                    s.method,
+                    s.true_pair,
+                    s.trials,
+                    repr(s.agreement),
+                    "" if s.agreement_after is None else repr(s.agreement_after),
+                    s.reached,
+                    "" if s.median_first is None else repr(s.median_first),
+                    s.leads_at_end,
+                    repr(float(s.weight[-1])),
+                ]
+            )
     return [md_path, csv_path, *vote_plot(summaries, path_stem=layout.figures / "traffic_bum")]
 
 
@@ -187,9 +222,11 @@ def vote_html(summaries: Sequence[VoteSummary], *, labels: dict[str, str], figur
     import base64
     import html
 
-    head = ("<table><tr><th>Arm</th><th>Trials</th><th>Chose the true model's vote</th><th>… once BUM ≥ 0.5</th>"
-            "<th>BUM ≥ 0.5 reached</th><th>Median first step</th><th>True model leads at the end</th>"
-            "</tr>")  # fmt: skip
+    head = (
+        "<table><tr><th>Arm</th><th>Trials</th><th>Chose the true model's vote</th><th>… once BUM ≥ 0.5</th>"
+        "<th>BUM ≥ 0.5 reached</th><th>Median first step</th><th>True model leads at the end</th>"
+        "</tr>"
+    )
     rows = "".join(
         f"<tr><td>{html.escape(labels.get(s.arm, s.arm))}</td><td>{s.trials}</td><td>{s.agreement:.1%}</td>"
         f"<td>{_cell(s.agreement_after, '.1%')}</td><td>{s.reached}/{s.trials}</td>"
@@ -199,9 +236,11 @@ def vote_html(summaries: Sequence[VoteSummary], *, labels: dict[str, str], figur
     img = ""
     if figure is not None and figure.exists():
         data = base64.b64encode(figure.read_bytes()).decode()
-        img = (f"<figure><img style='max-width:100%' alt='BUM weight of the true model over the steps' "
-               f"src='data:image/png;base64,{data}'><figcaption>Mean BUM weight of the true model at each step, "
-               "per true model, for MV and WMV.</figcaption></figure>")  # fmt: skip
+        img = (
+            f"<figure><img style='max-width:100%' alt='BUM weight of the true model over the steps' "
+            f"src='data:image/png;base64,{data}'><figcaption>Mean BUM weight of the true model at each step, "
+            "per true model, for MV and WMV.</figcaption></figure>"
+        )
     return (
         "<h2>The multi-model vote</h2><p>How often the multi-model controller played the vote of the "
         "decision-maker whose model is the true one, and whether the belief of the uncertainty model (BUM) "

@@ -24,7 +24,7 @@ import numpy as np
 from record.config import Study
 
 from .escaping import markdown_text
-from .percent_change import format_percent, percent_change
+from .percent_change import comparison_key, format_percent, percent_change
 from .stats import STATISTIC_LABELS, STATISTICS, ArmStatistics
 
 __all__ = ["SetCell", "training_set_cells", "training_sets_html", "training_sets_markdown", "write_training_sets"]
@@ -80,8 +80,16 @@ def training_set_cells(study: Study, statistics: Mapping[str, ArmStatistics]) ->
                 for stat in STATISTICS:
                     b = base.values[stat]
                     ms = tuple(s.values[stat] for s in stats)
-                    cells.append(SetCell(f"{method} vs {comp.baseline}", column, stat, b, ms,
-                                         tuple(percent_change(m, b) for m in ms)))  # fmt: skip
+                    cells.append(
+                        SetCell(
+                            comparison_key(method, comp.baseline),
+                            column,
+                            stat,
+                            b,
+                            ms,
+                            tuple(percent_change(m, b) for m in ms),
+                        )
+                    )
     return cells
 
 
@@ -102,8 +110,18 @@ def write_training_sets(cells: Sequence[SetCell], study: Study, reports: Path, h
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["comparison", "column", "statistic", "training_sets", "set0", "median", "p05", "p95"])
         for c in cells:
-            w.writerow([c.comparison, c.column, c.statistic, len(c.changes), repr(c.changes[0]), repr(c.median),
-                        repr(c.low), repr(c.high)])  # fmt: skip
+            w.writerow(
+                [
+                    c.comparison,
+                    c.column,
+                    c.statistic,
+                    len(c.changes),
+                    repr(c.changes[0]),
+                    repr(c.median),
+                    repr(c.low),
+                    repr(c.high),
+                ]
+            )
     md.write_text(header + "\n" + training_sets_markdown(cells, study), encoding="utf-8")
     return [md, per_set, summary]
 
@@ -129,8 +147,9 @@ def training_sets_markdown(cells: Sequence[SetCell], study: Study) -> str:
     columns = [(k, v) for k, v in study.column_labels.items() if any(c.column == k for c in cells)]
     for comparison, group in by_comparison.items():
         method, _, baseline = comparison.partition(" vs ")
-        out.append(f"### {markdown_text(study.group_labels[method])} against "
-                   f"{markdown_text(study.group_labels[baseline])}\n")  # fmt: skip
+        out.append(
+            f"### {markdown_text(study.group_labels[method])} against {markdown_text(study.group_labels[baseline])}\n"
+        )
         out.append("| Statistic | " + " | ".join(markdown_text(label) for _, label in columns) + " |")
         out.append("|---|" + "---:|" * len(columns))
         cell = {(c.column, c.statistic): c for c in group}
@@ -159,11 +178,13 @@ def training_sets_html(cells: Sequence[SetCell], study: Study) -> str:
             continue
         method = c.comparison.partition(" vs ")[0]
         sets = ", ".join(format_percent(v) for v in c.changes)
-        rows.append(f"<tr><td>{html.escape(study.group_labels[method])}</td>"
-                    f"<td>{html.escape(study.column_labels[c.column])}</td><td>{len(c.changes)}</td>"
-                    f"<td>{format_percent(c.changes[0])}</td><td>{format_percent(c.median)}</td>"
-                    f"<td>{format_percent(c.low)} to {format_percent(c.high)}</td>"
-                    f"<td class='sets'>{html.escape(sets)}</td></tr>")  # fmt: skip
+        rows.append(
+            f"<tr><td>{html.escape(study.group_labels[method])}</td>"
+            f"<td>{html.escape(study.column_labels[c.column])}</td><td>{len(c.changes)}</td>"
+            f"<td>{format_percent(c.changes[0])}</td><td>{format_percent(c.median)}</td>"
+            f"<td>{format_percent(c.low)} to {format_percent(c.high)}</td>"
+            f"<td class='sets'>{html.escape(sets)}</td></tr>"
+        )
     return (
         "<h2>Spread over training sets</h2><p>Each Groundhog Day arm was evaluated against several "
         "independently drawn training sets; the tables above use set 0. Percent change of the median U "

@@ -27,7 +27,7 @@ import warnings
 from collections.abc import Sequence
 from typing import Any, NoReturn, TextIO
 
-from policies.errors import GroundhogError
+from policies.errors import GroundhogError, GroundhogWarning
 from record.version import __version__
 
 from . import dataset_commands, pomdp_commands, replay_commands, study_commands
@@ -100,10 +100,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
-def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                  file: TextIO | None = None, line: str | None = None) -> None:  # fmt: skip
+#: API parameters the command line spells otherwise than ``--<name with dashes>`` (positional
+#: arguments by their metavar).
+_SPELLINGS = {"speed": "--rate", "root": "ROOT", "study": "STUDY", "episode": "EPISODE"}
+
+
+def option_name(name: str) -> str:
+    """How the command line spells the API parameter ``name`` in a message (``trials`` → ``--trials``)."""
+    return _SPELLINGS.get(name, "--" + name.replace("_", "-"))
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
     """A warning as one line for the user (``--debug`` has the tracebacks; the source line is noise)."""
-    warn(str(message), file)
+    warn(message.spelled(option_name) if isinstance(message, GroundhogWarning) else str(message), file)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -112,7 +128,7 @@ def _run(args: argparse.Namespace) -> int:
     except GroundhogError as exc:
         if args.debug:
             traceback.print_exc()
-        print(f"groundhog: error: {one_line(str(exc))}", file=sys.stderr)
+        print(f"groundhog: error: {one_line(exc.spelled(option_name))}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # `groundhog datasets validate … | head`: the reader has had enough
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -147,7 +163,7 @@ def os_error_message(exc: OSError, *, where: str | None = None) -> str:
         return f"{exc.filename}: is a file, not a folder: choose another --out"
     fixes = {
         errno.ENOSPC: "no space left on its device: free some space or choose another --out; every episode "
-                      "committed so far is intact and a new run resumes where it stopped",
+        "committed so far is intact and a new run resumes where it stopped",
         errno.EDQUOT: "disk quota exceeded: free some space or choose another --out",
         errno.EROFS: "the file system is read-only: choose another --out",
         errno.EACCES: "permission denied: choose a folder you can write (--out) or fix its permissions",
@@ -157,7 +173,7 @@ def os_error_message(exc: OSError, *, where: str | None = None) -> str:
         errno.EEXIST: "already exists (and is not what was expected there): choose another --out",
         errno.ENAMETOOLONG: "the path is too long for the file system",
         errno.ENOENT: "no such file or folder",
-    }  # fmt: skip
+    }
     fix = fixes.get(exc.errno or 0, exc.strerror or str(exc))
     return f"{filename}: {fix}"
 

@@ -110,12 +110,16 @@ def _validate_json(paths: list[Path], args: argparse.Namespace) -> int:
 
 def _ls_args(ls: argparse.ArgumentParser) -> None:
     ls.add_argument("root", type=Path, metavar="ROOT", help="a dataset root (e.g. out/)")
-    ls.add_argument("--where", help="one SQL expression over the columns, "
-                    "e.g. \"study = 'gd-recursive' AND U_mean > 100\"")  # fmt: skip
+    ls.add_argument(
+        "--where", help="one SQL expression over the columns, e.g. \"study = 'gd-recursive' AND U_mean > 100\""
+    )
     ls.add_argument("--limit", type=bounded(0), default=None, help="print at most this many rows")
     ls.add_argument("--split", help="add the part of each episode in this split (see `datasets split`)")
-    ls.add_argument("--json", action="store_true",
-                    help="one JSON object per episode with every catalog column, instead of the table")  # fmt: skip
+    ls.add_argument(
+        "--json",
+        action="store_true",
+        help="one JSON object per episode with every catalog column, instead of the table",
+    )
 
 
 def _cell(v: object) -> str:
@@ -173,8 +177,16 @@ def split(args: argparse.Namespace) -> int:
         print(f"groundhog: error: --ratios {args.ratios!r}: expected numbers like 0.8,0.2", file=sys.stderr)
         return 2
     names = args.names.split(",") if args.names else None
-    counts = split_dataset(args.root, ratios=ratios, seed=args.seed, by=args.by, names=names, name=args.name,
-                           out=args.out, force=args.force)  # fmt: skip
+    counts = split_dataset(
+        args.root,
+        ratios=ratios,
+        seed=args.seed,
+        by=args.by,
+        names=names,
+        name=args.name,
+        out=args.out,
+        force=args.force,
+    )
     print(
         ", ".join(f"{part}: {n} episodes" for part, n in counts.items()) + f" (split {args.name!r}, seed {args.seed})"
     )
@@ -211,13 +223,17 @@ def info(args: argparse.Namespace) -> int:
     ep = read_episode(args.episode, allow_incomplete=True)
     if args.json:
         counts = Counter(m.topic for m in ep.raw)
-        emit({
-            "path": str(args.episode), "bytes": args.episode.stat().st_size, "library": ep.library,
-            "episode": msgspec.to_builtins(ep.info),
-            "attachments": {name: len(data) for name, data in ep.attachments.items()},
-            "topics": {t: {"schema": s, "messages": counts.get(t, 0)} for t, s in ep.topics.items()},
-            "summary": None if ep.summary is None else msgspec.to_builtins(ep.summary),
-        })  # fmt: skip
+        emit(
+            {
+                "path": str(args.episode),
+                "bytes": args.episode.stat().st_size,
+                "library": ep.library,
+                "episode": msgspec.to_builtins(ep.info),
+                "attachments": {name: len(data) for name, data in ep.attachments.items()},
+                "topics": {t: {"schema": s, "messages": counts.get(t, 0)} for t, s in ep.topics.items()},
+                "summary": None if ep.summary is None else msgspec.to_builtins(ep.summary),
+            }
+        )
         return 0
     say(f"{args.episode}  ({args.episode.stat().st_size:,} bytes, written by {ep.library or '?'})")
     say("episode:")
@@ -235,11 +251,15 @@ def info(args: argparse.Namespace) -> int:
         say("summary: none (the trial did not finish)")
     else:
         s = ep.summary
-        say(f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
-              + (", salvaged" if s.salvaged else ""))  # fmt: skip
+        say(
+            f"summary: {s.steps_run} steps, U total {s.U_total}, food delivered {s.food_delivered_total}"
+            + (", salvaged" if s.salvaged else "")
+        )
         for a in s.agents:
-            say(f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
-                  f"battery died {a.battery_died}, home visits {a.home_visits}, distance {a.distance}")  # fmt: skip
+            say(
+                f"  agent {a.id}: U {a.U}, delivered {a.food_delivered}, failed grabs {a.failed_grabs}, "
+                f"battery died {a.battery_died}, home visits {a.home_visits}, distance {a.distance}"
+            )
     say("provenance:")
     say(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
     for r in ep.info.replayed:
@@ -258,11 +278,20 @@ def _import_ros2_args(im: argparse.ArgumentParser) -> None:
     im.add_argument(
         "--perception-range", type=bounded(0, 1000), default=5, help="perception range (recorded in the scenario)"
     )
-    im.add_argument("--personality", type=int, default=16, choices=range(13, 19), metavar="13..18",
-                    help="the robot's AT&E personality")  # fmt: skip
+    im.add_argument(
+        "--personality",
+        type=int,
+        default=16,
+        choices=range(13, 19),
+        metavar="13..18",
+        help="the robot's AT&E personality",
+    )
     im.add_argument("--robot-topic", default="/vicon/turtle1/turtle1", help="robot pose (TransformStamped)")
-    im.add_argument("--food-topics", default=r"/vicon/food(\d+)/food\1",
-                    help="regular expression of the puck pose topics; group 1 is the puck's index")  # fmt: skip
+    im.add_argument(
+        "--food-topics",
+        default=r"/vicon/food(\d+)/food\1",
+        help="regular expression of the puck pose topics; group 1 is the puck's index",
+    )
     im.add_argument("--force-topic", default="/turtle1/force_sensor", help="force sensor (Bool)")
     im.add_argument("--waypoint-topic", default="/turtle1/waypoint", help="move command (Twist)")
     im.add_argument("--magnet-topic", default="/turtle1/electromag", help="grab/drop command (Bool)")
@@ -286,14 +315,22 @@ def import_ros2(args: argparse.Namespace) -> int:
 
     try:
         options = Ros2ImportOptions(
-            map=args.map, study=args.study, arm=args.arm, first_trial=args.first_trial,
-            topics=Ros2Topics(args.robot_topic, args.food_topics, args.force_topic, args.waypoint_topic,
-                              args.magnet_topic),
+            map=args.map,
+            study=args.study,
+            arm=args.arm,
+            first_trial=args.first_trial,
+            topics=Ros2Topics(
+                args.robot_topic, args.food_topics, args.force_topic, args.waypoint_topic, args.magnet_topic
+            ),
             poses=PoseGrid(args.cell_size, args.robot_y_offset, args.food_y_offset),
-            battery_size=args.battery, perception_range=args.perception_range, personality=args.personality,
-            trial_gap=args.trial_gap, steps_per_trial=args.steps_per_trial, settle=args.settle,
+            battery_size=args.battery,
+            perception_range=args.perception_range,
+            personality=args.personality,
+            trial_gap=args.trial_gap,
+            steps_per_trial=args.steps_per_trial,
+            settle=args.settle,
             off_grid=args.off_grid,
-        )  # fmt: skip
+        )
     except ValueError as exc:
         print(f"groundhog: error: {exc}", file=sys.stderr)
         return 2
@@ -332,9 +369,15 @@ def import_npz(args: argparse.Namespace) -> int:
     first = args.first_trial
     for path in args.files:
         options = LegacyImportOptions(
-            study=args.study, arm=args.arm, first_trial=first if args.arm else args.first_trial, world=args.world,
-            steps=args.steps, map=args.map, battery_size=args.battery, perception_range=args.perception_range,
-        )  # fmt: skip
+            study=args.study,
+            arm=args.arm,
+            first_trial=first if args.arm else args.first_trial,
+            world=args.world,
+            steps=args.steps,
+            map=args.map,
+            battery_size=args.battery,
+            perception_range=args.perception_range,
+        )
         report = import_file(path, args.out, options)
         if args.arm:
             first += len(report.episodes)
@@ -343,41 +386,71 @@ def import_npz(args: argparse.Namespace) -> int:
 
 
 VERBS = (
-    Verb(("datasets", "validate"), "strictly validate episode files",
-         "Check every episode: structure, CRCs, every message against its schema, the episode and summary records, "
-         "contiguous steps and consistent agents, and that no two files share an episode id. Prints one line per "
-         "bad file; exits 1 if any.",
-         _validate_args, validate),
-    Verb(("datasets", "ls"), "list the episodes under a root (a catalog kept current)",
-         "One row per episode file under ROOT from the catalog ROOT/.groundhog/catalog.parquet, which is brought up "
-         "to date first (new, changed and removed files; changes detected by size and mtime, confirmed by sha256). "
-         "Filter with --where: one SQL expression (no statement, no sub-query) over the columns path, size, "
-         "mtime_ns, sha256, status, reason, episode_id, study, arm, trial, world, policy, content, source, agents, "
-         "steps, U_total, U_mean, code_version; it runs where it can read nothing but the catalog.",
-         _ls_args, ls),
-    Verb(("datasets", "split"), "assign the episodes of a root to seeded parts (e.g. train/test)",
-         "A seeded split of the valid episodes under ROOT, by trial index (every arm's trial k in the same part), "
-         "by episode or by arm. The assignment is stored in ROOT/.groundhog/splits/NAME.parquet and shown by "
-         "`datasets ls --split NAME`; with --out each part is materialised as hard links under OUT/<part>/. Nothing "
-         "is moved or deleted; an existing split or non-empty --out is replaced only with --force.",
-         _split_args, split),
-    Verb(("datasets", "merge"), "combine two dataset roots into a new one (hard links)",
-         "Link the valid episodes of roots A and B into OUT. Refuses an episode id present in both with different "
-         "content, and roots of different episode format versions; identical duplicates are kept once. Nothing is "
-         "moved or deleted; a non-empty OUT is only written into with --force.",
-         _merge_args, merge),
-    Verb(("datasets", "info"), "what one episode holds: metadata, topics, summary, provenance",
-         "Print an episode's metadata, attachments, topics (schema and message count), summary and provenance "
-         "(replayed episodes, import source).",
-         _info_args, info),
-    Verb(("datasets", "import-ros2"), "import real trials from ROS 2 bags (MCAP)",
-         "Discretise ROS 2 MCAP bags of the real foraging robot (motion-capture poses, force sensor, waypoint and "
-         "electromagnet commands) into foraging-real episodes under OUT/<study>/episodes/<arm>/. Every command is a "
-         "decision step; a pause longer than --trial-gap starts a new trial. Everything not carried over is counted "
-         "and printed. Needs the ros2 extra: pip install 'groundhog[ros2]'.",
-         _import_ros2_args, import_ros2, defaults=True),
-    Verb(("datasets", "import-npz"), "import the original simulator's .npz results and Groundhog Day recordings",
-         "Results files become summary-only episodes (one per trial); Groundhog Day recordings become states-only "
-         "episodes that replay as virtual agents. Read without pickle.",
-         _import_npz_args, import_npz, defaults=True),
-)  # fmt: skip
+    Verb(
+        ("datasets", "validate"),
+        "strictly validate episode files",
+        "Check every episode: structure, CRCs, every message against its schema, the episode and summary records, "
+        "contiguous steps and consistent agents, and that no two files share an episode id. Prints one line per "
+        "bad file; exits 1 if any.",
+        _validate_args,
+        validate,
+    ),
+    Verb(
+        ("datasets", "ls"),
+        "list the episodes under a root (a catalog kept current)",
+        "One row per episode file under ROOT from the catalog ROOT/.groundhog/catalog.parquet, which is brought up "
+        "to date first (new, changed and removed files; changes detected by size and mtime, confirmed by sha256). "
+        "Filter with --where: one SQL expression (no statement, no sub-query) over the columns path, size, "
+        "mtime_ns, sha256, status, reason, episode_id, study, arm, trial, world, policy, content, source, agents, "
+        "steps, U_total, U_mean, code_version; it runs where it can read nothing but the catalog.",
+        _ls_args,
+        ls,
+    ),
+    Verb(
+        ("datasets", "split"),
+        "assign the episodes of a root to seeded parts (e.g. train/test)",
+        "A seeded split of the valid episodes under ROOT, by trial index (every arm's trial k in the same part), "
+        "by episode or by arm. The assignment is stored in ROOT/.groundhog/splits/NAME.parquet and shown by "
+        "`datasets ls --split NAME`; with --out each part is materialised as hard links under OUT/<part>/. Nothing "
+        "is moved or deleted; an existing split or non-empty --out is replaced only with --force.",
+        _split_args,
+        split,
+    ),
+    Verb(
+        ("datasets", "merge"),
+        "combine two dataset roots into a new one (hard links)",
+        "Link the valid episodes of roots A and B into OUT. Refuses an episode id present in both with different "
+        "content, and roots of different episode format versions; identical duplicates are kept once. Nothing is "
+        "moved or deleted; a non-empty OUT is only written into with --force.",
+        _merge_args,
+        merge,
+    ),
+    Verb(
+        ("datasets", "info"),
+        "what one episode holds: metadata, topics, summary, provenance",
+        "Print an episode's metadata, attachments, topics (schema and message count), summary and provenance "
+        "(replayed episodes, import source).",
+        _info_args,
+        info,
+    ),
+    Verb(
+        ("datasets", "import-ros2"),
+        "import real trials from ROS 2 bags (MCAP)",
+        "Discretise ROS 2 MCAP bags of the real foraging robot (motion-capture poses, force sensor, waypoint and "
+        "electromagnet commands) into foraging-real episodes under OUT/<study>/episodes/<arm>/. Every command is a "
+        "decision step; a pause longer than --trial-gap starts a new trial. Everything not carried over is counted "
+        "and printed. Needs the ros2 extra: pip install 'groundhog[ros2]'.",
+        _import_ros2_args,
+        import_ros2,
+        defaults=True,
+    ),
+    Verb(
+        ("datasets", "import-npz"),
+        "import the original simulator's .npz results and Groundhog Day recordings",
+        "Results files become summary-only episodes (one per trial); Groundhog Day recordings become states-only "
+        "episodes that replay as virtual agents. Read without pickle.",
+        _import_npz_args,
+        import_npz,
+        defaults=True,
+    ),
+)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from analyze.study import analyze_study
 from record.config import load_study, resolve_study
-from record.run import record_study
+from record.run import RunOptions, record_study
 
 __all__ = ["DEMO_STUDIES", "run_demo"]
 
@@ -20,7 +20,7 @@ def run_demo(*, out: Path, trials: int = 100, workers: int | None = None, progre
     reports = []
     for name in DEMO_STUDIES:
         study = load_study(resolve_study(name))
-        rec = record_study(study, out=out, trials=trials, workers=workers, progress=progress)
+        rec = record_study(study, out=out, trials=trials, run=RunOptions(workers=workers, progress=progress))
         result = analyze_study(study, out=out, trials=trials, report=True)
         print(
             f"{study.name} ({study.reproduces}): {rec.recorded} trials recorded, "

@@ -29,9 +29,12 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=bounded(0), default=0, help="Perseus: seed of the belief sampling")
     p.add_argument("--tol", type=bounded(1e-12, 1.0, kind=float), default=1e-6, help="convergence threshold")
     p.add_argument("--max-iterations", type=bounded(1, 10**6), default=5000, help="stages or epochs at most")
-    p.add_argument("--horizon", type=bounded(1, 10**6), metavar="H",
-                   help="exact: the H-step value function (any discount, 1 included) instead of iterating "
-                        "to convergence")  # fmt: skip
+    p.add_argument(
+        "--horizon",
+        type=bounded(1, 10**6),
+        metavar="H",
+        help="exact: the H-step value function (any discount, 1 included) instead of iterating to convergence",
+    )
     p.add_argument(
         "--time-limit",
         type=bounded(0.001, 10**7, kind=float),
@@ -39,8 +42,11 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
         help="seconds after which no new stage or epoch starts (the policy so far is written; exit 1)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
-    p.add_argument("--allow-unnormalized", action="store_true",
-                   help="accept T and O rows that do not sum to 1 (as solvers that check nothing do)")  # fmt: skip
+    p.add_argument(
+        "--allow-unnormalized",
+        action="store_true",
+        help="accept T and O rows that do not sum to 1 (as solvers that check nothing do)",
+    )
 
 
 def solve(args: argparse.Namespace) -> int:
@@ -53,29 +59,59 @@ def solve(args: argparse.Namespace) -> int:
         print("groundhog: error: --horizon goes with --method exact (Perseus values an endless run)", file=sys.stderr)
         return 2
     model = read_pomdp(args.model, allow_unnormalized=args.allow_unnormalized)
+    if args.method == "perseus" and not model.discount < 1:
+        print(
+            f"groundhog: error: discount {model.discount:g}: Perseus values an endless run, which needs a discount "
+            "below 1 (undiscounted, the value is unbounded); solve a finite horizon exactly instead: --method exact "
+            "--horizon H",
+            file=sys.stderr,
+        )
+        return 2
     b0 = model.start_belief()
     log: list[dict[str, float]] = []
     shown = [time.perf_counter()]
     started = time.perf_counter()
 
     def progress(iteration: int, vectors: int, value: float | None = None) -> None:
-        log.append({"iteration": iteration, "vectors": vectors, "seconds": round(time.perf_counter() - started, 3),
-                    **({"value": value} if value is not None else {})})  # fmt: skip
+        log.append(
+            {
+                "iteration": iteration,
+                "vectors": vectors,
+                "seconds": round(time.perf_counter() - started, 3),
+                **({"value": value} if value is not None else {}),
+            }
+        )
         if not args.no_progress and time.perf_counter() - shown[0] >= 5.0:
             shown[0] = time.perf_counter()
             at = f", V(b0) {value:.6f}" if value is not None else ""
-            print(f"  {args.method} iteration {iteration}: {vectors} vectors{at}, {log[-1]['seconds']:.0f} s",
-                  file=sys.stderr, flush=True)  # fmt: skip
+            print(
+                f"  {args.method} iteration {iteration}: {vectors} vectors{at}, {log[-1]['seconds']:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
 
     if args.method == "perseus":
-        result = solve_perseus(model, n_beliefs=args.beliefs, seed=args.seed, tol=args.tol, progress=progress,
-                               max_iterations=args.max_iterations, time_limit=args.time_limit)  # fmt: skip
+        result = solve_perseus(
+            model,
+            n_beliefs=args.beliefs,
+            seed=args.seed,
+            tol=args.tol,
+            progress=progress,
+            max_iterations=args.max_iterations,
+            time_limit=args.time_limit,
+        )
         policy, iterations, converged = result.policy, result.iterations, result.converged
         detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
         extra = {"beliefs": result.beliefs, "residual": result.residual}
     else:
-        exact = solve_exact(model, horizon=args.horizon, tol=args.tol, max_epochs=args.max_iterations,
-                            progress=progress, time_limit=args.time_limit)  # fmt: skip
+        exact = solve_exact(
+            model,
+            horizon=args.horizon,
+            tol=args.tol,
+            max_epochs=args.max_iterations,
+            progress=progress,
+            time_limit=args.time_limit,
+        )
         policy, iterations, converged = exact.policy, exact.epochs, exact.converged
         detail = "exact value iteration" + (f", horizon {args.horizon}" if args.horizon else "")
         extra = {}
@@ -86,22 +122,48 @@ def solve(args: argparse.Namespace) -> int:
     # value iteration starts from 0, which bounds nothing when rewards can be negative.
     lower = value if args.method == "perseus" else None
     record = {
-        "model": str(args.model), "model_sha256": file_sha256(args.model), "method": args.method,
-        "settings": {"beliefs": args.beliefs, "seed": args.seed, "tol": args.tol,
-                     "max_iterations": args.max_iterations, "time_limit": args.time_limit, "horizon": args.horizon},
-        "states": model.n_states, "actions": model.n_actions, "observations": model.n_observations,
-        "converged": converged, "iterations": iterations, "seconds": round(seconds, 3), "vectors": len(policy),
-        "value_b0": value, "bounds_b0": {"lower": lower, "upper": upper}, **extra, "log": log,
-    }  # fmt: skip
+        "model": str(args.model),
+        "model_sha256": file_sha256(args.model),
+        "method": args.method,
+        "settings": {
+            "beliefs": args.beliefs,
+            "seed": args.seed,
+            "tol": args.tol,
+            "max_iterations": args.max_iterations,
+            "time_limit": args.time_limit,
+            "horizon": args.horizon,
+        },
+        "states": model.n_states,
+        "actions": model.n_actions,
+        "observations": model.n_observations,
+        "converged": converged,
+        "iterations": iterations,
+        "seconds": round(seconds, 3),
+        "vectors": len(policy),
+        "value_b0": value,
+        "bounds_b0": {"lower": lower, "upper": upper},
+        **extra,
+        "log": log,
+    }
     with replacing(_log_path(args.out)) as tmp:
         tmp.write_text(json.dumps(record, indent=1) + "\n")
-    state = "converged" if converged else "NOT converged (" + (
-        f"time limit {args.time_limit:g} s" if args.time_limit and seconds >= args.time_limit
-        else f"{args.max_iterations} iterations") + ")"  # fmt: skip
-    print(f"{args.model.name}: {model.n_states} states, {model.n_actions} actions, {model.n_observations} "
-          f"observations; {args.method} {state} after {iterations} iterations in {seconds:.1f} s ({detail}); "
-          f"{len(policy)} vectors, V(b0) = {value:.6f} ({_bounds(lower, upper)}) → {args.out}, log "
-          f"{_log_path(args.out)}")  # fmt: skip
+    state = (
+        "converged"
+        if converged
+        else "NOT converged ("
+        + (
+            f"time limit {args.time_limit:g} s"
+            if args.time_limit and seconds >= args.time_limit
+            else f"{args.max_iterations} iterations"
+        )
+        + ")"
+    )
+    print(
+        f"{args.model.name}: {model.n_states} states, {model.n_actions} actions, {model.n_observations} "
+        f"observations; {args.method} {state} after {iterations} iterations in {seconds:.1f} s ({detail}); "
+        f"{len(policy)} vectors, V(b0) = {value:.6f} ({_bounds(lower, upper)}) → {args.out}, log "
+        f"{_log_path(args.out)}"
+    )
     return 0 if converged else 1
 
 
@@ -122,9 +184,12 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=bounded(1, 10**7), default=1000, help="episodes simulated")
     p.add_argument("--steps", type=bounded(1, 10**6), default=250, help="steps per episode")
     p.add_argument("--seed", type=bounded(0), default=0, help="seed of the simulation")
-    p.add_argument("--stop-at-terminal", action="store_true",
-                   help="end a run on entering a goal state (one that resets to the start belief, or absorbs "
-                        "without reward), as Hallway and Tag are usually scored")  # fmt: skip
+    p.add_argument(
+        "--stop-at-terminal",
+        action="store_true",
+        help="end a run on entering a goal state (one that resets to the start belief, or absorbs "
+        "without reward), as Hallway and Tag are usually scored",
+    )
 
 
 def simulate(args: argparse.Namespace) -> int:
@@ -135,22 +200,42 @@ def simulate(args: argparse.Namespace) -> int:
 
     model = read_pomdp(args.model)
     policy = read_alpha(args.policy, model.n_states, model.n_actions)
-    e = run(model, policy, runs=args.runs, steps=args.steps, rng=np.random.default_rng(args.seed),
-            stop_at_terminal=args.stop_at_terminal)  # fmt: skip
+    e = run(
+        model,
+        policy,
+        runs=args.runs,
+        steps=args.steps,
+        rng=np.random.default_rng(args.seed),
+        stop_at_terminal=args.stop_at_terminal,
+    )
     v0 = policy.value(model.start_belief())
-    print(f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
-          f"{e.standard_error:.4f} (standard error; {e.runs} runs of {e.steps} steps, V(b0) = {v0:.4f})")  # fmt: skip
+    print(
+        f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
+        f"{e.standard_error:.4f} (standard error; {e.runs} runs of {e.steps} steps, V(b0) = {v0:.4f})"
+    )
     return 0
 
 
 VERBS = (
-    Verb(("pomdp", "solve"), "solve a .pomdp file into an .alpha policy (Perseus or exact)",
-         "Read a model in Cassandra's .pomdp format (as pomdp-solve, SARSOP and pomdp-py write it), solve it with "
-         "point-based Perseus or exact value iteration, and write the α-vectors in pomdp-solve's .alpha format, "
-         "with the solver's log and the bounds on the optimal value at the start belief in POLICY.alpha.json. "
-         "Exit 1 if it did not converge.", _solve_args, solve, defaults=True),
-    Verb(("pomdp", "simulate"), "the average discounted reward of an .alpha policy on its model",
-         "Simulate RUNS episodes of STEPS steps from the model's start belief, the policy acting on its "
-         "Bayes-updated belief, and print the average discounted reward with its standard error (the figure "
-         "point-based solvers are compared by).", _simulate_args, simulate, defaults=True),
-)  # fmt: skip
+    Verb(
+        ("pomdp", "solve"),
+        "solve a .pomdp file into an .alpha policy (Perseus or exact)",
+        "Read a model in Cassandra's .pomdp format (as pomdp-solve, SARSOP and pomdp-py write it), solve it with "
+        "point-based Perseus or exact value iteration, and write the α-vectors in pomdp-solve's .alpha format, "
+        "with the solver's log and the bounds on the optimal value at the start belief in POLICY.alpha.json. "
+        "Exit 1 if it did not converge.",
+        _solve_args,
+        solve,
+        defaults=True,
+    ),
+    Verb(
+        ("pomdp", "simulate"),
+        "the average discounted reward of an .alpha policy on its model",
+        "Simulate RUNS episodes of STEPS steps from the model's start belief, the policy acting on its "
+        "Bayes-updated belief, and print the average discounted reward with its standard error (the figure "
+        "point-based solvers are compared by).",
+        _simulate_args,
+        simulate,
+        defaults=True,
+    ),
+)

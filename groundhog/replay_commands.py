@@ -57,9 +57,12 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
         "--workers", type=bounded(1, 1024), default=1, help="processes re-simulating in parallel (default 1)"
     )
     ve.add_argument("--quiet", action="store_true", help="print only episodes that differ and the total")
-    ve.add_argument("--fresh-policies", action="store_true",
-                    help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
-                         "policy cache: also proves the policies; slower (traffic: about 9 s per policy)")  # fmt: skip
+    ve.add_argument(
+        "--fresh-policies",
+        action="store_true",
+        help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
+        "policy cache: also proves the policies; slower (traffic: about 9 s per policy)",
+    )
     add_json(ve)
 
 
@@ -78,8 +81,14 @@ def verify(args: argparse.Namespace) -> int:
             status = "error" if result.error is not None else ("ok" if result.ok else "differs")
             bad += status != "ok"
             if status != "ok" or not args.quiet:
-                emit({"path": str(path), "status": status, "steps": result.steps,
-                      "detail": result.error if result.error is not None else result.difference})  # fmt: skip
+                emit(
+                    {
+                        "path": str(path),
+                        "status": status,
+                        "steps": result.steps,
+                        "detail": result.error if result.error is not None else result.difference,
+                    }
+                )
             continue
         if result.error is not None:
             say(f"{path}: cannot verify: {result.error}")
@@ -100,12 +109,19 @@ def _serve_args(se: argparse.ArgumentParser) -> None:
     se.add_argument(
         "paths", nargs="+", type=Path, metavar="PATH", help="episode files or folders (searched for *.mcap)"
     )
-    se.add_argument("--host", default="127.0.0.1",
-                    help="address to listen on (default: 127.0.0.1, this machine only; 0.0.0.0 exposes every "
-                         "episode to the network)")  # fmt: skip
+    se.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default: 127.0.0.1, this machine only; 0.0.0.0 exposes every "
+        "episode to the network)",
+    )
     se.add_argument("--port", type=bounded(0, 65535), default=8765, help="port (default: 8765; 0: any free port)")
-    se.add_argument("--rate", type=bounded(0.001, 10**6, kind=float), default=1.0,
-                    help="playback speed at start: 1 = one step per second (default: 1)")  # fmt: skip
+    se.add_argument(
+        "--rate",
+        type=bounded(0.001, 10**6, kind=float),
+        default=1.0,
+        help="playback speed at start: 1 = one step per second (default: 1)",
+    )
     se.add_argument(
         "--play", action="store_true", help="start playing at once (default: wait for the app's play button)"
     )
@@ -130,26 +146,42 @@ def serve(args: argparse.Namespace) -> int:
 
 
 VERBS = (
-    Verb(("replay", "render"), "draw an episode (PNG: one step; GIF or MP4: the whole trial)",
-         "Draw an episode in the dissertation's colours: real robots red/blue/purple by heading (grey when dead), "
-         "virtual ones light, food green by heading, home and obstacles black.",
-         _render_args, render),
-    Verb(("replay", "play"), "print an episode's messages in time order as JSON lines",
-         "Stream the messages of an episode to stdout, one JSON object per line ({\"topic\", \"log_time\", "
-         "\"message\"}), at --rate times simulated speed (0: as fast as possible).",
-         _play_args, play),
-    Verb(("replay", "serve"), "serve episodes to Foxglove over WebSocket, with play, pause, seek and speed",
-         "Open a Foxglove WebSocket server and play the episodes (one, or a folder's one after another) on one "
-         "timeline: the recorded topics, plus the map and robots as foxglove.Grid and foxglove.SceneUpdate "
-         "(derived from the steps when the episode was recorded without --foxglove) and /groundhog/progress "
-         "(accumulated reward). Connect the Foxglove app to the printed address and import the printed layout. "
-         "Needs the extra 'foxglove' (pip install 'groundhog[foxglove]').",
-         _serve_args, serve),
-    Verb(("replay", "verify"), "re-simulate episodes from their stored scenario and seed and compare every step",
-         "The determinism check for data you received: re-run each episode from its scenario.toml, map and seed "
-         "(and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs. "
-         "It proves that this code, on this machine, turns the stored inputs into the stored episode; it assumes "
-         "the solved policies it loads from the policy cache are honest (they are checked, not re-derived) unless "
-         "--fresh-policies solves them again.",
-         _verify_args, verify),
-)  # fmt: skip
+    Verb(
+        ("replay", "render"),
+        "draw an episode (PNG: one step; GIF or MP4: the whole trial)",
+        "Draw an episode in the dissertation's colours: real robots red/blue/purple by heading (grey when dead), "
+        "virtual ones light, food green by heading, home and obstacles black.",
+        _render_args,
+        render,
+    ),
+    Verb(
+        ("replay", "play"),
+        "print an episode's messages in time order as JSON lines",
+        'Stream the messages of an episode to stdout, one JSON object per line ({"topic", "log_time", '
+        '"message"}), at --rate times simulated speed (0: as fast as possible).',
+        _play_args,
+        play,
+    ),
+    Verb(
+        ("replay", "serve"),
+        "serve episodes to Foxglove over WebSocket, with play, pause, seek and speed",
+        "Open a Foxglove WebSocket server and play the episodes (one, or a folder's one after another) on one "
+        "timeline: the recorded topics, plus the map and robots as foxglove.Grid and foxglove.SceneUpdate "
+        "(derived from the steps when the episode was recorded without --foxglove) and /groundhog/progress "
+        "(accumulated reward). Connect the Foxglove app to the printed address and import the printed layout. "
+        "Needs the extra 'foxglove' (pip install 'groundhog[foxglove]').",
+        _serve_args,
+        serve,
+    ),
+    Verb(
+        ("replay", "verify"),
+        "re-simulate episodes from their stored scenario and seed and compare every step",
+        "The determinism check for data you received: re-run each episode from its scenario.toml, map and seed "
+        "(and the episodes it replayed) and report the first differing step and field. Exit 1 if any differs. "
+        "It proves that this code, on this machine, turns the stored inputs into the stored episode; it assumes "
+        "the solved policies it loads from the policy cache are honest (they are checked, not re-derived) unless "
+        "--fresh-policies solves them again.",
+        _verify_args,
+        verify,
+    ),
+)

@@ -21,8 +21,8 @@ from record.config import Study, data_dir, load_study
 from record.config.differences import study_differences
 from record.episode import StudyLayout
 from record.errors import ConfigError
+from record.run import RunOptions, record_study
 from record.version import CODE_VERSION
-from replay.groundhog_day import record_study
 
 __all__ = ["ReproducedStudy", "reproduce"]
 
@@ -61,9 +61,9 @@ def _studies(only: Sequence[str], training_sets: int | None = None) -> list[Stud
         unknown = wanted - {s.name for s in chosen} - {s.reproduces for s in chosen}
         if unknown:
             raise ConfigError(
-                "--only", f"no bundled study reproduces or is named {', '.join(sorted(unknown))}; "
-                "see `groundhog studies`",
-            )  # fmt: skip
+                "--only",
+                f"no bundled study reproduces or is named {', '.join(sorted(unknown))}; see `groundhog studies`",
+            )
         studies = chosen
     return sorted(studies, key=_order)
 
@@ -88,11 +88,21 @@ def reproduce(
     for study in _studies(only, training_sets):
         n = trials if trials is not None else study.trials
         t0 = time.perf_counter()
-        rec = record_study(study, out=out, trials=n, workers=workers, progress=progress)
+        rec = record_study(study, out=out, trials=n, run=RunOptions(workers=workers, progress=progress))
         t1 = time.perf_counter()
-        item = ReproducedStudy(study.name, study.reproduces, study.title, n, rec.recorded, rec.skipped, t1 - t0, 0.0,
-                               StudyLayout.of(out, study.name).reports, rec.interrupted,
-                               differences=study_differences(study))  # fmt: skip
+        item = ReproducedStudy(
+            study.name,
+            study.reproduces,
+            study.title,
+            n,
+            rec.recorded,
+            rec.skipped,
+            t1 - t0,
+            0.0,
+            StudyLayout.of(out, study.name).reports,
+            rec.interrupted,
+            differences=study_differences(study),
+        )
         done.append(item)
         if rec.interrupted:
             break
@@ -125,9 +135,14 @@ def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
             f"[statistics]({rel}/statistics.md), [figures]({rel}/figures) |"
             + (" " + markdown_text("; ".join(d.notes)) if d.notes else "")
         )
-    lines += ["", "## Differences from the original experiments", "",
-              "What each study changes from the experiment it reproduces: fixes every study of its world carries, "
-              "scenario keys set away from the original code, and the study file's own notes.", ""]  # fmt: skip
+    lines += [
+        "",
+        "## Differences from the original experiments",
+        "",
+        "What each study changes from the experiment it reproduces: fixes every study of its world carries, "
+        "scenario keys set away from the original code, and the study file's own notes.",
+        "",
+    ]
     for d in done:
         lines.append(f"### {markdown_text(d.reproduces)} — {d.name}")
         lines.append("")

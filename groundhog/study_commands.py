@@ -20,9 +20,13 @@ def _load(study: str, training_sets: int | None = None):  # -> record.config.Stu
 
 
 def _add_training_sets(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--training-sets", type=bounded(1), metavar="R",  # the study refuses more than it allows
-                   help="Groundhog Day: evaluate every replaying arm against R independently drawn training sets "
-                        "(default: the study's `training_sets`, 1 unless it says otherwise)")  # fmt: skip
+    p.add_argument(
+        "--training-sets",
+        type=bounded(1),
+        metavar="R",  # the study refuses more than it allows
+        help="Groundhog Day: evaluate every replaying arm against R independently drawn training sets "
+        "(default: the study's `training_sets`, 1 unless it says otherwise)",
+    )
 
 
 def _record_args(p: argparse.ArgumentParser) -> None:
@@ -55,8 +59,7 @@ def _record_args(p: argparse.ArgumentParser) -> None:
 
 
 def record(args: argparse.Namespace) -> int:
-    from record.run import parse_shard
-    from replay import record_study
+    from record.run import RunOptions, parse_shard, record_study
 
     study = _load(args.study, args.training_sets)
     report = record_study(
@@ -65,13 +68,15 @@ def record(args: argparse.Namespace) -> int:
         trials=args.trials,
         arms=args.arms,
         seed=args.seed,
-        workers=args.workers,
-        shard=parse_shard(args.shard) if args.shard else None,
-        progress=not args.no_progress,
         force=args.force,
         foxglove=args.foxglove,
-        engine=args.engine,
-        wait=args.wait,
+        run=RunOptions(
+            workers=args.workers,
+            shard=parse_shard(args.shard) if args.shard else None,
+            progress=not args.no_progress,
+            engine=args.engine,
+            wait=args.wait,
+        ),
     )
     line = (
         f"{report.study}: {report.recorded} recorded, {report.skipped} already present"
@@ -121,13 +126,19 @@ def _analyze_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     _add_training_sets(p)
     store = p.add_mutually_exclusive_group()
-    store.add_argument("--tables-to", metavar="s3://BUCKET/PREFIX",
-                       help="also copy the study's Parquet tables to an S3-compatible object store (credentials "
-                            "and endpoint from AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION, "
-                            "AWS_ENDPOINT_URL)")  # fmt: skip
-    store.add_argument("--tables-from", metavar="s3://BUCKET/PREFIX",
-                       help="analyse the tables an earlier --tables-to put on the object store instead of the "
-                            "episodes under OUT (the reports still go to OUT/<study>/reports)")  # fmt: skip
+    store.add_argument(
+        "--tables-to",
+        metavar="s3://BUCKET/PREFIX",
+        help="also copy the study's Parquet tables to an S3-compatible object store (credentials "
+        "and endpoint from AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION, "
+        "AWS_ENDPOINT_URL)",
+    )
+    store.add_argument(
+        "--tables-from",
+        metavar="s3://BUCKET/PREFIX",
+        help="analyse the tables an earlier --tables-to put on the object store instead of the "
+        "episodes under OUT (the reports still go to OUT/<study>/reports)",
+    )
     p.add_argument(
         "--report",
         action="store_true",
@@ -141,11 +152,20 @@ def analyze(args: argparse.Namespace) -> int:
     study = _load(args.study, args.training_sets)
     source = ObjectStore(args.tables_from) if args.tables_from else None
     target = ObjectStore(args.tables_to) if args.tables_to else None  # a bad URL fails before the work
-    result = analyze_study(study, out=args.out, trials=args.trials, figures=not args.no_figures, report=args.report,
-                           progress=True, tables_from=source)  # fmt: skip
+    result = analyze_study(
+        study,
+        out=args.out,
+        trials=args.trials,
+        figures=not args.no_figures,
+        report=args.report,
+        progress=True,
+        tables_from=source,
+    )
     _warn_missing(result, args)
-    print(f"{study.name}: {result.used} episodes analysed (trials 0–{result.expected - 1} of each arm) in "
-          f"{result.seconds:.1f} s")  # fmt: skip
+    print(
+        f"{study.name}: {result.used} episodes analysed (trials 0–{result.expected - 1} of each arm) in "
+        f"{result.seconds:.1f} s"
+    )
     print(f"  tables:  {result.reports / 'percent_change.md'}")
     print(f"           {result.reports / 'percent_change.csv'}")
     print(f"           {result.reports / 'statistics.md'}")
@@ -173,12 +193,20 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
 def reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce as run_reproduce
 
-    done = run_reproduce(args.out, trials=args.trials, only=args.only, workers=args.workers,
-                         progress=not args.no_progress, figures=not args.no_figures,
-                         training_sets=args.training_sets)  # fmt: skip
+    done = run_reproduce(
+        args.out,
+        trials=args.trials,
+        only=args.only,
+        workers=args.workers,
+        progress=not args.no_progress,
+        figures=not args.no_figures,
+        training_sets=args.training_sets,
+    )
     for d in done:
-        print(f"{d.reproduces:14s} {d.name:32s} {d.recorded:6d} recorded, {d.skipped:6d} present  "
-              f"record {d.record_seconds:7.1f} s  analyse {d.analyze_seconds:6.1f} s")  # fmt: skip
+        print(
+            f"{d.reproduces:14s} {d.name:32s} {d.recorded:6d} recorded, {d.skipped:6d} present  "
+            f"record {d.record_seconds:7.1f} s  analyse {d.analyze_seconds:6.1f} s"
+        )
     print(f"index: {args.out / 'index.md'}, {args.out / 'index.html'}")
     if done and done[-1].interrupted:
         print("interrupted: every finished episode is intact; run the same command again to resume", file=sys.stderr)
@@ -192,9 +220,18 @@ def studies(args: argparse.Namespace) -> int:
     for path in sorted((data_dir() / "studies").glob("*.toml")):
         study = load_study(path)
         if args.json:
-            emit({"name": study.name, "reproduces": study.reproduces, "title": study.title, "trials": study.trials,
-                  "seed": study.seed, "arms": [a.name for a in study.arms], "path": str(path),
-                  "sha256": study.sha256})  # fmt: skip
+            emit(
+                {
+                    "name": study.name,
+                    "reproduces": study.reproduces,
+                    "title": study.title,
+                    "trials": study.trials,
+                    "seed": study.seed,
+                    "arms": [a.name for a in study.arms],
+                    "path": str(path),
+                    "sha256": study.sha256,
+                }
+            )
         else:
             print(f"{study.name:32s} {study.reproduces:14s} {len(study.arms):3d} arms  {study.title}")
     return 0
@@ -214,17 +251,25 @@ def demo(args: argparse.Namespace) -> int:
 
 
 def _bench_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("what", nargs="*", metavar="|".join(BENCHMARKS),
-                   help="what to measure (default: all; 'reproduce' — every bundled study at --trials, in a "
-                   "subprocess, with the peak memory of all its processes together — and 'validate' — "
-                   "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — only when "
-                   "named)")  # fmt: skip
+    p.add_argument(
+        "what",
+        nargs="*",
+        metavar="|".join(BENCHMARKS),
+        help="what to measure (default: all; 'reproduce' — every bundled study at --trials, in a "
+        "subprocess, with the peak memory of all its processes together — and 'validate' — "
+        "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — only when "
+        "named)",
+    )
     p.add_argument("--trials", type=bounded(1), default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=bounded(1, 100), default=3, help="repeats; medians are reported (default: 3)")
     p.add_argument("--workers", type=bounded(1, 1024), help="also measure a pool of this many workers (default: cores)")
-    p.add_argument("--files", type=Path, metavar="DIR",
-                   help="with 'pomdp': solve and simulate every .pomdp file of DIR instead (time, vectors, V(b0), "
-                   "ADR; published Perseus results beside)")  # fmt: skip
+    p.add_argument(
+        "--files",
+        type=Path,
+        metavar="DIR",
+        help="with 'pomdp': solve and simulate every .pomdp file of DIR instead (time, vectors, V(b0), "
+        "ADR; published Perseus results beside)",
+    )
     p.add_argument(
         "--time-limit",
         type=bounded(1, 10**6, kind=float),
@@ -245,8 +290,10 @@ def bench(args: argparse.Namespace) -> int:
 
     unknown = sorted(set(args.what) - set(BENCHMARKS))
     if unknown:
-        print(f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected {', '.join(BENCHMARKS)}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"groundhog: error: unknown benchmark {', '.join(unknown)}; expected {', '.join(BENCHMARKS)}",
+            file=sys.stderr,
+        )
         return 2
     if args.files is not None:
         from .bench import bench_pomdp_files
@@ -259,34 +306,60 @@ def bench(args: argparse.Namespace) -> int:
             return 2
         bench_pomdp_files(args.files, time_limit=args.time_limit)
         return 0
-    run_benchmarks(args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers,
-                   reference=args.reference)  # fmt: skip
+    run_benchmarks(
+        args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers, reference=args.reference
+    )
     return 0
 
 
 VERBS = (
-    Verb(("record",), "record the trials of a study as episode files",
-         "Record every trial of a study as one MCAP episode under OUT/<study>/episodes/<arm>/. Resumable: valid "
-         "episodes are skipped and unfinished ones redone; Ctrl-C keeps every finished episode.",
-         _record_args, record),
-    Verb(("analyze",), "tables, statistics and figures of a recorded study",
-         "Convert a study's episodes to Parquet tables (cached), compute per-arm statistics and the percent-change "
-         "table of every comparison, and draw eCDF and box plots. Reads episode files only.",
-         _analyze_args, analyze),
-    Verb(("reproduce",), "record and analyse every bundled study, and write an index",
-         "Run every bundled study (or those named with --only, by study name or by the table or figure it "
-         "reproduces) in the order of what they reproduce: record (skipping episodes already present and valid; "
-         "Groundhog Day studies record their training first), analyse, and write OUT/index.md and OUT/index.html "
-         "with each study's table, episode count and run times.",
-         _reproduce_args, reproduce),
-    Verb(("studies",), "list the bundled studies", "List the bundled studies and the table or figure each reproduces.",
-         add_json, studies),
-    Verb(("demo",), "record and analyse the two single-robot studies at a reduced trial count",
-         "Record single-fsm-vs-mdp and single-mmmdp-voting with a few trials per arm, analyse them, and print where "
-         "the tables and figures are.",
-         _demo_args, demo),
-    Verb(("bench",), "measure solver, recording and conversion speed",
-         "Print the speed figures recorded in BENCHMARKS.md, each with its ratio to the reference the issue names, "
-         "medians over repeats, and peak memory.",
-         _bench_args, bench),
-)  # fmt: skip
+    Verb(
+        ("record",),
+        "record the trials of a study as episode files",
+        "Record every trial of a study as one MCAP episode under OUT/<study>/episodes/<arm>/. Resumable: valid "
+        "episodes are skipped and unfinished ones redone; Ctrl-C keeps every finished episode.",
+        _record_args,
+        record,
+    ),
+    Verb(
+        ("analyze",),
+        "tables, statistics and figures of a recorded study",
+        "Convert a study's episodes to Parquet tables (cached), compute per-arm statistics and the percent-change "
+        "table of every comparison, and draw eCDF and box plots. Reads episode files only.",
+        _analyze_args,
+        analyze,
+    ),
+    Verb(
+        ("reproduce",),
+        "record and analyse every bundled study, and write an index",
+        "Run every bundled study (or those named with --only, by study name or by the table or figure it "
+        "reproduces) in the order of what they reproduce: record (skipping episodes already present and valid; "
+        "Groundhog Day studies record their training first), analyse, and write OUT/index.md and OUT/index.html "
+        "with each study's table, episode count and run times.",
+        _reproduce_args,
+        reproduce,
+    ),
+    Verb(
+        ("studies",),
+        "list the bundled studies",
+        "List the bundled studies and the table or figure each reproduces.",
+        add_json,
+        studies,
+    ),
+    Verb(
+        ("demo",),
+        "record and analyse the two single-robot studies at a reduced trial count",
+        "Record single-fsm-vs-mdp and single-mmmdp-voting with a few trials per arm, analyse them, and print where "
+        "the tables and figures are.",
+        _demo_args,
+        demo,
+    ),
+    Verb(
+        ("bench",),
+        "measure solver, recording and conversion speed",
+        "Print the speed figures recorded in BENCHMARKS.md, each with its ratio to the reference the issue names, "
+        "medians over repeats, and peak memory.",
+        _bench_args,
+        bench,
+    ),
+)

@@ -43,8 +43,9 @@ def bounded(low: float, high: float | None = None, *, kind: type = int) -> Calla
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'} {span}, got "
-                                             f"{text!r}") from None  # fmt: skip
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if kind is int else 'a number'} {span}, got {text!r}"
+            ) from None
         if value != value or value < low or (high is not None and value > high):  # value != value: NaN
             raise argparse.ArgumentTypeError(f"expected {span}, got {text}")
         return value

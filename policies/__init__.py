@@ -28,8 +28,13 @@ if TYPE_CHECKING:
     from .jit import njit
     from .sampling import weighted_index
 
-_LAZY = {"check_policy": "checks", "chebyshev": "geometry", "move_toward": "geometry", "njit": "jit",
-         "weighted_index": "sampling"}  # fmt: skip
+_LAZY = {
+    "check_policy": "checks",
+    "chebyshev": "geometry",
+    "move_toward": "geometry",
+    "njit": "jit",
+    "weighted_index": "sampling",
+}
 
 
 def __getattr__(name: str) -> Any:

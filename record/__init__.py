@@ -77,7 +77,16 @@ if TYPE_CHECKING:
         salvage_episode,
         salvage_to_episode,
     )
-    from .run import RecordReport, Resources, TrialContext, parse_shard, record_study, run_trial, select_arms
+    from .run import (
+        RecordReport,
+        Resources,
+        RunOptions,
+        TrialContext,
+        parse_shard,
+        record_study,
+        run_trial,
+        select_arms,
+    )
 
 #: The rooms the lazy names come from, searched in this order.
 _ROOMS = ("config", "episode", "run", "collector")
@@ -146,6 +155,7 @@ __all__ = [
     "salvage_episode",
     "salvage_to_episode",
     # running trials
+    "RunOptions",
     "RecordReport",
     "Resources",
     "TrialContext",

@@ -6,11 +6,12 @@ so the CLI can print it as it is, without a traceback.
 
 from __future__ import annotations
 
-from policies.errors import GroundhogError
+from policies.errors import GroundhogError, GroundhogWarning
 
 __all__ = [
     "ConfigError",
     "EpisodeError",
+    "FewerWorkersWarning",
     "ImportSourceError",
     "IncompleteEpisodeError",
     "MapError",
@@ -103,9 +104,9 @@ class UnsupportedFormatError(EpisodeError):
     """The episode (or one of its schemas) has a format version this reader does not read."""
 
 
-class PolicyCacheWarning(UserWarning):
+class PolicyCacheWarning(GroundhogWarning):
     """A file of the solved-policy cache was damaged, changed or stale and is being solved again."""
 
 
-class FewerWorkersWarning(UserWarning):
+class FewerWorkersWarning(GroundhogWarning):
     """A run records with fewer worker processes than asked, because they would not fit in memory."""

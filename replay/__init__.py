@@ -1,19 +1,17 @@
-"""Replay of recorded episodes: Groundhog Day virtual agents, and pictures of an episode."""
+"""Replay of recorded episodes: playback (JSON lines, Foxglove), re-simulation checks and pictures.
+
+Recording — Groundhog Day included — is :func:`record.record_study`; this package only reads
+episodes back: :func:`play` and :mod:`.serve` play them, :func:`verify_episode` re-simulates them
+and compares every message, :func:`render_episode` draws them.
+"""
 
 from .errors import ReplayError
-from .groundhog_day import record_study
 from .playback import play, play_json_lines
 from .render import episode_frames, frame_colors, render_episode
 from .verify import Verification, verify_episode, verify_episodes
-from .virtual_swarm import VirtualAgentState, VirtualSwarm, load_virtual_swarm
 
 __all__ = [
     "ReplayError",
-    # Groundhog Day
-    "VirtualAgentState",
-    "VirtualSwarm",
-    "load_virtual_swarm",
-    "record_study",
     # playback and checks
     "Verification",
     "play",

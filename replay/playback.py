@@ -13,6 +13,7 @@ from typing import Any
 
 import msgspec
 
+from policies.errors import parameter
 from record.episode import read_episode
 
 from .errors import ReplayError
@@ -42,7 +43,7 @@ def play(
         ReplayError: a negative rate or an unknown topic.
     """
     if rate < 0:
-        raise ReplayError(f"--rate must be 0 or positive, got {rate}")
+        raise ReplayError(f"{parameter('rate')} must be 0 or positive, got {rate}")
     ep = read_episode(path, allow_incomplete=True)
     wanted = None if topics is None else set(topics)
     if wanted is not None:
@@ -52,10 +53,15 @@ def play(
     lo = None if start is None else start * 1_000_000_000
     hi = None if end is None else end * 1_000_000_000
     messages = sorted(
-        (m for m in ep.raw if (wanted is None or m.topic in wanted) and (lo is None or m.log_time >= lo)
-         and (hi is None or m.log_time <= hi)),
+        (
+            m
+            for m in ep.raw
+            if (wanted is None or m.topic in wanted)
+            and (lo is None or m.log_time >= lo)
+            and (hi is None or m.log_time <= hi)
+        ),
         key=lambda m: m.log_time,
-    )  # fmt: skip
+    )
     origin_log: int | None = None
     origin_clock = time.monotonic()
     for m in messages:

@@ -50,8 +50,10 @@ class _Marks:
 
 def _marks(home, agents) -> _Marks:
     homes = {tuple(h) for h in home}
-    return _Marks(tuple(sorted({(a.x, a.y) for a in agents if (a.x, a.y) in homes})),
-                  tuple(sorted({(a.x, a.y) for a in agents if a.has_food})))  # fmt: skip
+    return _Marks(
+        tuple(sorted({(a.x, a.y) for a in agents if (a.x, a.y) in homes})),
+        tuple(sorted({(a.x, a.y) for a in agents if a.has_food})),
+    )
 
 
 def _episode(path: Path) -> tuple[str, list[np.ndarray], list[_Marks], list[int], bool]:
@@ -76,18 +78,25 @@ def episode_frames(path: Path) -> tuple[str, list[np.ndarray]]:
 #: The legend: (label, colour) — what the colours mean.
 def _legend(virtual: bool) -> list[tuple[str, tuple[float, float, float]]]:
     items = [
-        ("robot heading E", robot_color(1, 1, False)), ("robot heading N", robot_color(3, 1, False)),
-        ("robot heading W", robot_color(5, 1, False)), ("robot, battery empty", robot_color(1, 0, False)),
-    ]  # fmt: skip
+        ("robot heading E", robot_color(1, 1, False)),
+        ("robot heading N", robot_color(3, 1, False)),
+        ("robot heading W", robot_color(5, 1, False)),
+        ("robot, battery empty", robot_color(1, 0, False)),
+    ]
     if virtual:
         items += [("replayed robot (E)", robot_color(1, 1, True)), ("replayed robot (N)", robot_color(3, 1, True))]
-    items += [("food heading E", food_color(1)), ("food heading N", food_color(3)), ("food heading W", food_color(5)),
-              ("home, obstacle", BLACK)]  # fmt: skip
+    items += [
+        ("food heading E", food_color(1)),
+        ("food heading N", food_color(3)),
+        ("food heading W", food_color(5)),
+        ("home, obstacle", BLACK),
+    ]
     return items
 
 
-def render_episode(path: Path, out: Path, *, step: int | None = None, scale: int = 16, fps: float = 8.0,
-                   every: int = 1) -> Path:  # fmt: skip
+def render_episode(
+    path: Path, out: Path, *, step: int | None = None, scale: int = 16, fps: float = 8.0, every: int = 1
+) -> Path:
     """Write a picture (``.png``: one step, default the last) or an animation (``.gif``, ``.mp4``).
 
     Every picture carries a legend; a robot carrying food has a green dot, a home cell under a robot
@@ -202,9 +211,19 @@ def _png(frame: np.ndarray, marks: _Marks, legend, out: Path, *, title: str) -> 
     ax.set_ylabel("y")
     ax.set_title(title, fontsize=10)
     handles: list[Artist] = [Patch(facecolor=c, edgecolor="grey", label=label) for label, c in legend]
-    handles += [Line2D([], [], marker="o", linestyle="", markerfacecolor=food_color(1), markeredgecolor="black",
-                       markersize=5, label="carrying food"),
-                Patch(facecolor="white", edgecolor="black", label="home under a robot")]  # fmt: skip
+    handles += [
+        Line2D(
+            [],
+            [],
+            marker="o",
+            linestyle="",
+            markerfacecolor=food_color(1),
+            markeredgecolor="black",
+            markersize=5,
+            label="carrying food",
+        ),
+        Patch(facecolor="white", edgecolor="black", label="home under a robot"),
+    ]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
     fig.savefig(out, bbox_inches="tight", dpi=150, metadata={"Software": "groundhog"})
     plt.close(fig)

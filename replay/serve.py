@@ -36,6 +36,7 @@ from typing import Any
 
 import msgspec
 
+from policies.errors import parameter
 from record.episode import NS_PER_STEP, TOPICS, Episode, json_schema, read_episode
 from record.episode.foxglove import grid_message, scene_message
 from record.errors import EpisodeError
@@ -46,17 +47,22 @@ from .world_view import episode_map, world_states
 __all__ = ["PROGRESS_TOPIC", "EpisodePlayer", "Timeline", "build_timeline", "layout_path", "serve"]
 
 PROGRESS_TOPIC = "/groundhog/progress"
-_PROGRESS_SCHEMA = json.dumps({
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "title": "groundhog.Progress",
-    "description": "Per step of a served episode: where it is and each agent's reward accumulated so far.",
-    "type": "object",
-    "properties": {
-        "episode_id": {"type": "string"}, "step": {"type": "integer"},
-        "U": {"type": "array", "items": {"type": "number"}}, "U_mean": {"type": "number"},
+_PROGRESS_SCHEMA = json.dumps(
+    {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "groundhog.Progress",
+        "description": "Per step of a served episode: where it is and each agent's reward accumulated so far.",
+        "type": "object",
+        "properties": {
+            "episode_id": {"type": "string"},
+            "step": {"type": "integer"},
+            "U": {"type": "array", "items": {"type": "number"}},
+            "U_mean": {"type": "number"},
+        },
+        "required": ["episode_id", "step", "U", "U_mean"],
     },
-    "required": ["episode_id", "step", "U", "U_mean"],
-}, separators=(",", ":")).encode()  # fmt: skip
+    separators=(",", ":"),
+).encode()
 #: The most episode files one server plays (each is indexed at start-up).
 MAX_EPISODES = 100_000
 _TICK = 0.02
@@ -184,12 +190,18 @@ def _episode_messages(ep: Episode, offset: int) -> list[tuple[int, str, bytes]]:
             for a in real:
                 totals[a.id] = totals.get(a.id, 0.0) + a.reward
             us = [totals[a.id] for a in real]
-            progress = {"episode_id": ep.info.episode_id, "step": step.step, "U": us,
-                        "U_mean": sum(us) / len(us) if us else 0.0}  # fmt: skip
+            progress = {
+                "episode_id": ep.info.episode_id,
+                "step": step.step,
+                "U": us,
+                "U_mean": sum(us) / len(us) if us else 0.0,
+            }
             derived.append((t, PROGRESS_TOPIC, encode(progress)))
     # derived messages of a step come before the recorded ones of the same time, as the recorder writes them
-    merged = sorted([(t, 0, i, topic, data) for i, (t, topic, data) in enumerate(derived)]
-                    + [(t, 1, i, topic, data) for i, (t, topic, data) in enumerate(out)])  # fmt: skip
+    merged = sorted(
+        [(t, 0, i, topic, data) for i, (t, topic, data) in enumerate(derived)]
+        + [(t, 1, i, topic, data) for i, (t, topic, data) in enumerate(out)]
+    )
     return [(t, topic, data) for t, _k, _i, topic, data in merged]
 
 
@@ -208,8 +220,11 @@ class EpisodePlayer:
 
     @property
     def ended(self) -> bool:
-        return self.time >= self.timeline.end and self._episode == len(self.timeline.entries) - 1 and \
-            self._index >= len(self.timeline.messages(self._episode))  # fmt: skip
+        return (
+            self.time >= self.timeline.end
+            and self._episode == len(self.timeline.entries) - 1
+            and self._index >= len(self.timeline.messages(self._episode))
+        )
 
     def seek(self, t: int) -> None:
         """Move the playhead to ``t`` (clamped to the timeline) and send the messages at ``t``."""
@@ -268,7 +283,7 @@ def serve(
         ReplayError: no episode, an unreadable one, a bad speed, or the extra is not installed.
     """
     if not speed > 0:
-        raise ReplayError(f"--rate must be positive, got {speed}")
+        raise ReplayError(f"{parameter('speed')} must be positive, got {speed}")
     try:
         import foxglove
         from foxglove.websocket import Capability, PlaybackCommand, PlaybackState, PlaybackStatus, ServerListener
@@ -277,18 +292,31 @@ def serve(
     timeline = build_timeline(paths)
     context = foxglove.Context()
     channels = {
-        topic: foxglove.Channel(topic, message_encoding="json", context=context,
-                                schema=foxglove.Schema(name=name, encoding="jsonschema", data=schema))
+        topic: foxglove.Channel(
+            topic,
+            message_encoding="json",
+            context=context,
+            schema=foxglove.Schema(name=name, encoding="jsonschema", data=schema),
+        )
         for topic, (name, schema) in timeline.channels.items()
-    }  # fmt: skip
-    player = EpisodePlayer(timeline, lambda topic, data, t: channels[topic].log(data, log_time=t), speed=speed,
-                           playing=play)  # fmt: skip
+    }
+    player = EpisodePlayer(
+        timeline, lambda topic, data, t: channels[topic].log(data, log_time=t), speed=speed, playing=play
+    )
 
     def state(request_id: str | None, did_seek: bool) -> PlaybackState:
-        status = PlaybackStatus.Ended if player.ended else (PlaybackStatus.Playing if player.playing
-                                                             else PlaybackStatus.Paused)  # fmt: skip
-        return PlaybackState(status=status, current_time=player.time, playback_speed=player.speed,
-                             did_seek=did_seek, request_id=request_id)  # fmt: skip
+        status = (
+            PlaybackStatus.Ended
+            if player.ended
+            else (PlaybackStatus.Playing if player.playing else PlaybackStatus.Paused)
+        )
+        return PlaybackState(
+            status=status,
+            current_time=player.time,
+            playback_speed=player.speed,
+            did_seek=did_seek,
+            request_id=request_id,
+        )
 
     class Listener(ServerListener):
         def on_playback_control_request(self, request):
@@ -302,10 +330,15 @@ def serve(
                 return state(request.request_id, did_seek)
 
     server = foxglove.start_server(
-        name="groundhog replay", host=host, port=port, context=context, server_listener=Listener(),
+        name="groundhog replay",
+        host=host,
+        port=port,
+        context=context,
+        server_listener=Listener(),
         capabilities=[Capability.Time, Capability.PlaybackControl],
-        playback_time_range=(timeline.start, timeline.end), message_backlog_size=65536,
-    )  # fmt: skip
+        playback_time_range=(timeline.start, timeline.end),
+        message_backlog_size=65536,
+    )
     stop = stop or threading.Event()
     # Ctrl-C (and a polite kill) ends the loop between ticks, so the server always stops cleanly.
     main = threading.current_thread() is threading.main_thread()

@@ -27,10 +27,9 @@ from record.episode import (
     replayed_episode_path,
 )
 from record.errors import EpisodeError, RecordError
-from record.run import Resources, TrialContext, run_trial
+from record.run import Resources, TrialContext, load_virtual_swarm, run_trial
 
 from .errors import ReplayError
-from .virtual_swarm import load_virtual_swarm
 
 __all__ = ["Verification", "verify_episode", "verify_episodes"]
 
@@ -164,10 +163,17 @@ def verify_episode(path: Path, *, resources: Resources | None = None) -> Verific
     grid = None if info.world == "traffic" else parse_map(recorded.map_text(), name=info.arm)
     stream = TRAINING_STREAM if is_training_arm(info.arm) else 0
     arm = Arm(
-        name=info.arm, index=info.spawn_key[0] - stream, group=info.group, column=info.column,
-        group_label=info.group, column_label=info.column, scenario=scenario, scenario_toml=text,
-        scenario_sha256=info.scenario_sha256, grid=grid,
-    )  # fmt: skip
+        name=info.arm,
+        index=info.spawn_key[0] - stream,
+        group=info.group,
+        column=info.column,
+        group_label=info.group,
+        column_label=info.column,
+        scenario=scenario,
+        scenario_toml=text,
+        scenario_sha256=info.scenario_sha256,
+        grid=grid,
+    )
     replay = tuple(_replayed_paths(path, info.replayed))
     ctx = TrialContext(
         info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream

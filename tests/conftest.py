@@ -55,8 +55,8 @@ def knowledge_5x5():
 @pytest.fixture(scope="session")
 def recorded_fsm_vs_mdp(tmp_path_factory, fsm_vs_mdp):
     """The FSM-vs-MDP study recorded once with 40 trials per arm (shared, read-only)."""
-    from record.run import record_study
+    from record.run import RunOptions, record_study
 
     out = tmp_path_factory.mktemp("recorded")
-    record_study(fsm_vs_mdp, out=out, trials=40, workers=2, progress=False)
+    record_study(fsm_vs_mdp, out=out, trials=40, run=RunOptions(workers=2, progress=False))
     return out

@@ -113,8 +113,14 @@ def test_import_commands(tmp_path, capsys):
 
     shape = (3, 1)
     ints = np.ones(shape, int)
-    np.savez(tmp_path / "f24.npz", num_food_retrieved=ints, num_times_home_visited=ints, total_distance_traversed=ints,
-             total_reward=np.ones(shape), battery_died=np.zeros(shape, bool))  # fmt: skip
+    np.savez(
+        tmp_path / "f24.npz",
+        num_food_retrieved=ints,
+        num_times_home_visited=ints,
+        total_distance_traversed=ints,
+        total_reward=np.ones(shape),
+        battery_died=np.zeros(shape, bool),
+    )
     assert (
         main(["datasets", "import-npz", str(tmp_path / "f24.npz"), "--out", str(tmp_path / "out"), "--steps", "300"])
         == 0
@@ -125,9 +131,9 @@ def test_import_commands(tmp_path, capsys):
 
 
 def test_verify_a_directory_in_parallel(tmp_path, capsys, fsm_vs_mdp):
-    from record.run import record_study
+    from record.run import RunOptions, record_study
 
-    record_study(fsm_vs_mdp, out=tmp_path, trials=3, workers=1, progress=False)
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, run=RunOptions(workers=1, progress=False))
     assert main(["replay", "verify", str(tmp_path), "--workers", "2", "--quiet"]) == 0
     assert capsys.readouterr().out.strip() == f"{3 * len(fsm_vs_mdp.arms)} reproduced, 0 differ or cannot be verified"
 
@@ -142,8 +148,10 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
     from tests.record.episodes import info, steps
 
     corpus = tmp_path / "corpus"
-    good = [write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])
-            for k in range(3)]  # fmt: skip
+    good = [
+        write_episode(corpus / f"good-{k}.mcap", n=20, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])
+        for k in range(3)
+    ]
     truncated = write_episode(corpus / "truncated.mcap", n=40, episode_id="s/b/000000")
     truncated.write_bytes(truncated.read_bytes()[:-300])
     bad_crc = write_episode(corpus / "bad-crc.mcap", n=40, episode_id="s/b/000001")
@@ -175,8 +183,9 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
 
     enc = msgspec.json.encode
     three = steps(3)
-    violating = craft("violating.mcap", "s/b/000003",
-                      [(s.step, enc(s).replace(b'"battery":9', b'"battery":"x"', 1)) for s in three])  # fmt: skip
+    violating = craft(
+        "violating.mcap", "s/b/000003", [(s.step, enc(s).replace(b'"battery":9', b'"battery":"x"', 1)) for s in three]
+    )
     no_summary = craft("no-summary.mcap", "s/b/000004", [(s.step, enc(s)) for s in three], summary=False)
     gap = [three[0], three[1], msgspec.structs.replace(three[2], step=3)]
     non_contiguous = craft("non-contiguous.mcap", "s/b/000005", [(k, enc(s)) for k, s in enumerate(gap)])

@@ -52,8 +52,13 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], int, str]]:
     assert main([*record, "single-fsm-vs-mdp", "--arms", "fsm-T0", "--out", str(recorded)]) == 0
     episode = str(next(recorded.rglob("*.mcap")))
     pomdp = {}
-    for name, line in {"states 0": "states: 0", "states -3": "states: -3", "states 10**11": "states: 99999999999",
-                       "actions 0": "actions: 0", "observations 0": "observations: 0"}.items():  # fmt: skip
+    for name, line in {
+        "states 0": "states: 0",
+        "states -3": "states: -3",
+        "states 10**11": "states: 99999999999",
+        "actions 0": "actions: 0",
+        "observations 0": "observations: 0",
+    }.items():
         fields = {"states": "states: 2", "actions": "actions: 2", "observations": "observations: 2"}
         fields[line.split(":")[0]] = line
         pomdp[name] = tmp / f"{name.replace(' ', '-')}.pomdp"
@@ -73,55 +78,142 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], int, str]]:
         "pomdp actions: 0": ([*solve, str(pomdp["actions 0"])], 2, "line 5: actions: 0, but a model needs"),
         "pomdp observations: 0": ([*solve, str(pomdp["observations 0"])], 2, "observations: 0, but a model needs"),
         "pomdp not UTF-8": ([*solve, str(pomdp["not UTF-8"])], 2, "not UTF-8 text"),
-        "pomdp policy of another model": (["pomdp", "simulate", str(tiger), str(alpha), "--runs", "2"], 2,
-                                          "do not make whole vectors"),
-        "pomdp policy not finite": (["pomdp", "simulate", str(tiger), str(tmp / "nan.alpha"), "--runs", "2"], 2,
-                                    "nan.alpha: vector 0: a value that is not finite"),
-        "pomdp policy action unknown": (["pomdp", "simulate", str(tiger), str(tmp / "action.alpha"), "--runs", "2"],
-                                        2, "vector 0: action 7, but the model's actions are 0–2"),
+        "pomdp policy of another model": (
+            ["pomdp", "simulate", str(tiger), str(alpha), "--runs", "2"],
+            2,
+            "do not make whole vectors",
+        ),
+        "pomdp policy not finite": (
+            ["pomdp", "simulate", str(tiger), str(tmp / "nan.alpha"), "--runs", "2"],
+            2,
+            "nan.alpha: vector 0: a value that is not finite",
+        ),
+        "pomdp policy action unknown": (
+            ["pomdp", "simulate", str(tiger), str(tmp / "action.alpha"), "--runs", "2"],
+            2,
+            "vector 0: action 7, but the model's actions are 0–2",
+        ),
         "record --out is a file": ([*record, "single-fsm-vs-mdp", "--out", str(a_file)], 3, "is a file, not a folder"),
         "demo --out is a file": (["demo", "--trials", "2", "--out", str(a_file)], 3, "is a file, not a folder"),
         "analyze --out is a file": (["analyze", "single-fsm-vs-mdp", "--out", str(a_file)], 2, "no episodes under"),
-        "render --out under a file": (["replay", "render", episode, "--out", str(a_file / "x.gif")], 3,
-                                      "is a file, not a folder"),
-        "analyze with nothing recorded": (["analyze", "single-fsm-vs-mdp", "--out", str(tmp / "none")], 2,
-                                          "run `groundhog record single-fsm-vs-mdp --out"),
+        "render --out under a file": (
+            ["replay", "render", episode, "--out", str(a_file / "x.gif")],
+            3,
+            "is a file, not a folder",
+        ),
+        "analyze with nothing recorded": (
+            ["analyze", "single-fsm-vs-mdp", "--out", str(tmp / "none")],
+            2,
+            "record the study into",
+        ),
         "render --fps 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--fps", "0"], 2, "--fps: expected"),
         "render --every 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--every", "0"], 2, "--every"),
         "render --every -1": (["replay", "render", "x.mcap", "--out", "x.gif", "--every", "-1"], 2, "at least 1"),
         "render --scale 0": (["replay", "render", "x.mcap", "--out", "x.gif", "--scale", "0"], 2, "--scale"),
         "ls --limit -1": (["datasets", "ls", str(empty), "--limit", "-1"], 2, "--limit: expected at least 0"),
-        "import-npz garbage": (["datasets", "import-npz", str(garbage), "--out", str(tmp / "o")], 2,
-                               "not a readable .npz file"),
-        "import-npz cut short": (["datasets", "import-npz", str(cut), "--out", str(tmp / "o")], 2,
-                                 "not a readable .npz file"),
-        "--trials 10**12": ([*record[:1], "single-fsm-vs-mdp", "--trials", str(10**12), "--out", str(tmp / "o")], 2,
-                            "beyond the limit of 10,000,000 trials"),
-        "steps 10**12": ([*record, _study(tmp, "steps", "swarm-map-d", ("steps = 300", "steps = 1000000000000")),
-                          "--out", str(tmp / "o")], 2, "steps = 1000000000000 is beyond the limit"),
-        "perception 10**6": ([*record, _study(tmp, "perception", "swarm-map-d",
-                                              ("perception_range = 2", "perception_range = 1000000")),
-                              "--out", str(tmp / "o")], 2, "perception_range = 1000000 is beyond"),
-        "c_max 10**6": ([*record, _study(tmp, "cmax", "traffic-mm-pomdp", ("c_max = 5", "c_max = 1000000")),
-                         "--out", str(tmp / "o")], 2, "c_max = 1000000 is beyond the limit of 30"),
-        "MCTS iterations 10**12": ([*record, _study(tmp, "mcts", "single-fsm-vs-mdp",
-                                                    ("iterations = 100", "iterations = 1000000000000")),
-                                    "--out", str(tmp / "o")], 2, "iterations = 1000000000000 is beyond"),
-        "battery 10**9 for an MDP": ([*record, _study(tmp, "battery", "single-fsm-vs-mdp",
-                                                      ("battery_size = 10", "battery_size = 1000000000")),
-                                      "--out", str(tmp / "o")], 2, "battery_size = 1000000000 is beyond"),
-        "7x7 map with 24 food for an MDP": ([*record, _study(tmp, "crowded", "single-fsm-vs-mdp",
-                                                             ('map = "5x5-t0"', f'map = "{crowded}"')),
-                                             "--out", str(tmp / "o")], 2, "MDP would have"),
-        "3000x1500 map": ([*record, _study(tmp, "huge", "single-fsm-vs-mdp", ('map = "5x5-t0"', f'map = "{huge}"')),
-                           "--out", str(tmp / "o")], 2, "larger than 4 MB"),
-        "map /dev/zero": ([*record, _study(tmp, "zero", "single-fsm-vs-mdp", ('map = "5x5-t0"', 'map = "/dev/zero"')),
-                           "--out", str(tmp / "o")], 2, "not a text map"),
+        "import-npz garbage": (
+            ["datasets", "import-npz", str(garbage), "--out", str(tmp / "o")],
+            2,
+            "not a readable .npz file",
+        ),
+        "import-npz cut short": (
+            ["datasets", "import-npz", str(cut), "--out", str(tmp / "o")],
+            2,
+            "not a readable .npz file",
+        ),
+        "--trials 10**12": (
+            [*record[:1], "single-fsm-vs-mdp", "--trials", str(10**12), "--out", str(tmp / "o")],
+            2,
+            "beyond the limit of 10,000,000 trials",
+        ),
+        "steps 10**12": (
+            [
+                *record,
+                _study(tmp, "steps", "swarm-map-d", ("steps = 300", "steps = 1000000000000")),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "steps = 1000000000000 is beyond the limit",
+        ),
+        "perception 10**6": (
+            [
+                *record,
+                _study(tmp, "perception", "swarm-map-d", ("perception_range = 2", "perception_range = 1000000")),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "perception_range = 1000000 is beyond",
+        ),
+        "c_max 10**6": (
+            [
+                *record,
+                _study(tmp, "cmax", "traffic-mm-pomdp", ("c_max = 5", "c_max = 1000000")),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "c_max = 1000000 is beyond the limit of 30",
+        ),
+        "MCTS iterations 10**12": (
+            [
+                *record,
+                _study(tmp, "mcts", "single-fsm-vs-mdp", ("iterations = 100", "iterations = 1000000000000")),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "iterations = 1000000000000 is beyond",
+        ),
+        "battery 10**9 for an MDP": (
+            [
+                *record,
+                _study(tmp, "battery", "single-fsm-vs-mdp", ("battery_size = 10", "battery_size = 1000000000")),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "battery_size = 1000000000 is beyond",
+        ),
+        "7x7 map with 24 food for an MDP": (
+            [
+                *record,
+                _study(tmp, "crowded", "single-fsm-vs-mdp", ('map = "5x5-t0"', f'map = "{crowded}"')),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "MDP would have",
+        ),
+        "3000x1500 map": (
+            [
+                *record,
+                _study(tmp, "huge", "single-fsm-vs-mdp", ('map = "5x5-t0"', f'map = "{huge}"')),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "larger than 4 MB",
+        ),
+        "map /dev/zero": (
+            [
+                *record,
+                _study(tmp, "zero", "single-fsm-vs-mdp", ('map = "5x5-t0"', 'map = "/dev/zero"')),
+                "--out",
+                str(tmp / "o"),
+            ],
+            2,
+            "not a text map",
+        ),
         "validate on no episodes": (["datasets", "validate", str(empty)], 1, "no episodes found under"),
         "verify on no episodes": (["replay", "verify", str(empty)], 1, "no episodes found under"),
-        "a misspelled study": ([*record, "single-fsm-vs-mpd", "--out", str(tmp / "o")], 2,
-                               "did you mean single-fsm-vs-mdp?"),
-    }  # fmt: skip
+        "a misspelled study": (
+            [*record, "single-fsm-vs-mpd", "--out", str(tmp / "o")],
+            2,
+            "did you mean single-fsm-vs-mdp?",
+        ),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -131,15 +223,40 @@ def cases(tmp_path_factory):
 
 
 NAMES = [
-    "record --out is a file", "demo --out is a file", "analyze --out is a file", "render --out under a file",
-    "analyze with nothing recorded", "render --fps 0",
-    "render --every 0", "render --every -1", "render --scale 0", "ls --limit -1", "import-npz garbage",
-    "import-npz cut short", "--trials 10**12", "steps 10**12", "perception 10**6", "c_max 10**6",
-    "MCTS iterations 10**12", "battery 10**9 for an MDP", "7x7 map with 24 food for an MDP", "3000x1500 map",
-    "map /dev/zero", "validate on no episodes", "verify on no episodes", "a misspelled study", "pomdp states: 0",
-    "pomdp states: -3", "pomdp states: 10**11", "pomdp actions: 0", "pomdp observations: 0", "pomdp not UTF-8",
-    "pomdp policy of another model", "pomdp policy not finite", "pomdp policy action unknown",
-]  # fmt: skip
+    "record --out is a file",
+    "demo --out is a file",
+    "analyze --out is a file",
+    "render --out under a file",
+    "analyze with nothing recorded",
+    "render --fps 0",
+    "render --every 0",
+    "render --every -1",
+    "render --scale 0",
+    "ls --limit -1",
+    "import-npz garbage",
+    "import-npz cut short",
+    "--trials 10**12",
+    "steps 10**12",
+    "perception 10**6",
+    "c_max 10**6",
+    "MCTS iterations 10**12",
+    "battery 10**9 for an MDP",
+    "7x7 map with 24 food for an MDP",
+    "3000x1500 map",
+    "map /dev/zero",
+    "validate on no episodes",
+    "verify on no episodes",
+    "a misspelled study",
+    "pomdp states: 0",
+    "pomdp states: -3",
+    "pomdp states: 10**11",
+    "pomdp actions: 0",
+    "pomdp observations: 0",
+    "pomdp not UTF-8",
+    "pomdp policy of another model",
+    "pomdp policy not finite",
+    "pomdp policy action unknown",
+]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -179,8 +296,21 @@ def test_disk_full_is_one_line_and_keeps_what_was_committed(tmp_path, capsys, mo
 
     monkeypatch.setattr(engines, "COMMIT_SECONDS", 0.0)  # commit after every trial
     monkeypatch.setattr(engines, "commit_episodes", commit)
-    code = main(["record", "single-fsm-vs-mdp", "--arms", "fsm-T0", "--trials", "5", "--workers", "1",
-                 "--no-progress", "--out", str(tmp_path)])  # fmt: skip
+    code = main(
+        [
+            "record",
+            "single-fsm-vs-mdp",
+            "--arms",
+            "fsm-T0",
+            "--trials",
+            "5",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 3 and err.count("\n") == 1, err
     assert "no space left on its device" in err and "every episode committed so far is intact" in err
@@ -193,8 +323,14 @@ def test_a_closed_pipe_ends_quietly(tmp_path):
     for k in range(30):
         write_episode(tmp_path / f"e{k}.mcap", n=3, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.run(f"{sys.executable} -m groundhog datasets validate {tmp_path} | head -1", shell=True,
-                          env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        f"{sys.executable} -m groundhog datasets validate {tmp_path} | head -1",
+        shell=True,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.stdout.count("\n") == 1
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
 
@@ -206,11 +342,25 @@ def test_a_run_that_cannot_fit_on_the_disk_is_refused_before_it_starts(tmp_path,
 
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(runner.shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 10**5, 10**5))
-    code = main(["record", "single-fsm-vs-mdp", "--arms", "fsm-T0", "--trials", "500", "--workers", "1",
-                 "--no-progress", "--out", str(tmp_path)])  # fmt: skip
+    code = main(
+        [
+            "record",
+            "single-fsm-vs-mdp",
+            "--arms",
+            "fsm-T0",
+            "--trials",
+            "500",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
-    assert "the 500 episodes to record need about" in err and "GB are free under" in err
+    assert "the 500 episodes to record need about 7.6 MB, but" in err and "kB are free under" in err
+    assert "choose another --out, or record fewer --trials (or in shards, --shard)" in err  # the CLI's spelling
     assert not list(tmp_path.rglob("*.mcap*"))
 
 
@@ -223,7 +373,8 @@ def test_workers_beyond_the_memory_available_are_fewer_and_said(tmp_path, capsys
     monkeypatch.setattr(runner, "available_memory", lambda: 2 * runner.WORKER_BYTES + 1)
     assert main([*argv, "--workers", "4", "--out", str(tmp_path / "four")]) == 0
     err = capsys.readouterr().err
-    assert "groundhog: warning: 4 workers need about 0.8 GB of memory" in err and "recording with 1" in err, err
+    assert "groundhog: warning: 4 workers need about 800.0 MB of memory" in err and "recording with 1" in err, err
+    assert "ask for fewer --workers" in err, err  # the CLI's spelling of the parameter
     one, four = (sorted(p.read_bytes() for p in (tmp_path / d).rglob("*.mcap")) for d in ("one", "four"))
     assert one == four and len(one) == 4
 
@@ -256,8 +407,12 @@ def test_every_package_error_is_one_root_caught_in_one_place(capsys, monkeypatch
     import replay.errors
     from policies.errors import GroundhogError, ModelError
 
-    roots = [analyze.errors.AnalyzeError, policies.errors.ModelError, record.errors.RecordError,
-             replay.errors.ReplayError]  # fmt: skip
+    roots = [
+        analyze.errors.AnalyzeError,
+        policies.errors.ModelError,
+        record.errors.RecordError,
+        replay.errors.ReplayError,
+    ]
     assert all(issubclass(r, GroundhogError) for r in roots)
     import record.importers
 

@@ -46,12 +46,23 @@ def _commands(out: Path, recorded: Path) -> dict[str, list[str]]:
     """Commands that write under ``out`` (``recorded``'s episodes are copied there for analyze)."""
     episode = next(recorded.rglob("*.mcap"))
     return {
-        "record": ["record", "single-fsm-vs-mdp", "--arms", "fsm-T0", "--trials", "1", "--workers", "1",
-                   "--no-progress", "--out", str(out / "o")],
+        "record": [
+            "record",
+            "single-fsm-vs-mdp",
+            "--arms",
+            "fsm-T0",
+            "--trials",
+            "1",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out / "o"),
+        ],
         "analyze": ["analyze", "single-fsm-vs-mdp", "--out", str(out)],
         "demo": ["demo", "--trials", "2", "--out", str(out / "demo")],
         "replay render": ["replay", "render", str(episode), "--out", str(out / "x.gif")],
-    }  # fmt: skip
+    }
 
 
 def _one_line(proc: subprocess.CompletedProcess, phrase: str) -> None:
@@ -140,8 +151,10 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, recorded, command)
     argv = {"datasets ls": ["datasets", "ls", str(disk)], "analyze": _commands(disk, recorded)["analyze"]}[command]
     had, left = tmp_path / "had.txt", tmp_path / "left.txt"
     listing = f"find {disk} -mindepth 1 ! -name filler | sort"
-    proc = _shell(f"{_full(disk, recorded)} && rm -rf {disk}/.groundhog && {listing} > {had}; "
-                  f"{_groundhog(argv)}; code=$?; {listing} > {left}; exit $code")  # fmt: skip
+    proc = _shell(
+        f"{_full(disk, recorded)} && rm -rf {disk}/.groundhog && {listing} > {had}; "
+        f"{_groundhog(argv)}; code=$?; {listing} > {left}; exit $code"
+    )
     _one_line(proc, f"writing under {disk}: no space left on its device")
     assert left.read_text() == had.read_text(), "a failed command left files behind"
 
@@ -150,11 +163,24 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, recorded, command)
 def test_a_full_policy_cache_warns_and_the_run_finishes(tmp_path):
     cache, out = tmp_path / "cache", tmp_path / "out"
     cache.mkdir()
-    argv = ["record", "single-fsm-vs-mdp", "--arms", "mdp-T0", "--trials", "1", "--workers", "1", "--no-progress",
-            "--out", str(out)]  # fmt: skip
+    argv = [
+        "record",
+        "single-fsm-vs-mdp",
+        "--arms",
+        "mdp-T0",
+        "--trials",
+        "1",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     left = tmp_path / "left.txt"
-    proc = _shell(f"export GROUNDHOG_CACHE={cache} && {_full(cache)} && {_groundhog(argv)} && "
-                  f"find {cache} -mindepth 1 ! -name filler ! -name '*.key' -type f > {left}")  # fmt: skip
+    proc = _shell(
+        f"export GROUNDHOG_CACHE={cache} && {_full(cache)} && {_groundhog(argv)} && "
+        f"find {cache} -mindepth 1 ! -name filler ! -name '*.key' -type f > {left}"
+    )
     assert proc.returncode == 0, proc.stderr
     assert "groundhog: warning:" in proc.stderr and "the solved policy could not be saved" in proc.stderr, proc.stderr
     assert proc.stderr.count("\n") == 1, proc.stderr
@@ -170,8 +196,10 @@ def test_a_read_only_dataset_is_listed_and_split(tmp_path, recorded):
     shutil.rmtree(root / ".groundhog", ignore_errors=True)
     before = _tree(root)
     mounts = f"export GROUNDHOG_CACHE={cache} && mount --bind {root} {root} && mount -o remount,ro,bind {root}"
-    proc = _shell(f"{mounts} && {_groundhog(['datasets', 'ls', str(root)])} && "
-                  f"{_groundhog(['datasets', 'split', str(root), '--seed', '1'])}")  # fmt: skip
+    proc = _shell(
+        f"{mounts} && {_groundhog(['datasets', 'ls', str(root)])} && "
+        f"{_groundhog(['datasets', 'split', str(root), '--seed', '1'])}"
+    )
     assert proc.returncode == 0, proc.stderr
     assert "is read-only: its catalog is kept in" in proc.stderr and str(cache) in proc.stderr
     assert "2 episode(s)" in proc.stdout

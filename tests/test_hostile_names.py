@@ -19,10 +19,36 @@ from groundhog.cli import main
 from tests.conftest import STUDIES
 
 HOSTILE = [
-    "../x", "../../x", "../../../x", "..", ".", "...", "a/b", "a/../../x", "a\\..\\x", "", " ", "x\ny", "~",
-    "~/x", "-x", "--out=x", ".hidden", "a..b", "x" * 300, "nul\x00x", "é", "a b", "$(touch pwned)", "*",
-    "CON", "x:y", "%2e%2e%2fx", "\u202ex", "ABSOLUTE",
-]  # fmt: skip
+    "../x",
+    "../../x",
+    "../../../x",
+    "..",
+    ".",
+    "...",
+    "a/b",
+    "a/../../x",
+    "a\\..\\x",
+    "",
+    " ",
+    "x\ny",
+    "~",
+    "~/x",
+    "-x",
+    "--out=x",
+    ".hidden",
+    "a..b",
+    "x" * 300,
+    "nul\x00x",
+    "é",
+    "a b",
+    "$(touch pwned)",
+    "*",
+    "CON",
+    "x:y",
+    "%2e%2e%2fx",
+    "\u202ex",
+    "ABSOLUTE",
+]
 
 
 def _files(root: Path, *allowed: Path) -> set[Path]:
@@ -56,8 +82,14 @@ def _run(argv: list[str], tmp_path: Path, out: Path, capsys, *also: Path) -> Non
 
 def _results_npz(path: Path) -> Path:
     ints = np.ones((2, 1), int)
-    np.savez(path, num_food_retrieved=ints, num_times_home_visited=ints, total_distance_traversed=ints,
-             total_reward=np.ones((2, 1)), battery_died=np.zeros((2, 1), bool))  # fmt: skip
+    np.savez(
+        path,
+        num_food_retrieved=ints,
+        num_times_home_visited=ints,
+        total_distance_traversed=ints,
+        total_reward=np.ones((2, 1)),
+        battery_died=np.zeros((2, 1), bool),
+    )
     return path
 
 
@@ -66,8 +98,12 @@ def test_import_npz_names(place, capsys, option):
     tmp_path, _cwd, out = place
     npz = _results_npz(tmp_path / "results.npz")
     for value in HOSTILE:
-        _run(["datasets", "import-npz", str(npz), "--out", str(out), f"{option}={_name(value, tmp_path)}"], tmp_path,
-             out, capsys)  # fmt: skip
+        _run(
+            ["datasets", "import-npz", str(npz), "--out", str(out), f"{option}={_name(value, tmp_path)}"],
+            tmp_path,
+            out,
+            capsys,
+        )
 
 
 def test_import_npz_file_stems(place, capsys):
@@ -91,8 +127,12 @@ def test_import_ros2_names(place, capsys, option):
     (tmp_path / "bag").mkdir()
     bag, _, _ = _bag(tmp_path / "bag", steps=20)
     for value in HOSTILE:
-        _run(["datasets", "import-ros2", str(bag), "--out", str(out), f"{option}={_name(value, tmp_path)}"], tmp_path,
-             out, capsys)  # fmt: skip
+        _run(
+            ["datasets", "import-ros2", str(bag), "--out", str(out), f"{option}={_name(value, tmp_path)}"],
+            tmp_path,
+            out,
+            capsys,
+        )
 
 
 def test_study_file_names(place, capsys):
@@ -107,8 +147,24 @@ def test_study_file_names(place, capsys):
             continue
         study = studies / f"{value}.toml"
         study.write_text(text)
-        _run(["record", str(study), "--out", str(out), "--trials", "1", "--arms", "fsm-T0", "--workers", "1",
-              "--no-progress"], tmp_path, out, capsys)  # fmt: skip
+        _run(
+            [
+                "record",
+                str(study),
+                "--out",
+                str(out),
+                "--trials",
+                "1",
+                "--arms",
+                "fsm-T0",
+                "--workers",
+                "1",
+                "--no-progress",
+            ],
+            tmp_path,
+            out,
+            capsys,
+        )
         recorded += (out / value / "episodes" / "fsm-T0" / "trial-000000.mcap").exists()
         study.unlink()
     assert recorded == 1  # "CON", the corpus's one safe name, is recorded; every other is refused
@@ -125,8 +181,25 @@ def test_split_and_part_names(place, capsys):
     for value in HOSTILE:
         name = _name(value, tmp_path)
         _run(["datasets", "split", str(root), "--seed", "1", "--force", f"--name={name}"], tmp_path, out, capsys, meta)
-        _run(["datasets", "split", str(root), "--seed", "1", "--name", "p", f"--names={name},other", "--out",
-              str(out), "--force"], tmp_path, out, capsys, meta)  # fmt: skip
+        _run(
+            [
+                "datasets",
+                "split",
+                str(root),
+                "--seed",
+                "1",
+                "--name",
+                "p",
+                f"--names={name},other",
+                "--out",
+                str(out),
+                "--force",
+            ],
+            tmp_path,
+            out,
+            capsys,
+            meta,
+        )
     assert sorted(os.listdir(cwd)) == ["out", "root"]
     assert set(os.listdir(out)) == {"CON", "other"}, "only the corpus's one safe name became a part"
 

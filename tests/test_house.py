@@ -76,8 +76,10 @@ def test_policies_import_no_world_no_mcap_and_no_files():
 def test_reading_and_analysing_do_not_load_the_compiler_or_the_recorder():
     """Start-up of ``analyze`` with cached tables, ``validate``, ``ls``: numba and the recording
     machinery load only when a table is built or a trial is run."""
-    code = ("import sys, analyze.study, analyze.datasets, record.episode; "
-            "print(sorted(m for m in ('numba', 'record.run', 'record.worlds') if m in sys.modules))")  # fmt: skip
+    code = (
+        "import sys, analyze.study, analyze.datasets, record.episode; "
+        "print(sorted(m for m in ('numba', 'record.run', 'record.worlds') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
 
@@ -110,11 +112,45 @@ def test_the_dataset_layout_is_spelled_in_one_module():
     assert not offenders
 
 
+def _names_used(path: Path) -> set[str]:
+    """Every name a module refers to (``Any`` in ``typing.Any`` or a bare ``Any``)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+    return names
+
+
+def _annotation(path: Path, cls: str, field: str) -> str:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef) and node.name == cls:
+            for item in node.body:
+                if isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name) and item.target.id == field:
+                    return ast.unparse(item.annotation)
+    raise AssertionError(f"{path}: no field {cls}.{field}")
+
+
 def test_the_groundhog_day_seam_is_typed():
-    text = (REPO / "record" / "run" / "virtual_agents.py").read_text(encoding="utf-8")
-    assert "Any" not in text
-    trial = (REPO / "record" / "run" / "trial.py").read_text(encoding="utf-8")
-    assert "Any" not in trial and "virtual_agents: VirtualAgentsLoader | None" in trial
+    seam = REPO / "record" / "run" / "groundhog_day" / "virtual_agents.py"
+    trial = REPO / "record" / "run" / "trial.py"
+    assert "Any" not in _names_used(seam)
+    assert "Any" not in _names_used(trial)
+    assert _annotation(trial, "TrialContext", "virtual_agents") == "VirtualAgentsLoader | None"
+
+
+def test_one_recording_entry_point():
+    """``record.record_study`` records every study; ``replay`` only reads episodes back."""
+    import replay
+
+    assert not hasattr(replay, "record_study")
+    offenders = [
+        f"{p.relative_to(REPO)}: {name}"
+        for p in (REPO / "replay").rglob("*.py")
+        for name in _imports(p)
+        if name.endswith(".record_study") or (name.endswith(".run_trial") and p.name != "verify.py")
+    ]
+    assert not offenders
 
 
 def test_one_error_root():
@@ -133,7 +169,20 @@ def test_types_check():
     assert status == 0, out + err
 
 
-def test_ruff_is_clean():
+def _ruff(*args: str) -> subprocess.CompletedProcess:
     ruff = shutil.which("ruff") or str(Path(sys.executable).with_name("ruff"))
-    result = subprocess.run([ruff, "check", "--quiet", str(REPO)], capture_output=True, text=True, check=False)
+    return subprocess.run([ruff, *args], capture_output=True, text=True, check=False, cwd=REPO)
+
+
+def test_ruff_is_clean():
+    """Lint rules, complexity (C901 ≤ 25) and parameters (≤ 12) as pyproject.toml sets them."""
+    result = _ruff("check", "--quiet", str(REPO))
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_formatter_formats():
+    """``ruff format`` leaves every file as it is; it is switched off for at most 20 lines."""
+    result = _ruff("format", "--check", "--quiet", str(REPO))
+    assert result.returncode == 0, result.stdout + result.stderr
+    skips = sum(p.read_text(encoding="utf-8").count("fmt: skip") for p in _modules())
+    assert skips <= 20

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.record.episodes import write_episode
 
 HERE = Path(__file__).resolve().parent / "independent_reader"
@@ -36,8 +36,8 @@ def run(validator: Path, *paths: Path) -> subprocess.CompletedProcess:
 
 
 def test_recorded_episodes_pass(validator, tmp_path, fsm_vs_mdp, mmmdp_voting):
-    record_study(fsm_vs_mdp, out=tmp_path, trials=5, workers=1, progress=False)
-    record_study(mmmdp_voting, out=tmp_path, trials=3, arms=["wmv", "hp"], workers=1, progress=False)
+    record_study(fsm_vs_mdp, out=tmp_path, trials=5, run=RunOptions(workers=1, progress=False))
+    record_study(mmmdp_voting, out=tmp_path, trials=3, arms=["wmv", "hp"], run=RunOptions(workers=1, progress=False))
     done = run(validator, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip().splitlines()[-1].startswith("63 valid, 0 invalid")
@@ -48,7 +48,7 @@ def test_swarm_and_foxglove_episodes_pass(validator, tmp_path):
     from tests.conftest import STUDIES
 
     study = load_study(STUDIES / "diverse-swarm-map-d.toml")
-    record_study(study, out=tmp_path, trials=1, workers=1, progress=False, foxglove=True)
+    record_study(study, out=tmp_path, trials=1, foxglove=True, run=RunOptions(workers=1, progress=False))
     done = run(validator, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip().splitlines()[-1].startswith("2 valid, 0 invalid")

@@ -8,7 +8,7 @@ from PIL import Image
 
 from groundhog.cli import main
 from record.config import load_study
-from record.run import record_study
+from record.run import RunOptions, record_study
 from replay.errors import ReplayError
 from replay.render import episode_frames, render_episode
 from tests.conftest import STUDIES
@@ -18,7 +18,7 @@ from tests.conftest import STUDIES
 def swarm_episode(tmp_path_factory):
     out = tmp_path_factory.mktemp("render")
     study = load_study(STUDIES / "diverse-swarm-map-d.toml")
-    record_study(study, out=out, trials=1, arms=["ate-d"], workers=1, progress=False)
+    record_study(study, out=out, trials=1, arms=["ate-d"], run=RunOptions(workers=1, progress=False))
     return out / "diverse-swarm-map-d" / "episodes" / "ate-d" / "trial-000000.mcap"
 
 
@@ -66,8 +66,9 @@ def test_animations_mark_carried_food_and_home_under_a_robot_and_count_the_steps
     assert tuple(image[cy - scale // 2 + 1, cx - scale // 2 + 1]) != (0, 255, 0)  # its corner keeps the robot's colour
     h = next(i for i, s in enumerate(steps) if any((a.x, a.y) in grid_home for a in s.agents))
     at_home = next(a for a in steps[h].agents if (a.x, a.y) in grid_home)
-    framed = np.asarray(_gif_frame(frames[h], _marks(grid_home, steps[h].agents), _legend(False), scale, "")
-                        .convert("RGB"))  # fmt: skip
+    framed = np.asarray(
+        _gif_frame(frames[h], _marks(grid_home, steps[h].agents), _legend(False), scale, "").convert("RGB")
+    )
     left, upper = at_home.x * scale, top + (24 - at_home.y) * scale
     assert tuple(framed[upper + scale // 2, left]) == (0, 0, 0)  # the cell's frame: home is under the robot
     a = np.asarray(_gif_frame(frames[0], marks, _legend(False), scale, "step 0").convert("RGB"))

@@ -19,8 +19,22 @@ def test_reproduce_runs_the_chosen_studies_and_indexes_them(tmp_path, capsys):
     assert "## Differences from the original experiments" in index
     assert "* MCTS arms added: the dissertation describes the method but did not run it." in index
     assert "HP and WHP arms added" in (tmp_path / "index.html").read_text()
-    assert main(["reproduce", "--out", str(tmp_path), "--trials", "2", "--only", "Table 4.5.2", "--no-progress",
-                 "--no-figures"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "reproduce",
+                "--out",
+                str(tmp_path),
+                "--trials",
+                "2",
+                "--only",
+                "Table 4.5.2",
+                "--no-progress",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "0 recorded" in out and "18 present" in out  # nothing redone
 

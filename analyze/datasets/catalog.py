@@ -22,6 +22,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from policies.errors import parameter
 from record.episode import Verdict, file_sha256, is_episode_file, meta_dir, split_path, verdicts
 from record.episode import catalog_path as _catalog_file
 from record.replacing import folders_removed_on_error, replacing
@@ -92,15 +93,29 @@ def catalog_path(root: Path) -> Path:
 def _row(root: Path, v: Verdict, st: os.stat_result, sha: str) -> dict[str, Any]:
     """A catalog row: the file's facts and validation's verdict (:mod:`record.episode.validation`)."""
     row: dict[str, Any] = {f.name: None for f in CATALOG_SCHEMA}
-    row.update(path=str(v.path.relative_to(root)), size=st.st_size, mtime_ns=st.st_mtime_ns, sha256=sha,
-               status=v.status, reason=v.reason)  # fmt: skip
+    row.update(
+        path=str(v.path.relative_to(root)),
+        size=st.st_size,
+        mtime_ns=st.st_mtime_ns,
+        sha256=sha,
+        status=v.status,
+        reason=v.reason,
+    )
     info, summary = v.info, v.summary
     if info is not None:
         row.update(
-            episode_id=info.episode_id, study=info.study, arm=info.arm, trial=info.trial, world=info.world,
-            policy=info.policy, content=info.content, source=info.source, agents=info.agents, steps=info.steps,
+            episode_id=info.episode_id,
+            study=info.study,
+            arm=info.arm,
+            trial=info.trial,
+            world=info.world,
+            policy=info.policy,
+            content=info.content,
+            source=info.source,
+            agents=info.agents,
+            steps=info.steps,
             code_version=info.code_version,
-        )  # fmt: skip
+        )
     if summary is not None and summary.U_total is not None:
         row["U_total"] = summary.U_total
         row["U_mean"] = summary.U_total / max(len(summary.agents), 1)
@@ -260,6 +275,6 @@ def ls(
         return list(rel.columns), rel.fetchall()
     except duckdb.Error as exc:
         detail = " ".join(str(exc).split())  # DuckDB's message spans lines; the CLI prints one
-        raise AnalyzeError(f"--where {where!r}: {detail} (columns: {', '.join(names)})") from None
+        raise AnalyzeError(f"{parameter('where')} {where!r}: {detail} (columns: {', '.join(names)})") from None
     finally:
         con.close()

@@ -27,6 +27,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from policies.errors import parameter
 from record.episode import safe_component, split_path
 from record.replacing import replacing
 
@@ -60,7 +61,7 @@ def _outside(out: Path, *roots: Path) -> None:
     for root in roots:
         r = root.resolve()
         if o == r or r in o.parents or o in r.parents:
-            raise AnalyzeError(f"--out {out} overlaps the dataset root {root}: choose a folder outside it")
+            raise AnalyzeError(f"{parameter('out')} {out} overlaps the dataset root {root}: choose a folder outside it")
 
 
 def split(
@@ -77,9 +78,9 @@ def split(
     """Assign the valid episodes under ``root`` to parts; returns the number of episodes per part."""
     root = Path(root)
     if by not in ("trial", "episode", "arm"):
-        raise AnalyzeError(f"--by must be trial, episode or arm, got {by!r}")
+        raise AnalyzeError(f"{parameter('by')} must be trial, episode or arm, got {by!r}")
     if not ratios or any(r <= 0 for r in ratios) or abs(sum(ratios) - 1.0) > 1e-9:
-        raise AnalyzeError(f"--ratios must be positive and sum to 1, got {ratios}")
+        raise AnalyzeError(f"{parameter('ratios')} must be positive and sum to 1, got {ratios}")
     names = names or (["train", "test"] if len(ratios) == 2 else [f"part{k}" for k in range(len(ratios))])
     if len(names) != len(ratios):
         raise AnalyzeError(f"{len(names)} part names for {len(ratios)} ratios")
@@ -92,28 +93,36 @@ def split(
     meta, elsewhere = kept_in(root)
     target = split_path(root, name, meta=meta if elsewhere else None)
     if target.exists() and not force:
-        raise AnalyzeError(f"split {name!r} exists ({target}); use --force to replace it or choose another --name")
+        raise AnalyzeError(
+            f"split {name!r} exists ({target}); use {parameter('force')} to replace it or choose another "
+            f"{parameter('name')}"
+        )
     if out is not None and Path(out).exists() and any(Path(out).iterdir()) and not force:
-        raise AnalyzeError(f"{out} exists and is not empty; use --force or another --out")
+        raise AnalyzeError(f"{out} exists and is not empty; use {parameter('force')} or another {parameter('out')}")
     rows = [r for r in _catalog_rows(root) if r["status"] == "ok"]
     if not rows:
         raise AnalyzeError(f"{root}: no valid episode to split")
-    key = {"trial": lambda r: (r["study"], r["trial"]), "episode": lambda r: r["episode_id"],
-           "arm": lambda r: (r["study"], r["arm"])}[by]  # fmt: skip
+    key = {
+        "trial": lambda r: (r["study"], r["trial"]),
+        "episode": lambda r: r["episode_id"],
+        "arm": lambda r: (r["study"], r["arm"]),
+    }[by]
     keys = sorted({key(r) for r in rows}, key=str)
     order = np.random.default_rng(seed).permutation(len(keys))
     cuts = np.floor(np.cumsum(ratios) * len(keys) + 1e-9).astype(int)
     part_of = {}
     for rank, k in enumerate(order):
         part_of[keys[k]] = names[int(np.searchsorted(cuts, rank, side="right"))]
-    table = pa.table({
-        "path": [r["path"] for r in rows],
-        "episode_id": [r["episode_id"] for r in rows],
-        "part": [part_of[key(r)] for r in rows],
-        "by": [by] * len(rows),
-        "seed": [seed] * len(rows),
-        "ratios": [",".join(str(x) for x in ratios)] * len(rows),
-    })  # fmt: skip
+    table = pa.table(
+        {
+            "path": [r["path"] for r in rows],
+            "episode_id": [r["episode_id"] for r in rows],
+            "part": [part_of[key(r)] for r in rows],
+            "by": [by] * len(rows),
+            "seed": [seed] * len(rows),
+            "ratios": [",".join(str(x) for x in ratios)] * len(rows),
+        }
+    )
     target.parent.mkdir(parents=True, exist_ok=True)
     with replacing(target) as tmp:
         pq.write_table(table, tmp)
@@ -145,7 +154,7 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
     out = Path(out)
     _outside(out, Path(a), Path(b))
     if out.exists() and any(out.iterdir()) and not force:
-        raise AnalyzeError(f"{out} exists and is not empty; use --force or another --out")
+        raise AnalyzeError(f"{out} exists and is not empty; use {parameter('force')} or another {parameter('out')}")
     sources = [(Path(a), _catalog_rows(Path(a))), (Path(b), _catalog_rows(Path(b)))]
     by_id: dict[str, tuple[Path, dict]] = {}
     plan: list[tuple[Path, str]] = []

@@ -83,8 +83,11 @@ class Dataset:
             for arm in arms:
                 part = layout.table_dir(table, arm)
                 if any(part.glob("*.parquet")):
-                    frames.append(pl.scan_parquet(str(part / "*.parquet")).with_columns(
-                        pl.lit(study).alias("study"), pl.lit(arm).alias("arm")))  # fmt: skip
+                    frames.append(
+                        pl.scan_parquet(str(part / "*.parquet")).with_columns(
+                            pl.lit(study).alias("study"), pl.lit(arm).alias("arm")
+                        )
+                    )
         if not frames:
             return pl.LazyFrame()
         ids = valid["episode_id"].to_list()

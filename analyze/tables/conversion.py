@@ -60,8 +60,10 @@ def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPar
                     ep = read_episode(path, topics=_TOPICS)
                     cols, personalities, tasks = steps_of(ep)
                     first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
-                    personality = {int(a): (int(p) if p >= 0 else None)
-                                   for a, p in zip(cols[1][first], personalities[first], strict=True)}  # fmt: skip
+                    personality = {
+                        int(a): (int(p) if p >= 0 else None)
+                        for a, p in zip(cols[1][first], personalities[first], strict=True)
+                    }
                     swarm = bool(first.any()) and personalities[0] >= 0
                     timed = ep.timed("/events")
                     _check(ep, cols, timed)  # only episodes that pass validation's content checks
@@ -128,8 +130,15 @@ def _check(ep, cols: np.ndarray, events: list[tuple[int, object]]) -> None:
         return real[COLUMNS.index(name)].reshape(steps, n)
 
     ids = [int(i) for i in real[COLUMNS.index("agent"), :n]]
-    arrays = StepArrays(ids, column("x"), column("y"), column("has_food").astype(bool), column("battery"),
-                        column("action"), column("reward"))  # fmt: skip
+    arrays = StepArrays(
+        ids,
+        column("x"),
+        column("y"),
+        column("has_food").astype(bool),
+        column("battery"),
+        column("action"),
+        column("reward"),
+    )
     check_content(ep, arrays, events)
 
 
@@ -165,9 +174,11 @@ class _StepBuffer:
         owner = pa.array(np.repeat(np.arange(len(counts)), counts))
         cols = np.concatenate([c for _e, _t, c, _k in self.parts], axis=1)
         tasks = pa.concat_arrays(
-            [pa.array([*k, None], type=pa.string()).take(pa.array(np.where(c[7] < 0, len(k), c[7])))
-             for _e, _t, c, k in self.parts]
-        )  # fmt: skip
+            [
+                pa.array([*k, None], type=pa.string()).take(pa.array(np.where(c[7] < 0, len(k), c[7])))
+                for _e, _t, c, k in self.parts
+            ]
+        )
         arrays = [
             pa.array([e for e, _t, _c, _k in self.parts], type=pa.string()).take(owner),
             pa.array([t for _e, t, _c, _k in self.parts], type=pa.int32()).take(owner),
@@ -194,8 +205,10 @@ def _column_ranges() -> dict[str, tuple[int, int]]:
         if pa.types.is_integer(f.type):
             info = np.iinfo(f.type.to_pandas_dtype())
             low, high = declared.get(f.name, (None, None))
-            out[f.name] = (int(info.min if low is None else max(low, info.min)),
-                           int(info.max if high is None else min(high, info.max)))  # fmt: skip
+            out[f.name] = (
+                int(info.min if low is None else max(low, info.min)),
+                int(info.max if high is None else min(high, info.max)),
+            )
     return out
 
 
@@ -217,8 +230,24 @@ def steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
     fast = step_columns(ep.payloads("/step"))
     if fast is None:
         steps = ep.steps()
-        rows = [(s.step, a.id, a.x, a.y, a.has_food, a.battery, a.heading, a.task, a.action, a.reward, a.virtual,
-                 a.personality) for s in steps for a in s.agents]  # fmt: skip
+        rows = [
+            (
+                s.step,
+                a.id,
+                a.x,
+                a.y,
+                a.has_food,
+                a.battery,
+                a.heading,
+                a.task,
+                a.action,
+                a.reward,
+                a.virtual,
+                a.personality,
+            )
+            for s in steps
+            for a in s.agents
+        ]
         names = list(dict.fromkeys(r[7] for r in rows if r[7] is not None))
         code = {name: k for k, name in enumerate(names)}
         cols = np.array([[*r[:7], -1 if r[7] is None else code[r[7]], *r[8:11]] for r in rows], dtype=object)

@@ -115,6 +115,8 @@ class ObjectStore:
         got = {f.name: f.type for f in table.schema}
         wrong = [n for n, t in expected.items() if got.get(n) != t]
         if wrong:
-            raise AnalyzeError(f"s3://{key}: column {wrong[0]} is missing or not {expected[wrong[0]]}: not an "
-                               "episodes table of this format")  # fmt: skip
+            raise AnalyzeError(
+                f"s3://{key}: column {wrong[0]} is missing or not {expected[wrong[0]]}: not an "
+                "episodes table of this format"
+            )
         return table.select(list(expected))

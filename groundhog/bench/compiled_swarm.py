@@ -37,12 +37,17 @@ _SWARM_CASES = (
 _MEASURE = """
 import json, os, pathlib, resource, shutil, sys, tempfile, time
 from record import load_study, resolve_study
-from replay import record_study
+from record.run import record_study
+try:  # how a run executes: one option record today, keywords in the reference code
+    from record.run import RunOptions
+    ONE = {"run": RunOptions(**ONE)}
+except ImportError:
+    ONE = {"workers": 1, "progress": False}
 study, arm, trials, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 s = load_study(resolve_study(study))
 t0 = time.perf_counter()
 work = pathlib.Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
-record_study(s, out=work, trials=1, arms=[arm], workers=1, progress=False)
+record_study(s, out=work, trials=1, arms=[arm], **ONE)
 first = time.perf_counter() - t0
 read, write = os.pipe()
 pid = os.fork()
@@ -51,7 +56,7 @@ if pid == 0:
     runs = []
     for k in range(repeat):
         t0 = time.perf_counter()
-        record_study(s, out=work / str(k), trials=trials, arms=[arm], workers=1, progress=False)
+        record_study(s, out=work / str(k), trials=trials, arms=[arm], **ONE)
         runs.append(time.perf_counter() - t0)
     status = dict(line.split(":", 1) for line in open("/proc/self/status"))
     with os.fdopen(write, "w") as pipe:
@@ -61,7 +66,7 @@ os.close(write)
 with os.fdopen(read) as pipe:
     worker = json.loads(pipe.read())
 os.waitpid(pid, 0)
-record_study(s, out=work / "alone", trials=trials, arms=[arm], workers=1, progress=False)
+record_study(s, out=work / "alone", trials=trials, arms=[arm], **ONE)
 shutil.rmtree(work, ignore_errors=True)
 alone = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"first": first, **worker, "rss_alone": alone}))
@@ -79,8 +84,9 @@ def _reference_tree(reference: Path | None) -> Path | None:
     target = Path(tempfile.mkdtemp(prefix="groundhog-reference-"))
     try:
         # the whole commit, from the checkout's top (run in a subfolder, git archive takes only that)
-        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True,
-                             check=True).stdout.strip()  # fmt: skip
+        top = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True
+        ).stdout.strip()
         archive = subprocess.run(["git", "-C", top, "archive", REFERENCE_COMMIT], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", str(target)], input=archive.stdout, check=True)
     except (OSError, subprocess.CalledProcessError):
@@ -92,8 +98,9 @@ def _reference_tree(reference: Path | None) -> Path | None:
     return target
 
 
-def _measure(study: str, arm: str, trials: int, repeat: int, *, source: Path | None = None,
-             env: dict[str, str] | None = None) -> dict[str, Any]:  # fmt: skip
+def _measure(
+    study: str, arm: str, trials: int, repeat: int, *, source: Path | None = None, env: dict[str, str] | None = None
+) -> dict[str, Any]:
     import json
     import subprocess
     import sys
@@ -102,8 +109,14 @@ def _measure(study: str, arm: str, trials: int, repeat: int, *, source: Path | N
     if source is not None:
         environ["PYTHONPATH"] = str(source)
     # (from a neutral folder: a checkout's own packages must not shadow the reference's)
-    out = subprocess.run([sys.executable, "-c", _MEASURE, study, arm, str(trials), str(repeat)], capture_output=True,
-                         text=True, check=True, env=environ, cwd=tempfile.gettempdir())  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", _MEASURE, study, arm, str(trials), str(repeat)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=environ,
+        cwd=tempfile.gettempdir(),
+    )
     result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
     return result
 
@@ -123,26 +136,34 @@ def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path |
     cold = _measure("swarm-both-ambiguities", "ate-b", 1, 1, env={"NUMBA_CACHE_DIR": str(cold_dir)})
     warm = _measure("swarm-both-ambiguities", "ate-b", 1, 1, env={"NUMBA_CACHE_DIR": str(cold_dir)})
     shutil.rmtree(cold_dir, ignore_errors=True)
-    print(f"  start: first trial of a fresh process {cold['first']:.1f} s with an empty compile cache (compiling), "
-          f"{warm['first']:.2f} s with it warm")  # fmt: skip
+    print(
+        f"  start: first trial of a fresh process {cold['first']:.1f} s with an empty compile cache (compiling), "
+        f"{warm['first']:.2f} s with it warm"
+    )
     for study_name, arm, label in _SWARM_CASES:
         grid = load_study(resolve_study(study_name)).arm(arm).grid
         assert grid is not None
         steps = trials * 300 * len(grid.robots)
         now = _measure(study_name, arm, trials, repeat)
         rate = steps / statistics.median(now["runs"])
-        line = (f"  {label:30s} {rate:9,.0f} agent-steps/s   peak RSS {now['rss']:4.0f} MB per worker "
-                f"({now['rss_alone']:4.0f} MB recording alone)")  # fmt: skip
+        line = (
+            f"  {label:30s} {rate:9,.0f} agent-steps/s   peak RSS {now['rss']:4.0f} MB per worker "
+            f"({now['rss_alone']:4.0f} MB recording alone)"
+        )
         if tree is not None:
             ref_trials = max(2, trials // 8)
             ref = _measure(study_name, arm, ref_trials, repeat, source=tree)
             ref_rate = ref_trials * 300 * len(grid.robots) / statistics.median(ref["runs"])
-            line += (f"   reference {ref_rate:7,.0f}/s (RSS {ref['rss']:4.0f} MB per worker, "
-                     f"{ref['rss_alone']:4.0f} alone): ×{rate / ref_rate:.1f}")  # fmt: skip
+            line += (
+                f"   reference {ref_rate:7,.0f}/s (RSS {ref['rss']:4.0f} MB per worker, "
+                f"{ref['rss_alone']:4.0f} alone): ×{rate / ref_rate:.1f}"
+            )
         if arm == "ate-b":
             met = rate >= TARGET_COMPILED_SWARM and now["rss"] < TARGET_WORKER_RSS_MB
-            line += (f"   targets {TARGET_COMPILED_SWARM:,}/s and < {TARGET_WORKER_RSS_MB} MB per worker: "
-                     f"{'met' if met else 'NOT met'}")  # fmt: skip
+            line += (
+                f"   targets {TARGET_COMPILED_SWARM:,}/s and < {TARGET_WORKER_RSS_MB} MB per worker: "
+                f"{'met' if met else 'NOT met'}"
+            )
         print(line)
     if tree is not None and reference is None:
         shutil.rmtree(tree, ignore_errors=True)

@@ -91,9 +91,11 @@ def bench_pomdp_files(
     from record.importers import read_pomdp
 
     print(f"\n## POMDP files in {folder}")
-    print(f"  Perseus: {beliefs} beliefs, tolerance {tol:g}, at most {time_limit:g} s; ADR: {runs} runs of "
-          f"{steps} steps, seed {seed}; exact for models of ≤ {EXACT_STATES} states, at most "
-          f"{exact_limit:g} s")  # fmt: skip
+    print(
+        f"  Perseus: {beliefs} beliefs, tolerance {tol:g}, at most {time_limit:g} s; ADR: {runs} runs of "
+        f"{steps} steps, seed {seed}; exact for models of ≤ {EXACT_STATES} states, at most "
+        f"{exact_limit:g} s"
+    )
     rows: list[dict[str, object]] = []
     for path in _files(folder):
         row: dict[str, object] = {"file": path.name}
@@ -116,17 +118,25 @@ def bench_pomdp_files(
             continue
         policy = solution.policy
         value = policy.value(b0)
-        row.update(seconds=solution.seconds, stages=solution.iterations, vectors=len(policy), value=value,
-                   converged=solution.converged, residual=solution.residual)  # fmt: skip
+        row.update(
+            seconds=solution.seconds,
+            stages=solution.iterations,
+            vectors=len(policy),
+            value=value,
+            converged=solution.converged,
+            residual=solution.residual,
+        )
         known = PUBLISHED.get(path.stem.lower())
         stop = known.stop_at_terminal if known is not None else False
         e = simulate(model, policy, runs=runs, steps=steps, rng=np.random.default_rng(seed), stop_at_terminal=stop)
         row.update(adr=e.adr, se=e.standard_error)
         state = "converged" if solution.converged else "NOT converged"
-        print(f"  {path.name}: {S} states, {A} actions, {Z} observations; read {row['read_seconds']:.2f} s; Perseus "
-              f"{solution.seconds:.1f} s, {solution.iterations} stages ({state}, residual {solution.residual:.2g}), "
-              f"{len(policy)} vectors, V(b0) = {value:.4f}; ADR {e.adr:.4f} ± {e.standard_error:.4f}"
-              + (" (runs end at the goal)" if stop else ""))  # fmt: skip
+        print(
+            f"  {path.name}: {S} states, {A} actions, {Z} observations; read {row['read_seconds']:.2f} s; Perseus "
+            f"{solution.seconds:.1f} s, {solution.iterations} stages ({state}, residual {solution.residual:.2g}), "
+            f"{len(policy)} vectors, V(b0) = {value:.4f}; ADR {e.adr:.4f} ± {e.standard_error:.4f}"
+            + (" (runs end at the goal)" if stop else "")
+        )
         if known is not None:
             gap = (e.adr - known.adr) / e.standard_error if e.standard_error > 0 else float("inf")
             within = "within" if abs(gap) <= 2 else "NOT within"
@@ -145,8 +155,9 @@ def bench_pomdp_files(
                     verdict = f"Perseus's lower bound {value:.6f} {'≤' if value <= v + 1e-6 else 'ABOVE'} exact"
                 else:
                     verdict = "NOT converged: an epoch's value, not compared"
-                print(f"    exact: V(b0) = {v:.6f} after {epochs} epochs in {time.perf_counter() - t0:.1f} s; "
-                      f"{verdict}")  # fmt: skip
+                print(
+                    f"    exact: V(b0) = {v:.6f} after {epochs} epochs in {time.perf_counter() - t0:.1f} s; {verdict}"
+                )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  {len(rows)} files, {sum('refused' in r for r in rows)} refused; peak RSS {peak:.0f} MB")
     return rows

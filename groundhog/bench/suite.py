@@ -96,7 +96,7 @@ def _naive_vi_seconds(knowledge, sample: int = 2000, sweeps: int = 41) -> float:
 
 def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, StudyLayout]:
     from record.config import load_study, resolve_study
-    from record.run import record_study
+    from record.run import RunOptions, record_study
 
     print(f"\n## Trial throughput, recording included ({trials} trials of 100 steps per measurement)")
     dirs: dict[str, StudyLayout] = {}
@@ -111,7 +111,7 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Stu
         for _ in range(repeat):
             tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
             t0 = time.perf_counter()
-            record_study(study, out=tmp, trials=trials, arms=[arm], workers=1, progress=False)
+            record_study(study, out=tmp, trials=trials, arms=[arm], run=RunOptions(workers=1, progress=False))
             runs.append(time.perf_counter() - t0)
             if arm in dirs:
                 shutil.rmtree(tmp)
@@ -131,7 +131,9 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Stu
         for _ in range(repeat):
             tmp = Path(tempfile.mkdtemp(prefix="groundhog-bench-"))
             t0 = time.perf_counter()
-            record_study(study, out=tmp, trials=trials, arms=["mdp-T1"], workers=n_workers, progress=False)
+            record_study(
+                study, out=tmp, trials=trials, arms=["mdp-T1"], run=RunOptions(workers=n_workers, progress=False)
+            )
             runs.append(time.perf_counter() - t0)
             shutil.rmtree(tmp)
         t = statistics.median(runs)
@@ -143,7 +145,7 @@ def bench_record(trials: int, repeat: int, workers: int | None) -> dict[str, Stu
 
 def _unseen_swarm(*args: Any, **kwargs: Any) -> Any:
     """A virtual swarm served and recorded as usual, but far off the map, so nobody perceives it."""
-    from replay.virtual_swarm import load_virtual_swarm
+    from record.run import load_virtual_swarm
 
     swarm = load_virtual_swarm(*args, **kwargs)
     swarm._frames = [([((-1000, -1000), seen) for _cell, seen in frame], steps) for frame, steps in swarm._frames]
@@ -151,9 +153,10 @@ def _unseen_swarm(*args: Any, **kwargs: Any) -> Any:
 
 
 def bench_replay(trials: int, repeat: int) -> None:
+    from unittest import mock
+
     from record.config import load_study, resolve_study
-    from record.run import record_study as record_with
-    from replay.groundhog_day import record_study
+    from record.run import RunOptions, record_study
 
     print(f"\n## Groundhog Day: live single-robot trial with 0, 4, 8, 12 virtual agents ({trials} trials, 1 process)")
     print("  total = the live trials as run (the robot listens to its virtual neighbours and acts differently);")
@@ -161,7 +164,7 @@ def bench_replay(trials: int, repeat: int) -> None:
     study = load_study(resolve_study("gd-individual-k"))
     work = Path(tempfile.mkdtemp(prefix="groundhog-bench-gd-"))
     # training episodes first (not timed)
-    record_study(study, out=work, trials=1, arms=["individual"], workers=1, progress=False)
+    record_study(study, out=work, trials=1, arms=["individual"], run=RunOptions(workers=1, progress=False))
     times: dict[tuple[int, str], float] = {}
     arms = (("baseline-k4", 0), ("individual-k4", 4), ("individual-k8", 8), ("individual-k12", 12))
     for arm, k in arms:
@@ -170,11 +173,12 @@ def bench_replay(trials: int, repeat: int) -> None:
             for _ in range(repeat):
                 shutil.rmtree(StudyLayout.of(work, study.name).episodes, ignore_errors=True)
                 t0 = time.perf_counter()
+                one = RunOptions(workers=1, progress=False)
                 if mode == "total":
-                    record_study(study, out=work, trials=trials, arms=[arm], workers=1, progress=False)
-                else:
-                    record_with(study, out=work, trials=trials, arms=[arm], workers=1, progress=False,
-                                virtual_agents=_unseen_swarm)  # fmt: skip
+                    record_study(study, out=work, trials=trials, arms=[arm], run=one)
+                else:  # the same run in this process, with the virtual swarm moved out of sight
+                    with mock.patch("record.run.runner.load_virtual_swarm", _unseen_swarm):
+                        record_study(study, out=work, trials=trials, arms=[arm], run=one)
                 runs.append(time.perf_counter() - t0)
             times[k, mode] = statistics.median(runs)
     base = times[0, "total"]
@@ -253,8 +257,10 @@ def bench_pomdp(repeat: int) -> Path:
     tiger = read_pomdp(data_dir() / "pomdp" / "tiger.95.pomdp")
     t0 = time.perf_counter()
     sol = solve_exact(tiger, tol=1e-9)
-    print(f"  Tiger, exact incremental pruning to 1e-9: {time.perf_counter() - t0:.2f} s, {sol.epochs} epochs, "
-          f"{len(sol.policy)} vectors, V(b0) = {sol.policy.value(tiger.start_belief()):.7f} (19.3713684)")  # fmt: skip
+    print(
+        f"  Tiger, exact incremental pruning to 1e-9: {time.perf_counter() - t0:.2f} s, {sol.epochs} epochs, "
+        f"{len(sol.policy)} vectors, V(b0) = {sol.policy.value(tiger.start_belief()):.7f} (19.3713684)"
+    )
     pairs = [(t, o) for t in ("T0", "T1", "T2", "T3") for o in ("O0", "O1")]
     print("  traffic c_max = 5, Perseus (1000 beliefs, tolerance 1e-6), one policy per decision-maker:")
     totals = []
@@ -269,17 +275,21 @@ def bench_pomdp(repeat: int) -> Path:
             dt = time.perf_counter() - t0
             total += dt
             if r == repeat - 1:
-                print(f"    {t}/{o}: {dt:6.1f} s  {len(policy):4d} vectors  V(uniform) = "
-                      f"{policy.value(model.uniform_belief()):.4f}")  # fmt: skip
+                print(
+                    f"    {t}/{o}: {dt:6.1f} s  {len(policy):4d} vectors  V(uniform) = "
+                    f"{policy.value(model.uniform_belief()):.4f}"
+                )
         totals.append(total)
         if root != keep:
             shutil.rmtree(root, ignore_errors=True)
     total = statistics.median(totals)
     per = total / len(pairs)
-    print(f"  all 8: {total:.1f} s (target < {TARGET_TRAFFIC_SOLVE_SECONDS} s: "
-          f"{'met' if total < TARGET_TRAFFIC_SOLVE_SECONDS else 'NOT met'}); {per:.1f} s per policy, "
-          f"×{REFERENCE_PERSEUS_SECONDS / per:.1f} faster than the quoted reference Perseus "
-          f"({REFERENCE_PERSEUS_SECONDS} s per policy)")  # fmt: skip
+    print(
+        f"  all 8: {total:.1f} s (target < {TARGET_TRAFFIC_SOLVE_SECONDS} s: "
+        f"{'met' if total < TARGET_TRAFFIC_SOLVE_SECONDS else 'NOT met'}); {per:.1f} s per policy, "
+        f"×{REFERENCE_PERSEUS_SECONDS / per:.1f} faster than the quoted reference Perseus "
+        f"({REFERENCE_PERSEUS_SECONDS} s per policy)"
+    )
     print("  V*(uniform) of T0/O0 at c_max = 5 lies in [-25.962, -25.379] (reference solvers)")
     return keep
 
@@ -287,7 +297,7 @@ def bench_pomdp(repeat: int) -> Path:
 def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> None:
     """Record the whole traffic study (policies solved beforehand, not timed)."""
     from record.config import load_study, resolve_study
-    from record.run import record_study
+    from record.run import RunOptions, record_study
 
     study = load_study(resolve_study("traffic-mm-pomdp"))
     n_workers = workers or os.cpu_count() or 1
@@ -297,10 +307,12 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
     if cache_dir is not None:
         os.environ["GROUNDHOG_CACHE"] = str(cache_dir)
     try:
-        record_study(study, out=work, trials=1, workers=1, progress=False)  # solve (or load) the policies
+        record_study(
+            study, out=work, trials=1, run=RunOptions(workers=1, progress=False)
+        )  # solve (or load) the policies
         shutil.rmtree(StudyLayout.of(work, study.name).episodes)
         t0 = time.perf_counter()
-        record_study(study, out=work, trials=trials, workers=n_workers, progress=False)
+        record_study(study, out=work, trials=trials, run=RunOptions(workers=n_workers, progress=False))
         dt = time.perf_counter() - t0
     finally:
         if cache_dir is not None:
@@ -311,8 +323,10 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
     n = trials * len(study.arms)
     scaled = dt * 1000 / trials
     verdict = "met" if scaled < TARGET_TRAFFIC_STUDY_SECONDS else "NOT met"
-    print(f"  {n:,} trials in {dt:.1f} s ({n / dt:,.0f} trials/s); at 1000 trials per arm ≈ {scaled:.0f} s "
-          f"(target < {TARGET_TRAFFIC_STUDY_SECONDS} s on 2 cores: {verdict})")  # fmt: skip
+    print(
+        f"  {n:,} trials in {dt:.1f} s ({n / dt:,.0f} trials/s); at 1000 trials per arm ≈ {scaled:.0f} s "
+        f"(target < {TARGET_TRAFFIC_STUDY_SECONDS} s on 2 cores: {verdict})"
+    )
     own, children = _peak_rss_mb()
     print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
     shutil.rmtree(work, ignore_errors=True)
@@ -332,8 +346,17 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
     from ..process_tree import TreeMemory
 
     out = Path(tempfile.mkdtemp(prefix="groundhog-bench-reproduce-"))
-    command = [sys.executable, "-m", "groundhog", "reproduce", "--trials", str(trials), "--out", str(out),
-               "--no-progress"] + (["--workers", str(workers)] if workers else [])  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "groundhog",
+        "reproduce",
+        "--trials",
+        str(trials),
+        "--out",
+        str(out),
+        "--no-progress",
+    ] + (["--workers", str(workers)] if workers else [])
     print(f"\n## Every bundled study, `groundhog reproduce --trials {trials}` ({workers or os.cpu_count()} workers)")
     t0 = time.perf_counter()
     cpu0 = os.times()
@@ -351,13 +374,17 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
     minutes = dt / 60
     scaled = minutes * 1000 / trials
     verdict = "met" if scaled < TARGET_REPRODUCE_MINUTES else "NOT met"
-    print(f"  wall {minutes:.1f} min, CPU {cpu / dt:.0%} of one core; at 1000 trials ≈ {scaled:.1f} min "
-          f"(target < {TARGET_REPRODUCE_MINUTES} min: {verdict}; ×{ORIGINAL_REPRODUCE_MINUTES / scaled:.1f} "
-          f"against ~{ORIGINAL_REPRODUCE_MINUTES} min before the compiled loops, quoted)")  # fmt: skip
+    print(
+        f"  wall {minutes:.1f} min, CPU {cpu / dt:.0%} of one core; at 1000 trials ≈ {scaled:.1f} min "
+        f"(target < {TARGET_REPRODUCE_MINUTES} min: {verdict}; ×{ORIGINAL_REPRODUCE_MINUTES / scaled:.1f} "
+        f"against ~{ORIGINAL_REPRODUCE_MINUTES} min before the compiled loops, quoted)"
+    )
     peak = memory.peak_sum / 2**20
     rss_verdict = "met" if peak < TARGET_REPRODUCE_RSS_MB else "NOT met"
-    print(f"  peak RSS of all processes together {peak:,.0f} MB (target < {TARGET_REPRODUCE_RSS_MB} MB: "
-          f"{rss_verdict}); largest single process {memory.peak_process / 2**20:,.0f} MB")  # fmt: skip
+    print(
+        f"  peak RSS of all processes together {peak:,.0f} MB (target < {TARGET_REPRODUCE_RSS_MB} MB: "
+        f"{rss_verdict}); largest single process {memory.peak_process / 2**20:,.0f} MB"
+    )
     shutil.rmtree(out, ignore_errors=True)
 
 
@@ -373,12 +400,14 @@ def bench_validate(trials: int, workers: int | None) -> None:
     from record.config import load_study, resolve_study
     from record.episode import catalog_path
     from record.episode.validation import verdict
-    from record.run import record_study
+    from record.run import RunOptions, record_study
 
     n_workers = workers or 2
     out = Path(tempfile.mkdtemp(prefix="groundhog-bench-validate-"))
     for name in ("swarm-both-ambiguities", "swarm-time-varying"):
-        record_study(load_study(resolve_study(name)), out=out, trials=trials, workers=workers, progress=False)
+        record_study(
+            load_study(resolve_study(name)), out=out, trials=trials, run=RunOptions(workers=workers, progress=False)
+        )
     files = sorted(out.rglob("*.mcap"))
     print(f"\n## `groundhog datasets validate` on {len(files):,} swarm episodes ({n_workers} workers)")
     sample = files[:: max(1, len(files) // 200)][:200]
@@ -390,10 +419,21 @@ def bench_validate(trials: int, workers: int | None) -> None:
         for path in sample:
             verdict(path, compiled=compiled)
         per[compiled] = (time.process_time() - t0) / len(sample) * 1000
-    print(f"  per episode, one core: strict decoder {per[False]:.2f} ms, compiled /step parse {per[True]:.2f} ms "
-          f"(×{per[False] / per[True]:.2f}, measured)")  # fmt: skip
-    command = [sys.executable, "-m", "groundhog", "datasets", "validate", str(out), "--quiet",
-               "--workers", str(n_workers)]  # fmt: skip
+    print(
+        f"  per episode, one core: strict decoder {per[False]:.2f} ms, compiled /step parse {per[True]:.2f} ms "
+        f"(×{per[False] / per[True]:.2f}, measured)"
+    )
+    command = [
+        sys.executable,
+        "-m",
+        "groundhog",
+        "datasets",
+        "validate",
+        str(out),
+        "--quiet",
+        "--workers",
+        str(n_workers),
+    ]
     walls = []
     for _ in range(3):
         catalog_path(out).unlink(missing_ok=True)  # validate afresh each time
@@ -403,17 +443,23 @@ def bench_validate(trials: int, workers: int | None) -> None:
     wall = statistics.median(walls)
     scaled = wall * 10_000 / len(files)
     verdict_text = "met" if scaled < TARGET_VALIDATE_SECONDS else "NOT met"
-    print(f"  wall {wall:.1f} s (median of 3), {len(files) / wall:,.0f} episodes/s; at 10,000 episodes ≈ "
-          f"{scaled:.1f} s (target < {TARGET_VALIDATE_SECONDS} s on 2 cores: {verdict_text})")  # fmt: skip
+    print(
+        f"  wall {wall:.1f} s (median of 3), {len(files) / wall:,.0f} episodes/s; at 10,000 episodes ≈ "
+        f"{scaled:.1f} s (target < {TARGET_VALIDATE_SECONDS} s on 2 cores: {verdict_text})"
+    )
     own, children = _peak_rss_mb()
     print(f"  peak RSS: this process {own:.0f} MB, largest child {children:.0f} MB")
     shutil.rmtree(out, ignore_errors=True)
 
 
 def run_benchmarks(
-    what: Sequence[str], *, trials: int = 500, repeat: int = 3, workers: int | None = None,
+    what: Sequence[str],
+    *,
+    trials: int = 500,
+    repeat: int = 3,
+    workers: int | None = None,
     reference: Path | None = None,
-) -> None:  # fmt: skip
+) -> None:
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
     ``traffic`` or ``all``; ``reproduce`` and ``validate`` only when named); print the figures."""
     chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)

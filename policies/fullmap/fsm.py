@@ -120,8 +120,9 @@ def _select(x: int, y: int, mask: int, arrays: FSMArrays, draws: Draws, k: int) 
 
 
 @njit
-def fsm_act(x: int, y: int, has_food: bool, battery: int, mask: int, fsm: np.ndarray, arrays: FSMArrays, draws: Draws,
-            k: int) -> tuple[int, int]:
+def fsm_act(
+    x: int, y: int, has_food: bool, battery: int, mask: int, fsm: np.ndarray, arrays: FSMArrays, draws: Draws, k: int
+) -> tuple[int, int]:
     """Iterate the machine ``fsm`` (its state row) on the robot's state until it emits an action:
     ``(action, code of the task it was emitted from)``; action :data:`FSM_EXHAUSTED` when draw
     stream ``k`` ran out."""
@@ -207,8 +208,9 @@ class ForagingFSM:
         if streams is None:
             raise RuntimeError("call reset(rng=...) before act()")
         streams.ensure(self.knowledge.num_food + 2)  # at most one draw per food still present
-        action, task = fsm_act(obs.x, obs.y, bool(obs.has_food), obs.battery, obs.food_mask, self._fsm, self.arrays,
-                               streams.draws, 0)
+        action, task = fsm_act(
+            obs.x, obs.y, bool(obs.has_food), obs.battery, obs.food_mask, self._fsm, self.arrays, streams.draws, 0
+        )
         if action < 0:
             raise RuntimeError("the FSM's draw stream ran out")  # ensure() above rules this out
         return Decision(Action(action), TASKS[task].value)

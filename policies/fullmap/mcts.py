@@ -162,9 +162,14 @@ class Tree(NamedTuple):
     @classmethod
     def empty(cls, capacity: int, actions: int, meta: np.ndarray) -> Tree:
         """Room for ``capacity`` nodes of ``actions`` actions, counting into ``meta``."""
-        return cls(np.zeros(capacity, dtype=np.int64), np.zeros(capacity, dtype=np.int64),
-                   np.zeros((capacity, actions), dtype=np.int64), np.zeros((capacity, actions), dtype=np.float64),
-                   np.full((capacity, actions, 2), -1, dtype=np.int64), meta)
+        return cls(
+            np.zeros(capacity, dtype=np.int64),
+            np.zeros(capacity, dtype=np.int64),
+            np.zeros((capacity, actions), dtype=np.int64),
+            np.zeros((capacity, actions), dtype=np.float64),
+            np.full((capacity, actions, 2), -1, dtype=np.int64),
+            meta,
+        )
 
 
 class Rollout(NamedTuple):
@@ -312,8 +317,9 @@ def _back_up(ret: float, level: int, gamma: float, tree: Tree, path: SimPath) ->
 
 
 @njit
-def _simulate(root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tree: Tree, path: SimPath,
-              draws: Draws) -> bool:
+def _simulate(
+    root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tree: Tree, path: SimPath, draws: Draws
+) -> bool:
     """One simulation from ``root``: select down the tree, expand one outcome and roll out from it
     (or stop at a terminal state or the depth limit), back the discounted return up the path.
     False when the stream ran out (or a state has no action)."""
@@ -357,8 +363,17 @@ def _simulate(root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tre
 
 
 @njit
-def _iterate(iterations: int, need: int, root: int, knobs: Knobs, model: ModelArrays, rollout: Rollout, tree: Tree,
-             path: SimPath, draws: Draws) -> tuple[int, int]:
+def _iterate(
+    iterations: int,
+    need: int,
+    root: int,
+    knobs: Knobs,
+    model: ModelArrays,
+    rollout: Rollout,
+    tree: Tree,
+    path: SimPath,
+    draws: Draws,
+) -> tuple[int, int]:
     """Run up to ``iterations`` simulations: (status, simulations run). Stops early, before a
     simulation, when the tree has no room for a node or the stream fewer than ``need`` words."""
     streams = draws.state
@@ -457,8 +472,9 @@ class MCTS:
         self._need = settings.depth * per_step + 64
         self._streams = Streams([rng], words=max(4096, 4 * self._need))
         depth = settings.depth
-        self._path = SimPath(np.zeros(depth, dtype=np.int64), np.zeros(depth, dtype=np.int64),
-                             np.zeros(depth, dtype=np.float64))
+        self._path = SimPath(
+            np.zeros(depth, dtype=np.int64), np.zeros(depth, dtype=np.int64), np.zeros(depth, dtype=np.float64)
+        )
         actions = model.admissible.shape[1]
         #: The search tree (grown when full).
         self.tree = Tree.empty(max(256, settings.iterations + 1), actions, np.zeros(2, dtype=np.int64))
@@ -491,8 +507,17 @@ class MCTS:
             return 0
         left = settings.iterations
         while left > 0:
-            status, done = _iterate(left, self._need, self._root, self._knobs, model.packed, self._rollout, self.tree,
-                                    self._path, self._streams.draws)
+            status, done = _iterate(
+                left,
+                self._need,
+                self._root,
+                self._knobs,
+                model.packed,
+                self._rollout,
+                self.tree,
+                self._path,
+                self._streams.draws,
+            )
             left -= done
             if status == _NEED_NODES:
                 self._grow()

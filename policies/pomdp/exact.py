@@ -252,8 +252,10 @@ def solve_exact(
         time_limit: seconds after which no new epoch starts (the result is then not ``converged``).
     """
     if horizon is None and not model.discount < 1:
-        raise ModelError(f"discount {model.discount:g}: value iteration to convergence needs a discount below 1 "
-                         "(undiscounted, an endless run's value is unbounded); give a finite horizon")  # fmt: skip
+        raise ModelError(
+            f"discount {model.discount:g}: value iteration to convergence needs a discount below 1 "
+            "(undiscounted, an endless run's value is unbounded); give a finite horizon"
+        )
     started = time.perf_counter()
     policy = AlphaVectorPolicy(np.zeros((1, model.n_states)), np.zeros(1, dtype=np.int64))
     counts: list[int] = []

@@ -136,8 +136,11 @@ class POMDP:
         if not 0 <= self.discount <= 1:
             raise ModelError(f"discount must lie in [0, 1], got {self.discount}")
         Z = self.observation.probs.shape[2]
-        for name, names, n in (("states", self.states, S), ("actions", self.actions, A),
-                               ("observations", self.observations, Z)):  # fmt: skip
+        for name, names, n in (
+            ("states", self.states, S),
+            ("actions", self.actions, A),
+            ("observations", self.observations, Z),
+        ):
             if names and len(names) != n:
                 raise ModelError(f"{len(names)} {name} names for {n} {name}")
         if self.start is not None:

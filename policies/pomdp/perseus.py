@@ -193,10 +193,11 @@ def solve_perseus(
             its vectors are still a lower bound of the optimal value).
     """
     if not model.discount < 1:
-        raise ModelError(f"discount {model.discount:g}: Perseus values an endless run, which needs a discount below 1 "
-                         "(undiscounted, the value is unbounded and a first stage can look converged); solve a "
-                         "finite horizon with the exact solver instead (solve_exact(model, horizon=H); "
-                         "groundhog pomdp solve --method exact --horizon H)")  # fmt: skip
+        raise ModelError(
+            f"discount {model.discount:g}: Perseus values an endless run, which needs a discount below 1 "
+            "(undiscounted, the value is unbounded and a first stage can look converged); solve a "
+            "finite horizon with the exact solver instead (solve_exact(model, horizon=H))"
+        )
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     if beliefs is None:
@@ -263,6 +264,8 @@ def check_perseus_policy(model: POMDP, policy: AlphaVectorPolicy) -> str | None:
         low, high = float(model.R.min()) / (1.0 - gamma), float(model.R.max()) / (1.0 - gamma)
         slack = 1e-9 * (1.0 + max(abs(low), abs(high)))
         if policy.vectors.min() < low - slack or policy.vectors.max() > high + slack:
-            return (f"α-vector entries in [{policy.vectors.min():.6g}, {policy.vectors.max():.6g}], outside the "
-                    f"model's bounds [{low:.6g}, {high:.6g}]")  # fmt: skip
+            return (
+                f"α-vector entries in [{policy.vectors.min():.6g}, {policy.vectors.max():.6g}], outside the "
+                f"model's bounds [{low:.6g}, {high:.6g}]"
+            )
     return None

@@ -234,16 +234,27 @@ def _obstacle_at(sight: Sight, dx: int, dy: int) -> bool:
 
 
 @njit
-def _move(i: int, x: int, y: int, gx: int, gy: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
-          stream: int) -> int:
+def _move(
+    i: int, x: int, y: int, gx: int, gy: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws, stream: int
+) -> int:
     """Move-to-goal toward (gx, gy) with obstacle avoidance."""
     count = blocked_of_entries(sight.entries, sight.n, scratch.blocked, 0)
     return avoid_move(move_toward(x, y, gx, gy), scratch.blocked, count, ate.config[i, C_AVOIDANCE], draws, stream)
 
 
 @njit
-def _move_around(i: int, x: int, y: int, goal: tuple[int, int], sight: Sight, ate: ATEArrays, scratch: Scratch,
-                 draws: Draws, stream: int, block: tuple[int, int, int]) -> int:
+def _move_around(
+    i: int,
+    x: int,
+    y: int,
+    goal: tuple[int, int],
+    sight: Sight,
+    ate: ATEArrays,
+    scratch: Scratch,
+    draws: Draws,
+    stream: int,
+    block: tuple[int, int, int],
+) -> int:
     """:func:`_move` toward ``goal`` with the cells within ``block[0]`` (when ≥ 0) of the offset
     (``block[1]``, ``block[2]``) counted as obstacles too."""
     count = blocked_of_entries(sight.entries, sight.n, scratch.blocked, 0)
@@ -293,8 +304,19 @@ def _listen(i: int, sight: Sight, step: int, ate: ATEArrays, notes: NoteLog) -> 
 
 
 @njit
-def _search(i: int, x: int, y: int, battery: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
-            notes: NoteLog, scratch: Scratch) -> int:
+def _search(
+    i: int,
+    x: int,
+    y: int,
+    battery: int,
+    sight: Sight,
+    step: int,
+    ate: ATEArrays,
+    draws: Draws,
+    stream: int,
+    notes: NoteLog,
+    scratch: Scratch,
+) -> int:
     """SEARCH: go home below half battery; approach visible food when θ_G rates it at least as high
     as anything out of sight; else walk to a search goal drawn from θ_G, counting goals reached
     empty (the search MPM after five)."""
@@ -377,8 +399,18 @@ def _draw_approach(i: int, step: int, ate: ATEArrays, draws: Draws, stream: int,
 
 
 @njit
-def _pick_target(i: int, x: int, y: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
-                 notes: NoteLog, scratch: Scratch) -> int:
+def _pick_target(
+    i: int,
+    x: int,
+    y: int,
+    sight: Sight,
+    step: int,
+    ate: ATEArrays,
+    draws: Draws,
+    stream: int,
+    notes: NoteLog,
+    scratch: Scratch,
+) -> int:
     """APPROACH without a target: pick a visible food (not under a robot) and the cell one
     footprint from it in direction θ_A (drawn when unset); an approach cell off the map fails the
     food. With no food in sight, back to SEARCH with a random step."""
@@ -411,8 +443,18 @@ def _pick_target(i: int, x: int, y: int, sight: Sight, step: int, ate: ATEArrays
 
 
 @njit
-def _approach(i: int, x: int, y: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws, stream: int,
-              notes: NoteLog, scratch: Scratch) -> int:
+def _approach(
+    i: int,
+    x: int,
+    y: int,
+    sight: Sight,
+    step: int,
+    ate: ATEArrays,
+    draws: Draws,
+    stream: int,
+    notes: NoteLog,
+    scratch: Scratch,
+) -> int:
     """APPROACH: pick a target (:func:`_pick_target`); walk to its approach cell, then onto the
     food and GRAB. An obstacle on the way fails the food."""
     config, st = ate.config, ate.state[i]
@@ -476,8 +518,9 @@ def _confirm(i: int, x: int, y: int, has_food: bool, step: int, ate: ATEArrays, 
 
 
 @njit
-def _go_home(i: int, x: int, y: int, has_food: bool, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
-             stream: int) -> int:
+def _go_home(
+    i: int, x: int, y: int, has_food: bool, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws, stream: int
+) -> int:
     """GO_HOME: forget goal, target, failed food and everything heard; at home DROP (or STAY) and
     go back to the start cell (or search: ``after_drop = "search"``); else walk home."""
     config, st = ate.config, ate.state[i]
@@ -498,8 +541,9 @@ def _go_home(i: int, x: int, y: int, has_food: bool, sight: Sight, ate: ATEArray
 
 
 @njit
-def _go_to_init(i: int, x: int, y: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws,
-                stream: int) -> int:
+def _go_to_init(
+    i: int, x: int, y: int, sight: Sight, ate: ATEArrays, scratch: Scratch, draws: Draws, stream: int
+) -> int:
     """GO_TO_INIT: walk back to the start cell, then search."""
     config = ate.config
     if x == config[i, C_INIT_X] and y == config[i, C_INIT_Y]:
@@ -509,8 +553,20 @@ def _go_to_init(i: int, x: int, y: int, sight: Sight, ate: ATEArrays, scratch: S
 
 
 @njit
-def act(i: int, x: int, y: int, has_food: bool, battery: int, sight: Sight, step: int, ate: ATEArrays, draws: Draws,
-        stream: int, notes: NoteLog, scratch: Scratch) -> tuple[int, int]:
+def act(
+    i: int,
+    x: int,
+    y: int,
+    has_food: bool,
+    battery: int,
+    sight: Sight,
+    step: int,
+    ate: ATEArrays,
+    draws: Draws,
+    stream: int,
+    notes: NoteLog,
+    scratch: Scratch,
+) -> tuple[int, int]:
     """Robot i's decision for the observation (x, y, has_food, battery, what it sees) at ``step``:
     ``(action, task code it was emitted from)``, or a negative code (:data:`EXHAUSTED`,
     :data:`STUCK`, :data:`LOG_FULL`) as the action. Draws come from stream ``stream``; notes go to

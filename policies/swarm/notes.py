@@ -83,8 +83,11 @@ class NoteLog(NamedTuple):
     @classmethod
     def empty(cls, capacity: int) -> NoteLog:
         """A log with room for ``capacity`` notes."""
-        return cls(np.zeros((capacity, NOTE_FIELDS), dtype=np.int64), np.zeros((capacity, 8), dtype=np.float64),
-                   np.zeros(1, dtype=np.int64))
+        return cls(
+            np.zeros((capacity, NOTE_FIELDS), dtype=np.int64),
+            np.zeros((capacity, 8), dtype=np.float64),
+            np.zeros(1, dtype=np.int64),
+        )
 
     def clear(self) -> None:
         self.used[0] = 0

@@ -37,8 +37,17 @@ __all__ = [
 #: Columns of an entry row: offset, kind, food heading; for a ROBOT: id, personality, has_food,
 #: battery, the five memory fields and whether it is virtual.
 E_DX, E_DY, E_KIND, E_HEADING, E_ID, E_PERSONALITY, E_HAS_FOOD, E_BATTERY, E_MEMORY, E_VIRTUAL = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 13
-)  # fmt: skip
+    0,
+    1,
+    2,
+    3,
+    4,
+    5,
+    6,
+    7,
+    8,
+    13,
+)
 ENTRY_FIELDS = 14
 #: Entry kinds as numbers (the values of :class:`EntryKind`).
 K_FOOD, K_HOME, K_OBSTACLE, K_ROBOT = 0, 1, 2, 3
@@ -134,8 +143,9 @@ def entries_of(rows: np.ndarray, n: int) -> tuple[Entry, ...]:
             value = row[E_HEADING]
         elif kind is EntryKind.ROBOT:
             memory = SharedMemory(*row[E_MEMORY : E_MEMORY + 5])
-            value = PerceivedRobot(row[E_ID], row[E_PERSONALITY], bool(row[E_HAS_FOOD]), row[E_BATTERY], memory,
-                                   bool(row[E_VIRTUAL]))  # fmt: skip
+            value = PerceivedRobot(
+                row[E_ID], row[E_PERSONALITY], bool(row[E_HAS_FOOD]), row[E_BATTERY], memory, bool(row[E_VIRTUAL])
+            )
         out.append(Entry(row[E_DX], row[E_DY], kind, value))
     return tuple(out)
 

@@ -76,8 +76,20 @@ class ATESearch:
         self._streams.ensure()
         self._notes.clear()
         draws = self._streams.draws
-        action, task = act(0, obs.x, obs.y, obs.has_food, obs.battery, Sight(rows, n), 0, self._swarm.packed, draws,
-                           0, self._notes, self._scratch)
+        action, task = act(
+            0,
+            obs.x,
+            obs.y,
+            obs.has_food,
+            obs.battery,
+            Sight(rows, n),
+            0,
+            self._swarm.packed,
+            draws,
+            0,
+            self._notes,
+            self._scratch,
+        )
         if action == STUCK:
             raise RuntimeError(f"the AT&E FSM did not emit an action (stuck in {self.task})")
         if action in (EXHAUSTED, LOG_FULL):
@@ -106,16 +118,23 @@ class ATESearch:
     @memory.setter
     def memory(self, value: SharedMemory) -> None:
         m = value
-        self._row[S_MEMORY : S_MEMORY + 5] = (m.last_success_x, m.last_success_y, m.last_failure_x,
-                                              m.last_failure_y, m.last_approach_dir)  # fmt: skip
+        self._row[S_MEMORY : S_MEMORY + 5] = (
+            m.last_success_x,
+            m.last_success_y,
+            m.last_failure_x,
+            m.last_failure_y,
+            m.last_approach_dir,
+        )
         self._row[S_G_VALID] = 0
 
     @property
     def heard(self) -> dict[int, SharedMemory]:
         """Speaker id → the memory taken from it, in the order first heard."""
         s = self._swarm
-        return {int(s.heard_ids[0, k]): SharedMemory(*(int(v) for v in s.heard_memory[0, k]))
-                for k in range(int(self._row[S_HEARD_N]))}  # fmt: skip
+        return {
+            int(s.heard_ids[0, k]): SharedMemory(*(int(v) for v in s.heard_memory[0, k]))
+            for k in range(int(self._row[S_HEARD_N]))
+        }
 
     @property
     def use_local_influence(self) -> bool:

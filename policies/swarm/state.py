@@ -79,11 +79,22 @@ class SwarmState:
             if (k.width, k.height) != (width, height):
                 raise ValueError("the robots of one swarm share one map")
             self.config[i] = (
-                k.width, k.height, *k.home_pos, *k.init_pos, k.perception_range, k.battery_size, k.personality,
-                k.footprint, o.listen, _THETA_G.index(o.theta_g), _SEARCH_MPM.index(o.search_mpm),
-                _LISTEN_RULE.index(o.listen_rule), _AFTER_DROP.index(o.after_drop), o.reached_latch,
+                k.width,
+                k.height,
+                *k.home_pos,
+                *k.init_pos,
+                k.perception_range,
+                k.battery_size,
+                k.personality,
+                k.footprint,
+                o.listen,
+                _THETA_G.index(o.theta_g),
+                _SEARCH_MPM.index(o.search_mpm),
+                _LISTEN_RULE.index(o.listen_rule),
+                _AFTER_DROP.index(o.after_drop),
+                o.reached_latch,
                 _AVOIDANCE.index(o.avoidance),
-            )  # fmt: skip
+            )
         self.home_x = np.zeros(width, dtype=np.uint8)
         self.home_y = np.zeros(height, dtype=np.uint8)
         home = knowledge[0].home
@@ -99,8 +110,18 @@ class SwarmState:
         self.g = np.zeros((n, width, height), dtype=np.float64)
         self.g_top = np.zeros(n, dtype=np.float64)
         #: The same arrays as one record, for the compiled rules.
-        self.packed = ATEArrays(self.config, self.state, self.heard_ids, self.heard_memory, self.failed,
-                                self.failed_mask, self.g, self.g_top, self.home_x, self.home_y)
+        self.packed = ATEArrays(
+            self.config,
+            self.state,
+            self.heard_ids,
+            self.heard_memory,
+            self.failed,
+            self.failed_mask,
+            self.g,
+            self.g_top,
+            self.home_x,
+            self.home_y,
+        )
         self.reset()
 
     def reset(self) -> None:

@@ -161,7 +161,13 @@ def traffic_pomdp(
     if start == "uniform":
         b0 = np.full(len(b0), 1.0 / len(b0))
     return POMDP.from_arrays(
-        T, O, R, discount,
-        states=names, actions=("ns-open", "ew-open"), observations=obs_names, start=b0,
+        T,
+        O,
+        R,
+        discount,
+        states=names,
+        actions=("ns-open", "ew-open"),
+        observations=obs_names,
+        start=b0,
         allow_unnormalized=unnormalized,
-    )  # fmt: skip
+    )

@@ -8,6 +8,7 @@
 * :mod:`.maps` — text maps; :mod:`.resources` — where the bundled maps and studies are.
 """
 
+from .arms import Arm, Comparison, Study, StudyFile
 from .maps import GridMap, load_map, parse_map
 from .resources import data_dir, resolve_map, resolve_study
 from .scenario import (
@@ -29,7 +30,7 @@ from .scenario import (
     scenario_sha256,
     scenario_toml,
 )
-from .study import Arm, Comparison, Study, StudyFile, load_study
+from .study import load_study
 
 __all__ = [
     "SCENARIO_TYPES",

@@ -20,8 +20,8 @@ from collections.abc import Mapping
 
 import msgspec
 
+from .arms import Study
 from .scenario import FullMapScenario, SwarmScenario, TrafficScenario
-from .study import Study
 
 __all__ = ["WORLD_FIXES", "study_differences"]
 

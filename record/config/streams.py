@@ -19,22 +19,17 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import msgspec
 
 from ..errors import ConfigError
+from .arms import SET_SUFFIX, Arm, Study
 from .scenario import SwarmScenario
-
-if TYPE_CHECKING:
-    from .study import Arm, Study
 
 __all__ = ["MAX_TRAINING_SETS", "SET_SUFFIX", "borrow_streams", "with_training_sets"]
 
 #: The most training sets a study may evaluate against.
 MAX_TRAINING_SETS = 100
-#: Arm ``<arm>.set<r>`` is training set ``r`` of ``<arm>``.
-SET_SUFFIX = ".set"
 
 
 def _comparable(arm: Arm) -> dict:
@@ -78,8 +73,11 @@ def borrow_streams(
         differ = [k for k in mine if mine.get(k) != theirs.get(k)]
         if differ:
             k = differ[0]
-            raise ConfigError(path, f"arm {name} cannot draw the streams of {source}: their scenarios differ "
-                                    f"({k} = {mine[k]!r} here, {theirs.get(k)!r} there) - at `{where}`")  # fmt: skip
+            raise ConfigError(
+                path,
+                f"arm {name} cannot draw the streams of {source}: their scenarios differ "
+                f"({k} = {mine[k]!r} here, {theirs.get(k)!r} there) - at `{where}`",
+            )
         borrowed = source if "/" in source else f"{study}/{source}"
         out[name] = dataclasses.replace(by_name[name], draws=lender.stream_index, seed=seed, borrows=borrowed)
     return [out[a.name] for a in arms]
@@ -98,8 +96,9 @@ def with_training_sets(study: Study, sets: int) -> Study:
         if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
             first = len(arms)
             arms += [
-                dataclasses.replace(arm, name=f"{arm.name}{SET_SUFFIX}{r}", index=first + r - 1,
-                                    draws=arm.stream_index, training_set=r)
+                dataclasses.replace(
+                    arm, name=f"{arm.name}{SET_SUFFIX}{r}", index=first + r - 1, draws=arm.stream_index, training_set=r
+                )
                 for r in range(1, sets)
-            ]  # fmt: skip
+            ]
     return dataclasses.replace(study, arms=tuple(arms), training_sets=sets)

@@ -17,13 +17,13 @@ import hashlib
 import re
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import msgspec
 
 from ..errors import ConfigError, MapError
+from .arms import Arm, Study, StudyFile
 from .maps import GridMap, load_map
 from .resources import resolve_map, resolve_study
 from .scenario import (
@@ -37,116 +37,12 @@ from .scenario import (
     scenario_sha256,
     scenario_toml,
 )
-from .streams import MAX_TRAINING_SETS, SET_SUFFIX, borrow_streams, with_training_sets
+from .streams import MAX_TRAINING_SETS, borrow_streams, with_training_sets
 
-__all__ = ["Arm", "Comparison", "Study", "StudyFile", "load_study"]
+__all__ = ["load_study"]
 
 _REPRODUCES = re.compile(r"^(Table|Figure) [A-Z0-9]+(\.[0-9]+)+$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.]*$")
-
-
-class Comparison(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """One percent-change table: ``methods`` against ``baseline`` in every column."""
-
-    baseline: str
-    methods: list[str]
-    name: str = ""
-
-
-class StudyFile(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
-    """The top level of a study file, as written."""
-
-    reproduces: str
-    title: str
-    seed: int
-    defaults: dict[str, Any]
-    columns: dict[str, dict[str, Any]]
-    groups: dict[str, dict[str, Any]]
-    comparisons: list[Comparison]
-    description: str = ""
-    trials: int = 1000
-    #: How the study departs from the original experiment beyond what its scenario keys say (a
-    #: different arrangement of arms, a simulated stand-in); listed in the reproduction's index.
-    differences: list[str] = msgspec.field(default_factory=list)
-    #: Arms that draw another arm's random streams: ``"<arm>" = "<study>/<arm>"`` (:mod:`.streams`).
-    streams: dict[str, str] = msgspec.field(default_factory=dict)
-    #: Groundhog Day: how many independently drawn training sets each replaying arm is evaluated
-    #: against (1: the dissertation's design; :mod:`.streams`).
-    training_sets: int = 1
-
-
-@dataclass(frozen=True)
-class Arm:
-    """One scenario of a study: a (group, column) pair.
-
-    Attributes:
-        name: ``<group>-<column>`` (the directory of its episodes).
-        index: position in the study's arm order (group-major); part of every trial's seed.
-        group, column: the names; ``group_label``, ``column_label`` as printed in tables.
-        scenario: the fully resolved scenario; ``scenario_toml`` its attachment text and
-            ``scenario_sha256`` that text's hash.
-        grid: the decoded map (None for a world without one: traffic).
-        draws: the arm index its trials' random streams are keyed by (``index`` unless the study's
-            ``streams`` table borrows another arm's); ``seed``: the root seed of the study it borrows
-            from (None: this study's); ``borrows``: ``<study>/<arm>`` it borrows from, or "".
-        training_set: Groundhog Day — which of the arm's independently drawn training sets it
-            replays (0 for the study's own arm; 1 … R − 1 for the arms ``<arm>.set<r>`` that
-            ``training_sets = R`` adds).
-    """
-
-    name: str
-    index: int
-    group: str
-    column: str
-    group_label: str
-    column_label: str
-    scenario: Scenario
-    scenario_toml: str
-    scenario_sha256: str
-    grid: GridMap | None
-    draws: int = -1
-    seed: int | None = None
-    borrows: str = ""
-    training_set: int = 0
-
-    @property
-    def stream_index(self) -> int:
-        """The arm index in every trial's spawn key."""
-        return self.index if self.draws < 0 else self.draws
-
-    @property
-    def base(self) -> str:
-        """The study arm this arm is a training set of (its own name for set 0)."""
-        return self.name if self.training_set == 0 else self.name.rsplit(SET_SUFFIX, 1)[0]
-
-
-@dataclass(frozen=True)
-class Study:
-    """A decoded, validated study."""
-
-    name: str
-    path: Path
-    reproduces: str
-    title: str
-    description: str
-    seed: int
-    trials: int
-    group_labels: dict[str, str]
-    column_labels: dict[str, str]
-    comparisons: tuple[Comparison, ...]
-    arms: tuple[Arm, ...]
-    sha256: str
-    differences: tuple[str, ...] = ()
-    training_sets: int = 1
-
-    def arm(self, name: str) -> Arm:
-        for arm in self.arms:
-            if arm.name == name:
-                return arm
-        raise KeyError(name)
-
-    def arm_for(self, group: str, column: str) -> Arm:
-        return self.arm(f"{group}-{column}")
 
 
 #: The largest full-map MDP a study may ask to solve (states × 11 actions × a few float64 tables).
@@ -192,8 +88,9 @@ def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
             allowed = _allowed(typ, bad.group(2))
             if allowed:
                 choices = ", ".join(allowed)
-                message = message.replace(f"Invalid enum value {bad.group(1)}",
-                                          f"Invalid value {bad.group(1)}; expected one of {choices}")  # fmt: skip
+                message = message.replace(
+                    f"Invalid enum value {bad.group(1)}", f"Invalid value {bad.group(1)}; expected one of {choices}"
+                )
         if where:
             message = message.replace("- at `$", f"- at `$.{where}")
             if "- at `$" not in message:
@@ -261,7 +158,8 @@ def load_study(path: Path, *, training_sets: int | None = None) -> Study:
     return with_training_sets(study, sets) if sets != 1 else study
 
 
-def _load_study(path: Path) -> Study:
+def _read_top(path: Path) -> tuple[bytes, StudyFile]:
+    """The study file's bytes and its top level, decoded and checked (names, counts, comparisons)."""
     try:
         raw_bytes = path.read_bytes()
     except OSError as exc:
@@ -288,7 +186,25 @@ def _load_study(path: Path) -> Study:
         for name in table:
             if not _NAME.match(name) or "-" in name:
                 raise _fail(path, f"name {name!r} must be letters, digits, '_' or '.' - at `$.{kind}`")
+    for comp_index, comp in enumerate(top.comparisons):
+        for g in (comp.baseline, *comp.methods):
+            if g not in top.groups:
+                raise _fail(
+                    path,
+                    f"comparison refers to unknown group {g!r} (groups: {', '.join(top.groups)}) "
+                    f"- at `$.comparisons[{comp_index}]`",
+                )
+    if not 1 <= top.training_sets <= MAX_TRAINING_SETS:
+        raise _fail(
+            path,
+            f"`training_sets` must be between 1 and {MAX_TRAINING_SETS}, got {top.training_sets} "
+            "- at `$.training_sets`",
+        )
+    return raw_bytes, top
 
+
+def _layers(path: Path, top: StudyFile) -> tuple[dict[str, str], dict[str, str], dict[tuple[str, str], dict[str, Any]]]:
+    """Each group's and column's label, and the scenario keys it sets."""
     group_labels: dict[str, str] = {}
     column_labels: dict[str, str] = {}
     layers: dict[tuple[str, str], dict[str, Any]] = {}
@@ -303,61 +219,75 @@ def _load_study(path: Path) -> Study:
                 raise _fail(path, f"Expected `str`, got `{type(label).__name__}` - at `$.{kind}.{name}.label`")
             labels[name] = label
             layers[(kind, name)] = body
+    return group_labels, column_labels, layers
 
-    for comp_index, comp in enumerate(top.comparisons):
-        for g in (comp.baseline, *comp.methods):
-            if g not in top.groups:
-                raise _fail(
-                    path,
-                    f"comparison refers to unknown group {g!r} (groups: {', '.join(top.groups)}) "
-                    f"- at `$.comparisons[{comp_index}]`",
-                )
 
+def _check_mdp_size(path: Path, scenario: FullMapScenario, grid: GridMap, where: str) -> None:
+    """Refuse a full-map scenario whose MDP would be too large to solve."""
+    if isinstance(scenario.policy, FSMPolicy):
+        return
+    food = len(grid.food)
+    states = grid.width * grid.height * 2 * scenario.battery_size * 2.0**food
+    if states > MAX_MDP_STATES:
+        maker = type(scenario.policy).__struct_config__.tag
+        raise _fail(
+            path,
+            f"the {maker} decision-maker's MDP would have {states:,.0f} states "
+            f"({grid.width}x{grid.height} cells × 2 × battery {scenario.battery_size} × "
+            f"2^{food} food masks), beyond the limit of {MAX_MDP_STATES:,} (about "
+            f"{MAX_MDP_STATES * 11 * 8 * 6 / 2**30:.0f} GB to solve): use a smaller map, "
+            f"fewer food cells or a smaller battery - at `$.{where}`",
+        )
+
+
+def _arm_scenario(
+    path: Path,
+    top: StudyFile,
+    layers: dict[tuple[str, str], dict[str, Any]],
+    group: str,
+    column: str,
+    maps: dict[Path, GridMap],
+) -> tuple[Scenario, GridMap | None]:
+    """The fully resolved scenario of one arm (defaults, then its column, then its group) and its map."""
+    gl, cl = layers[("groups", group)], layers[("columns", column)]
+    world = gl.get("world", cl.get("world", top.defaults.get("world")))
+    if world not in SCENARIO_TYPES:
+        raise _fail(
+            path,
+            f"unknown world {world!r}; expected one of {', '.join(SCENARIO_TYPES)} - at `$.defaults.world`",
+        )
+    scenario_type = SCENARIO_TYPES[world]
+    patch = patch_type(scenario_type)
+    for where, layer in (
+        ("defaults", top.defaults),
+        (f"columns.{column}", cl),
+        (f"groups.{group}", gl),
+    ):
+        _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
+    merged = {**top.defaults, **cl, **gl, "world": world}
+    where = f"groups.{group} + columns.{column}"
+    scenario = _convert(path, merged, scenario_type, where)
+    if isinstance(scenario, TrafficScenario):
+        return scenario, None
+    grid = _scenario_grid(path, scenario, path.parent, maps, where)
+    if isinstance(scenario, SwarmScenario):
+        try:
+            scenario = scenario.with_robots(len(grid.robots))
+        except ValueError as exc:
+            raise _fail(path, f"{exc} (map {grid.name}) - at `$.{where}.agents`") from None
+    else:
+        _check_mdp_size(path, scenario, grid, where)
+    return scenario, grid
+
+
+def _load_study(path: Path) -> Study:
+    raw_bytes, top = _read_top(path)
+    group_labels, column_labels, layers = _layers(path, top)
     arms: list[Arm] = []
-    study_dir = path.parent
     maps: dict[Path, GridMap] = {}
     for group in top.groups:
         for column in top.columns:
-            gl, cl = layers[("groups", group)], layers[("columns", column)]
-            world = gl.get("world", cl.get("world", top.defaults.get("world")))
-            if world not in SCENARIO_TYPES:
-                raise _fail(
-                    path,
-                    f"unknown world {world!r}; expected one of {', '.join(SCENARIO_TYPES)} - at `$.defaults.world`",
-                )
-            scenario_type = SCENARIO_TYPES[world]
-            patch = patch_type(scenario_type)
-            for where, layer in (
-                ("defaults", top.defaults),
-                (f"columns.{column}", cl),
-                (f"groups.{group}", gl),
-            ):
-                _convert(path, {k: v for k, v in layer.items() if k != "world"}, patch, where)
-            merged = {**top.defaults, **cl, **gl, "world": world}
-            scenario = _convert(path, merged, scenario_type, f"groups.{group} + columns.{column}")
-            where = f"groups.{group} + columns.{column}"
-            grid = (
-                None
-                if isinstance(scenario, TrafficScenario)
-                else _scenario_grid(path, scenario, study_dir, maps, where)
-            )
-            if isinstance(scenario, SwarmScenario):
-                assert grid is not None
-                try:
-                    scenario = scenario.with_robots(len(grid.robots))
-                except ValueError as exc:
-                    raise _fail(path, f"{exc} (map {grid.name}) - at `$.{where}.agents`") from None
-            if isinstance(scenario, FullMapScenario) and not isinstance(scenario.policy, FSMPolicy):
-                assert grid is not None
-                food = len(grid.food)
-                states = grid.width * grid.height * 2 * scenario.battery_size * 2.0**food
-                if states > MAX_MDP_STATES:
-                    maker = type(scenario.policy).__struct_config__.tag
-                    raise _fail(path, f"the {maker} decision-maker's MDP would have {states:,.0f} states "
-                                      f"({grid.width}x{grid.height} cells × 2 × battery {scenario.battery_size} × "
-                                      f"2^{food} food masks), beyond the limit of {MAX_MDP_STATES:,} (about "
-                                      f"{MAX_MDP_STATES * 11 * 8 * 6 / 2**30:.0f} GB to solve): use a smaller map, "
-                                      f"fewer food cells or a smaller battery - at `$.{where}`")  # fmt: skip
+            scenario, grid = _arm_scenario(path, top, layers, group, column, maps)
             text = scenario_toml(scenario)
             arms.append(
                 Arm(
@@ -375,9 +305,6 @@ def _load_study(path: Path) -> Study:
             )
     if top.streams:
         arms = borrow_streams(path, arms, top.streams, path.stem, _lending_study(path))
-    if not 1 <= top.training_sets <= MAX_TRAINING_SETS:
-        raise _fail(path, f"`training_sets` must be between 1 and {MAX_TRAINING_SETS}, got {top.training_sets} "
-                          "- at `$.training_sets`")  # fmt: skip
     return Study(
         name=path.stem,
         path=path,

@@ -96,24 +96,34 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
     """The episode's id, trial, folder, spawn key and scenario hash agree with one another."""
     expected = episode_id(info.study, info.arm, info.trial)
     if info.episode_id != expected:
-        raise EpisodeError(path, f"metadata 'episode' field episode_id: {info.episode_id!r}, but its study, arm "
-                                 f"and trial make {expected!r}")  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"metadata 'episode' field episode_id: {info.episode_id!r}, but its study, arm and trial make {expected!r}",
+        )
     if path.parent.parent.name in ("episodes", "training"):
         match = _TRIAL_FILE.fullmatch(path.name)
         if match is None or int(match.group(1)) != info.trial:
-            raise EpisodeError(path, f"metadata 'episode' field trial: {info.trial}, but the file is named "
-                                     f"{path.name!r}")  # fmt: skip
+            raise EpisodeError(
+                path, f"metadata 'episode' field trial: {info.trial}, but the file is named {path.name!r}"
+            )
         if path.parent.name != info.arm:
-            raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r}, but the file is in the folder "
-                                     f"of arm {path.parent.name!r}")  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"metadata 'episode' field arm: {info.arm!r}, but the file is in the folder "
+                f"of arm {path.parent.name!r}",
+            )
     # <group>-<column>, a further training set of it (.set<r>), or the training stage of either
     own = re.fullmatch(re.escape(f"{info.group}-{info.column}") + _ARM_SUFFIXES, info.arm)
     if not info.source and info.world != "foraging-real" and own is None:  # live arms are named freely
-        raise EpisodeError(path, f"metadata 'episode' field arm: {info.arm!r} is not the arm of its group "
-                                 f"{info.group!r} and column {info.column!r}")  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"metadata 'episode' field arm: {info.arm!r} is not the arm of its group "
+            f"{info.group!r} and column {info.column!r}",
+        )
     if not info.source and list(info.spawn_key[-1:]) != [info.trial]:
-        raise EpisodeError(path, f"metadata 'episode' field spawn_key: {list(info.spawn_key)} does not end with "
-                                 f"the trial {info.trial}")  # fmt: skip
+        raise EpisodeError(
+            path, f"metadata 'episode' field spawn_key: {list(info.spawn_key)} does not end with the trial {info.trial}"
+        )
     text = attachments.get("scenario.toml")
     if text is not None:
         try:
@@ -121,9 +131,12 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
         except UnicodeDecodeError:
             raise EpisodeError(path, "attachment 'scenario.toml' is not UTF-8 text") from None
         if digest != info.scenario_sha256:
-            raise EpisodeError(path, "attachment 'scenario.toml' does not match the episode's scenario_sha256 "
-                                     f"(it hashes to {digest[:12]}…, the episode records "
-                                     f"{info.scenario_sha256[:12]}…)")  # fmt: skip
+            raise EpisodeError(
+                path,
+                "attachment 'scenario.toml' does not match the episode's scenario_sha256 "
+                f"(it hashes to {digest[:12]}…, the episode records "
+                f"{info.scenario_sha256[:12]}…)",
+            )
 
 
 @lru_cache(maxsize=64)
@@ -142,14 +155,18 @@ def _compare_summary(path: Path, stored: EpisodeSummary, computed: EpisodeSummar
     for name in ("steps_run", "U_total", "food_delivered_total"):
         have, want = getattr(stored, name), getattr(computed, name)
         if have != want:
-            raise EpisodeError(path, f"metadata 'summary' field {name}: records {have!r}, the steps and events "
-                                     f"give {want!r}")  # fmt: skip
+            raise EpisodeError(
+                path, f"metadata 'summary' field {name}: records {have!r}, the steps and events give {want!r}"
+            )
     for k, (have_agent, want_agent) in enumerate(zip(stored.agents, computed.agents, strict=True)):
         for name in have_agent.__struct_fields__:
             have, want = getattr(have_agent, name), getattr(want_agent, name)
             if have != want:
-                raise EpisodeError(path, f"metadata 'summary' field agents[{k}].{name}: records {have!r}, the "
-                                         f"steps and events give {want!r}")  # fmt: skip
+                raise EpisodeError(
+                    path,
+                    f"metadata 'summary' field agents[{k}].{name}: records {have!r}, the "
+                    f"steps and events give {want!r}",
+                )
 
 
 def check_foraging(
@@ -176,9 +193,12 @@ def check_foraging(
             bad = (values < 0) | (values >= size)
             if bad.any():
                 t, k = _first(bad)
-                raise EpisodeError(path, f"field agents[{k}].{name}: {int(values[t, k])} is off the "
-                                         f"{grid.width}x{grid.height} map", topic="/step",
-                                   log_time=t * NS_PER_STEP)  # fmt: skip
+                raise EpisodeError(
+                    path,
+                    f"field agents[{k}].{name}: {int(values[t, k])} is off the {grid.width}x{grid.height} map",
+                    topic="/step",
+                    log_time=t * NS_PER_STEP,
+                )
     else:
         home = HomeArea([(0, 0)])
     battery_size = _scenario(path, attachments).get("battery_size")
@@ -186,17 +206,25 @@ def check_foraging(
         bad = steps.battery >= battery_size
         if bad.any():
             t, k = _first(bad)
-            raise EpisodeError(path, f"field agents[{k}].battery: {int(steps.battery[t, k])} is not below the "
-                                     f"scenario's battery_size {battery_size}", topic="/step",
-                               log_time=t * NS_PER_STEP)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field agents[{k}].battery: {int(steps.battery[t, k])} is not below the "
+                f"scenario's battery_size {battery_size}",
+                topic="/step",
+                log_time=t * NS_PER_STEP,
+            )
     simulated = not info.source and info.world in _SIMULATED
     if simulated and n_steps > 1:  # real robots are tracked, not stepped: their cells may jump
         jump = np.maximum(np.abs(np.diff(x, axis=0)), np.abs(np.diff(y, axis=0))) > 1
         if jump.any():
             t, k = _first(jump)
-            raise EpisodeError(path, f"field agents[{k}].x/y: moved from ({int(x[t, k])}, {int(y[t, k])}) to "
-                                     f"({int(x[t + 1, k])}, {int(y[t + 1, k])}) in one step", topic="/step",
-                               log_time=(t + 1) * NS_PER_STEP)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field agents[{k}].x/y: moved from ({int(x[t, k])}, {int(y[t, k])}) to "
+                f"({int(x[t + 1, k])}, {int(y[t + 1, k])}) in one step",
+                topic="/step",
+                log_time=(t + 1) * NS_PER_STEP,
+            )
     column = {agent: k for k, agent in enumerate(steps.ids)}
     has_actions = info.content == "full"
     seen: dict[tuple[str, int, int], int] = {}
@@ -206,29 +234,50 @@ def check_foraging(
         grab = isinstance(e, GrabEvent)
         if not grab and not isinstance(e, DeliveryEvent):
             if isinstance(e, BatteryDiedEvent) and e.agent not in column:
-                raise EpisodeError(path, f"field agent: {e.agent} is not one of the episode's real agents "
-                                         f"{steps.ids}", topic="/events", log_time=log_time)  # fmt: skip
+                raise EpisodeError(
+                    path,
+                    f"field agent: {e.agent} is not one of the episode's real agents {steps.ids}",
+                    topic="/events",
+                    log_time=log_time,
+                )
             continue
         if e.agent not in column:
-            raise EpisodeError(path, f"field agent: {e.agent} is not one of the episode's real agents {steps.ids}",
-                               topic="/events", log_time=log_time)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field agent: {e.agent} is not one of the episode's real agents {steps.ids}",
+                topic="/events",
+                log_time=log_time,
+            )
         t, k = e.step, column[e.agent]
         key = ("GrabEvent" if grab else "DeliveryEvent", t, k)
         seen[key] = seen.get(key, 0) + 1
         if log_time != t * NS_PER_STEP or not 0 <= t < n_steps:
-            raise EpisodeError(path, f"field step: {t} is not the step of its log time", topic="/events",
-                               log_time=log_time)  # fmt: skip
+            raise EpisodeError(
+                path, f"field step: {t} is not the step of its log time", topic="/events", log_time=log_time
+            )
         if xl[t][k] != e.x or yl[t][k] != e.y:
-            raise EpisodeError(path, f"field x/y: ({e.x}, {e.y}), but agent {e.agent} is at ({xl[t][k]}, "
-                                     f"{yl[t][k]}) in that step", topic="/events", log_time=log_time)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field x/y: ({e.x}, {e.y}), but agent {e.agent} is at ({xl[t][k]}, {yl[t][k]}) in that step",
+                topic="/events",
+                log_time=log_time,
+            )
         wanted = _GRAB if grab else _DROP
         if has_actions and actions[t][k] != wanted:
-            raise EpisodeError(path, f"field kind: a {'grab' if wanted == _GRAB else 'delivery'} event, but agent "
-                                     f"{e.agent}'s action in that step is {actions[t][k]}",
-                               topic="/events", log_time=log_time)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field kind: a {'grab' if wanted == _GRAB else 'delivery'} event, but agent "
+                f"{e.agent}'s action in that step is {actions[t][k]}",
+                topic="/events",
+                log_time=log_time,
+            )
         if wanted == _DROP and not food[t][k]:
-            raise EpisodeError(path, f"field kind: a delivery by agent {e.agent}, who carries no food in that step",
-                               topic="/events", log_time=log_time)  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"field kind: a delivery by agent {e.agent}, who carries no food in that step",
+                topic="/events",
+                log_time=log_time,
+            )
     if simulated and has_actions and n_steps:
         # In a simulated world every GRAB by an agent not carrying food, and every DROP at home by an
         # agent carrying food, is exactly one event of that step (and no event comes without one).
@@ -243,20 +292,37 @@ def check_foraging(
                 _kind, t, k = odd[0]
                 name = "grab" if kind == "GrabEvent" else "delivery"
                 told = "none" if (kind, t, k) not in have else f"{seen[(kind, t, k)]}"
-                raise EpisodeError(path, f"{name} events of agent {steps.ids[k]}: {told} in this step, but its action "
-                                         f"is {int(steps.action[t, k])} with has_food "
-                                         f"{bool(steps.has_food[t, k])}", topic="/events",
-                                   log_time=t * NS_PER_STEP)  # fmt: skip
+                raise EpisodeError(
+                    path,
+                    f"{name} events of agent {steps.ids[k]}: {told} in this step, but its action "
+                    f"is {int(steps.action[t, k])} with has_food "
+                    f"{bool(steps.has_food[t, k])}",
+                    topic="/events",
+                    log_time=t * NS_PER_STEP,
+                )
     if len(summary.agents) != n or [a.id for a in summary.agents] != steps.ids:
-        raise EpisodeError(path, f"metadata 'summary' field agents: ids {[a.id for a in summary.agents]}, the "
-                                 f"steps' real agents are {steps.ids}")  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"metadata 'summary' field agents: ids {[a.id for a in summary.agents]}, the "
+            f"steps' real agents are {steps.ids}",
+        )
     if info.source:
         return  # an imported episode's summary is its source's own count (it may have kept no events)
-    final = [(a.final_x, a.final_y, a.final_has_food, a.final_battery) for a in summary.agents]
-    if any(v is None for f in final for v in f):
-        raise EpisodeError(path, "metadata 'summary' field agents[].final_*: null in an episode Groundhog wrote")
-    computed = summarize_arrays(steps.ids, x, y, steps.reward, [e for _t, e in events], final, home,  # type: ignore[arg-type]
-                                salvaged=summary.salvaged)  # fmt: skip
+    final: list[tuple[int, int, bool, int]] = []
+    for a in summary.agents:
+        if a.final_x is None or a.final_y is None or a.final_has_food is None or a.final_battery is None:
+            raise EpisodeError(path, "metadata 'summary' field agents[].final_*: null in an episode Groundhog wrote")
+        final.append((a.final_x, a.final_y, a.final_has_food, a.final_battery))
+    computed = summarize_arrays(
+        steps.ids,
+        x,
+        y,
+        steps.reward,
+        [e for _t, e in events],
+        final,
+        home,
+        salvaged=summary.salvaged,
+    )
     _compare_summary(path, summary, computed)
 
 
@@ -267,8 +333,9 @@ def check_traffic(
 
     ``steps`` are the decoded ``/traffic/step`` messages."""
     if info.agents != 1:
-        raise EpisodeError(path, f"metadata 'episode' field agents: {info.agents}, but a traffic episode has one "
-                                 "controller")  # fmt: skip
+        raise EpisodeError(
+            path, f"metadata 'episode' field agents: {info.agents}, but a traffic episode has one controller"
+        )
     c_max = _scenario(path, attachments).get("c_max")
     light = 0
     previous: Any = None
@@ -276,30 +343,38 @@ def check_traffic(
     for s in steps:
         where = {"topic": "/traffic/step", "log_time": s.step * NS_PER_STEP}
         if s.light != light:
-            raise EpisodeError(path, f"field light: {s.light}, but the light set in the step before is {light}",
-                               **where)  # fmt: skip
+            raise EpisodeError(
+                path, f"field light: {s.light}, but the light set in the step before is {light}", **where
+            )
         for name in ("m", "n"):
             value = getattr(s, name)
             if isinstance(c_max, int) and value > c_max:
-                raise EpisodeError(path, f"field {name}: {value} cars, more than the scenario's c_max {c_max}",
-                                   **where)  # fmt: skip
+                raise EpisodeError(path, f"field {name}: {value} cars, more than the scenario's c_max {c_max}", **where)
             if previous is not None and abs(value - getattr(previous, name)) > 1:
-                raise EpisodeError(path, f"field {name}: {value} cars after {getattr(previous, name)}: a queue moves "
-                                         "by one car per step at most", **where)  # fmt: skip
+                raise EpisodeError(
+                    path,
+                    f"field {name}: {value} cars after {getattr(previous, name)}: a queue moves "
+                    "by one car per step at most",
+                    **where,
+                )
         if s.reward != -(s.m + s.n):
             raise EpisodeError(path, f"field reward: {s.reward}, but −(m + n) = {-(s.m + s.n)}", **where)
         light, previous = s.action, s
         total += s.reward
     agents = summary.agents
     if summary.steps_run != len(steps):
-        raise EpisodeError(path, f"metadata 'summary' field steps_run: records {summary.steps_run}, /traffic/step "
-                                 f"holds {len(steps)}")  # fmt: skip
+        raise EpisodeError(
+            path, f"metadata 'summary' field steps_run: records {summary.steps_run}, /traffic/step holds {len(steps)}"
+        )
     want = float(total)
     first = agents[0].U if agents else None
     if summary.U_total != want or len(agents) != 1 or first != want:
         have = agents[0].U if len(agents) == 1 else [a.U for a in agents]
-        raise EpisodeError(path, f"metadata 'summary' field U_total / agents[0].U: records {summary.U_total!r} / "
-                                 f"{have!r}, the rewards add up to {float(total)!r}")  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"metadata 'summary' field U_total / agents[0].U: records {summary.U_total!r} / "
+            f"{have!r}, the rewards add up to {float(total)!r}",
+        )
 
 
 def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple[int, Any]]) -> None:
@@ -313,8 +388,11 @@ def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple
     """
     path, info, summary = episode.path, episode.info, episode.summary
     if episode.missing_crcs:
-        raise EpisodeError(path, f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content "
-                                 "cannot be checked; Groundhog always writes CRCs")  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content "
+            "cannot be checked; Groundhog always writes CRCs",
+        )
     check_identity(path, info, episode.attachments)
     if summary is None or info.content == "summary-only":
         return

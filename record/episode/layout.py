@@ -27,6 +27,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+from policies.errors import parameter
+
 from ..errors import RecordError
 
 __all__ = [
@@ -71,8 +73,13 @@ def safe_component(value: str, what: str) -> str:
     """``value`` if it is one safe path component: ASCII letters, digits, ``_ . -``, starting with
     a letter or digit, without ``..``, at most :data:`MAX_NAME` characters (a file system's limit
     is 255 bytes for the whole component, which holds ``arm=`` or ``.json`` around the name)."""
-    if (not isinstance(value, str) or not _SAFE.match(value) or value in (".", "..") or ".." in value
-            or len(value) > MAX_NAME):  # fmt: skip
+    if (
+        not isinstance(value, str)
+        or not _SAFE.match(value)
+        or value in (".", "..")
+        or ".." in value
+        or len(value) > MAX_NAME
+    ):
         shown = value if not isinstance(value, str) or len(value) <= 60 else f"{value[:40]}… ({len(value)} characters)"
         raise RecordError(
             f"{what} {shown!r} cannot name a folder: use letters, digits, '_', '.' or '-', "
@@ -247,7 +254,8 @@ class StudyLayout:
                 holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
                 raise RecordError(
                     f"{self.root} is being recorded by another groundhog process (pid {holder}); wait for it to "
-                    "finish, record into another --out, or pass --wait to start when it is done"
+                    f"finish, record into another {parameter('out')}, or pass {parameter('wait')} to start when it "
+                    "is done"
                 ) from None
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)

@@ -253,8 +253,9 @@ def _collect(
                     path, f"topic {record.topic} has encoding {record.message_encoding!r}, expected 'json'"
                 )
             if channels.get(record.id, record.topic) != record.topic:
-                raise EpisodeError(path, f"channel {record.id} is declared for {channels[record.id]} and again for "
-                                         f"{record.topic}")  # fmt: skip
+                raise EpisodeError(
+                    path, f"channel {record.id} is declared for {channels[record.id]} and again for {record.topic}"
+                )
             channels[record.id] = record.topic
             channel_start.setdefault(record.id, before)
             topics[record.topic] = schema.name

@@ -47,8 +47,7 @@ def salvage_to_episode(partial: Path, out: Path | None = None) -> tuple[Path, Sa
     final_step = steps[n] if len(steps) > n else None
     steps = steps[:n]
     events = [msg for topic, t, msg in decoded if topic == "/events" and t < n * NS_PER_STEP]
-    outcome = next((msg for topic, t, msg in decoded if topic == "/real/outcome" and t == (n - 1) * NS_PER_STEP),
-                   None)  # fmt: skip
+    outcome = next((msg for topic, t, msg in decoded if topic == "/real/outcome" and t == (n - 1) * NS_PER_STEP), None)
     if final_step is not None:
         final = [(a.x, a.y, a.has_food, a.battery) for a in final_step.agents]
     elif outcome is not None:  # a live recording: how its last finished step ended

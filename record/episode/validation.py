@@ -97,8 +97,12 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
     wrong = np.flatnonzero((numbers != np.arange(len(numbers))) | (times != numbers * NS_PER_STEP))
     if wrong.size:
         k = int(wrong[0])
-        raise EpisodeError(path, f"steps are not contiguous: expected step {k}, found step {int(numbers[k])}",
-                           topic=topic, log_time=int(times[k]))  # fmt: skip
+        raise EpisodeError(
+            path,
+            f"steps are not contiguous: expected step {k}, found step {int(numbers[k])}",
+            topic=topic,
+            log_time=int(times[k]),
+        )
     expected_step = len(numbers)
     table = None
     if topic == "/step":
@@ -107,19 +111,31 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
             counts = [len(m.agents) for m in steps]
             k = next(k for k, c in enumerate(counts) if c != counts[0])
             found = [a.id for a in steps[k].agents]
-            raise EpisodeError(path, f"agents changed: expected ids {[a.id for a in steps[0].agents]}, found {found}",
-                               topic=topic, log_time=int(times[k]))  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"agents changed: expected ids {[a.id for a in steps[0].agents]}, found {found}",
+                topic=topic,
+                log_time=int(times[k]),
+            )
         id_table = table["id"]
         ids = [int(i) for i in id_table[0]] if len(id_table) else None
         real = int((table["virtual"][0] == 0).sum()) if len(id_table) else info.agents
         if real != info.agents:
-            raise EpisodeError(path, f"episode declares {info.agents} agents, step 0 holds {real} real agents",
-                               topic=topic, log_time=int(times[0]))  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"episode declares {info.agents} agents, step 0 holds {real} real agents",
+                topic=topic,
+                log_time=int(times[0]),
+            )
         changed = np.flatnonzero((id_table != id_table[:1]).any(axis=1))
         if changed.size:
             k = int(changed[0])
-            raise EpisodeError(path, f"agents changed: expected ids {ids}, found {[int(i) for i in id_table[k]]}",
-                               topic=topic, log_time=int(times[k]))  # fmt: skip
+            raise EpisodeError(
+                path,
+                f"agents changed: expected ids {ids}, found {[int(i) for i in id_table[k]]}",
+                topic=topic,
+                log_time=int(times[k]),
+            )
     assert episode.summary is not None
     if info.content == "summary-only":
         check_content(episode, None, events)
@@ -145,8 +161,12 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
         arrays = _step_arrays(table, info.agents)
         if info.content == "full" and arrays.action.size and arrays.action.min() < 0:
             t = int(np.argwhere(arrays.action < 0)[0][0])
-            raise EpisodeError(path, "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
-                               topic="/step", log_time=t * NS_PER_STEP)  # fmt: skip
+            raise EpisodeError(
+                path,
+                "field agents[].action: -1 (not recorded) in an episode whose content is 'full'",
+                topic="/step",
+                log_time=t * NS_PER_STEP,
+            )
     check_content(episode, arrays, events)
     return episode
 
@@ -186,16 +206,19 @@ def _parsed_table(parsed: Any) -> dict[str, np.ndarray]:
 
     steps = parsed.message_rows.size
     width = int(parsed.message_rows[0]) if steps else 0
-    return {name: parsed.columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width)
-            for name in _AGENT_FIELDS}  # fmt: skip
+    return {
+        name: parsed.columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width)
+        for name in _AGENT_FIELDS
+    }
 
 
 def _step_arrays(table: dict[str, np.ndarray], agents: int) -> StepArrays:
     n = min(agents, table["id"].shape[1])
     col = {name: np.ascontiguousarray(table[name][:, :n]) for name in _AGENT_FIELDS}
     ids = [int(i) for i in col["id"][0]] if len(col["id"]) else []
-    return StepArrays(ids, col["x"], col["y"], col["has_food"].astype(bool), col["battery"], col["action"],
-                      col["reward"])  # fmt: skip
+    return StepArrays(
+        ids, col["x"], col["y"], col["has_food"].astype(bool), col["battery"], col["action"], col["reward"]
+    )
 
 
 def verdict(path: Path, *, compiled: bool = False) -> Verdict:
@@ -226,8 +249,13 @@ def mark_duplicates(verdicts: Iterable[Verdict]) -> Iterator[Verdict]:
         if v.ok and v.info is not None:
             first = seen.setdefault(v.info.episode_id, v.path)
             if first != v.path:
-                v = Verdict(v.path, "invalid", f"duplicate episode id {v.info.episode_id!r} (also in {first})",
-                            v.info, v.summary)  # fmt: skip
+                v = Verdict(
+                    v.path,
+                    "invalid",
+                    f"duplicate episode id {v.info.episode_id!r} (also in {first})",
+                    v.info,
+                    v.summary,
+                )
         yield v
 
 

@@ -29,6 +29,7 @@ from typing import Any, Literal
 import numpy as np
 
 from policies import HomeArea
+from policies.errors import parameter
 
 from ..config.maps import load_map
 from ..config.resources import resolve_map
@@ -50,11 +51,21 @@ from .common import ImportReport, new_episode_path, write_imported_episode
 
 __all__ = ["LegacyImportOptions", "RECORDING_KEYS", "RESULTS_KEYS", "import_npz"]
 
-RESULTS_KEYS = ("num_food_retrieved", "num_times_home_visited", "total_distance_traversed", "total_reward",
-                "battery_died")  # fmt: skip
+RESULTS_KEYS = (
+    "num_food_retrieved",
+    "num_times_home_visited",
+    "total_distance_traversed",
+    "total_reward",
+    "battery_died",
+)
 _STATE_KEYS = ("x", "y", "has_food", "battery")
-_MEMORY_KEYS = ("last_successful_food_x", "last_successful_food_y", "last_failed_food_x", "last_failed_food_y",
-                "last_approach_dir")  # fmt: skip
+_MEMORY_KEYS = (
+    "last_successful_food_x",
+    "last_successful_food_y",
+    "last_failed_food_x",
+    "last_failed_food_y",
+    "last_approach_dir",
+)
 _MEMORY_FIELDS = SharedMemory.__struct_fields__
 RECORDING_KEYS = (*_STATE_KEYS, *_MEMORY_KEYS, "robot_id", "personality", "last_trial_written")
 
@@ -105,9 +116,11 @@ def _check(path: Path, arrays: dict[str, np.ndarray], key: str, shape: tuple[int
     a = arrays[key]
     if a.shape != shape:
         raise ImportSourceError(path, f"has shape {a.shape}, expected {shape}", topic=key)
-    ok = {"int": np.issubdtype(a.dtype, np.integer) or a.dtype == np.bool_,
-          "bool": a.dtype == np.bool_ or np.issubdtype(a.dtype, np.integer),
-          "float": np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_}[kind]  # fmt: skip
+    ok = {
+        "int": np.issubdtype(a.dtype, np.integer) or a.dtype == np.bool_,
+        "bool": a.dtype == np.bool_ or np.issubdtype(a.dtype, np.integer),
+        "float": np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_,
+    }[kind]
     if not ok:
         raise ImportSourceError(path, f"has dtype {a.dtype}, expected {kind} values", topic=key)
     if kind == "bool" and a.size and not np.isin(a, (0, 1)).all():
@@ -162,13 +175,16 @@ def _info(path: Path, report: ImportReport, options: LegacyImportOptions, trial:
     )
 
 
-def _results(path: Path, arrays: dict[str, np.ndarray], out: Path, options: LegacyImportOptions,
-             report: ImportReport) -> None:  # fmt: skip
+def _results(
+    path: Path, arrays: dict[str, np.ndarray], out: Path, options: LegacyImportOptions, report: ImportReport
+) -> None:
     shape = arrays["total_reward"].shape
     if len(shape) != 2:
         raise ImportSourceError(path, f"has shape {shape}, expected (trials, robots)", topic="total_reward")
-    a = {k: _check(path, arrays, k, shape, kind) for k, kind in zip(
-        RESULTS_KEYS, ("int", "int", "int", "float", "bool"), strict=True)}  # fmt: skip
+    a = {
+        k: _check(path, arrays, k, shape, kind)
+        for k, kind in zip(RESULTS_KEYS, ("int", "int", "int", "float", "bool"), strict=True)
+    }
     n_trials, n_robots = shape
     arm = options.arm or path.stem
     paths = [new_episode_path(path, out, options.study, arm, options.first_trial + k) for k in range(n_trials)]
@@ -197,17 +213,29 @@ def _results(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Lega
             U_total=float(sum(x.U or 0.0 for x in agents)),
             food_delivered_total=sum(x.food_delivered for x in agents),
         )
-        info = _info(path, report, options, trial, world=options.world, steps=options.steps, agents=n_robots,
-                     scenario_sha256="", content="summary-only")  # fmt: skip
+        info = _info(
+            path,
+            report,
+            options,
+            trial,
+            world=options.world,
+            steps=options.steps,
+            agents=n_robots,
+            scenario_sha256="",
+            content="summary-only",
+        )
         note = {"source": info.source, "kind": "results", "trials": n_trials, "robots": n_robots}
         report.episodes.append(write_imported_episode(episode, info, {}, [], summary, note))
     report.counts["trials (summary-only)"] = n_trials
 
 
-def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: LegacyImportOptions,
-               report: ImportReport) -> None:  # fmt: skip
+def _recording(
+    path: Path, arrays: dict[str, np.ndarray], out: Path, options: LegacyImportOptions, report: ImportReport
+) -> None:
     if options.map is None:
-        raise ImportSourceError(path, "a Groundhog Day recording needs the map it was recorded on (--map)")
+        raise ImportSourceError(
+            path, f"a Groundhog Day recording needs the map it was recorded on ({parameter('map')})"
+        )
     grid = load_map(resolve_map(options.map))
     shape = arrays["x"].shape
     if len(shape) != 3 or shape[2] < 1:
@@ -229,20 +257,29 @@ def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Le
     report.counts["trials never written (skipped)"] = n_trials - written
     for r in range(n_robots):
         if not 13 <= int(personality[r]) <= 18:
-            raise ImportSourceError(path, f"robot {r}: personality {int(personality[r])} is not 13..18",
-                                    topic="personality")  # fmt: skip
+            raise ImportSourceError(
+                path, f"robot {r}: personality {int(personality[r])} is not 13..18", topic="personality"
+            )
     for axis in ("x", "y"):
         limit = grid.width if axis == "x" else grid.height
         bad = np.argwhere((a[axis][:written] < 0) | (a[axis][:written] >= limit))
         if bad.size:
             trial, robot, step = (int(v) for v in bad[0])
             raise ImportSourceError(
-                path, f"trial {trial} robot {robot} step {step}: {int(a[axis][trial, robot, step])} is off the "
-                f"{grid.width}x{grid.height} map {grid.name!r}", topic=axis,
-            )  # fmt: skip
+                path,
+                f"trial {trial} robot {robot} step {step}: {int(a[axis][trial, robot, step])} is off the "
+                f"{grid.width}x{grid.height} map {grid.name!r}",
+                topic=axis,
+            )
     groups = [AgentGroup(personality=int(p), count=1) for p in personality]  # type: ignore[arg-type]
-    scenario = SwarmScenario(map=options.map, agents=groups, steps=T, battery_size=options.battery_size,
-                             perception_range=options.perception_range, true_model="")  # fmt: skip
+    scenario = SwarmScenario(
+        map=options.map,
+        agents=groups,
+        steps=T,
+        battery_size=options.battery_size,
+        perception_range=options.perception_range,
+        true_model="",
+    )
     text = scenario_toml(scenario)
     attachments = {
         "scenario.toml": ("application/toml", text.encode()),
@@ -274,15 +311,23 @@ def _recording(path: Path, arrays: dict[str, np.ndarray], out: Path, options: Le
             ]
             steps.append([("/step", Step(step=t, agents=agents))])
         summary = _derived_summary(a, k, robot_id, T, home)
-        info = _info(path, report, options, options.first_trial + k, world="foraging-swarm", steps=T,
-                     agents=n_robots, scenario_sha256=scenario_sha256(text), content="states-only")  # fmt: skip
+        info = _info(
+            path,
+            report,
+            options,
+            options.first_trial + k,
+            world="foraging-swarm",
+            steps=T,
+            agents=n_robots,
+            scenario_sha256=scenario_sha256(text),
+            content="states-only",
+        )
         note = {"source": info.source, "kind": "groundhog-day recording", "recorded_trial": k, "robots": n_robots}
         report.episodes.append(write_imported_episode(episode, info, attachments, steps, summary, note))
     report.counts["trials (states-only)"] = written
 
 
-def _derived_summary(a: dict[str, np.ndarray], k: int, robot_id: np.ndarray, T: int,
-                     home: HomeArea) -> EpisodeSummary:  # fmt: skip
+def _derived_summary(a: dict[str, np.ndarray], k: int, robot_id: np.ndarray, T: int, home: HomeArea) -> EpisodeSummary:
     agents = []
     for r in range(len(robot_id)):
         xs, ys = a["x"][k, r].astype(int), a["y"][k, r].astype(int)
@@ -307,5 +352,10 @@ def _derived_summary(a: dict[str, np.ndarray], k: int, robot_id: np.ndarray, T: 
                 final_battery=int(a["battery"][k, r, -1]),
             )
         )
-    return EpisodeSummary(format=SUMMARY_FORMAT, steps_run=T, agents=agents, U_total=None,
-                          food_delivered_total=sum(x.food_delivered for x in agents))  # fmt: skip
+    return EpisodeSummary(
+        format=SUMMARY_FORMAT,
+        steps_run=T,
+        agents=agents,
+        U_total=None,
+        food_delivered_total=sum(x.food_delivered for x in agents),
+    )

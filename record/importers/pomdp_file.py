@@ -17,6 +17,7 @@ solvers use. Rows of T and O must sum to 1 within 1e-5 (as pomdp-solve and SARSO
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -121,6 +122,121 @@ def _index(tokens: _Tokens, names: list[str], what: str) -> list[int]:
     return [names.index(tok)]
 
 
+@dataclass
+class _Parsed:
+    """What the statements read so far declare."""
+
+    discount: float | None = None
+    sign: float = 1.0
+    states: list[str] | None = None
+    actions: list[str] | None = None
+    observations: list[str] | None = None
+    start: tuple[str, object] | None = None
+    T: np.ndarray | None = None
+    O: np.ndarray | None = None
+    R: _Rewards | None = None
+
+
+def _start_statement(tokens: _Tokens, key: str, parsed: _Parsed) -> None:
+    """``start:`` (uniform, a state name or a belief vector), ``start include:`` / ``exclude:``."""
+    states = parsed.states
+    if key in ("start include", "start exclude"):
+        if states is None:
+            raise tokens.fail(f"{key}: comes before states:")
+        listed: list[int] = []
+        while tokens.peek() is not None and not tokens.at_statement():
+            listed += _index(tokens, states, "state")
+        if not listed:
+            raise tokens.fail(f"{key}: names no state")
+        parsed.start = (key.split()[1], listed)
+    elif tokens.peek() == "uniform":
+        tokens.next()
+        parsed.start = ("uniform", None)
+    elif states is not None and tokens.peek() in states and tokens.peek(1) in (None, *_KEYWORDS):
+        parsed.start = ("state", tokens.next())
+    else:
+        if states is None:
+            raise tokens.fail("start: comes before states:")
+        parsed.start = ("vector", tokens.numbers(len(states)))
+
+
+def _table_entry(tokens: _Tokens, key: str, parsed: _Parsed) -> None:
+    """A ``T:``, ``O:`` or ``R:`` entry (the dense tables are made at the first one)."""
+    states, actions, observations = parsed.states, parsed.actions, parsed.observations
+    if states is None or actions is None or observations is None:
+        raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
+    S, A, Z = len(states), len(actions), len(observations)
+    if parsed.T is None:
+        if A * S * max(S, Z) * 8 > MAX_TABLE_BYTES:
+            raise tokens.fail(
+                f"{S:,} states, {A:,} actions and {Z:,} observations need "
+                f"{A * S * (S + Z) * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's "
+                f"limit of {MAX_TABLE_BYTES >> 30} GB"
+            )
+        parsed.T, parsed.O, parsed.R = np.zeros((A, S, S)), np.zeros((A, S, Z)), _Rewards(A, S, Z)
+    assert parsed.O is not None and parsed.R is not None
+    if key == "T":
+        _entry_T(tokens, parsed.T, actions, states)
+    elif key == "O":
+        _entry_O(tokens, parsed.O, actions, states, observations)
+    else:
+        try:
+            _entry_R(tokens, parsed.R, actions, states, observations, parsed.sign)
+        except MemoryError:
+            raise tokens.fail(
+                f"rewards that depend on the next state or observation need "
+                f"{A * S * S * Z * 8 / 2**30:,.1f} GB as a dense table, beyond the reader's "
+                f"limit of {MAX_TABLE_BYTES >> 30} GB"
+            ) from None
+
+
+def _statement(tokens: _Tokens, parsed: _Parsed) -> None:
+    """The next statement of the file."""
+    if not tokens.at_statement():
+        raise tokens.fail(f"expected a statement (discount:, states:, T:, …), found {tokens.peek()!r}")
+    key = tokens.next()
+    if key == "start" and tokens.peek() in ("include", "exclude"):
+        key = f"start {tokens.next()}"
+    tokens.expect(":")
+    if key == "discount":
+        parsed.discount = float(tokens.numbers(1)[0])
+    elif key == "values":
+        v = tokens.next()
+        if v not in ("reward", "cost"):
+            raise tokens.fail(f"values must be reward or cost, found {v!r}")
+        parsed.sign = 1.0 if v == "reward" else -1.0
+    elif key == "states":
+        parsed.states = _names(tokens, key)
+    elif key == "actions":
+        parsed.actions = _names(tokens, key)
+    elif key == "observations":
+        parsed.observations = _names(tokens, key)
+    elif key.startswith("start"):
+        _start_statement(tokens, key, parsed)
+    else:
+        _table_entry(tokens, key, parsed)
+
+
+def _start_belief(path: Path, start: tuple[str, object] | None, states: list[str]) -> np.ndarray | None:
+    """The start belief a ``start`` statement declares (None: none declared)."""
+    if start is None:
+        return None
+    kind, value = start
+    if kind == "uniform":
+        return np.full(len(states), 1.0 / len(states))
+    if kind == "state":
+        return np.eye(len(states))[states.index(str(value))]
+    if kind in ("include", "exclude"):
+        chosen = np.zeros(len(states), dtype=bool)
+        chosen[list(value)] = True  # type: ignore[call-overload]
+        if kind == "exclude":
+            chosen = ~chosen
+        if not chosen.any():
+            raise ConfigError(path, "start exclude: excludes every state")
+        return chosen / chosen.sum()
+    return np.asarray(value)
+
+
 def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
     """Read a Cassandra ``.pomdp`` file.
 
@@ -136,100 +252,34 @@ def read_pomdp(path: Path, *, allow_unnormalized: bool = False) -> POMDP:
     except UnicodeDecodeError as exc:
         raise ConfigError(path, f"not UTF-8 text (byte {exc.start}): not a .pomdp file") from None
     tokens = _Tokens(path, text)
-    discount: float | None = None
-    sign = 1.0
-    states = actions = observations = None
-    start_spec: tuple[str, object] | None = None
-    T = O = R4 = None
+    parsed = _Parsed()
     while tokens.peek() is not None:
-        if not tokens.at_statement():
-            raise tokens.fail(f"expected a statement (discount:, states:, T:, …), found {tokens.peek()!r}")
-        key = tokens.next()
-        if key == "start" and tokens.peek() in ("include", "exclude"):
-            key = f"start {tokens.next()}"
-        tokens.expect(":")
-        if key == "discount":
-            discount = float(tokens.numbers(1)[0])
-        elif key == "values":
-            v = tokens.next()
-            if v not in ("reward", "cost"):
-                raise tokens.fail(f"values must be reward or cost, found {v!r}")
-            sign = 1.0 if v == "reward" else -1.0
-        elif key in ("states", "actions", "observations"):
-            names = _names(tokens, key)
-            if key == "states":
-                states = names
-            elif key == "actions":
-                actions = names
-            else:
-                observations = names
-        elif key in ("start include", "start exclude"):
-            if states is None:
-                raise tokens.fail(f"{key}: comes before states:")
-            listed: list[int] = []
-            while tokens.peek() is not None and not tokens.at_statement():
-                listed += _index(tokens, states, "state")
-            if not listed:
-                raise tokens.fail(f"{key}: names no state")
-            start_spec = (key.split()[1], listed)
-        elif key == "start":
-            if tokens.peek() == "uniform":
-                tokens.next()
-                start_spec = ("uniform", None)
-            elif states is not None and tokens.peek() in states and tokens.peek(1) in (None, *_KEYWORDS):
-                start_spec = ("state", tokens.next())
-            else:
-                if states is None:
-                    raise tokens.fail("start: comes before states:")
-                start_spec = ("vector", tokens.numbers(len(states)))
-        else:
-            if states is None or actions is None or observations is None:
-                raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
-            S, A, Z = len(states), len(actions), len(observations)
-            if T is None and A * S * max(S, Z) * 8 > MAX_TABLE_BYTES:
-                raise tokens.fail(f"{S:,} states, {A:,} actions and {Z:,} observations need "
-                                  f"{A * S * (S + Z) * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's "
-                                  f"limit of {MAX_TABLE_BYTES >> 30} GB")  # fmt: skip
-            if T is None:
-                T, O, R4 = np.zeros((A, S, S)), np.zeros((A, S, Z)), _Rewards(A, S, Z)
-            assert O is not None and R4 is not None
-            if key == "T":
-                _entry_T(tokens, T, actions, states)
-            elif key == "O":
-                _entry_O(tokens, O, actions, states, observations)
-            else:
-                try:
-                    _entry_R(tokens, R4, actions, states, observations, sign)
-                except MemoryError:
-                    raise tokens.fail(f"rewards that depend on the next state or observation need "
-                                      f"{A * S * S * Z * 8 / 2**30:,.1f} GB as a dense table, beyond the reader's "
-                                      f"limit of {MAX_TABLE_BYTES >> 30} GB") from None  # fmt: skip
+        _statement(tokens, parsed)
+    discount, states, actions, observations, T = (
+        parsed.discount,
+        parsed.states,
+        parsed.actions,
+        parsed.observations,
+        parsed.T,
+    )
     if discount is None or states is None or actions is None or observations is None or T is None:
         raise ConfigError(path, "the file needs discount:, states:, actions:, observations: and T/O/R entries")
-    assert O is not None and R4 is not None
-    R = R4.expected(T, O)  # expected reward of (s, a)
-    start = None
-    if start_spec is not None:
-        kind, value = start_spec
-        if kind == "uniform":
-            start = np.full(len(states), 1.0 / len(states))
-        elif kind == "state":
-            start = np.eye(len(states))[states.index(str(value))]
-        elif kind in ("include", "exclude"):
-            chosen = np.zeros(len(states), dtype=bool)
-            chosen[list(value)] = True  # type: ignore[call-overload]
-            if kind == "exclude":
-                chosen = ~chosen
-            if not chosen.any():
-                raise ConfigError(path, "start exclude: excludes every state")
-            start = chosen / chosen.sum()
-        else:
-            start = np.asarray(value)
+    assert parsed.O is not None and parsed.R is not None
+    R = parsed.R.expected(T, parsed.O)  # expected reward of (s, a)
+    start = _start_belief(path, parsed.start, states)
     try:
         return POMDP.from_arrays(
-            T, O, R, discount, states=states, actions=actions, observations=observations, start=start,
-            atol=1e-5, allow_unnormalized=allow_unnormalized,
-        )  # fmt: skip
+            T,
+            parsed.O,
+            R,
+            discount,
+            states=states,
+            actions=actions,
+            observations=observations,
+            start=start,
+            atol=1e-5,
+            allow_unnormalized=allow_unnormalized,
+        )
     except ModelError as exc:
         raise ConfigError(path, str(exc)) from None
 
@@ -340,8 +390,9 @@ class _Rewards:
         return np.einsum("ast,atz,astz->as", T, O, self.dense)
 
 
-def _entry_R(tokens: _Tokens, R4: _Rewards, actions: list[str], states: list[str], observations: list[str],
-             sign: float) -> None:  # fmt: skip
+def _entry_R(
+    tokens: _Tokens, R4: _Rewards, actions: list[str], states: list[str], observations: list[str], sign: float
+) -> None:
     a = _index(tokens, actions, "action")
     S, Z = len(states), len(observations)
     tokens.expect(":")

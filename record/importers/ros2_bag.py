@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from policies import DELTAS, Action, HomeArea
+from policies.errors import parameter
 
 from ..config.maps import GridMap, load_map
 from ..config.resources import resolve_map
@@ -206,8 +207,12 @@ class _Bag:
                     path, f"has message encoding {self.encodings[topic]!r}, expected 'cdr'", topic=topic
                 )
         self.wanted = list(wanted)
-        self.counts = {f"messages {t}": summary.statistics.channel_message_counts.get(c, 0)
-                       for c, ch in summary.channels.items() for t in [ch.topic] if t in wanted}  # fmt: skip
+        self.counts = {
+            f"messages {t}": summary.statistics.channel_message_counts.get(c, 0)
+            for c, ch in summary.channels.items()
+            for t in [ch.topic]
+            if t in wanted
+        }
 
 
 def _segment(path: Path, options: Ros2ImportOptions, counts: Counter[str]) -> list[list[_Step]]:
@@ -356,7 +361,7 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
                             bag,
                             f"robot pose ({pose[0]:.4f}, {pose[1]:.4f}) m is cell {cell}, "
                             f"outside the {grid.width}x{grid.height} grid of map {grid.name!r} "
-                            "(--off-grid drop drops such steps)",
+                            f"({parameter('off_grid')} drop drops such steps)",
                             topic=options.topics.robot_pose,
                             log_time=s.time,
                         )
@@ -444,9 +449,17 @@ def _build_trial(
         after = poses.robot_cell(*s.outcome[0])
         action = _action(s, cell, counts)
         out = real_outcome(
-            step=k, agent=0, cell=cell, action=action, had_food=s.sensor, battery=battery, cell_after=after,
-            has_food_after=s.outcome[1], battery_size=options.battery_size, at_home=home.contains,
-        )  # fmt: skip
+            step=k,
+            agent=0,
+            cell=cell,
+            action=action,
+            had_food=s.sensor,
+            battery=battery,
+            cell_after=after,
+            has_food_after=s.outcome[1],
+            battery_size=options.battery_size,
+            at_home=home.contains,
+        )
         puck_off += sum(
             1 for p in s.food if not (0 <= (c := poses.food_cell(*p))[0] < grid.width and 0 <= c[1] < grid.height)
         )
@@ -487,6 +500,8 @@ def _build_trial(
         "map.txt": ("text/plain", grid.to_text().encode()),
     }
     summary = summarize(records, events, [(final_cell[0], final_cell[1], last.outcome[1], battery)], home)
-    real_poses = [RealPose(step=k, robot_x=s.robot[0], robot_y=s.robot[1], food=[[x, y] for x, y in s.food])
-                  for k, s in enumerate(steps)]  # fmt: skip
+    real_poses = [
+        RealPose(step=k, robot_x=s.robot[0], robot_y=s.robot[1], food=[[x, y] for x, y in s.food])
+        for k, s in enumerate(steps)
+    ]
     return _Trial(path, info, attachments, real_poses, records, events, summary, note)

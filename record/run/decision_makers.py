@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
 
+from policies import ForagingPolicy, FullMapObservation, TrafficController
 from policies.fullmap import (
     ForagingFSM,
     FullMapKnowledge,
@@ -16,9 +16,11 @@ from policies.fullmap import (
     SolvedModel,
     grab_model,
 )
-from policies.swarm import ATEOptions, ATESearch, SwarmKnowledge
+from policies.pomdp import POMDP, AlphaVectorPolicy
+from policies.swarm import ATEOptions, ATESearch, SwarmKnowledge, SwarmObservation
 from policies.traffic import FixedTimeController, MultiModelPOMDP, POMDPController
 
+from ..config.arms import Arm
 from ..config.maps import GridMap
 from ..config.scenario import (
     FixedTimePolicy,
@@ -29,11 +31,11 @@ from ..config.scenario import (
     MultiModelMDPPolicy,
     MultiModelPOMDPPolicy,
     PolicySpec,
+    Scenario,
     SinglePOMDPPolicy,
     SwarmScenario,
     TrafficScenario,
 )
-from ..config.study import Arm
 from ..worlds.fullmap import fullmap_knowledge
 from ..worlds.swarm import listens
 from .policy_cache import PolicyCache
@@ -41,15 +43,15 @@ from .policy_cache import PolicyCache
 __all__ = ["build_policy", "policy_name", "prepare_arm", "prepare_policy", "swarm_policies", "traffic_controller"]
 
 
-def policy_name(scenario: Any) -> str:
+def policy_name(scenario: Scenario) -> str:
     """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
     if isinstance(scenario, TrafficScenario):
-        spec = scenario.policy
-        if isinstance(spec, FixedTimePolicy):
-            return "fixed-time/actuated" if spec.actuated else f"fixed-time/{spec.k}"
-        if isinstance(spec, SinglePOMDPPolicy):
-            return f"pomdp/{spec.transition}/{spec.observation}"
-        return f"mm-pomdp/{spec.arbitration}"
+        signal = scenario.policy
+        if isinstance(signal, FixedTimePolicy):
+            return "fixed-time/actuated" if signal.actuated else f"fixed-time/{signal.k}"
+        if isinstance(signal, SinglePOMDPPolicy):
+            return f"pomdp/{signal.transition}/{signal.observation}"
+        return f"mm-pomdp/{signal.arbitration}"
     if isinstance(scenario, SwarmScenario):
         kinds = sorted({"ate" if listens(p) else "ate-baseline" for p in scenario.personalities})
         return "+".join(kinds)
@@ -113,7 +115,7 @@ def prepare_arm(arm: Arm, cache: PolicyCache, *, announce: Callable[[str], None]
 
 def build_policy(
     spec: PolicySpec, knowledge: FullMapKnowledge, cache: PolicyCache, *, reward_fallthrough: int = 0
-) -> Any:
+) -> ForagingPolicy[FullMapObservation]:
     """A fresh decision-maker for one robot (call ``reset(rng=...)`` before use)."""
     if isinstance(spec, FSMPolicy):
         return ForagingFSM(knowledge, selection=spec.selection)
@@ -125,27 +127,48 @@ def build_policy(
         return MultiModelMDP(models, arbitration=spec.arbitration)
     if isinstance(spec, MCTSPolicy):
         mdp, sol = cache.solve(
-            knowledge, grab_model(spec.model, t2_west=spec.t2_west_grab), reward_fallthrough=reward_fallthrough,
-            solver=spec.solver, gamma=spec.gamma, epsilon=spec.epsilon, max_iterations=spec.max_iterations,
-        )  # fmt: skip
-        settings = MCTSSettings(iterations=spec.iterations, exploration=spec.exploration, depth=spec.depth,
-                                gamma=spec.gamma, final=spec.final, rollout=spec.rollout, leaf=spec.leaf)  # fmt: skip
+            knowledge,
+            grab_model(spec.model, t2_west=spec.t2_west_grab),
+            reward_fallthrough=reward_fallthrough,
+            solver=spec.solver,
+            gamma=spec.gamma,
+            epsilon=spec.epsilon,
+            max_iterations=spec.max_iterations,
+        )
+        settings = MCTSSettings(
+            iterations=spec.iterations,
+            exploration=spec.exploration,
+            depth=spec.depth,
+            gamma=spec.gamma,
+            final=spec.final,
+            rollout=spec.rollout,
+            leaf=spec.leaf,
+        )
         return MCTSAgent(mdp, settings, values=sol.V)
     raise TypeError(f"unknown policy spec {type(spec).__name__}")
 
 
-def _traffic_decider(sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy, pair: str,
-                     cache: PolicyCache) -> tuple[str, Any, Any]:  # fmt: skip
+def _traffic_decider(
+    sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy, pair: str, cache: PolicyCache
+) -> tuple[str, POMDP, AlphaVectorPolicy]:
     t, _, o = pair.partition("/")
     model, policy = cache.traffic_policy(
-        t, o, c_max=sc.c_max, discount=sc.discount, boundary=sc.boundary, t4=sc.t4, with_light=spec.with_light,
-        solve_observations=spec.solve_observations, beliefs=spec.beliefs, solver_seed=spec.solver_seed,
+        t,
+        o,
+        c_max=sc.c_max,
+        discount=sc.discount,
+        boundary=sc.boundary,
+        t4=sc.t4,
+        with_light=spec.with_light,
+        solve_observations=spec.solve_observations,
+        beliefs=spec.beliefs,
+        solver_seed=spec.solver_seed,
         tolerance=spec.tolerance,
-    )  # fmt: skip
+    )
     return pair, model, policy
 
 
-def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> Any:
+def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> TrafficController:
     """The signal controller of a traffic scenario (solving or loading its POMDP policies)."""
     spec = sc.policy
     if isinstance(spec, FixedTimePolicy):
@@ -159,10 +182,12 @@ def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> Any:
     return MultiModelPOMDP(deciders, arbitration=spec.arbitration, start=start)
 
 
-def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ATESearch]:
+def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ForagingPolicy[SwarmObservation]]:
     """One AT&E search FSM per robot of a swarm scenario (call ``reset(rng=...)`` before use)."""
-    return [ATESearch(swarm_knowledge(scenario, grid, i), ate_options(scenario, p))
-            for i, p in enumerate(scenario.personalities)]  # fmt: skip
+    return [
+        ATESearch(swarm_knowledge(scenario, grid, i), ate_options(scenario, p))
+        for i, p in enumerate(scenario.personalities)
+    ]
 
 
 def swarm_knowledge(scenario: SwarmScenario, grid: GridMap, robot: int) -> SwarmKnowledge:

@@ -23,6 +23,8 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Protocol
 
+from policies.errors import parameter
+
 from ..collector import paused_gc
 from ..episode.layout import StudyLayout
 from ..episode.writer import commit_episodes
@@ -217,8 +219,9 @@ class PoolEngine:
             if fork:
                 gc.unfreeze()
 
-    def _run(self, work: Work, done: Callable[[int], None], stop: StopRequest, context: Any,
-             shared: Resources | str) -> None:  # fmt: skip
+    def _run(
+        self, work: Work, done: Callable[[int], None], stop: StopRequest, context: Any, shared: Resources | str
+    ) -> None:
         from concurrent.futures.process import BrokenProcessPool
 
         halt = context.Event()
@@ -304,7 +307,7 @@ class RayEngine:
         try:
             import ray
         except ImportError:
-            raise RecordError("--engine ray needs Ray: pip install 'groundhog[ray]'") from None
+            raise RecordError(f"{parameter('engine')} ray needs Ray: pip install 'groundhog[ray]'") from None
         started = not ray.is_initialized()
         if started:
             address = os.environ.get("RAY_ADDRESS")

@@ -164,8 +164,9 @@ class LiveTrial:
         return self.poses.cell_pose(cell)
 
     # -- the loop ----------------------------------------------------------------------------
-    def decide(self, *, robot_pose: tuple[float, float], food_poses: Sequence[tuple[float, float]],
-               has_food: bool) -> LiveDecision:  # fmt: skip
+    def decide(
+        self, *, robot_pose: tuple[float, float], food_poses: Sequence[tuple[float, float]], has_food: bool
+    ) -> LiveDecision:
         """Observe, choose the action of step ``t`` and say where to go."""
         if self._pending is not None:
             raise RuntimeError("report() the outcome of the previous decision first")
@@ -197,11 +198,24 @@ class LiveTrial:
         dx, dy = DELTAS[action] if 1 <= action <= 8 else (0, 0)
         target = (cell[0] + dx, cell[1] + dy) if w.inside(cell[0] + dx, cell[1] + dy) and r.battery > 0 else cell
         pre = AgentStep(
-            id=0, x=cell[0], y=cell[1], has_food=has_food, battery=r.battery, heading=0, task=decision.task,
-            action=action, reward=0, personality=r.personality, memory=r.memory,
-        )  # fmt: skip
-        pose = RealPose(step=self.t, robot_x=float(robot_pose[0]), robot_y=float(robot_pose[1]),
-                        food=[[float(x), float(y)] for x, y in food_poses])  # fmt: skip
+            id=0,
+            x=cell[0],
+            y=cell[1],
+            has_food=has_food,
+            battery=r.battery,
+            heading=0,
+            task=decision.task,
+            action=action,
+            reward=0,
+            personality=r.personality,
+            memory=r.memory,
+        )
+        pose = RealPose(
+            step=self.t,
+            robot_x=float(robot_pose[0]),
+            robot_y=float(robot_pose[1]),
+            food=[[float(x), float(y)] for x, y in food_poses],
+        )
         self._pending = (pre, action, pose, has_food)
         return LiveDecision(action, target, list(virtual))
 
@@ -214,9 +228,17 @@ class LiveTrial:
         w, t = self.world, self.t
         cell = self.robot_cell(*robot_pose)
         out = real_outcome(
-            step=t, agent=0, cell=(pre.x, pre.y), action=action, had_food=had_food, battery=pre.battery,
-            cell_after=cell, has_food_after=has_food, battery_size=self.scenario.battery_size, at_home=w.at_home,
-        )  # fmt: skip
+            step=t,
+            agent=0,
+            cell=(pre.x, pre.y),
+            action=action,
+            had_food=had_food,
+            battery=pre.battery,
+            cell_after=cell,
+            has_food_after=has_food,
+            battery_size=self.scenario.battery_size,
+            at_home=w.at_home,
+        )
         reward, new_battery, events = out.reward, out.battery, out.events
         w.robots[0].battery = new_battery
         step_agents = [AgentStep(**{**{f: getattr(pre, f) for f in pre.__struct_fields__}, "reward": reward})]
@@ -259,8 +281,15 @@ class SimulatedHardware:
         cell_size, robot_y_offset: as :class:`LiveTrial`.
     """
 
-    def __init__(self, grid: GridMap, rng: np.random.Generator, *, noise: float = 0.004,
-                 cell_size: float = CELL_SIZE, robot_y_offset: float = ROBOT_Y_OFFSET) -> None:  # fmt: skip
+    def __init__(
+        self,
+        grid: GridMap,
+        rng: np.random.Generator,
+        *,
+        noise: float = 0.004,
+        cell_size: float = CELL_SIZE,
+        robot_y_offset: float = ROBOT_Y_OFFSET,
+    ) -> None:
         self.grid, self.rng, self.noise = grid, rng, noise
         self.cell_size, self.robot_y_offset = cell_size, robot_y_offset
         x, y = grid.robots[0]

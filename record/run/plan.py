@@ -15,7 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from ..config.study import Arm
+from policies.errors import parameter
+
+from ..config.arms import Arm
 from ..episode.layout import PARTIAL_SUFFIX, StudyLayout, episode_id, final_path, trial_of_file
 from ..episode.reader import read_episode
 from ..episode.writer import commit_episodes
@@ -62,8 +64,15 @@ class _Verified:
 
     def __init__(self, path: Path, ctx: TrialContext) -> None:
         self.path = path
-        key = (ctx.study, ctx.arm.name, ctx.root_seed, ctx.arm.scenario_sha256, ctx.arm.stream_index + ctx.stream,
-               ctx.arm.scenario.steps, sorted(map(str, ctx.replay)))  # fmt: skip
+        key = (
+            ctx.study,
+            ctx.arm.name,
+            ctx.root_seed,
+            ctx.arm.scenario_sha256,
+            ctx.arm.stream_index + ctx.stream,
+            ctx.arm.scenario.steps,
+            sorted(map(str, ctx.replay)),
+        )
         self.key = hashlib.sha256(json.dumps(key).encode()).hexdigest()
         self.entries: dict[str, list[int]] = {}
         self.changed = False
@@ -184,7 +193,7 @@ def plan_trials(
     if foreign:
         raise RecordError(
             f"{len(foreign)} existing episode(s) were recorded with another seed or scenario "
-            f"(first: {foreign[0]}); use another --out, or --force to overwrite them"
+            f"(first: {foreign[0]}); use another {parameter('out')}, or {parameter('force')} to overwrite them"
         )
     return plan
 

@@ -28,7 +28,7 @@ import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -92,8 +92,12 @@ def _read(
     if not isinstance(manifest, dict):
         return None, "a manifest that is not a JSON object"
     solver = str(spec.get("solver"))
-    for field, wanted in (("format", _FORMAT), ("key", key), ("spec", json.loads(json.dumps(spec))),
-                          ("solver_version", SOLVER_VERSIONS.get(solver))):  # fmt: skip
+    for field, wanted in (
+        ("format", _FORMAT),
+        ("key", key),
+        ("spec", json.loads(json.dumps(spec))),
+        ("solver_version", SOLVER_VERSIONS.get(solver)),
+    ):
         if manifest.get(field) != wanted:
             return None, f"manifest field {field!r} is {manifest.get(field)!r}, expected {wanted!r}"
     if manifest.get("sha256") != _digest(arrays):
@@ -104,16 +108,23 @@ def _read(
 def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
     """Write a cache file atomically (temporary file, then rename); warn, not fail, when it cannot be written."""
     manifest = {
-        "format": _FORMAT, "key": key, "spec": spec, "solver_version": SOLVER_VERSIONS[str(spec["solver"])],
-        "sha256": _digest(arrays), "written_by": f"groundhog {__version__}",
-    }  # fmt: skip
+        "format": _FORMAT,
+        "key": key,
+        "spec": spec,
+        "solver_version": SOLVER_VERSIONS[str(spec["solver"])],
+        "sha256": _digest(arrays),
+        "written_by": f"groundhog {__version__}",
+    }
     try:
         with replacing(path) as tmp, open(tmp, "wb") as f:
             np.savez(f, manifest=np.array(json.dumps(manifest, sort_keys=True)), **arrays)  # type: ignore[arg-type]
     except OSError as e:  # the cache only saves time: a full or read-only cache folder must not stop a run
-        warnings.warn(f"{path}: the solved policy could not be saved ({e.strerror or e}); it is solved again "
-                      "next run (set GROUNDHOG_CACHE to a writable folder with space)", PolicyCacheWarning,
-                      stacklevel=3)  # fmt: skip
+        warnings.warn(
+            f"{path}: the solved policy could not be saved ({e.strerror or e}); it is solved again "
+            "next run (set GROUNDHOG_CACHE to a writable folder with space)",
+            PolicyCacheWarning,
+            stacklevel=3,
+        )
 
 
 class PolicyCache:
@@ -200,8 +211,17 @@ class PolicyCache:
                 solution = value_iteration(mdp, gamma=gamma, epsilon=epsilon, max_iterations=max_iterations)
             else:
                 solution = policy_iteration(mdp, gamma=gamma, max_iterations=max_iterations)
-            _write(path, key, spec, {"pi": solution.pi, "V": solution.V, "Q": solution.Q,
-                                     "iterations": np.array(solution.iterations, dtype=np.int64)})  # fmt: skip
+            _write(
+                path,
+                key,
+                spec,
+                {
+                    "pi": solution.pi,
+                    "V": solution.V,
+                    "Q": solution.Q,
+                    "iterations": np.array(solution.iterations, dtype=np.int64),
+                },
+            )
         self._memory[key] = (mdp, solution)
         return mdp, solution
 
@@ -212,10 +232,10 @@ class PolicyCache:
         *,
         c_max: int,
         discount: float,
-        boundary: str = "saturate",
-        t4: str = "corrected",
+        boundary: Literal["saturate", "renormalise"] = "saturate",
+        t4: Literal["corrected", "as-printed"] = "corrected",
         with_light: bool = False,
-        solve_observations: str = "normalised",
+        solve_observations: Literal["normalised", "as-printed"] = "normalised",
         beliefs: int = 1000,
         solver_seed: int = 0,
         tolerance: float = 1e-6,
@@ -226,16 +246,31 @@ class PolicyCache:
         belief (the policy must serve both the point start and well-mixed beliefs).
         """
         spec = {
-            "model": _TRAFFIC_VERSION, "transition": transition, "observation": observation, "c_max": c_max,
-            "discount": discount, "boundary": boundary, "t4": t4, "with_light": with_light,
-            "solve_observations": solve_observations, "solver": "perseus", "beliefs": beliefs,
-            "solver_seed": solver_seed, "tolerance": tolerance,
-        }  # fmt: skip
+            "model": _TRAFFIC_VERSION,
+            "transition": transition,
+            "observation": observation,
+            "c_max": c_max,
+            "discount": discount,
+            "boundary": boundary,
+            "t4": t4,
+            "with_light": with_light,
+            "solve_observations": solve_observations,
+            "solver": "perseus",
+            "beliefs": beliefs,
+            "solver_seed": solver_seed,
+            "tolerance": tolerance,
+        }
         key = _key(spec)
         model = traffic_pomdp(
-            transition, observation, c_max=c_max, with_light=with_light, boundary=boundary,  # type: ignore[arg-type]
-            t4=t4, observations=solve_observations, discount=discount,  # type: ignore[arg-type]
-        )  # fmt: skip
+            transition,
+            observation,
+            c_max=c_max,
+            with_light=with_light,
+            boundary=boundary,
+            t4=t4,
+            observations=solve_observations,
+            discount=discount,
+        )
         hit = self._traffic.get(key)
         if hit is not None:
             return model, hit
@@ -254,14 +289,18 @@ class PolicyCache:
         if policy is None:
             rng = np.random.default_rng(solver_seed)
             half = max(beliefs // 2, 1)
-            points = np.vstack([
-                sample_beliefs(model, half, rng, start=model.start_belief()),
-                sample_beliefs(model, beliefs - half, rng, start=model.uniform_belief()),
-            ])  # fmt: skip
+            points = np.vstack(
+                [
+                    sample_beliefs(model, half, rng, start=model.start_belief()),
+                    sample_beliefs(model, beliefs - half, rng, start=model.uniform_belief()),
+                ]
+            )
             points = np.unique(np.round(points, 12), axis=0)
             if self.announce is not None:
-                self.announce(f"solving the {transition}/{observation} POMDP (c_max {c_max}, Perseus, "
-                              f"{len(points)} beliefs); cached for later runs")  # fmt: skip
+                self.announce(
+                    f"solving the {transition}/{observation} POMDP (c_max {c_max}, Perseus, "
+                    f"{len(points)} beliefs); cached for later runs"
+                )
             # The stage rule the recorded traffic episodes were solved with (policies.pomdp.solve_perseus:
             # it can stop early; T3/O1 stops at 418 vectors where the sound rule goes on to 433).
             solution = solve_perseus(model, beliefs=points, tol=tolerance, seed=solver_seed, stopping="stage")

@@ -15,25 +15,26 @@ import shutil
 import sys
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from ..config.scenario import SwarmScenario
-from ..config.study import Arm, Study
+from policies.errors import parameter
+
+from ..config.arms import Arm, Study
+from ..config.scenario import Scenario, SwarmScenario
 from ..episode.layout import StudyLayout
 from ..errors import FewerWorkersWarning, RecordError
 from .decision_makers import prepare_arm
-from .engines import StopRequest, Work, make_engine
+from .engines import ENGINES, StopRequest, Work, make_engine
+from .groundhog_day import load_virtual_swarm
 from .plan import plan_trials, remember_recorded
 from .policy_cache import PolicyCache
 from .resources import Resources
 from .training import record_training
 from .trial import TrialContext
-from .virtual_agents import VirtualAgentsLoader
 
-__all__ = ["RecordReport", "parse_shard", "record_study", "select_arms"]
+__all__ = ["RecordReport", "RunOptions", "parse_shard", "record_study", "select_arms"]
 
 
 @dataclass
@@ -71,9 +72,9 @@ def parse_shard(text: str) -> tuple[int, int]:
         i_text, n_text = text.split("/")
         i, n = int(i_text), int(n_text)
     except ValueError:
-        raise RecordError(f"--shard expects i/N such as 0/4, got {text!r}") from None
+        raise RecordError(f"{parameter('shard')} expects i/N such as 0/4, got {text!r}") from None
     if n <= 0 or not 0 <= i < n:
-        raise RecordError(f"--shard expects 0 <= i < N, got {text!r}")
+        raise RecordError(f"{parameter('shard')} expects 0 <= i < N, got {text!r}")
     return i, n
 
 
@@ -91,6 +92,36 @@ def select_arms(study: Study, names: Sequence[str] | None) -> list[Arm]:
     return sorted(chosen, key=lambda a: a.index)
 
 
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run executes — none of it changes a byte of any episode.
+
+    Attributes:
+        workers: processes (default: one per core); 1 runs in this process.
+        engine: ``local`` (this process or a local pool) or ``ray``.
+        shard: ``(i, N)`` — run only the trials with ``trial % N == i`` (Slurm job arrays).
+        wait: when another process is recording the same study under ``out``, wait for it instead
+            of refusing.
+        progress: show a progress bar and what is being solved on stderr.
+        cache_dir: solved-policy cache (default ``$GROUNDHOG_CACHE`` or ``~/.cache/groundhog``).
+    """
+
+    workers: int | None = None
+    engine: str = "local"
+    shard: tuple[int, int] | None = None
+    wait: bool = False
+    progress: bool = True
+    cache_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.workers is not None and self.workers < 1:
+            raise RecordError(f"{parameter('workers')} must be at least 1, got {self.workers}")
+        if self.engine not in ENGINES:
+            raise RecordError(f"{parameter('engine')} must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.shard is not None and (self.shard[1] <= 0 or not 0 <= self.shard[0] < self.shard[1]):
+            raise RecordError(f"{parameter('shard')} expects 0 <= i < N, got {self.shard[0]}/{self.shard[1]}")
+
+
 def record_study(
     study: Study,
     *,
@@ -98,17 +129,13 @@ def record_study(
     trials: int | None = None,
     arms: Sequence[str] | None = None,
     seed: int | None = None,
-    workers: int | None = None,
-    shard: tuple[int, int] | None = None,
-    progress: bool = True,
-    cache_dir: Path | None = None,
     force: bool = False,
     foxglove: bool = False,
-    virtual_agents: VirtualAgentsLoader | None = None,
-    engine: str = "local",
-    wait: bool = False,
+    run: RunOptions | None = None,
 ) -> RecordReport:
-    """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``.
+    """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap`` — every
+    arm, Groundhog Day included: an arm that replays prior episodes first records (or finds) its
+    training episodes under ``OUT/<study>/training/``, then replays them as virtual agents.
 
     Args:
         study: the decoded study.
@@ -116,36 +143,31 @@ def record_study(
         trials: trials per arm (default: the study's ``trials``).
         arms: arm, group or column names to run (default: all arms).
         seed: root seed (default: the study's ``seed``).
-        workers: processes (default: one per core); 1 runs in this process.
-        shard: ``(i, N)`` — run only the trials with ``trial % N == i``.
-        progress: show a progress bar on stderr.
-        cache_dir: solved-policy cache (default ``$GROUNDHOG_CACHE`` or ``~/.cache/groundhog``).
         force: overwrite valid episodes recorded with another seed or scenario.
         foxglove: also write the ``/foxglove/grid`` and ``/foxglove/scene`` topics (episodes already
             present are kept as they are).
-        virtual_agents: opens prior episodes as virtual agents, needed by Groundhog Day arms
-            (``replay.record_study`` passes it; ``record`` cannot import ``replay``).
-        engine: ``local`` (this process or a local pool) or ``ray``.
-        wait: when another process is recording the same study under ``out``, wait for it instead
-            of refusing.
+        run: how the run executes (workers, engine, shard, progress, …; :class:`RunOptions`).
 
     Raises:
         RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
     """
     started = time.perf_counter()
+    run = run or RunOptions()
     n_trials = study.trials if trials is None else trials
     if n_trials <= 0:
-        raise RecordError(f"--trials must be positive, got {n_trials}")
+        raise RecordError(f"{parameter('trials')} must be positive, got {n_trials}")
     if n_trials > MAX_TRIALS:
-        raise RecordError(f"--trials {n_trials:,} is beyond the limit of {MAX_TRIALS:,} trials per arm (each is a "
-                          "file of 10–100 KB): record in shards (--shard i/N) into separate outputs")  # fmt: skip
+        raise RecordError(
+            f"{parameter('trials')} {n_trials:,} is beyond the limit of {MAX_TRIALS:,} trials per arm (each is a "
+            f"file of 10–100 KB): record in shards ({parameter('shard')}) into separate outputs"
+        )
     root_seed = study.seed if seed is None else seed
     if root_seed < 0:
-        raise RecordError(f"--seed must be non-negative, got {root_seed}")
+        raise RecordError(f"{parameter('seed')} must be non-negative, got {root_seed}")
     selected = select_arms(study, arms)
     layout = StudyLayout.of(out, study.name)
     report = RecordReport(study=study.name, out=layout.root, arms=[a.name for a in selected])
-    resources = Resources(PolicyCache(cache_dir))
+    resources = Resources(PolicyCache(run.cache_dir))
 
     def seed_of(arm: Arm) -> int:
         # An arm drawing another study's streams takes that study's seed while this study runs at its
@@ -154,36 +176,33 @@ def record_study(
 
     contexts = {a.name: TrialContext(study.name, a, seed_of(a), foxglove) for a in selected}
     stop = StopRequest()
-    with layout.writing(wait=wait):
+    with layout.writing(wait=run.wait):
         # Groundhog Day arms: record (or find) their training episodes first, then replay them.
         for arm in selected:
             if isinstance(arm.scenario, SwarmScenario) and arm.scenario.replay_mode != "none":
-                if virtual_agents is None:
-                    raise RecordError(
-                        f"arm {arm.name} replays prior episodes (Groundhog Day); record it with `groundhog record` "
-                        "or replay.record_study, which provide the virtual-agent loader"
-                    )
-                paths, recorded = record_training(study.name, arm, layout, seed_of(arm), resources, virtual_agents,
-                                                  force=force)  # fmt: skip
+                paths, recorded = record_training(
+                    study.name, arm, layout, seed_of(arm), resources, load_virtual_swarm, force=force
+                )
                 report.training += recorded
-                contexts[arm.name] = TrialContext(study.name, arm, seed_of(arm), foxglove, tuple(paths),
-                                                  virtual_agents)  # fmt: skip
+                contexts[arm.name] = TrialContext(
+                    study.name, arm, seed_of(arm), foxglove, tuple(paths), load_virtual_swarm
+                )
 
-        plan = plan_trials(layout, selected, contexts, n_trials, shard=shard, force=force)
+        plan = plan_trials(layout, selected, contexts, n_trials, shard=run.shard, force=force)
         report.planned, report.skipped, report.redone = plan.planned, plan.skipped, plan.redone
         report.recovered = plan.recovered
 
-        announce = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+        announce = (lambda line: print(line, file=sys.stderr, flush=True)) if run.progress else None
         for arm in selected:
             if arm.name in plan.todo:
                 prepare_arm(arm, resources.policies, announce=announce)
 
         _check_space(layout, plan.todo, contexts, announce)
-        n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
-        if engine == "local":
+        n_workers = max(1, run.workers if run.workers is not None else (os.cpu_count() or 1))
+        if run.engine == "local":
             n_workers = _workers_that_fit(n_workers, min(n_workers, sum(map(len, plan.todo.values()))))
         work = Work(plan.todo, contexts, layout.root, resources.policies.root)
-        bar = _progress(work.total, study.name, progress)
+        bar = _progress(work.total, study.name, run.progress)
 
         def done(n: int) -> None:
             report.recorded += n
@@ -194,7 +213,7 @@ def record_study(
         try:
             with stop:
                 if work.total:
-                    make_engine(engine, n_workers, work.total, resources).run(work, done, stop)
+                    make_engine(run.engine, n_workers, work.total, resources).run(work, done, stop)
         except KeyboardInterrupt:
             stop.requested = True
         finally:
@@ -208,7 +227,7 @@ def record_study(
     return report
 
 
-def _episode_bytes(arm_dir: Path, scenario: Any) -> float:
+def _episode_bytes(arm_dir: Path, scenario: Scenario) -> float:
     """About how large one episode of this arm is: the mean of those present, else a rule of thumb
     from the world (bytes per agent-step measured on the bundled studies, and the attachments)."""
     present = sorted(arm_dir.glob("*.mcap"))[:20] if arm_dir.is_dir() else []
@@ -218,20 +237,35 @@ def _episode_bytes(arm_dir: Path, scenario: Any) -> float:
     return 12_000 + scenario.steps * agents * 40
 
 
-def _check_space(layout: StudyLayout, todo: Mapping[str, list[int]], contexts: Mapping[str, TrialContext],
-                 announce: Any) -> None:  # fmt: skip
+def _size(n: float) -> str:
+    """A number of bytes for a message: GB, MB or kB, whichever shows it best."""
+    for unit, scale in (("GB", 2**30), ("MB", 2**20)):
+        if n >= scale:
+            return f"{n / scale:,.1f} {unit}"
+    return f"{n / 2**10:,.0f} kB"
+
+
+def _check_space(
+    layout: StudyLayout,
+    todo: Mapping[str, list[int]],
+    contexts: Mapping[str, TrialContext],
+    announce: Callable[[str], None] | None,
+) -> None:
     """Refuse a run whose episodes would not fit on the output's device; say how large a big one is."""
-    need = sum(len(trials) * _episode_bytes(layout.arm_dir(arm), contexts[arm].arm.scenario)
-               for arm, trials in todo.items())  # fmt: skip
+    need = sum(
+        len(trials) * _episode_bytes(layout.arm_dir(arm), contexts[arm].arm.scenario) for arm, trials in todo.items()
+    )
     if need < 1 << 20:
         return
     free = shutil.disk_usage(layout.root).free
     if need > 0.95 * free:
-        raise RecordError(f"the {sum(map(len, todo.values())):,} episodes to record need about {need / 2**30:,.1f} GB, "
-                          f"but {free / 2**30:,.1f} GB are free under {layout.root}: free some space, choose another "
-                          "--out, or record fewer --trials (or shards, --shard i/N)")  # fmt: skip
+        raise RecordError(
+            f"the {sum(map(len, todo.values())):,} episodes to record need about {_size(need)}, but {_size(free)} "
+            f"are free under {layout.root}: free some space, choose another {parameter('out')}, or record fewer "
+            f"{parameter('trials')} (or in shards, {parameter('shard')})"
+        )
     if need > 1 << 30 and announce is not None:
-        announce(f"recording about {need / 2**30:,.1f} GB of episodes ({free / 2**30:,.0f} GB free)")
+        announce(f"recording about {_size(need)} of episodes ({_size(free)} free)")
 
 
 #: About the peak memory of one recording worker, counted in full though much of it is shared with the
@@ -261,9 +295,12 @@ def _workers_that_fit(asked: int, busy: int) -> int:
     if free is None or busy * WORKER_BYTES <= 0.9 * free:
         return asked
     fit = max(1, int(0.9 * free) // WORKER_BYTES)
-    warnings.warn(f"{busy} workers need about {busy * WORKER_BYTES / 2**30:.1f} GB of memory and "
-                  f"{free / 2**30:.1f} GB are available: recording with {fit} (the episodes are the same; pass "
-                  "fewer --workers to silence this)", FewerWorkersWarning, stacklevel=2)  # fmt: skip
+    warnings.warn(
+        f"{busy} workers need about {_size(busy * WORKER_BYTES)} of memory and {_size(free)} are available: "
+        f"recording with {fit} (the episodes are the same; ask for fewer {parameter('workers')} to silence this)",
+        FewerWorkersWarning,
+        stacklevel=2,
+    )
     return fit
 
 

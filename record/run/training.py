@@ -16,14 +16,16 @@ from pathlib import Path
 
 import msgspec
 
+from policies.errors import parameter
+
+from ..config.arms import Arm
 from ..config.scenario import SwarmScenario, scenario_sha256, scenario_toml
-from ..config.study import Arm
 from ..episode.layout import TRAINING_STREAM, StudyLayout, partial_path, training_arm_name
 from ..errors import RecordError
+from .groundhog_day import VirtualAgentsLoader
 from .plan import existing_status
 from .resources import Resources
 from .trial import TrialContext, run_trial
-from .virtual_agents import VirtualAgentsLoader
 
 __all__ = ["record_training", "training_arm"]
 
@@ -33,9 +35,12 @@ def training_arm(arm: Arm) -> Arm:
     scenario = msgspec.structs.replace(arm.scenario, replay_mode="none")
     text = scenario_toml(scenario)
     return dataclasses.replace(
-        arm, name=training_arm_name(arm.name), scenario=scenario, scenario_toml=text,
+        arm,
+        name=training_arm_name(arm.name),
+        scenario=scenario,
+        scenario_toml=text,
         scenario_sha256=scenario_sha256(text),
-    )  # fmt: skip
+    )
 
 
 def record_training(
@@ -67,7 +72,8 @@ def record_training(
         status = existing_status(path, ctx, k) if path.exists() else "missing"
         if status == "foreign" and not force:
             raise RecordError(
-                f"training episode {path} was recorded with another seed or scenario; use another --out, or --force"
+                f"training episode {path} was recorded with another seed or scenario; use another {parameter('out')}, "
+                f"or {parameter('force')}"
             )
         if status != "valid":
             partial_path(path).unlink(missing_ok=True)

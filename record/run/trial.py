@@ -10,19 +10,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..config.arms import Arm
 from ..config.maps import GridMap
 from ..config.scenario import SwarmScenario, TrafficScenario
-from ..config.study import Arm
 from ..episode.layout import episode_id
 from ..episode.schema import EPISODE_FORMAT, EpisodeInfo
 from ..episode.writer import EpisodeWriter
 from ..errors import RecordError
 from ..version import CODE_VERSION
 from .decision_makers import policy_name
+from .groundhog_day import VirtualAgents, VirtualAgentsLoader
 from .loops import FoxgloveTopics, run_fullmap, run_swarm, run_traffic
 from .resources import Resources
 from .seeding import trial_generators, trial_spawn_key
-from .virtual_agents import VirtualAgents, VirtualAgentsLoader
 
 __all__ = ["TrialContext", "run_trial"]
 
@@ -115,6 +115,11 @@ def _virtual_agents(ctx: TrialContext, sc: SwarmScenario, grid: GridMap, resourc
         raise RecordError(f"arm {ctx.arm.name} replays prior episodes but no virtual-agent loader was given")
     return resources.built(
         ("virtual", ctx.replay),
-        lambda: loader(ctx.replay, first_id=len(grid.robots), steps=sc.steps, map_text=grid.to_text(),
-                       allow_short=sc.replay_allow_short),
-    )  # fmt: skip
+        lambda: loader(
+            ctx.replay,
+            first_id=len(grid.robots),
+            steps=sc.steps,
+            map_text=grid.to_text(),
+            allow_short=sc.replay_allow_short,
+        ),
+    )

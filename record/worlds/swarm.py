@@ -172,8 +172,17 @@ def events_of(rows: np.ndarray, start: int, end: int) -> list[Event]:
         if kind == GRAB:
             out.append(GrabEvent(step=step, agent=agent, x=a, y=b, success=bool(c), food_heading=None if d < 0 else d))
         elif kind == DELIVERY:
-            out.append(DeliveryEvent(step=step, agent=agent, x=a, y=b, food_x=None if c < 0 else c,
-                                     food_y=None if d < 0 else d, food_heading=None if e < 0 else e))  # fmt: skip
+            out.append(
+                DeliveryEvent(
+                    step=step,
+                    agent=agent,
+                    x=a,
+                    y=b,
+                    food_x=None if c < 0 else c,
+                    food_y=None if d < 0 else d,
+                    food_heading=None if e < 0 else e,
+                )
+            )
         elif kind == BATTERY_DIED:
             out.append(BatteryDiedEvent(step=step, agent=agent, x=a, y=b))
         elif kind == FOOD_PUSHED:
@@ -284,8 +293,9 @@ class SwarmArrays:
         self.robots = np.zeros((n, N_ROBOT), dtype=np.int64)
         self.memory = np.zeros((n, 5), dtype=np.int64)
         self._start = [(x, y, h, p) for (x, y), h, p in zip(grid.robots, headings, personalities, strict=True)]
-        self.packed = WorldArrays(self.cells, self.robots, self.memory, self.params, self.home_x, self.home_y,
-                                  self.food, self.change_at)
+        self.packed = WorldArrays(
+            self.cells, self.robots, self.memory, self.params, self.home_x, self.home_y, self.food, self.change_at
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -314,8 +324,9 @@ def _row(entries: np.ndarray, n: int, dx: int, dy: int, kind: int) -> int:
 
 
 @njit
-def _perceive_virtual(entries: np.ndarray, n: int, dx: int, dy: int, cell: tuple[int, int], virtual: np.ndarray,
-                      n_virtual: int) -> int:
+def _perceive_virtual(
+    entries: np.ndarray, n: int, dx: int, dy: int, cell: tuple[int, int], virtual: np.ndarray, n_virtual: int
+) -> int:
     """The ROBOT entries of the virtual agents on ``cell`` (offset dx, dy); the new row count."""
     for j in range(n_virtual):
         if virtual[j, V_X] == cell[0] and virtual[j, V_Y] == cell[1]:
@@ -373,8 +384,9 @@ def perceive(i: int, world: WorldArrays, virtual: np.ndarray, n_virtual: int, en
 
 
 @njit
-def _event(events: EventLog, kind: int, step: int, agent: int, a: int, b: int, c: int = 0, d: int = 0,
-           e: int = 0) -> bool:
+def _event(
+    events: EventLog, kind: int, step: int, agent: int, a: int, b: int, c: int = 0, d: int = 0, e: int = 0
+) -> bool:
     count = events.used
     k = count[0]
     if k >= events.rows.shape[0]:
@@ -407,8 +419,7 @@ def begin_turn(i: int, step: int, world: WorldArrays, events: EventLog) -> bool:
 
 
 @njit
-def _push(i: int, direction: int, x: int, y: int, step: int, world: WorldArrays, draws: Draws,
-          events: EventLog) -> int:
+def _push(i: int, direction: int, x: int, y: int, step: int, world: WorldArrays, draws: Draws, events: EventLog) -> int:
     """Food on (x, y), just entered by robot i moving in ``direction``, is pushed one cell further;
     1 on success or no push, 0 when the draw stream ran out, −1 when the log is full."""
     cells = world.cells

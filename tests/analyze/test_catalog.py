@@ -10,12 +10,14 @@ import pytest
 from analyze.datasets.catalog import catalog_path, ls, refresh
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
-from record.run import record_study
+from record.run import RunOptions, record_study
 
 
 @pytest.fixture
 def root(tmp_path, fsm_vs_mdp):
-    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0", "mdp-T2"], workers=1, progress=False)
+    record_study(
+        fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0", "mdp-T2"], run=RunOptions(workers=1, progress=False)
+    )
     return tmp_path
 
 
@@ -25,7 +27,7 @@ def test_ls_lists_every_episode_and_filters(root):
     assert {r[1] for r in rows} == {"fsm-T0", "mdp-T2"} and all(r[columns.index("status")] == "ok" for r in rows)
     _, stuck = ls(root, where="arm = 'mdp-T2' AND U_total = -1943")
     assert len(stuck) == 3
-    with pytest.raises(AnalyzeError, match=r"--where .*columns: path, size"):
+    with pytest.raises(AnalyzeError, match=r"`where` .*columns: path, size"):
         ls(root, where="no_such_column > 1")
 
 
@@ -109,7 +111,7 @@ def test_a_hostile_filter_is_refused_or_harmless(root, where, monkeypatch, tmp_p
     try:
         _columns, rows = ls(root, where=where)
     except AnalyzeError as exc:
-        assert "--where" in str(exc)  # refused, naming the option
+        assert "`where`" in str(exc)  # refused, naming the parameter
     else:
         assert len(rows) <= 6 and all(len(r) == 10 for r in rows)  # only catalog rows, only its columns
     assert not list(cwd.iterdir()), "a filter wrote a file"

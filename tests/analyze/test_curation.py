@@ -10,12 +10,14 @@ from analyze.datasets.catalog import ls
 from analyze.datasets.curation import merge, split
 from analyze.errors import AnalyzeError
 from groundhog.cli import main
-from record.run import record_study
+from record.run import RunOptions, record_study
 
 
 @pytest.fixture
 def root(tmp_path, fsm_vs_mdp):
-    record_study(fsm_vs_mdp, out=tmp_path / "a", trials=10, arms=["fsm-T0", "mdp-T0"], workers=1, progress=False)
+    record_study(
+        fsm_vs_mdp, out=tmp_path / "a", trials=10, arms=["fsm-T0", "mdp-T0"], run=RunOptions(workers=1, progress=False)
+    )
     return tmp_path / "a"
 
 
@@ -40,7 +42,9 @@ def test_split_by_trial_is_seeded_paired_and_recorded(root, tmp_path):
 
 def test_merge_keeps_identical_duplicates_once_and_refuses_conflicts(root, tmp_path, fsm_vs_mdp):
     b = tmp_path / "b"
-    record_study(fsm_vs_mdp, out=b, trials=12, arms=["fsm-T0"], workers=1, progress=False)  # trials 0..9 identical
+    record_study(
+        fsm_vs_mdp, out=b, trials=12, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False)
+    )  # trials 0..9 identical
     r = merge(root, b, out=tmp_path / "c")
     assert (r.linked, r.duplicates) == (22, 10)
     _cols, rows = ls(tmp_path / "c")
@@ -50,7 +54,9 @@ def test_merge_keeps_identical_duplicates_once_and_refuses_conflicts(root, tmp_p
     other = tmp_path / "d"
     shutil.copytree(b, other)
     victim = sorted((other / "single-fsm-vs-mdp" / "episodes" / "fsm-T0").glob("*.mcap"))[0]
-    record_study(fsm_vs_mdp, out=tmp_path / "e", trials=1, arms=["fsm-T0"], seed=99, workers=1, progress=False)
+    record_study(
+        fsm_vs_mdp, out=tmp_path / "e", trials=1, arms=["fsm-T0"], seed=99, run=RunOptions(workers=1, progress=False)
+    )
     shutil.copy(next((tmp_path / "e").rglob("trial-000000.mcap")), victim)  # same id, other content
     with pytest.raises(AnalyzeError, match="is in both roots with different content"):
         merge(root, other, out=tmp_path / "f")

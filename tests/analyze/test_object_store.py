@@ -13,7 +13,7 @@ import pytest
 from analyze import AnalyzeError, ObjectStore, analyze_study
 from record import load_study, resolve_study
 from record.episode import StudyLayout
-from record.run import record_study
+from record.run import RunOptions, record_study
 
 moto_server = pytest.importorskip("moto.server", reason="moto[server] is in the test extra")
 
@@ -26,13 +26,18 @@ def endpoint(monkeypatch) -> Iterator[str]:
     server.start()
     host, port = server.get_host_and_port()
     url = f"http://{host}:{port}"
-    for key, value in {"AWS_ACCESS_KEY_ID": "groundhog", "AWS_SECRET_ACCESS_KEY": "groundhog-secret",
-                       "AWS_REGION": "us-east-1", "AWS_ENDPOINT_URL": url}.items():  # fmt: skip
+    for key, value in {
+        "AWS_ACCESS_KEY_ID": "groundhog",
+        "AWS_SECRET_ACCESS_KEY": "groundhog-secret",
+        "AWS_REGION": "us-east-1",
+        "AWS_ENDPOINT_URL": url,
+    }.items():
         monkeypatch.setenv(key, value)
     import pyarrow.fs
 
-    pyarrow.fs.S3FileSystem(endpoint_override=f"{host}:{port}", scheme="http", region="us-east-1",
-                            allow_bucket_creation=True).create_dir("lab")  # fmt: skip
+    pyarrow.fs.S3FileSystem(
+        endpoint_override=f"{host}:{port}", scheme="http", region="us-east-1", allow_bucket_creation=True
+    ).create_dir("lab")
     try:
         yield url
     finally:
@@ -46,7 +51,7 @@ def _csv(path: Path) -> str:
 def test_tables_written_to_s3_give_the_same_analysis_as_the_local_ones(endpoint, tmp_path: Path) -> None:
     study = load_study(resolve_study("single-fsm-vs-mdp"))
     local = tmp_path / "local"
-    record_study(study, out=local, trials=6, arms=ARMS, progress=False)
+    record_study(study, out=local, trials=6, arms=ARMS, run=RunOptions(progress=False))
     here = analyze_study(study, out=local, trials=6, figures=False)
     store = ObjectStore("s3://lab/groundhog")
     assert store.upload(StudyLayout.of(local, study.name), ARMS) > 0
@@ -59,10 +64,14 @@ def test_tables_written_to_s3_give_the_same_analysis_as_the_local_ones(endpoint,
     assert (there.reports / "report.html").exists()
 
     # any Parquet reader takes the store as it is: polars, hive partitions and all
-    steps = pl.scan_parquet("s3://lab/groundhog/single-fsm-vs-mdp/tables/steps/*/*.parquet", hive_partitioning=True,
-                            storage_options={"aws_endpoint_url": endpoint, "aws_allow_http": "true"})  # fmt: skip
-    local_steps = pl.scan_parquet(str(local / study.name / "tables" / "steps" / "*" / "*.parquet"),
-                                  hive_partitioning=True)  # fmt: skip
+    steps = pl.scan_parquet(
+        "s3://lab/groundhog/single-fsm-vs-mdp/tables/steps/*/*.parquet",
+        hive_partitioning=True,
+        storage_options={"aws_endpoint_url": endpoint, "aws_allow_http": "true"},
+    )
+    local_steps = pl.scan_parquet(
+        str(local / study.name / "tables" / "steps" / "*" / "*.parquet"), hive_partitioning=True
+    )
     key = ["arm", "trial", "step", "agent"]
     assert steps.sort(key).collect().equals(local_steps.sort(key).collect())
 
@@ -72,14 +81,36 @@ def test_the_cli_copies_the_tables_and_analyses_them_from_the_store(endpoint, tm
         return subprocess.run([sys.executable, "-m", "groundhog", *args], capture_output=True, text=True, timeout=300)
 
     out = tmp_path / "out"
-    assert run("record", "single-fsm-vs-mdp", "--trials", "3", "--arms", "T0", "--out", str(out),
-               "--no-progress").returncode == 0  # fmt: skip
-    done = run("analyze", "single-fsm-vs-mdp", "--trials", "3", "--out", str(out), "--no-figures",
-               "--tables-to", "s3://lab/cli")  # fmt: skip
+    assert (
+        run(
+            "record", "single-fsm-vs-mdp", "--trials", "3", "--arms", "T0", "--out", str(out), "--no-progress"
+        ).returncode
+        == 0
+    )
+    done = run(
+        "analyze",
+        "single-fsm-vs-mdp",
+        "--trials",
+        "3",
+        "--out",
+        str(out),
+        "--no-figures",
+        "--tables-to",
+        "s3://lab/cli",
+    )
     assert done.returncode == 0, done.stderr
     assert "tables → s3://lab/cli/single-fsm-vs-mdp/tables (3 arms" in done.stdout
-    again = run("analyze", "single-fsm-vs-mdp", "--trials", "3", "--out", str(tmp_path / "b"), "--no-figures",
-                "--tables-from", "s3://lab/cli")  # fmt: skip
+    again = run(
+        "analyze",
+        "single-fsm-vs-mdp",
+        "--trials",
+        "3",
+        "--out",
+        str(tmp_path / "b"),
+        "--no-figures",
+        "--tables-from",
+        "s3://lab/cli",
+    )
     assert again.returncode == 0, again.stderr
     report = tmp_path / "b" / "single-fsm-vs-mdp" / "reports" / "statistics.csv"
     assert _csv(report) == _csv(out / "single-fsm-vs-mdp" / "reports" / "statistics.csv")

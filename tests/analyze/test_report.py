@@ -82,8 +82,12 @@ def test_intervals_and_tests_behave():
 )
 def test_the_report_renders_in_headless_chromium(report):
     html_path, _tex, _study = report
-    done = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", html_path.as_uri()],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    done = subprocess.run(
+        ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", html_path.as_uri()],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     source = html_path.read_text()
     assert done.returncode == 0
     # The rendered document keeps every table and figure (none failed to parse or load).
@@ -99,6 +103,7 @@ def test_a_baseline_median_near_zero_is_flagged_and_the_verdict_says_to_read_the
     assert near.base_median == 0.0 and near.near_zero
     assert "Caution: the baseline's median (0.0) is near 0" in _verdict(near, "M", "B", "c")
     assert "†" in _evidence_table([near]) and "read the difference in U" in _evidence_table([near])
-    far = column_evidence("c", np.array([90.0, 95.0, 100.0, 105.0, 110.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]),
-                          rng)  # fmt: skip
+    far = column_evidence(
+        "c", np.array([90.0, 95.0, 100.0, 105.0, 110.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]), rng
+    )
     assert not far.near_zero and "Caution" not in _verdict(far, "M", "B", "c") and "†" not in _evidence_table([far])

@@ -13,11 +13,11 @@ from analyze.datasets.catalog import catalog_path, refresh
 from analyze.datasets.seal import is_sealed, seal_path
 from analyze.study import analyze_study
 from record.episode import StudyLayout
-from record.run import record_study
+from record.run import RunOptions, record_study
 
 
 def test_a_forged_catalog_does_not_make_a_bad_episode_ok(tmp_path, fsm_vs_mdp):
-    record_study(fsm_vs_mdp, out=tmp_path, trials=2, arms=["fsm-T0"], workers=1, progress=False)
+    record_study(fsm_vs_mdp, out=tmp_path, trials=2, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
     bad = tmp_path / fsm_vs_mdp.name / "episodes" / "fsm-T0" / "trial-000001.mcap"
     bad.write_bytes(bad.read_bytes()[:-100])  # damaged
     path = refresh(tmp_path).path
@@ -36,7 +36,9 @@ def test_a_forged_catalog_does_not_make_a_bad_episode_ok(tmp_path, fsm_vs_mdp):
 
 
 def test_forged_tables_are_rebuilt_from_the_episodes(tmp_path, fsm_vs_mdp):
-    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0", "mdp-T0"], workers=1, progress=False)
+    record_study(
+        fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0", "mdp-T0"], run=RunOptions(workers=1, progress=False)
+    )
     honest = analyze_study(fsm_vs_mdp, out=tmp_path, trials=3, figures=False, workers=1)
     layout = StudyLayout.of(tmp_path, fsm_vs_mdp.name)
     part = layout.table_part("episodes", "fsm-T0")

@@ -102,9 +102,7 @@ def test_invalid_episode_is_listed_not_counted(analysed, fsm_vs_mdp):
 
 
 def test_missing_arm_is_an_error(tmp_path, fsm_vs_mdp):
-    with pytest.raises(
-        NoEpisodesError, match=f"no episodes under .*; run `groundhog record single-fsm-vs-mdp --out {tmp_path}` first"
-    ):
+    with pytest.raises(NoEpisodesError, match=f"no episodes under .*: record the study into {tmp_path} first"):
         analyze_study(fsm_vs_mdp, out=tmp_path)
     assert not list(tmp_path.iterdir()), "nothing is written for a study without episodes"
 

@@ -5,8 +5,8 @@ README.md::
 
     PYTHONPATH=/path/to/that/checkout python tests/golden/generate.py --out /tmp/golden
 
-Only the public API of ``record`` and ``replay`` is used, so the script runs unchanged on the
-code before and after a change of the trial loop.
+Only the public API is used (both the one entry point of today and, before issue 22, replay's),
+so the script runs unchanged on the code before and after a change of the trial loop.
 """
 
 from __future__ import annotations
@@ -18,7 +18,20 @@ import time
 from pathlib import Path
 
 from record import load_study, resolve_study
-from replay import record_study
+
+try:  # one entry point, run options in one record
+    from record.run import RunOptions, record_study
+
+    def _record(study, out, trials, seed, workers, foxglove):
+        run = RunOptions(workers=workers, progress=False)
+        record_study(study, out=out, trials=trials, seed=seed, foxglove=foxglove, run=run)
+
+except ImportError:  # the code before issue 22: Groundhog Day recorded through replay, options as keywords
+    from replay import record_study
+
+    def _record(study, out, trials, seed, workers, foxglove):
+        record_study(study, out=out, trials=trials, seed=seed, workers=workers, progress=False, foxglove=foxglove)
+
 
 HERE = Path(__file__).resolve().parent
 
@@ -74,15 +87,23 @@ def main() -> None:
             seed_value = study.seed if seed is None else seed
             root = args.out / f"{study.name}-seed{seed_value}{'-fox' if foxglove else ''}"
             started = time.perf_counter()
-            record_study(study, out=root, trials=trials, seed=seed_value, workers=args.workers, progress=False,
-                         foxglove=foxglove)  # fmt: skip
+            _record(study, root, trials, seed_value, args.workers, foxglove)
             files = {
                 str(p.relative_to(root / study.name)): sha256(p) for p in sorted((root / study.name).rglob("*.mcap"))
             }
-            entries.append({"study": name if "/" not in name else Path(name).name, "seed": seed_value,
-                            "trials": trials, "foxglove": foxglove, "files": files})  # fmt: skip
-            print(f"{study.name} seed {seed_value}: {len(files)} episodes in {time.perf_counter() - started:.1f} s",
-                  flush=True)  # fmt: skip
+            entries.append(
+                {
+                    "study": name if "/" not in name else Path(name).name,
+                    "seed": seed_value,
+                    "trials": trials,
+                    "foxglove": foxglove,
+                    "files": files,
+                }
+            )
+            print(
+                f"{study.name} seed {seed_value}: {len(files)} episodes in {time.perf_counter() - started:.1f} s",
+                flush=True,
+            )
     if args.only:  # the new entries take the place of the old ones of their studies
         old, fresh, entries = json.loads((HERE / "hashes.json").read_text(encoding="utf-8")), entries, []
         for e in old:

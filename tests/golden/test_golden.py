@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from record import load_study, resolve_study
-from replay import record_study
+from record.run import RunOptions, record_study
 
 HERE = Path(__file__).resolve().parent
 ENTRIES = json.loads((HERE / "hashes.json").read_text(encoding="utf-8"))
@@ -33,8 +33,14 @@ def _cases():
 def test_episodes_match_the_golden_hashes(entry, tmp_path: Path) -> None:
     study = _study(entry["study"])
     trials = entry["trials"] if ALL else 1
-    record_study(study, out=tmp_path, trials=trials, seed=entry["seed"], workers=2, progress=False,
-                 foxglove=entry["foxglove"])  # fmt: skip
+    record_study(
+        study,
+        out=tmp_path,
+        trials=trials,
+        seed=entry["seed"],
+        foxglove=entry["foxglove"],
+        run=RunOptions(workers=2, progress=False),
+    )
     root = tmp_path / study.name
     got = {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in root.rglob("*.mcap")}
     assert got, "nothing was recorded"
@@ -69,7 +75,7 @@ def test_a_compiled_loop_that_runs_short_runs_again_with_more_room(tmp_path: Pat
 
     monkeypatch.setattr(SwarmKit, "__init__", tiny)
     study = _study("swarm-both-ambiguities")
-    record_study(study, out=tmp_path, trials=1, arms=["ate-b", "baseline-c"], workers=1, progress=False)
+    record_study(study, out=tmp_path, trials=1, arms=["ate-b", "baseline-c"], run=RunOptions(workers=1, progress=False))
     got = _hashes(tmp_path / study.name)
     assert len(got) == 2 and all(h == _golden("swarm-both-ambiguities", study.seed)[k] for k, h in got.items())
 
@@ -82,10 +88,11 @@ def test_without_the_compiler_the_episodes_are_the_same(tmp_path: Path) -> None:
     script = (
         "import pathlib, sys\n"
         "from record import load_study, resolve_study\n"
-        "from replay import record_study\n"
+        "from record.run import RunOptions, record_study\n"
         "for name, arms in (('swarm-both-ambiguities', ['ate-b']), ('gd-recursive', ['recursive-a'])):\n"
         "    s = load_study(resolve_study(name))\n"
-        "    record_study(s, out=pathlib.Path(sys.argv[1]), trials=1, arms=arms, workers=1, progress=False)\n"
+        "    one = RunOptions(workers=1, progress=False)\n"
+        "    record_study(s, out=pathlib.Path(sys.argv[1]), trials=1, arms=arms, run=one)\n"
     )
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     subprocess.run([sys.executable, "-c", script, str(tmp_path)], check=True, env=env, timeout=600)

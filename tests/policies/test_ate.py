@@ -26,9 +26,16 @@ from policies.swarm import (
 )
 from policies.swarm.avoidance import _leaky
 
-K = SwarmKnowledge(width=25, height=25, home_cells=((11, 5), (12, 5), (13, 5), (11, 6), (12, 6), (13, 6),
-                   (11, 7), (12, 7), (13, 7)), home_pos=(12, 6), init_pos=(11, 8), perception_range=2,
-                   battery_size=50, personality=16)  # fmt: skip
+K = SwarmKnowledge(
+    width=25,
+    height=25,
+    home_cells=((11, 5), (12, 5), (13, 5), (11, 6), (12, 6), (13, 6), (11, 7), (12, 7), (13, 7)),
+    home_pos=(12, 6),
+    init_pos=(11, 8),
+    perception_range=2,
+    battery_size=50,
+    personality=16,
+)
 
 
 def robot(listen=True, seed=0, **options):
@@ -45,8 +52,10 @@ HEARD = SharedMemory(4, 15, -1, -1, 7)
 
 
 def neighbour(rid, *, personality=16, has_food=True, memory=HEARD, dx=1, dy=0):
-    return [Entry(dx, dy, EntryKind.ROBOT, PerceivedRobot(rid, personality, has_food, 30, memory, False)),
-            Entry(dx, dy, EntryKind.OBSTACLE)]  # fmt: skip
+    return [
+        Entry(dx, dy, EntryKind.ROBOT, PerceivedRobot(rid, personality, has_food, 30, memory, False)),
+        Entry(dx, dy, EntryKind.OBSTACLE),
+    ]
 
 
 def test_leaky_avoidance_distribution():

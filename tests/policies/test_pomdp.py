@@ -25,9 +25,15 @@ def tiger() -> POMDP:
     O[0] = [[0.85, 0.15], [0.15, 0.85]]
     O[1] = O[2] = 0.5
     R = np.array([[-1, -1], [-100, 10], [10, -100]], float)
-    return POMDP.from_arrays(T, O, R, 0.95, states=("tiger-left", "tiger-right"),
-                             actions=("listen", "open-left", "open-right"),
-                             observations=("tiger-left", "tiger-right"))  # fmt: skip
+    return POMDP.from_arrays(
+        T,
+        O,
+        R,
+        0.95,
+        states=("tiger-left", "tiger-right"),
+        actions=("listen", "open-left", "open-right"),
+        observations=("tiger-left", "tiger-right"),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +52,18 @@ def test_belief_update_and_its_normaliser():
     assert b3 == pytest.approx(B0)
 
 
-TIGER_FINITE = [-1.0, -1.95, 2.3098, 1.7955442187, 2.7630961931, 4.4285313150, 4.5842659676, 5.3240207765,
-                6.4236484761, 6.6933684318]  # fmt: skip
+TIGER_FINITE = [
+    -1.0,
+    -1.95,
+    2.3098,
+    1.7955442187,
+    2.7630961931,
+    4.4285313150,
+    4.5842659676,
+    5.3240207765,
+    6.4236484761,
+    6.6933684318,
+]
 TIGER_COUNTS = [3, 5, 9, 7, 13, 15, 19, 25, 27, 27]
 
 
@@ -62,10 +78,16 @@ def test_exact_finite_horizon_values_and_vector_counts():
 
 
 TIGER_VECTORS = [
-    (OPEN_LEFT, -81.5972000, 28.4028000), (LISTEN, 0.6908882, 25.0049728), (LISTEN, 3.0147790, 24.6956810),
-    (LISTEN, 16.4934850, 21.5418371), (LISTEN, 19.3713684, 19.3713684), (LISTEN, 21.5418371, 16.4934850),
-    (LISTEN, 24.6956810, 3.0147790), (LISTEN, 25.0049728, 0.6908882), (OPEN_RIGHT, 28.4027999, -81.5972000),
-]  # fmt: skip
+    (OPEN_LEFT, -81.5972000, 28.4028000),
+    (LISTEN, 0.6908882, 25.0049728),
+    (LISTEN, 3.0147790, 24.6956810),
+    (LISTEN, 16.4934850, 21.5418371),
+    (LISTEN, 19.3713684, 19.3713684),
+    (LISTEN, 21.5418371, 16.4934850),
+    (LISTEN, 24.6956810, 3.0147790),
+    (LISTEN, 25.0049728, 0.6908882),
+    (OPEN_RIGHT, 28.4027999, -81.5972000),
+]
 
 
 def test_exact_infinite_horizon_reaches_the_nine_vectors(converged):

@@ -120,8 +120,14 @@ def test_every_example_file_is_read_and_solved_or_refused_naming_its_line():
     assert sorted(refused) == ["ejs4.POMDP", "ejs5.POMDP", "ejs6.POMDP", "ejs7.POMDP"], refused
     # discount 1: an endless run has no finite value; Perseus says so instead of "converging"
     # (bridge-repair once stopped after one stage at V(b0) = −4018 while its runs averaged −492,498)
-    assert sorted(undiscounted) == ["bridge-repair.POMDP", "concert.POMDP", "ejs1.POMDP", "ejs2.POMDP", "ejs3.POMDP",
-                                    "manuel-hartman.2013-09-19.POMDP"], undiscounted  # fmt: skip
+    assert sorted(undiscounted) == [
+        "bridge-repair.POMDP",
+        "concert.POMDP",
+        "ejs1.POMDP",
+        "ejs2.POMDP",
+        "ejs3.POMDP",
+        "manuel-hartman.2013-09-19.POMDP",
+    ], undiscounted
     assert all(r.startswith("discount 1: ") and "\n" not in r for r in undiscounted.values()), undiscounted
 
 
@@ -194,8 +200,23 @@ def test_pomdp_solve_takes_a_horizon_for_an_undiscounted_file(tmp_path, capsys):
     out = tmp_path / "ejs1.alpha"
     assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--no-progress"]) == 2
     assert "--method exact --horizon H" in capsys.readouterr().err  # Perseus refuses, and says what works
-    assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--method", "exact",
-                 "--horizon", "4", "--no-progress"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "pomdp",
+                "solve",
+                str(_file("ejs1.POMDP")),
+                "--out",
+                str(out),
+                "--method",
+                "exact",
+                "--horizon",
+                "4",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert "converged after 4 iterations" in capsys.readouterr().out and out.exists()
     assert main(["pomdp", "solve", str(_file("ejs1.POMDP")), "--out", str(out), "--horizon", "4"]) == 2
     assert "--horizon goes with --method exact" in capsys.readouterr().err

@@ -101,8 +101,9 @@ def test_more_beliefs_do_not_lower_the_bound():
 def test_bum_likelihood_is_the_normaliser_of_each_models_belief_update():
     models = [traffic_pomdp(t, o, c_max=2) for t in ("T0", "T1") for o in ("O0", "O1")]
     pols = [solve_perseus(m, n_beliefs=100, tol=1e-3).policy for m in models]
-    mm = MultiModelPOMDP([(f"m{k}", m, p) for k, (m, p) in enumerate(zip(models, pols, strict=True))],
-                         arbitration="wmv")  # fmt: skip
+    mm = MultiModelPOMDP(
+        [(f"m{k}", m, p) for k, (m, p) in enumerate(zip(models, pols, strict=True))], arbitration="wmv"
+    )
     rng = np.random.default_rng(3)
     for _ in range(20):
         a = mm.act()

@@ -65,8 +65,9 @@ def forge(
         if schema.id not in schemas:
             schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
         if channel.id not in channels:
-            channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
-                                                           schemas[schema.id], dict(channel.metadata))  # fmt: skip
+            channels[channel.id] = writer.register_channel(
+                channel.topic, channel.message_encoding, schemas[schema.id], dict(channel.metadata)
+            )
         data = payload(channel.topic, message.log_time, message.data)
         if data is not None:
             writer.add_message(channels[channel.id], message.log_time, data, message.publish_time, message.sequence)

@@ -7,7 +7,7 @@ import pytest
 from analyze.study import analyze_study
 from record.config import load_study
 from record.episode import check_episode
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
 
 SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem.startswith(("swarm-", "diverse-")))
@@ -16,9 +16,18 @@ SWARM_STUDIES = sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem.startswi
 def test_every_table_of_the_swarm_chapters_has_a_study():
     reproduces = {load_study(STUDIES / f"{name}.toml").reproduces for name in SWARM_STUDIES}
     assert reproduces == {
-        "Table 4.14.3", "Table 4.14.5", "Table 4.14.6", "Figure 4.14.9", "Table 4.14.7", "Table 4.14.8",
-        "Table 4.14.9", "Table 4.16.1", "Table 4.16.2", "Table 4.16.3", "Table 4.16.4",
-    }  # fmt: skip
+        "Table 4.14.3",
+        "Table 4.14.5",
+        "Table 4.14.6",
+        "Figure 4.14.9",
+        "Table 4.14.7",
+        "Table 4.14.8",
+        "Table 4.14.9",
+        "Table 4.16.1",
+        "Table 4.16.2",
+        "Table 4.16.3",
+        "Table 4.16.4",
+    }
 
 
 @pytest.mark.parametrize("name", SWARM_STUDIES)
@@ -27,7 +36,7 @@ def test_study_records_validates_and_analyses(tmp_path, name):
     for arm in study.arms:
         assert arm.scenario.steps == 300 and arm.scenario.battery_size == 50
     short = [a.name for a in study.arms]
-    report = record_study(study, out=tmp_path, trials=1, arms=short, workers=1, progress=False)
+    report = record_study(study, out=tmp_path, trials=1, arms=short, run=RunOptions(workers=1, progress=False))
     assert report.recorded == len(study.arms)
     for f in (tmp_path / name / "episodes").rglob("*.mcap"):
         ep = check_episode(f)
@@ -43,11 +52,11 @@ def test_study_records_validates_and_analyses(tmp_path, name):
 @pytest.mark.parametrize("name", sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem != "traffic-mm-pomdp"))
 def test_every_episode_of_every_study_re_simulates(tmp_path, name):
     """Acceptance: ``replay verify`` passes on every episode (one trial per arm, training included)."""
-    from replay.groundhog_day import record_study as record_with_replay
+    from record.run import record_study as record_with_replay
     from replay.verify import verify_episode
 
     study = load_study(STUDIES / f"{name}.toml")
-    record_with_replay(study, out=tmp_path, trials=1, workers=1, progress=False)
+    record_with_replay(study, out=tmp_path, trials=1, run=RunOptions(workers=1, progress=False))
     episodes = sorted((tmp_path / name).rglob("*.mcap"))
     assert len(episodes) >= len(study.arms)
     for path in episodes:

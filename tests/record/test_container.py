@@ -17,7 +17,7 @@ from analyze.tables.export import export_arm
 from record.config import load_study
 from record.episode import StudyLayout, check_episode, read_episode
 from record.errors import EpisodeError
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
 from tests.record.forgery import forge
 
@@ -33,7 +33,7 @@ VARIANTS = {
 def recorded(tmp_path_factory):
     study = load_study(STUDIES / "swarm-map-d.toml")
     out = tmp_path_factory.mktemp("container")
-    record_study(study, out=out, trials=3, arms=[study.arms[0].name], workers=1, progress=False)
+    record_study(study, out=out, trials=3, arms=[study.arms[0].name], run=RunOptions(workers=1, progress=False))
     return out, study
 
 

@@ -7,7 +7,7 @@ import importlib.util
 import pytest
 
 from record.config import load_study
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
 
 ARMS = {"single-fsm-vs-mdp": ["fsm-T1", "mdp-T0"], "swarm-map-d": ["ate-d"]}
@@ -19,7 +19,9 @@ def _files(root):
 
 def _record(out, **kw):
     for name, arms in ARMS.items():
-        record_study(load_study(STUDIES / f"{name}.toml"), out=out, trials=5, arms=arms, progress=False, **kw)
+        record_study(
+            load_study(STUDIES / f"{name}.toml"), out=out, trials=5, arms=arms, run=RunOptions(progress=False, **kw)
+        )
     return _files(out)
 
 
@@ -47,7 +49,7 @@ def test_a_pool_run_forks_its_workers_after_recording_each_arms_first_trial(tmp_
 
     study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
     arms = ["fsm-T1", "mdp-T0"]
-    record_study(study, out=tmp_path / "one", trials=10, arms=arms, workers=1, progress=False)
+    record_study(study, out=tmp_path / "one", trials=10, arms=arms, run=RunOptions(workers=1, progress=False))
     log = tmp_path / "batches.txt"
     batch = engines.run_batch
 
@@ -57,7 +59,7 @@ def test_a_pool_run_forks_its_workers_after_recording_each_arms_first_trial(tmp_
         return batch(ctx, trials, *args, **kwargs)
 
     monkeypatch.setattr(engines, "run_batch", logged)
-    record_study(study, out=tmp_path / "two", trials=10, arms=arms, workers=2, progress=False)
+    record_study(study, out=tmp_path / "two", trials=10, arms=arms, run=RunOptions(workers=2, progress=False))
     assert _files(tmp_path / "two") == _files(tmp_path / "one") and len(_files(tmp_path / "one")) == 20
     batches = [line.split() for line in log.read_text().splitlines()]
     here = [(arm, trials) for pid, arm, *trials in batches if int(pid) == os.getpid()]

@@ -267,8 +267,9 @@ def test_declared_ranges_are_enforced_and_embedded(tmp_path):
     agent = _json.loads(json_schema(AgentStep, title="x"))["$defs"]["AgentStep"]["properties"]
     assert agent["heading"]["maximum"] == 8 and agent["x"]["minimum"] == 0
     with pytest.raises(msgspec.ValidationError, match=r"Expected `int` <= 1 - at `\$.action`"):
-        msgspec.json.decode(b'{"step":0,"light":0,"m":0,"n":0,"action":2,"observation":[0,0],"reward":0}',
-                            type=TrafficStep)  # fmt: skip
+        msgspec.json.decode(
+            b'{"step":0,"light":0,"m":0,"n":0,"action":2,"observation":[0,0],"reward":0}', type=TrafficStep
+        )
     path = write_episode(tmp_path / "r.mcap", n=3)
     ep = read_episode(path)
     bad = [m for m in ep.raw if m.topic == "/step"][1]

@@ -16,7 +16,7 @@ from analyze.datasets.catalog import ls
 from record.config import load_study
 from record.episode import StudyLayout, check_episode, read_episode, verdict
 from record.errors import EpisodeError
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
 from tests.record.forgery import at_step, forge, replace
 from tests.record.test_traffic import small_study
@@ -44,8 +44,9 @@ def _set(field: str, value: Any) -> Callable[[dict], dict]:
 def _summary_agent(k: int, **changes: Any) -> Callable[[Any], Any]:
     def edit(s: Any) -> Any:
         agents = list(s.agents)
-        agents[k] = replace(agents[k], **{f: (v(getattr(agents[k], f)) if callable(v) else v)
-                                          for f, v in changes.items()})  # fmt: skip
+        agents[k] = replace(
+            agents[k], **{f: (v(getattr(agents[k], f)) if callable(v) else v) for f, v in changes.items()}
+        )
         return replace(s, agents=agents)
 
     return edit
@@ -101,8 +102,11 @@ def _attachment(name: str, change: Callable[[bytes], bytes]) -> Forgery:
 
 def _relabelled(trial: int) -> Forgery:
     """The episode claims to be another trial, consistently everywhere a name or id says so."""
-    return _info(trial=trial, episode_id=lambda i: f"{i.study}/{i.arm}/{trial:06d}",
-                 spawn_key=lambda i: [*i.spawn_key[:-1], trial])  # fmt: skip
+    return _info(
+        trial=trial,
+        episode_id=lambda i: f"{i.study}/{i.arm}/{trial:06d}",
+        spawn_key=lambda i: [*i.spawn_key[:-1], trial],
+    )
 
 
 def _identity(ep) -> dict[str, Forgery]:
@@ -224,12 +228,12 @@ def bases(tmp_path_factory) -> list[tuple[Path, int, int]]:
     for name, arms in (("swarm-map-d.toml", 2), ("single-fsm-vs-mdp.toml", 1)):
         study = load_study(STUDIES / name)
         chosen = [a.name for a in study.arms[:arms]]
-        record_study(study, out=out, trials=1, arms=chosen, workers=1, progress=False)
+        record_study(study, out=out, trials=1, arms=chosen, run=RunOptions(workers=1, progress=False))
         for arm in chosen:
             a = study.arm(arm)
             found.append((StudyLayout.of(out, study.name).episode(arm, 0), a.scenario.battery_size, a.grid.width))
     traffic = load_study(small_study(tmp_path_factory.mktemp("traffic")))
-    record_study(traffic, out=out, trials=1, arms=["wmv-T1O0", "fsm-T1O0"], workers=1, progress=False)
+    record_study(traffic, out=out, trials=1, arms=["wmv-T1O0", "fsm-T1O0"], run=RunOptions(workers=1, progress=False))
     for arm in ("wmv-T1O0", "fsm-T1O0"):
         found.append((StudyLayout.of(out, traffic.name).episode(arm, 0), 0, 0))
     return found

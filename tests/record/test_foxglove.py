@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import make_reader
 
 from record.config import load_study
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import REPO, STUDIES
 
 SHARED = REPO.parent / "shared" / "data" / "foxglove-jsonschema"  # Foxglove's schemas, as distributed
@@ -22,9 +22,9 @@ FOXGLOVE = REPO / "data" / "foxglove"  # the copy Groundhog ships and embeds
 def episodes(tmp_path_factory):
     out = tmp_path_factory.mktemp("foxglove")
     swarm = load_study(STUDIES / "swarm-map-d.toml")
-    record_study(swarm, out=out, trials=1, arms=["ate-d"], workers=1, progress=False, foxglove=True)
+    record_study(swarm, out=out, trials=1, arms=["ate-d"], foxglove=True, run=RunOptions(workers=1, progress=False))
     single = load_study(STUDIES / "single-fsm-vs-mdp.toml")
-    record_study(single, out=out, trials=1, arms=["fsm-T0"], workers=1, progress=False, foxglove=True)
+    record_study(single, out=out, trials=1, arms=["fsm-T0"], foxglove=True, run=RunOptions(workers=1, progress=False))
     return sorted(Path(out).rglob("*.mcap"))
 
 

@@ -28,8 +28,21 @@ SINGLE = ("single-fsm-vs-mdp", "--arms", "fsm-T0")  # about 200 short trials a s
 
 
 def _command(out: Path, trials: int, *extra: str, study: tuple[str, ...] = (STUDY,)) -> list[str]:
-    return [sys.executable, "-m", "groundhog", "record", *study, "--out", str(out), "--trials", str(trials),
-            "--workers", "2", "--no-progress", *extra]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "groundhog",
+        "record",
+        *study,
+        "--out",
+        str(out),
+        "--trials",
+        str(trials),
+        "--workers",
+        "2",
+        "--no-progress",
+        *extra,
+    ]
 
 
 def _finished(out: Path, study: str = STUDY) -> list[Path]:
@@ -46,8 +59,9 @@ def _count_finished(out: Path, study: str = STUDY) -> int:
 
 
 def _start(cmd: list[str]) -> subprocess.Popen:
-    return subprocess.Popen(cmd, env=ENV, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)  # fmt: skip
+    return subprocess.Popen(
+        cmd, env=ENV, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _wait_for(predicate, timeout: float = 60.0) -> None:
@@ -85,8 +99,9 @@ def test_random_kills_of_the_process_group_lose_nothing_and_end_byte_identical(t
         # something of its own (its first batch comes about a second in): nothing committed may be
         # lost, and every run must move the tree forward.
         deadline = time.monotonic() + rng.uniform(0.5, 2.0)
-        while proc.poll() is None and (time.monotonic() < deadline or _count_finished(out, study) <= len(before)
-                                       or kills >= most):  # fmt: skip
+        while proc.poll() is None and (
+            time.monotonic() < deadline or _count_finished(out, study) <= len(before) or kills >= most
+        ):
             time.sleep(0.05)
         if proc.poll() is not None:
             _stdout, stderr = proc.communicate()

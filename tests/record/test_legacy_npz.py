@@ -10,9 +10,9 @@ from record.config import load_map, resolve_map
 from record.episode import check_episode
 from record.errors import ImportSourceError
 from record.importers import RECORDING_KEYS, LegacyImportOptions, import_npz
+from record.run import load_virtual_swarm
 from replay.errors import ReplayError
 from replay.verify import verify_episode
-from replay.virtual_swarm import load_virtual_swarm
 
 
 def _results(path, trials=5, robots=2):

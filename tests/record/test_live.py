@@ -89,8 +89,12 @@ with trial:
 def test_a_live_trial_killed_midway_is_salvageable(tmp_path):
     path = tmp_path / "crash" / "trial-000000.mcap"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.Popen([sys.executable, "-c", CRASHING_LOOP, str(STUDIES / "air-hockey-sim.toml"), str(path)],
-                            env=env, stdout=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-c", CRASHING_LOOP, str(STUDIES / "air-hockey-sim.toml"), str(path)],
+        env=env,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     assert proc.stdout.readline().strip() == "step 80 done"
     proc.send_signal(signal.SIGKILL)
     proc.wait()

@@ -12,7 +12,7 @@ import pytest
 import record.run.policy_cache as policy_cache
 from policies.fullmap import FullMapMDP, check_solution, grab_model, policy_hash, policy_iteration, value_iteration
 from record.errors import PolicyCacheWarning
-from record.run import PolicyCache, record_study
+from record.run import PolicyCache, RunOptions, record_study
 
 
 def test_solve_once_then_load(tmp_path, knowledge_5x5, monkeypatch):
@@ -53,13 +53,21 @@ def test_a_damaged_cache_file_is_solved_again(tmp_path, knowledge_5x5):
 def test_pickled_arrays_are_refused(tmp_path, knowledge_5x5):
     """A cache file holding object arrays (pickle) is not loaded; the policy is solved again."""
     cache = PolicyCache(tmp_path)
-    key = cache.key(knowledge_5x5, grab_model("T2"), reward_fallthrough=0.0, solver="value-iteration",
-                    gamma=0.9, epsilon=1.0, max_iterations=10000)  # fmt: skip
+    key = cache.key(
+        knowledge_5x5,
+        grab_model("T2"),
+        reward_fallthrough=0.0,
+        solver="value-iteration",
+        gamma=0.9,
+        epsilon=1.0,
+        max_iterations=10000,
+    )
     path = tmp_path / "policies" / f"{key}.npz"
     path.parent.mkdir(parents=True)
     manifest = np.array("{}")
-    np.savez(path, manifest=manifest, pi=np.array([object()], dtype=object), V=np.zeros(1), Q=np.zeros((1, 11)),
-             iterations=1)  # fmt: skip
+    np.savez(
+        path, manifest=manifest, pi=np.array([object()], dtype=object), V=np.zeros(1), Q=np.zeros((1, 11)), iterations=1
+    )
     with pytest.warns(PolicyCacheWarning, match="pickled"):
         _, sol = cache.solve(knowledge_5x5, grab_model("T2"))
     assert policy_hash(sol.pi) == "8a65b33216554d2a"
@@ -167,16 +175,26 @@ def test_a_poisoned_traffic_cache_file_is_detected_and_solved_again(tmp_path):
 
 def test_episodes_recorded_after_a_poisoned_cache_are_byte_identical_to_a_clean_run(tmp_path, fsm_vs_mdp):
     arms = ["mdp-T0", "mdp-T1"]
-    record_study(fsm_vs_mdp, out=tmp_path / "clean", trials=3, arms=arms, workers=1, progress=False,
-                 cache_dir=tmp_path / "cache")  # fmt: skip
+    record_study(
+        fsm_vs_mdp,
+        out=tmp_path / "clean",
+        trials=3,
+        arms=arms,
+        run=RunOptions(workers=1, progress=False, cache_dir=tmp_path / "cache"),
+    )
     for i, path in enumerate(sorted((tmp_path / "cache" / "policies").glob("*.npz"))):
         if i % 2:
             path.write_bytes(path.read_bytes()[:1000])  # truncated
         else:
             _rewrite(path, _flip_one_action, reseal=True)  # poisoned by someone who knows the format
     with pytest.warns(PolicyCacheWarning):
-        record_study(fsm_vs_mdp, out=tmp_path / "again", trials=3, arms=arms, workers=1, progress=False,
-                     cache_dir=tmp_path / "cache")  # fmt: skip
+        record_study(
+            fsm_vs_mdp,
+            out=tmp_path / "again",
+            trials=3,
+            arms=arms,
+            run=RunOptions(workers=1, progress=False, cache_dir=tmp_path / "cache"),
+        )
     clean = sorted((tmp_path / "clean").rglob("*.mcap"))
     again = sorted((tmp_path / "again").rglob("*.mcap"))
     assert len(clean) == len(again) == 6

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from policies import Decision, ForagingPolicy, PolicyCheckError, TrafficController, check_policy
+from policies.swarm import SwarmObservation
 from record.config import FullMapScenario, SwarmScenario, TrafficScenario, load_study
 from record.run import PolicyCache, build_policy, swarm_policies, traffic_controller
 from record.worlds import FullMapWorld, SwarmRules, SwarmWorld, TrafficWorld, heading_of
@@ -24,8 +25,11 @@ def _arms():
             if isinstance(sc, TrafficScenario):
                 # the same controllers, solved in seconds (the settings of test_traffic.py, whose
                 # policies this test's shared cache then already holds)
-                quick = msgspec.structs.replace(sc.policy, beliefs=300, tolerance=1e-4) if hasattr(
-                    sc.policy, "beliefs") else sc.policy  # fmt: skip
+                quick = (
+                    msgspec.structs.replace(sc.policy, beliefs=300, tolerance=1e-4)
+                    if hasattr(sc.policy, "beliefs")
+                    else sc.policy
+                )
                 sc = msgspec.structs.replace(sc, c_max=2, policy=quick)
             key = msgspec.toml.encode(msgspec.structs.replace(sc, steps=1)).decode()
             if key not in seen:
@@ -50,8 +54,9 @@ def _swarm(arm, sc: SwarmScenario) -> list[tuple[object, list]]:
     rng = np.random.default_rng(1)
     personalities = sc.personalities
     rules = SwarmRules(battery_size=sc.battery_size, perception_range=sc.perception_range)
-    world = SwarmWorld(arm.grid, rules, personalities=personalities, headings=[heading_of(p) for p in personalities],
-                       rng=rng)
+    world = SwarmWorld(
+        arm.grid, rules, personalities=personalities, headings=[heading_of(p) for p in personalities], rng=rng
+    )
     policies = swarm_policies(sc, arm.grid)
     observed: list[list] = [[] for _ in policies]
     for i, p in enumerate(policies):
@@ -126,6 +131,57 @@ class _GlobalRandom:
         return Decision(int(np.random.randint(0, 11)))
 
 
+class _OwnGenerator:
+    """Ignores its seed: reseeds a generator of its own every trial (deterministic, but blind to rng)."""
+
+    def reset(self, *, rng: np.random.Generator) -> None:
+        self._rng = np.random.default_rng(7)
+
+    def act(self, obs: object) -> Decision:
+        return Decision(int(self._rng.integers(0, 11)))
+
+
+class _DrawsButIgnores:
+    """Draws from the generator it is given, but no draw changes a decision."""
+
+    def reset(self, *, rng: np.random.Generator) -> None:
+        self._rng = rng
+
+    def act(self, obs: object) -> Decision:
+        self._rng.random()
+        return Decision(3)
+
+
+class _PythonRandom:
+    """Draws from Python's global generator."""
+
+    def reset(self, *, rng: np.random.Generator) -> None:
+        pass
+
+    def act(self, obs: object) -> Decision:
+        import random
+
+        return Decision(random.randrange(11))
+
+
+class _WantsSwarmObservations:
+    def reset(self, *, rng: np.random.Generator) -> None:
+        pass
+
+    def act(self, obs: SwarmObservation) -> Decision:
+        return Decision(0)
+
+
+class _Deterministic:
+    """Never draws: the same decisions under every seed are right for it."""
+
+    def reset(self, *, rng: np.random.Generator) -> None:
+        pass
+
+    def act(self, obs: object) -> Decision:
+        return Decision(int(obs) % 11)  # type: ignore[call-overload]
+
+
 class _BadAction:
     def reset(self, *, rng: np.random.Generator) -> None:
         pass
@@ -157,7 +213,14 @@ class _BadLight:
     ("policy", "message"),
     [
         (_Stateful(), "not deterministic"),
-        (_GlobalRandom(), "not deterministic"),
+        (_GlobalRandom(), "drew from NumPy's global generator"),
+        (_PythonRandom(), "drew from Python's global generator"),
+        (_OwnGenerator(), r"made a generator of its own"),
+        (_DrawsButIgnores(), r"ignores its seed: it draws from rng, but 8 other seeds gave the same 5 decisions"),
+        (
+            _WantsSwarmObservations(),
+            "act\\(\\) declares observations of type SwarmObservation, but it is checked on int",
+        ),
         (_BadAction(), "action 11 is not an action"),
         (_NotADecision(), "returned a int, expected Decision"),
         (_BadLight(), "expected the light 0 or 1"),
@@ -167,3 +230,12 @@ class _BadLight:
 def test_check_policy_catches_broken_decision_makers(policy, message):
     with pytest.raises(PolicyCheckError, match=message):
         check_policy(policy, [0, 1, 2, 3, 4])
+
+
+def test_a_decision_maker_that_never_draws_may_decide_alike_under_every_seed():
+    assert check_policy(_Deterministic(), [0, 1, 2, 3, 4]) == 5
+
+
+def test_the_interface_can_be_named():
+    with pytest.raises(PolicyCheckError, match="has no method observe"):
+        check_policy(_Deterministic(), [0, 1, 2], interface=TrafficController)

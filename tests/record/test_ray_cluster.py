@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from record.config import load_study
-from record.run import record_study
+from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
 
 pytest.importorskip("ray", reason="Ray is an optional extra (pip install '.[ray]'); the test extra installs it")
@@ -50,7 +50,9 @@ def _files(root: Path) -> dict[Path, bytes]:
 
 def _record(out: Path, **kw) -> dict[Path, bytes]:
     for name, arms in ARMS.items():
-        record_study(load_study(STUDIES / f"{name}.toml"), out=out, trials=6, arms=arms, progress=False, **kw)
+        record_study(
+            load_study(STUDIES / f"{name}.toml"), out=out, trials=6, arms=arms, run=RunOptions(progress=False, **kw)
+        )
     return _files(out)
 
 
@@ -67,11 +69,28 @@ def cluster(monkeypatch) -> Iterator[str]:
     common = ["--num-cpus=1", "--object-store-memory=100000000", "--disable-usage-stats"]
     address = f"127.0.0.1:{port}"
     try:
-        subprocess.run([cli, "start", "--head", f"--port={port}", "--node-ip-address=127.0.0.1",
-                        "--include-dashboard=false", *common], check=True, env=env, timeout=120,
-                       capture_output=True)  # fmt: skip
-        subprocess.run([cli, "start", f"--address={address}", "--node-ip-address=127.0.0.1", *common],
-                       check=True, env=env, timeout=120, capture_output=True)  # fmt: skip
+        subprocess.run(
+            [
+                cli,
+                "start",
+                "--head",
+                f"--port={port}",
+                "--node-ip-address=127.0.0.1",
+                "--include-dashboard=false",
+                *common,
+            ],
+            check=True,
+            env=env,
+            timeout=120,
+            capture_output=True,
+        )
+        subprocess.run(
+            [cli, "start", f"--address={address}", "--node-ip-address=127.0.0.1", *common],
+            check=True,
+            env=env,
+            timeout=120,
+            capture_output=True,
+        )
         yield address
     finally:
         subprocess.run([cli, "stop", "--force"], env=env, timeout=120, capture_output=True)
@@ -100,9 +119,29 @@ def test_a_two_node_ray_cluster_records_the_same_episodes_as_one_process(cluster
     assert probe.stdout.split()[-2:] == ["2", "2"]  # two live nodes; two one-CPU tasks ran on both
     out = tmp_path / "cluster"
     for name, arms in ARMS.items():
-        done = subprocess.run([sys.executable, "-m", "groundhog", "record", name, "--trials", "6", "--arms", *arms,
-                               "--engine", "ray", "--workers", "2", "--out", str(out), "--no-progress"],
-                              capture_output=True, text=True, timeout=300)  # fmt: skip
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "groundhog",
+                "record",
+                name,
+                "--trials",
+                "6",
+                "--arms",
+                *arms,
+                "--engine",
+                "ray",
+                "--workers",
+                "2",
+                "--out",
+                str(out),
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert done.returncode == 0, done.stderr[-2000:]
     assert _files(out) == local
     assert len(local) == 18

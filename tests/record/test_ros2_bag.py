@@ -144,7 +144,7 @@ def test_options_are_checked():
 
 
 def test_imported_real_trials_replay_as_virtual_agents(tmp_path):
-    from replay.virtual_swarm import load_virtual_swarm
+    from record.run import load_virtual_swarm
 
     bag, _, _ = _bag(tmp_path, steps=120)
     report = import_ros2_bag(bag, tmp_path / "out")

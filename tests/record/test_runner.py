@@ -15,7 +15,7 @@ import pytest
 
 from record.episode import check_episode, read_episode
 from record.errors import RecordError
-from record.run import parse_shard, record_study
+from record.run import RunOptions, parse_shard, record_study
 from tests.conftest import REPO, STUDIES
 
 
@@ -39,7 +39,9 @@ def test_every_recorded_episode_validates(recorded_fsm_vs_mdp):
 
 
 def test_mv_is_stuck_and_wmv_escapes_under_t2(tmp_path, mmmdp_voting):
-    record_study(mmmdp_voting, out=tmp_path, trials=30, arms=["mv-T2", "wmv-T2"], workers=1, progress=False)
+    record_study(
+        mmmdp_voting, out=tmp_path, trials=30, arms=["mv-T2", "wmv-T2"], run=RunOptions(workers=1, progress=False)
+    )
     mv = u_values(tmp_path, "single-mmmdp-voting", "mv-T2")
     wmv = u_values(tmp_path, "single-mmmdp-voting", "wmv-T2")
     assert np.all(mv == -1943)
@@ -49,8 +51,8 @@ def test_mv_is_stuck_and_wmv_escapes_under_t2(tmp_path, mmmdp_voting):
 
 def test_same_seed_gives_byte_identical_episodes(tmp_path, fsm_vs_mdp):
     a, b = tmp_path / "a", tmp_path / "b"
-    record_study(fsm_vs_mdp, out=a, trials=6, arms=["fsm"], workers=1, progress=False)
-    record_study(fsm_vs_mdp, out=b, trials=6, arms=["fsm"], workers=2, progress=False)
+    record_study(fsm_vs_mdp, out=a, trials=6, arms=["fsm"], run=RunOptions(workers=1, progress=False))
+    record_study(fsm_vs_mdp, out=b, trials=6, arms=["fsm"], run=RunOptions(workers=2, progress=False))
     files = sorted((a / "single-fsm-vs-mdp").rglob("*.mcap"))
     assert len(files) == 18
     for f in files:
@@ -59,18 +61,20 @@ def test_same_seed_gives_byte_identical_episodes(tmp_path, fsm_vs_mdp):
 
 
 def test_another_seed_gives_other_episodes_and_is_refused_in_place(tmp_path, fsm_vs_mdp):
-    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T1"], workers=1, progress=False)
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T1"], run=RunOptions(workers=1, progress=False))
     with pytest.raises(RecordError, match="recorded with another seed or scenario"):
-        record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T1"], seed=99, workers=1, progress=False)
+        record_study(
+            fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T1"], seed=99, run=RunOptions(workers=1, progress=False)
+        )
     other = tmp_path / "other"
-    record_study(fsm_vs_mdp, out=other, trials=3, arms=["fsm-T1"], seed=99, workers=1, progress=False)
+    record_study(fsm_vs_mdp, out=other, trials=3, arms=["fsm-T1"], seed=99, run=RunOptions(workers=1, progress=False))
     ours = (tmp_path / "single-fsm-vs-mdp/episodes/fsm-T1/trial-000000.mcap").read_bytes()
     theirs = (other / "single-fsm-vs-mdp/episodes/fsm-T1/trial-000000.mcap").read_bytes()
     assert ours != theirs
 
 
 def test_rerun_skips_valid_episodes_and_redoes_broken_ones(tmp_path, fsm_vs_mdp):
-    first = record_study(fsm_vs_mdp, out=tmp_path, trials=4, arms=["mdp-T0"], workers=1, progress=False)
+    first = record_study(fsm_vs_mdp, out=tmp_path, trials=4, arms=["mdp-T0"], run=RunOptions(workers=1, progress=False))
     assert first.recorded == 4
     arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "mdp-T0"
     good = (arm_dir / "trial-000002.mcap").read_bytes()
@@ -80,7 +84,7 @@ def test_rerun_skips_valid_episodes_and_redoes_broken_ones(tmp_path, fsm_vs_mdp)
     unfinished = arm_dir / "trial-000001.mcap"
     unfinished.rename(arm_dir / "trial-000001.mcap.partial")
     (arm_dir / "trial-000001.mcap.partial").write_bytes(good[:-200])  # cut short by a kill
-    again = record_study(fsm_vs_mdp, out=tmp_path, trials=4, arms=["mdp-T0"], workers=1, progress=False)
+    again = record_study(fsm_vs_mdp, out=tmp_path, trials=4, arms=["mdp-T0"], run=RunOptions(workers=1, progress=False))
     assert (again.skipped, again.recorded, again.redone, again.recovered) == (2, 2, 1, 1)
     assert (arm_dir / "trial-000002.mcap").read_bytes() == good
     assert (arm_dir / "trial-000003.mcap").read_bytes() == finished  # committed, not recorded again
@@ -89,18 +93,20 @@ def test_rerun_skips_valid_episodes_and_redoes_broken_ones(tmp_path, fsm_vs_mdp)
 
 def test_shards_partition_the_trials(tmp_path, fsm_vs_mdp):
     for i in range(3):
-        record_study(fsm_vs_mdp, out=tmp_path, trials=7, arms=["fsm-T0"], shard=(i, 3), workers=1, progress=False)
+        record_study(
+            fsm_vs_mdp, out=tmp_path, trials=7, arms=["fsm-T0"], run=RunOptions(shard=(i, 3), workers=1, progress=False)
+        )
     names = sorted(p.name for p in (tmp_path / "single-fsm-vs-mdp/episodes/fsm-T0").glob("*.mcap"))
     assert names == [f"trial-{t:06d}.mcap" for t in range(7)]
     assert parse_shard("2/4") == (2, 4)
     for bad in ("4/4", "x", "1/0"):
-        with pytest.raises(RecordError, match="--shard"):
+        with pytest.raises(RecordError, match="`shard`"):
             parse_shard(bad)
 
 
 def test_unknown_arm_is_reported(tmp_path, fsm_vs_mdp):
     with pytest.raises(RecordError, match="no arm, group or column 'pomdp'"):
-        record_study(fsm_vs_mdp, out=tmp_path, trials=1, arms=["pomdp"], progress=False)
+        record_study(fsm_vs_mdp, out=tmp_path, trials=1, arms=["pomdp"], run=RunOptions(progress=False))
 
 
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -108,8 +114,22 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 
 def _record_command(out: Path, trials: int, arm: str, workers: str) -> list[str]:
     study = str(STUDIES / "single-fsm-vs-mdp.toml")
-    return [sys.executable, "-m", "groundhog", "record", study, "--out", str(out), "--trials", str(trials),
-            "--arms", arm, "--workers", workers, "--no-progress"]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "groundhog",
+        "record",
+        study,
+        "--out",
+        str(out),
+        "--trials",
+        str(trials),
+        "--arms",
+        arm,
+        "--workers",
+        workers,
+        "--no-progress",
+    ]
 
 
 def _start_and_wait(cmd: list[str], arm_dir: Path, episodes: int, **popen) -> subprocess.Popen:
@@ -170,9 +190,23 @@ def test_swarm_episodes_are_byte_identical_across_runs(tmp_path):
 
     study = load_study(STUDIES / "diverse-time-varying-map-d.toml")
     a, b = tmp_path / "a", tmp_path / "b"
-    record_study(study, out=a, trials=2, workers=1, progress=False)
-    record_study(study, out=b, trials=2, workers=2, progress=False)
+    record_study(study, out=a, trials=2, run=RunOptions(workers=1, progress=False))
+    record_study(study, out=b, trials=2, run=RunOptions(workers=2, progress=False))
     files = sorted((a / study.name).rglob("*.mcap"))
     assert len(files) == 4
     for f in files:
         assert f.read_bytes() == (b / f.relative_to(a)).read_bytes(), f
+
+
+def test_errors_name_parameters_as_the_caller_spells_them(tmp_path, fsm_vs_mdp):
+    """The library names its parameters in API terms; the command line spells the same error with its flags."""
+    from groundhog.cli import option_name
+
+    with pytest.raises(RecordError) as caught:
+        record_study(fsm_vs_mdp, out=tmp_path, trials=0, run=RunOptions(progress=False))
+    assert str(caught.value) == "`trials` must be positive, got 0"
+    assert caught.value.spelled(option_name) == "--trials must be positive, got 0"
+    with pytest.raises(RecordError, match=r"`workers` must be at least 1, got 0"):
+        RunOptions(workers=0)
+    with pytest.raises(RecordError, match=r"`engine` must be one of local, ray, got 'slurm'"):
+        RunOptions(engine="slurm")

@@ -40,8 +40,22 @@ def _strict_rows(payloads: list[bytes]) -> list[tuple]:
     for payload in payloads:
         s = msgspec.json.decode(payload, type=Step)
         for a in s.agents:
-            rows.append((s.step, a.id, a.x, a.y, int(a.has_food), a.battery, a.heading, a.task, a.action,
-                         a.reward, int(a.virtual), a.personality))  # fmt: skip
+            rows.append(
+                (
+                    s.step,
+                    a.id,
+                    a.x,
+                    a.y,
+                    int(a.has_food),
+                    a.battery,
+                    a.heading,
+                    a.task,
+                    a.action,
+                    a.reward,
+                    int(a.virtual),
+                    a.personality,
+                )
+            )
     return rows
 
 
@@ -66,8 +80,13 @@ def test_the_compiled_parse_gives_the_strict_decoders_rows(steps: list[Step]) ->
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.builds(Step, step=st.integers(0, 99), agents=st.lists(_agents, min_size=1, max_size=3)),
-                min_size=1, max_size=3))  # fmt: skip
+@given(
+    st.lists(
+        st.builds(Step, step=st.integers(0, 99), agents=st.lists(_agents, min_size=1, max_size=3)),
+        min_size=1,
+        max_size=3,
+    )
+)
 def test_another_valid_encoding_is_left_to_the_strict_decoder(steps: list[Step]) -> None:
     # the same content, re-encoded with spaces: still valid JSON the strict decoder reads
     payloads = [json.dumps(json.loads(msgspec.json.encode(s)), indent=1).encode() for s in steps]
@@ -76,8 +95,12 @@ def test_another_valid_encoding_is_left_to_the_strict_decoder(steps: list[Step])
 
 
 def test_deviations_take_the_strict_path() -> None:
-    good = msgspec.json.encode(Step(step=1, agents=[AgentStep(id=0, x=1, y=2, has_food=False, battery=5,
-                                                              heading=1, task=None, action=0, reward=0)]))  # fmt: skip
+    good = msgspec.json.encode(
+        Step(
+            step=1,
+            agents=[AgentStep(id=0, x=1, y=2, has_food=False, battery=5, heading=1, task=None, action=0, reward=0)],
+        )
+    )
     assert step_columns([good]) is not None
     for bad in (
         good.replace(b'"x":1', b'"x":01'),  # a leading zero is not JSON
@@ -139,8 +162,13 @@ def test_a_value_that_does_not_fit_its_column_is_refused_on_both_paths() -> None
             _steps_of(_Episode([payload]))
 
 
-_wild = st.one_of(st.integers(-(2**63), 2**63 - 1), st.sampled_from([-1, -3, 9, 11, 2**62, -(2**62), 2**62 + 1]),
-                  st.booleans(), st.none(), st.text(max_size=3))  # fmt: skip
+_wild = st.one_of(
+    st.integers(-(2**63), 2**63 - 1),
+    st.sampled_from([-1, -3, 9, 11, 2**62, -(2**62), 2**62 + 1]),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=3),
+)
 _FIELDS = ("id", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual", "personality")
 
 

@@ -14,7 +14,8 @@ from analyze import analyze_study
 from record import load_study, resolve_study
 from record.episode import read_episode
 from record.errors import ConfigError, RecordError
-from replay import record_study, verify_episode
+from record.run import RunOptions, record_study
+from replay import verify_episode
 
 GOLDEN = json.loads((Path(__file__).resolve().parents[1] / "golden" / "hashes.json").read_text(encoding="utf-8"))
 
@@ -35,8 +36,10 @@ def _steps(path: Path) -> list[bytes]:
 def test_the_k_columns_share_one_baseline_and_repeat_the_main_studys_k8_column(tmp_path: Path) -> None:
     k = load_study(resolve_study("gd-individual-k"))
     main = load_study(resolve_study("gd-individual"))
-    record_study(k, out=tmp_path, trials=2, arms=["baseline-k4", "baseline-k12", "individual-k8"], progress=False)
-    record_study(main, out=tmp_path, trials=2, arms=["baseline-b", "individual-b"], progress=False)
+    record_study(
+        k, out=tmp_path, trials=2, arms=["baseline-k4", "baseline-k12", "individual-k8"], run=RunOptions(progress=False)
+    )
+    record_study(main, out=tmp_path, trials=2, arms=["baseline-b", "individual-b"], run=RunOptions(progress=False))
     kk, mm = tmp_path / k.name, tmp_path / main.name
     for trial in range(2):
         base = _steps(_files(mm, "baseline-b")[trial])
@@ -47,7 +50,7 @@ def test_the_k_columns_share_one_baseline_and_repeat_the_main_studys_k8_column(t
     theirs = sorted((mm / "training" / "individual-b.training").glob("*.mcap"))
     assert len(mine) == len(theirs) == 8 and [_steps(p) for p in mine] == [_steps(p) for p in theirs]
     # the column of its own is not borrowed: another draw
-    record_study(k, out=tmp_path, trials=1, arms=["individual-k4"], progress=False)
+    record_study(k, out=tmp_path, trials=1, arms=["individual-k4"], run=RunOptions(progress=False))
     assert _steps(_files(kk, "individual-k4")[0]) != _steps(_files(kk, "individual-k8")[0])
     assert verify_episode(_files(kk, "individual-k8")[0]).ok
 
@@ -60,23 +63,29 @@ def test_a_study_without_its_streams_table_records_every_column_on_its_own(tmp_p
     assert all(not a.borrows and a.stream_index == a.index for a in study.arms)
     bundled = load_study(resolve_study("gd-recursive-k"))
     out = tmp_path / "out"
-    record_study(bundled, out=out, trials=1, arms=["baseline-k4"], progress=False)
+    record_study(bundled, out=out, trials=1, arms=["baseline-k4"], run=RunOptions(progress=False))
     with pytest.raises(RecordError, match="another seed or scenario"):  # its spawn keys differ
-        record_study(study, out=out, trials=1, arms=["baseline-k4"], progress=False)
+        record_study(study, out=out, trials=1, arms=["baseline-k4"], run=RunOptions(progress=False))
 
 
 def test_one_training_set_is_todays_study_and_more_sets_add_arms_that_differ_only_in_what_they_replay(
     tmp_path: Path,
 ) -> None:
     study = load_study(resolve_study("gd-recursive"), training_sets=3)
-    assert [a.name for a in study.arms if a.base == "recursive-a"] == ["recursive-a", "recursive-a.set1",
-                                                                       "recursive-a.set2"]  # fmt: skip
+    assert [a.name for a in study.arms if a.base == "recursive-a"] == [
+        "recursive-a",
+        "recursive-a.set1",
+        "recursive-a.set2",
+    ]
     assert load_study(resolve_study("gd-recursive")).arms == study.arms[:6]  # set 0: the arms as they were
-    record_study(study, out=tmp_path, trials=1, arms=["recursive-a"], progress=False)
+    record_study(study, out=tmp_path, trials=1, arms=["recursive-a"], run=RunOptions(progress=False))
     root = tmp_path / study.name
     golden = _golden("gd-recursive", study.seed)
-    own = {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in root.rglob("*.mcap")
-           if ".set" not in str(p)}  # fmt: skip
+    own = {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in root.rglob("*.mcap")
+        if ".set" not in str(p)
+    }
     assert own and all(golden[k] == h for k, h in own.items())  # set 0 byte for byte as before
     infos = {r: read_episode(_files(root, "recursive-a" + ("" if r == 0 else f".set{r}"))[0]).info for r in range(3)}
     assert len({tuple(i.spawn_key) for i in infos.values()}) == 1  # the same evaluation streams
@@ -93,7 +102,7 @@ def test_one_training_set_is_todays_study_and_more_sets_add_arms_that_differ_onl
 
 def test_the_analysis_reports_each_training_set_and_the_spread_over_them(tmp_path: Path) -> None:
     study = load_study(resolve_study("gd-individual"), training_sets=3)
-    record_study(study, out=tmp_path, trials=4, arms=["baseline-a", "individual-a"], progress=False)
+    record_study(study, out=tmp_path, trials=4, arms=["baseline-a", "individual-a"], run=RunOptions(progress=False))
     result = analyze_study(study, out=tmp_path, trials=4, figures=False, report=True)
     reports = result.reports
     per_set = pl.read_csv(reports / "training_sets.csv").filter(
@@ -101,8 +110,10 @@ def test_the_analysis_reports_each_training_set_and_the_spread_over_them(tmp_pat
     )
     stats = pl.read_csv(reports / "statistics.csv")
     base = stats.filter(pl.col("arm") == "baseline-a")["median"][0]
-    sets = [stats.filter(pl.col("arm") == a)["median"][0] for a in ("individual-a", "individual-a.set1",
-                                                                   "individual-a.set2")]  # fmt: skip
+    sets = [
+        stats.filter(pl.col("arm") == a)["median"][0]
+        for a in ("individual-a", "individual-a.set1", "individual-a.set2")
+    ]
     expected = [(m - base) / abs(base) * 100 for m in sets]
     assert per_set["training_set"].to_list() == [0, 1, 2]
     assert np.allclose(per_set["percent_change"].to_numpy(), expected)

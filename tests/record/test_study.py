@@ -55,8 +55,16 @@ def test_bundled_studies_load_and_name_what_they_reproduce():
 
 def test_single_robot_studies_match_the_dissertation_setup(fsm_vs_mdp, mmmdp_voting):
     assert [a.name for a in fsm_vs_mdp.arms] == [
-        "fsm-T0", "fsm-T1", "fsm-T2", "mdp-T0", "mdp-T1", "mdp-T2", "mcts-T0", "mcts-T1", "mcts-T2",
-    ]  # fmt: skip
+        "fsm-T0",
+        "fsm-T1",
+        "fsm-T2",
+        "mdp-T0",
+        "mdp-T1",
+        "mdp-T2",
+        "mcts-T0",
+        "mcts-T1",
+        "mcts-T2",
+    ]
     assert fsm_vs_mdp.trials == 1000
     for arm in fsm_vs_mdp.arms:
         assert arm.scenario.steps == 100 and arm.scenario.battery_size == 10

@@ -41,8 +41,9 @@ def _encode(steps, ids, notes=None, weights=None, notes_end=None, events=None, e
     vstart = np.zeros(t + 1, dtype=np.int64)
     vstart[1:] = len(vjson)
     out = Messages.empty(1 << 20, 4096)
-    n = encode_trial(steps, np.array(ids, dtype=np.int64), notes, weights, notes_end, events, events_end, vbuf, vstart,
-                     out)
+    n = encode_trial(
+        steps, np.array(ids, dtype=np.int64), notes, weights, notes_end, events, events_end, vbuf, vstart, out
+    )
     buf, topic, step, end = out
     assert n >= 0
     out, start = [], 0
@@ -64,9 +65,21 @@ def test_step_messages_match_msgspec(agents):
     expected = []
     for k, (x, y, food, battery, heading, task, action, reward, personality, m) in enumerate(agents):
         steps[0, k, :14] = (x, y, food, battery, heading, task, action, reward, personality, *m)
-        expected.append(AgentStep(id=10 + k, x=x, y=y, has_food=food, battery=battery, heading=heading,
-                                  task=TASK_CODES[task], action=action, reward=reward, personality=personality,
-                                  memory=SharedMemory(*m)))  # fmt: skip
+        expected.append(
+            AgentStep(
+                id=10 + k,
+                x=x,
+                y=y,
+                has_food=food,
+                battery=battery,
+                heading=heading,
+                task=TASK_CODES[task],
+                action=action,
+                reward=reward,
+                personality=personality,
+                memory=SharedMemory(*m),
+            )
+        )
     [(topic, step, data)] = _encode(steps, [10 + k for k in range(len(agents))])
     assert topic == "/step" and step == 0
     assert data == msgspec.json.encode(Step(step=0, agents=expected))
@@ -74,15 +87,34 @@ def test_step_messages_match_msgspec(agents):
 
 def test_virtual_entries_are_spliced_in():
     steps = np.zeros((1, 1, STEP_FIELDS), dtype=np.int64)
-    virtual = AgentStep(id=5, x=1, y=2, has_food=True, battery=3, heading=1, task="REPLAY", action=0, reward=0,
-                        virtual=True, personality=16, memory=SharedMemory(-1, -1, -1, -1, -1))  # fmt: skip
+    virtual = AgentStep(
+        id=5,
+        x=1,
+        y=2,
+        has_food=True,
+        battery=3,
+        heading=1,
+        task="REPLAY",
+        action=0,
+        reward=0,
+        virtual=True,
+        personality=16,
+        memory=SharedMemory(-1, -1, -1, -1, -1),
+    )
     [(_, _, data)] = _encode(steps, [0], vjson=msgspec.json.encode(virtual))
     decoded = msgspec.json.decode(data, type=Step)
     assert decoded.agents[1] == virtual and data.endswith(msgspec.json.encode(virtual) + b"]}")
 
 
-@given(rows=st.lists(st.tuples(st.integers(0, 4), ints, ints, ints, ints, st.integers(-1, 1), st.integers(-1, 9),
-                               st.integers(-1, 9)), min_size=1, max_size=20))  # fmt: skip
+@given(
+    rows=st.lists(
+        st.tuples(
+            st.integers(0, 4), ints, ints, ints, ints, st.integers(-1, 1), st.integers(-1, 9), st.integers(-1, 9)
+        ),
+        min_size=1,
+        max_size=20,
+    )
+)
 def test_event_messages_match_msgspec(rows):
     events = np.array([[k, s, a, x, y, c, d, e] for k, s, a, x, y, c, d, e in rows], dtype=np.int64)
     steps = np.zeros((1, 1, STEP_FIELDS), dtype=np.int64)
@@ -104,8 +136,9 @@ NOTE_KINDS = st.sampled_from([GOAL_SAMPLED, APPROACH_SAMPLED, SEARCH_MPM, APPROA
 WEIGHTS = st.lists(st.integers(1, 30), min_size=8, max_size=8)
 
 
-@given(rows=st.lists(st.tuples(NOTE_KINDS, ints, ints, ints, st.integers(0, 1), memory, WEIGHTS), min_size=1,
-                     max_size=20))  # fmt: skip
+@given(
+    rows=st.lists(st.tuples(NOTE_KINDS, ints, ints, ints, st.integers(0, 1), memory, WEIGHTS), min_size=1, max_size=20)
+)
 def test_note_messages_match_msgspec(rows):
     notes = np.array([[k, s, a, x, y, *m] for k, s, a, x, y, m, _w in rows], dtype=np.int64)
     weights = np.array([[float(v) for v in w] for *_rest, w in rows])

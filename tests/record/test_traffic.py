@@ -11,7 +11,7 @@ import pytest
 from analyze.study import analyze_study
 from record.config import load_study
 from record.episode import check_episode, read_episode
-from record.run import record_study
+from record.run import RunOptions, record_study
 from replay.verify import verify_episode
 from tests.conftest import STUDIES
 
@@ -39,7 +39,7 @@ def test_the_bundled_study_has_every_scenario_and_decision_maker():
 
 def test_traffic_study_records_validates_re_simulates_and_analyses(tmp_path):
     study = load_study(small_study(tmp_path))
-    report = record_study(study, out=tmp_path / "out", trials=2, workers=2, progress=False)
+    report = record_study(study, out=tmp_path / "out", trials=2, run=RunOptions(workers=2, progress=False))
     assert report.recorded == 80
     episodes = sorted((tmp_path / "out" / study.name / "episodes").rglob("*.mcap"))
     for path in episodes[::7]:
@@ -98,7 +98,7 @@ def _final_leaders(out: Path, study: str, arm: str) -> list[str]:
 def test_the_bum_concentrates_on_the_true_model_and_not_under_t4(tmp_path, truth):
     study = load_study(small_study(tmp_path))
     arms = [f"wmv-{truth}", "wmv-T4O0"]
-    record_study(study, out=tmp_path / "out", trials=20, arms=arms, workers=2, progress=False)
+    record_study(study, out=tmp_path / "out", trials=20, arms=arms, run=RunOptions(workers=2, progress=False))
     known = Counter(_final_leaders(tmp_path / "out", study.name, arms[0]))
     true_pair = f"{truth[:2]}/{truth[2:]}"
     assert known[true_pair] >= 14, known  # the true model leads at the end of most trials

@@ -44,10 +44,14 @@ def test_perception_lists_cells_x_major_with_robots_twice_and_outside_as_obstacl
     entries = w.observe(0).entries  # robot 0 at (0,0), radius 1
     kinds = [(e.dx, e.dy, e.kind) for e in entries]
     assert kinds == [
-        (-1, -1, EntryKind.OBSTACLE), (-1, 0, EntryKind.OBSTACLE), (-1, 1, EntryKind.OBSTACLE),
+        (-1, -1, EntryKind.OBSTACLE),
+        (-1, 0, EntryKind.OBSTACLE),
+        (-1, 1, EntryKind.OBSTACLE),
         (0, -1, EntryKind.OBSTACLE),
-        (1, -1, EntryKind.OBSTACLE), (1, 0, EntryKind.ROBOT), (1, 0, EntryKind.OBSTACLE),
-    ]  # fmt: skip
+        (1, -1, EntryKind.OBSTACLE),
+        (1, 0, EntryKind.ROBOT),
+        (1, 0, EntryKind.OBSTACLE),
+    ]
     robot = entries[5].value
     assert robot.id == 1 and robot.personality == 16 and not robot.virtual
 
@@ -214,13 +218,13 @@ def test_the_compiled_trial_and_the_python_world_make_the_same_trial(arm_name, t
     trial loop apply the same rules to the same draws: every step of the recorded episode is what
     the Python loop sees. The robot arm runs the real robot's battery rule (``after-move``), which the
     compiled loop once ignored."""
-    from record import load_study, read_episode, record_study, resolve_study
+    from record import RunOptions, load_study, read_episode, record_study, resolve_study
     from record.run import swarm_policies
     from record.run.seeding import trial_generators
 
     study = load_study(resolve_study("air-hockey-sim"))
     arm = next(a for a in study.arms if a.name == arm_name)
-    record_study(study, out=tmp_path, trials=1, arms=[arm.name], workers=1, progress=False)
+    record_study(study, out=tmp_path, trials=1, arms=[arm.name], run=RunOptions(workers=1, progress=False))
     episode = read_episode(tmp_path / study.name / "episodes" / arm.name / "trial-000000.mcap")
     sc = arm.scenario
     world_rng, agent_rngs = trial_generators(study.seed, arm.stream_index, 0, len(sc.personalities))
@@ -238,6 +242,7 @@ def test_the_compiled_trial_and_the_python_world_make_the_same_trial(arm_name, t
             w.robots[i].memory = decision.memory
             seen.append((t, i, obs.x, obs.y, obs.has_food, obs.battery, decision.action, reward))
         w.end_step()
-    recorded = [(s.step, a.id, a.x, a.y, a.has_food, a.battery, a.action, a.reward)
-                for s in episode.steps() for a in s.agents]  # fmt: skip
+    recorded = [
+        (s.step, a.id, a.x, a.y, a.has_food, a.battery, a.action, a.reward) for s in episode.steps() for a in s.agents
+    ]
     assert recorded == seen

@@ -12,7 +12,7 @@ import pytest
 
 from record import load_study, resolve_study
 from record.episode import NS_PER_STEP, read_episode
-from replay import record_study
+from record.run import RunOptions, record_study
 from replay.serve import PROGRESS_TOPIC, layout_path, serve
 
 pytest.importorskip("foxglove", reason="the Foxglove SDK is the extra 'foxglove'; the test extra installs it")
@@ -23,7 +23,7 @@ DERIVED = ("/foxglove/grid", "/foxglove/scene")
 
 def _record(out: Path, *, foxglove: bool) -> Path:
     study = load_study(resolve_study("swarm-both-ambiguities"))
-    record_study(study, out=out, trials=1, arms=["ate-b"], progress=False, foxglove=foxglove, workers=1)
+    record_study(study, out=out, trials=1, arms=["ate-b"], foxglove=foxglove, run=RunOptions(progress=False, workers=1))
     return next((out / study.name / "episodes" / "ate-b").glob("*.mcap"))
 
 
@@ -31,8 +31,9 @@ class _Client:
     """Just enough of the Foxglove WebSocket protocol (subprotocol foxglove.sdk.v1) to subscribe, play and seek."""
 
     def __init__(self, port: int) -> None:
-        self._connection = sync_client.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],
-                                               max_size=None)  # fmt: skip
+        self._connection = sync_client.connect(
+            f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], max_size=None
+        )
         self.info: dict = {}
         self.channels: dict[int, dict] = {}
         self.topic_of: dict[int, str] = {}
@@ -61,8 +62,9 @@ class _Client:
 
     def control(self, play: bool, speed: float, seek: int | None = None) -> None:
         rid = b"groundhog-test"
-        self.ws.send(bytes([3]) + struct.pack("<BfBQI", 0 if play else 1, speed, seek is not None, seek or 0, len(rid))
-                     + rid)  # fmt: skip
+        self.ws.send(
+            bytes([3]) + struct.pack("<BfBQI", 0 if play else 1, speed, seek is not None, seek or 0, len(rid)) + rid
+        )
 
     def messages(self, count: int, timeout: float = 60) -> list[tuple[str, int, bytes]]:
         out: list[tuple[str, int, bytes]] = []
@@ -87,8 +89,9 @@ def server(tmp_path: Path):
         port.append(srv.port)
         started.set()
 
-    thread = threading.Thread(target=serve, args=([path],), kwargs={"port": 0, "ready": ready, "stop": stop},
-                              daemon=True)  # fmt: skip
+    thread = threading.Thread(
+        target=serve, args=([path],), kwargs={"port": 0, "ready": ready, "stop": stop}, daemon=True
+    )
     thread.start()
     assert started.wait(30), "the server did not start"
     yield path, port[0]
@@ -122,8 +125,9 @@ def _play_and_seek(client: _Client, ep, recorded: list, tmp_path: Path) -> None:
     # derived topics: one grid, one scene and one progress message per step, equal to what --foxglove records
     with_viz = read_episode(_record(tmp_path / "viz", foxglove=True))
     for topic in DERIVED:
-        assert [(t, d) for tp, t, d in got if tp == topic] == [(m.log_time, m.data) for m in with_viz.raw
-                                                               if m.topic == topic]  # fmt: skip
+        assert [(t, d) for tp, t, d in got if tp == topic] == [
+            (m.log_time, m.data) for m in with_viz.raw if m.topic == topic
+        ]
     progress = [json.loads(d) for tp, _t, d in got if tp == PROGRESS_TOPIC]
     assert len(progress) == steps
     assert progress[-1]["U"] == [a.U for a in ep.summary.agents]
@@ -160,8 +164,12 @@ def test_the_cli_serves_on_localhost_and_stops_on_ctrl_c(tmp_path: Path) -> None
     path = _record(tmp_path, foxglove=False)
     errors = tmp_path / "stderr.txt"
     with open(errors, "w") as stderr:
-        proc = subprocess.Popen([sys.executable, "-m", "groundhog", "replay", "serve", str(path.parent), "--port", "0"],
-                                stdout=subprocess.PIPE, stderr=stderr, text=True)  # fmt: skip
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "groundhog", "replay", "serve", str(path.parent), "--port", "0"],
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
     try:
         line = proc.stdout.readline()
         found = re.match(r"serving 1 episode on ws://127\.0\.0\.1:(\d+)", line)
@@ -172,6 +180,10 @@ def test_the_cli_serves_on_localhost_and_stops_on_ctrl_c(tmp_path: Path) -> None
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 0, errors.read_text()
-    bad = subprocess.run([sys.executable, "-m", "groundhog", "replay", "serve", str(tmp_path / "nothing")],
-                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    bad = subprocess.run(
+        [sys.executable, "-m", "groundhog", "replay", "serve", str(tmp_path / "nothing")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode != 0 and "no such episode or folder" in bad.stderr and "Traceback" not in bad.stderr

@@ -10,8 +10,8 @@ import pytest
 from groundhog.cli import main
 from record.config import load_study
 from record.episode import EpisodeWriter, read_episode
+from record.run import RunOptions, record_study
 from replay.errors import ReplayError
-from replay.groundhog_day import record_study
 from replay.playback import play
 from replay.verify import verify_episode
 from tests.conftest import STUDIES
@@ -20,12 +20,17 @@ from tests.conftest import STUDIES
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("verify")
-    for name, arms in (("single-mmmdp-voting", ["wmv-T2", "fsm"]), ("swarm-time-varying", ["ate-d"]),
-                       ("gd-recursive-k", ["recursive-k4"])):  # fmt: skip
+    for name, arms in (
+        ("single-mmmdp-voting", ["wmv-T2", "fsm"]),
+        ("swarm-time-varying", ["ate-d"]),
+        ("gd-recursive-k", ["recursive-k4"]),
+    ):
         study = load_study(STUDIES / f"{name}.toml")
-        record_study(study, out=out, trials=1, arms=[a for a in arms if a != "fsm"], workers=1, progress=False)
+        record_study(
+            study, out=out, trials=1, arms=[a for a in arms if a != "fsm"], run=RunOptions(workers=1, progress=False)
+        )
     study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
-    record_study(study, out=out, trials=1, arms=["fsm"], workers=1, progress=False)
+    record_study(study, out=out, trials=1, arms=["fsm"], run=RunOptions(workers=1, progress=False))
     return out
 
 
@@ -42,8 +47,10 @@ def test_an_altered_episode_names_the_first_differing_step_and_field(recorded, t
     source = recorded / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
     ep = read_episode(source)
     altered = tmp_path / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
-    attachments = {"scenario.toml": ("application/toml", ep.attachments["scenario.toml"]),
-                   "map.txt": ("text/plain", ep.attachments["map.txt"])}  # fmt: skip
+    attachments = {
+        "scenario.toml": ("application/toml", ep.attachments["scenario.toml"]),
+        "map.txt": ("text/plain", ep.attachments["map.txt"]),
+    }
     with EpisodeWriter(altered, ep.info, attachments=attachments) as w:
         for topic, t, msg in ep.messages():
             if topic == "/step" and msg.step == 57:
@@ -93,8 +100,10 @@ def test_an_episode_written_before_a_scenario_field_existed_still_verifies(recor
     old_text = "".join(lines)
     info = msgspec.structs.replace(ep.info, scenario_sha256=scenario_sha256(old_text))
     older = tmp_path / "swarm-time-varying" / "episodes" / "ate-d" / "trial-000000.mcap"
-    attachments = {"scenario.toml": ("application/toml", old_text.encode()),
-                   "map.txt": ("text/plain", ep.attachments["map.txt"])}  # fmt: skip
+    attachments = {
+        "scenario.toml": ("application/toml", old_text.encode()),
+        "map.txt": ("text/plain", ep.attachments["map.txt"]),
+    }
     with EpisodeWriter(older, info, attachments=attachments) as w:
         for topic, t, msg in ep.messages():
             w.write(topic, msg, t // 1_000_000_000)
@@ -113,7 +122,7 @@ def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, 
 
     monkeypatch.setenv("GROUNDHOG_CACHE", str(tmp_path / "cache"))
     study = load_study(small_study(tmp_path))
-    record(study, out=tmp_path / "out", trials=1, arms=["pomdp-T0O0"], workers=1, progress=False)
+    record(study, out=tmp_path / "out", trials=1, arms=["pomdp-T0O0"], run=RunOptions(workers=1, progress=False))
     (episode,) = sorted((tmp_path / "out").rglob("*.mcap"))
     assert verify_episode(episode).ok
     for path in (tmp_path / "cache" / "policies").glob("traffic-*.npz"):

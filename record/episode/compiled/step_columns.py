@@ -134,6 +134,65 @@ def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
 
 
 @njit
+def _personality(data, pos, end) -> tuple[int, int]:
+    """A personality: a non-negative int or null (−1); ``(−1, 0)`` on anything else."""
+    p = _expect(data, pos, end, _NULL)
+    if p >= 0:
+        return p, -1
+    pos, v = _int(data, pos, end)
+    if v < 0:
+        return -1, 0  # a negative personality would read as null
+    return pos, v
+
+
+@njit
+def _memory(data, pos, end) -> int:
+    """A memory: an object of the five integer fields, or null; the position after it (−1: not that)."""
+    p = _expect(data, pos, end, _NULL)
+    if p >= 0:
+        return p
+    for j in range(5):
+        pos = _expect(data, pos, end, _MEMORY_KEYS[j])
+        if pos < 0:
+            return -1
+        pos, _v = _int(data, pos, end)
+        if pos < 0:
+            return -1
+    if pos >= end or data[pos] != 125:  # '}'
+        return -1
+    return pos + 1
+
+
+@njit
+def _agent(data, pos, end, step, row, cols, personality, table, lengths, count) -> int:
+    """One agent object at ``pos`` into row ``row``; the position after it (−1: not canonical)."""
+    cols[0, row] = step
+    for k in range(12):
+        pos = _expect(data, pos, end, _KEYS[k])
+        if pos < 0:
+            return -1
+        if k == 3 or k == 9:  # has_food, virtual
+            pos, v = _bool(data, pos, end)
+            cols[4 if k == 3 else 10, row] = v
+        elif k == 6:  # task
+            pos, v = _task(data, pos, end, table, lengths, count)
+            cols[7, row] = v
+        elif k == 10:  # personality: int or null
+            pos, v = _personality(data, pos, end)
+            personality[row] = v
+        elif k == 11:  # memory: object of five ints, or null
+            pos = _memory(data, pos, end)
+        else:  # id, x, y, battery, heading, action, reward
+            pos, v = _int(data, pos, end)
+            cols[(1, 2, 3, 0, 5, 6, 0, 8, 9)[k], row] = v
+        if pos < 0:
+            return -1
+    if pos >= end or data[pos] != 125:  # '}' ends the agent
+        return -1
+    return pos + 1
+
+
+@njit
 def _parse(data, starts, ends, cols, personality, table, lengths, count, message_steps, message_rows) -> int:
     """Parse every message ``data[starts[m]:ends[m]]`` into rows of ``cols`` (one column per
     :data:`COLUMNS` entry) and ``personality`` (−1: null), and each message's step number and number
@@ -164,49 +223,9 @@ def _parse(data, starts, ends, cols, personality, table, lengths, count, message
             first = False
             if row >= cols.shape[1]:
                 return -1
-            cols[0, row] = step
-            for k in range(12):
-                pos = _expect(data, pos, end, _KEYS[k])
-                if pos < 0:
-                    return -1
-                if k == 3 or k == 9:  # has_food, virtual
-                    pos, v = _bool(data, pos, end)
-                    cols[4 if k == 3 else 10, row] = v
-                elif k == 6:  # task
-                    pos, v = _task(data, pos, end, table, lengths, count)
-                    cols[7, row] = v
-                elif k == 10:  # personality: int or null
-                    p = _expect(data, pos, end, _NULL)
-                    if p >= 0:
-                        pos, v = p, -1
-                    else:
-                        pos, v = _int(data, pos, end)
-                        if v < 0:
-                            return -1  # a negative personality would read as null
-                    personality[row] = v
-                elif k == 11:  # memory: object of five ints, or null
-                    p = _expect(data, pos, end, _NULL)
-                    if p >= 0:
-                        pos = p
-                    else:
-                        for j in range(5):
-                            pos = _expect(data, pos, end, _MEMORY_KEYS[j])
-                            if pos < 0:
-                                return -1
-                            pos, _v = _int(data, pos, end)
-                            if pos < 0:
-                                return -1
-                        if pos >= end or data[pos] != 125:  # '}'
-                            return -1
-                        pos += 1
-                else:  # id, x, y, battery, heading, action, reward
-                    pos, v = _int(data, pos, end)
-                    cols[(1, 2, 3, 0, 5, 6, 0, 8, 9)[k], row] = v
-                if pos < 0:
-                    return -1
-            if pos >= end or data[pos] != 125:  # '}' ends the agent
+            pos = _agent(data, pos, end, step, row, cols, personality, table, lengths, count)
+            if pos < 0:
                 return -1
-            pos += 1
             row += 1
         if pos >= end or data[pos] != 125 or pos + 1 != end:  # '}' ends the message
             return -1

@@ -44,7 +44,6 @@ TOPIC_STEP, TOPIC_EVENTS, TOPIC_ATE, TOPIC_INTERACTIONS = 0, 1, 2, 3
 TOPIC_NAMES = ("/step", "/events", "/ate", "/interactions")
 
 
-
 class Messages(NamedTuple):
     """Encoded messages: their bytes back to back in ``buf``, and per message its topic code
     (``TOPIC_…``), step and end offset in ``buf``."""
@@ -313,9 +312,18 @@ def _put_note(buf, pos, note, weights) -> tuple[int, int]:
 
 
 @njit
-def encode_trial(steps: np.ndarray, agent_ids: np.ndarray, notes: np.ndarray, weights: np.ndarray,
-                 notes_end: np.ndarray, events: np.ndarray, events_end: np.ndarray, virtual_json: np.ndarray,
-                 virtual_start: np.ndarray, out: Messages) -> int:
+def encode_trial(
+    steps: np.ndarray,
+    agent_ids: np.ndarray,
+    notes: np.ndarray,
+    weights: np.ndarray,
+    notes_end: np.ndarray,
+    events: np.ndarray,
+    events_end: np.ndarray,
+    virtual_json: np.ndarray,
+    virtual_start: np.ndarray,
+    out: Messages,
+) -> int:
     """Encode a trial's messages into ``out`` in file order; ``out.end[m]`` is where message m ends.
 
     ``steps[t, k]`` is agent k's step row, ``agent_ids[k]`` its id; the notes and events of step t

@@ -85,9 +85,12 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
     try:
         while True:
             header, opcode, body = _record(
-                stream, pos, where="record", short_header=f"the file ends inside a record header at byte {pos}",
+                stream,
+                pos,
+                where="record",
+                short_header=f"the file ends inside a record header at byte {pos}",
                 short_body=f"the file ends inside a record (opcode {{opcode:#04x}}) at byte {pos}",
-            )  # fmt: skip
+            )
             length = len(body)
             where = f"byte {pos}"
             if opcode == Opcode.DATA_END:
@@ -137,9 +140,12 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
         # The summary section, up to and including the footer's fields before its CRC.
         while True:
             header, opcode, body = _record(
-                stream, pos, where="summary record", short_header="the file ends before its footer (truncated)",
+                stream,
+                pos,
+                where="summary record",
+                short_header="the file ends before its footer (truncated)",
                 short_body="the file ends inside the summary section (truncated)",
-            )  # fmt: skip
+            )
             length = len(body)
             if opcode == Opcode.FOOTER:
                 if length != _FOOTER.size:

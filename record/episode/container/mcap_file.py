@@ -219,8 +219,7 @@ class McapFile:
             k = i + int(over[0]) if over.size else total - 1  # the message that closes the chunk (or the last)
             n = k + 1 - i
             records = np.empty(int(grown[n - 1]) - self._chunk_len, dtype=np.uint8)
-            _packer()(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1],
-                      records)  # fmt: skip
+            _packer()(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1], records)
             offsets = self._chunk_len + np.concatenate(([0], np.cumsum(sizes[i:k])))
             channels = channel_ids[i : k + 1]
             times = log_times[i : k + 1]

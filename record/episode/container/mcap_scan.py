@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import zstandard
@@ -128,7 +129,7 @@ def _channel(body: bytes) -> Channel:
     return Channel(id=channel_id, schema_id=schema_id, topic=topic, message_encoding=encoding, metadata=mapping)
 
 
-_PARSERS = {Opcode.SCHEMA: _schema, Opcode.METADATA: _metadata}
+_PARSERS: dict[int, Callable[[bytes], object]] = {Opcode.SCHEMA: _schema, Opcode.METADATA: _metadata}
 
 
 def _declare(result: ScanResult, channel: Channel, topics: frozenset[str] | None, skip: set[int]) -> None:
@@ -168,6 +169,145 @@ def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: 
         pos = stop
 
 
+class _Stop(Exception):
+    """The scan stops here: the message says why (a corrupted or truncated record)."""
+
+
+def _chunk(
+    result: ScanResult, data: bytes, pos: int, start: int, topics: frozenset[str] | None, skip: set[int]
+) -> None:
+    """The chunk whose body starts at ``start``: decompressed, its CRC checked, its records read."""
+    _start_t, _end_t, size, crc = _CHUNK_HEAD.unpack_from(data, start)
+    (clen,) = struct.unpack_from("<I", data, start + 28)
+    comp_end = start + 32 + clen
+    compression = data[start + 32 : comp_end].decode()
+    (dlen,) = struct.unpack_from("<Q", data, comp_end)
+    payload = data[comp_end + 8 : comp_end + 8 + dlen]
+    if compression == "zstd":
+        raw = _ZSTD.decompress(payload, max_output_size=size)
+    elif compression == "":
+        raw = payload
+    elif compression == "lz4":
+        import lz4.frame  # type: ignore[import-untyped]
+
+        raw = lz4.frame.decompress(payload)
+    else:
+        raise _Stop(f"unsupported chunk compression {compression!r} at byte {pos}")
+    if len(raw) != size:
+        raise _Stop(f"chunk at byte {pos} decompresses to {len(raw)} bytes, expected {size}")
+    if not crc:
+        result.missing_crcs.append(f"the chunk at byte {pos}")
+    elif zlib.crc32(raw) != crc:
+        raise _Stop(f"CRC mismatch in the chunk at byte {pos}: its data is corrupted")
+    _inner(result, raw, topics, skip)
+
+
+def _attachment_record(result: ScanResult, body: bytes, pos: int) -> None:
+    (recorded,) = struct.unpack_from("<I", body, len(body) - 4)
+    if not recorded:
+        result.missing_crcs.append(f"the attachment at byte {pos}")
+    elif zlib.crc32(body[:-4]) != recorded:
+        raise _Stop(f"CRC mismatch in the attachment at byte {pos}")
+    result.records.append((len(result.messages), _attachment(body)))
+
+
+def _data_end(data: bytes, pos: int, start: int) -> None:
+    (recorded,) = struct.unpack_from("<I", data, start)
+    # 0 is tolerated here: the mcap library leaves it 0 unless asked (enable_data_crcs), so a
+    # file rewritten by standard tools has none; chunks and attachments carry their own.
+    if recorded and zlib.crc32(data[:pos]) != recorded:
+        raise _Stop("CRC mismatch of the data section: the file is corrupted")
+
+
+def _summary(result: ScanResult, data: bytes, data_stop: int) -> None:
+    """The summary section: only the footer matters; check the summary CRC."""
+    end = len(data)
+    footer_at = end - 8 - 9 - _FOOTER.size
+    if footer_at < data_stop or data[end - 8 :] != MAGIC:
+        raise _Stop("the file ends before its footer (truncated)")
+    opcode, length = _RECORD.unpack_from(data, footer_at)
+    if opcode != Opcode.FOOTER or length != _FOOTER.size:
+        raise _Stop("the file does not end with a footer (truncated or corrupted)")
+    summary_start, summary_offset_start, summary_crc = _FOOTER.unpack_from(data, footer_at + 9)
+    if summary_start and not summary_crc:
+        result.missing_crcs.append("the summary section")
+    elif summary_crc and summary_start:
+        computed = zlib.crc32(data[summary_start : end - 8 - 4])
+        if computed != summary_crc:
+            raise _Stop("CRC mismatch of the summary section: the file is corrupted")
+    result.footer = Footer(
+        summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc
+    )
+
+
+_BAD_RECORD = (struct.error, UnicodeDecodeError, ValueError, zstandard.ZstdError, EOFError)
+
+
+def _corrupted(pos: int, exc: Exception) -> _Stop:
+    if isinstance(exc, _BAD_RECORD):
+        return _Stop(f"corrupted record near byte {pos}: {exc}")
+    return _Stop(f"corrupted record near byte {pos}: {type(exc).__name__}: {exc}")  # mcap's own parsers' errors
+
+
+def _record(
+    result: ScanResult,
+    data: bytes,
+    opcode: int,
+    span: tuple[int, int, int],
+    topics: frozenset[str] | None,
+    skip: set[int],
+) -> bool:
+    """Read the data-section record at ``span`` (its position, body start and end); True at DataEnd."""
+    pos, start, stop = span
+    if opcode == Opcode.CHUNK:
+        _chunk(result, data, pos, start, topics, skip)
+    elif opcode == Opcode.MESSAGE:
+        channel_id, _seq, log_time, _publish = _MESSAGE.unpack_from(data, start)
+        if channel_id not in skip:
+            result.messages.append((channel_id, log_time, data[start + 22 : stop]))
+    elif opcode == Opcode.CHANNEL:
+        _declare(result, _channel(data[start:stop]), topics, skip)
+    elif opcode in _PARSERS:
+        result.records.append((len(result.messages), _PARSERS[opcode](data[start:stop])))
+    elif opcode == Opcode.ATTACHMENT:
+        _attachment_record(result, data[start:stop], pos)
+    elif opcode == Opcode.HEADER:
+        body = data[start:stop]
+        profile, at = _string(body, 0)
+        library, _ = _string(body, at)
+        result.header = Header(profile=profile, library=library)
+    elif opcode == Opcode.DATA_END:
+        _data_end(data, pos, start)
+        result.data_end = True
+        return True
+    elif opcode == Opcode.FOOTER:
+        raise _Stop(f"footer before the end of the data section at byte {pos}")
+    return False
+
+
+def _data_section(result: ScanResult, data: bytes, topics: frozenset[str] | None) -> tuple[int, int]:
+    """Every record of the data section, in order; the position and the end of its DataEnd record."""
+    skip: set[int] = set()
+    pos, end = len(MAGIC), len(data)
+    unpack_record = _RECORD.unpack_from
+    while True:
+        if pos + 9 > end:
+            raise _Stop(f"the file ends inside a record header at byte {pos}")
+        opcode, length = unpack_record(data, pos)
+        start = pos + 9
+        stop = start + length
+        if stop > end:
+            raise _Stop(f"the file ends inside a record (opcode {opcode:#04x}) at byte {pos}")
+        try:
+            if _record(result, data, opcode, (pos, start, stop), topics, skip):
+                return pos, stop
+        except _Stop:
+            raise
+        except Exception as exc:
+            raise _corrupted(pos, exc) from None
+        pos = stop
+
+
 def scan(data: bytes, *, topics: frozenset[str] | None = None) -> ScanResult:
     """Scan ``data`` (a whole MCAP file). Never raises on bad content: see ``error``.
 
@@ -176,108 +316,17 @@ def scan(data: bytes, *, topics: frozenset[str] | None = None) -> ScanResult:
     not declared before it is kept, for the reader to refuse).
     """
     result = ScanResult()
-    skip: set[int] = set()
-    records, messages = result.records, result.messages
     if not data.startswith(MAGIC):
         result.error = "not an MCAP file (bad magic)"
         return result
-    pos, end = len(MAGIC), len(data)
-    unpack_record = _RECORD.unpack_from
     try:
-        while True:
-            if pos + 9 > end:
-                result.error = f"the file ends inside a record header at byte {pos}"
-                return result
-            opcode, length = unpack_record(data, pos)
-            start = pos + 9
-            stop = start + length
-            if stop > end:
-                result.error = f"the file ends inside a record (opcode {opcode:#04x}) at byte {pos}"
-                return result
-            if opcode == Opcode.CHUNK:
-                _start_t, _end_t, size, crc = _CHUNK_HEAD.unpack_from(data, start)
-                (clen,) = struct.unpack_from("<I", data, start + 28)
-                comp_end = start + 32 + clen
-                compression = data[start + 32 : comp_end].decode()
-                (dlen,) = struct.unpack_from("<Q", data, comp_end)
-                payload = data[comp_end + 8 : comp_end + 8 + dlen]
-                if compression == "zstd":
-                    raw = _ZSTD.decompress(payload, max_output_size=size)
-                elif compression == "":
-                    raw = payload
-                elif compression == "lz4":
-                    import lz4.frame  # type: ignore[import-untyped]
-
-                    raw = lz4.frame.decompress(payload)
-                else:
-                    result.error = f"unsupported chunk compression {compression!r} at byte {pos}"
-                    return result
-                if len(raw) != size:
-                    result.error = f"chunk at byte {pos} decompresses to {len(raw)} bytes, expected {size}"
-                    return result
-                if not crc:
-                    result.missing_crcs.append(f"the chunk at byte {pos}")
-                elif zlib.crc32(raw) != crc:
-                    result.error = f"CRC mismatch in the chunk at byte {pos}: its data is corrupted"
-                    return result
-                _inner(result, raw, topics, skip)
-            elif opcode == Opcode.MESSAGE:
-                channel_id, _seq, log_time, _publish = _MESSAGE.unpack_from(data, start)
-                if channel_id not in skip:
-                    messages.append((channel_id, log_time, data[start + 22 : stop]))
-            elif opcode == Opcode.CHANNEL:
-                _declare(result, _channel(data[start:stop]), topics, skip)
-            elif opcode in _PARSERS:
-                records.append((len(messages), _PARSERS[opcode](data[start:stop])))
-            elif opcode == Opcode.ATTACHMENT:
-                body = data[start:stop]
-                (recorded,) = struct.unpack_from("<I", body, len(body) - 4)
-                if not recorded:
-                    result.missing_crcs.append(f"the attachment at byte {pos}")
-                elif zlib.crc32(body[:-4]) != recorded:
-                    result.error = f"CRC mismatch in the attachment at byte {pos}"
-                    return result
-                records.append((len(messages), _attachment(body)))
-            elif opcode == Opcode.HEADER:
-                body = data[start:stop]
-                profile, at = _string(body, 0)
-                library, _ = _string(body, at)
-                result.header = Header(profile=profile, library=library)
-            elif opcode == Opcode.DATA_END:
-                (recorded,) = struct.unpack_from("<I", data, start)
-                # 0 is tolerated here: the mcap library leaves it 0 unless asked (enable_data_crcs), so a
-                # file rewritten by standard tools has none; chunks and attachments carry their own.
-                if recorded and zlib.crc32(data[:pos]) != recorded:
-                    result.error = "CRC mismatch of the data section: the file is corrupted"
-                    return result
-                result.data_end = True
-                break
-            elif opcode == Opcode.FOOTER:
-                result.error = f"footer before the end of the data section at byte {pos}"
-                return result
-            pos = stop
-        # Summary section: only the footer matters; check the summary CRC.
-        footer_at = end - 8 - 9 - _FOOTER.size
-        if footer_at < stop or data[end - 8 :] != MAGIC:
-            result.error = "the file ends before its footer (truncated)"
-            return result
-        opcode, length = unpack_record(data, footer_at)
-        if opcode != Opcode.FOOTER or length != _FOOTER.size:
-            result.error = "the file does not end with a footer (truncated or corrupted)"
-            return result
-        summary_start, summary_offset_start, summary_crc = _FOOTER.unpack_from(data, footer_at + 9)
-        if summary_start and not summary_crc:
-            result.missing_crcs.append("the summary section")
-        elif summary_crc and summary_start:
-            computed = zlib.crc32(data[summary_start : end - 8 - 4])
-            if computed != summary_crc:
-                result.error = "CRC mismatch of the summary section: the file is corrupted"
-                return result
-        result.footer = Footer(
-            summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=summary_crc
-        )
-    except (struct.error, UnicodeDecodeError, ValueError, zstandard.ZstdError, EOFError) as exc:
-        result.error = f"corrupted record near byte {pos}: {exc}"
-    except Exception as exc:  # mcap's own parsers raise their library's errors
-        result.error = f"corrupted record near byte {pos}: {type(exc).__name__}: {exc}"
+        pos, stop = _data_section(result, data, topics)
+        try:
+            _summary(result, data, stop)
+        except _Stop:
+            raise
+        except Exception as exc:
+            raise _corrupted(pos, exc) from None
+    except _Stop as reason:
+        result.error = str(reason)
     return result

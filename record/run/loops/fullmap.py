@@ -11,9 +11,9 @@ from functools import partial
 
 import numpy as np
 
+from ...config.arms import Arm
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
-from ...config.study import Arm
 from ...episode.schema import AgentStep, ArbitrationMsg, EpisodeSummary, Event, Step
 from ...episode.summary import summarize
 from ...episode.writer import EpisodeWriter
@@ -61,10 +61,14 @@ def run_fullmap(
         agents = []
         events: list[Event] = []
         food_at_start = (
-            {c: h for k, (c, h) in enumerate(zip(world.food_cells, world.food_headings, strict=True))
-             if (world.food_mask >> k) & 1}
-            if viz is not None else None
-        )  # fmt: skip
+            {
+                c: h
+                for k, (c, h) in enumerate(zip(world.food_cells, world.food_headings, strict=True))
+                if (world.food_mask >> k) & 1
+            }
+            if viz is not None
+            else None
+        )
         for i in range(n):
             r = robots[i]
             x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading

@@ -28,9 +28,9 @@ from policies.swarm import ENTRY_FIELDS, NoteLog, Sight, SwarmState, act
 from policies.swarm.ate import EXHAUSTED, LOG_FULL, STUCK, Scratch
 from policies.swarm.state import S_MEMORY, ATEArrays
 
+from ...config.arms import Arm
 from ...config.maps import GridMap
 from ...config.scenario import SwarmScenario
-from ...config.study import Arm
 from ...episode.compiled.swarm_json import (
     S_ACTION,
     S_BATTERY,
@@ -74,8 +74,8 @@ from ...worlds.swarm import (
     perceive,
 )
 from ..decision_makers import ate_options, swarm_knowledge
+from ..groundhog_day import VirtualAgents
 from ..resources import Resources
-from ..virtual_agents import VirtualAgents
 from .steps import FoxgloveTopics
 
 __all__ = ["SwarmKit", "run_swarm"]
@@ -107,8 +107,19 @@ def _frozen_row(row: np.ndarray, r: np.ndarray, memory: np.ndarray) -> None:
 
 
 @njit
-def _trial(world: WorldArrays, ate: ATEArrays, draws: Draws, virtual: np.ndarray, n_virtual: int, notes: NoteLog,
-           events: EventLog, log: TrialLog, entries: np.ndarray, scratch: Scratch, keep_snapshots: bool) -> int:
+def _trial(
+    world: WorldArrays,
+    ate: ATEArrays,
+    draws: Draws,
+    virtual: np.ndarray,
+    n_virtual: int,
+    notes: NoteLog,
+    events: EventLog,
+    log: TrialLog,
+    entries: np.ndarray,
+    scratch: Scratch,
+    keep_snapshots: bool,
+) -> int:
     """One whole trial (see the module); 0, or the code of what ran short (EXHAUSTED, LOG_FULL) or
     went wrong (STUCK)."""
     robots, memory, params, cells = world.robots, world.memory, world.params, world.cells
@@ -206,8 +217,19 @@ class SwarmKit:
             self.robots.reset()
             self.notes.clear()
             self.events.clear()
-            status = _trial(self.world.packed, self.robots.packed, draws, rows, n_virtual, self.notes, self.events,
-                            self.log, self.entries, self.scratch, foxglove)
+            status = _trial(
+                self.world.packed,
+                self.robots.packed,
+                draws,
+                rows,
+                n_virtual,
+                self.notes,
+                self.events,
+                self.log,
+                self.entries,
+                self.scratch,
+                foxglove,
+            )
             if status == _OK:
                 return
             if status == EXHAUSTED:
@@ -229,8 +251,18 @@ class SwarmKit:
             vjson, vstart = np.zeros(1, dtype=np.uint8), np.zeros(self.steps_n + 1, dtype=np.int64)
         log, notes = self.log, self.notes
         for _attempt in range(16):
-            n = encode_trial(log.steps, self.ids, notes.rows, notes.weights, log.notes_end, self.events.rows,
-                             log.events_end, vjson, vstart, self.messages)
+            n = encode_trial(
+                log.steps,
+                self.ids,
+                notes.rows,
+                notes.weights,
+                log.notes_end,
+                self.events.rows,
+                log.events_end,
+                vjson,
+                vstart,
+                self.messages,
+            )
             if n >= 0:
                 return int(n)
             if n == -2:
@@ -259,8 +291,9 @@ def run_swarm(
     n_messages = kit.encode(swarm)
     out = kit.messages
     if viz is None:
-        writer.write_encoded_many(TOPIC_NAMES, out.topic[:n_messages], out.step[:n_messages], out.buf,
-                                  out.end[:n_messages])
+        writer.write_encoded_many(
+            TOPIC_NAMES, out.topic[:n_messages], out.step[:n_messages], out.buf, out.end[:n_messages]
+        )
     else:  # the Foxglove topics of a step go between its events and its /step message
         data, start = out.buf, 0
         ends, topics, steps = out.end[:n_messages].tolist(), out.topic[:n_messages].tolist(), out.step
@@ -276,8 +309,9 @@ def run_swarm(
     final = [(int(r[R_X]), int(r[R_Y]), bool(r[R_HAS_FOOD]), int(r[R_BATTERY])) for r in robots]
     events = kit.events.events()
     steps = kit.steps
-    return summarize_arrays(kit.ids.tolist(), steps[:, :, S_X], steps[:, :, S_Y], steps[:, :, S_REWARD], events,
-                            final, kit.home)
+    return summarize_arrays(
+        kit.ids.tolist(), steps[:, :, S_X], steps[:, :, S_Y], steps[:, :, S_REWARD], events, final, kit.home
+    )
 
 
 def _foxglove_step(viz: FoxgloveTopics, kit: SwarmKit, t: int, swarm: VirtualAgents | None) -> None:
@@ -285,12 +319,21 @@ def _foxglove_step(viz: FoxgloveTopics, kit: SwarmKit, t: int, swarm: VirtualAge
     snap = kit.log.snapshots[t]
     food = {(int(x), int(y)): int(snap[x, y]) for x, y in np.argwhere(snap).tolist()}
     agents = [
-        AgentStep(id=k, x=int(row[S_X]), y=int(row[S_Y]), has_food=bool(row[S_HAS_FOOD]), battery=int(row[S_BATTERY]),
-                  heading=int(row[S_HEADING]), task=TASK_CODES[int(row[S_TASK])], action=int(row[S_ACTION]),
-                  reward=int(row[S_REWARD]), personality=int(row[S_PERSONALITY]),
-                  memory=SharedMemory(*(int(v) for v in row[STEP_MEMORY : STEP_MEMORY + 5])))
+        AgentStep(
+            id=k,
+            x=int(row[S_X]),
+            y=int(row[S_Y]),
+            has_food=bool(row[S_HAS_FOOD]),
+            battery=int(row[S_BATTERY]),
+            heading=int(row[S_HEADING]),
+            task=TASK_CODES[int(row[S_TASK])],
+            action=int(row[S_ACTION]),
+            reward=int(row[S_REWARD]),
+            personality=int(row[S_PERSONALITY]),
+            memory=SharedMemory(*(int(v) for v in row[STEP_MEMORY : STEP_MEMORY + 5])),
+        )
         for k, row in enumerate(kit.steps[t])
-    ]  # fmt: skip
+    ]
     if swarm is not None:
         agents += list(swarm.frame(t)[1])
     viz.step(t, food, agents)

@@ -11,8 +11,8 @@ import numpy as np
 
 from policies.traffic import MultiModelPOMDP
 
+from ...config.arms import Arm
 from ...config.scenario import TrafficScenario
-from ...config.study import Arm
 from ...episode.schema import SUMMARY_FORMAT, AgentSummary, ArbitrationMsg, EpisodeSummary, TrafficStep
 from ...episode.writer import EpisodeWriter
 from ...worlds.traffic import TrafficWorld
@@ -26,17 +26,18 @@ def run_traffic(
     arm: Arm, sc: TrafficScenario, writer: EpisodeWriter, world_rng: np.random.Generator, resources: Resources
 ) -> EpisodeSummary:
     """A traffic-signal trial: ``/traffic/step`` every step, ``/arbitration`` for the multi-model controller."""
-    world = TrafficWorld(sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng,
-                         boundary=sc.boundary, t4=sc.t4)  # fmt: skip
+    world = TrafficWorld(
+        sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng, boundary=sc.boundary, t4=sc.t4
+    )
     controller = resources.built((arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, resources.policies))
     controller.reset()
-    multi = isinstance(controller, MultiModelPOMDP)
-    names = list(controller.names) if multi else []
+    multi = controller if isinstance(controller, MultiModelPOMDP) else None
+    names = list(multi.names) if multi is not None else []
     total = 0
     for t in range(sc.steps):
         light, m, n = world.light, world.m, world.n
-        if multi:
-            means = np.round(controller.queue_means(sc.c_max), 4).tolist()
+        if multi is not None:
+            means = np.round(multi.queue_means(sc.c_max), 4).tolist()
         action = controller.act()
         reward, (o_ns, o_ew) = world.step(action)
         writer.write(
@@ -44,20 +45,40 @@ def run_traffic(
             TrafficStep(step=t, light=light, m=m, n=n, action=action, observation=[o_ns, o_ew], reward=reward),
             t,
         )
-        if multi:
-            arb = controller.last
+        if multi is not None:
+            arb = multi.last
+            assert arb is not None  # set by act()
             writer.write(
                 "/arbitration",
-                ArbitrationMsg(step=t, agent=0, method=arb.method, models=names, votes=list(arb.votes),
-                               weights=list(arb.weights), scores=list(arb.scores), chosen=arb.chosen, beliefs=means),
+                ArbitrationMsg(
+                    step=t,
+                    agent=0,
+                    method=arb.method,
+                    models=names,
+                    votes=list(arb.votes),
+                    weights=list(arb.weights),
+                    scores=list(arb.scores),
+                    chosen=arb.chosen,
+                    beliefs=means,
+                ),
                 t,
-            )  # fmt: skip
+            )
         controller.observe(action, 3 * o_ns + o_ew)
         writer.end_step()
         total += reward
     agent = AgentSummary(
-        id=0, U=float(total), food_delivered=0, failed_grabs=None, battery_died=False, home_visits=0, distance=0,
-        final_x=None, final_y=None, final_has_food=None, final_battery=None,
-    )  # fmt: skip
-    return EpisodeSummary(format=SUMMARY_FORMAT, steps_run=sc.steps, agents=[agent], U_total=float(total),
-                            food_delivered_total=0)  # fmt: skip
+        id=0,
+        U=float(total),
+        food_delivered=0,
+        failed_grabs=None,
+        battery_died=False,
+        home_visits=0,
+        distance=0,
+        final_x=None,
+        final_y=None,
+        final_has_food=None,
+        final_battery=None,
+    )
+    return EpisodeSummary(
+        format=SUMMARY_FORMAT, steps_run=sc.steps, agents=[agent], U_total=float(total), food_delivered_total=0
+    )

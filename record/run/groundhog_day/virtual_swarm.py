@@ -24,12 +24,13 @@ import msgspec
 import numpy as np
 
 from policies.swarm import NO_MEMORY, PerceivedRobot, SharedMemory
-from record.config import parse_map
-from record.episode import AgentStep, file_sha256, read_episode
-from record.errors import EpisodeError
-from record.worlds.swarm import N_VIRTUAL
 
-from .errors import ReplayError
+from ...config.maps import parse_map
+from ...episode.layout import file_sha256
+from ...episode.reader import read_episode
+from ...episode.schema import AgentStep
+from ...errors import EpisodeError, RecordError
+from ...worlds.swarm import N_VIRTUAL
 
 __all__ = ["VirtualAgentState", "VirtualSwarm", "load_virtual_swarm"]
 
@@ -62,7 +63,7 @@ class VirtualSwarm:
         robot: which recorded robot of each episode to replay (Groundhog Day replays robot 0).
 
     Raises:
-        ReplayError: naming the file that is incomplete, of another world, map or length.
+        RecordError: naming the file that is incomplete, of another world, map or length.
     """
 
     def __init__(
@@ -85,21 +86,25 @@ class VirtualSwarm:
             try:
                 ep = read_episode(path)
             except EpisodeError as exc:
-                raise ReplayError(f"cannot replay {path}: {exc.detail}") from None
+                raise RecordError(f"cannot replay {path}: {exc.detail}") from None
             if ep.info.world not in REPLAYABLE_WORLDS:
-                raise ReplayError(
+                raise RecordError(
                     f"cannot replay {path}: world {ep.info.world!r}, expected one of {list(REPLAYABLE_WORLDS)}"
                 )
             if ep.info.content == "summary-only":
-                raise ReplayError(f"cannot replay {path}: it holds a summary only, no steps")
+                raise RecordError(f"cannot replay {path}: it holds a summary only, no steps")
             prior = parse_map(ep.map_text())
             if (prior.width, prior.height, prior.food, prior.home, prior.obstacles) != (
-                live.width, live.height, live.food, live.home, live.obstacles
-            ):  # fmt: skip
-                raise ReplayError(f"cannot replay {path}: it was recorded on another map")
+                live.width,
+                live.height,
+                live.food,
+                live.home,
+                live.obstacles,
+            ):
+                raise RecordError(f"cannot replay {path}: it was recorded on another map")
             steps_recorded = ep.steps()
             if len(steps_recorded) < steps and not allow_short:
-                raise ReplayError(
+                raise RecordError(
                     f"cannot replay {path}: it has {len(steps_recorded)} steps, the live trial {steps} "
                     "(allow shorter episodes explicitly to replay it)"
                 )
@@ -109,13 +114,13 @@ class VirtualSwarm:
             for s in steps_recorded:
                 agent = next((a for a in s.agents if a.id == robot and not a.virtual), None)
                 if agent is None:
-                    raise ReplayError(f"cannot replay {path}: step {s.step} has no real robot {robot}")
+                    raise RecordError(f"cannot replay {path}: step {s.step} has no real robot {robot}")
                 personality = agent.personality
                 track.append(VirtualAgentState(agent.x, agent.y, agent.has_food, agent.battery, agent.heading, shared))
                 if agent.memory is not None:
                     shared = agent.memory
             if not track or personality is None:
-                raise ReplayError(f"cannot replay {path}: it holds no steps")
+                raise RecordError(f"cannot replay {path}: it holds no steps")
             self._tracks.append(track)
             self._personalities.append(personality)
             self.sources.append(f"{ep.info.episode_id} sha256:{file_sha256(path)}")
@@ -154,8 +159,15 @@ class VirtualSwarm:
         for t, (seen_list, _recorded) in enumerate(self._frames):
             for j, ((x, y), seen) in enumerate(seen_list):
                 m = seen.memory
-                self._rows[t, j] = (x, y, seen.id, seen.personality, seen.has_food, seen.battery,
-                                    *msgspec.structs.astuple(m))  # fmt: skip
+                self._rows[t, j] = (
+                    x,
+                    y,
+                    seen.id,
+                    seen.personality,
+                    seen.has_food,
+                    seen.battery,
+                    *msgspec.structs.astuple(m),
+                )
         self._json = np.frombuffer(b"".join(self._frame_json), dtype=np.uint8)
         self._json_start = np.cumsum([0, *(len(b) for b in self._frame_json)]).astype(np.int64)
 
@@ -196,5 +208,6 @@ class VirtualSwarm:
 def load_virtual_swarm(
     episodes: Sequence[Path], *, first_id: int, steps: int, map_text: str, allow_short: bool = False
 ) -> VirtualSwarm:
-    """Factory handed to the recorder (``record`` cannot import ``replay``)."""
+    """The recorder's :class:`~record.run.virtual_agents.VirtualAgentsLoader`: prior episodes as a
+    :class:`VirtualSwarm`."""
     return VirtualSwarm(episodes, first_id=first_id, steps=steps, map_text=map_text, allow_short=allow_short)

@@ -19,7 +19,7 @@ import numpy as np
 
 from policies.swarm import PerceivedRobot
 
-from ..episode.schema import AgentStep
+from ...episode.schema import AgentStep
 
 __all__ = ["VirtualAgents", "VirtualAgentsLoader", "VirtualNeighbour"]
 
