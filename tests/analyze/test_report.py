@@ -96,14 +96,26 @@ def test_the_report_renders_in_headless_chromium(report):
 
 
 def test_a_baseline_median_near_zero_is_flagged_and_the_verdict_says_to_read_the_difference_in_u():
-    from analyze.report import _evidence_table, _verdict
+    from analyze.report import verdict
 
     rng = np.random.default_rng(3)
     near = column_evidence("c", np.array([-40.0, -10.0, 0.0, 2.0, 30.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]), rng)
     assert near.base_median == 0.0 and near.near_zero
-    assert "Caution: the baseline's median (0.0) is near 0" in _verdict(near, "M", "B", "c")
-    assert "†" in _evidence_table([near]) and "read the difference in U" in _evidence_table([near])
+    assert "Caution: the baseline's median (0.0) is near 0" in verdict(near, "M", "B", "c")
+    assert "†" in _evidence_page(near) and "read the difference in U" in _evidence_page(near)
     far = column_evidence(
         "c", np.array([90.0, 95.0, 100.0, 105.0, 110.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]), rng
     )
-    assert not far.near_zero and "Caution" not in _verdict(far, "M", "B", "c") and "†" not in _evidence_table([far])
+    assert not far.near_zero and "Caution" not in verdict(far, "M", "B", "c") and "†" not in _evidence_page(far)
+
+
+def _evidence_page(cell) -> str:
+    """The report page of one comparison holding only ``cell``."""
+    from analyze.report import ComparisonEvidence
+    from analyze.report.document import render_html
+    from record.config import load_study
+    from tests.conftest import STUDIES
+
+    study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
+    comparison = ComparisonEvidence("", "mdp", "fsm", "M against B", cells=[cell])
+    return render_html(study, [comparison], {}, {}, "provenance")
