@@ -60,3 +60,12 @@ def recorded_fsm_vs_mdp(tmp_path_factory, fsm_vs_mdp):
     out = tmp_path_factory.mktemp("recorded")
     record_study(fsm_vs_mdp, out=out, trials=40, run=RunOptions(workers=2, progress=False))
     return out
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Keep each module's tests on one xdist worker (``--dist loadgroup``), so a module-scoped
+    fixture — a recorded study — is built once, not once per worker; tests that name a group of
+    their own (``processes``: Ray, process kills) keep it."""
+    for item in items:
+        if not any(m.name == "xdist_group" for m in item.iter_markers()):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__ if item.module else item.nodeid))

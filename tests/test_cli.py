@@ -8,7 +8,7 @@ import pytest
 
 from groundhog.cli import main
 from policies import HomeArea
-from tests.record.episodes import write_episode
+from tests.support.episodes import write_episode
 
 
 @pytest.mark.parametrize(
@@ -145,7 +145,7 @@ def test_validate_finds_every_defect_of_a_broken_corpus(tmp_path, capsys, monkey
 
     import record.episode.schema as schema_module
     from record.episode import EpisodeWriter, summarize
-    from tests.record.episodes import info, steps
+    from tests.support.episodes import info, steps
 
     corpus = tmp_path / "corpus"
     good = [

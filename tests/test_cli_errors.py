@@ -318,7 +318,7 @@ def test_disk_full_is_one_line_and_keeps_what_was_committed(tmp_path, capsys, mo
 
 
 def test_a_closed_pipe_ends_quietly(tmp_path):
-    from tests.record.episodes import write_episode
+    from tests.support.episodes import write_episode
 
     for k in range(30):
         write_episode(tmp_path / f"e{k}.mcap", n=3, episode_id=f"s/g-c/{k:06d}", trial=k, spawn_key=[0, k])

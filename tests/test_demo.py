@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from groundhog.demo import DEMO_STUDIES, run_demo
 
 
+@pytest.mark.slow
 def test_demo_writes_both_reports(tmp_path, capsys):
     reports = run_demo(out=tmp_path, trials=3, workers=1, progress=False)
     assert [r.parent.name for r in reports] == list(DEMO_STUDIES)

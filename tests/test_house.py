@@ -163,6 +163,7 @@ def test_one_error_root():
         assert issubclass(cls, GroundhogError)
 
 
+@pytest.mark.slow
 def test_types_check():
     mypy = pytest.importorskip("mypy.api")
     out, err, status = mypy.run(["--config-file", str(REPO / "pyproject.toml"), "--no-error-summary"])

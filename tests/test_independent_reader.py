@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from record.run import RunOptions, record_study
-from tests.record.episodes import write_episode
+from tests.support.episodes import write_episode
 
 HERE = Path(__file__).resolve().parent / "independent_reader"
 
@@ -67,8 +67,9 @@ def test_defects_are_caught(validator, tmp_path):
 
 def test_imported_episodes_pass(validator, tmp_path):
     from record.importers import LegacyImportOptions, import_npz, import_ros2_bag
-    from tests.record.test_legacy_npz import _recording, _results
     from tests.record.test_ros2_bag import _bag
+    from tests.support.legacy import npz_recording as _recording
+    from tests.support.legacy import npz_results as _results
 
     bag, _, _ = _bag(tmp_path, steps=40)
     import_ros2_bag(bag, tmp_path / "out")

@@ -1,7 +1,9 @@
 """Write one episode (one trial) as an MCAP file, atomically.
 
-The writer wraps ``mcap.writer.Writer``: chunked, zstd-compressed, CRCs on (chunks, data section
-and summary), with message, chunk, attachment and metadata indexes and a summary section. Record
+The records are built by Groundhog's own lean MCAP writer (:class:`record.episode.container.McapFile`,
+checked in the tests against the ``mcap`` library's reader and the TypeScript ``@mcap/core`` one):
+chunked, zstd-compressed, CRCs on (chunks, data section and summary), with message, chunk,
+attachment and metadata indexes and a summary section. Record
 order in the file: header, metadata ``episode``, attachments (``scenario.toml``, ``map.txt``),
 chunks of messages, metadata ``summary`` — so the summary is the last record of the data section.
 
@@ -218,8 +220,8 @@ class EpisodeWriter:
 
         By default the file is fsynced and renamed to its final name, which is returned. With
         ``defer_commit`` it stays ``.partial`` and that path is returned: pass a batch of them to
-        :func:`commit_episodes`, which makes them durable with one ``sync`` and then renames them
-        (a crash before that leaves ``.partial`` files, never a half episode under a real name).
+        :func:`commit_episodes`, which fsyncs each, renames them and fsyncs their folders (a crash
+        before that leaves ``.partial`` files, never a half episode under a real name).
         """
         assert self._writer is not None and self._stream is not None, "open() the writer first"
         self._writer.add_metadata("summary", encode_metadata(summary))  # closes the open chunk

@@ -1,8 +1,8 @@
 """Execution engines: where the trials of a plan run (this process, a local pool, Ray).
 
 Every engine runs the same batch function (:func:`run_batch`): simulate a batch of trials of one
-arm as ``.partial`` files, make them durable with one ``sync`` and only then rename each to its
-final name — so a file under its final name is always complete. Engines differ only in where
+arm as ``.partial`` files, make each durable (``fsync``) and only then rename it to its final name
+and fsync the folder — so a file under its final name is always complete. Engines differ only in where
 batches run. After Ctrl-C (:class:`StopRequest`) no new batch starts; running ones commit.
 """
 

@@ -70,7 +70,7 @@ class LiveTrial:
         grid: the map (food layout as placed at the start, home, the robot's start cell).
         scenario: the robot's settings (personality, perception range, battery, footprint, avoidance…).
         study, arm, trial, seed: the episode's identity and the policy's random stream.
-        virtual_swarm: prior episodes as virtual agents (``replay.VirtualSwarm``), or None.
+        virtual_swarm: prior episodes as virtual agents (:class:`record.run.VirtualSwarm`), or None.
         cell_size, robot_y_offset, food_y_offset: pose → cell conversion (metres).
     """
 

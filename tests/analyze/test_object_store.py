@@ -76,6 +76,7 @@ def test_tables_written_to_s3_give_the_same_analysis_as_the_local_ones(endpoint,
     assert steps.sort(key).collect().equals(local_steps.sort(key).collect())
 
 
+@pytest.mark.slow
 def test_the_cli_copies_the_tables_and_analyses_them_from_the_store(endpoint, tmp_path: Path) -> None:
     def run(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "groundhog", *args], capture_output=True, text=True, timeout=300)

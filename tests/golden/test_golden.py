@@ -26,7 +26,9 @@ def _cases():
         if not ALL and (e["trials"] < 3 and not e["foxglove"]):
             continue  # the default run checks trial 0 of the main seed of every set (and Foxglove)
         label = f"{Path(e['study']).stem}-seed{e['seed']}{'-fox' if e['foxglove'] else ''}"
-        yield pytest.param(e, id=label)
+        # the extra seeds of the scenario-options set take 7-9 s each: in the slow part of the run
+        extra_seed = Path(e["study"]).stem == "swarm-options" and e["seed"] != _study(e["study"]).seed
+        yield pytest.param(e, id=label, marks=[pytest.mark.slow] if extra_seed else [])
 
 
 @pytest.mark.parametrize("entry", list(_cases()))

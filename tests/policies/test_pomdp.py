@@ -11,29 +11,11 @@ from policies import ModelError
 from policies.pomdp import POMDP, AlphaVectorPolicy, belief_update, prune, solve_exact, solve_perseus
 from record.config import data_dir
 from record.importers import dumps_pomdp, read_alpha, read_pomdp, write_alpha, write_pomdp
+from tests.support.models import tiger
 
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 HEAR_LEFT, HEAR_RIGHT = 0, 1
 B0 = np.array([0.5, 0.5])
-
-
-def tiger() -> POMDP:
-    T = np.zeros((3, 2, 2))
-    T[0] = np.eye(2)
-    T[1] = T[2] = 0.5
-    O = np.zeros((3, 2, 2))
-    O[0] = [[0.85, 0.15], [0.15, 0.85]]
-    O[1] = O[2] = 0.5
-    R = np.array([[-1, -1], [-100, 10], [10, -100]], float)
-    return POMDP.from_arrays(
-        T,
-        O,
-        R,
-        0.95,
-        states=("tiger-left", "tiger-right"),
-        actions=("listen", "open-left", "open-right"),
-        observations=("tiger-left", "tiger-right"),
-    )
 
 
 @pytest.fixture(scope="module")

@@ -83,7 +83,7 @@ def test_hallways_goal_states_are_its_terminal_states():
     import numpy as np
 
     from policies.pomdp.simulation import terminal_states
-    from tests.policies.test_pomdp import tiger
+    from tests.support.models import tiger
 
     assert not terminal_states(tiger()).any()
     model = read_pomdp(_file("Hallway.pomdp"))
@@ -158,6 +158,7 @@ def test_perseus_is_a_lower_bound_close_to_the_exact_value(name):
     assert SMALL[name] - 0.02 * abs(SMALL[name]) < value <= SMALL[name] + 1e-6, value
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["Hallway.pomdp", "Hallway2.pomdp"])
 def test_perseus_on_the_hallways_converges_to_a_real_value_for_every_seed(name):
     """With the old stage rule, 5 of 6 seeds at 300 beliefs (2–3 of 10 at 1000) stopped after one stage at V = 0."""

@@ -80,7 +80,11 @@ def test_exact_finite_horizon_values_at_c_max_1():
 # V*(uniform) of (T0, O0): exact at c_max = 1; brackets of established solvers at 2 and 3 (solvers.md §4.4).
 @pytest.mark.parametrize(
     ("c_max", "low", "high"),
-    [(1, -6.1193175 - 1e-4, -6.1193175 + 1e-9), (2, -9.43525, -9.35811), (3, -13.8155, -13.6556)],
+    [
+        (1, -6.1193175 - 1e-4, -6.1193175 + 1e-9),
+        (2, -9.43525, -9.35811),
+        pytest.param(3, -13.8155, -13.6556, marks=pytest.mark.slow),
+    ],
 )
 def test_point_based_values_fall_inside_the_reference_brackets(c_max, low, high):
     m = traffic_pomdp(c_max=c_max, start="uniform")

@@ -19,7 +19,7 @@ from record.episode import StudyLayout, check_episode, read_episode
 from record.errors import EpisodeError
 from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
-from tests.record.forgery import forge
+from tests.support.forgery import forge
 
 VARIANTS = {
     "decompressed": dict(compression=CompressionType.NONE, chunk_size=1 << 20, summary_first=False),

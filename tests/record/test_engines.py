@@ -36,6 +36,7 @@ def test_a_sharded_run_is_byte_identical_to_a_local_one(local, tmp_path):
     assert _files(tmp_path) == local and len(local) == 15
 
 
+@pytest.mark.slow
 @pytest.mark.xdist_group("processes")  # never beside the Ray cluster test (see test_ray_cluster.py)
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is an optional extra (pip install '.[ray]')")
 def test_a_ray_run_is_byte_identical_to_a_local_one(local, tmp_path):

@@ -26,7 +26,7 @@ from record.episode import (
     salvage_to_episode,
 )
 from record.errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
-from tests.record.episodes import info, steps, write_episode
+from tests.support.episodes import info, steps, write_episode
 
 agent_steps = st.builds(
     AgentStep,

@@ -18,8 +18,8 @@ from record.episode import StudyLayout, check_episode, read_episode, verdict
 from record.errors import EpisodeError
 from record.run import RunOptions, record_study
 from tests.conftest import STUDIES
-from tests.record.forgery import at_step, forge, replace
-from tests.record.test_traffic import small_study
+from tests.support.forgery import at_step, forge, replace
+from tests.support.studies import small_study
 
 NS = 1_000_000_000
 Forgery = dict[str, Any]

@@ -20,7 +20,8 @@ from record.episode import check_episode
 from tests.conftest import REPO
 
 #: These tests kill process groups and time Ctrl-C: one xdist process runs them, one after another.
-pytestmark = pytest.mark.xdist_group("processes")
+# Process kills, signals and timing: one process for all of them, in the slow part of the run.
+pytestmark = [pytest.mark.xdist_group("processes"), pytest.mark.slow]
 
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 STUDY = "swarm-map-d"  # two arms of 8-robot trials: fast, and compiled like every swarm study

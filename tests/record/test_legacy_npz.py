@@ -6,56 +6,17 @@ import numpy as np
 import pytest
 
 from analyze.stats import trial_values
-from record.config import load_map, resolve_map
 from record.episode import check_episode
 from record.errors import ImportSourceError
 from record.importers import RECORDING_KEYS, LegacyImportOptions, import_npz
 from record.run import load_virtual_swarm
 from replay.errors import ReplayError
 from replay.verify import verify_episode
-
-
-def _results(path, trials=5, robots=2):
-    rng = np.random.default_rng(0)
-    arrays = {
-        "num_food_retrieved": rng.integers(0, 5, (trials, robots)),
-        "num_times_home_visited": rng.integers(0, 5, (trials, robots)),
-        "total_distance_traversed": rng.integers(0, 300, (trials, robots)),
-        "total_reward": rng.normal(100, 50, (trials, robots)),
-        "battery_died": rng.random((trials, robots)) < 0.2,
-    }
-    np.savez(path, **arrays)
-    return arrays
-
-
-def _recording(path, trials=3, written=2, T=30, map_name="25x25-a"):
-    """A recording as the original writes it: uninitialised rows after ``last_trial_written``."""
-    grid = load_map(resolve_map(map_name))
-    rng = np.random.default_rng(1)
-    shape = (trials, 1, T)
-    x0, y0 = grid.home[0]
-    walk = np.cumsum(rng.integers(-1, 2, (trials, 1, T, 2)), axis=2)
-    arrays = {
-        "x": np.clip(x0 + walk[..., 0], 0, grid.width - 1),
-        "y": np.clip(y0 + walk[..., 1], 0, grid.height - 1),
-        "has_food": rng.random(shape) < 0.3,
-        "battery": rng.integers(0, 50, shape),
-        "last_successful_food_x": rng.integers(-1, 25, shape),
-        "last_successful_food_y": rng.integers(-1, 25, shape),
-        "last_failed_food_x": rng.integers(-1, 25, shape),
-        "last_failed_food_y": rng.integers(-1, 25, shape),
-        "last_approach_dir": rng.integers(-1, 9, shape),
-        "robot_id": np.array([0]),
-        "personality": np.array([16]),
-        "last_trial_written": np.array([written - 1]),
-    }
-    arrays["x"][written:] = -999_999  # never written (np.empty garbage in the original)
-    np.savez(path, **arrays)
-    return arrays, grid
+from tests.support.legacy import npz_recording, npz_results
 
 
 def test_results_become_summary_only_episodes(tmp_path):
-    arrays = _results(tmp_path / "foraging24.npz")
+    arrays = npz_results(tmp_path / "foraging24.npz")
     report = import_npz(tmp_path / "foraging24.npz", tmp_path / "out", LegacyImportOptions(steps=300))
     assert len(report.episodes) == 5 and report.episodes[0].parent.name == "foraging24"
     for k, path in enumerate(report.episodes):
@@ -71,7 +32,7 @@ def test_results_become_summary_only_episodes(tmp_path):
 
 
 def test_recordings_become_replayable_states_only_episodes(tmp_path):
-    arrays, grid = _recording(tmp_path / "gd_indiv.npz")
+    arrays, grid = npz_recording(tmp_path / "gd_indiv.npz")
     report = import_npz(tmp_path / "gd_indiv.npz", tmp_path / "out", LegacyImportOptions(map="25x25-a"))
     assert len(report.episodes) == 2
     assert report.counts["trials never written (skipped)"] == 1
@@ -109,12 +70,12 @@ def test_bad_files_name_the_array(tmp_path):
     np.savez(tmp_path / "other.npz", foo=np.zeros(3))
     with pytest.raises(ImportSourceError, match="holds arrays \\['foo'\\]; a results file holds"):
         import_npz(tmp_path / "other.npz", tmp_path / "out")
-    arrays = _results(tmp_path / "r.npz")
+    arrays = npz_results(tmp_path / "r.npz")
     arrays["total_reward"] = arrays["total_reward"][:, :1]
     np.savez(tmp_path / "r.npz", **arrays)
     with pytest.raises(ImportSourceError, match="num_food_retrieved: has shape \\(5, 2\\), expected \\(5, 1\\)"):
         import_npz(tmp_path / "r.npz", tmp_path / "out")
-    _recording(tmp_path / "g.npz")
+    npz_recording(tmp_path / "g.npz")
     with pytest.raises(ImportSourceError, match="needs the map it was recorded on"):
         import_npz(tmp_path / "g.npz", tmp_path / "out")
     with pytest.raises(ImportSourceError, match=r"x: trial 0 robot 0 step .* is off the 5x5 map"):
@@ -126,7 +87,7 @@ def test_bad_files_name_the_array(tmp_path):
 
 
 def test_existing_episodes_are_never_overwritten(tmp_path):
-    _results(tmp_path / "r.npz")
+    npz_results(tmp_path / "r.npz")
     import_npz(tmp_path / "r.npz", tmp_path / "out")
     with pytest.raises(ImportSourceError, match="exists"):
         import_npz(tmp_path / "r.npz", tmp_path / "out")

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 
 import numpy as np
@@ -13,6 +12,7 @@ import record.run.policy_cache as policy_cache
 from policies.fullmap import FullMapMDP, check_solution, grab_model, policy_hash, policy_iteration, value_iteration
 from record.errors import PolicyCacheWarning
 from record.run import PolicyCache, RunOptions, record_study
+from tests.support.forgery import rewrite_cache_file
 
 
 def test_solve_once_then_load(tmp_path, knowledge_5x5, monkeypatch):
@@ -81,18 +81,6 @@ def test_unknown_solver_is_rejected(tmp_path, knowledge_5x5):
 # --- the cache is checked before it is trusted -------------------------------------------------
 
 
-def _rewrite(path, change, *, reseal: bool) -> None:
-    """Change the arrays of a cache file; ``reseal`` also recomputes the manifest's sha256 (a forger)."""
-    with np.load(path, allow_pickle=False) as f:
-        arrays = {name: f[name].copy() for name in f.files}
-    change(arrays)
-    if reseal:
-        manifest = json.loads(str(arrays["manifest"][()]))
-        manifest["sha256"] = policy_cache._digest({k: v for k, v in arrays.items() if k != "manifest"})
-        arrays["manifest"] = np.array(json.dumps(manifest))
-    np.savez(path, **arrays)
-
-
 def _flip_one_action(arrays) -> None:
     pi = arrays["pi"]
     s = int(np.flatnonzero(pi)[0])
@@ -117,7 +105,7 @@ def test_a_poisoned_mdp_cache_file_is_detected_and_solved_again(tmp_path, knowle
     _, clean = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
     (path,) = (tmp_path / "policies").glob("*.npz")
     change, reseal = MDP_POISONS[poison]
-    _rewrite(path, change, reseal=reseal)
+    rewrite_cache_file(path, change, reseal=reseal)
     with pytest.warns(PolicyCacheWarning, match="solving it again"):
         _, again = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
     assert np.array_equal(again.pi, clean.pi) and np.array_equal(again.Q, clean.Q)
@@ -167,7 +155,7 @@ def test_a_poisoned_traffic_cache_file_is_detected_and_solved_again(tmp_path):
         (lambda a: a["vectors"].__setitem__((0, 0), 1.0), True, "bounds"),  # above max R / (1 − γ) = 0
         (lambda a: a["actions"].__setitem__(0, 7), True, "action outside"),
     ):
-        _rewrite(path, change, reseal=reseal)
+        rewrite_cache_file(path, change, reseal=reseal)
         with pytest.warns(PolicyCacheWarning, match=reason):
             _, again = PolicyCache(tmp_path).traffic_policy("T0", "O0", **settings)
         assert np.array_equal(again.vectors, clean.vectors) and np.array_equal(again.actions, clean.actions)
@@ -186,7 +174,7 @@ def test_episodes_recorded_after_a_poisoned_cache_are_byte_identical_to_a_clean_
         if i % 2:
             path.write_bytes(path.read_bytes()[:1000])  # truncated
         else:
-            _rewrite(path, _flip_one_action, reseal=True)  # poisoned by someone who knows the format
+            rewrite_cache_file(path, _flip_one_action, reseal=True)  # poisoned by someone who knows the format
     with pytest.warns(PolicyCacheWarning):
         record_study(
             fsm_vs_mdp,

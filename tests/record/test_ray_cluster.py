@@ -110,6 +110,7 @@ print(len(set(ray.get([where.remote(i) for i in range(2)]))))
 """
 
 
+@pytest.mark.slow
 def test_a_two_node_ray_cluster_records_the_same_episodes_as_one_process(cluster, tmp_path, monkeypatch) -> None:
     """Clients are new processes, as on a lab cluster: the token and address come from their environment."""
     local = _record(tmp_path / "local", workers=1)

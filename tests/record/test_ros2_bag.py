@@ -9,12 +9,12 @@ import msgspec
 import pytest
 
 from record.config import load_study
-from record.episode import check_episode, read_episode
+from record.episode import GrabEvent, check_episode, read_episode
 from record.errors import ImportSourceError
 from record.importers import Ros2ImportOptions, Ros2Topics, import_ros2_bag
 from record.run import LiveTrial
 from tests.conftest import STUDIES
-from tests.record.bags import NS, BagWriter, record_bag
+from tests.support.bags import NS, BagWriter, record_bag
 
 
 def _live(path: Path, steps: int, seed: int = 3) -> LiveTrial:
@@ -54,7 +54,9 @@ def test_a_bag_imports_into_the_live_trials_commanded_steps(tmp_path):
     counts = report.counts
     assert counts["trials"] == 1
     assert counts["waypoint re-targets of the robot's own cell (part of the step before)"] > 0
-    assert counts["electromagnet releases after a failed grab (part of the step before)"] >= 0
+    failed = [e for _, _, e in ep.messages(["/events"]) if isinstance(e, GrabEvent) and not e.success]
+    # every failed grab on the table turns the magnet off again: one release per failed grab, none counted twice
+    assert counts["electromagnet releases after a failed grab (part of the step before)"] == len(failed) > 0
     poses = [m for _, _, m in ep.messages(["/real/pose"])]
     assert len(poses) == len(got) and len(poses[0].food) == 10
     note = json.loads(ep.attachments["import.json"])

@@ -141,6 +141,7 @@ def _start_and_wait(cmd: list[str], arm_dir: Path, episodes: int, **popen) -> su
     return proc
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
     """SIGKILL in the middle of a run, then the same command: every file ends up valid and identical."""
     out = tmp_path / "killed"

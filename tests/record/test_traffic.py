@@ -14,17 +14,7 @@ from record.episode import check_episode, read_episode
 from record.run import RunOptions, record_study
 from replay.verify import verify_episode
 from tests.conftest import STUDIES
-
-
-def small_study(tmp_path: Path) -> Path:
-    """The bundled study at c_max = 2 with quick solver settings (policies solve in about a second)."""
-    text = (STUDIES / "traffic-mm-pomdp.toml").read_text()
-    text = text.replace("c_max = 5", "c_max = 2")
-    for kind in ('kind = "pomdp",', 'kind = "mm-pomdp",'):
-        text = text.replace(kind, kind + " beliefs = 300, tolerance = 1e-4,")
-    path = tmp_path / "traffic-small.toml"
-    path.write_text(text)
-    return path
+from tests.support.studies import small_study
 
 
 def test_the_bundled_study_has_every_scenario_and_decision_maker():
@@ -37,6 +27,7 @@ def test_the_bundled_study_has_every_scenario_and_decision_maker():
     assert mv.policy.models == [f"{t}/{o}" for t in ("T0", "T1", "T2", "T3") for o in ("O0", "O1")]
 
 
+@pytest.mark.slow
 def test_traffic_study_records_validates_re_simulates_and_analyses(tmp_path):
     study = load_study(small_study(tmp_path))
     report = record_study(study, out=tmp_path / "out", trials=2, run=RunOptions(workers=2, progress=False))

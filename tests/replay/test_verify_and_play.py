@@ -117,8 +117,8 @@ def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, 
     assumes the cache is honest; ``fresh_policies`` solves again and is not misled."""
     import replay.verify as verify_module
     from record.run import record_study as record
-    from tests.record.test_policy_cache import _rewrite
-    from tests.record.test_traffic import small_study
+    from tests.support.forgery import rewrite_cache_file as _rewrite
+    from tests.support.studies import small_study
 
     monkeypatch.setenv("GROUNDHOG_CACHE", str(tmp_path / "cache"))
     study = load_study(small_study(tmp_path))

@@ -1,20 +1,25 @@
-"""Rewrite an episode with the `mcap` library, changing what a forger would change.
+"""Rewrite an episode with the `mcap` library, changing what a forger would change; and rewrite a
+solved-policy cache file the same way.
 
-The result is a well-formed MCAP file with correct CRCs: only its content lies.
+The result is a well-formed file with correct CRCs (and, resealed, a correct sha256): only its
+content lies.
 """
 
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import msgspec
+import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from record.episode import EpisodeInfo, EpisodeSummary, decode_metadata, encode_metadata
+from record.run import policy_cache
 
 #: A change of one message: ``(topic, log time, payload)`` → the new payload, or None to drop it.
 Payload = Callable[[str, int, bytes], bytes | None]
@@ -93,3 +98,15 @@ def at_step(topic: str, step: int, change: Callable[[dict], dict]) -> Payload:
         return msgspec.json.encode(change(msgspec.json.decode(data)))
 
     return edit
+
+
+def rewrite_cache_file(path, change, *, reseal: bool) -> None:
+    """Change the arrays of a cache file; ``reseal`` also recomputes the manifest's sha256 (a forger)."""
+    with np.load(path, allow_pickle=False) as f:
+        arrays = {name: f[name].copy() for name in f.files}
+    change(arrays)
+    if reseal:
+        manifest = json.loads(str(arrays["manifest"][()]))
+        manifest["sha256"] = policy_cache._digest({k: v for k, v in arrays.items() if k != "manifest"})
+        arrays["manifest"] = np.array(json.dumps(manifest))
+    np.savez(path, **arrays)
