@@ -106,6 +106,7 @@ def analyze_study(
     expected = study.trials if trials is None else trials
     result = StudyAnalysis(study=study.name, reports=layout.reports, expected=expected)
     tables = source.read(study.name, [a.name for a in study.arms], workers=workers)
+    layout.derived(layout.reports)  # a real folder with no links in it: nothing written there can escape
     for exp in tables.exports:
         result.arms[exp.arm] = exp
         result.missing[exp.arm] = expected - len({t for t in exp.trials if t < expected})
@@ -185,7 +186,6 @@ def _write_tables(study: Study, result: StudyAnalysis) -> list[str]:
     """The percent-change and statistics tables (Markdown and CSV); returns the report's HTML
     sections of the training-set spread, if any."""
     reports = result.reports
-    reports.mkdir(parents=True, exist_ok=True)
     columns = list(study.column_labels.items())
     pct_md = reports / "percent_change.md"
     header = _header(study, result)

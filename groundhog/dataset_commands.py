@@ -14,12 +14,14 @@ __all__ = ["VERBS", "episode_files"]
 
 
 def episode_files(paths: Sequence[Path]) -> Iterator[Path]:
-    """Every episode file (``.mcap`` and ``.mcap.partial``) named or under the folders named, sorted."""
-    from record.episode import is_episode_file
+    """Every episode file (``.mcap`` and ``.mcap.partial``) named or under the folders named, sorted
+    — what a dataset holds, never following a link inside a folder (a link or FIFO named like an
+    episode is listed, and its verdict says what it is)."""
+    from record.episode import dataset_entries, is_episode_file
 
     for p in paths:
         if p.is_dir():
-            yield from sorted(q for q in p.rglob("*") if is_episode_file(q.name, partial=True))
+            yield from (q for q, _kind in dataset_entries(p) if is_episode_file(q.name, partial=True))
         else:
             yield p
 

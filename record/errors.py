@@ -10,6 +10,7 @@ from policies.errors import GroundhogError, GroundhogWarning
 
 __all__ = [
     "ConfigError",
+    "DatasetPathError",
     "EpisodeError",
     "FewerWorkersWarning",
     "ImportSourceError",
@@ -31,6 +32,21 @@ class ConfigError(RecordError):
     Args:
         path: the file.
         detail: what is wrong, naming the key and the expected type.
+    """
+
+    def __init__(self, path: object, detail: str) -> None:
+        self.path = str(path)
+        self.detail = detail
+        super().__init__(f"{self.path}: {detail}")
+
+
+class DatasetPathError(RecordError):
+    """A path inside a dataset is not what Groundhog may write to or read: a symbolic link where it
+    writes, a FIFO or device where an episode file should be, a file far beyond any episode's size.
+
+    Args:
+        path: the path.
+        detail: what it is and why that is refused.
     """
 
     def __init__(self, path: object, detail: str) -> None:

@@ -23,7 +23,20 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from policies.errors import parameter
-from record.episode import Verdict, file_sha256, is_episode_file, meta_dir, split_path, verdicts
+from record.episode import (
+    MAX_EPISODE_BYTES,
+    NOT_IN_DATASET,
+    Verdict,
+    dataset_entries,
+    derived_dir,
+    file_sha256,
+    is_episode_file,
+    is_link,
+    meta_dir,
+    split_path,
+    verdict,
+    verdicts,
+)
 from record.episode import catalog_path as _catalog_file
 from record.replacing import folders_removed_on_error, replacing
 
@@ -37,6 +50,8 @@ CATALOG_SCHEMA = pa.schema(
         ("path", pa.string()),
         ("size", pa.int64()),
         ("mtime_ns", pa.int64()),
+        ("inode", pa.int64()),
+        ("ctime_ns", pa.int64()),
         ("sha256", pa.string()),
         ("status", pa.string()),
         ("reason", pa.string()),
@@ -55,7 +70,7 @@ CATALOG_SCHEMA = pa.schema(
         ("code_version", pa.string()),
     ],
     # The verdict's rules are part of the cache: a catalog written under other rules is rebuilt.
-    metadata={b"groundhog.catalog": b"2: status = datasets validate's verdict"},
+    metadata={b"groundhog.catalog": b"3: status = validate's verdict; rows keyed by size, mtime, inode, ctime"},
 )
 
 
@@ -97,6 +112,8 @@ def _row(root: Path, v: Verdict, st: os.stat_result, sha: str) -> dict[str, Any]
         path=str(v.path.relative_to(root)),
         size=st.st_size,
         mtime_ns=st.st_mtime_ns,
+        inode=st.st_ino,
+        ctime_ns=st.st_ctime_ns,
         sha256=sha,
         status=v.status,
         reason=v.reason,
@@ -138,15 +155,32 @@ def _mark_duplicates(rows: list[dict[str, Any]]) -> None:
                 row.update(status="invalid", reason=f"{_DUPLICATE}{row['episode_id']!r} (also in {first})")
 
 
-def _files(root: Path) -> dict[str, Path]:
-    out = {}
-    for dirpath, dirnames, filenames in os.walk(root):
-        dirnames[:] = [d for d in dirnames if not d.startswith(".")]
-        for name in filenames:
-            if is_episode_file(name, partial=True):
-                p = Path(dirpath) / name
-                out[str(p.relative_to(root))] = p
-    return out
+def _files(root: Path) -> dict[str, tuple[Path, str]]:
+    """Every episode file under ``root`` (and every link or non-file named like one), never
+    following a link (:func:`record.episode.dataset_entries`): relative path → (path, kind)."""
+    return {
+        str(p.relative_to(root)): (p, kind)
+        for p, kind in dataset_entries(root)
+        if is_episode_file(p.name, partial=True)
+    }
+
+
+def _same_file(row: dict[str, Any], st: os.stat_result) -> bool:
+    """Whether a catalog row still describes the file: same size, modification time, inode and
+    status-change time (a copy put in its place by tar or rsync keeps the first two, never the last
+    two)."""
+    return (row["size"], row["mtime_ns"], row["inode"], row["ctime_ns"]) == (
+        st.st_size,
+        st.st_mtime_ns,
+        st.st_ino,
+        st.st_ctime_ns,
+    )
+
+
+def _not_in_dataset(root: Path, path: Path, kind: str) -> dict[str, Any]:
+    """The row of an entry that is no episode file of the dataset (a link, a FIFO): invalid, unread."""
+    v = Verdict(path, "invalid", NOT_IN_DATASET[kind])
+    return _row(root, v, os.lstat(path), "")
 
 
 def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -> Refresh:
@@ -165,8 +199,18 @@ def refresh(root: Path, *, progress: bool = False, workers: int | None = None) -
         return _refresh(root, progress, workers)
 
 
+def _meta_folder(root: Path, path: Path) -> None:
+    """The folder the catalog is kept in, checked: under the root, a real folder with no links."""
+    meta, elsewhere = kept_in(root)
+    if not elsewhere:
+        derived_dir(root, meta)
+
+
 def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
     path = catalog_path(root)
+    meta, elsewhere = kept_in(root)
+    if not elsewhere and (meta.exists() or is_link(meta)):
+        derived_dir(root, meta)  # refuse a linked ROOT/.groundhog before reading anything from it
     old: dict[str, dict[str, Any]] = {}
     if path.exists() and is_sealed(path):  # a catalog this user did not write is rebuilt (analyze.datasets.seal)
         try:
@@ -184,10 +228,18 @@ def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
 
         bar = tqdm(total=len(files), desc=f"cataloguing {root}", unit="file", dynamic_ncols=True)
     todo: list[tuple[int, Path, os.stat_result, str]] = []  # (row index, file, stat, sha256) to validate
-    for rel, p in sorted(files.items()):
+    for rel, (p, kind) in sorted(files.items()):
+        if kind != "file":
+            rows.append(_not_in_dataset(root, p, kind))
+            added += rel not in old
+            continue
         st = p.stat()
+        if st.st_size > MAX_EPISODE_BYTES:  # never read (nor hashed): no episode is that large
+            rows.append(_row(root, verdict(p), st, ""))
+            added += rel not in old
+            continue
         prev = old.get(rel)
-        if prev is not None and prev["size"] == st.st_size and prev["mtime_ns"] == st.st_mtime_ns:
+        if prev is not None and _same_file(prev, st):
             rows.append(prev)
             kept += 1
             if bar is not None:
@@ -195,7 +247,9 @@ def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
             continue
         sha = file_sha256(p)
         if prev is not None and sha == prev["sha256"]:  # touched, not changed: the verdict stands
-            rows.append({**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns})
+            rows.append(
+                {**prev, "size": st.st_size, "mtime_ns": st.st_mtime_ns, "inode": st.st_ino, "ctime_ns": st.st_ctime_ns}
+            )
             kept += 1
             touched += 1
             if bar is not None:
@@ -217,6 +271,7 @@ def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
     dropped = len(set(old) - set(files))
     if reread or added or dropped or touched or not path.exists():
         table = pa.Table.from_pylist(rows, schema=CATALOG_SCHEMA)
+        _meta_folder(root, path)
         with folders_removed_on_error(path.parent):
             with replacing(path) as tmp:
                 pq.write_table(table, tmp)

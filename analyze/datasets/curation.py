@@ -28,7 +28,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from policies.errors import parameter
-from record.episode import safe_component, split_path
+from record.episode import confined_dir, derived_dir, is_link, safe_component, split_path
 from record.replacing import replacing
 
 from ..errors import AnalyzeError
@@ -42,9 +42,12 @@ def _catalog_rows(root: Path) -> list[dict]:
     return pq.read_table(info.path).to_pylist()
 
 
-def _link(src: Path, dst: Path) -> None:
-    """``dst`` as a hard link to ``src`` (a copy across file systems), replacing what was there."""
-    dst.parent.mkdir(parents=True, exist_ok=True)
+def _link(src: Path, dst: Path, out: Path) -> None:
+    """``dst`` (under ``out``) as a hard link to ``src`` (a copy across file systems), replacing what
+    was there; no folder on the way may be a link (:func:`record.episode.confined_dir`)."""
+    confined_dir(out, dst.parent)
+    if is_link(dst):
+        dst.unlink()  # a link a dataset brought: removed, never written through
     if dst.exists() and dst.samefile(src):
         return
     dst.unlink(missing_ok=True)
@@ -123,12 +126,14 @@ def split(
             "ratios": [",".join(str(x) for x in ratios)] * len(rows),
         }
     )
+    if not elsewhere:
+        derived_dir(root, target.parent)  # ROOT/.groundhog/splits: a real folder, no links in it
     target.parent.mkdir(parents=True, exist_ok=True)
     with replacing(target) as tmp:
         pq.write_table(table, tmp)
     if out is not None:
         for r in rows:
-            _link(root / r["path"], Path(out) / part_of[key(r)] / r["path"])
+            _link(root / r["path"], Path(out) / part_of[key(r)] / r["path"], Path(out))
     counts: dict[str, int] = dict.fromkeys(names, 0)
     for r in rows:
         counts[part_of[key(r)]] += 1
@@ -180,7 +185,7 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
     if len(formats) > 1:
         raise AnalyzeError(f"the roots hold episodes of different format versions: {sorted(formats)}")
     for root, rel in plan:
-        _link(root / rel, out / rel)
+        _link(root / rel, out / rel, out)
     refresh(out)
     return MergeResult(out, len(plan), duplicates)
 

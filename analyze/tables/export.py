@@ -33,9 +33,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.episode import (
+    NOT_IN_DATASET,
     PARTIAL_SUFFIX,
     StudyLayout,
     is_episode_file,
+    is_link,
 )
 from record.replacing import folders_removed_on_error, replacing
 
@@ -73,16 +75,23 @@ class ArmExport:
     rows: int = 0
 
 
-def _listing(arm_dir: Path) -> tuple[list[os.DirEntry[str]], list[Path]]:
-    files, partials = [], []
+def _listing(arm_dir: Path) -> tuple[list[os.DirEntry[str]], list[Path], list[tuple[Path, str]]]:
+    """The arm's episode files, its unfinished ones, and what lies there but is no file of the
+    dataset (a symbolic link, a FIFO, …; an arm folder that is itself a link: nothing is read)."""
+    files, partials, foreign = [], [], []
+    if is_link(arm_dir):
+        return [], [], [(arm_dir, NOT_IN_DATASET["link"])]
     if arm_dir.is_dir():
         for entry in os.scandir(arm_dir):
             if is_episode_file(entry.name):
-                files.append(entry)
+                if entry.is_symlink() or not entry.is_file(follow_symlinks=False):
+                    foreign.append((Path(entry.path), NOT_IN_DATASET["link" if entry.is_symlink() else "other"]))
+                else:
+                    files.append(entry)
             elif entry.name.endswith(PARTIAL_SUFFIX):
                 partials.append(Path(entry.path))
     files.sort(key=lambda e: e.name)
-    return files, sorted(partials)
+    return files, sorted(partials), sorted(foreign)
 
 
 @dataclass(frozen=True)
@@ -101,8 +110,8 @@ _FILES_PER_PART = 250
 
 def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
     """The cached result if the arm's tables are up to date, else what to rebuild."""
-    entries, partials = _listing(layout.arm_dir(arm))
-    result = ArmExport(arm=arm, incomplete=partials)
+    entries, partials, foreign = _listing(layout.arm_dir(arm))
+    result = ArmExport(arm=arm, incomplete=partials, invalid=foreign)
     stats = [e.stat() for e in entries]
     files = [(e.path, st.st_size, st.st_mtime_ns) for e, st in zip(entries, stats, strict=True)]
     fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(entries, stats, strict=True)]
@@ -120,7 +129,7 @@ def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
         ):
             result.episodes = len(manifest["trials"])
             result.trials = list(manifest["trials"])
-            result.invalid = [(Path(p), r) for p, r in manifest.get("invalid", [])]
+            result.invalid = foreign + [(Path(p), r) for p, r in manifest.get("invalid", [])]
             result.rows = manifest.get("rows", 0)
             return result
     return _Plan(arm, layout, files, fingerprint, result)
@@ -150,7 +159,7 @@ def _finish(plan: _Plan, parts: list[ConvertedPart]) -> ArmExport:
     _write_table(pa.table(delivered, schema=DELIVERIES_SCHEMA), plan.layout.table_part("deliveries", plan.arm))
     result.trials = [t for p in parts for t in p.trials]
     result.episodes = len(result.trials)
-    result.invalid = [i for p in parts for i in p.invalid]
+    result.invalid = result.invalid + [i for p in parts for i in p.invalid]
     result.rows = sum(p.rows for p in parts)
     manifest_path = plan.layout.manifest(plan.arm)
     manifest = {
@@ -158,7 +167,7 @@ def _finish(plan: _Plan, parts: list[ConvertedPart]) -> ArmExport:
         "files": plan.fingerprint,
         "trials": result.trials,
         "rows": result.rows,
-        "invalid": [[str(p), r] for p, r in result.invalid],
+        "invalid": [[str(p), r] for p, r in result.invalid if r not in NOT_IN_DATASET.values()],
         "tables": _table_fingerprint(plan.layout, plan.arm),
     }
     with replacing(manifest_path) as tmp:
@@ -184,6 +193,7 @@ def export_arms(layout: StudyLayout, arms: Sequence[str], *, workers: int | None
             into one ``part-<k>.parquet`` file of the arm's steps partition.
     """
     with folders_removed_on_error(layout.tables):
+        layout.derived(layout.tables)  # a real folder with no links in it: nothing written there can escape
         return _export_arms(layout, arms, workers)
 
 

@@ -6,9 +6,19 @@
   salvage; :mod:`.salvage` — rewriting a crashed recording's complete steps;
 * :mod:`.summary` — the per-agent metrics computed from an episode's own records;
 * :mod:`.layout` — episode ids, file names, the folders of a dataset and the file hash;
+  :mod:`.confine` — every write and read kept inside the folder the user named;
 * :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
+from .confine import (
+    MAX_EPISODE_BYTES,
+    NOT_IN_DATASET,
+    confined_dir,
+    dataset_entries,
+    derived_dir,
+    is_link,
+    regular_file,
+)
 from .content import StepArrays, check_content
 from .foxglove import BLACK, food_color, robot_color
 from .layout import (
@@ -72,6 +82,13 @@ from .validation import Verdict, check_episode, mark_duplicates, validate_files,
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
+    "MAX_EPISODE_BYTES",
+    "NOT_IN_DATASET",
+    "confined_dir",
+    "dataset_entries",
+    "derived_dir",
+    "is_link",
+    "regular_file",
     # the format
     "CONTENTS",
     "EPISODE_FORMAT",

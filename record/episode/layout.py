@@ -29,7 +29,8 @@ from pathlib import Path
 
 from policies.errors import parameter
 
-from ..errors import RecordError
+from ..errors import DatasetPathError, RecordError
+from .confine import confined_dir, derived_dir, is_link
 
 __all__ = [
     "EPISODE_SUFFIX",
@@ -233,6 +234,16 @@ class StudyLayout:
     def manifest(self, arm: str) -> Path:
         return self.tables / "_manifests" / f"{safe_component(arm, 'arm name')}.json"
 
+    @property
+    def out(self) -> Path:
+        """The output root the user named (``OUT``), above which nothing is written."""
+        return self.root.parent
+
+    def derived(self, folder: Path) -> Path:
+        """``folder`` (under the study) made ready to hold derived files: a real folder, no links
+        inside (:func:`record.episode.confine.derived_dir`)."""
+        return derived_dir(self.out, folder)
+
     def verified(self, arm: str) -> Path:
         """What ``record`` already checked of an arm's episodes (so a resume does not read them again)."""
         return self.root / ".verified" / f"{safe_component(arm, 'arm name')}.json"
@@ -243,10 +254,16 @@ class StudyLayout:
 
         Raises:
             RecordError: another process holds it and ``wait`` is off (naming its pid).
+            DatasetPathError: the study folder or the lock is a symbolic link.
         """
-        self.root.mkdir(parents=True, exist_ok=True)
+        confined_dir(self.root.parent, self.root)
         path = self.root / ".lock"
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError:
+            if is_link(path):
+                raise DatasetPathError(path, "is a symbolic link where Groundhog keeps its lock") from None
+            raise
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))

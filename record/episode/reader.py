@@ -11,8 +11,12 @@ file from a dataset, a pipe or a crashed recording the same way:
 
 from __future__ import annotations
 
+import mmap
+import os
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from types import GenericAlias
 from typing import Any, NamedTuple
@@ -20,7 +24,8 @@ from typing import Any, NamedTuple
 import msgspec
 from mcap.records import Attachment, Channel, Metadata, Schema
 
-from ..errors import EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
+from ..errors import DatasetPathError, EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
+from .confine import regular_file
 from .container import ScanResult, scan
 from .metadata import decode_metadata
 from .schema import (
@@ -32,6 +37,7 @@ from .schema import (
     EpisodeInfo,
     EpisodeSummary,
     Step,
+    json_schema,
 )
 
 __all__ = [
@@ -169,11 +175,39 @@ class Salvage:
 # -- scanning --------------------------------------------------------------------------------------
 
 
-def _read_bytes(path: Path) -> bytes:
+#: Files up to this size are read into memory; larger ones are mapped (pages read as scanned).
+_MAP_FROM = 16 << 20
+
+
+@contextmanager
+def _contents(path: Path) -> Iterator[bytes | mmap.mmap]:
+    """The bytes of a regular file, read (small) or mapped (large); anything but a regular file of
+    an episode's size is refused before a byte is read (:func:`record.episode.confine.regular_file`)."""
     try:
-        return Path(path).read_bytes()
+        fd, size = regular_file(path)
+    except DatasetPathError as exc:
+        raise EpisodeError(path, exc.detail) from None
     except OSError as exc:
         raise EpisodeError(path, f"cannot read the file: {exc.strerror}") from None
+    try:
+        if size == 0:
+            yield b""
+        elif size < _MAP_FROM:
+            chunks, left = [], size
+            while left > 0:
+                chunk = os.read(fd, left)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                left -= len(chunk)
+            yield b"".join(chunks)
+        else:
+            with mmap.mmap(fd, size, access=mmap.ACCESS_READ) as mapped:
+                yield mapped
+    except OSError as exc:
+        raise EpisodeError(path, f"cannot read the file: {exc.strerror}") from None
+    finally:
+        os.close(fd)
 
 
 def _episode_info(path: Path, record: Any) -> EpisodeInfo:
@@ -196,6 +230,36 @@ def _episode_info(path: Path, record: Any) -> EpisodeInfo:
         raise EpisodeError(path, str(exc)) from None
 
 
+#: The most schemas and channels an episode declares (it has one per topic, and a dozen topics).
+MAX_SCHEMAS = 64
+MAX_CHANNELS = 256
+#: The largest embedded schema read (ours are a few kB).
+MAX_SCHEMA_BYTES = 1 << 20
+
+
+def _without_descriptions(value: Any) -> Any:
+    """A JSON Schema with every ``description`` left out (what it says, not what it allows)."""
+    if isinstance(value, dict):
+        return {k: _without_descriptions(v) for k, v in value.items() if k != "description"}
+    if isinstance(value, list):
+        return [_without_descriptions(v) for v in value]
+    return value
+
+
+@lru_cache(maxsize=64)
+def _schema_allows(name: str, data: bytes) -> bool:
+    """Whether the embedded schema ``data`` allows exactly what this format's schema ``name``
+    allows (the same constraints; a docstring may have changed since)."""
+    ours = json_schema(SCHEMAS[name], title=name)
+    if data == ours:
+        return True
+    try:
+        theirs = msgspec.json.decode(data)
+    except (msgspec.DecodeError, RecursionError):
+        return False
+    return bool(_without_descriptions(theirs) == _without_descriptions(msgspec.json.decode(ours)))
+
+
 def _check_schema(path: Path, schema: Schema) -> None:
     if schema.name not in SCHEMAS:
         family = schema.name.rsplit("/", 1)[0]
@@ -207,12 +271,22 @@ def _check_schema(path: Path, schema: Schema) -> None:
         raise EpisodeError(path, f"unknown schema {schema.name!r}")
     if schema.encoding != "jsonschema":
         raise EpisodeError(path, f"schema {schema.name!r} has encoding {schema.encoding!r}, expected 'jsonschema'")
+    if len(schema.data) > MAX_SCHEMA_BYTES:
+        raise EpisodeError(
+            path, f"embedded schema {schema.name!r} is {len(schema.data):,} bytes, beyond any schema of this format"
+        )
     try:
         title = msgspec.json.decode(schema.data).get("title")
-    except (msgspec.DecodeError, AttributeError):
+    except (msgspec.DecodeError, AttributeError, RecursionError):
         raise EpisodeError(path, f"embedded schema {schema.name!r} is not a JSON Schema object") from None
     if title != schema.name:
         raise EpisodeError(path, f"embedded schema {schema.name!r} has title {title!r}")
+    if not _schema_allows(schema.name, bytes(schema.data)):
+        raise EpisodeError(
+            path,
+            f"embedded schema {schema.name!r} differs from this format's: it allows other messages than "
+            "the format does (a reader checking messages against it would be misled)",
+        )
 
 
 def _collect(
@@ -239,6 +313,8 @@ def _collect(
     summary_record: Metadata | None = None
     for before, record in scan.records[1:]:
         if isinstance(record, Schema):
+            if len(schemas) >= MAX_SCHEMAS and record.id not in schemas:
+                raise EpisodeError(path, f"more than {MAX_SCHEMAS} schemas: an episode has one per topic")
             _check_schema(path, record)
             schemas[record.id] = record
         elif isinstance(record, Channel):
@@ -256,10 +332,14 @@ def _collect(
                 raise EpisodeError(
                     path, f"channel {record.id} is declared for {channels[record.id]} and again for {record.topic}"
                 )
+            if record.id not in channels and len(channels) >= MAX_CHANNELS:
+                raise EpisodeError(path, f"more than {MAX_CHANNELS} channels: an episode has one per topic")
             channels[record.id] = record.topic
             channel_start.setdefault(record.id, before)
             topics[record.topic] = schema.name
         elif isinstance(record, Attachment):
+            if record.name in attachments:
+                raise EpisodeError(path, f"two attachments named {record.name!r}: which one is the episode's?")
             attachments[record.name] = record.data
         elif isinstance(record, Metadata):
             if record.name != "summary":
@@ -269,16 +349,16 @@ def _collect(
             # Groundhog writes it last, but where it sits is the container's business: a file
             # rewritten by MCAP tools (re-chunked, recovered) may hold it before its last chunk.
             summary_record = record
-    # Every message must be on a channel declared before it.
-    used = {m[0] for m in messages}
-    undeclared = used - channels.keys()
-    for channel_id, before in channel_start.items():
-        if before and any(m[0] == channel_id for m in messages[:before]):
-            undeclared.add(channel_id)
+    # Every message must be on a channel declared before it (one pass: each channel's first message).
+    first_at: dict[int, int] = {}
+    for k, m in enumerate(messages):
+        first_at.setdefault(m[0], k)
+    undeclared = [c for c, k in first_at.items() if c not in channel_start or k < channel_start[c]]
     if undeclared:
         channel_id = min(undeclared)
-        first = next(m for m in messages if m[0] == channel_id)
-        raise EpisodeError(path, f"message on undeclared channel {channel_id}", log_time=first[1])
+        raise EpisodeError(
+            path, f"message on undeclared channel {channel_id}", log_time=messages[first_at[channel_id]][1]
+        )
     summary = None
     if summary_record is not None:
         fmt = summary_record.metadata.get("format")
@@ -313,8 +393,8 @@ def read_episode(path: Path, *, allow_incomplete: bool = False, topics: Iterable
         EpisodeError: any other structural defect (bad CRC, truncation, record order).
     """
     path = Path(path)
-    data = _read_bytes(path)
-    result = scan(data, topics=None if topics is None else frozenset(topics))
+    with _contents(path) as data:
+        result = scan(data, topics=None if topics is None else frozenset(topics))
     if result.error is not None:
         # A readable prefix may still tell us the format version: refuse that first.
         if result.records and result.records[0][0] == 0:
@@ -339,8 +419,8 @@ def salvage_episode(path: Path) -> Salvage:
         EpisodeError: when not even the ``episode`` record can be read.
     """
     path = Path(path)
-    data = _read_bytes(path)
-    result = scan(data)
+    with _contents(path) as data:
+        result = scan(data)
     detail = result.error or "the file is complete"
     info, attachments, topics, tuples, channels, _summary = _collect(path, result, partial=True)
     messages = [RawMessage(channels[c], t, d) for c, t, d in tuples]

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import EpisodeError, IncompleteEpisodeError
+from .confine import NOT_IN_DATASET, is_link
 from .content import StepArrays, check_content
 from .layout import PARTIAL_SUFFIX
 from .reader import STEP_TOPICS, Episode, read_episode
@@ -225,6 +226,8 @@ def verdict(path: Path, *, compiled: bool = False) -> Verdict:
     """Validate one file (duplicates are a matter between files: :func:`mark_duplicates`);
     ``compiled``: see :func:`check_episode` (the same verdict)."""
     path = Path(path)
+    if is_link(path):  # a dataset's episodes are its files; a link is never followed into one
+        return Verdict(path, "invalid", NOT_IN_DATASET["link"])
     if path.name.endswith(PARTIAL_SUFFIX):
         reason = "an unfinished recording (.partial; `groundhog datasets validate --salvage` recovers it)"
         try:

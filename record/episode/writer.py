@@ -27,6 +27,7 @@ import numpy as np
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ..version import CODE_VERSION
+from .confine import open_new_file
 from .container import McapFile
 from .layout import final_path, partial_path
 from .metadata import encode_metadata
@@ -95,7 +96,8 @@ class EpisodeWriter:
     def open(self) -> None:
         """Create the ``.partial`` file and write the header, ``episode`` and attachments."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._stream = open(self.partial, "wb")  # noqa: SIM115 - closed in finish/abort
+        # never through a link a dataset brought (record.episode.confine)
+        self._stream = os.fdopen(open_new_file(self.partial), "wb")
         writer = McapFile(self._stream, library=CODE_VERSION, chunk_size=self._chunk_size)
         writer.start(profile="")
         writer.add_metadata("episode", encode_metadata(self.info))

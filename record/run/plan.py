@@ -162,7 +162,8 @@ def plan_trials(
     foreign: list[Path] = []
     for arm in arms:
         ctx = contexts[arm.name]
-        arm_dir = layout.arm_dir(arm.name)
+        arm_dir = layout.derived(layout.arm_dir(arm.name))  # a real folder, no links in it
+        layout.derived(layout.verified(arm.name).parent)
         verified = _Verified(layout.verified(arm.name), ctx)
         if arm_dir.is_dir():
             for stale in sorted(arm_dir.glob(f"*{PARTIAL_SUFFIX}")):

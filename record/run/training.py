@@ -65,6 +65,7 @@ def record_training(
     paths: list[Path] = []
     recorded = 0
     stream = TRAINING_STREAM * (1 + arm.training_set)  # every training set draws streams of its own
+    layout.derived(layout.arm_dir(train.name))  # a real folder, no links in it
     for k in range(sc.replay_count):
         prior = tuple(paths) if sc.replay_mode == "recursive" else ()
         ctx = TrialContext(study, train, root_seed, False, prior, loader if prior else None, stream)

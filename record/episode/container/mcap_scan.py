@@ -14,6 +14,7 @@ read before — the basis of salvage.
 
 from __future__ import annotations
 
+import mmap
 import struct
 import zlib
 from collections.abc import Callable
@@ -28,10 +29,20 @@ __all__ = ["MAGIC", "ScanResult", "scan"]
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")
 _MESSAGE = struct.Struct("<HIQQ")
-_RECORD_MESSAGE = struct.Struct("<xQH4xQ")  # record length, channel id, log time (skipping the rest)
+_RECORD_MESSAGE = struct.Struct("<xQH4xQQ")  # record length, channel id, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")
 _FOOTER = struct.Struct("<QQI")
 _ZSTD = zstandard.ZstdDecompressor()
+#: A whole file, read into memory or mapped.
+Buffer = bytes | mmap.mmap
+
+#: What one file may make the scanner do, whatever it declares: the bytes a chunk may decompress to,
+#: the bytes all chunks together may (a multiple of the file's size: episodes compress about 10×,
+#: a decompression bomb thousands of times), and the messages it may hold.
+MAX_CHUNK_BYTES = 256 << 20
+MAX_EXPANSION = 64
+MIN_DECOMPRESSED_BUDGET = 64 << 20
+MAX_MESSAGES = 8_000_000
 
 
 @dataclass
@@ -59,6 +70,8 @@ class ScanResult:
     footer: Footer | None = None
     error: str | None = None
     missing_crcs: list[str] = field(default_factory=list)
+    #: Bytes the scan may still decompress (see :data:`MAX_EXPANSION`).
+    budget: int = 0
 
 
 _U32 = struct.Struct("<I")
@@ -147,10 +160,12 @@ def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: 
     message_op = int(Opcode.MESSAGE)
     while pos < end:
         if raw[pos] == message_op and pos + 31 <= end:
-            length, channel_id, log_time = unpack_message(raw, pos)
+            length, channel_id, log_time, publish_time = unpack_message(raw, pos)
             stop = pos + 9 + length
             if stop > end or length < 22:
                 raise ValueError("a message inside a chunk overruns the chunk")
+            if publish_time != log_time:
+                raise ValueError(f"a message's publish time {publish_time} is not its log time {log_time}")
             if channel_id not in skip:
                 append((channel_id, log_time, raw[pos + 31 : stop]))
             pos = stop
@@ -166,7 +181,11 @@ def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: 
             records.append((len(messages), _schema(raw[start:stop])))
         elif opcode == Opcode.CHANNEL:
             _declare(result, _channel(raw[start:stop]), topics, skip)
+        else:  # a chunk holds schemas, channels and messages only
+            raise ValueError(f"a record of opcode {opcode:#04x} inside a chunk (only schemas, channels, messages)")
         pos = stop
+    if len(messages) > MAX_MESSAGES:
+        raise ValueError(f"more than {MAX_MESSAGES:,} messages, beyond any episode of the world's limits")
 
 
 class _Stop(Exception):
@@ -174,23 +193,36 @@ class _Stop(Exception):
 
 
 def _chunk(
-    result: ScanResult, data: bytes, pos: int, start: int, topics: frozenset[str] | None, skip: set[int]
+    result: ScanResult, data: Buffer, pos: int, start: int, topics: frozenset[str] | None, skip: set[int]
 ) -> None:
-    """The chunk whose body starts at ``start``: decompressed, its CRC checked, its records read."""
+    """The chunk whose body starts at ``start``: decompressed (within the budget), its CRC checked,
+    its records read."""
     _start_t, _end_t, size, crc = _CHUNK_HEAD.unpack_from(data, start)
+    if size > MAX_CHUNK_BYTES:
+        raise _Stop(f"the chunk at byte {pos} declares {size:,} bytes uncompressed, beyond the reader's limit")
+    if size > result.budget:
+        raise _Stop(
+            f"the chunk at byte {pos} would decompress the file past {MAX_EXPANSION}× its size "
+            "(a decompression bomb, not an episode)"
+        )
+    result.budget -= size
     (clen,) = struct.unpack_from("<I", data, start + 28)
     comp_end = start + 32 + clen
     compression = data[start + 32 : comp_end].decode()
     (dlen,) = struct.unpack_from("<Q", data, comp_end)
     payload = data[comp_end + 8 : comp_end + 8 + dlen]
     if compression == "zstd":
+        declared = zstandard.frame_content_size(payload)
+        if declared > size:  # the frame's own size beats max_output_size: refuse it before allocating
+            raise _Stop(f"the chunk at byte {pos} holds a zstd frame of {declared:,} bytes, not the {size:,} declared")
         raw = _ZSTD.decompress(payload, max_output_size=size)
     elif compression == "":
         raw = payload
     elif compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
-        raw = lz4.frame.decompress(payload)
+        with lz4.frame.LZ4FrameDecompressor() as decompressor:
+            raw = decompressor.decompress(payload, max_length=size + 1)
     else:
         raise _Stop(f"unsupported chunk compression {compression!r} at byte {pos}")
     if len(raw) != size:
@@ -211,15 +243,15 @@ def _attachment_record(result: ScanResult, body: bytes, pos: int) -> None:
     result.records.append((len(result.messages), _attachment(body)))
 
 
-def _data_end(data: bytes, pos: int, start: int) -> None:
+def _data_end(data: Buffer, pos: int, start: int) -> None:
     (recorded,) = struct.unpack_from("<I", data, start)
     # 0 is tolerated here: the mcap library leaves it 0 unless asked (enable_data_crcs), so a
     # file rewritten by standard tools has none; chunks and attachments carry their own.
-    if recorded and zlib.crc32(data[:pos]) != recorded:
+    if recorded and zlib.crc32(memoryview(data)[:pos]) != recorded:
         raise _Stop("CRC mismatch of the data section: the file is corrupted")
 
 
-def _summary(result: ScanResult, data: bytes, data_stop: int) -> None:
+def _summary(result: ScanResult, data: Buffer, data_stop: int) -> None:
     """The summary section: only the footer matters; check the summary CRC."""
     end = len(data)
     footer_at = end - 8 - 9 - _FOOTER.size
@@ -232,7 +264,7 @@ def _summary(result: ScanResult, data: bytes, data_stop: int) -> None:
     if summary_start and not summary_crc:
         result.missing_crcs.append("the summary section")
     elif summary_crc and summary_start:
-        computed = zlib.crc32(data[summary_start : end - 8 - 4])
+        computed = zlib.crc32(memoryview(data)[summary_start : end - 8 - 4])
         if computed != summary_crc:
             raise _Stop("CRC mismatch of the summary section: the file is corrupted")
     result.footer = Footer(
@@ -251,7 +283,7 @@ def _corrupted(pos: int, exc: Exception) -> _Stop:
 
 def _record(
     result: ScanResult,
-    data: bytes,
+    data: Buffer,
     opcode: int,
     span: tuple[int, int, int],
     topics: frozenset[str] | None,
@@ -262,7 +294,9 @@ def _record(
     if opcode == Opcode.CHUNK:
         _chunk(result, data, pos, start, topics, skip)
     elif opcode == Opcode.MESSAGE:
-        channel_id, _seq, log_time, _publish = _MESSAGE.unpack_from(data, start)
+        channel_id, _seq, log_time, publish_time = _MESSAGE.unpack_from(data, start)
+        if publish_time != log_time:
+            raise _Stop(f"the message at byte {pos} has publish time {publish_time}, not its log time {log_time}")
         if channel_id not in skip:
             result.messages.append((channel_id, log_time, data[start + 22 : stop]))
     elif opcode == Opcode.CHANNEL:
@@ -282,10 +316,12 @@ def _record(
         return True
     elif opcode == Opcode.FOOTER:
         raise _Stop(f"footer before the end of the data section at byte {pos}")
+    elif opcode == 0:
+        raise _Stop(f"a record of opcode 0x00 (not an MCAP record) at byte {pos}")
     return False
 
 
-def _data_section(result: ScanResult, data: bytes, topics: frozenset[str] | None) -> tuple[int, int]:
+def _data_section(result: ScanResult, data: Buffer, topics: frozenset[str] | None) -> tuple[int, int]:
     """Every record of the data section, in order; the position and the end of its DataEnd record."""
     skip: set[int] = set()
     pos, end = len(MAGIC), len(data)
@@ -308,15 +344,15 @@ def _data_section(result: ScanResult, data: bytes, topics: frozenset[str] | None
         pos = stop
 
 
-def scan(data: bytes, *, topics: frozenset[str] | None = None) -> ScanResult:
-    """Scan ``data`` (a whole MCAP file). Never raises on bad content: see ``error``.
+def scan(data: Buffer, *, topics: frozenset[str] | None = None) -> ScanResult:
+    """Scan ``data`` (a whole MCAP file, in memory or mapped). Never raises on bad content: see ``error``.
 
     With ``topics``, the messages of channels declared with another topic are left out of
     ``messages`` (their chunks are still decompressed and every CRC checked; a message on a channel
     not declared before it is kept, for the reader to refuse).
     """
-    result = ScanResult()
-    if not data.startswith(MAGIC):
+    result = ScanResult(budget=max(MIN_DECOMPRESSED_BUDGET, MAX_EXPANSION * len(data)))
+    if data[: len(MAGIC)] != MAGIC:
         result.error = "not an MCAP file (bad magic)"
         return result
     try:
