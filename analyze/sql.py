@@ -31,7 +31,7 @@ from .errors import AnalyzeError
 if TYPE_CHECKING:
     import duckdb
 
-__all__ = ["local_connection", "sandbox", "where_expression"]
+__all__ = ["FILTER_FUNCTIONS", "local_connection", "run_bounded", "sandbox", "where_expression"]
 
 #: Words that only a statement or a sub-query needs.
 _STATEMENT_WORDS = frozenset(
@@ -73,6 +73,48 @@ _STATEMENT_WORDS = frozenset(
 )
 
 
+#: The functions a filter may call: arithmetic, text and list tests whose result is no larger than
+#: their arguments. Others — ``repeat`` (gigabytes from a few bytes), ``current_setting`` (the
+#: user's settings), and everything that reads or writes — are refused by name.
+FILTER_FUNCTIONS = frozenset(
+    [
+        "abs", "ceil", "ceiling", "floor", "round", "trunc", "sign", "sqrt", "cbrt", "exp", "ln", "log",
+        "log10", "log2", "pow", "power", "mod", "greatest", "least", "isnan", "isinf", "isfinite",
+        "length", "strlen", "len", "lower", "upper", "lcase", "ucase", "trim", "ltrim", "rtrim",
+        "starts_with", "ends_with", "contains", "prefix", "suffix", "strpos", "instr", "substring",
+        "substr", "left", "right", "reverse", "split_part", "regexp_matches", "regexp_full_match",
+        "regexp_extract", "ifnull", "nullif", "list_contains", "list_has", "array_contains",
+    ]
+)  # fmt: skip
+
+#: Seconds a filter may run before it is stopped.
+FILTER_SECONDS = 30.0
+
+
+def run_bounded(
+    con: duckdb.DuckDBPyConnection, query: str, *, seconds: float = FILTER_SECONDS
+) -> tuple[list[str], list[tuple]]:
+    """Run ``query`` on ``con`` to the end — its columns and rows — interrupted after ``seconds``.
+
+    Raises:
+        AnalyzeError: the query ran past the limit.
+    """
+    import threading
+
+    import duckdb
+
+    timer = threading.Timer(seconds, con.interrupt)
+    timer.start()
+    try:
+        rel = con.sql(query)
+        assert rel is not None  # a SELECT always gives a relation
+        return list(rel.columns), rel.fetchall()
+    except duckdb.InterruptException:
+        raise AnalyzeError(f"the filter ran for more than {seconds:g} s and was stopped") from None
+    finally:
+        timer.cancel()
+
+
 def local_connection() -> duckdb.DuckDBPyConnection:
     """An in-memory connection for Groundhog's own queries over its own tables: one thread, so
     results do not depend on how the work was split."""
@@ -91,6 +133,9 @@ def sandbox(tables: dict[str, pa.Table]) -> duckdb.DuckDBPyConnection:
             "enable_external_access": False,
             "autoinstall_known_extensions": False,
             "autoload_known_extensions": False,
+            "threads": 1,
+            "memory_limit": "512MB",
+            "max_expression_depth": 200,
         },
     )
     for name, table in tables.items():
@@ -133,6 +178,12 @@ def where_expression(text: str, columns: Iterable[str], *, option: str = "where"
         if kind == duckdb.token_type.identifier:
             name = word.strip('"').lower()
             after = text[end:].lstrip()
-            if not after.startswith("(") and name not in names:
+            if after.startswith("("):
+                if name not in FILTER_FUNCTIONS:
+                    raise AnalyzeError(
+                        f"{option} {text!r}: function {word!r} is not one a filter may call "
+                        f"({', '.join(sorted(FILTER_FUNCTIONS))})"
+                    )
+            elif name not in names:
                 raise AnalyzeError(f"{option} {text!r}: no column {word!r} (columns: {known})")
     return text

@@ -309,6 +309,11 @@ def _import_ros2_args(im: argparse.ArgumentParser) -> None:
         default="error",
         help="a robot pose off the grid stops the import (error) or drops its step, counted (drop)",
     )
+    im.add_argument(
+        "--unchecked-crcs",
+        action="store_true",
+        help="import a bag whose writer left CRCs 0 (its content cannot then be checked; refused by default)",
+    )
 
 
 def import_ros2(args: argparse.Namespace) -> int:
@@ -332,6 +337,7 @@ def import_ros2(args: argparse.Namespace) -> int:
             steps_per_trial=args.steps_per_trial,
             settle=args.settle,
             off_grid=args.off_grid,
+            unchecked_crcs=args.unchecked_crcs,
         )
     except ValueError as exc:
         print(f"groundhog: error: {exc}", file=sys.stderr)

@@ -6,15 +6,13 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from groundhog.cli import main
 from record.episode import StudyLayout, verdict
-from tests.conftest import REPO
+from tests.support.measure import measured
 
 STUDY = "single-fsm-vs-mdp"
 
@@ -140,33 +138,6 @@ def test_an_episode_named_link_is_invalid_everywhere(dataset, capsys):
     assert len(rows) == 1 and '"status": "invalid"' in rows[0] and "symbolic link" in rows[0]
 
 
-_MEASURED = """
-import json, resource, sys
-from groundhog.cli import main
-code = main(sys.argv[1:])
-me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-cpu = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-# VmHWM, not ru_maxrss: Linux carries the forked parent's peak across exec into ru_maxrss
-peak = int(next(l for l in open("/proc/self/status") if l.startswith("VmHWM")).split()[1]) / 1024
-sys.stderr.write("RUSAGE " + json.dumps([cpu, peak]) + "\\n")
-sys.exit(code)
-"""
-
-
-def _cli(args: list[str], timeout: float = 30) -> tuple[str, float, float]:
-    """Run ``groundhog ARGS`` in a fresh process; (its output, its CPU seconds — its own workers
-    included — and its peak RSS in MB). A command that stalls (a FIFO read without a writer) runs into
-    ``timeout``; CPU time, unlike wall time, does not depend on what else the machine runs."""
-    import json
-
-    proc = subprocess.run(
-        [sys.executable, "-c", _MEASURED, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO
-    )
-    err, _, usage = proc.stderr.rpartition("RUSAGE ")
-    cpu, peak = json.loads(usage)
-    return proc.stdout + err, cpu, peak
-
-
 @pytest.mark.parametrize("kind", ["fifo", "dev-zero", "sparse"])
 @pytest.mark.parametrize("verb", ["validate", "ls", "analyze"])
 def test_what_is_no_episode_file_is_refused_in_one_line_fast(tmp_path, recorded_fsm_vs_mdp, kind, verb):
@@ -187,7 +158,7 @@ def test_what_is_no_episode_file_is_refused_in_one_line_fast(tmp_path, recorded_
         "ls": ["datasets", "ls", str(out), "--where", "status <> 'ok'"],
         "analyze": ["analyze", STUDY, "--out", str(out), "--no-figures", "--trials", "2"],
     }[verb]
-    text, cpu_seconds, peak_mb = _cli(args)
+    _code, text, cpu_seconds, peak_mb = measured(args)
     assert "Traceback" not in text and cpu_seconds < 5 and peak_mb < 500, (cpu_seconds, peak_mb, text)
     if verb == "analyze":  # left out, counted, and named by `datasets validate`
         assert "1 invalid episode file(s) left out" in text, text

@@ -302,7 +302,7 @@ def ls(
     """
     import duckdb
 
-    from ..sql import sandbox, where_expression
+    from ..sql import run_bounded, sandbox, where_expression
 
     names = [f.name for f in CATALOG_SCHEMA]
     unknown = [c for c in columns if c not in names]
@@ -325,9 +325,7 @@ def ls(
     query += " ORDER BY c.study NULLS LAST, c.arm, c.trial, c.path"
     con = sandbox(tables)
     try:
-        rel = con.sql(query)
-        assert rel is not None  # a SELECT always gives a relation
-        return list(rel.columns), rel.fetchall()
+        return run_bounded(con, query)
     except duckdb.Error as exc:
         detail = " ".join(str(exc).split())  # DuckDB's message spans lines; the CLI prints one
         raise AnalyzeError(f"{parameter('where')} {where!r}: {detail} (columns: {', '.join(names)})") from None

@@ -9,6 +9,7 @@ episode as ``scenario.toml``.
 from __future__ import annotations
 
 import hashlib
+import math
 from typing import Any, Literal
 
 import msgspec
@@ -63,6 +64,10 @@ LIMITS = {
 
 
 def _within_limits(config: msgspec.Struct) -> None:
+    for name in config.__struct_fields__:  # TOML has nan and inf; no setting of a scenario is either
+        value = getattr(config, name)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number, got {value}")
     for name, (limit, why) in LIMITS.items():
         value = getattr(config, name, None)
         if isinstance(value, int) and value > limit:
@@ -86,7 +91,7 @@ class _Solver(_Config, kw_only=True, frozen=True):
         _within_limits(self)
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {self.gamma}")
-        if self.epsilon <= 0.0:
+        if not self.epsilon > 0.0:
             raise ValueError(f"epsilon must be positive, got {self.epsilon}")
         if not 0.0 <= self.t2_west_grab <= 1.0:
             raise ValueError(f"t2_west_grab must be a probability, got {self.t2_west_grab}")

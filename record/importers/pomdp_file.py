@@ -85,10 +85,12 @@ class _Tokens:
         return np.array(out)
 
 
-#: The largest model the reader accepts: per dimension, and of its dense tables (rewards are held
-#: over action × state × next state × observation).
+#: The largest model the reader accepts: per dimension, and of its dense tables T and O together —
+#: |A|·|S|·(|S| + |Z|) numbers, what reading, checking and solving touch (the largest standard
+#: file, TagAvoid, needs 30 MB) — and of a reward table over action × state × next state ×
+#: observation, when a file makes one.
 MAX_SIZE = 100_000
-MAX_TABLE_BYTES = 2 << 30
+MAX_TABLE_BYTES = 256 << 20
 
 
 def _names(tokens: _Tokens, what: str) -> list[str]:
@@ -167,11 +169,11 @@ def _table_entry(tokens: _Tokens, key: str, parsed: _Parsed) -> None:
         raise tokens.fail(f"{key}: comes before states:, actions: and observations:")
     S, A, Z = len(states), len(actions), len(observations)
     if parsed.T is None:
-        if A * S * max(S, Z) * 8 > MAX_TABLE_BYTES:
+        if A * S * (S + Z) * 8 > MAX_TABLE_BYTES:
             raise tokens.fail(
                 f"{S:,} states, {A:,} actions and {Z:,} observations need "
-                f"{A * S * (S + Z) * 8 / 2**30:,.1f} GB of dense tables, beyond the reader's "
-                f"limit of {MAX_TABLE_BYTES >> 30} GB"
+                f"{A * S * (S + Z) * 8 / 2**20:,.0f} MB of dense tables, beyond the reader's "
+                f"limit of {MAX_TABLE_BYTES >> 20} MB"
             )
         parsed.T, parsed.O, parsed.R = np.zeros((A, S, S)), np.zeros((A, S, Z)), _Rewards(A, S, Z)
     assert parsed.O is not None and parsed.R is not None
@@ -185,8 +187,8 @@ def _table_entry(tokens: _Tokens, key: str, parsed: _Parsed) -> None:
         except MemoryError:
             raise tokens.fail(
                 f"rewards that depend on the next state or observation need "
-                f"{A * S * S * Z * 8 / 2**30:,.1f} GB as a dense table, beyond the reader's "
-                f"limit of {MAX_TABLE_BYTES >> 30} GB"
+                f"{A * S * S * Z * 8 / 2**20:,.0f} MB as a dense table, beyond the reader's "
+                f"limit of {MAX_TABLE_BYTES >> 20} MB"
             ) from None
 
 
@@ -385,9 +387,9 @@ class _Rewards:
     def expected(self, T: np.ndarray, O: np.ndarray) -> np.ndarray:
         """Σ_{s', o} T(s' | s, a) O(o | s', a) R(s, a, s', o), per (a, s)."""
         if self.flat is not None:  # constant over (s', o): times the mass of T·O (1 for stochastic rows)
-            return self.flat * np.einsum("ast,atz->as", T, O)
+            return self.flat * np.einsum("ast,at->as", T, O.sum(axis=2))
         assert self.dense is not None
-        return np.einsum("ast,atz,astz->as", T, O, self.dense)
+        return np.einsum("ast,ast->as", T, np.einsum("atz,astz->ast", O, self.dense))
 
 
 def _entry_R(

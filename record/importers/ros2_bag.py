@@ -36,6 +36,7 @@ Needs the optional ``ros2`` extra (``mcap-ros2-support``).
 
 from __future__ import annotations
 
+import os
 import re
 from collections import Counter
 from dataclasses import asdict, dataclass, field
@@ -48,11 +49,12 @@ from policies.errors import parameter
 from ..config.maps import GridMap, load_map
 from ..config.resources import resolve_map
 from ..config.scenario import AgentGroup, SwarmScenario, scenario_sha256, scenario_toml
+from ..episode.confine import regular_file
 from ..episode.container.mcap_crc import check_crcs
 from ..episode.layout import file_sha256
 from ..episode.schema import EPISODE_FORMAT, AgentStep, EpisodeInfo, Event, RealPose, Step
 from ..episode.summary import summarize
-from ..errors import ImportSourceError
+from ..errors import DatasetPathError, ImportSourceError
 from ..version import CODE_VERSION
 from ..worlds.real import PoseGrid, real_outcome
 from .common import ImportReport, new_episode_path, write_imported_episode
@@ -102,6 +104,8 @@ class Ros2ImportOptions:
         steps_per_trial: start a new trial after this many steps (None: no limit).
         settle: seconds after a command at which its outcome is read, unless a command comes first.
         off_grid: what a robot pose off the grid does: ``error`` or ``drop`` the step (counted).
+        unchecked_crcs: import a bag whose writer left CRCs 0 (its content then cannot be checked;
+            refused by default — the writers of ROS 2 bags compute them).
     """
 
     map: str = "40x20-air-hockey"
@@ -117,6 +121,7 @@ class Ros2ImportOptions:
     steps_per_trial: int | None = None
     settle: float = 6.0
     off_grid: Literal["error", "drop"] = "error"
+    unchecked_crcs: bool = False
 
     def __post_init__(self) -> None:
         if not self.settle > 0:
@@ -329,15 +334,29 @@ def import_ros2_bag(bag: Path, out: Path, options: Ros2ImportOptions | None = No
         ) from None
     options = options or Ros2ImportOptions()
     bag = Path(bag)
-    if not bag.is_file():
-        raise ImportSourceError(bag, "no such file")
+    try:
+        fd, size = regular_file(bag)  # a FIFO or device is refused without waiting
+    except FileNotFoundError:
+        raise ImportSourceError(bag, "no such file") from None
+    except (DatasetPathError, OSError) as exc:
+        raise ImportSourceError(bag, getattr(exc, "detail", None) or f"cannot read: {exc}") from None
+    os.close(fd)
     grid: GridMap = load_map(resolve_map(options.map))
     report = ImportReport(bag, file_sha256(bag))
     counts = report.counts
     with open(bag, "rb") as f:
-        crcs = check_crcs(f)
+        crcs = check_crcs(f, size)
     if crcs.error is not None:
         raise ImportSourceError(bag, f"not imported: {crcs.error}")
+    # A data section or summary without CRC is the mcap writers' default (the chunks carry their own);
+    # a chunk or attachment without one holds content nothing can check.
+    content = [r for r in crcs.unchecked if r.startswith(("the chunk", "the attachment"))]
+    if content and not options.unchecked_crcs:
+        raise ImportSourceError(
+            bag,
+            f"not imported: {content[0]} has no CRC (0: not computed), so its content cannot be checked "
+            f"({len(content)} such record(s)); {parameter('unchecked_crcs')} imports it anyway",
+        )
     if crcs.unchecked:
         counts["records whose writer left the CRC 0 (content not checked)"] += len(crcs.unchecked)
     try:

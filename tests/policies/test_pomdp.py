@@ -179,7 +179,8 @@ def test_bad_rows_and_files_are_refused(tmp_path):
         ("states: 2\nactions: 2\nobservations: 0", "observations: 0, but a model needs at least one"),
         ("states: 2\nactions: 0\nobservations: 2", "actions: 0, but a model needs at least one"),
         ("states: 99999999999\nactions: 2\nobservations: 2", "beyond the reader's limit of 100,000"),
-        ("states: 20000\nactions: 5\nobservations: 30", "GB of dense tables, beyond the reader's limit"),
+        ("states: 20000\nactions: 5\nobservations: 30", "MB of dense tables, beyond the reader's limit"),
+        ("states: 15000\nactions: 1\nobservations: 2", "MB of dense tables, beyond the reader's limit of 256 MB"),
     ],
 )
 def test_sizes_a_model_cannot_have_are_refused_before_any_table_is_built(tmp_path, preamble, message):

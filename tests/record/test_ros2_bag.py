@@ -176,8 +176,15 @@ def test_a_tampered_bag_is_refused_naming_the_record(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_bag_without_crcs_imports_and_says_so(tmp_path):
+def test_a_bag_without_chunk_crcs_is_refused_unless_asked_for(tmp_path):
+    """A zeroed chunk CRC hides any change to the chunk's messages: refused, in one line, naming the
+    option that imports it anyway (then counted in the report)."""
+    import dataclasses
+
     bag, _, _ = _bag(tmp_path, steps=40, writer={"enable_crcs": False})
-    report = import_ros2_bag(bag, tmp_path / "out")
+    with pytest.raises(ImportSourceError, match=r"not imported: the chunk at byte \d+ has no CRC .* `unchecked_crcs`"):
+        import_ros2_bag(bag, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+    report = import_ros2_bag(bag, tmp_path / "out", dataclasses.replace(Ros2ImportOptions(), unchecked_crcs=True))
     assert report.counts["records whose writer left the CRC 0 (content not checked)"] >= 1
     assert len(report.episodes) == 1

@@ -18,7 +18,7 @@ from typing import BinaryIO
 import zstandard
 from mcap.opcode import Opcode
 
-from .mcap_scan import MAGIC
+from .mcap_scan import MAGIC, MAX_CHUNK_BYTES, MAX_EXPANSION, MIN_DECOMPRESSED_BUDGET
 
 __all__ = ["CrcReport", "check_crcs"]
 
@@ -42,15 +42,47 @@ class CrcReport:
 
 
 def _decompress(compression: str, payload: bytes, size: int) -> bytes:
+    """The chunk's records, never more than ``size`` bytes (which the caller bounded)."""
     if compression == "":
         return payload
     if compression == "zstd":
+        declared = zstandard.frame_content_size(payload)
+        if declared > size:  # the frame's own size beats max_output_size: refuse before allocating
+            raise ValueError(f"a zstd frame of {declared:,} bytes in a chunk that declares {size:,}")
         return zstandard.ZstdDecompressor().decompress(payload, max_output_size=size)
     if compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
-        return lz4.frame.decompress(payload)
+        with lz4.frame.LZ4FrameDecompressor() as decompressor:
+            out: bytes = decompressor.decompress(payload, max_length=size + 1)
+            return out
     raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+def _check_chunk(report: CrcReport, body: bytes, where: str, budget: int) -> int:
+    """Decompress one chunk (within ``budget`` bytes, returned less what it used) and compare its CRC."""
+    _s, _e, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+    (clen,) = struct.unpack_from("<I", body, 28)
+    compression = body[32 : 32 + clen].decode()
+    (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
+    payload = body[40 + clen : 40 + clen + dlen]
+    if size > MAX_CHUNK_BYTES:
+        raise _Cut(f"the chunk at {where} declares {size:,} bytes uncompressed, beyond the reader's limit")
+    if size > budget:
+        raise _Cut(
+            f"the chunk at {where} would decompress the file past {MAX_EXPANSION}x its size "
+            "(a decompression bomb, not a recording)"
+        )
+    raw = _decompress(compression, payload, size)
+    if len(raw) != size:
+        raise _Cut(f"the chunk at {where} decompresses to {len(raw)} bytes, expected {size}")
+    if crc:
+        report.checked += 1
+        if zlib.crc32(raw) != crc:
+            raise _Cut(f"CRC mismatch in the chunk at {where}: its messages are not what was written")
+    else:
+        report.unchecked.append(f"the chunk at {where}")
+    return budget - size
 
 
 class _Cut(Exception):
@@ -71,9 +103,12 @@ def _record(stream: BinaryIO, pos: int, *, short_header: str, short_body: str, w
     return header, opcode, body
 
 
-def check_crcs(stream: BinaryIO) -> CrcReport:
-    """Walk every record of the MCAP file in ``stream`` and compare every CRC it carries."""
+def check_crcs(stream: BinaryIO, file_size: int | None = None) -> CrcReport:
+    """Walk every record of the MCAP file in ``stream`` and compare every CRC it carries; with the
+    file's size, its chunks may decompress to at most :data:`~.mcap_scan.MAX_EXPANSION` times
+    it (a decompression bomb is refused before it is decompressed)."""
     report = CrcReport()
+    budget = max(MIN_DECOMPRESSED_BUDGET, MAX_EXPANSION * file_size) if file_size is not None else 1 << 62
     head = stream.read(len(MAGIC))
     if head != MAGIC:
         report.error = "not an MCAP file (bad magic)"
@@ -108,22 +143,7 @@ def check_crcs(stream: BinaryIO) -> CrcReport:
                 break
             data_crc = zlib.crc32(body, zlib.crc32(header, data_crc))
             if opcode == Opcode.CHUNK:
-                _s, _e, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
-                (clen,) = struct.unpack_from("<I", body, 28)
-                compression = body[32 : 32 + clen].decode()
-                (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-                payload = body[40 + clen : 40 + clen + dlen]
-                raw = _decompress(compression, payload, size)
-                if len(raw) != size:
-                    report.error = f"the chunk at {where} decompresses to {len(raw)} bytes, expected {size}"
-                    return report
-                if crc:
-                    report.checked += 1
-                    if zlib.crc32(raw) != crc:
-                        report.error = f"CRC mismatch in the chunk at {where}: its messages are not what was written"
-                        return report
-                else:
-                    report.unchecked.append(f"the chunk at {where}")
+                budget = _check_chunk(report, body, where, budget)
             elif opcode == Opcode.ATTACHMENT:
                 (crc,) = struct.unpack_from("<I", body, len(body) - 4)
                 if crc:
