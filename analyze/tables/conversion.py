@@ -116,7 +116,7 @@ def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPar
 
 
 def _check(ep, cols: np.ndarray, events: list[tuple[int, object]]) -> None:
-    """``datasets validate``'s content checks (:func:`record.episode.content.check_content`) on
+    """``datasets validate``'s content checks (:func:`record.episode.checks.check_content`) on
     the columns already parsed: the real agents come first in every step."""
     from record.episode.compiled.step_columns import COLUMNS
 

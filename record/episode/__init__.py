@@ -2,14 +2,16 @@
 
 * :mod:`.schema` — every message and metadata record, declared once (the embedded JSON Schemas
   are generated from these types); :mod:`.foxglove` — the optional Foxglove topics;
-* :mod:`.writer` — the atomic typed writer; :mod:`.reader` — strict reading, validation and
-  salvage; :mod:`.salvage` — rewriting a crashed recording's complete steps;
+* :mod:`.writer` — the atomic typed writer; :mod:`.reader` — strict reading and
+  salvage; :mod:`.validation` and :mod:`.checks` — the verdict, and the content checks behind it;
+  :mod:`.salvage` — rewriting a crashed recording's complete steps;
 * :mod:`.summary` — the per-agent metrics computed from an episode's own records;
 * :mod:`.layout` — episode ids, file names, the folders of a dataset and the file hash;
   :mod:`.confine` — every write and read kept inside the folder the user named;
 * :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
+from .checks import StepArrays, check_content
 from .confine import (
     MAX_EPISODE_BYTES,
     NOT_IN_DATASET,
@@ -19,7 +21,6 @@ from .confine import (
     is_link,
     regular_file,
 )
-from .content import StepArrays, check_content
 from .foxglove import BLACK, food_color, robot_color
 from .layout import (
     PARTIAL_SUFFIX,

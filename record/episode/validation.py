@@ -2,13 +2,13 @@
 ``merge`` and ``split`` accept all come from here, so they cannot disagree.
 
 A complete file is ``ok`` when :func:`check_episode` accepts it — structure, CRCs,
-every message against its type, and the content checks of :mod:`record.episode.content` — and no
+every message against its type, and the content checks of :mod:`record.episode.checks` — and no
 earlier file (in path order) holds the same episode id; otherwise ``invalid`` with a one-line
 reason. A ``.partial`` file, or one without a summary, is ``incomplete``.
 
 :func:`check_episode` is everything :func:`record.episode.read_episode` checks plus CRCs present,
 every message decoded against its type, contiguous steps, consistent agents, and the content checks
-of :mod:`record.episode.content` (identity, the summary recomputed, the rules every trial obeys).
+of :mod:`record.episode.checks` (identity, the summary recomputed, the rules every trial obeys).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import EpisodeError, IncompleteEpisodeError
+from .checks import StepArrays, check_content
 from .confine import NOT_IN_DATASET, is_link
-from .content import StepArrays, check_content
 from .layout import PARTIAL_SUFFIX
 from .reader import STEP_TOPICS, Episode, read_episode
 from .schema import CONTENTS, NS_PER_STEP, EpisodeInfo, EpisodeSummary, Step

@@ -1,0 +1,68 @@
+"""Does an episode's content hold together? The semantic half of ``groundhog datasets validate``.
+
+A file can be structurally perfect — every CRC right, every message of its declared type — and
+still lie: a summary with a forged U, a ``trial`` that is not the one in its id or file name, a
+``scenario.toml`` that is not the one whose hash the episode records, a queue longer than the
+scenario allows. What a file's own content implies is checked here, against what it says:
+
+* **identity** — the episode id is ``<study>/<arm>/<trial>`` of its own fields, the arm of
+  an episode a study recorded is its group and column (``<group>-<column>``, ``.set<r>`` for a
+  further Groundhog Day training set, ``.training`` for a training stage; live and imported arms
+  are named freely); inside a dataset
+  (``…/episodes/<arm>/trial-NNNNNN.mcap`` or ``…/training/…``) the folder is the arm and the name
+  the trial; a simulated episode's spawn key ends with its trial; the stored ``scenario.toml``
+  hashes to ``scenario_sha256``;
+* **the summary** — recomputed from the steps and events by the very function that wrote it
+  (:func:`record.episode.summary.summarize_arrays`) and compared field by field, for every episode
+  Groundhog simulated or recorded live (an imported episode's summary is its source's own count,
+  which may rest on events the source never kept);
+* **the rules every trial obeys** — cells on the map, batteries below the scenario's size, at most
+  one cell of movement per step (simulated worlds: a tracked real robot may jump), every grab and
+  delivery event backed by the GRAB or DROP action of that agent in that step and a delivery by an
+  agent carrying food — and, in simulated worlds, exactly one grab event per GRAB of an agent not
+  carrying food and one delivery per DROP at home of an agent carrying food; for the traffic
+  world, one controller, the light each step is the previous action, queues within ``0 … c_max``
+  moving by at most one car, and the reward ``−(m + n)``.
+
+Value ranges that need no context (action codes, headings, sensor readings) are declared on the
+message types themselves (:mod:`record.episode.schema`) and enforced by the strict decoder. What
+cannot be checked without re-simulating — whether the draws were the seed's, whether the actions
+were the policy's — is ``groundhog replay verify``'s job.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from ...errors import EpisodeError
+from .foraging import StepArrays, check_foraging
+from .identity import check_identity
+from .traffic import check_traffic
+
+__all__ = ["StepArrays", "check_content", "check_foraging", "check_identity", "check_traffic"]
+
+
+def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple[int, Any]]) -> None:
+    """Every check of this module on a read episode (:class:`record.episode.Episode`): CRCs
+    present, identity, then the world's rules and the summary. ``steps`` are its real agents' step
+    arrays (ignored for the traffic world, whose ``/traffic/step`` is decoded here), ``events`` its
+    ``(log time, event)`` pairs of ``/events``.
+
+    Raises:
+        EpisodeError: the first claim the content does not bear out.
+    """
+    path, info, summary = episode.path, episode.info, episode.summary
+    if episode.missing_crcs:
+        raise EpisodeError(
+            path,
+            f"{episode.missing_crcs[0]} has no CRC (0: not computed), so its content "
+            "cannot be checked; Groundhog always writes CRCs",
+        )
+    check_identity(path, info, episode.attachments)
+    if summary is None or info.content == "summary-only":
+        return
+    if info.world == "traffic":
+        check_traffic(path, info, summary, episode.decode_all("/traffic/step"), episode.attachments)
+    elif steps is not None:
+        check_foraging(path, info, summary, steps, events, episode.attachments)
