@@ -105,7 +105,7 @@ def analyze_study(
     source: TableSource = StoredTables(tables_from) if tables_from is not None else LocalTables(layout)
     expected = study.trials if trials is None else trials
     result = StudyAnalysis(study=study.name, reports=layout.reports, expected=expected)
-    tables = source.read(study.name, [a.name for a in study.arms], workers=workers)
+    tables = source.read(study, workers=workers)
     layout.derived(layout.reports)  # a real folder with no links in it: nothing written there can escape
     for exp in tables.exports:
         result.arms[exp.arm] = exp
@@ -266,8 +266,9 @@ def _header(study: Study, result: StudyAnalysis) -> str:
         f"* arm `{arm}`: {result.missing[arm]} of the expected trials missing"
         + (f", {len(e.incomplete)} incomplete (.partial)" if e.incomplete else "")
         + (f", {len(e.invalid)} invalid" if e.invalid else "")
+        + (f", {e.unverifiable} summary-only imports whose numbers no check can recompute" if e.unverifiable else "")
         for arm, e in result.arms.items()
-        if result.missing[arm] or e.incomplete or e.invalid
+        if result.missing[arm] or e.incomplete or e.invalid or e.unverifiable
     ]
     if problems:
         lines += ["**Not every trial is present:**", "", *problems, ""]
@@ -368,6 +369,7 @@ def _summary(study: Study, result: StudyAnalysis) -> dict:
                 "missing": result.missing[arm],
                 "incomplete": [str(p) for p in e.incomplete],
                 "invalid": [[str(p), r] for p, r in e.invalid],
+                "unverifiable": e.unverifiable,
             }
             for arm, e in result.arms.items()
         },

@@ -114,10 +114,14 @@ def _warn_missing(result, args: argparse.Namespace) -> None:
         )
     for arm, e in result.arms.items():
         if e.incomplete or e.invalid:
-            warn(
-                f"arm {arm}: {len(e.incomplete)} incomplete, {len(e.invalid)} invalid episode file(s) left out "
-                "(`groundhog datasets validate` names them)"
-            )
+            first = f"; first: {e.invalid[0][0].name}: {e.invalid[0][1]}" if e.invalid else ""
+            warn(f"arm {arm}: {len(e.incomplete)} incomplete, {len(e.invalid)} invalid episode file(s) left out{first}")
+    unchecked = {arm: e.unverifiable for arm, e in result.arms.items() if e.unverifiable}
+    if unchecked:
+        warn(
+            f"{sum(unchecked.values())} episode(s) analysed are summary-only imports whose numbers no check can "
+            f"recompute (the original's results files; {', '.join(f'{a}: {n}' for a, n in unchecked.items())})"
+        )
 
 
 def _analyze_args(p: argparse.ArgumentParser) -> None:

@@ -1,10 +1,11 @@
 """Converting episodes into table rows: one slice of an arm's episodes per call, in a worker.
 
-Each episode is read strictly (every CRC), its ``/step`` messages parsed into columns by the
-compiled parser (:mod:`record.episode.compiled.step_columns`; the strict decoder for any other
-encoding), checked against the columns' ranges and by ``datasets validate``'s content checks
-(:func:`record.episode.check_content`), and only then turned into rows: the episode's summary rows,
-its deliveries, and its step rows, streamed into the slice's Parquet part in row groups. An episode
+Each episode goes through exactly what ``datasets validate`` does
+(:func:`record.episode.checked_episode`: every CRC, every message decoded, every content check),
+its ``/step`` messages parsed into columns once (by the compiled parser,
+:mod:`record.episode.compiled.step_columns`; the strict decoder for any other encoding), checked
+against the columns' ranges, and only then turned into rows: the episode's summary rows, its
+deliveries, and its step rows, streamed into the slice's Parquet part in row groups. An episode
 that fails any check is listed as invalid with the reason, never counted.
 """
 
@@ -18,17 +19,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.collector import paused_gc
-from record.episode import AgentStep, DeliveryEvent, Step, StepArrays, check_content, field_ranges, read_episode
+from record.episode import AgentStep, DeliveryEvent, Step, checked_episode, field_ranges, unverifiable
 from record.errors import EpisodeError
 from record.replacing import replacing
 
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA, STEPS_SCHEMA, food_cluster
 
-__all__ = ["ConvertedPart", "convert", "steps_of"]
+__all__ = ["ArmIdentity", "ConvertedPart", "convert", "steps_of"]
 
-#: The topics a conversion reads (and the content checks need); the others' messages are only
-#: checked by their chunks' CRCs.
-_TOPICS = ("/step", "/events", "/traffic/step")
 
 _ROW_GROUP = 256 * 1024
 
@@ -43,10 +41,37 @@ class ConvertedPart:
     trials: list[int]
     invalid: list[tuple[Path, str]]
     rows: int
+    #: Episodes whose numbers no check can recompute (summary-only imports).
+    unverifiable: int = 0
 
 
-def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPart:
-    """Read ``files`` and write their step rows to ``steps_path``; return their episode rows."""
+@dataclass(frozen=True)
+class ArmIdentity:
+    """What binds an episode to the study's arm it is filed under: the arm's scenario (its
+    sha256) and the arm index its trials' random streams are keyed by (a consistently relabelled
+    copy of another arm's episodes has the other arm's)."""
+
+    scenario_sha256: str
+    stream_index: int
+
+
+def _check_arm(path: Path, info, arm: str, identity: ArmIdentity | None) -> None:
+    if identity is None or info.source:  # an imported arm is named by its importer, not a study
+        return
+    stream = info.spawn_key[0] if info.spawn_key else -1
+    if info.scenario_sha256 != identity.scenario_sha256 or stream != identity.stream_index:
+        raise EpisodeError(
+            path,
+            f"not an episode of this study's arm {arm}: its scenario (sha256 {info.scenario_sha256[:12]}…) and "
+            f"stream index {stream} are not the arm's ({identity.scenario_sha256[:12]}…, {identity.stream_index})",
+        )
+
+
+def convert(
+    files: list[tuple[str, int, int]], steps_path: Path, arm: str = "", identity: ArmIdentity | None = None
+) -> ConvertedPart:
+    """Read ``files`` and write their step rows to ``steps_path``; return their episode rows. With
+    ``identity``, an episode that is not of the study's arm ``arm`` is invalid (a relabelled copy)."""
     ep_cols: dict[str, list] = {name: [] for name in EPISODES_SCHEMA.names}
     dl_cols: dict[str, list] = {name: [] for name in DELIVERIES_SCHEMA.names}
     part = ConvertedPart(episodes=ep_cols, deliveries=dl_cols, trials=[], invalid=[], rows=0)
@@ -57,22 +82,23 @@ def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPar
             for path_text, size, _mtime in files:
                 path = Path(path_text)
                 try:
-                    ep = read_episode(path, topics=_TOPICS)
-                    cols, personalities, tasks = steps_of(ep)
+                    # exactly what `datasets validate` accepts (the same function), /step parsed once
+                    ep, parsed = checked_episode(path, compiled=True)
+                    _check_arm(path, ep.info, arm, identity)
+                    cols, personalities, tasks = steps_of(ep, parsed)
                     first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
                     personality = {
                         int(a): (int(p) if p >= 0 else None)
                         for a, p in zip(cols[1][first], personalities[first], strict=True)
                     }
                     swarm = bool(first.any()) and personalities[0] >= 0
-                    timed = ep.timed("/events")
-                    _check(ep, cols, timed)  # only episodes that pass validation's content checks
-                    events = [e for _t, e in timed] if swarm else []
+                    events = ep.decode_all("/events") if swarm else []
                 except EpisodeError as exc:
                     part.invalid.append((path, exc.detail))
                     continue
                 info, summary = ep.info, ep.summary
                 assert summary is not None
+                part.unverifiable += unverifiable(info)
                 if events:
                     width, height = _map_size(ep)
                     for e in events:
@@ -113,33 +139,6 @@ def convert(files: list[tuple[str, int, int]], steps_path: Path) -> ConvertedPar
         finally:
             writer.close()
     return part
-
-
-def _check(ep, cols: np.ndarray, events: list[tuple[int, object]]) -> None:
-    """``datasets validate``'s content checks (:func:`record.episode.checks.check_content`) on
-    the columns already parsed: the real agents come first in every step."""
-    from record.episode.compiled.step_columns import COLUMNS
-
-    n = ep.info.agents
-    real = cols[:, cols[COLUMNS.index("virtual")] == 0]
-    steps = real.shape[1] // n if n else 0
-    if real.shape[1] != steps * n:
-        raise EpisodeError(ep.path, f"/step holds {real.shape[1]} real agent rows, not a multiple of {n} agents")
-
-    def column(name: str) -> np.ndarray:
-        return real[COLUMNS.index(name)].reshape(steps, n)
-
-    ids = [int(i) for i in real[COLUMNS.index("agent"), :n]]
-    arrays = StepArrays(
-        ids,
-        column("x"),
-        column("y"),
-        column("has_food").astype(bool),
-        column("battery"),
-        column("action"),
-        column("reward"),
-    )
-    check_content(ep, arrays, events)
 
 
 def _map_size(ep) -> tuple[int, int]:
@@ -215,9 +214,10 @@ def _column_ranges() -> dict[str, tuple[int, int]]:
 _RANGES = _column_ranges()
 
 
-def steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
-    """The episode's ``/step`` rows as columns (compiled parse; the strict decoder when the file is
-    not in Groundhog's own encoding), checked against the table's column ranges.
+def steps_of(ep, parsed=None) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
+    """The episode's ``/step`` rows as columns (``parsed``: validation's compiled parse; else parsed
+    now, or decoded strictly when the file is not in Groundhog's own encoding), checked against the
+    table's column ranges.
 
     Raises:
         EpisodeError: a message does not decode, or a value does not fit its column.
@@ -227,7 +227,9 @@ def steps_of(ep) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
         step_columns,
     )
 
-    fast = step_columns(ep.payloads("/step"))
+    fast = (
+        (parsed.columns, parsed.personality, parsed.tasks) if parsed is not None else step_columns(ep.payloads("/step"))
+    )
     if fast is None:
         steps = ep.steps()
         rows = [

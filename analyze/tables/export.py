@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -42,14 +42,14 @@ from record.episode import (
 from record.replacing import folders_removed_on_error, replacing
 
 from ..datasets.seal import is_sealed, seal_file
-from .conversion import ConvertedPart, convert
+from .conversion import ArmIdentity, ConvertedPart, convert
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA
 
 __all__ = ["ArmExport", "export_arm", "export_arms"]
 
 #: Bumped whenever what the export accepts changes, so a cached verdict is not kept (4: the arms of
 #: further Groundhog Day training sets, ``<arm>.set<r>``, are valid).
-_MANIFEST_VERSION = 4
+_MANIFEST_VERSION = 5  # 5: files keyed by inode and ctime too; the arm's identity; unverifiable
 
 
 @dataclass
@@ -73,6 +73,8 @@ class ArmExport:
     invalid: list[tuple[Path, str]] = field(default_factory=list)
     rebuilt: bool = False
     rows: int = 0
+    #: Episodes whose numbers no check can recompute (summary-only imports), among ``episodes``.
+    unverifiable: int = 0
 
 
 def _listing(arm_dir: Path) -> tuple[list[os.DirEntry[str]], list[Path], list[tuple[Path, str]]]:
@@ -103,18 +105,25 @@ class _Plan:
     files: list[tuple[str, int, int]]  # path, size, mtime_ns
     fingerprint: list[list]
     result: ArmExport
+    identity: ArmIdentity | None
 
 
 _FILES_PER_PART = 250
 
 
-def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
-    """The cached result if the arm's tables are up to date, else what to rebuild."""
+def _plan(layout: StudyLayout, arm: str, identity: ArmIdentity | None) -> _Plan | ArmExport:
+    """The cached result if the arm's tables are up to date, else what to rebuild. A file is known
+    by its size, modification time, inode and status-change time (a copy put in its place by tar or
+    rsync keeps the first two, never the last two); the arm's identity is part of the key."""
     entries, partials, foreign = _listing(layout.arm_dir(arm))
     result = ArmExport(arm=arm, incomplete=partials, invalid=foreign)
     stats = [e.stat() for e in entries]
     files = [(e.path, st.st_size, st.st_mtime_ns) for e, st in zip(entries, stats, strict=True)]
-    fingerprint = [[e.name, st.st_size, st.st_mtime_ns] for e, st in zip(entries, stats, strict=True)]
+    fingerprint = [
+        [e.name, st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns] for e, st in zip(entries, stats, strict=True)
+    ]
+    if identity is not None:
+        fingerprint.append(["arm identity", identity.scenario_sha256, identity.stream_index])
     manifest_path = layout.manifest(arm)
     if manifest_path.exists() and layout.table_part("episodes", arm).exists() and is_sealed(manifest_path):
         try:
@@ -130,9 +139,10 @@ def _plan(layout: StudyLayout, arm: str) -> _Plan | ArmExport:
             result.episodes = len(manifest["trials"])
             result.trials = list(manifest["trials"])
             result.invalid = foreign + [(Path(p), r) for p, r in manifest.get("invalid", [])]
+            result.unverifiable = int(manifest.get("unverifiable", 0))
             result.rows = manifest.get("rows", 0)
             return result
-    return _Plan(arm, layout, files, fingerprint, result)
+    return _Plan(arm, layout, files, fingerprint, result, identity)
 
 
 def _table_fingerprint(layout: StudyLayout, arm: str) -> list[list]:
@@ -161,6 +171,7 @@ def _finish(plan: _Plan, parts: list[ConvertedPart]) -> ArmExport:
     result.episodes = len(result.trials)
     result.invalid = result.invalid + [i for p in parts for i in p.invalid]
     result.rows = sum(p.rows for p in parts)
+    result.unverifiable = sum(p.unverifiable for p in parts)
     manifest_path = plan.layout.manifest(plan.arm)
     manifest = {
         "version": _MANIFEST_VERSION,
@@ -168,6 +179,7 @@ def _finish(plan: _Plan, parts: list[ConvertedPart]) -> ArmExport:
         "trials": result.trials,
         "rows": result.rows,
         "invalid": [[str(p), r] for p, r in result.invalid if r not in NOT_IN_DATASET.values()],
+        "unverifiable": result.unverifiable,
         "tables": _table_fingerprint(plan.layout, plan.arm),
     }
     with replacing(manifest_path) as tmp:
@@ -183,7 +195,13 @@ def _write_table(table: pa.Table, path: Path) -> None:
         pq.write_table(table, tmp, compression="zstd")
 
 
-def export_arms(layout: StudyLayout, arms: Sequence[str], *, workers: int | None = None) -> list[ArmExport]:
+def export_arms(
+    layout: StudyLayout,
+    arms: Sequence[str],
+    *,
+    workers: int | None = None,
+    identities: Mapping[str, ArmIdentity] | None = None,
+) -> list[ArmExport]:
     """Bring the tables of several arms of a study up to date, converting in parallel.
 
     Args:
@@ -191,26 +209,30 @@ def export_arms(layout: StudyLayout, arms: Sequence[str], *, workers: int | None
         arms: the arm names.
         workers: processes (default: one per core); each converts a slice of up to 250 episodes
             into one ``part-<k>.parquet`` file of the arm's steps partition.
+        identities: per arm, what binds an episode to it (:class:`ArmIdentity`: an episode of
+            another scenario or stream index — another arm's, relabelled — is invalid).
     """
     with folders_removed_on_error(layout.tables):
         layout.derived(layout.tables)  # a real folder with no links in it: nothing written there can escape
-        return _export_arms(layout, arms, workers)
+        return _export_arms(layout, arms, workers, identities or {})
 
 
-def _export_arms(layout: StudyLayout, arms: Sequence[str], workers: int | None) -> list[ArmExport]:
-    planned = [_plan(layout, a) for a in arms]
+def _export_arms(
+    layout: StudyLayout, arms: Sequence[str], workers: int | None, identities: Mapping[str, ArmIdentity]
+) -> list[ArmExport]:
+    planned = [_plan(layout, a, identities.get(a)) for a in arms]
     plans = [p for p in planned if isinstance(p, _Plan)]
-    jobs: list[tuple[int, list[tuple[str, int, int]], Path]] = []
+    jobs: list[tuple[int, list[tuple[str, int, int]], Path, str, ArmIdentity | None]] = []
     for index, plan in enumerate(plans):
         steps_dir = plan.layout.table_dir("steps", plan.arm)
         if steps_dir.is_dir():
             for stale in steps_dir.glob("part-*.parquet"):
                 stale.unlink()
         steps_dir.mkdir(parents=True, exist_ok=True)
-        jobs.extend((index, files, path) for files, path in _slices(plan))
+        jobs.extend((index, files, path, plan.arm, plan.identity) for files, path in _slices(plan))
     n = min(len(jobs), workers if workers is not None else (os.cpu_count() or 1))
     if n <= 1:
-        parts = [convert(files, path) for _, files, path in jobs]
+        parts = [convert(files, path, arm, identity) for _, files, path, arm, identity in jobs]
     else:
         fork = sys.platform.startswith("linux")
         if fork:  # forked workers then share the parser's machine code (LLVM is loaded once, here)
@@ -219,9 +241,9 @@ def _export_arms(layout: StudyLayout, arms: Sequence[str], workers: int | None) 
             load_parser()
         context = get_context("fork" if fork else "spawn")
         with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
-            parts = list(pool.map(convert, [j[1] for j in jobs], [j[2] for j in jobs]))
+            parts = list(pool.map(convert, *zip(*[j[1:] for j in jobs], strict=True)))
     by_plan: dict[int, list[ConvertedPart]] = {}
-    for (index, _files, _path), part in zip(jobs, parts, strict=True):
+    for (index, *_job), part in zip(jobs, parts, strict=True):
         by_plan.setdefault(index, []).append(part)
     finished = {id(plan): _finish(plan, by_plan.get(i, [])) for i, plan in enumerate(plans)}
     return [finished[id(p)] if isinstance(p, _Plan) else p for p in planned]

@@ -14,15 +14,16 @@ tables live, so :func:`analyze.study.analyze_study` never asks:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import polars as pl
 
+from record.config import Study
 from record.episode import StudyLayout
 
 from ..errors import NoEpisodesError
+from .conversion import ArmIdentity
 from .export import ArmExport, export_arms
 from .object_store import ObjectStore
 
@@ -53,8 +54,8 @@ class TableSource(Protocol):
     def has_episodes(self) -> bool:
         """Whether the episode files are at hand too (the analyses that read them can run)."""
 
-    def read(self, study: str, arms: Sequence[str], *, workers: int | None = None) -> StudyTables:
-        """Every arm's export and rows (arms without episodes have no frame)."""
+    def read(self, study: Study, *, workers: int | None = None) -> StudyTables:
+        """Every arm's export and rows (arms without episodes have no frame), in the study's arm order."""
 
 
 class LocalTables:
@@ -71,18 +72,22 @@ class LocalTables:
     def has_episodes(self) -> bool:
         return True
 
-    def read(self, study: str, arms: Sequence[str], *, workers: int | None = None) -> StudyTables:
-        """Convert what changed (in ``workers`` processes) and read every arm's part.
+    def read(self, study: Study, *, workers: int | None = None) -> StudyTables:
+        """Convert what changed (in ``workers`` processes) and read every arm's part. Only the
+        episodes of each arm of ``study`` count: its scenario and stream index (a relabelled copy
+        of another arm's episodes is listed invalid).
 
         Raises:
             NoEpisodesError: no arm has a folder of episodes (nothing is written then).
         """
         layout = self.layout
+        arms = [a.name for a in study.arms]
         if not any(layout.arm_dir(a).is_dir() for a in arms):
             raise NoEpisodesError(
-                f"study {study}: no episodes under {layout.episodes}: record the study into {layout.root.parent} first"
+                f"study {study.name}: no episodes under {layout.episodes}: record the study into {layout.out} first"
             )
-        exports = export_arms(layout, list(arms), workers=workers)
+        identities = {a.name: ArmIdentity(a.scenario_sha256, a.stream_index) for a in study.arms}
+        exports = export_arms(layout, arms, workers=workers, identities=identities)
         frames = {
             e.arm: pl.read_parquet(layout.table_part("episodes", e.arm)).with_columns(pl.lit(e.arm).alias("arm"))
             for e in exports
@@ -105,11 +110,11 @@ class StoredTables:
     def has_episodes(self) -> bool:
         return False
 
-    def read(self, study: str, arms: Sequence[str], *, workers: int | None = None) -> StudyTables:
+    def read(self, study: Study, *, workers: int | None = None) -> StudyTables:
         exports: list[ArmExport] = []
         frames: dict[str, pl.DataFrame] = {}
-        for arm in arms:
-            table = self.store.episodes(study, arm)
+        for arm in (a.name for a in study.arms):
+            table = self.store.episodes(study.name, arm)
             frame = pl.DataFrame() if table is None else pl.from_arrow(table)
             assert isinstance(frame, pl.DataFrame)
             trials = sorted(set(frame["trial"].to_list())) if len(frame) else []

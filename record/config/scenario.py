@@ -31,6 +31,7 @@ __all__ = [
     "PolicySpec",
     "Scenario",
     "patch_type",
+    "policy_name",
     "scenario_sha256",
     "scenario_toml",
 ]
@@ -426,3 +427,25 @@ def scenario_toml(scenario: Scenario) -> str:
 
 def scenario_sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def policy_name(scenario: Scenario) -> str:
+    """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
+    if isinstance(scenario, TrafficScenario):
+        signal = scenario.policy
+        if isinstance(signal, FixedTimePolicy):
+            return "fixed-time/actuated" if signal.actuated else f"fixed-time/{signal.k}"
+        if isinstance(signal, SinglePOMDPPolicy):
+            return f"pomdp/{signal.transition}/{signal.observation}"
+        return f"mm-pomdp/{signal.arbitration}"
+    if isinstance(scenario, SwarmScenario):
+        kinds = sorted({"ate" if p >= 16 else "ate-baseline" for p in scenario.personalities})  # 16–18 listen
+        return "+".join(kinds)
+    spec = scenario.policy
+    if isinstance(spec, MultiModelMDPPolicy):
+        return f"mm-mdp/{spec.arbitration}"
+    if isinstance(spec, MCTSPolicy):
+        return f"mcts/{spec.model}"
+    if isinstance(spec, MDPPolicy):
+        return f"mdp/{spec.model}"
+    return f"fsm/{spec.selection}"

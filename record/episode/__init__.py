@@ -11,7 +11,7 @@
 * :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
-from .checks import StepArrays, check_content
+from .checks import StepArrays, check_content, unverifiable
 from .confine import (
     MAX_EPISODE_BYTES,
     NOT_IN_DATASET,
@@ -79,7 +79,7 @@ from .schema import (
     schema_name,
 )
 from .summary import FinalState, summarize, summarize_arrays
-from .validation import Verdict, check_episode, mark_duplicates, validate_files, verdict, verdicts
+from .validation import Verdict, check_episode, checked_episode, mark_duplicates, validate_files, verdict, verdicts
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
@@ -129,6 +129,7 @@ __all__ = [
     "RawMessage",
     "Salvage",
     "check_episode",
+    "checked_episode",
     "commit_episodes",
     "decode_metadata",
     "encode_metadata",
@@ -158,6 +159,7 @@ __all__ = [
     "safe_component",
     "StepArrays",
     "check_content",
+    "unverifiable",
     "Verdict",
     "mark_duplicates",
     "validate_files",

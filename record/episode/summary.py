@@ -30,7 +30,7 @@ from .schema import (
     Step,
 )
 
-__all__ = ["FinalState", "summarize", "summarize_arrays"]
+__all__ = ["FinalState", "summarize", "summarize_arrays", "summarize_states"]
 
 FinalState = tuple[int, int, bool, int]  # x, y, has_food, battery
 
@@ -121,4 +121,48 @@ def summarize_arrays(
         U_total=float(sum(U)),
         food_delivered_total=sum(delivered),
         salvaged=salvaged,
+    )
+
+
+def summarize_states(
+    ids: Sequence[int],
+    x: np.ndarray,
+    y: np.ndarray,
+    has_food: np.ndarray,
+    battery: np.ndarray,
+    home: HomeArea,
+) -> EpisodeSummary:
+    """The summary of a recording that kept states only (the original simulator's Groundhog Day
+    recordings): what the states determine — deliveries (food carried at home, gone the next step),
+    cells moved, home visits, a battery at 0 — and no U, no failed grabs."""
+    n = len(ids)
+    steps = len(x)
+    agents = []
+    for k in range(n):
+        xs, ys, food = x[:, k], y[:, k], has_food[:, k].astype(bool)
+        at_home = home.contains_all(xs, ys)
+        moved = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
+        delivered = int((food[:-1] & ~food[1:] & at_home[:-1]).sum())
+        visits = int((at_home[1:] & ~at_home[:-1]).sum())
+        agents.append(
+            AgentSummary(
+                id=ids[k],
+                U=None,
+                food_delivered=delivered,
+                failed_grabs=None,
+                battery_died=bool((battery[:, k] == 0).any()),
+                home_visits=visits,
+                distance=int(moved.sum()),
+                final_x=int(xs[-1]) if steps else None,
+                final_y=int(ys[-1]) if steps else None,
+                final_has_food=bool(food[-1]) if steps else None,
+                final_battery=int(battery[-1, k]) if steps else None,
+            )
+        )
+    return EpisodeSummary(
+        format=SUMMARY_FORMAT,
+        steps_run=steps,
+        agents=agents,
+        U_total=None,
+        food_delivered_total=sum(a.food_delivered for a in agents),
     )

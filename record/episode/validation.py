@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import EpisodeError, IncompleteEpisodeError
-from .checks import StepArrays, check_content
+from .checks import TABLE_FIELDS, TASK_CODES, check_content, step_arrays
 from .confine import NOT_IN_DATASET, is_link
 from .layout import PARTIAL_SUFFIX
 from .reader import STEP_TOPICS, Episode, read_episode
 from .schema import CONTENTS, NS_PER_STEP, EpisodeInfo, EpisodeSummary, Step
 
-__all__ = ["Verdict", "check_episode", "mark_duplicates", "validate_files", "verdict", "verdicts"]
+__all__ = ["Verdict", "check_episode", "checked_episode", "mark_duplicates", "validate_files", "verdict", "verdicts"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,13 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
     Raises:
         EpisodeError: the first defect found, naming the topic, time and field where one applies.
     """
+    return checked_episode(path, compiled=compiled)[0]
+
+
+def checked_episode(path: Path, *, compiled: bool = False) -> tuple[Episode, Any]:
+    """:func:`check_episode`, and the compiled parse of its ``/step`` messages when it made one
+    (None otherwise): what :mod:`analyze` converts, so that it uses exactly the episodes validation
+    accepts and parses their steps once."""
     path = Path(path)
     episode = read_episode(path)
     info = episode.info
@@ -148,7 +155,7 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
             raise EpisodeError(
                 path, f"episode declares {info.agents} agents; summary holds {len(episode.summary.agents)}"
             )
-        return episode
+        return episode, parsed
     if expected_step != info.steps or episode.summary.steps_run != info.steps:
         raise EpisodeError(
             path,
@@ -159,7 +166,7 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
         raise EpisodeError(path, "summary agents do not match the agents of /step")
     arrays = None
     if info.world != "traffic" and table is not None:
-        arrays = _step_arrays(table, info.agents)
+        arrays = step_arrays(table, info.agents)
         if info.content == "full" and arrays.action.size and arrays.action.min() < 0:
             t = int(np.argwhere(arrays.action < 0)[0][0])
             raise EpisodeError(
@@ -169,10 +176,10 @@ def check_episode(path: Path, *, compiled: bool = False) -> Episode:
                 log_time=t * NS_PER_STEP,
             )
     check_content(episode, arrays, events)
-    return episode
+    return episode, parsed
 
 
-_AGENT_FIELDS = ("id", "virtual", "x", "y", "has_food", "battery", "action", "reward")
+_NUMBERS = tuple(f for f in TABLE_FIELDS if f != "task")
 
 
 def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
@@ -182,10 +189,13 @@ def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
     if any(len(s.agents) != width for s in steps):
         return None
     agents = [a for s in steps for a in s.agents]
-    return {
+    table = {
         name: np.fromiter(map(attrgetter(name), agents), dtype=np.int64, count=len(agents)).reshape(len(steps), width)
-        for name in _AGENT_FIELDS
+        for name in _NUMBERS
     }
+    codes = (TASK_CODES.get(a.task or "", 0) for a in agents)
+    table["task"] = np.fromiter(codes, dtype=np.int64, count=len(agents)).reshape(len(steps), width)
+    return table
 
 
 def _parsed_steps(episode: Episode) -> Any:
@@ -203,23 +213,20 @@ def _parsed_steps(episode: Episode) -> Any:
 
 
 def _parsed_table(parsed: Any) -> dict[str, np.ndarray]:
-    from .compiled.step_columns import COLUMNS
-
     steps = parsed.message_rows.size
     width = int(parsed.message_rows[0]) if steps else 0
-    return {
-        name: parsed.columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width)
-        for name in _AGENT_FIELDS
-    }
+    return parsed_table(parsed.columns, parsed.tasks, steps, width)
 
 
-def _step_arrays(table: dict[str, np.ndarray], agents: int) -> StepArrays:
-    n = min(agents, table["id"].shape[1])
-    col = {name: np.ascontiguousarray(table[name][:, :n]) for name in _AGENT_FIELDS}
-    ids = [int(i) for i in col["id"][0]] if len(col["id"]) else []
-    return StepArrays(
-        ids, col["x"], col["y"], col["has_food"].astype(bool), col["battery"], col["action"], col["reward"]
-    )
+def parsed_table(columns: np.ndarray, tasks: list[str | None], steps: int, width: int) -> dict[str, np.ndarray]:
+    """The checks' table (:data:`record.episode.checks.foraging.TABLE_FIELDS`) from the compiled
+    parser's columns (``tasks``: the names its task codes stand for)."""
+    from .compiled.step_columns import COLUMNS
+
+    table = {name: columns[COLUMNS.index("agent" if name == "id" else name)].reshape(steps, width) for name in _NUMBERS}
+    ours = np.array([TASK_CODES.get(t or "", 0) for t in tasks] + [0], dtype=np.int64)  # −1 (null) → the last
+    table["task"] = ours[columns[COLUMNS.index("task")]].reshape(steps, width)
+    return table
 
 
 def verdict(path: Path, *, compiled: bool = False) -> Verdict:

@@ -31,38 +31,16 @@ from ..config.scenario import (
     MultiModelMDPPolicy,
     MultiModelPOMDPPolicy,
     PolicySpec,
-    Scenario,
     SinglePOMDPPolicy,
     SwarmScenario,
     TrafficScenario,
+    policy_name,
 )
 from ..worlds.fullmap import fullmap_knowledge
 from ..worlds.swarm import listens
 from .policy_cache import PolicyCache
 
 __all__ = ["build_policy", "policy_name", "prepare_arm", "prepare_policy", "swarm_policies", "traffic_controller"]
-
-
-def policy_name(scenario: Scenario) -> str:
-    """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
-    if isinstance(scenario, TrafficScenario):
-        signal = scenario.policy
-        if isinstance(signal, FixedTimePolicy):
-            return "fixed-time/actuated" if signal.actuated else f"fixed-time/{signal.k}"
-        if isinstance(signal, SinglePOMDPPolicy):
-            return f"pomdp/{signal.transition}/{signal.observation}"
-        return f"mm-pomdp/{signal.arbitration}"
-    if isinstance(scenario, SwarmScenario):
-        kinds = sorted({"ate" if listens(p) else "ate-baseline" for p in scenario.personalities})
-        return "+".join(kinds)
-    spec = scenario.policy
-    if isinstance(spec, MultiModelMDPPolicy):
-        return f"mm-mdp/{spec.arbitration}"
-    if isinstance(spec, MCTSPolicy):
-        return f"mcts/{spec.model}"
-    if isinstance(spec, MDPPolicy):
-        return f"mdp/{spec.model}"
-    return f"fsm/{spec.selection}"
 
 
 def _solve(

@@ -134,7 +134,8 @@ def test_writer_refuses_a_wrong_type_and_unknown_topics(tmp_path):
 
 def test_check_episode_accepts_a_good_file(tmp_path):
     ep = check_episode(write_episode(tmp_path / "ok.mcap", n=7))
-    assert ep.summary.steps_run == 7 and ep.summary.agents[0].U == -7.0
+    rewards = [s.agents[0].reward for s in steps(7)]
+    assert ep.summary.steps_run == 7 and ep.summary.agents[0].U == float(sum(rewards)) < 0
 
 
 def test_truncated_file_is_reported(tmp_path):
@@ -225,7 +226,7 @@ def test_message_violating_its_schema_names_topic_time_and_field(tmp_path):
     data = path.read_bytes()
     ep = read_episode(path)
     raw = [m for m in ep.raw if m.topic == "/step"][2]
-    bad = raw.data.replace(b'"battery":9', b'"battery":"x"', 1)
+    bad = raw.data.replace(b'"battery":', b'"battery":"x",  "_":', 1)
     from record.episode import RawMessage
 
     with pytest.raises(
@@ -246,7 +247,7 @@ def test_salvage_recovers_the_complete_steps(tmp_path):
     out, _ = salvage_to_episode(partial)
     ep = check_episode(out)
     assert ep.summary.salvaged and ep.info.steps == s.steps
-    assert -float(s.steps) == ep.summary.agents[0].U
+    assert float(sum(a.reward for m in steps(s.steps) for a in m.agents)) == ep.summary.agents[0].U
     with pytest.raises(FileExistsError):
         salvage_to_episode(partial)
 
@@ -272,7 +273,7 @@ def test_declared_ranges_are_enforced_and_embedded(tmp_path):
         )
     path = write_episode(tmp_path / "r.mcap", n=3)
     ep = read_episode(path)
-    bad = [m for m in ep.raw if m.topic == "/step"][1]
+    bad = [m for m in ep.raw if m.topic == "/step"][2]  # the robot is at x = 1
     forged = bad.data.replace(b'"x":', b'"x":-', 1)
     with pytest.raises(EpisodeError, match=r"/step.*x"):
         ep.decode(type(bad)(bad.topic, bad.log_time, forged))

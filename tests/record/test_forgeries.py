@@ -3,6 +3,7 @@ one with a one-line reason, the catalog lists it invalid, and the honest copies 
 
 from __future__ import annotations
 
+import shutil
 import struct
 from collections.abc import Callable
 from pathlib import Path
@@ -65,15 +66,15 @@ def _drop(topic: str, step: int, nth: int = 0) -> Callable[[str, int, bytes], by
     return edit
 
 
-def _first_event(ep, kind: str) -> tuple[int, int] | None:
-    """(log time, index among that step's events) of the first event of ``kind``."""
+def _first_event(ep, kind: str, *, success: bool | None = None) -> tuple[int, int] | None:
+    """(log time, index among that step's events) of the first event of ``kind`` (and ``success``)."""
     counts: dict[int, int] = {}
     for m in ep.raw:
         if m.topic == "/events":
             e = msgspec.json.decode(m.data)
             k = counts.get(m.log_time, 0)
             counts[m.log_time] = k + 1
-            if e["kind"] == kind:
+            if e["kind"] == kind and (success is None or e.get("success") == success):
                 return m.log_time, k
     return None
 
@@ -211,6 +212,148 @@ def _traffic(ep) -> dict[str, Forgery]:
     return out
 
 
+def _map_edit(ep, change: Callable[[list[list[str]], Any], None]) -> Forgery:
+    """``map.txt`` rewritten by ``change(rows, ep)`` (rows top first, as the file has them)."""
+
+    def edit(name: str, data: bytes) -> bytes:
+        if name != "map.txt":
+            return data
+        lines = data.decode().splitlines()
+        grid = [list(line) for line in lines if line and not line.startswith(";")]
+        change(grid, ep)
+        return ("\n".join("".join(r) for r in grid) + "\n").encode()
+
+    return {"attachments": edit}
+
+
+def _obstacle_under_robot(grid: list[list[str]], ep) -> None:
+    a = ep.steps()[5].agents[0]
+    grid[len(grid) - 1 - a.y][a.x] = "#"
+
+
+def _no_food(grid: list[list[str]], ep) -> None:
+    for row in grid:
+        for k, c in enumerate(row):
+            if c.isdigit():
+                row[k] = "."
+
+
+def _loosened(name: str, data: bytes) -> bytes:
+    """The embedded schema with every bound removed (a reader checking against it accepts more)."""
+    import json
+
+    def strip(v):
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if k not in ("minimum", "maximum")}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
+
+    return json.dumps(strip(json.loads(data))).encode() if name.startswith("groundhog.") else data
+
+
+def _note(source: str, kind: str | None = None) -> tuple[tuple[str, str, bytes], ...]:
+    body = {"source": source, **({"kind": kind} if kind else {})}
+    return (("import.json", "application/json", msgspec.json.encode(body)),)
+
+
+def _claims(ep) -> dict[str, Forgery]:
+    """Claims that would switch a check off: imported, summary-only, real; metadata that contradicts
+    the scenario; a second scenario, a loosened schema, publish times off the log times."""
+    step_topic = "/traffic/step" if ep.info.world == "traffic" else "/step"
+    boost = {"summary": lambda s: replace(s, U_total=(s.U_total or 0) + 1000.0)}
+    bag = "ros2-bag:run.mcap sha256:" + "0" * 64
+    out: dict[str, Forgery] = {
+        "imported": {**_info(source=bag), **boost},
+        "imported-with-note": {**_info(source=bag), "extra_attachments": _note(bag), **boost},
+        "states-only": {**_info(content="states-only"), **boost},
+        "real": {**_info(world="foraging-real"), **boost},
+        "policy": _info(policy="mdp/T2"),
+        "true_model": _info(true_model="T9"),
+        "second-scenario": {"extra_attachments": (("scenario.toml", "application/toml", b"world = 'traffic'\n"),)},
+        "schema-loosened": {"schemas": _loosened},
+        "publish-time": {"publish_offset": 1},
+        "summary-only": {
+            **_info(content="summary-only"),
+            "payload": lambda t, lt, d: None if t == step_topic else d,
+            **boost,
+        },
+    }
+    return out
+
+
+def _summary_final(k: int, **changes: Any) -> Forgery:
+    return {"summary": _summary_agent(k, **changes), "resummarize": True}
+
+
+def _consistent(payload) -> Forgery:
+    """A payload change with the summary made again from the changed messages (a careful forger)."""
+    return {"payload": payload, "resummarize": True}
+
+
+def _rules(ep, width: int) -> dict[str, Forgery]:
+    """Contradictions only the world's rules expose, every other record kept consistent with them."""
+    out: dict[str, Forgery] = {
+        "final-x": _summary_final(0, final_x=lambda v: v + 1 if v + 1 < width else v - 1),
+        "final-battery": _summary_final(0, final_battery=lambda v: v - 1 if v > 1 else v + 1),
+        "final-has_food": _summary_final(0, final_has_food=lambda v: not v),
+        "has_food-flip": _consistent(at_step("/step", 10, _agents("has_food", lambda h: not h))),
+        "battery-edit": _consistent(at_step("/step", 12, _agents("battery", lambda b: b - 1 if b > 1 else b + 1))),
+        "cell-edit": _consistent(at_step("/step", 12, _agents("y", lambda y: y + 1 if y + 1 < width else y - 1))),
+        "start-cell": _consistent(at_step("/step", 0, _agents("x", lambda x: x + 1 if x + 1 < width else x - 1))),
+        "obstacle-under-robot": _map_edit(ep, _obstacle_under_robot),
+        "food-removed": _map_edit(ep, _no_food),
+    }
+    grab = _first_event(ep, "grab", success=True)
+    if grab is not None:
+        t, k = grab
+        out["grab-flipped"] = _consistent(_event_edit(t, k, lambda e: {**e, "success": False}))
+        died = lambda e: {"kind": "battery_died", "step": e["step"], "agent": e["agent"], "x": e["x"], "y": e["y"]}  # noqa: E731
+        out["died-at-grab"] = _consistent(_event_edit(t, k, died))
+    return out
+
+
+def _virtual(ep) -> dict[str, Forgery]:
+    """A replayed agent that is no recording: off the map; recorded as acting."""
+    n = ep.info.agents
+    return {
+        "virtual-x-999": {"payload": at_step("/step", 7, _agents("x", lambda x: 999, n))},
+        "virtual-task": {"payload": at_step("/step", 7, _agents("task", lambda t: "SEARCH", n))},
+        "virtual-reward": {"payload": at_step("/step", 7, _agents("reward", lambda r: 5, n))},
+    }
+
+
+def _votes(ep) -> dict[str, Forgery]:
+    if "/arbitration" not in ep.topics:
+        return {}
+    first = next(m for m in ep.raw if m.topic == "/arbitration")
+    step = first.log_time // NS
+    other = lambda m: {**m, "chosen": (m["chosen"] + 1) % (2 if ep.info.world == "traffic" else 9)}  # noqa: E731
+    return {"arbitration-chosen": {"payload": at_step("/arbitration", step, other)}}
+
+
+#: Forgeries validation accepts by design — what they change is not in the file's content to
+#: contradict — and that replay verify refuses or catches.
+ACCEPTED_BY_VALIDATE = ("summary-only-npz", "virtual-jump")
+
+
+def _accepted(ep) -> dict[str, Forgery]:
+    out: dict[str, Forgery] = {}
+    step_topic = "/traffic/step" if ep.info.world == "traffic" else "/step"
+    npz = "legacy-npz:results.npz sha256:" + "0" * 64
+    out["summary-only-npz"] = {
+        **_info(content="summary-only", source=npz, policy="legacy"),
+        "extra_attachments": _note(npz, "results"),
+        "payload": lambda t, lt, d: None if t in (step_topic, "/events", "/arbitration") else d,
+        "summary": lambda s: replace(s, U_total=(s.U_total or 0) + 1000.0),
+    }
+    return out
+
+
+def _traffic_counts() -> dict[str, Forgery]:
+    return {"foraging-counts": {"summary": _summary_agent(0, food_delivered=3)}}
+
+
 def _zero_crcs(path: Path) -> None:
     data = bytearray(path.read_bytes())
     with open(path, "rb") as f:
@@ -221,15 +364,29 @@ def _zero_crcs(path: Path) -> None:
 
 @pytest.fixture(scope="module")
 def bases(tmp_path_factory) -> list[tuple[Path, int, int]]:
-    """(episode, battery_size, map width) of each base: a swarm arm, its baseline, a single robot,
-    and two traffic controllers."""
+    """(episode, battery_size, map width) of each base, over all four worlds: a swarm arm and its
+    baseline, a single robot (FSM) and a multi-model MDP robot (it votes), a Groundhog Day arm
+    (with replayed agents), and two traffic controllers."""
     out = tmp_path_factory.mktemp("bases")
     found = []
-    for name, arms in (("swarm-map-d.toml", 2), ("single-fsm-vs-mdp.toml", 1)):
+    for name, arms in (
+        ("swarm-map-d.toml", ["ate-d", "baseline-d"]),
+        ("single-fsm-vs-mdp.toml", ["fsm-T0"]),
+        ("single-mmmdp-voting.toml", None),
+        ("gd-individual.toml", None),
+    ):
         study = load_study(STUDIES / name)
-        chosen = [a.name for a in study.arms[:arms]]
-        record_study(study, out=out, trials=1, arms=chosen, run=RunOptions(workers=1, progress=False))
-        for arm in chosen:
+        if arms is None:  # the first arm that votes, or that replays
+            pick = next(
+                a
+                for a in study.arms
+                if "mm-mdp" in a.group
+                or a.group.startswith("wmv")
+                or getattr(a.scenario, "replay_mode", "none") != "none"
+            )
+            arms = [pick.name]
+        record_study(study, out=out, trials=1, arms=arms, run=RunOptions(workers=1, progress=False))
+        for arm in arms:
             a = study.arm(arm)
             found.append((StudyLayout.of(out, study.name).episode(arm, 0), a.scenario.battery_size, a.grid.width))
     traffic = load_study(small_study(tmp_path_factory.mktemp("traffic")))
@@ -243,8 +400,16 @@ def _corpus(bases) -> list[tuple[str, Path, Forgery]]:
     corpus = []
     for path, battery_size, width in bases:
         ep = read_episode(path)
-        world = _traffic(ep) if ep.info.world == "traffic" else _foraging(ep, battery_size, width)
-        kinds = {**_identity(ep), **world}
+        kinds = {**_identity(ep), **_claims(ep), **_votes(ep), **_accepted(ep)}
+        if ep.info.world == "traffic":
+            kinds.update({**_traffic(ep), **_traffic_counts()})
+        else:
+            kinds.update({**_foraging(ep, battery_size, width), **_rules(ep, width)})
+            if ep.info.replayed:
+                kinds.update(_virtual(ep))
+                n = ep.info.agents
+                jump = _agents("x", lambda x, w=width: x + 5 if x + 5 < w else x - 5, n)
+                kinds["virtual-jump"] = {"payload": at_step("/step", 9, jump)}
         corpus += [(f"{ep.info.arm}-{name}", path, forgery) for name, forgery in kinds.items()]
     return corpus
 
@@ -262,27 +427,66 @@ def _place(root: Path, src: Path, forgery: Forgery) -> Path:
     return tmp.rename(dst)
 
 
+def _verify_in_place(src: Path, forgery: Forgery, tmp: Path) -> bool:
+    """Whether ``replay verify`` passes the forged copy of ``src`` put in place of it in a copy of
+    its dataset (so a Groundhog Day episode finds the episodes it replays)."""
+    from replay.errors import ReplayError
+    from replay.verify import verify_episode
+
+    study_root = src.parents[2]
+    copy = tmp / study_root.name
+    shutil.copytree(study_root, copy)
+    target = copy / src.relative_to(study_root)
+    forge(src, target, **{k: v for k, v in forgery.items() if k != "zero_crc"})
+    try:
+        return verify_episode(target).ok
+    except ReplayError:
+        return False  # refused: nothing proves it
+
+
 def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
     corpus = _corpus(bases)
-    assert len(corpus) >= 150, len(corpus)
+    assert len(corpus) >= 300, len(corpus)
+    worlds = {read_episode(src).info.world for _n, src, _f in corpus}
+    assert worlds == {"foraging-fullmap", "foraging-swarm", "traffic"}
+    assert any(read_episode(src).info.replayed for _n, src, _f in corpus)  # Groundhog Day, the fourth
     root = tmp_path / "dataset"
-    passed = []
+    passed, accepted = [], []
     for name, src, forgery in corpus:
         dst = _place(root / name, src, forgery)
         v = verdict(dst)
         fast = verdict(dst, compiled=True)  # /step read by the compiled parser: the same verdict
         assert (fast.status, fast.reason) == (v.status, v.reason), name
         if v.ok:
-            passed.append(name)
+            (accepted if name.endswith(ACCEPTED_BY_VALIDATE) else passed).append((name, src, forgery))
             continue
         assert v.reason and "\n" not in v.reason, (name, v.reason)
-    assert not passed, f"forgeries that validated: {passed}"
+    assert not passed, f"forgeries that validated: {[n for n, _s, _f in passed]}"
+    for name, src, forgery in accepted:  # validate cannot tell these; verify must not pass them
+        assert not _verify_in_place(src, forgery, tmp_path / "verify" / name), name
     honest = tmp_path / "honest"
     for path, _b, _w in bases:
         ep = read_episode(path)
         copy = forge(path, honest / ep.info.study / "episodes" / ep.info.arm / path.name, summary_first=True)
         check_episode(copy)  # rewritten by another writer, content unchanged: valid
         check_episode(copy, compiled=True)
+
+
+def test_analyze_uses_no_episode_validate_rejects(bases, tmp_path):
+    """The conversion behind analyze lists as invalid every forgery validate rejects (and may refuse
+    more: an episode that is not of the study's arm)."""
+    from analyze.tables.conversion import convert
+
+    corpus = _corpus(bases)
+    root = tmp_path / "dataset"
+    for name, src, forgery in corpus[::3]:  # a third of the corpus, every kind of base
+        dst = _place(root / name, src, forgery)
+        v = verdict(dst)
+        part = convert([(str(dst), dst.stat().st_size, 0)], tmp_path / "parts" / f"{name}.parquet")
+        if not v.ok:
+            assert part.invalid and not part.trials, name
+        if part.trials:
+            assert v.ok, name
 
 
 def test_the_catalog_status_is_the_verdict(bases, tmp_path):

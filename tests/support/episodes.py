@@ -1,15 +1,33 @@
-"""Factory for synthetic episode files used by the format tests."""
+"""Factory for synthetic episode files used by the format tests.
+
+The trials are made by the full-map world itself (:class:`record.worlds.FullMapWorld`) from a
+fixed action sequence — GRAB at even steps, MOVE_E at odd ones — on a 3×3 map, so they obey every
+rule validation checks; the scenario is a real full-map scenario of that length.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
+import numpy as np
+
 from policies import HomeArea
-from record.config import scenario_sha256
-from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, GrabEvent, Step, summarize
+from record.config import FSMPolicy, FullMapScenario, parse_map, scenario_sha256, scenario_toml
+from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, Event, Step, summarize
 
 MAP = "...\n.H.\na..\n"
-SCENARIO = b"world = 'x'\n"
+BATTERY = 10
+
+
+def scenario(steps: int) -> bytes:
+    """The scenario of a synthetic trial of ``steps`` steps."""
+    sc = FullMapScenario(map="synthetic-3x3", policy=FSMPolicy(), true_model="T0^t", steps=steps, battery_size=BATTERY)
+    return scenario_toml(sc).encode()
+
+
+#: The scenario of a five-step trial (the default length).
+SCENARIO = scenario(5)
 
 
 def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/g-c/000000", **over) -> EpisodeInfo:
@@ -29,38 +47,47 @@ def info(*, steps: int = 5, agents: int = 1, episode_id: str = "s/g-c/000000", *
         steps=steps,
         agents=agents,
         code_version="groundhog test",
-        scenario_sha256=scenario_sha256(SCENARIO.decode()),
+        scenario_sha256=scenario_sha256(scenario(steps).decode()),
     )
     fields.update(over)
     return EpisodeInfo(**fields)
 
 
-def _x(t: int) -> int:
-    """The cell along x at step t: a grab at every even step, a move east at every odd one (to x = 2)."""
-    return min((t + 1) // 2, 2)
+def _trial(n: int) -> tuple[list[Step], list[tuple[int, Event]], list[tuple[int, int, bool, int]]]:
+    """``n`` steps of the world under the fixed actions: the steps, the (step, event) pairs, the final state."""
+    from record.worlds import FullMapWorld
+
+    grid = parse_map(MAP, name="synthetic-3x3")
+    world = FullMapWorld(grid, battery_size=BATTERY, headings=[1], rng=np.random.default_rng(0))
+    steps, events = [], []
+    for t in range(n):
+        r = world.robots[0]
+        action = 9 if t % 2 == 0 else 1
+        state = (r.x, r.y, r.has_food, r.battery)
+        happened: list[Event] = []
+        reward = world.apply(0, action, t, happened)
+        agent = AgentStep(
+            id=0,
+            x=state[0],
+            y=state[1],
+            has_food=state[2],
+            battery=state[3],
+            heading=1,
+            task="SEARCH",
+            action=action,
+            reward=reward,
+        )
+        steps.append(Step(step=t, agents=[agent]))
+        events += [(t, e) for e in happened]
+    r = world.robots[0]
+    return steps, events, [(r.x, r.y, r.has_food, r.battery)]
 
 
 def steps(n: int, agents: int = 1) -> list[Step]:
-    """A trial that obeys the world's rules: GRAB at even steps, MOVE_E at odd ones."""
+    """A trial of ``n`` steps (``agents`` copies of the robot in each step, for round trips)."""
     return [
-        Step(
-            step=t,
-            agents=[
-                AgentStep(
-                    id=i,
-                    x=_x(t),
-                    y=i % 3,
-                    has_food=False,
-                    battery=9,
-                    heading=1,
-                    task="SEARCH",
-                    action=9 if t % 2 == 0 else 1,
-                    reward=-1,
-                )
-                for i in range(agents)
-            ],
-        )
-        for t in range(n)
+        Step(step=s.step, agents=[msgspec.structs.replace(s.agents[0], id=i) for i in range(agents)])
+        for s in _trial(n)[0]
     ]
 
 
@@ -73,24 +100,21 @@ def write_episode(
         path,
         ep_info,
         attachments={
-            "scenario.toml": ("application/toml", SCENARIO),
+            "scenario.toml": ("application/toml", scenario(n)),
             "map.txt": ("text/plain", MAP.encode()),
         },
         chunk_size=chunk_size,
     )
     writer.open()
-    all_steps = steps(n, agents)
-    events = []
+    all_steps, events, final = _trial(n)
     for s in all_steps:
-        if s.step % 2 == 0:
-            e = GrabEvent(step=s.step, agent=0, x=_x(s.step), y=0, success=False, food_heading=None)
-            events.append(e)
-            writer.write("/events", e, s.step)
+        for t, e in events:
+            if t == s.step:
+                writer.write("/events", e, s.step)
         writer.write("/step", s, s.step)
     if not finish:
         writer._writer.flush()  # the complete chunks reach the file; no summary
         writer.abort()
         return writer.partial
-    final = [(_x(n), a.y, a.has_food, a.battery) for a in all_steps[-1].agents]
-    summary = summarize(all_steps, events, final, HomeArea([(1, 1)]))
+    summary = summarize(all_steps, [e for _t, e in events], final, HomeArea(parse_map(MAP).home))
     return writer.finish(summary)

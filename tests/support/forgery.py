@@ -37,13 +37,22 @@ def forge(
     summary: Callable[[EpisodeSummary], EpisodeSummary] | None = None,
     payload: Payload = _same,
     attachments: Callable[[str, bytes], bytes] | None = None,
+    extra_attachments: tuple[tuple[str, str, bytes], ...] = (),
+    schemas: Callable[[str, bytes], bytes] | None = None,
+    publish_offset: int = 0,
+    resummarize: bool = False,
     compression: CompressionType = CompressionType.ZSTD,
     chunk_size: int = 1 << 20,
     summary_first: bool = False,
     chunked: bool = True,
 ) -> Path:
     """Copy ``src`` to ``dst`` through the `mcap` library's writer, passing the episode and summary
-    records, every message payload and every attachment through the given changes."""
+    records, every message payload, every attachment and embedded schema through the given changes.
+
+    ``extra_attachments`` are written before the file's own (a forged copy first); ``publish_offset``
+    moves every message's publish time off its log time; ``resummarize`` makes the summary again
+    from the forged steps and events with Groundhog's own function, as a careful forger would (the
+    final state kept, or as ``summary`` changed it)."""
     with open(src, "rb") as f:
         reader = make_reader(f)
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -59,29 +68,56 @@ def forge(
     writer = Writer(out, compression=compression, chunk_size=chunk_size, use_chunking=chunked)
     writer.start(profile="", library="forged with the mcap library")
     writer.add_metadata("episode", encode_metadata(episode))
+    for name, media, data in extra_attachments:
+        writer.add_attachment(create_time=0, log_time=0, name=name, media_type=media, data=data)
+    kept_files = []
     for name, media, data in files:
         data = attachments(name, data) if attachments is not None else data
+        kept_files.append((name, data))
         writer.add_attachment(create_time=0, log_time=0, name=name, media_type=media, data=data)
-    if summary_first:
-        writer.add_metadata("summary", encode_metadata(closing))
-    schemas: dict[int, int] = {}
+    forged: list[tuple[str, int, bytes]] = []
+    schema_ids: dict[int, int] = {}
     channels: dict[int, int] = {}
+    body = []
     for schema, channel, message in messages:
-        if schema.id not in schemas:
-            schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        if schema.id not in schema_ids:
+            text = schemas(schema.name, schema.data) if schemas is not None else schema.data
+            schema_ids[schema.id] = writer.register_schema(schema.name, schema.encoding, text)
         if channel.id not in channels:
             channels[channel.id] = writer.register_channel(
-                channel.topic, channel.message_encoding, schemas[schema.id], dict(channel.metadata)
+                channel.topic, channel.message_encoding, schema_ids[schema.id], dict(channel.metadata)
             )
         data = payload(channel.topic, message.log_time, message.data)
         if data is not None:
-            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time, message.sequence)
+            body.append((channels[channel.id], message, data))
+            forged.append((channel.topic, message.log_time, data))
+    if resummarize:
+        closing = _summary_of(forged, closing, dict(kept_files))
+    if summary_first:
+        writer.add_metadata("summary", encode_metadata(closing))
+    for channel_id, message, data in body:
+        writer.add_message(channel_id, message.log_time, data, message.publish_time + publish_offset, message.sequence)
     if not summary_first:
         writer.add_metadata("summary", encode_metadata(closing))
     writer.finish()
     dst.parent.mkdir(parents=True, exist_ok=True)
     dst.write_bytes(out.getvalue())
     return dst
+
+
+def _summary_of(messages: list[tuple[str, int, bytes]], old: EpisodeSummary, files: dict[str, bytes]) -> EpisodeSummary:
+    """The summary Groundhog's own function makes of the (forged) steps and events."""
+    from policies import HomeArea
+    from record.config import parse_map
+    from record.episode import Event, Step, summarize
+
+    steps = [msgspec.json.decode(d, type=Step) for t, _lt, d in messages if t == "/step"]
+    events = [msgspec.json.decode(d, type=Event) for t, _lt, d in messages if t == "/events"]
+    if not steps or "map.txt" not in files:
+        return old
+    final = [(a.final_x, a.final_y, a.final_has_food, a.final_battery) for a in old.agents]
+    home = HomeArea(parse_map(files["map.txt"].decode()).home)
+    return summarize(steps, events, final, home, salvaged=old.salvaged)  # type: ignore[arg-type]
 
 
 def replace(struct: Any, **changes: Any) -> Any:

@@ -33,14 +33,33 @@ were the policy's — is ``groundhog replay verify``'s job.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ...errors import EpisodeError
-from .foraging import StepArrays, check_foraging
+from ..schema import NS_PER_STEP
+from .attachments import scenario_of
+from .foraging import TABLE_FIELDS, TASK_CODES, StepArrays, check_foraging, step_arrays
 from .identity import check_identity
+from .provenance import SIMULATED_WORLDS, check_provenance, unverifiable
 from .traffic import check_traffic
 
-__all__ = ["StepArrays", "check_content", "check_foraging", "check_identity", "check_traffic"]
+__all__ = [
+    "TABLE_FIELDS",
+    "SIMULATED_WORLDS",
+    "TASK_CODES",
+    "StepArrays",
+    "check_arbitration",
+    "check_content",
+    "check_foraging",
+    "check_identity",
+    "check_traffic",
+    "check_provenance",
+    "step_arrays",
+    "unverifiable",
+]
 
 
 def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple[int, Any]]) -> None:
@@ -60,9 +79,49 @@ def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple
             "cannot be checked; Groundhog always writes CRCs",
         )
     check_identity(path, info, episode.attachments)
+    scenario = scenario_of(path, episode.attachments)
+    poses = len(episode.payloads("/real/pose")) if "/real/pose" in episode.topics else 0
+    salvaged = summary is not None and summary.salvaged
+    check_provenance(path, info, scenario, episode.topics, episode.attachments, poses, salvaged=salvaged)
     if summary is None or info.content == "summary-only":
         return
     if info.world == "traffic":
-        check_traffic(path, info, summary, episode.decode_all("/traffic/step"), episode.attachments)
+        traffic = episode.decode_all("/traffic/step")
+        check_traffic(path, info, summary, traffic, episode.attachments)
+        actions = np.array([[s.action] for s in traffic], dtype=np.int64).reshape(len(traffic), 1)
     elif steps is not None:
         check_foraging(path, info, summary, steps, events, episode.attachments)
+        actions = steps.action
+    else:
+        return
+    if "/arbitration" in episode.topics:
+        check_arbitration(path, episode.timed("/arbitration"), actions, info.content == "full")
+
+
+def check_arbitration(path: Path, votes: Sequence[tuple[int, Any]], actions: np.ndarray, full: bool) -> None:
+    """Every vote of a multi-model decision-maker in the step of its log time, of an agent that
+    acts, and — where actions are recorded — choosing the action that agent played."""
+    steps, agents = actions.shape
+    for log_time, vote in votes:
+        if log_time != vote.step * NS_PER_STEP or not 0 <= vote.step < steps or not 0 <= vote.agent < agents:
+            raise EpisodeError(
+                path,
+                f"field step/agent: {vote.step}/{vote.agent} is no agent's step of its log time",
+                topic="/arbitration",
+                log_time=log_time,
+            )
+        played = int(actions[vote.step, vote.agent])
+        if full and vote.chosen != played:
+            raise EpisodeError(
+                path,
+                f"field chosen: {vote.chosen}, but the action played is {played}",
+                topic="/arbitration",
+                log_time=log_time,
+            )
+        if len(vote.votes) != len(vote.models) or len(vote.weights) != len(vote.models):
+            raise EpisodeError(
+                path,
+                f"{len(vote.votes)} votes and {len(vote.weights)} weights for {len(vote.models)} models",
+                topic="/arbitration",
+                log_time=log_time,
+            )

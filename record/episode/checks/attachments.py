@@ -10,12 +10,18 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import msgspec
+
 from policies import HomeArea
 
 from ...config.maps import GridMap, parse_map
+from ...config.scenario import SCENARIO_TYPES, Scenario
 from ...errors import EpisodeError
 
-__all__ = ["map_of", "scenario_table"]
+__all__ = ["import_note", "map_of", "scenario_of", "scenario_table"]
+
+#: The largest ``import.json`` note read (an importer writes a few kB).
+MAX_NOTE_BYTES = 1 << 20
 
 
 def scenario_table(path: Path, attachments: dict[str, bytes]) -> Mapping[str, Any]:
@@ -39,3 +45,50 @@ def map_of(text: bytes) -> tuple[GridMap, HomeArea]:
     """A map attachment decoded (the episodes of a study share a handful of maps)."""
     grid = parse_map(text.decode("utf-8"), name="map.txt")
     return grid, HomeArea(grid.home)
+
+
+def scenario_of(path: Path, attachments: dict[str, bytes]) -> Scenario | None:
+    """``scenario.toml`` decoded strictly into its scenario type (None when the episode has none:
+    a summary-only import).
+
+    Raises:
+        EpisodeError: it is not a scenario of a known world.
+    """
+    text = attachments.get("scenario.toml")
+    if text is None:
+        return None
+    return _scenario_struct(path, text)
+
+
+@lru_cache(maxsize=64)
+def _scenario_struct(path: Path, text: bytes) -> Scenario:
+    table = scenario_table(path, {"scenario.toml": text})
+    world = table.get("world")
+    typ = SCENARIO_TYPES.get(world) if isinstance(world, str) else None
+    if typ is None:
+        raise EpisodeError(path, f"attachment 'scenario.toml': world {world!r} is not one of {list(SCENARIO_TYPES)}")
+    try:
+        scenario: Scenario = msgspec.convert(dict(table), typ)
+    except (msgspec.ValidationError, ValueError) as exc:
+        raise EpisodeError(path, f"attachment 'scenario.toml' is not a valid {world} scenario: {exc}") from None
+    return scenario
+
+
+def import_note(path: Path, attachments: dict[str, bytes]) -> dict[str, Any] | None:
+    """The ``import.json`` note of an imported episode, a JSON object (None when there is none).
+
+    Raises:
+        EpisodeError: it is not a JSON object of a bounded size.
+    """
+    data = attachments.get("import.json")
+    if data is None:
+        return None
+    if len(data) > MAX_NOTE_BYTES:
+        raise EpisodeError(path, f"attachment 'import.json' is {len(data):,} bytes, beyond any importer's note")
+    try:
+        note = msgspec.json.decode(data)
+    except (msgspec.DecodeError, RecursionError):
+        raise EpisodeError(path, "attachment 'import.json' is not JSON") from None
+    if not isinstance(note, dict):
+        raise EpisodeError(path, "attachment 'import.json' is not a JSON object")
+    return note

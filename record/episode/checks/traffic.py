@@ -53,6 +53,7 @@ def check_traffic(
         raise EpisodeError(
             path, f"metadata 'summary' field steps_run: records {summary.steps_run}, /traffic/step holds {len(steps)}"
         )
+    _check_no_foraging(path, summary)
     want = float(total)
     first = agents[0].U if agents else None
     if summary.U_total != want or len(agents) != 1 or first != want:
@@ -62,3 +63,34 @@ def check_traffic(
             f"metadata 'summary' field U_total / agents[0].U: records {summary.U_total!r} / "
             f"{have!r}, the rewards add up to {float(total)!r}",
         )
+
+
+#: What a traffic summary holds of the foraging metrics: nothing (they belong to another world).
+_NOT_FORAGING = {
+    "food_delivered": 0,
+    "failed_grabs": None,
+    "battery_died": False,
+    "home_visits": 0,
+    "distance": 0,
+    "final_x": None,
+    "final_y": None,
+    "final_has_food": None,
+    "final_battery": None,
+}
+
+
+def _check_no_foraging(path: Path, summary: EpisodeSummary) -> None:
+    if summary.food_delivered_total != 0:
+        raise EpisodeError(
+            path, f"metadata 'summary' field food_delivered_total: {summary.food_delivered_total} in a traffic episode"
+        )
+    for k, agent in enumerate(summary.agents):
+        if agent.id != 0:
+            raise EpisodeError(path, f"metadata 'summary' field agents[{k}].id: {agent.id}, the controller is 0")
+        for name, value in _NOT_FORAGING.items():
+            if getattr(agent, name) != value:
+                raise EpisodeError(
+                    path,
+                    f"metadata 'summary' field agents[{k}].{name}: {getattr(agent, name)!r} in a traffic episode "
+                    f"(a foraging metric; the traffic world records {value!r})",
+                )
