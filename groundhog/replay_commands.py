@@ -63,6 +63,13 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
         help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
         "policy cache: also proves the policies; slower (traffic: about 9 s per policy)",
     )
+    ve.add_argument(
+        "--study",
+        metavar="STUDY",
+        help="the study (bundled name or .toml path) the episodes were recorded by: each must be an "
+        "episode of one of its arms (scenario, stream index, map) — what catches arms relabelled "
+        "consistently, which no file alone betrays",
+    )
     add_json(ve)
 
 
@@ -75,7 +82,12 @@ def verify(args: argparse.Namespace) -> int:
     if not paths:
         print(f"groundhog: error: no episodes found under {', '.join(map(str, args.paths))}", file=sys.stderr)
         return 1
-    for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies):
+    study = None
+    if args.study:
+        from record.config import load_study, resolve_study
+
+        study = load_study(resolve_study(args.study))
+    for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies, study=study):
         path = result.path
         if args.json:
             status = "error" if result.error is not None else ("ok" if result.ok else "differs")

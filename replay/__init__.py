@@ -8,7 +8,7 @@ and compares every message, :func:`render_episode` draws them.
 from .errors import ReplayError
 from .playback import play, play_json_lines
 from .render import episode_frames, frame_colors, render_episode
-from .verify import Verification, verify_episode, verify_episodes
+from .verify import StudyArms, Verification, verify_episode, verify_episodes
 
 __all__ = [
     "ReplayError",
@@ -16,6 +16,7 @@ __all__ = [
     "Verification",
     "play",
     "play_json_lines",
+    "StudyArms",
     "verify_episode",
     "verify_episodes",
     # pictures

@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import tempfile
 import tomllib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 
-from record.config import SCENARIO_TYPES, Arm, parse_map, scenario_sha256
+from record.config import SCENARIO_TYPES, Arm, Study, parse_map, scenario_sha256
 from record.episode import (
+    ArmIdentity,
+    EpisodeInfo,
+    check_arm,
     NS_PER_STEP,
     TRAINING_STREAM,
     file_sha256,
@@ -31,7 +34,7 @@ from record.run import Resources, TrialContext, load_virtual_swarm, run_trial
 
 from .errors import ReplayError
 
-__all__ = ["Verification", "verify_episode", "verify_episodes"]
+__all__ = ["StudyArms", "Verification", "verify_episode", "verify_episodes"]
 
 
 @dataclass(frozen=True)
@@ -42,14 +45,40 @@ class Verification:
     ok: bool
     steps: int
     difference: str | None
-    #: Why the episode could not be re-simulated at all (set by :func:`verify_episodes` only).
+    #: Why the episode could not be re-simulated at all, or is not of the study given.
     error: str | None = None
 
 
-def _verify_one(job: tuple[Path, str | None]) -> Verification:
-    path, cache_dir = job
+@dataclass(frozen=True)
+class StudyArms:
+    """The arms of the study episodes are checked against (``replay verify --study``): its name and
+    each arm's identity (:class:`record.episode.ArmIdentity`)."""
+
+    name: str
+    arms: Mapping[str, ArmIdentity]
+
+    @classmethod
+    def of(cls, study: Study) -> StudyArms:
+        return cls(study.name, {a.name: ArmIdentity.of(a) for a in study.arms})
+
+    def check(self, path: Path, info: EpisodeInfo, attachments: dict[str, bytes]) -> None:
+        """``path`` is an episode of one of these arms.
+
+        Raises:
+            EpisodeError: it is of another study, of no arm of it, or not of the arm it names.
+        """
+        if info.study != self.name:
+            raise EpisodeError(path, f"an episode of study {info.study!r}, not of {self.name!r}")
+        identity = self.arms.get(info.arm)
+        if identity is None:
+            raise EpisodeError(path, f"study {self.name!r} has no arm {info.arm!r}")
+        check_arm(path, info, attachments, info.arm, identity)
+
+
+def _verify_one(job: tuple[Path, str | None, StudyArms | None]) -> Verification:
+    path, cache_dir, study = job
     try:
-        return verify_episode(path, resources=_process_resources(cache_dir))
+        return verify_episode(path, resources=_process_resources(cache_dir), study=study)
     except (EpisodeError, ReplayError) as exc:
         return Verification(path, False, 0, None, str(exc))
 
@@ -64,7 +93,9 @@ def _process_resources(cache_dir: str | None) -> Resources:
     return _RESOURCES[cache_dir]
 
 
-def verify_episodes(paths: Iterable[Path], *, workers: int = 1, fresh_policies: bool = False) -> Iterator[Verification]:
+def verify_episodes(
+    paths: Iterable[Path], *, workers: int = 1, fresh_policies: bool = False, study: Study | None = None
+) -> Iterator[Verification]:
     """Verify many episodes (in ``workers`` processes), yielding results in the order given.
 
     An episode that cannot be re-simulated (unreadable, a real or imported trial, replayed
@@ -75,11 +106,15 @@ def verify_episodes(paths: Iterable[Path], *, workers: int = 1, fresh_policies: 
             cache that lives as long as this call, instead of loading them from the user's policy
             cache (whose files are checked — manifest, sha256, values against the model — but were
             written by whoever could write that folder).
+        study: the study the episodes were recorded by: each must be an episode of one of its
+            arms — that arm's scenario, stream index and map — which is what exposes arms
+            relabelled consistently (folders, names and ids swapped), a copy no file alone betrays.
     """
     paths = [Path(p) for p in paths]
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-policies-") as private:
         cache_dir = private if fresh_policies else None
-        jobs = [(p, cache_dir) for p in paths]
+        arms = StudyArms.of(study) if study is not None else None
+        jobs = [(p, cache_dir, arms) for p in paths]
         if workers <= 1 or len(paths) < 2:
             for job in jobs:
                 yield _verify_one(job)
@@ -130,8 +165,9 @@ def _first_difference(a: object, b: object, where: str) -> str | None:
     return f"{where}: recorded {da!r}, re-simulated {db!r}"
 
 
-def verify_episode(path: Path, *, resources: Resources | None = None) -> Verification:
-    """Re-simulate ``path`` and compare it with what it records.
+def verify_episode(path: Path, *, resources: Resources | None = None, study: StudyArms | None = None) -> Verification:
+    """Re-simulate ``path`` and compare it with what it records (with ``study``: after checking it
+    is an episode of one of the study's arms, see :func:`verify_episodes`).
 
     Raises:
         ReplayError: the episode cannot be re-simulated (unknown world, missing replayed episodes).
@@ -139,6 +175,11 @@ def verify_episode(path: Path, *, resources: Resources | None = None) -> Verific
     path = Path(path)
     recorded = read_episode(path)
     info = recorded.info
+    if study is not None:
+        try:
+            study.check(path, info, recorded.attachments)
+        except EpisodeError as exc:
+            return Verification(path, False, 0, None, f"not of the study given: {exc.detail}")
     if info.world == "foraging-real":
         raise ReplayError(f"{path}: a real trial cannot be re-simulated (its outcomes came from hardware)")
     if info.source:

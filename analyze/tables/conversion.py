@@ -19,13 +19,22 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from record.collector import paused_gc
-from record.episode import AgentStep, DeliveryEvent, Step, checked_episode, field_ranges, unverifiable
+from record.episode import (
+    AgentStep,
+    ArmIdentity,
+    DeliveryEvent,
+    Step,
+    check_arm,
+    checked_episode,
+    field_ranges,
+    unverifiable,
+)
 from record.errors import EpisodeError
 from record.replacing import replacing
 
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA, STEPS_SCHEMA, food_cluster
 
-__all__ = ["ArmIdentity", "ConvertedPart", "convert", "steps_of"]
+__all__ = ["ConvertedPart", "convert", "steps_of"]
 
 
 _ROW_GROUP = 256 * 1024
@@ -45,28 +54,6 @@ class ConvertedPart:
     unverifiable: int = 0
 
 
-@dataclass(frozen=True)
-class ArmIdentity:
-    """What binds an episode to the study's arm it is filed under: the arm's scenario (its
-    sha256) and the arm index its trials' random streams are keyed by (a consistently relabelled
-    copy of another arm's episodes has the other arm's)."""
-
-    scenario_sha256: str
-    stream_index: int
-
-
-def _check_arm(path: Path, info, arm: str, identity: ArmIdentity | None) -> None:
-    if identity is None or info.source:  # an imported arm is named by its importer, not a study
-        return
-    stream = info.spawn_key[0] if info.spawn_key else -1
-    if info.scenario_sha256 != identity.scenario_sha256 or stream != identity.stream_index:
-        raise EpisodeError(
-            path,
-            f"not an episode of this study's arm {arm}: its scenario (sha256 {info.scenario_sha256[:12]}…) and "
-            f"stream index {stream} are not the arm's ({identity.scenario_sha256[:12]}…, {identity.stream_index})",
-        )
-
-
 def convert(
     files: list[tuple[str, int, int]], steps_path: Path, arm: str = "", identity: ArmIdentity | None = None
 ) -> ConvertedPart:
@@ -84,7 +71,8 @@ def convert(
                 try:
                     # exactly what `datasets validate` accepts (the same function), /step parsed once
                     ep, parsed = checked_episode(path, compiled=True)
-                    _check_arm(path, ep.info, arm, identity)
+                    if identity is not None:
+                        check_arm(path, ep.info, ep.attachments, arm, identity)
                     cols, personalities, tasks = steps_of(ep, parsed)
                     first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
                     personality = {

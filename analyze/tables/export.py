@@ -20,6 +20,7 @@ trials. Incomplete (``.partial``) and invalid episodes are listed, never counted
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -35,6 +36,7 @@ import pyarrow.parquet as pq
 from record.episode import (
     NOT_IN_DATASET,
     PARTIAL_SUFFIX,
+    ArmIdentity,
     StudyLayout,
     is_episode_file,
     is_link,
@@ -42,7 +44,7 @@ from record.episode import (
 from record.replacing import folders_removed_on_error, replacing
 
 from ..datasets.seal import is_sealed, seal_file
-from .conversion import ArmIdentity, ConvertedPart, convert
+from .conversion import ConvertedPart, convert
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA
 
 __all__ = ["ArmExport", "export_arm", "export_arms"]
@@ -123,7 +125,8 @@ def _plan(layout: StudyLayout, arm: str, identity: ArmIdentity | None) -> _Plan 
         [e.name, st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns] for e, st in zip(entries, stats, strict=True)
     ]
     if identity is not None:
-        fingerprint.append(["arm identity", identity.scenario_sha256, identity.stream_index])
+        map_digest = hashlib.sha256(identity.map_text.encode()).hexdigest() if identity.map_text is not None else ""
+        fingerprint.append(["arm identity", identity.scenario_sha256, identity.stream_index, map_digest])
     manifest_path = layout.manifest(arm)
     if manifest_path.exists() and layout.table_part("episodes", arm).exists() and is_sealed(manifest_path):
         try:

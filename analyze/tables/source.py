@@ -20,10 +20,9 @@ from typing import Protocol
 import polars as pl
 
 from record.config import Study
-from record.episode import StudyLayout
+from record.episode import ArmIdentity, StudyLayout
 
 from ..errors import NoEpisodesError
-from .conversion import ArmIdentity
 from .export import ArmExport, export_arms
 from .object_store import ObjectStore
 
@@ -86,7 +85,7 @@ class LocalTables:
             raise NoEpisodesError(
                 f"study {study.name}: no episodes under {layout.episodes}: record the study into {layout.out} first"
             )
-        identities = {a.name: ArmIdentity(a.scenario_sha256, a.stream_index) for a in study.arms}
+        identities = {a.name: ArmIdentity.of(a) for a in study.arms}
         exports = export_arms(layout, arms, workers=workers, identities=identities)
         frames = {
             e.arm: pl.read_parquet(layout.table_part("episodes", e.arm)).with_columns(pl.lit(e.arm).alias("arm"))

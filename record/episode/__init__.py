@@ -11,7 +11,7 @@
 * :mod:`.container` — the lean MCAP writer and scanner underneath.
 """
 
-from .checks import StepArrays, check_content, unverifiable
+from .checks import ArmIdentity, StepArrays, check_arm, check_content, unverifiable
 from .confine import (
     MAX_EPISODE_BYTES,
     NOT_IN_DATASET,
@@ -83,6 +83,8 @@ from .validation import Verdict, check_episode, checked_episode, mark_duplicates
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
+    "ArmIdentity",
+    "check_arm",
     "MAX_EPISODE_BYTES",
     "NOT_IN_DATASET",
     "confined_dir",

@@ -238,6 +238,16 @@ def _no_food(grid: list[list[str]], ep) -> None:
                 row[k] = "."
 
 
+def _food_added(grid: list[list[str]], ep) -> None:
+    """One more food item on a free cell no agent ever visits (nothing in the steps contradicts it)."""
+    visited = {(a.x, a.y) for s in ep.steps() for a in s.agents}
+    for y in range(len(grid)):
+        for x, c in enumerate(grid[len(grid) - 1 - y]):
+            if c == "." and (x, y) not in visited:
+                grid[len(grid) - 1 - y][x] = "1"
+                return
+
+
 def _loosened(name: str, data: bytes) -> bytes:
     """The embedded schema with every bound removed (a reader checking against it accepts more)."""
     import json
@@ -303,6 +313,7 @@ def _rules(ep, width: int) -> dict[str, Forgery]:
         "start-cell": _consistent(at_step("/step", 0, _agents("x", lambda x: x + 1 if x + 1 < width else x - 1))),
         "obstacle-under-robot": _map_edit(ep, _obstacle_under_robot),
         "food-removed": _map_edit(ep, _no_food),
+        "food-added": _map_edit(ep, _food_added),
     }
     grab = _first_event(ep, "grab", success=True)
     if grab is not None:

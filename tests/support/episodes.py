@@ -22,7 +22,9 @@ BATTERY = 10
 
 def scenario(steps: int) -> bytes:
     """The scenario of a synthetic trial of ``steps`` steps."""
-    sc = FullMapScenario(map="synthetic-3x3", policy=FSMPolicy(), true_model="T0^t", steps=steps, battery_size=BATTERY)
+    sc = FullMapScenario(
+        map="maps/synthetic-3x3.txt", policy=FSMPolicy(), true_model="T0^t", steps=steps, battery_size=BATTERY
+    )
     return scenario_toml(sc).encode()
 
 

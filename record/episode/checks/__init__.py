@@ -40,13 +40,15 @@ import numpy as np
 
 from ...errors import EpisodeError
 from ..schema import NS_PER_STEP
-from .attachments import scenario_of
+from .attachments import check_named_map, scenario_of
 from .foraging import TABLE_FIELDS, TASK_CODES, StepArrays, check_foraging, step_arrays
-from .identity import check_identity
+from .identity import ArmIdentity, check_arm, check_identity
 from .provenance import SIMULATED_WORLDS, check_provenance, unverifiable
 from .traffic import check_traffic
 
 __all__ = [
+    "ArmIdentity",
+    "check_arm",
     "TABLE_FIELDS",
     "SIMULATED_WORLDS",
     "TASK_CODES",
@@ -83,6 +85,7 @@ def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple
     poses = len(episode.payloads("/real/pose")) if "/real/pose" in episode.topics else 0
     salvaged = summary is not None and summary.salvaged
     check_provenance(path, info, scenario, episode.topics, episode.attachments, poses, salvaged=salvaged)
+    check_named_map(path, scenario, episode.attachments)
     if summary is None or info.content == "summary-only":
         return
     if info.world == "traffic":

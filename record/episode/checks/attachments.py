@@ -14,11 +14,12 @@ import msgspec
 
 from policies import HomeArea
 
-from ...config.maps import GridMap, parse_map
+from ...config.maps import GridMap, load_map, parse_map
+from ...config.resources import data_dir
 from ...config.scenario import SCENARIO_TYPES, Scenario
-from ...errors import EpisodeError
+from ...errors import EpisodeError, MapError
 
-__all__ = ["import_note", "map_of", "scenario_of", "scenario_table"]
+__all__ = ["bundled_map_text", "check_named_map", "import_note", "map_of", "scenario_of", "scenario_table"]
 
 #: The largest ``import.json`` note read (an importer writes a few kB).
 MAX_NOTE_BYTES = 1 << 20
@@ -45,6 +46,61 @@ def map_of(text: bytes) -> tuple[GridMap, HomeArea]:
     """A map attachment decoded (the episodes of a study share a handful of maps)."""
     grid = parse_map(text.decode("utf-8"), name="map.txt")
     return grid, HomeArea(grid.home)
+
+
+def _is_bundled_name(name: str) -> bool:
+    return not (name.endswith(".txt") or "/" in name or "\\" in name)
+
+
+@lru_cache(maxsize=64)
+def bundled_map_text(name: str, robots: str = "") -> str | None:
+    """The ``map.txt`` a scenario naming the bundled map ``name`` (and robot layout ``robots``)
+    records — None when it names a map by path (a study's own map, which only the study can tell)
+    or a map this Groundhog does not ship.
+
+    Raises:
+        MapError: the bundled maps do not combine (a layout that does not fit the map).
+    """
+    if not (_is_bundled_name(name) and (not robots or _is_bundled_name(robots))):
+        return None
+    folder = data_dir() / "maps"
+    if not (folder / f"{name}.txt").is_file() or (robots and not (folder / f"{robots}.txt").is_file()):
+        return None
+    grid = load_map(folder / f"{name}.txt")
+    if robots:
+        grid = grid.with_robots(load_map(folder / f"{robots}.txt"))
+    return grid.to_text()
+
+
+def check_named_map(path: Path, scenario: Scenario | None, attachments: dict[str, bytes]) -> None:
+    """``map.txt`` is the map its scenario names, when that is a bundled map: the map is part of
+    what an episode claims to be (a forged map — more food, an obstacle moved — would otherwise
+    re-simulate consistently).
+
+    Raises:
+        EpisodeError: the scenario names a bundled map this Groundhog does not ship, or ``map.txt``
+            is not that map.
+    """
+    name = getattr(scenario, "map", None)
+    text = attachments.get("map.txt")
+    if not isinstance(name, str) or text is None:
+        return
+    robots = getattr(scenario, "robots", "") or ""
+    try:
+        want = bundled_map_text(name, robots)
+    except MapError as exc:
+        raise EpisodeError(path, f"attachment 'scenario.toml': its maps do not combine: {exc}") from None
+    named = f"{name!r}{f' with robots {robots!r}' if robots else ''}"
+    if want is None:
+        if _is_bundled_name(name) and (not robots or _is_bundled_name(robots)):
+            raise EpisodeError(
+                path,
+                f"attachment 'scenario.toml' names the bundled map {named}, which this Groundhog does not "
+                "ship: its map.txt cannot be checked",
+            )
+        return
+    if text != want.encode("utf-8"):
+        raise EpisodeError(path, f"attachment 'map.txt' is not the bundled map {named} its scenario names")
 
 
 def scenario_of(path: Path, attachments: dict[str, bytes]) -> Scenario | None:

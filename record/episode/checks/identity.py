@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
+from ...config.arms import Arm
 from ...config.scenario import scenario_sha256
 from ...config.streams import SET_SUFFIX
 from ...errors import EpisodeError
 from ..layout import TRAINING_SUFFIX, episode_id
 from ..schema import EpisodeInfo
 
-__all__ = ["check_identity"]
+__all__ = ["ArmIdentity", "check_arm", "check_identity"]
 
 #: What may follow ``<group>-<column>`` in an arm's name: a further training set, a training stage.
 _ARM_SUFFIXES = f"({re.escape(SET_SUFFIX)}[1-9][0-9]*)?({re.escape(TRAINING_SUFFIX)})?"
@@ -63,3 +65,41 @@ def check_identity(path: Path, info: EpisodeInfo, attachments: dict[str, bytes])
                 f"(it hashes to {digest[:12]}…, the episode records "
                 f"{info.scenario_sha256[:12]}…)",
             )
+
+
+@dataclass(frozen=True)
+class ArmIdentity:
+    """What binds an episode to the study arm it is filed under: the arm's scenario (its sha256),
+    the arm index its trials' random streams are keyed by, and its map. A consistently relabelled
+    copy of another arm's episodes — folders, names and ids swapped, each file still whole — has
+    the other arm's scenario or stream index; only the study can tell, so this is checked where the
+    study is known (``analyze``, ``replay verify --study``)."""
+
+    scenario_sha256: str
+    stream_index: int
+    map_text: str | None = None
+
+    @classmethod
+    def of(cls, arm: Arm) -> ArmIdentity:
+        return cls(arm.scenario_sha256, arm.stream_index, arm.grid.to_text() if arm.grid is not None else None)
+
+
+def check_arm(path: Path, info: EpisodeInfo, attachments: dict[str, bytes], arm: str, identity: ArmIdentity) -> None:
+    """``path`` is an episode of the study's arm ``arm`` (an imported arm is named by its importer,
+    not a study, and is not checked).
+
+    Raises:
+        EpisodeError: its scenario, stream index or map is not the arm's.
+    """
+    if info.source:
+        return
+    stream = info.spawn_key[0] if info.spawn_key else -1
+    if info.scenario_sha256 != identity.scenario_sha256 or stream != identity.stream_index:
+        raise EpisodeError(
+            path,
+            f"not an episode of this study's arm {arm}: its scenario (sha256 {info.scenario_sha256[:12]}…) and "
+            f"stream index {stream} are not the arm's ({identity.scenario_sha256[:12]}…, {identity.stream_index})",
+        )
+    text = attachments.get("map.txt")
+    if identity.map_text is not None and text is not None and text != identity.map_text.encode("utf-8"):
+        raise EpisodeError(path, f"not an episode of this study's arm {arm}: its map.txt is not the arm's map")
