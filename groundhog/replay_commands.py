@@ -60,7 +60,7 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
     ve.add_argument(
         "--fresh-policies",
         action="store_true",
-        help="solve every MDP/POMDP policy again in a private cache instead of loading the (checked) "
+        help="solve every MDP/POMDP policy again in a private cache instead of loading the (sealed, checked) "
         "policy cache: also proves the policies; slower (traffic: about 9 s per policy)",
     )
     ve.add_argument(

@@ -19,11 +19,11 @@ import msgspec
 
 from record.config import SCENARIO_TYPES, Arm, Study, parse_map, scenario_sha256
 from record.episode import (
+    NS_PER_STEP,
+    TRAINING_STREAM,
     ArmIdentity,
     EpisodeInfo,
     check_arm,
-    NS_PER_STEP,
-    TRAINING_STREAM,
     file_sha256,
     is_training_arm,
     read_episode,
@@ -104,8 +104,8 @@ def verify_episodes(
     Args:
         fresh_policies: solve every MDP and POMDP policy the episodes need again, in a private
             cache that lives as long as this call, instead of loading them from the user's policy
-            cache (whose files are checked — manifest, sha256, values against the model — but were
-            written by whoever could write that folder).
+            cache (whose files are used only if sealed with this user's key and checked — manifest,
+            sha256, values against the model — so they rest on that key staying private).
         study: the study the episodes were recorded by: each must be an episode of one of its
             arms — that arm's scenario, stream index and map — which is what exposes arms
             relabelled consistently (folders, names and ids swapped), a copy no file alone betrays.

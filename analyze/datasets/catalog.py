@@ -39,9 +39,9 @@ from record.episode import (
 )
 from record.episode import catalog_path as _catalog_file
 from record.replacing import folders_removed_on_error, replacing
+from record.seal import is_sealed, seal_file
 
 from ..errors import AnalyzeError
-from .seal import is_sealed, seal_file
 
 __all__ = ["CATALOG_SCHEMA", "Refresh", "catalog_path", "kept_in", "ls", "refresh"]
 
@@ -212,7 +212,7 @@ def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
     if not elsewhere and (meta.exists() or is_link(meta)):
         derived_dir(root, meta)  # refuse a linked ROOT/.groundhog before reading anything from it
     old: dict[str, dict[str, Any]] = {}
-    if path.exists() and is_sealed(path):  # a catalog this user did not write is rebuilt (analyze.datasets.seal)
+    if path.exists() and is_sealed(path):  # a catalog this user did not write is rebuilt (record.seal)
         try:
             table = pq.read_table(path)
             if table.schema.equals(CATALOG_SCHEMA, check_metadata=True):

@@ -12,7 +12,7 @@ For every arm of a study two tables are written under ``OUT/<study>/tables/``:
 
 Tables are derived data: they are rebuilt from the episode files whenever the set of files, a
 size or a modification time differs from the manifest stored beside them — which also lists every
-table file it vouches for, and is used only if this user sealed it (:mod:`analyze.datasets.seal`), so the
+table file it vouches for, and is used only if this user sealed it (:mod:`record.seal`), so the
 tables of a received dataset are rebuilt from its episodes — and can be deleted at any time.
 Conversion streams: rows are written in row groups, so memory does not grow with the number of
 trials. Incomplete (``.partial``) and invalid episodes are listed, never counted.
@@ -42,8 +42,8 @@ from record.episode import (
     is_link,
 )
 from record.replacing import folders_removed_on_error, replacing
+from record.seal import is_sealed, seal_file
 
-from ..datasets.seal import is_sealed, seal_file
 from .conversion import ConvertedPart, convert
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA
 

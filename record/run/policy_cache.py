@@ -10,19 +10,26 @@ that needs a policy solves it, and every later one (in any process) loads it fro
 The cache is addressed by what was solved and checked before it is used. The key is a hash of
 the model's facts and every solver setting; the file is a plain numpy archive (read with
 ``allow_pickle=False``) whose ``manifest`` entry records the file format, the key and the full
-settings it was solved for, the solver's version and the sha256 of its arrays. A file is used only
-if all of these match and its values pass a check against the model
-(:func:`policies.fullmap.check_solution`: the MDP policy and values are one Bellman backup from
-consistent; :func:`policies.pomdp.check_perseus_policy`: α-vectors within the model's value
-bounds). Anything else — a truncated or garbage file, another key's file, changed values, an
-older solver — is reported as a :class:`~record.errors.PolicyCacheWarning` and solved again, and
-the new solution replaces the file.
+settings it was solved for, the solver's version and the sha256 of its arrays. Each file is sealed
+with this user's key (:mod:`record.seal`, ``<key>.npz.seal``): a file the user did not write is
+solved again, because no check of a stored solution pins it down — value iteration stops loosely,
+so an action moved among near-tied values, its Q and V adjusted to match, passes every check
+below. A sealed file is used only if all of these match and its values pass a check against the
+model (:func:`policies.fullmap.check_solution`: the MDP policy and values are one Bellman backup
+from consistent; :func:`policies.pomdp.check_perseus_policy`: α-vectors within the model's value
+bounds) — the second line, for a damaged file of the user's own. Anything else — an unsealed,
+truncated or garbage file, another key's file, changed values, an older solver, an archive larger
+than a policy of its model or with a nested manifest — is reported as a
+:class:`~record.errors.PolicyCacheWarning` and solved again, and the new solution replaces the file.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import os
+import stat
 import warnings
 import zipfile
 from collections.abc import Callable, Mapping
@@ -46,6 +53,7 @@ from policies.traffic import traffic_pomdp
 
 from ..errors import PolicyCacheWarning
 from ..replacing import replacing
+from ..seal import is_sealed, seal_file
 from ..user_cache import default_cache_dir
 from ..version import __version__
 
@@ -73,36 +81,94 @@ def _key(spec: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:32]
 
 
+#: The largest manifest read (a policy's manifest is a few hundred bytes).
+_MAX_MANIFEST_BYTES = 1 << 16
+#: Room for the ``.npy`` headers and zip records around a policy's arrays.
+_ARCHIVE_SLACK = 1 << 16
+
+
 def _read(
-    path: Path, key: str, spec: Mapping[str, Any], names: tuple[str, ...]
+    path: Path, key: str, spec: Mapping[str, Any], names: tuple[str, ...], budget: int
 ) -> tuple[dict[str, np.ndarray] | None, str]:
-    """The arrays of a cache file, or None and why it cannot be used ('' when there is no file)."""
-    if not path.exists():
-        return None, ""
-    if not zipfile.is_zipfile(path):
-        return None, "not a numpy archive"
+    """The arrays of a cache file, or None and why it cannot be used ('' when there is no file).
+
+    Nothing of a file is parsed unless this user sealed it (:mod:`record.seal`); then the archive
+    must hold exactly the manifest and ``names``, their arrays at most ``budget`` bytes (what a
+    policy of this model can take: a small file cannot inflate into gigabytes), the manifest a
+    bounded flat JSON object.
+    """
     try:
-        with np.load(path, allow_pickle=False) as f:
-            if "manifest" not in f.files:
-                return None, ""  # a file of the first format: solved again without a warning
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW)
+    except FileNotFoundError:
+        return None, ""
+    except OSError as e:
+        return None, f"unreadable ({e.strerror or e})"
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            return None, "not a regular file"
+        if st.st_size > budget + _MAX_MANIFEST_BYTES + _ARCHIVE_SLACK:
+            return None, f"{st.st_size:,} bytes, more than a policy of this model takes"
+        data = f.read()
+    if not zipfile.is_zipfile(io.BytesIO(data)):
+        return None, "not a numpy archive"
+    if not is_sealed(path, data):
+        return None, (
+            "not sealed by this user (written elsewhere, or before policies were sealed): "
+            "no check of its values can prove it is what the solver computes"
+        )
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            members = {i.filename: i.file_size for i in archive.infolist()}
+            wanted = {f"{n}.npy" for n in ("manifest", *names)}
+            if set(members) != wanted:
+                return None, f"members {sorted(members)}, expected {sorted(wanted)}"
+            if members["manifest.npy"] > _MAX_MANIFEST_BYTES:
+                return None, f"a manifest of {members['manifest.npy']:,} bytes"
+            declared = sum(_declared_bytes(archive, name) for name in wanted - {"manifest.npy"})
+            if max(declared, sum(members.values()) - members["manifest.npy"]) > budget + _ARCHIVE_SLACK:
+                return None, f"arrays of {declared:,} bytes, more than a policy of this model takes"
+        with np.load(io.BytesIO(data), allow_pickle=False) as f:
             manifest = json.loads(str(f["manifest"][()]))
             arrays = {name: f[name] for name in names}
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as e:
         return None, f"unreadable ({type(e).__name__}: {e})"
+    except RecursionError:
+        return None, "a manifest nested beyond any a policy has"
     if not isinstance(manifest, dict):
         return None, "a manifest that is not a JSON object"
     solver = str(spec.get("solver"))
-    for field, wanted in (
+    for field, wanted_value in (
         ("format", _FORMAT),
         ("key", key),
         ("spec", json.loads(json.dumps(spec))),
         ("solver_version", SOLVER_VERSIONS.get(solver)),
     ):
-        if manifest.get(field) != wanted:
-            return None, f"manifest field {field!r} is {manifest.get(field)!r}, expected {wanted!r}"
+        if manifest.get(field) != wanted_value:
+            return None, f"manifest field {field!r} is {_short(manifest.get(field))}, expected {_short(wanted_value)}"
     if manifest.get("sha256") != _digest(arrays):
         return None, "its arrays do not match the sha256 in its manifest (damaged or changed)"
     return arrays, ""
+
+
+def _declared_bytes(archive: zipfile.ZipFile, name: str) -> int:
+    """The bytes the ``.npy`` member ``name`` declares in its header (read before any array is)."""
+    with archive.open(name) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _fortran, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, _fortran, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise ValueError(f"member {name}: .npy version {version}")
+    if dtype.hasobject:
+        raise ValueError(f"member {name}: pickled objects")
+    return int(np.prod(shape, dtype=object)) * dtype.itemsize
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
@@ -118,6 +184,7 @@ def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, n
     try:
         with replacing(path) as tmp, open(tmp, "wb") as f:
             np.savez(f, manifest=np.array(json.dumps(manifest, sort_keys=True)), **arrays)  # type: ignore[arg-type]
+        seal_file(path)
     except OSError as e:  # the cache only saves time: a full or read-only cache folder must not stop a run
         warnings.warn(
             f"{path}: the solved policy could not be saved ({e.strerror or e}); it is solved again "
@@ -198,7 +265,8 @@ class PolicyCache:
             return hit
         mdp = FullMapMDP(knowledge, grab_probs, reward_fallthrough=reward_fallthrough)
         path = self.root / "policies" / f"{key}.npz"
-        arrays, reason = _read(path, key, spec, ("pi", "V", "Q", "iterations"))
+        S, A = mdp.num_states, mdp.admissible().shape[1]
+        arrays, reason = _read(path, key, spec, ("pi", "V", "Q", "iterations"), budget=8 * S * (A + 2) + 8)
         solution = None
         if arrays is not None:
             solution = Solution(pi=arrays["pi"], V=arrays["V"], Q=arrays["Q"], iterations=int(arrays["iterations"]))
@@ -275,7 +343,9 @@ class PolicyCache:
         if hit is not None:
             return model, hit
         path = self.root / "policies" / f"traffic-{key}.npz"
-        arrays, reason = _read(path, key, spec, ("vectors", "actions"))
+        # Perseus keeps at most one vector per belief point
+        budget = 8 * (beliefs + 1) * (model.n_states + 1)
+        arrays, reason = _read(path, key, spec, ("vectors", "actions"), budget=budget)
         policy = None
         if arrays is not None:
             try:

@@ -10,10 +10,10 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from analyze.datasets.catalog import catalog_path, refresh
-from analyze.datasets.seal import is_sealed, seal_path
 from analyze.study import analyze_study
 from record.episode import StudyLayout
 from record.run import RunOptions, record_study
+from record.seal import is_sealed, seal_path
 
 
 def test_a_forged_catalog_does_not_make_a_bad_episode_ok(tmp_path, fsm_vs_mdp):

@@ -1,5 +1,6 @@
-"""Solved policies are cached on disk, keyed by model and solver settings, never unpickled, and checked
-(manifest, sha256, values against the model) before they are used."""
+"""Solved policies are cached on disk, keyed by model and solver settings, sealed with the user's key,
+never unpickled, and checked (seal, size, manifest, sha256, values against the model) before they are
+used."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import record.run.policy_cache as policy_cache
 from policies.fullmap import FullMapMDP, check_solution, grab_model, policy_hash, policy_iteration, value_iteration
 from record.errors import PolicyCacheWarning
 from record.run import PolicyCache, RunOptions, record_study
+from record.seal import seal_file, seal_path
 from tests.support.forgery import rewrite_cache_file
 
 
@@ -68,6 +70,7 @@ def test_pickled_arrays_are_refused(tmp_path, knowledge_5x5):
     np.savez(
         path, manifest=manifest, pi=np.array([object()], dtype=object), V=np.zeros(1), Q=np.zeros((1, 11)), iterations=1
     )
+    seal_file(path)  # even a file of the user's own
     with pytest.warns(PolicyCacheWarning, match="pickled"):
         _, sol = cache.solve(knowledge_5x5, grab_model("T2"))
     assert policy_hash(sol.pi) == "8a65b33216554d2a"
@@ -91,12 +94,30 @@ def _raise_one_value(arrays) -> None:
     arrays["Q"][np.unravel_index(np.argmax(arrays["Q"]), arrays["Q"].shape)] += 5.0
 
 
-MDP_POISONS = {
-    "action-flipped": (_flip_one_action, False),
-    "action-flipped-resealed": (_flip_one_action, True),
-    "q-raised-resealed": (_raise_one_value, True),
-    "v-scaled-resealed": (lambda a: a.__setitem__("V", a["V"] * 1.01), True),
-    "iterations-resealed": (lambda a: a.__setitem__("iterations", np.int64(0)), True),
+def _flip_a_tie(arrays) -> None:
+    """Move the action of a state to another with the same Q value (to the last bit): every value
+    check holds — what a forger who knows the format does to steer the robot unseen."""
+    Q, pi = arrays["Q"], arrays["pi"]
+    for s in np.flatnonzero(pi):
+        tied = np.flatnonzero((Q[s] == Q[s, pi[s]]) & (Q[s] != 0.0))
+        others = tied[tied != pi[s]]
+        if others.size:
+            pi[s] = others[0]
+            return
+    raise AssertionError("no tied state in this policy")
+
+
+MDP_POISONS = {  # change, sha256 recomputed, sealed with the user's key; the warning expected
+    "action-flipped": (_flip_one_action, False, False, "not sealed"),
+    "action-flipped-sha256-stale-sealed": (_flip_one_action, False, True, "sha256"),
+    "action-flipped-resealed": (_flip_one_action, True, False, "not sealed"),
+    "tie-flipped-resealed": (_flip_a_tie, True, False, "not sealed"),
+    "q-raised-resealed": (_raise_one_value, True, False, "not sealed"),
+    # a damaged file of the user's own (sealed): the value checks behind the seal catch it
+    "action-flipped-sealed": (_flip_one_action, True, True, "fail the check"),
+    "q-raised-sealed": (_raise_one_value, True, True, "fail the check"),
+    "v-scaled-sealed": (lambda a: a.__setitem__("V", a["V"] * 1.01), True, True, "fail the check"),
+    "iterations-sealed": (lambda a: a.__setitem__("iterations", np.int64(0)), True, True, "fail the check"),
 }
 
 
@@ -104,9 +125,9 @@ MDP_POISONS = {
 def test_a_poisoned_mdp_cache_file_is_detected_and_solved_again(tmp_path, knowledge_5x5, poison):
     _, clean = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
     (path,) = (tmp_path / "policies").glob("*.npz")
-    change, reseal = MDP_POISONS[poison]
-    rewrite_cache_file(path, change, reseal=reseal)
-    with pytest.warns(PolicyCacheWarning, match="solving it again"):
+    change, reseal, seal, reason = MDP_POISONS[poison]
+    rewrite_cache_file(path, change, reseal=reseal, seal=seal)
+    with pytest.warns(PolicyCacheWarning, match=reason):
         _, again = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
     assert np.array_equal(again.pi, clean.pi) and np.array_equal(again.Q, clean.Q)
     with warnings.catch_warnings():
@@ -129,6 +150,7 @@ def test_another_keys_file_is_not_used(tmp_path, knowledge_5x5):
     cache.solve(knowledge_5x5, grab_model("T1"))
     a, b = sorted((tmp_path / "policies").glob("*.npz"))
     a.write_bytes(b.read_bytes())  # a valid file, sealed, but solved for the other model
+    seal_path(a).write_bytes(seal_path(b).read_bytes())
     with pytest.warns(PolicyCacheWarning, match="manifest field 'key'"):
         PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
         PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
@@ -150,12 +172,13 @@ def test_a_poisoned_traffic_cache_file_is_detected_and_solved_again(tmp_path):
     settings = dict(c_max=2, discount=0.95, beliefs=100, tolerance=1e-3)
     _, clean = PolicyCache(tmp_path).traffic_policy("T0", "O0", **settings)
     (path,) = (tmp_path / "policies").glob("traffic-*.npz")
-    for change, reseal, reason in (
-        (lambda a: a["vectors"].__setitem__((0, 0), a["vectors"][0, 0] + 1e-3), False, "sha256"),
-        (lambda a: a["vectors"].__setitem__((0, 0), 1.0), True, "bounds"),  # above max R / (1 − γ) = 0
-        (lambda a: a["actions"].__setitem__(0, 7), True, "action outside"),
+    for change, reseal, seal, reason in (
+        (lambda a: a["vectors"].__setitem__((0, 0), a["vectors"][0, 0] + 1e-3), False, True, "sha256"),
+        (lambda a: a["vectors"].__setitem__((0, 0), a["vectors"][0, 0] - 1e-3), True, False, "not sealed"),
+        (lambda a: a["vectors"].__setitem__((0, 0), 1.0), True, True, "bounds"),  # above max R / (1 − γ) = 0
+        (lambda a: a["actions"].__setitem__(0, 7), True, True, "action outside"),
     ):
-        rewrite_cache_file(path, change, reseal=reseal)
+        rewrite_cache_file(path, change, reseal=reseal, seal=seal)
         with pytest.warns(PolicyCacheWarning, match=reason):
             _, again = PolicyCache(tmp_path).traffic_policy("T0", "O0", **settings)
         assert np.array_equal(again.vectors, clean.vectors) and np.array_equal(again.actions, clean.actions)
@@ -174,7 +197,7 @@ def test_episodes_recorded_after_a_poisoned_cache_are_byte_identical_to_a_clean_
         if i % 2:
             path.write_bytes(path.read_bytes()[:1000])  # truncated
         else:
-            rewrite_cache_file(path, _flip_one_action, reseal=True)  # poisoned by someone who knows the format
+            rewrite_cache_file(path, _flip_a_tie, reseal=True)  # poisoned by someone who knows the format
     with pytest.warns(PolicyCacheWarning):
         record_study(
             fsm_vs_mdp,
@@ -188,3 +211,61 @@ def test_episodes_recorded_after_a_poisoned_cache_are_byte_identical_to_a_clean_
     assert len(clean) == len(again) == 6
     for a, b in zip(clean, again, strict=True):
         assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def _sealed_archive(path, **arrays) -> None:
+    np.savez_compressed(path, **arrays)
+    seal_file(path)
+
+
+def _declaring(path, arrays, name: str, shape: tuple[int, ...]) -> None:
+    """A sealed archive whose member ``name`` declares ``shape`` in its header and holds 1 kB."""
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for key, value in arrays.items():
+            buf = io.BytesIO()
+            if key == name:
+                header = {"descr": "<f8", "fortran_order": False, "shape": shape}
+                np.lib.format.write_array_header_1_0(buf, header)
+                buf.write(bytes(1024))
+            else:
+                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+            z.writestr(f"{key}.npy", buf.getvalue())
+    seal_file(path)
+
+
+def test_a_nested_or_inflating_archive_is_refused_in_one_line(tmp_path, knowledge_5x5):
+    """Even sealed (a damaged file of the user's own; an unsealed one is never parsed): a manifest
+    nested 5,000 deep, and a small archive declaring gigabytes of Q, are refused from their
+    headers, without a traceback or the memory they declare."""
+    import resource
+
+    cache = PolicyCache(tmp_path)
+    _, clean = cache.solve(knowledge_5x5, grab_model("T0"))
+    (path,) = (tmp_path / "policies").glob("*.npz")
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    _sealed_archive(path, **{**arrays, "manifest": np.array("[" * 5_000 + "]" * 5_000)})
+    with pytest.warns(PolicyCacheWarning, match="nested beyond"):
+        _, again = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+    assert np.array_equal(again.pi, clean.pi)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    _declaring(path, arrays, "Q", (1 << 27, 11))  # 11 GB declared, a few kB stored
+    assert path.stat().st_size < 3 << 20
+    with pytest.warns(PolicyCacheWarning, match="more than a policy of this model takes"):
+        PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T0"))
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 500_000  # kB
+
+
+def test_a_policy_file_that_is_a_link_or_fifo_is_not_read(tmp_path, knowledge_5x5):
+    import os
+
+    PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+    (path,) = (tmp_path / "policies").glob("*.npz")
+    path.unlink()
+    os.mkfifo(path)
+    with pytest.warns(PolicyCacheWarning, match="not a regular file"):
+        _, sol = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
+    assert policy_hash(sol.pi) == "ea90fa83ca980021"

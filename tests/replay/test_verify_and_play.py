@@ -10,6 +10,7 @@ import pytest
 from groundhog.cli import main
 from record.config import load_study
 from record.episode import EpisodeWriter, read_episode
+from record.errors import PolicyCacheWarning
 from record.run import RunOptions, record_study
 from replay.errors import ReplayError
 from replay.playback import play
@@ -113,8 +114,9 @@ def test_an_episode_written_before_a_scenario_field_existed_still_verifies(recor
 
 def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, monkeypatch):
     """A cache file forged with care (actions swapped, sha256 resealed, values within the model's
-    bounds) passes the cache's checks and misleads a default verify — which is why verify says it
-    assumes the cache is honest; ``fresh_policies`` solves again and is not misled."""
+    bounds) is not sealed with the user's key, so it is solved again and verify is not misled; one
+    sealed with that key (the key leaked with a copied cache folder) passes every check and misleads
+    a default verify — ``fresh_policies`` solves again and is not misled even then."""
     import replay.verify as verify_module
     from record.run import record_study as record
     from tests.support.forgery import rewrite_cache_file as _rewrite
@@ -125,8 +127,15 @@ def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, 
     record(study, out=tmp_path / "out", trials=1, arms=["pomdp-T0O0"], run=RunOptions(workers=1, progress=False))
     (episode,) = sorted((tmp_path / "out").rglob("*.mcap"))
     assert verify_episode(episode).ok
-    for path in (tmp_path / "cache" / "policies").glob("traffic-*.npz"):
+    policies = sorted((tmp_path / "cache" / "policies").glob("traffic-*.npz"))
+    for path in policies:
         _rewrite(path, lambda a: a.__setitem__("actions", 1 - a["actions"]), reseal=True)
+    monkeypatch.setattr(verify_module, "_RESOURCES", {})
+    with pytest.warns(PolicyCacheWarning, match="not sealed"):
+        (unsealed,) = verify_module.verify_episodes([episode])
+    assert unsealed.ok, unsealed.difference
+    for path in policies:  # solved again and replaced above: forge it once more, with the key
+        _rewrite(path, lambda a: a.__setitem__("actions", 1 - a["actions"]), reseal=True, seal=True)
     monkeypatch.setattr(verify_module, "_RESOURCES", {})
     (trusting,) = verify_module.verify_episodes([episode])
     assert not trusting.ok and "action" in trusting.difference

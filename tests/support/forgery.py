@@ -20,6 +20,7 @@ from mcap.writer import CompressionType, Writer
 
 from record.episode import EpisodeInfo, EpisodeSummary, decode_metadata, encode_metadata
 from record.run import policy_cache
+from record.seal import seal_file
 
 #: A change of one message: ``(topic, log time, payload)`` → the new payload, or None to drop it.
 Payload = Callable[[str, int, bytes], bytes | None]
@@ -136,8 +137,10 @@ def at_step(topic: str, step: int, change: Callable[[dict], dict]) -> Payload:
     return edit
 
 
-def rewrite_cache_file(path, change, *, reseal: bool) -> None:
-    """Change the arrays of a cache file; ``reseal`` also recomputes the manifest's sha256 (a forger)."""
+def rewrite_cache_file(path, change, *, reseal: bool, seal: bool = False) -> None:
+    """Change the arrays of a cache file; ``reseal`` also recomputes the manifest's sha256 (a forger
+    who knows the format); ``seal`` also seals it with this user's key (what only the user can do: a
+    damaged file of their own, which the checks behind the seal must still catch)."""
     with np.load(path, allow_pickle=False) as f:
         arrays = {name: f[name].copy() for name in f.files}
     change(arrays)
@@ -146,3 +149,5 @@ def rewrite_cache_file(path, change, *, reseal: bool) -> None:
         manifest["sha256"] = policy_cache._digest({k: v for k, v in arrays.items() if k != "manifest"})
         arrays["manifest"] = np.array(json.dumps(manifest))
     np.savez(path, **arrays)
+    if seal:
+        seal_file(path)

@@ -1,5 +1,10 @@
 """Seals on derived files: a cache is trusted only if this user wrote it on this machine.
 
+The solved policies of the user's cache (:mod:`record.run.policy_cache`) are sealed the same way:
+a policy file is a pure function of its model, but the checks a stored solution can pass do not
+pin it down (value iteration stops loosely: an action can be moved among near-tied values and every
+check still holds), so a file this user did not seal is solved again.
+
 The catalog (``ROOT/.groundhog/catalog.parquet``) and the table manifests
 (``OUT/<study>/tables/_manifests/<arm>.json``) let a command skip work: a catalog row says an
 episode file of this size and modification time was validated ``ok``, a manifest says these tables
@@ -24,8 +29,8 @@ import os
 import secrets
 from pathlib import Path
 
-from record.replacing import replacing
-from record.user_cache import default_cache_dir
+from .replacing import replacing
+from .user_cache import default_cache_dir
 
 __all__ = ["is_sealed", "seal_file", "seal_path"]
 
