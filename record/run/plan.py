@@ -19,10 +19,11 @@ from policies.errors import parameter
 
 from ..config.arms import Arm
 from ..episode.layout import PARTIAL_SUFFIX, StudyLayout, episode_id, final_path, trial_of_file
-from ..episode.reader import read_episode
+from ..episode.validation import checked_episode
 from ..episode.writer import commit_episodes
 from ..errors import EpisodeError, RecordError
 from ..replacing import replacing
+from ..seal import is_sealed, seal_file
 from .seeding import trial_spawn_key
 from .trial import TrialContext
 
@@ -32,9 +33,13 @@ Status = Literal["valid", "broken", "foreign"]
 
 
 def existing_status(path: Path, ctx: TrialContext, trial: int) -> Status:
-    """``valid``, ``broken`` or ``foreign`` (a valid episode of another scenario or seed)."""
+    """``valid``, ``broken`` or ``foreign`` (a valid episode of another scenario or seed).
+
+    ``valid`` is what ``datasets validate`` accepts (the same checks: a file whose content
+    contradicts itself is recorded again, not kept) of this context's seed, spawn key and scenario.
+    """
     try:
-        ep = read_episode(path)
+        ep, _parse = checked_episode(path, compiled=True)
     except EpisodeError:
         return "broken"
     info = ep.info
@@ -54,13 +59,16 @@ class _Verified:
     """The episodes of one arm already found valid for one context, keyed by file identity.
 
     A resume of a study of 100,000 trials would otherwise read every finished episode again before
-    recording anything (about 0.45 ms each). An entry holds the file's size, modification time and
-    inode and the context it was valid for; any change to the file — a copy, a rewrite, a touch — or
-    to the context makes it miss, and the file is read and checked in full. The cache decides only
-    what ``record`` skips: ``validate`` and ``analyze`` check every episode's content themselves.
+    recording anything (about 0.45 ms each). An entry holds the file's size, modification time,
+    inode and status-change time (which no one can set: a replacement with the same size and
+    modification time, as ``tar`` and ``rsync`` leave it, has a new inode and ctime) and the context
+    it was valid for; any change to the file or to the context makes it miss, and the file is read
+    and checked in full. The cache file is sealed with this user's key (:mod:`record.seal`), so one
+    that came with a dataset is ignored. It decides only what ``record`` skips: ``validate`` and
+    ``analyze`` check every episode's content themselves.
     """
 
-    _VERSION = 1
+    _VERSION = 2
 
     def __init__(self, path: Path, ctx: TrialContext) -> None:
         self.path = path
@@ -77,15 +85,16 @@ class _Verified:
         self.entries: dict[str, list[int]] = {}
         self.changed = False
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            raw = path.read_bytes() if path.is_file() and path.stat().st_size < 64 << 20 else b""
+            data = json.loads(raw) if raw and is_sealed(path, raw) else {}
             if data.get("version") == self._VERSION and data.get("key") == self.key:
                 self.entries = {str(k): [int(x) for x in v] for k, v in data["files"].items()}
-        except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        except (OSError, ValueError, TypeError, KeyError, AttributeError, RecursionError):
             pass  # no cache, or not one we wrote: check every file
 
     @staticmethod
     def _identity(st: os.stat_result) -> list[int]:
-        return [st.st_size, st.st_mtime_ns, st.st_ino]
+        return [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
 
     def valid(self, file: Path, ctx: TrialContext, trial: int) -> Status:
         try:
@@ -115,6 +124,7 @@ class _Verified:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with replacing(self.path) as tmp:
                 tmp.write_text(json.dumps({"version": self._VERSION, "key": self.key, "files": self.entries}))
+            seal_file(self.path)
         except OSError:
             pass  # a read-only or full disk: the next resume checks the files again
 

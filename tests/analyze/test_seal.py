@@ -4,6 +4,7 @@ write (no valid seal) are rebuilt from the episodes before anything uses them.""
 from __future__ import annotations
 
 import json
+import os
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -55,3 +56,70 @@ def test_forged_tables_are_rebuilt_from_the_episodes(tmp_path, fsm_vs_mdp):
     assert again.arms["fsm-T0"].rebuilt
     assert again.statistics["fsm-T0"].values == honest.statistics["fsm-T0"].values
     assert is_sealed(manifest)
+
+
+def _same_size_forgery(path):
+    """``path`` replaced as ``tar`` or ``rsync -a`` would leave a forged copy: another U_total of the
+    same length in the summary record (so the same size; the data-section CRC recomputed, so every
+    CRC is right), the original's modification time, a new inode."""
+    import struct
+    import zlib
+
+    from record.episode import read_episode
+
+    data = bytearray(path.read_bytes())
+    text = repr(read_episode(path).summary.U_total).encode()
+    field = b"U_total" + struct.pack("<I", len(text)) + text
+    at = data.index(field) + len(field) - len(text)
+    data[at] = ord("7") if data[at] != ord("7") else ord("8")
+    data_end = data.rindex(b"\x0f\x04" + bytes(7))  # DataEnd: opcode, length 4, the CRC of all before it
+    struct.pack_into("<I", data, data_end + 9, zlib.crc32(data[:data_end]))
+    st = path.stat()
+    copy = path.with_name("forged.tmp")
+    copy.write_bytes(bytes(data))
+    os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns))
+    os.replace(copy, path)
+    after = path.stat()
+    assert (after.st_size, after.st_mtime_ns) == (st.st_size, st.st_mtime_ns) and after.st_ino != st.st_ino
+    return path
+
+
+def test_a_same_size_same_mtime_replacement_of_a_sealed_episode_is_seen(tmp_path, fsm_vs_mdp):
+    """Issue 26, hole 7: the catalog, the table manifests and record's own resume cache key a file by
+    inode and ctime too, so a replacement that keeps size and modification time is read again."""
+    from analyze.datasets.catalog import ls
+    from record.episode import read_episode
+
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
+    honest = analyze_study(fsm_vs_mdp, out=tmp_path, trials=3, figures=False, workers=1)
+    refresh(tmp_path)
+    _columns, rows = ls(tmp_path, columns=("path",), where="status <> 'ok'")
+    assert rows == []
+    episode = StudyLayout.of(tmp_path, fsm_vs_mdp.name).episode("fsm-T0", 1)
+    original = episode.read_bytes()
+    _same_size_forgery(episode)
+    _columns, rows = ls(tmp_path, columns=("path", "reason"), where="status <> 'ok'")
+    assert [r[0] for r in rows] == [str(episode.relative_to(tmp_path))] and "U_total" in rows[0][1]
+    again = analyze_study(fsm_vs_mdp, out=tmp_path, trials=3, figures=False, workers=1)
+    assert again.arms["fsm-T0"].rebuilt and [p for p, _r in again.arms["fsm-T0"].invalid] == [episode]
+    assert again.arms["fsm-T0"].episodes == honest.arms["fsm-T0"].episodes - 1
+    # record's resume does not skip it as already checked: the forged file is recorded again
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
+    assert episode.read_bytes() == original and read_episode(episode).summary is not None
+
+
+def test_a_resume_cache_that_came_with_a_dataset_is_not_used(tmp_path, fsm_vs_mdp):
+    """``.verified`` lists what record need not read again; one it did not seal is ignored."""
+    record_study(fsm_vs_mdp, out=tmp_path, trials=2, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
+    layout = StudyLayout.of(tmp_path, fsm_vs_mdp.name)
+    verified = layout.verified("fsm-T0")
+    assert is_sealed(verified)
+    episode = layout.episode("fsm-T0", 0)
+    original = episode.read_bytes()
+    episode.write_bytes(original[:-50])  # damaged, then the cache forged to vouch for it
+    data = json.loads(verified.read_text())
+    st = episode.stat()
+    data["files"][episode.name] = [st.st_size, st.st_mtime_ns, st.st_ino, st.st_ctime_ns]
+    verified.write_text(json.dumps(data))
+    record_study(fsm_vs_mdp, out=tmp_path, trials=2, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
+    assert episode.read_bytes() == original
