@@ -70,6 +70,13 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
         "episode of one of its arms (scenario, stream index, map) — what catches arms relabelled "
         "consistently, which no file alone betrays",
     )
+    ve.add_argument(
+        "--root",
+        type=Path,
+        metavar="DIR",
+        help="the dataset root in which Groundhog Day episodes' replayed episodes are looked up "
+        "(default: the dataset each episode lies in, DIR/<study>/episodes/<arm>/)",
+    )
     add_json(ve)
 
 
@@ -87,7 +94,10 @@ def verify(args: argparse.Namespace) -> int:
         from record.config import load_study, resolve_study
 
         study = load_study(resolve_study(args.study))
-    for result in verify_episodes(paths, workers=args.workers, fresh_policies=args.fresh_policies, study=study):
+    results = verify_episodes(
+        paths, workers=args.workers, fresh_policies=args.fresh_policies, study=study, root=args.root
+    )
+    for result in results:
         path = result.path
         if args.json:
             status = "error" if result.error is not None else ("ok" if result.ok else "differs")

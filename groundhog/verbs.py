@@ -10,6 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from policies.errors import one_line
+
 __all__ = [
     "DEFAULT_OUT",
     "Verb",
@@ -25,14 +27,6 @@ __all__ = [
 ]
 
 DEFAULT_OUT = Path("out")
-
-
-def one_line(text: str) -> str:
-    """``text`` with every control character (newline, escape, NUL, …) written as a Python escape, so
-    that a name from a dataset can neither break a message into several lines nor drive the terminal."""
-    if text.isprintable():
-        return text
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def bounded(low: float, high: float | None = None, *, kind: type = int) -> Callable[[str], Any]:

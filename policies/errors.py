@@ -23,6 +23,7 @@ __all__ = [
     "ModelError",
     "PolicyCheckError",
     "PolicyError",
+    "one_line",
     "parameter",
     "spell_parameters",
 ]
@@ -48,6 +49,15 @@ def _python(name: str) -> str:
 def spell_parameters(text: str, spell: Callable[[str], str] = _python) -> str:
     """``text`` with every :func:`parameter` written as ``spell(name)`` (default: `` `name` ``)."""
     return _PARAMETER.sub(lambda m: spell(m.group(1)), text)
+
+
+def one_line(text: str) -> str:
+    """``text`` with every control character (newline, escape, NUL, …) written as a Python escape, so
+    that text from a dataset or a network client can neither break a message into several lines nor
+    drive the terminal."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class GroundhogError(Exception):

@@ -26,17 +26,20 @@ from __future__ import annotations
 
 import bisect
 import json
+import logging
 import signal
+import sys
 import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import msgspec
 
-from policies.errors import parameter
+from policies.errors import one_line, parameter
 from record.episode import NS_PER_STEP, TOPICS, Episode, json_schema, read_episode
 from record.episode.foxglove import grid_message, scene_message
 from record.errors import EpisodeError
@@ -259,6 +262,65 @@ class EpisodePlayer:
             self._index = 0
 
 
+class ClientLog(logging.Handler):
+    """Where the Foxglove SDK's complaints about clients go while serving: each on one line with its
+    control characters escaped (a client's text is quoted in them: it must not drive the terminal),
+    at most ``burst`` lines per ``window`` seconds, then one line counting what was held back — a
+    client that floods the server with bad messages cannot flood the terminal."""
+
+    def __init__(self, stream: Any = None, *, burst: int = 10, window: float = 10.0) -> None:
+        super().__init__(logging.WARNING)
+        self.stream = stream if stream is not None else sys.stderr
+        self.burst, self.window = burst, window
+        self.started, self.lines, self.held = 0.0, 0, 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        now = time.monotonic()
+        if now - self.started >= self.window:
+            self.flush_held()
+            self.started, self.lines = now, 0
+        if self.lines >= self.burst:
+            self.held += 1
+            return
+        self.lines += 1
+        try:
+            text = record.getMessage()
+        except Exception:  # a record whose arguments do not format
+            text = str(record.msg)
+        self._write(f"foxglove: {one_line(text)[:500]}")
+
+    def flush_held(self) -> None:
+        if self.held:
+            self._write(f"foxglove: {self.held} more messages about clients held back in the last {self.window:g} s")
+            self.held = 0
+
+    def _write(self, line: str) -> None:
+        try:
+            self.stream.write(line + "\n")
+            self.stream.flush()
+        except (OSError, ValueError):
+            pass  # a closed stderr must not stop the server
+
+
+@contextmanager
+def _client_log() -> Iterator[ClientLog]:
+    """The ``foxglove`` loggers routed to a :class:`ClientLog` for as long as the server runs."""
+    logger = logging.getLogger("foxglove")
+    handler = ClientLog()
+    saved = logger.propagate, logger.level
+    logger.addHandler(handler)
+    logger.propagate = False
+    if logger.level == logging.NOTSET or logger.level < logging.WARNING:
+        logger.setLevel(logging.WARNING)
+    try:
+        yield handler
+    finally:
+        handler.flush_held()
+        logger.removeHandler(handler)
+        logger.propagate, level = saved[0], saved[1]
+        logger.setLevel(level)
+
+
 def serve(
     paths: Sequence[Path],
     *,
@@ -329,36 +391,37 @@ def serve(
                 player.playing = request.playback_command == PlaybackCommand.Play and not player.ended
                 return state(request.request_id, did_seek)
 
-    server = foxglove.start_server(
-        name="groundhog replay",
-        host=host,
-        port=port,
-        context=context,
-        server_listener=Listener(),
-        capabilities=[Capability.Time, Capability.PlaybackControl],
-        playback_time_range=(timeline.start, timeline.end),
-        message_backlog_size=65536,
-    )
-    stop = stop or threading.Event()
-    # Ctrl-C (and a polite kill) ends the loop between ticks, so the server always stops cleanly.
-    main = threading.current_thread() is threading.main_thread()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    if ready is not None:
-        ready(server)
-    was_playing = player.playing
-    last = time.monotonic()
-    try:
-        while not stop.is_set():
-            time.sleep(_TICK)
-            now = time.monotonic()
-            with player.lock:
-                player.advance(now - last)
-                server.broadcast_time(player.time)
-                if was_playing and not player.playing:  # reached the end
-                    server.broadcast_playback_state(state("", False))
-                was_playing = player.playing
-            last = now
-    finally:
-        server.stop()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    with _client_log():
+        server = foxglove.start_server(
+            name="groundhog replay",
+            host=host,
+            port=port,
+            context=context,
+            server_listener=Listener(),
+            capabilities=[Capability.Time, Capability.PlaybackControl],
+            playback_time_range=(timeline.start, timeline.end),
+            message_backlog_size=65536,
+        )
+        stop = stop or threading.Event()
+        # Ctrl-C (and a polite kill) ends the loop between ticks, so the server always stops cleanly.
+        main = threading.current_thread() is threading.main_thread()
+        previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+        if ready is not None:
+            ready(server)
+        was_playing = player.playing
+        last = time.monotonic()
+        try:
+            while not stop.is_set():
+                time.sleep(_TICK)
+                now = time.monotonic()
+                with player.lock:
+                    player.advance(now - last)
+                    server.broadcast_time(player.time)
+                    if was_playing and not player.playing:  # reached the end
+                        server.broadcast_playback_state(state("", False))
+                    was_playing = player.playing
+                last = now
+        finally:
+            server.stop()
+            for s, handler in previous.items():
+                signal.signal(s, handler)

@@ -24,7 +24,9 @@ from record.episode import (
     ArmIdentity,
     EpisodeInfo,
     check_arm,
+    dataset_root_of,
     file_sha256,
+    is_link,
     is_training_arm,
     read_episode,
     replayed_episode_path,
@@ -75,10 +77,10 @@ class StudyArms:
         check_arm(path, info, attachments, info.arm, identity)
 
 
-def _verify_one(job: tuple[Path, str | None, StudyArms | None]) -> Verification:
-    path, cache_dir, study = job
+def _verify_one(job: tuple[Path, str | None, StudyArms | None, Path | None]) -> Verification:
+    path, cache_dir, study, root = job
     try:
-        return verify_episode(path, resources=_process_resources(cache_dir), study=study)
+        return verify_episode(path, resources=_process_resources(cache_dir), study=study, root=root)
     except (EpisodeError, ReplayError) as exc:
         return Verification(path, False, 0, None, str(exc))
 
@@ -94,7 +96,12 @@ def _process_resources(cache_dir: str | None) -> Resources:
 
 
 def verify_episodes(
-    paths: Iterable[Path], *, workers: int = 1, fresh_policies: bool = False, study: Study | None = None
+    paths: Iterable[Path],
+    *,
+    workers: int = 1,
+    fresh_policies: bool = False,
+    study: Study | None = None,
+    root: Path | None = None,
 ) -> Iterator[Verification]:
     """Verify many episodes (in ``workers`` processes), yielding results in the order given.
 
@@ -109,12 +116,14 @@ def verify_episodes(
         study: the study the episodes were recorded by: each must be an episode of one of its
             arms — that arm's scenario, stream index and map — which is what exposes arms
             relabelled consistently (folders, names and ids swapped), a copy no file alone betrays.
+        root: the dataset root the replayed episodes of Groundhog Day episodes are looked up in
+            (default: the dataset each episode lies in, ``ROOT/<study>/episodes/<arm>/``).
     """
     paths = [Path(p) for p in paths]
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-policies-") as private:
         cache_dir = private if fresh_policies else None
         arms = StudyArms.of(study) if study is not None else None
-        jobs = [(p, cache_dir, arms) for p in paths]
+        jobs = [(p, cache_dir, arms, root) for p in paths]
         if workers <= 1 or len(paths) < 2:
             for job in jobs:
                 yield _verify_one(job)
@@ -127,17 +136,23 @@ def verify_episodes(
             yield from pool.imap(_verify_one, jobs, chunksize=4)
 
 
-def _replayed_paths(path: Path, replayed: list[str]) -> list[Path]:
-    """The episodes ``path`` replayed, found in its dataset and checked against their recorded sha256."""
+def _replayed_paths(path: Path, study: str, replayed: list[str], root: Path | None) -> list[Path]:
+    """The episodes ``path`` replayed, found in the dataset ``root`` (default: the one it lies in)
+    and checked against their recorded sha256."""
     out = []
+    if replayed and root is None:
+        try:
+            root = dataset_root_of(path, study)
+        except RecordError as exc:
+            raise ReplayError(f"{exc} (--root), to find the {len(replayed)} episodes it replays") from None
     for entry in replayed:
         episode_id, _, digest = entry.partition(" sha256:")
         try:
-            candidate = replayed_episode_path(path, episode_id)
+            candidate = replayed_episode_path(path, episode_id, root)
         except RecordError as exc:
             raise ReplayError(f"{path} replays {episode_id!r}: {exc}") from None
-        if not candidate.exists():
-            raise ReplayError(f"{path} replays {episode_id}, which is not at {candidate}")
+        if is_link(candidate) or not candidate.is_file():
+            raise ReplayError(f"{path} replays {episode_id}, which is not a file at {candidate}")
         if file_sha256(candidate) != digest:
             raise ReplayError(f"{path} replays {episode_id}, but {candidate} has another sha256 than recorded")
         out.append(candidate)
@@ -165,9 +180,13 @@ def _first_difference(a: object, b: object, where: str) -> str | None:
     return f"{where}: recorded {da!r}, re-simulated {db!r}"
 
 
-def verify_episode(path: Path, *, resources: Resources | None = None, study: StudyArms | None = None) -> Verification:
+def verify_episode(
+    path: Path, *, resources: Resources | None = None, study: StudyArms | None = None, root: Path | None = None
+) -> Verification:
     """Re-simulate ``path`` and compare it with what it records (with ``study``: after checking it
-    is an episode of one of the study's arms, see :func:`verify_episodes`).
+    is an episode of one of the study's arms, see :func:`verify_episodes`). A Groundhog Day
+    episode's replayed episodes are looked up in the dataset ``root`` (default: the dataset the
+    episode lies in), never outside it.
 
     Raises:
         ReplayError: the episode cannot be re-simulated (unknown world, missing replayed episodes).
@@ -188,6 +207,8 @@ def verify_episode(path: Path, *, resources: Resources | None = None, study: Stu
         raw = tomllib.loads(recorded.scenario_text())
     except tomllib.TOMLDecodeError as exc:
         raise ReplayError(f"{path}: scenario.toml is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ReplayError(f"{path}: scenario.toml nests arrays or tables beyond any scenario") from None
     scenario_type = SCENARIO_TYPES.get(raw.get("world", ""))
     if scenario_type is None:
         raise ReplayError(f"{path}: cannot re-simulate world {raw.get('world')!r}")
@@ -215,7 +236,7 @@ def verify_episode(path: Path, *, resources: Resources | None = None, study: Stu
         scenario_sha256=info.scenario_sha256,
         grid=grid,
     )
-    replay = tuple(_replayed_paths(path, info.replayed))
+    replay = tuple(_replayed_paths(path, info.study, info.replayed, root))
     ctx = TrialContext(
         info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream
     )

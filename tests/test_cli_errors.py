@@ -44,6 +44,12 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], int, str]]:
     empty = tmp / "empty"
     empty.mkdir()
     crowded = _map(tmp, "crowded", ["1111111", "1111111", "1111111", "111....", "a.H....", ".......", "......."])
+    fifo = tmp / "fifo.txt"
+    os.mkfifo(fifo)
+    fifo_study = tmp / "a-fifo.toml"
+    os.mkfifo(fifo_study)
+    nested = tmp / "nested.toml"
+    nested.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
     huge = tmp / "huge.txt"
     with open(huge, "w") as f:
         f.write(("." * 3000 + "\n") * 1500)
@@ -204,8 +210,25 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], int, str]]:
                 str(tmp / "o"),
             ],
             2,
-            "not a text map",
+            "a path inside the study's folder",
         ),
+        "map /etc/passwd": (
+            [*record, _study(tmp, "passwd", "single-fsm-vs-mdp", ('map = "5x5-t0"', 'map = "/etc/passwd"'))],
+            2,
+            "a path inside the study's folder",
+        ),
+        "map ../outside.txt": (
+            [*record, _study(tmp, "up", "single-fsm-vs-mdp", ('map = "5x5-t0"', 'map = "../outside.txt"'))],
+            2,
+            "a path inside the study's folder",
+        ),
+        "map a FIFO": (
+            [*record, _study(tmp, "fifo-map", "single-fsm-vs-mdp", ('map = "5x5-t0"', f'map = "{fifo}"'))],
+            2,
+            "not a regular file",
+        ),
+        "study nested 5000 deep": ([*record, str(nested)], 2, "nested hundreds deep"),
+        "study a FIFO": ([*record, str(fifo_study)], 2, "not a regular file"),
         "validate on no episodes": (["datasets", "validate", str(empty)], 1, "no episodes found under"),
         "verify on no episodes": (["replay", "verify", str(empty)], 1, "no episodes found under"),
         "a misspelled study": (
@@ -244,6 +267,11 @@ NAMES = [
     "7x7 map with 24 food for an MDP",
     "3000x1500 map",
     "map /dev/zero",
+    "map /etc/passwd",
+    "map ../outside.txt",
+    "map a FIFO",
+    "study nested 5000 deep",
+    "study a FIFO",
     "validate on no episodes",
     "verify on no episodes",
     "a misspelled study",

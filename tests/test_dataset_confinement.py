@@ -166,3 +166,22 @@ def test_what_is_no_episode_file_is_refused_in_one_line_fast(tmp_path, recorded_
         assert "invalid" in text and "trial-000001.mcap" in text, text
     else:
         assert {"fifo": "is a FIFO", "dev-zero": "a symbolic link", "sparse": "is 30.0 GB"}[kind] in text, text
+
+
+def test_temporary_files_a_killed_analyze_left_are_cleaned_up(dataset):
+    """Issue 26, hole 8: a ``.tmp`` file older than a run can take is removed the next time its
+    folder is prepared; a fresh one (a run at work beside this one) is left alone."""
+    import time
+
+    from record.episode.confine import STALE_SECONDS
+
+    out, _outside = dataset
+    assert main(_analyze(out)) == 0
+    tables = out / STUDY / "tables" / "episodes"
+    old, fresh = tables / ".part-0.parquet.x1y2.tmp", tables / ".part-0.parquet.z3w4.tmp"
+    for path in (old, fresh):
+        path.write_bytes(b"half a parquet file")
+    then = time.time() - STALE_SECONDS - 60
+    os.utime(old, (then, then))
+    assert main(_analyze(out)) == 0
+    assert not old.exists() and fresh.exists()

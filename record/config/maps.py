@@ -17,6 +17,8 @@ of the dissertation code (x = column, y = row counted from the bottom).
 from __future__ import annotations
 
 import hashlib
+import os
+import stat
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -165,7 +167,9 @@ MAX_MAP_BYTES = 4 << 20
 def load_map(path: Path) -> GridMap:
     """Read and decode a map file (at most :data:`MAX_MAP_BYTES`)."""
     try:
-        with open(path, "rb") as f:
+        with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise MapError(path, "not a regular file: a map is a text file")
             data = f.read(MAX_MAP_BYTES + 1)
     except FileNotFoundError:
         from .resources import data_dir

@@ -26,12 +26,29 @@ def data_dir() -> Path:
 
 
 def resolve_map(name: str, *, relative_to: Path | None = None) -> Path:
-    """A map given by name (``data/maps/<name>.txt``) or by path (relative to the study file)."""
-    if name.endswith(".txt") or "/" in name:
+    """A map given by name (``data/maps/<name>.txt``) or by path.
+
+    With ``relative_to`` (a study file's folder) a path is relative to it and must stay inside it —
+    no ``..`` above it, no absolute path elsewhere — so a study received from elsewhere cannot make Groundhog
+    read any other file (``/etc/passwd``, a device). Without it (a map the user named on the command
+    line) any path is taken as given.
+
+    Raises:
+        ConfigError: a study's map path leaves the study's folder.
+    """
+    if name.endswith(".txt") or "/" in name or "\\" in name:
         path = Path(name)
-        if not path.is_absolute() and relative_to is not None:
-            path = relative_to / path
-        return path
+        if relative_to is None:
+            return path
+        base = os.path.abspath(relative_to)
+        target = os.path.abspath(os.path.join(base, name))
+        if "\\" in name or os.path.commonpath([base, target]) != base:
+            raise ConfigError(
+                name,
+                "a study's map is a bundled map's name or a path inside the study's folder "
+                f"({relative_to}); copy the map there",
+            )
+        return Path(target)
     return data_dir() / "maps" / f"{name}.txt"
 
 

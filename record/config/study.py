@@ -14,7 +14,9 @@ Decoding is strict: unknown keys, wrong types and bad values are errors naming t
 from __future__ import annotations
 
 import hashlib
+import os
 import re
+import stat
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -99,7 +101,10 @@ def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
 
 
 def _load_cached(path: Path, name: str, study_dir: Path, maps: dict[Path, GridMap]) -> GridMap:
-    map_path = resolve_map(name, relative_to=study_dir)
+    try:
+        map_path = resolve_map(name, relative_to=study_dir)
+    except ConfigError as exc:
+        raise _fail(path, f"map {name!r}: {exc.detail}") from None
     if map_path not in maps:
         try:
             maps[map_path] = load_map(map_path)
@@ -158,16 +163,28 @@ def load_study(path: Path, *, training_sets: int | None = None) -> Study:
     return with_training_sets(study, sets) if sets != 1 else study
 
 
+#: The largest study file read.
+MAX_STUDY_BYTES = 4 << 20
+
+
 def _read_top(path: Path) -> tuple[bytes, StudyFile]:
     """The study file's bytes and its top level, decoded and checked (names, counts, comparisons)."""
     try:
-        raw_bytes = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+                raise _fail(path, "not a regular file: a study is a TOML text file")
+            raw_bytes = f.read(MAX_STUDY_BYTES + 1)
     except OSError as exc:
         raise _fail(path, f"cannot read the study: {exc.strerror}") from None
+    if len(raw_bytes) > MAX_STUDY_BYTES:
+        raise _fail(path, f"larger than {MAX_STUDY_BYTES >> 20} MB: not a study file (the bundled ones are a few kB)")
     try:
         raw = tomllib.loads(raw_bytes.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise _fail(path, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise _fail(path, "not valid TOML here: arrays or tables nested hundreds deep, beyond any study") from None
     top = _convert(path, raw, StudyFile, "")
     if not _REPRODUCES.match(top.reproduces):
         raise _fail(

@@ -111,12 +111,12 @@ STALE_SECONDS = 600
 
 def derived_dir(root: Path, path: Path) -> Path:
     """:func:`confined_dir`, and nothing inside ``path`` is a symbolic link (a folder of files we
-        derive holds none, so no file written into it can be redirected, and nothing but files and
-    folders, so none read from it can stall a command). Temporary files a killed run
-        left behind (``.<name>.<random>.tmp``, older than :data:`STALE_SECONDS`) are removed.
+    derive holds none, so no file written into it can be redirected, and nothing but files and
+    folders, so none read from it can stall a command). Temporary files a killed run left behind
+    (``.<name>.<random>.tmp``, older than :data:`STALE_SECONDS`) are removed.
 
-        Raises:
-            DatasetPathError: naming the first link found.
+    Raises:
+        DatasetPathError: naming the first link found.
     """
     confined_dir(root, path)
     now = time.time()

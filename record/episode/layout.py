@@ -49,6 +49,7 @@ __all__ = [
     "meta_dir",
     "parse_episode_id",
     "partial_path",
+    "dataset_root_of",
     "replayed_episode_path",
     "safe_component",
     "split_path",
@@ -166,15 +167,39 @@ def split_path(root: Path, name: str, *, meta: Path | None = None) -> Path:
     return (meta or meta_dir(root)) / "splits" / f"{safe_component(name, 'split name')}.parquet"
 
 
-def replayed_episode_path(episode: Path, replayed_id: str) -> Path:
-    """Where an episode replayed by ``episode`` (by its id) lies in the same dataset.
+def dataset_root_of(episode: Path, study: str | None = None) -> Path:
+    """The dataset root ``OUT`` an episode lies in: ``OUT/<study>/{episodes,training}/<arm>/<file>``
+    (with ``study``, its own study's folder).
 
-    ``episode`` is ``OUT/<study>/{episodes,training}/<arm>/trial-N.mcap``; the replayed one is in
-    the same ``OUT``, under ``training/`` when its arm is a training arm.
+    Raises:
+        RecordError: the file is not at such a place (then the root must be named).
+    """
+    parts = Path(os.path.abspath(episode)).parents
+    if (
+        len(parts) < 4
+        or parts[1].name not in ("episodes", "training")
+        or (study is not None and parts[2].name != study)
+    ):
+        raise RecordError(
+            f"{episode} is not inside a dataset (OUT/{study or '<study>'}/episodes/<arm>/{Path(episode).name}): "
+            "name the dataset root it belongs to"
+        )
+    return parts[3]
+
+
+def replayed_episode_path(episode: Path, replayed_id: str, root: Path | None = None) -> Path:
+    """Where an episode replayed by ``episode`` (by its id) lies in the dataset ``root``
+    (default: the dataset ``episode`` lies in, :func:`dataset_root_of`) — always inside it, under
+    ``training/`` when its arm is a training arm, its folders named by safe components only.
+
+    Raises:
+        RecordError: the id is malformed or names an unsafe component, or ``episode`` is in no
+            dataset and no root is given.
     """
     study, arm, trial = parse_episode_id(replayed_id)
-    out = Path(episode).resolve().parents[3]
-    return StudyLayout.of(out, study).episode(arm, trial)
+    if root is None:
+        root = dataset_root_of(episode)
+    return StudyLayout.of(root, study).episode(arm, trial)
 
 
 @dataclass(frozen=True)

@@ -142,6 +142,22 @@ def _play_and_seek(client: _Client, ep, recorded: list, tmp_path: Path) -> None:
     assert [m for m in rest if m[0] in ep.topics] == [m for m in recorded if m[1] > seek]
 
 
+def test_client_log_escapes_and_holds_back_a_flood() -> None:
+    import io
+    import logging
+
+    from replay.serve import ClientLog
+
+    out = io.StringIO()
+    handler = ClientLog(out, burst=3, window=60)
+    for i in range(50):
+        handler.emit(logging.LogRecord("foxglove.x", logging.ERROR, "", 0, "bad \x1b[31m%s\nline", (i,), None))
+    handler.flush_held()
+    lines = out.getvalue().splitlines()
+    assert lines[:3] == [f"foxglove: bad \\x1b[31m{i}\\nline" for i in range(3)]
+    assert lines[3:] == ["foxglove: 47 more messages about clients held back in the last 60 s"]
+
+
 def test_the_shipped_layout_shows_only_topics_the_server_serves() -> None:
     layout = json.loads(layout_path().read_text(encoding="utf-8"))
     panels = layout["configById"]
@@ -177,9 +193,15 @@ def test_the_cli_serves_on_localhost_and_stops_on_ctrl_c(tmp_path: Path) -> None
         with _Client(int(found.group(1))) as client:
             client.handshake({"/step"})
             assert client.info["name"] == "groundhog replay"
+            for i in range(100):  # a hostile client: escapes in every bad message, a flood of them
+                client.ws.send(json.dumps({"op": f"subscribe\x1b[2J\x1b]0;owned\x07{i}"}))
+            time.sleep(1)
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 0, errors.read_text()
+    complaints = errors.read_text().splitlines()
+    assert "\x1b" not in errors.read_text() and "\\x1b[2J" in complaints[0]
+    assert 1 < len(complaints) <= 12 and "held back" in complaints[-1], complaints
     bad = subprocess.run(
         [sys.executable, "-m", "groundhog", "replay", "serve", str(tmp_path / "nothing")],
         capture_output=True,

@@ -141,3 +141,30 @@ def test_verify_with_fresh_policies_does_not_rest_on_the_policy_cache(tmp_path, 
     assert not trusting.ok and "action" in trusting.difference
     (fresh,) = verify_module.verify_episodes([episode], fresh_policies=True)
     assert fresh.ok, fresh.difference
+
+
+def test_a_groundhog_day_episode_finds_its_replayed_episodes_only_in_its_dataset(tmp_path, capsys):
+    """Issue 26, hole 8: an episode copied out of its dataset (shallow or deep) says where to point
+    verify in one line; ``--root`` names the dataset, and nothing outside it is looked at."""
+    import shutil
+
+    study = load_study(STUDIES / "gd-individual.toml")
+    arm = next(a for a in study.arms if a.scenario.replay_mode != "none")
+    out = tmp_path / "out"
+    record_study(study, out=out, trials=1, arms=[arm.name], run=RunOptions(workers=1, progress=False))
+    episode = next((out / study.name / "episodes" / arm.name).glob("*.mcap"))
+    assert read_episode(episode).info.replayed
+    shallow = tmp_path / "x.mcap"
+    deep = tmp_path / "a" / "b" / "c" / "d" / "e" / "x.mcap"
+    deep.parent.mkdir(parents=True)
+    for copy in (shallow, deep):
+        shutil.copy(episode, copy)
+        with pytest.raises(ReplayError, match=r"not inside a dataset .* \(--root\)"):
+            verify_episode(copy)
+        assert main(["replay", "verify", str(copy)]) == 1
+        err_out = capsys.readouterr()
+        assert "not inside a dataset" in err_out.out and "Traceback" not in err_out.err + err_out.out
+        assert verify_episode(copy, root=out).ok
+    assert main(["replay", "verify", str(shallow), "--root", str(out), "--quiet"]) == 0
+    with pytest.raises(ReplayError, match="which is not a file at"):
+        verify_episode(shallow, root=tmp_path / "a")  # a root without them: looked up there only

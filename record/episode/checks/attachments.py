@@ -33,6 +33,8 @@ def scenario_table(path: Path, attachments: dict[str, bytes]) -> Mapping[str, An
         return _scenario_table(text)
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise EpisodeError(path, f"attachment 'scenario.toml' is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise EpisodeError(path, "attachment 'scenario.toml' nests arrays or tables beyond any scenario") from None
 
 
 @lru_cache(maxsize=64)
