@@ -15,6 +15,8 @@ from record.episode.container.mcap_scan import MAGIC
 from tests.conftest import STUDIES
 from tests.support.measure import measured
 
+pytestmark = pytest.mark.slow  # each case is measured in a child process: a minute in all
+
 SECONDS, MEGABYTES = 10, 1024
 
 

@@ -25,6 +25,9 @@ from tests.conftest import REPO
 PYTHON = [sys.executable, "-m", "groundhog"]
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
 
+# Each starts the CLI in a child process (2 s or more): the quick loop keeps `record`.
+_SLOW_COMMANDS = [pytest.param(c, marks=pytest.mark.slow) for c in ("analyze", "demo", "replay render")]
+
 
 def _can(argv: list[str]) -> bool:
     try:
@@ -94,7 +97,7 @@ def _groundhog(argv: list[str]) -> str:
 
 
 @needs_namespace
-@pytest.mark.parametrize("command", ["record", "analyze", "demo", "replay render"])
+@pytest.mark.parametrize("command", ["record", *_SLOW_COMMANDS])
 def test_a_read_only_out_is_one_line(tmp_path, recorded, command):
     out = tmp_path / "ro"
     shutil.copytree(recorded, out)
@@ -120,7 +123,7 @@ needs_permissions = pytest.mark.skipif(
 
 
 @needs_permissions
-@pytest.mark.parametrize("command", ["record", "analyze", "demo", "replay render"])
+@pytest.mark.parametrize("command", ["record", *_SLOW_COMMANDS])
 def test_an_unwritable_out_is_one_line(tmp_path, recorded, command):
     out = tmp_path / "locked"
     shutil.copytree(recorded, out)
@@ -144,7 +147,7 @@ def _full(disk: Path, payload: Path | None = None) -> str:
 
 
 @needs_namespace
-@pytest.mark.parametrize("command", ["datasets ls", "analyze"])
+@pytest.mark.parametrize("command", ["datasets ls", *_SLOW_COMMANDS[:1]])
 def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, recorded, command):
     disk = tmp_path / "disk"
     disk.mkdir()
@@ -160,6 +163,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, recorded, command)
 
 
 @needs_namespace
+@pytest.mark.slow
 def test_a_full_policy_cache_warns_and_the_run_finishes(tmp_path):
     cache, out = tmp_path / "cache", tmp_path / "out"
     cache.mkdir()

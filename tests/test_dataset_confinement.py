@@ -107,6 +107,7 @@ def test_a_linked_partial_file_is_never_written_through(dataset, capsys):
     assert _digest(outside) == before
 
 
+@pytest.mark.slow
 def test_a_linked_arm_folder_is_no_part_of_the_dataset_for_analyze_ls_and_validate(dataset, capsys):
     """validate, ls and analyze agree: an arm folder that is a link is not followed by any of them."""
     out, outside = dataset
@@ -126,6 +127,7 @@ def test_a_linked_arm_folder_is_no_part_of_the_dataset_for_analyze_ls_and_valida
     assert _digest(outside) == before
 
 
+@pytest.mark.slow
 def test_an_episode_named_link_is_invalid_everywhere(dataset, capsys):
     out, outside = dataset
     arm = StudyLayout.of(out, STUDY).arm_dir("fsm-T0")
@@ -139,7 +141,7 @@ def test_an_episode_named_link_is_invalid_everywhere(dataset, capsys):
 
 
 @pytest.mark.parametrize("kind", ["fifo", "dev-zero", "sparse"])
-@pytest.mark.parametrize("verb", ["validate", "ls", "analyze"])
+@pytest.mark.parametrize("verb", ["validate", "ls", pytest.param("analyze", marks=pytest.mark.slow)])
 def test_what_is_no_episode_file_is_refused_in_one_line_fast(tmp_path, recorded_fsm_vs_mdp, kind, verb):
     out = tmp_path / "out"
     arm = out / STUDY / "episodes" / "fsm-T0"

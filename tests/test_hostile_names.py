@@ -119,7 +119,7 @@ def test_import_npz_file_stems(place, capsys):
         npz.unlink()
 
 
-@pytest.mark.parametrize("option", ["--study", "--arm"])
+@pytest.mark.parametrize("option", ["--study", pytest.param("--arm", marks=pytest.mark.slow)])
 def test_import_ros2_names(place, capsys, option):
     from tests.record.test_ros2_bag import _bag
 

@@ -35,6 +35,7 @@ def run(validator: Path, *paths: Path) -> subprocess.CompletedProcess:
     return subprocess.run(["node", str(validator), *map(str, paths)], capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_recorded_episodes_pass(validator, tmp_path, fsm_vs_mdp, mmmdp_voting):
     record_study(fsm_vs_mdp, out=tmp_path, trials=5, run=RunOptions(workers=1, progress=False))
     record_study(mmmdp_voting, out=tmp_path, trials=3, arms=["wmv", "hp"], run=RunOptions(workers=1, progress=False))

@@ -230,6 +230,8 @@ def _episode_info(path: Path, record: Any) -> EpisodeInfo:
         raise EpisodeError(path, str(exc)) from None
 
 
+#: The attachments an episode may hold (each at most once).
+ATTACHMENTS = ("scenario.toml", "map.txt", "import.json")
 #: The most schemas and channels an episode declares (it has one per topic, and a dozen topics).
 MAX_SCHEMAS = 64
 MAX_CHANNELS = 256
@@ -289,6 +291,14 @@ def _check_schema(path: Path, schema: Schema) -> None:
         )
 
 
+def _add_attachment(path: Path, record: Attachment, attachments: dict[str, bytes]) -> None:
+    if record.name not in ATTACHMENTS:
+        raise EpisodeError(path, f"an attachment named {record.name!r}: an episode holds only {', '.join(ATTACHMENTS)}")
+    if record.name in attachments:
+        raise EpisodeError(path, f"two attachments named {record.name!r}: which one is the episode's?")
+    attachments[record.name] = record.data
+
+
 def _collect(
     path: Path, scan: ScanResult, *, partial: bool
 ) -> tuple[
@@ -338,9 +348,7 @@ def _collect(
             channel_start.setdefault(record.id, before)
             topics[record.topic] = schema.name
         elif isinstance(record, Attachment):
-            if record.name in attachments:
-                raise EpisodeError(path, f"two attachments named {record.name!r}: which one is the episode's?")
-            attachments[record.name] = record.data
+            _add_attachment(path, record, attachments)
         elif isinstance(record, Metadata):
             if record.name != "summary":
                 raise EpisodeError(path, f"unexpected metadata record {record.name!r}")

@@ -48,6 +48,7 @@ def _csv(path: Path) -> str:
     return path.read_text(encoding="utf-8")
 
 
+@pytest.mark.slow
 def test_tables_written_to_s3_give_the_same_analysis_as_the_local_ones(endpoint, tmp_path: Path) -> None:
     study = load_study(resolve_study("single-fsm-vs-mdp"))
     local = tmp_path / "local"

@@ -26,9 +26,9 @@ def _cases():
         if not ALL and (e["trials"] < 3 and not e["foxglove"]):
             continue  # the default run checks trial 0 of the main seed of every set (and Foxglove)
         label = f"{Path(e['study']).stem}-seed{e['seed']}{'-fox' if e['foxglove'] else ''}"
-        # the extra seeds of the scenario-options set take 7-9 s each: in the slow part of the run
-        extra_seed = Path(e["study"]).stem == "swarm-options" and e["seed"] != _study(e["study"]).seed
-        yield pytest.param(e, id=label, marks=[pytest.mark.slow] if extra_seed else [])
+        # every seed of the scenario-options set takes 7-9 s: in the slow part of the run
+        options = Path(e["study"]).stem == "swarm-options"
+        yield pytest.param(e, id=label, marks=[pytest.mark.slow] if options else [])
 
 
 @pytest.mark.parametrize("entry", list(_cases()))
@@ -82,6 +82,7 @@ def test_a_compiled_loop_that_runs_short_runs_again_with_more_room(tmp_path: Pat
     assert len(got) == 2 and all(h == _golden("swarm-both-ambiguities", study.seed)[k] for k, h in got.items())
 
 
+@pytest.mark.slow
 def test_without_the_compiler_the_episodes_are_the_same(tmp_path: Path) -> None:
     """``NUMBA_DISABLE_JIT=1`` runs the same rules as plain Python: the same bytes (a sample)."""
     import subprocess

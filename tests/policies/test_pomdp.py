@@ -232,7 +232,9 @@ def test_exact_finite_horizon_values_agree_with_pomdp_py(which):
             assert policy.value(b) == pytest.approx(_pomdp_py_value(model, b, h), abs=1e-6), (h, b)
 
 
-@pytest.mark.parametrize("stay", [0.999999999, 1 - 1e-9, 1 - 1e-12])
+@pytest.mark.parametrize(
+    "stay", [0.999999999, *(pytest.param(s, marks=pytest.mark.slow) for s in (1 - 1e-9, 1 - 1e-12))]
+)
 def test_the_two_state_envelope_is_exact_under_near_ties(stay):
     """Tiger with the listen transition written as 0.999999999 (as pomdp-py writes it) or with a
     tiny leak: the slopes of two envelope lines then differ by rounding noise; the flat line with

@@ -82,7 +82,7 @@ def test_exact_finite_horizon_values_at_c_max_1():
     ("c_max", "low", "high"),
     [
         (1, -6.1193175 - 1e-4, -6.1193175 + 1e-9),
-        (2, -9.43525, -9.35811),
+        pytest.param(2, -9.43525, -9.35811, marks=pytest.mark.slow),
         pytest.param(3, -13.8155, -13.6556, marks=pytest.mark.slow),
     ],
 )
@@ -92,6 +92,7 @@ def test_point_based_values_fall_inside_the_reference_brackets(c_max, low, high)
     assert s.converged and low <= s.policy.value(m.uniform_belief()) <= high
 
 
+@pytest.mark.slow
 def test_more_beliefs_do_not_lower_the_bound():
     m = traffic_pomdp(c_max=2, start="uniform")
     rng = np.random.default_rng(0)

@@ -47,9 +47,19 @@ def test_study_records_validates_and_analyses(tmp_path, name):
         assert (result.reports / "specialization.csv").exists()
 
 
+# The studies whose re-simulation takes seconds (the rest keep the quick loop's coverage).
+_SLOW_TO_RE_SIMULATE = {"single-mmmdp-voting", "air-hockey-sim", "gd-recursive", "gd-recursive-k"}
+
+
 # The traffic study solves eight c_max = 5 POMDPs first (about a minute); tests/record/test_traffic.py
 # re-simulates its episodes at c_max = 2 instead.
-@pytest.mark.parametrize("name", sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem != "traffic-mm-pomdp"))
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(name, marks=pytest.mark.slow) if name in _SLOW_TO_RE_SIMULATE else name
+        for name in sorted(p.stem for p in STUDIES.glob("*.toml") if p.stem != "traffic-mm-pomdp")
+    ],
+)
 def test_every_episode_of_every_study_re_simulates(tmp_path, name):
     """Acceptance: ``replay verify`` passes on every episode (one trial per arm, training included)."""
     from record.run import record_study as record_with_replay

@@ -281,6 +281,7 @@ def _claims(ep) -> dict[str, Forgery]:
         "policy": _info(policy="mdp/T2"),
         "true_model": _info(true_model="T9"),
         "second-scenario": {"extra_attachments": (("scenario.toml", "application/toml", b"world = 'traffic'\n"),)},
+        "foreign-attachment": {"extra_attachments": (("notes.txt", "text/plain", b"U was 1000"),)},
         "schema-loosened": {"schemas": _loosened},
         "publish-time": {"publish_offset": 1},
         "summary-only": {
@@ -455,6 +456,7 @@ def _verify_in_place(src: Path, forgery: Forgery, tmp: Path) -> bool:
         return False  # refused: nothing proves it
 
 
+@pytest.mark.slow  # the whole corpus; the next test checks a third of it in the quick loop
 def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
     corpus = _corpus(bases)
     assert len(corpus) >= 300, len(corpus)
@@ -484,8 +486,9 @@ def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
 
 
 def test_analyze_uses_no_episode_validate_rejects(bases, tmp_path):
-    """The conversion behind analyze lists as invalid every forgery validate rejects (and may refuse
-    more: an episode that is not of the study's arm)."""
+    """Validate rejects a third of the corpus (every kind of base), and the conversion behind analyze
+    lists as invalid every forgery validate rejects (and may refuse more: an episode that is not of
+    the study's arm)."""
     from analyze.tables.conversion import convert
 
     corpus = _corpus(bases)
@@ -493,6 +496,7 @@ def test_analyze_uses_no_episode_validate_rejects(bases, tmp_path):
     for name, src, forgery in corpus[::3]:  # a third of the corpus, every kind of base
         dst = _place(root / name, src, forgery)
         v = verdict(dst)
+        assert not v.ok or name.endswith(ACCEPTED_BY_VALIDATE), f"a forgery that validated: {name}"
         part = convert([(str(dst), dst.stat().st_size, 0)], tmp_path / "parts" / f"{name}.parquet")
         if not v.ok:
             assert part.invalid and not part.trials, name

@@ -168,7 +168,7 @@ def test_a_killed_run_resumes_and_keeps_finished_episodes(tmp_path):
         assert f.read_bytes() == (reference / f.relative_to(out)).read_bytes()
 
 
-@pytest.mark.parametrize("workers", ["1", "2"])
+@pytest.mark.parametrize("workers", ["1", pytest.param("2", marks=pytest.mark.slow)])
 def test_ctrl_c_keeps_finished_episodes_and_says_how_to_resume(tmp_path, workers):
     out = tmp_path / "interrupted"
     arm_dir = out / "single-fsm-vs-mdp" / "episodes" / "mdp-T0"

@@ -6,6 +6,7 @@ import json
 
 import msgspec
 import numpy as np
+import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
@@ -172,6 +173,7 @@ _wild = st.one_of(
 _FIELDS = ("id", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual", "personality")
 
 
+@pytest.mark.slow  # 400 examples; the two property tests above stay in the quick loop
 @settings(max_examples=400, deadline=None)
 @given(_steps, st.data())
 def test_what_the_parse_accepts_in_range_the_strict_decoder_accepts_alike(steps, data) -> None:

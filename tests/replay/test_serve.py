@@ -171,6 +171,7 @@ def test_the_shipped_layout_shows_only_topics_the_server_serves() -> None:
     assert sorted(leaves(layout["layout"])) == sorted(panels)
 
 
+@pytest.mark.slow
 def test_the_cli_serves_on_localhost_and_stops_on_ctrl_c(tmp_path: Path) -> None:
     import re
     import signal

@@ -12,17 +12,31 @@ scenario allows. What a file's own content implies is checked here, against what
   (``…/episodes/<arm>/trial-NNNNNN.mcap`` or ``…/training/…``) the folder is the arm and the name
   the trial; a simulated episode's spawn key ends with its trial; the stored ``scenario.toml``
   hashes to ``scenario_sha256``;
+* **provenance** (:mod:`.provenance`) — what an episode claims to be cannot switch a check off:
+  an import carries its importer's source prefix (``ros2-bag:``, ``legacy-npz:``) and its
+  ``import.json`` note; a live real trial its ``/real/pose`` and ``/real/outcome`` topics with a
+  pose per step; the world is its scenario's, the policy and true model its scenario's, and the
+  steps run the scenario's steps unless the episode was salvaged. A summary-only import is the one
+  kind no check can recompute: it is counted as unverifiable, and ``analyze`` says how many;
+* **the map** (:mod:`.attachments`) — a scenario naming a bundled map carries exactly that map
+  (with its robot layout) as ``map.txt``; a study's own map is bound where the study is known
+  (:class:`ArmIdentity`: ``analyze``, ``replay verify --study``), with the arm's scenario and
+  stream index, which is what exposes arms relabelled consistently;
 * **the summary** — recomputed from the steps and events by the very function that wrote it
-  (:func:`record.episode.summary.summarize_arrays`) and compared field by field, for every episode
-  Groundhog simulated or recorded live (an imported episode's summary is its source's own count,
-  which may rest on events the source never kept);
-* **the rules every trial obeys** — cells on the map, batteries below the scenario's size, at most
-  one cell of movement per step (simulated worlds: a tracked real robot may jump), every grab and
-  delivery event backed by the GRAB or DROP action of that agent in that step and a delivery by an
-  agent carrying food — and, in simulated worlds, exactly one grab event per GRAB of an agent not
-  carrying food and one delivery per DROP at home of an agent carrying food; for the traffic
-  world, one controller, the light each step is the previous action, queues within ``0 … c_max``
-  moving by at most one car, and the reward ``−(m + n)``.
+  (:func:`record.episode.summary.summarize_arrays`; states only for the original's recordings)
+  and compared field by field, for every episode, imports included;
+* **the rules every trial obeys** (:mod:`.foraging`, :mod:`.rules`, :mod:`.traffic`) — cells on
+  the map and off obstacles, start cells and batteries as the scenario sets them, batteries below
+  the scenario's size and moving as the world's battery rule says, at most one cell of movement
+  per step (simulated worlds: a tracked real robot may jump), every grab and delivery event
+  backed by the GRAB or DROP action of that agent in that step, food carried only after a grab
+  and until a delivery, ``battery_died`` exactly when a battery reaches 0, the food layer followed
+  through the events, and — in simulated worlds — exactly one grab event per GRAB of an agent not
+  carrying food and one delivery per DROP at home of an agent carrying food; replayed (virtual)
+  agents of a Groundhog Day trial as many as the episodes replayed, on the map, off obstacles;
+  a multi-model decision's ``chosen`` action the action played; for the traffic world, one
+  controller, the light each step is the previous action, queues within ``0 … c_max`` moving by
+  at most one car, the reward ``−(m + n)``, no foraging counts in its summary.
 
 Value ranges that need no context (action codes, headings, sensor readings) are declared on the
 message types themselves (:mod:`record.episode.schema`) and enforced by the strict decoder. What
