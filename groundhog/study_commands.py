@@ -10,7 +10,7 @@ from .verbs import Verb, add_json, add_out, add_study, bounded, emit, note, warn
 
 __all__ = ["VERBS"]
 
-BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "reproduce", "validate", "all")
+BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "envs", "reproduce", "validate", "all")
 
 
 def _load(study: str, training_sets: int | None = None):  # -> record.config.Study

@@ -13,14 +13,15 @@ import pytest
 
 from tests.conftest import REPO
 
-PACKAGES = ("policies", "record", "replay", "analyze", "groundhog")
+PACKAGES = ("policies", "record", "replay", "analyze", "envs", "groundhog")
 #: What each package may import of the others (the layers, bottom up).
 ALLOWED = {
     "policies": set(),
     "record": {"policies"},
     "replay": {"policies", "record"},
     "analyze": {"policies", "record"},
-    "groundhog": {"policies", "record", "replay", "analyze"},
+    "envs": {"policies", "record"},
+    "groundhog": {"policies", "record", "replay", "analyze", "envs"},
 }
 
 

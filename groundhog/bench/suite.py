@@ -24,6 +24,7 @@ import numpy as np
 from record.episode import StudyLayout
 
 from .compiled_swarm import bench_swarm
+from .envs import bench_envs
 
 __all__ = ["run_benchmarks"]
 
@@ -461,8 +462,8 @@ def run_benchmarks(
     reference: Path | None = None,
 ) -> None:
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
-    ``traffic`` or ``all``; ``reproduce`` and ``validate`` only when named); print the figures."""
-    chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic"} if "all" in what else set(what)
+    ``traffic``, ``envs`` or ``all``; ``reproduce`` and ``validate`` only when named); print the figures."""
+    chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "envs"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
     if "vi" in chosen:
@@ -479,6 +480,8 @@ def run_benchmarks(
     solved = bench_pomdp(repeat) if "pomdp" in chosen else None
     if "traffic" in chosen:
         bench_traffic(max(10, trials * 2), workers, solved)
+    if "envs" in chosen:
+        bench_envs(max(10_000, trials * 100), repeat)
     if "reproduce" in what:
         bench_reproduce(trials, workers)
     if "validate" in what:

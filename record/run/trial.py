@@ -24,7 +24,7 @@ from .loops import FoxgloveTopics, run_fullmap, run_swarm, run_traffic
 from .resources import Resources
 from .seeding import trial_generators, trial_spawn_key
 
-__all__ = ["TrialContext", "run_trial"]
+__all__ = ["TrialContext", "episode_info", "run_trial", "trial_attachments"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,14 @@ def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = Non
     )
 
 
+def trial_attachments(arm: Arm) -> dict[str, tuple[str, bytes]]:
+    """The attachments of every episode of ``arm``: its resolved scenario, and its map."""
+    attachments = {"scenario.toml": ("application/toml", arm.scenario_toml.encode())}
+    if arm.grid is not None:
+        attachments["map.txt"] = ("text/plain", arm.grid.to_text().encode())
+    return attachments
+
+
 def _n_agents(arm: Arm) -> int:
     return 1 if arm.grid is None else len(arm.grid.robots)
 
@@ -83,9 +91,7 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
     :func:`record.episode.commit_episodes` to commit with a batch.
     """
     arm = ctx.arm
-    attachments = {"scenario.toml": ("application/toml", arm.scenario_toml.encode())}
-    if arm.grid is not None:
-        attachments["map.txt"] = ("text/plain", arm.grid.to_text().encode())
+    attachments = trial_attachments(arm)
     world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.stream_index + ctx.stream, trial, _n_agents(arm))
     sc = arm.scenario
     if isinstance(sc, TrafficScenario):

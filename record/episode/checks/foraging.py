@@ -204,12 +204,17 @@ def _check_event_rows(
     return seen
 
 
-def _check_event_counts(path: Path, steps: StepArrays, home: HomeArea, seen: dict[tuple[str, int, int], int]) -> None:
+def _check_event_counts(
+    path: Path, steps: StepArrays, home: HomeArea, seen: dict[tuple[str, int, int], int], *, alive_only: bool
+) -> None:
     """In a simulated world every GRAB by an agent not carrying food, and every DROP at home by an
-    agent carrying food, is exactly one event of that step (and no event comes without one)."""
+    agent carrying food, is exactly one event of that step (and no event comes without one) — in
+    the full-map world (``alive_only``) only while its battery is not dead: a dead robot's GRAB and
+    DROP do nothing there, while the swarm world logs them."""
+    alive = steps.battery > 0 if alive_only else np.ones_like(steps.has_food)
     for kind, action, mask in (
-        ("GrabEvent", _GRAB, ~steps.has_food),
-        ("DeliveryEvent", _DROP, steps.has_food & home.contains_all(steps.x, steps.y)),
+        ("GrabEvent", _GRAB, ~steps.has_food & alive),
+        ("DeliveryEvent", _DROP, steps.has_food & home.contains_all(steps.x, steps.y) & alive),
     ):
         expected = {(kind, t, k) for t, k in np.argwhere((steps.action == action) & mask).tolist()}
         have = {key for key in seen if key[0] == kind}
@@ -257,7 +262,7 @@ def check_foraging(
     has_actions = info.content == "full"
     seen = _check_event_rows(path, steps, events, has_actions)
     if simulated and has_actions and steps.x.shape[0]:
-        _check_event_counts(path, steps, home, seen)
+        _check_event_counts(path, steps, home, seen, alive_only=info.world == "foraging-fullmap")
     if len(summary.agents) != steps.x.shape[1] or [a.id for a in summary.agents] != steps.ids:
         raise EpisodeError(
             path,

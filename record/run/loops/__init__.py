@@ -4,9 +4,20 @@ Each loop gets the arm, its scenario, an open episode writer and the trial's gen
 steps, writes their messages as they happen and returns the trial's summary.
 """
 
-from .fullmap import run_fullmap
+from .fullmap import act_fullmap, arbitration_message, food_on_map, fullmap_summary, run_fullmap
 from .steps import FoxgloveTopics, write_step
 from .swarm import SwarmKit, run_swarm
 from .traffic import run_traffic
 
-__all__ = ["FoxgloveTopics", "SwarmKit", "run_fullmap", "run_swarm", "run_traffic", "write_step"]
+__all__ = [
+    "FoxgloveTopics",
+    "SwarmKit",
+    "act_fullmap",
+    "arbitration_message",
+    "food_on_map",
+    "fullmap_summary",
+    "run_fullmap",
+    "run_swarm",
+    "run_traffic",
+    "write_step",
+]

@@ -11,6 +11,8 @@ from functools import partial
 
 import numpy as np
 
+from policies import Arbitration
+
 from ...config.arms import Arm
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
@@ -22,7 +24,7 @@ from ..decision_makers import build_policy
 from ..resources import Resources
 from .steps import FoxgloveTopics, write_step
 
-__all__ = ["run_fullmap"]
+__all__ = ["act_fullmap", "arbitration_message", "food_on_map", "fullmap_summary", "run_fullmap"]
 
 
 def run_fullmap(
@@ -56,53 +58,51 @@ def run_fullmap(
     model_names = list(getattr(sc.policy, "models", []))
     steps: list[Step] = []
     all_events: list[Event] = []
-    robots = world.robots
     for t in range(sc.steps):
         agents = []
         events: list[Event] = []
-        food_at_start = (
-            {
-                c: h
-                for k, (c, h) in enumerate(zip(world.food_cells, world.food_headings, strict=True))
-                if (world.food_mask >> k) & 1
-            }
-            if viz is not None
-            else None
-        )
+        food = food_on_map(world) if viz is not None else None
         for i in range(n):
-            r = robots[i]
-            x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
             decision = policies[i].act(world.observe(i))
-            reward = world.apply(i, decision.action, t, events)
-            agents.append(
-                AgentStep(
-                    id=i,
-                    x=x,
-                    y=y,
-                    has_food=has_food,
-                    battery=battery,
-                    heading=heading,
-                    task=decision.task,
-                    action=int(decision.action),
-                    reward=reward,
-                )
-            )
-            arb = decision.arbitration
-            if arb is not None:
-                writer.write(
-                    "/arbitration",
-                    ArbitrationMsg(
-                        step=t,
-                        agent=i,
-                        method=arb.method,
-                        models=model_names,
-                        votes=list(arb.votes),
-                        weights=list(arb.weights),
-                        scores=list(arb.scores),
-                        chosen=arb.chosen,
-                    ),
-                    t,
-                )
-        write_step(writer, t, agents, events, viz, food_at_start, steps, all_events)
-    final = [(r.x, r.y, r.has_food, r.battery) for r in robots]
-    return summarize(steps, all_events, final, world.home_area)
+            agents.append(act_fullmap(world, i, t, int(decision.action), decision.task, events))
+            if decision.arbitration is not None:
+                writer.write("/arbitration", arbitration_message(t, i, model_names, decision.arbitration), t)
+        write_step(writer, t, agents, events, viz, food, steps, all_events)
+    return fullmap_summary(world, steps, all_events)
+
+
+def food_on_map(world: FullMapWorld) -> dict[tuple[int, int], int]:
+    """The food still on the map: cell → heading (what the Foxglove grid of a step shows)."""
+    cells = zip(world.food_cells, world.food_headings, strict=True)
+    return {c: h for k, (c, h) in enumerate(cells) if (world.food_mask >> k) & 1}
+
+
+def act_fullmap(world: FullMapWorld, i: int, t: int, action: int, task: str | None, events: list[Event]) -> AgentStep:
+    """Apply robot ``i``'s ``action`` at step ``t``: its ``/step`` entry (the state before, the
+    action, the reward); the world's events are appended to ``events``."""
+    r = world.robots[i]
+    x, y, has_food, battery, heading = r.x, r.y, r.has_food, r.battery, r.heading
+    reward = world.apply(i, action, t, events)
+    return AgentStep(
+        id=i, x=x, y=y, has_food=has_food, battery=battery, heading=heading, task=task, action=action, reward=reward
+    )
+
+
+def arbitration_message(t: int, i: int, models: list[str], arb: Arbitration) -> ArbitrationMsg:
+    """The ``/arbitration`` message of a multi-model decision."""
+    return ArbitrationMsg(
+        step=t,
+        agent=i,
+        method=arb.method,
+        models=models,
+        votes=list(arb.votes),
+        weights=list(arb.weights),
+        scores=list(arb.scores),
+        chosen=arb.chosen,
+    )
+
+
+def fullmap_summary(world: FullMapWorld, steps: list[Step], events: list[Event]) -> EpisodeSummary:
+    """The summary of a finished full-map trial."""
+    final = [(r.x, r.y, r.has_food, r.battery) for r in world.robots]
+    return summarize(steps, events, final, world.home_area)

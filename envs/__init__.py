@@ -1,0 +1,39 @@
+"""Groundhog's worlds as Gymnasium environments, and a recorder for any agent loop.
+
+Importing this package registers the environments under the ``groundhog`` namespace (string entry
+points, so ``EnvSpec.to_json()`` works)::
+
+    import gymnasium
+    import envs  # registers groundhog/Forage-v0
+    from envs import BundledAgent, RecordEpisodes
+
+    env = RecordEpisodes(gymnasium.make("groundhog/Forage-v0", study="single-fsm-vs-mdp", arm="mdp-T2"), "out")
+    obs, info = env.reset(seed=0)
+    agent = BundledAgent(env)          # or any policy of your own: obs -> action
+    agent.reset()
+    done = False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+        done = terminated or truncated
+    env.close()                        # out/single-fsm-vs-mdp/episodes/mdp-T2/trial-000000.mcap
+
+``gymnasium.make("envs:groundhog/Forage-v0")`` imports the package itself. See docs/envs.md.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from .bundled import BundledAgent
+from .errors import EnvError
+from .forage import ForageEnv, observation_of
+from .recorder import RecordableEnv, RecordEpisodes
+
+__all__ = ["ENV_IDS", "BundledAgent", "EnvError", "ForageEnv", "RecordEpisodes", "RecordableEnv", "observation_of"]
+
+#: Every environment this package registers: id → entry point.
+ENV_IDS = {"groundhog/Forage-v0": "envs.forage:ForageEnv"}
+
+for _id, _entry in ENV_IDS.items():
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=_entry, disable_env_checker=False)

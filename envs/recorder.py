@@ -1,0 +1,107 @@
+"""A recorder for any agent loop: a Gymnasium wrapper that writes each trial as a Groundhog episode.
+
+Wrap a Groundhog environment and drive it with whatever loop you have — a trained policy, a
+planner, a hand-written controller, a vector env: every trial that ``reset`` begins and that runs
+its study's whole horizon becomes ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``, with the same
+schema, metadata, attachments and summary as ``groundhog record`` writes, committed atomically (a
+``.partial`` file renamed once the summary is written). A trial abandoned by a new ``reset`` or by
+``close`` is not a trial of the study: its ``.partial`` file is removed. Episode boundaries come from
+``reset``, so Gymnasium's next-step autoreset inside a vector env (which calls ``reset`` on the sub-env
+instead of stepping it) records no phantom step.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol, SupportsFloat, runtime_checkable
+
+import gymnasium
+
+from record.episode.layout import StudyLayout
+from record.episode.schema import EpisodeInfo, EpisodeSummary
+from record.episode.writer import EpisodeWriter
+
+from .errors import EnvError
+
+__all__ = ["RecordEpisodes", "RecordableEnv"]
+
+
+@runtime_checkable
+class RecordableEnv(Protocol):
+    """What a Groundhog environment tells its recorder (every bundled world implements it)."""
+
+    def episode_header(self) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
+        """Study, arm, ``episode`` record and attachments of the trial ``reset`` began."""
+
+    def write_last_step(self, writer: EpisodeWriter) -> None:
+        """Write the messages of the step just taken."""
+
+    def trial_complete(self) -> bool:
+        """Whether the trial has run its whole horizon."""
+
+    def episode_summary(self) -> EpisodeSummary:
+        """The summary of the finished trial."""
+
+
+class RecordEpisodes(gymnasium.Wrapper):
+    """Record every whole trial of a Groundhog environment under ``out`` (see the module).
+
+    Args:
+        env: a Groundhog environment (``groundhog/Forage-v0`` …), possibly wrapped.
+        out: the dataset folder (the study's folder is made inside it).
+        overwrite: replace an episode that is already there (default: refuse, so a loop run twice
+            never silently replaces a recorded trial).
+
+    Attributes:
+        recorded: the episode files committed so far.
+    """
+
+    def __init__(self, env: gymnasium.Env, out: str | Path, *, overwrite: bool = False) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        if not isinstance(base, RecordableEnv):
+            raise EnvError(
+                f"{type(env.unwrapped).__name__} is not a Groundhog environment: RecordEpisodes records "
+                "groundhog/Forage-v0 and the other bundled worlds"
+            )
+        self.out = Path(out)
+        self.overwrite = overwrite
+        self.recorded: list[Path] = []
+        self._writer: EpisodeWriter | None = None
+        self._base: RecordableEnv = base  # checked once: a Protocol check costs more than a step
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        self._discard()
+        obs, info = self.env.reset(seed=seed, options=options)
+        study, arm, header, attachments = self._base.episode_header()
+        path = StudyLayout.of(self.out, study).episode(arm, header.trial)
+        if path.exists() and not self.overwrite:
+            raise EnvError(f"{path} is already recorded (trial {header.trial} of arm {arm}); pass overwrite=True")
+        writer = EpisodeWriter(path, header, attachments=attachments)
+        writer.open()
+        self._writer = writer
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        writer = self._writer
+        if writer is None:
+            return obs, reward, terminated, truncated, info
+        base = self._base
+        base.write_last_step(writer)
+        if base.trial_complete():
+            self.recorded.append(writer.finish(base.episode_summary()))
+            self._writer = None
+        elif terminated or truncated:
+            self._discard()  # ended before its horizon: not a trial of the study
+        return obs, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self._discard()
+        super().close()
+
+    def _discard(self) -> None:
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.abort()
+            writer.partial.unlink(missing_ok=True)
