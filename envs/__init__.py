@@ -4,7 +4,7 @@ Importing this package registers the environments under the ``groundhog`` namesp
 points, so ``EnvSpec.to_json()`` works)::
 
     import gymnasium
-    import envs  # registers groundhog/Forage-v0
+    import envs  # registers groundhog/Forage-v0, groundhog/TrafficSignal-v0
     from envs import BundledAgent, RecordEpisodes
 
     env = RecordEpisodes(gymnasium.make("groundhog/Forage-v0", study="single-fsm-vs-mdp", arm="mdp-T2"), "out")
@@ -28,11 +28,24 @@ from .bundled import BundledAgent
 from .errors import EnvError
 from .forage import ForageEnv, observation_of
 from .recorder import RecordableEnv, RecordEpisodes
+from .traffic import TrafficSignalEnv
 
-__all__ = ["ENV_IDS", "BundledAgent", "EnvError", "ForageEnv", "RecordEpisodes", "RecordableEnv", "observation_of"]
+__all__ = [
+    "ENV_IDS",
+    "BundledAgent",
+    "EnvError",
+    "ForageEnv",
+    "RecordEpisodes",
+    "RecordableEnv",
+    "TrafficSignalEnv",
+    "observation_of",
+]
 
 #: Every environment this package registers: id → entry point.
-ENV_IDS = {"groundhog/Forage-v0": "envs.forage:ForageEnv"}
+ENV_IDS = {
+    "groundhog/Forage-v0": "envs.forage:ForageEnv",
+    "groundhog/TrafficSignal-v0": "envs.traffic:TrafficSignalEnv",
+}
 
 for _id, _entry in ENV_IDS.items():
     if _id not in gymnasium.registry:

@@ -1,60 +1,89 @@
 """The decision-maker a study arm declares, acting through an environment like any other agent.
 
-``BundledAgent(env)`` builds the arm's own decision-maker (FSM, MDP, multi-model MDP, MCTS) from the
-arm's scenario and the policy cache, as ``groundhog record`` does; ``reset()`` after each
-``env.reset()`` hands it the robot's random stream, ``act(obs)`` answers an observation with an
-action and tells the environment its task label and vote, which the recorder writes with the step.
-Driven this way, a bundled robot makes the same trial as ``groundhog record`` — the baseline an
+``BundledAgent(env)`` builds the arm's own decision-maker from the arm's scenario and the policy
+cache, as ``groundhog record`` does — a full-map robot (FSM, MDP, multi-model MDP, MCTS) for
+``groundhog/Forage-v0``, a signal controller (fixed-time, POMDP, multi-model POMDP) for
+``groundhog/TrafficSignal-v0``. ``reset()`` after each ``env.reset()`` starts its trial (a robot
+gets its own random stream); ``act(obs)`` answers an observation with an action and tells the
+environment what the recorder writes with the step (the FSM task, a multi-model vote). Driven this
+way, a bundled decision-maker makes the same trial as ``groundhog record`` — the baseline an
 external policy is compared with, in the same loop.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import gymnasium
+import numpy as np
 
-from policies import ForagingPolicy, FullMapObservation
-from record.run.decision_makers import build_policy
+from policies import ForagingPolicy, FullMapObservation, TrafficController
+from policies.traffic import MultiModelPOMDP
+from record.run.decision_makers import build_policy, traffic_controller
 from record.run.policy_cache import PolicyCache
 
 from .forage import ForageEnv, Observation, observation_of
+from .traffic import TrafficSignalEnv
 
 __all__ = ["BundledAgent"]
 
 
 class BundledAgent:
-    """The arm's own decision-maker for a ``groundhog/Forage-v0`` environment.
+    """The arm's own decision-maker for a Groundhog environment.
 
     Args:
-        env: the environment (possibly wrapped, e.g. in :class:`~envs.RecordEpisodes`); reset it first.
+        env: ``groundhog/Forage-v0`` or ``groundhog/TrafficSignal-v0`` (possibly wrapped, e.g. in
+            :class:`~envs.RecordEpisodes`); a Forage-v0 env must have been reset.
         cache_dir: the solved-policy cache (default: ``$GROUNDHOG_CACHE`` or ``~/.cache/groundhog``).
     """
 
     def __init__(self, env: gymnasium.Env, *, cache_dir: str | Path | None = None) -> None:
         base = env.unwrapped
-        if not isinstance(base, ForageEnv):
-            raise TypeError(f"BundledAgent drives groundhog/Forage-v0, not {type(base).__name__}")
-        self.env = base
-        sc = base.scenario
         cache = PolicyCache(Path(cache_dir) if cache_dir is not None else None)
-        self.policy: ForagingPolicy[FullMapObservation] = build_policy(
-            sc.policy, base.knowledge(), cache, reward_fallthrough=sc.reward_fallthrough
-        )
+        self._robot: ForagingPolicy[FullMapObservation] | None = None
+        self._controller: TrafficController | None = None
+        self._last_action: int | None = None
+        if isinstance(base, ForageEnv):
+            sc = base.scenario
+            self._robot = build_policy(sc.policy, base.knowledge(), cache, reward_fallthrough=sc.reward_fallthrough)
+        elif isinstance(base, TrafficSignalEnv):
+            self._controller = traffic_controller(base.scenario, cache)
+        else:
+            raise TypeError(f"BundledAgent drives the Groundhog environments, not {type(base).__name__}")
+        self.env: ForageEnv | TrafficSignalEnv = base
 
     def reset(self) -> None:
-        """Start the trial the environment's last ``reset`` began (the robot's own random stream)."""
+        """Start the trial the environment's last ``reset`` began."""
+        self._last_action = None
+        if self._controller is not None:
+            self._controller.reset()
+            return
+        assert self._robot is not None and isinstance(self.env, ForageEnv)
         rng = self.env.agent_rng
         if rng is None:
             raise gymnasium.error.ResetNeeded("reset the environment before the agent")
-        self.policy.reset(rng=rng)
+        self._robot.reset(rng=rng)
 
-    def act(self, obs: Observation) -> int:
-        """The action for ``obs``; its task label and vote go to the environment's next step."""
-        decision = self.policy.act(observation_of(obs))
-        self.env.annotate(task=decision.task, arbitration=decision.arbitration)
-        return int(decision.action)
+    def act(self, obs: Observation | np.ndarray) -> int:
+        """The action for ``obs``; what the recorder needs of the decision goes to the environment."""
+        env = self.env
+        if isinstance(env, ForageEnv):
+            assert self._robot is not None and isinstance(obs, dict)
+            decision = self._robot.act(observation_of(obs))
+            env.annotate(task=decision.task, arbitration=decision.arbitration)
+            return int(decision.action)
+        controller = self._controller
+        assert controller is not None and isinstance(env, TrafficSignalEnv)
+        if self._last_action is not None:  # told the light it set and the reading that followed
+            reading = np.asarray(obs)
+            controller.observe(self._last_action, 3 * int(reading[0]) + int(reading[1]))
+        multi = controller if isinstance(controller, MultiModelPOMDP) else None
+        beliefs = np.round(multi.queue_means(env.scenario.c_max), 4).tolist() if multi is not None else None
+        action = int(controller.act())
+        if multi is not None:
+            env.annotate(arbitration=multi.last, beliefs=beliefs)
+        self._last_action = action
+        return action
 
-    def __call__(self, obs: Observation) -> Any:
+    def __call__(self, obs: Observation | np.ndarray) -> int:
         return self.act(obs)

@@ -7,7 +7,7 @@ steps, writes their messages as they happen and returns the trial's summary.
 from .fullmap import act_fullmap, arbitration_message, food_on_map, fullmap_summary, run_fullmap
 from .steps import FoxgloveTopics, write_step
 from .swarm import SwarmKit, run_swarm
-from .traffic import run_traffic
+from .traffic import run_traffic, traffic_summary
 
 __all__ = [
     "FoxgloveTopics",
@@ -19,5 +19,6 @@ __all__ = [
     "run_fullmap",
     "run_swarm",
     "run_traffic",
+    "traffic_summary",
     "write_step",
 ]

@@ -12,6 +12,7 @@ from functools import partial
 import numpy as np
 
 from policies import Arbitration
+from policies.traffic import TrafficArbitration
 
 from ...config.arms import Arm
 from ...config.maps import GridMap
@@ -88,8 +89,16 @@ def act_fullmap(world: FullMapWorld, i: int, t: int, action: int, task: str | No
     )
 
 
-def arbitration_message(t: int, i: int, models: list[str], arb: Arbitration) -> ArbitrationMsg:
-    """The ``/arbitration`` message of a multi-model decision."""
+def arbitration_message(
+    t: int,
+    i: int,
+    models: list[str],
+    arb: Arbitration | TrafficArbitration,
+    *,
+    beliefs: list[list[float]] | None = None,
+) -> ArbitrationMsg:
+    """The ``/arbitration`` message of a multi-model decision (``beliefs``: the traffic models' own
+    queue beliefs, see :class:`~record.episode.schema.ArbitrationMsg`)."""
     return ArbitrationMsg(
         step=t,
         agent=i,
@@ -99,6 +108,7 @@ def arbitration_message(t: int, i: int, models: list[str], arb: Arbitration) -> 
         weights=list(arb.weights),
         scores=list(arb.scores),
         chosen=arb.chosen,
+        beliefs=beliefs,
     )
 
 

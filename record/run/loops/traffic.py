@@ -13,13 +13,14 @@ from policies.traffic import MultiModelPOMDP
 
 from ...config.arms import Arm
 from ...config.scenario import TrafficScenario
-from ...episode.schema import SUMMARY_FORMAT, AgentSummary, ArbitrationMsg, EpisodeSummary, TrafficStep
+from ...episode.schema import SUMMARY_FORMAT, AgentSummary, EpisodeSummary, TrafficStep
 from ...episode.writer import EpisodeWriter
 from ...worlds.traffic import TrafficWorld
 from ..decision_makers import traffic_controller
 from ..resources import Resources
+from .fullmap import arbitration_message
 
-__all__ = ["run_traffic"]
+__all__ = ["run_traffic", "traffic_summary"]
 
 
 def run_traffic(
@@ -36,36 +37,23 @@ def run_traffic(
     total = 0
     for t in range(sc.steps):
         light, m, n = world.light, world.m, world.n
-        if multi is not None:
-            means = np.round(multi.queue_means(sc.c_max), 4).tolist()
+        means = np.round(multi.queue_means(sc.c_max), 4).tolist() if multi is not None else None
         action = controller.act()
         reward, (o_ns, o_ew) = world.step(action)
-        writer.write(
-            "/traffic/step",
-            TrafficStep(step=t, light=light, m=m, n=n, action=action, observation=[o_ns, o_ew], reward=reward),
-            t,
-        )
+        step = TrafficStep(step=t, light=light, m=m, n=n, action=action, observation=[o_ns, o_ew], reward=reward)
+        writer.write("/traffic/step", step, t)
         if multi is not None:
             arb = multi.last
             assert arb is not None  # set by act()
-            writer.write(
-                "/arbitration",
-                ArbitrationMsg(
-                    step=t,
-                    agent=0,
-                    method=arb.method,
-                    models=names,
-                    votes=list(arb.votes),
-                    weights=list(arb.weights),
-                    scores=list(arb.scores),
-                    chosen=arb.chosen,
-                    beliefs=means,
-                ),
-                t,
-            )
+            writer.write("/arbitration", arbitration_message(t, 0, names, arb, beliefs=means), t)
         controller.observe(action, 3 * o_ns + o_ew)
         writer.end_step()
         total += reward
+    return traffic_summary(sc.steps, total)
+
+
+def traffic_summary(steps: int, total: int) -> EpisodeSummary:
+    """The summary of a finished traffic trial of ``steps`` steps and return ``total``."""
     agent = AgentSummary(
         id=0,
         U=float(total),
@@ -80,5 +68,5 @@ def run_traffic(
         final_battery=None,
     )
     return EpisodeSummary(
-        format=SUMMARY_FORMAT, steps_run=sc.steps, agents=[agent], U_total=float(total), food_delivered_total=0
+        format=SUMMARY_FORMAT, steps_run=steps, agents=[agent], U_total=float(total), food_delivered_total=0
     )
