@@ -25,13 +25,13 @@ import csv
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from record.episode import StudyLayout, read_episode
 from record.errors import EpisodeError
+from record.workers import worker_context
 
 from .escaping import markdown_text
 from .plots import _save, plot_label, plt
@@ -105,7 +105,7 @@ def vote_summary(
     if workers == 1 or len(jobs) < 2:
         parts = [_arm_votes(files, pair) for _i, files, pair in jobs]
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=worker_context()) as pool:
             parts = list(pool.map(_arm_votes, [j[1] for j in jobs], [j[2] for j in jobs]))
     for (index, _files, _pair), part in zip(jobs, parts, strict=True):
         results[index].extend(part)

@@ -128,11 +128,9 @@ def verify_episodes(
             for job in jobs:
                 yield _verify_one(job)
             return
-        import multiprocessing
-        import sys
+        from record.workers import worker_context
 
-        method = "fork" if sys.platform.startswith("linux") else "spawn"
-        with multiprocessing.get_context(method).Pool(workers) as pool:
+        with worker_context().Pool(workers) as pool:
             yield from pool.imap(_verify_one, jobs, chunksize=4)
 
 

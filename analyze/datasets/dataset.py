@@ -88,8 +88,8 @@ class Dataset:
                             pl.lit(study).alias("study"), pl.lit(arm).alias("arm")
                         )
                     )
-        if not frames:
-            return pl.LazyFrame()
+        if not frames:  # nothing selected: no rows, but the table's columns all the same
+            return _empty(table)
         ids = valid["episode_id"].to_list()
         return pl.concat(frames, how="vertical_relaxed").filter(pl.col("episode_id").is_in(ids))
 
@@ -111,3 +111,13 @@ class Dataset:
         if table not in ("episodes", "steps", "deliveries"):
             raise AnalyzeError(f"unknown table {table!r}; tables: episodes, steps, deliveries")
         return self._table(table, where).collect().to_arrow()
+
+
+def _empty(table: Table) -> pl.LazyFrame:
+    """A table with its columns (and ``study``, ``arm``) and no rows."""
+    from ..tables.schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA, STEPS_SCHEMA
+
+    schema = {"episodes": EPISODES_SCHEMA, "steps": STEPS_SCHEMA, "deliveries": DELIVERIES_SCHEMA}[table]
+    frame = pl.from_arrow(schema.empty_table())
+    assert isinstance(frame, pl.DataFrame)
+    return frame.lazy().with_columns(pl.lit(None, pl.Utf8).alias("study"), pl.lit(None, pl.Utf8).alias("arm"))

@@ -23,11 +23,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 import pyarrow as pa
@@ -43,6 +41,7 @@ from record.episode import (
 )
 from record.replacing import folders_removed_on_error, replacing
 from record.seal import is_sealed, seal_file
+from record.workers import FORK, worker_context
 
 from .conversion import ConvertedPart, convert
 from .schemas import DELIVERIES_SCHEMA, EPISODES_SCHEMA
@@ -237,13 +236,11 @@ def _export_arms(
     if n <= 1:
         parts = [convert(files, path, arm, identity) for _, files, path, arm, identity in jobs]
     else:
-        fork = sys.platform.startswith("linux")
-        if fork:  # forked workers then share the parser's machine code (LLVM is loaded once, here)
+        if FORK:  # forked workers then share the parser's machine code (LLVM is loaded once, here)
             from record.episode.compiled.step_columns import load_parser
 
             load_parser()
-        context = get_context("fork" if fork else "spawn")
-        with ProcessPoolExecutor(max_workers=n, mp_context=context) as pool:
+        with ProcessPoolExecutor(max_workers=n, mp_context=worker_context()) as pool:
             parts = list(pool.map(convert, *zip(*[j[1:] for j in jobs], strict=True)))
     by_plan: dict[int, list[ConvertedPart]] = {}
     for (index, *_job), part in zip(jobs, parts, strict=True):

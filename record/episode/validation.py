@@ -18,7 +18,6 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
-from multiprocessing import get_context
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import EpisodeError, IncompleteEpisodeError
+from ..workers import worker_context
 from .checks import TABLE_FIELDS, TASK_CODES, check_content, step_arrays
 from .confine import NOT_IN_DATASET, is_link
 from .layout import PARTIAL_SUFFIX
@@ -282,7 +282,7 @@ def verdicts(paths: Iterable[Path], *, workers: int | None = 1) -> Iterator[Verd
     if n == 1 or len(files) < _MANY:
         yield from map(check, files)
         return
-    with ProcessPoolExecutor(n, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(n, mp_context=worker_context()) as pool:
         yield from pool.map(check, files, chunksize=16)
 
 

@@ -19,7 +19,6 @@ import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -29,6 +28,7 @@ from ..collector import paused_gc
 from ..episode.layout import StudyLayout
 from ..episode.writer import commit_episodes
 from ..errors import RecordError
+from ..workers import FORK, worker_context
 from .resources import Resources
 from .trial import TrialContext, run_trial
 
@@ -203,7 +203,7 @@ class PoolEngine:
         self.resources = resources
 
     def run(self, work: Work, done: Callable[[int], None], stop: StopRequest) -> None:
-        fork = sys.platform.startswith("linux")
+        fork = FORK
         shared: Resources | str = str(work.cache_dir)
         if fork:
             resources = self.resources if self.resources is not None else Resources.at(work.cache_dir)
@@ -214,7 +214,7 @@ class PoolEngine:
             gc.collect()
             gc.freeze()  # what the workers inherit stays shared: their collector never writes to it
         try:
-            self._run(work, done, stop, get_context("fork" if fork else "spawn"), shared)
+            self._run(work, done, stop, worker_context(), shared)
         finally:
             if fork:
                 gc.unfreeze()

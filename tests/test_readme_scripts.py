@@ -1,0 +1,52 @@
+"""The README's and docs/datasets.md's dataset examples, saved verbatim as scripts, run with no
+``__main__`` guard — as a file and read from stdin — on a fresh dataset big enough for parallel
+validation (issue 25, point 1)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO
+
+_BLOCK = re.compile(r"```python\n(.*?)```", re.S)
+
+
+def _blocks() -> list[pytest.ParameterSet]:
+    out = []
+    for doc in ("README.md", "docs/datasets.md"):
+        for k, code in enumerate(_BLOCK.findall((REPO / doc).read_text(encoding="utf-8"))):
+            if "open_dataset" not in code:
+                continue
+            missing = [m for m in re.findall(r"^(?:from|import) (\w+)", code, re.M) if importlib.util.find_spec(m) is None]
+            marks = [pytest.mark.skip(reason=f"needs {', '.join(missing)}, not a dependency")] if missing else []
+            out.append(pytest.param(code, id=f"{doc}#{k}", marks=marks))
+    return out
+
+
+@pytest.fixture
+def fresh(tmp_path, recorded_fsm_vs_mdp):
+    """A copy of a recorded study (360 episodes) that no catalog has seen."""
+    shutil.copytree(recorded_fsm_vs_mdp, tmp_path / "out", ignore=shutil.ignore_patterns(".groundhog"))
+    assert sum(1 for _ in (tmp_path / "out").rglob("*.mcap")) >= 200
+    return tmp_path
+
+
+@pytest.mark.parametrize("code", _blocks())
+@pytest.mark.parametrize("how", ["file", "stdin"])
+def test_a_documented_dataset_example_runs_as_a_plain_script(fresh, code, how):
+    script = fresh / "example.py"
+    script.write_text(code, encoding="utf-8")
+    if how == "file":
+        done = subprocess.run([sys.executable, str(script)], cwd=fresh, capture_output=True, text=True, timeout=600)
+    else:
+        done = subprocess.run([sys.executable, "-"], input=code, cwd=fresh, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    assert (fresh / "out" / ".groundhog").exists()  # the catalog was built, in parallel workers
