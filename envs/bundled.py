@@ -19,6 +19,7 @@ import numpy as np
 
 from policies import ForagingPolicy, FullMapObservation, TrafficController
 from policies.traffic import MultiModelPOMDP
+from record.config import ExternalPolicy
 from record.run.decision_makers import build_policy, traffic_controller
 from record.run.policy_cache import PolicyCache
 
@@ -43,6 +44,8 @@ class BundledAgent:
         self._robot: ForagingPolicy[FullMapObservation] | None = None
         self._controller: TrafficController | None = None
         self._last_action: int | None = None
+        if isinstance(getattr(getattr(base, "scenario", None), "policy", None), ExternalPolicy):
+            raise TypeError(f"arm {base.arm.name} declares an external decision-maker: act with your own agent")  # type: ignore[attr-defined]
         if isinstance(base, ForageEnv):
             sc = base.scenario
             self._robot = build_policy(sc.policy, base.knowledge(), cache, reward_fallthrough=sc.reward_fallthrough)

@@ -34,13 +34,13 @@ from typing import Any
 import gymnasium
 import msgspec
 import numpy as np
-from gymnasium import spaces
 
 from policies import Arbitration, FullMapObservation
 from policies.fullmap import FullMapKnowledge
 from record.config import Arm, FullMapScenario, GridMap, Study
 from record.episode.schema import EpisodeInfo, EpisodeSummary, Event, Step
 from record.episode.writer import EpisodeWriter
+from record.run.external import FoodBits, fullmap_observation, fullmap_spaces
 from record.run.loops import act_fullmap, arbitration_message, fullmap_summary, write_step
 from record.run.seeding import trial_generators
 from record.run.trial import TrialContext, episode_info, trial_attachments
@@ -88,20 +88,10 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         if len(grid.robots) != 1:
             raise EnvError(f"map {grid.name} has {len(grid.robots)} robots; Forage-v0 is one robot's world")
         sc = self.scenario
-        self.observation_space = spaces.Dict(
-            {
-                "x": spaces.Discrete(grid.width),
-                "y": spaces.Discrete(grid.height),
-                "has_food": spaces.Discrete(2),
-                "battery": spaces.Discrete(sc.battery_size),
-                "food": spaces.MultiBinary(len(grid.food)),
-            }
-        )
-        self.action_space = spaces.Discrete(11)
+        # the spaces and observations an arm's external decision-maker gets in `groundhog record`
+        self.observation_space, self.action_space = fullmap_spaces(grid, sc)
         self._shape = (grid.width, grid.height, sc.battery_size, len(grid.food))
-        n = len(grid.food)  # the food observation of every food mask, looked up (up to 12 food: 4096 rows)
-        masks = np.arange(1 << min(n, 12), dtype=np.int64)[:, None]
-        self._food_bits = ((masks >> np.arange(n)) & 1).astype(np.int8)
+        self._food = FoodBits(len(grid.food))
         self._root: int | None = None
         self.trial = -1
         self.t = 0
@@ -257,19 +247,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
     def _observe(self) -> Observation:
         world = self._world
         assert world is not None
-        robot = world.robots[0]
-        mask = world.food_mask
-        if mask < len(self._food_bits):
-            food = self._food_bits[mask].copy()  # a fresh array each step
-        else:
-            food = ((mask >> np.arange(len(world.food_cells))) & 1).astype(np.int8)
-        return {
-            "x": np.int64(robot.x),
-            "y": np.int64(robot.y),
-            "has_food": np.int64(robot.has_food),
-            "battery": np.int64(robot.battery),
-            "food": food,
-        }
+        return fullmap_observation(world.observe(0), self._food)
 
     def _info(self) -> dict[str, Any]:
         world = self._world

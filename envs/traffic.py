@@ -28,12 +28,12 @@ from typing import Any
 import gymnasium
 import msgspec
 import numpy as np
-from gymnasium import spaces
 
 from policies.traffic import TrafficArbitration
 from record.config import Study, TrafficScenario
 from record.episode.schema import EpisodeInfo, EpisodeSummary, TrafficStep
 from record.episode.writer import EpisodeWriter
+from record.run.external import traffic_spaces
 from record.run.loops import arbitration_message, traffic_summary
 from record.run.seeding import trial_generators
 from record.run.trial import TrialContext, episode_info, trial_attachments
@@ -66,13 +66,14 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
             raise EnvError(f"render_mode must be one of {', '.join(self.metadata['render_modes'])} or None")
         self.study, self.arm = study_arm(study, arm, TrafficScenario, _ID)
         self.render_mode = render_mode
-        self.observation_space = spaces.MultiDiscrete([3, 3])
-        self.action_space = spaces.Discrete(2)
+        self.observation_space, self.action_space = traffic_spaces()  # as an external controller gets them
         self._c_max = self.scenario.c_max
         self._root: int | None = None
         self.trial = -1
         self.t = 0
         self._world: TrafficWorld | None = None
+        #: The controller's own random stream for this trial (what an external controller is reset with).
+        self.agent_rng: np.random.Generator | None = None
         self._total = 0
         self._annotation: tuple[TrafficArbitration | None, list[list[float]] | None] = (None, None)
         self._last: tuple[TrafficStep, TrafficArbitration | None, list[list[float]] | None] | None = None
@@ -104,8 +105,8 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         if not isinstance(trial, int | np.integer) or isinstance(trial, bool) or trial < 0:
             raise EnvError(f"reset option trial must be a non-negative integer, got {trial!r}")
         self.trial = int(trial)
-        world_rng, _agents = trial_generators(self._root, self.arm.stream_index, self.trial, 1)
-        self._np_random = world_rng
+        world_rng, agents = trial_generators(self._root, self.arm.stream_index, self.trial, 1)
+        self._np_random, self.agent_rng = world_rng, agents[0]
         sc = self.scenario
         self._world = TrafficWorld(
             sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng, boundary=sc.boundary, t4=sc.t4

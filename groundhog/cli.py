@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 #: API parameters the command line spells otherwise than ``--<name with dashes>`` (positional
 #: arguments by their metavar).
-_SPELLINGS = {"speed": "--rate", "root": "ROOT", "study": "STUDY", "episode": "EPISODE"}
+_SPELLINGS = {"speed": "--rate", "root": "ROOT", "study": "STUDY", "episode": "EPISODE", "policies": "--policy"}
 
 
 def option_name(name: str) -> str:

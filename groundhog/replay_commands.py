@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .dataset_commands import episode_files
-from .verbs import Verb, add_json, bounded, emit, say, warn
+from .verbs import Verb, add_json, add_policies, bounded, emit, policies_of, say, warn
 
 __all__ = ["VERBS"]
 
@@ -77,6 +77,7 @@ def _verify_args(ve: argparse.ArgumentParser) -> None:
         help="the dataset root in which Groundhog Day episodes' replayed episodes are looked up "
         "(default: the dataset each episode lies in, DIR/<study>/episodes/<arm>/)",
     )
+    add_policies(ve, "to re-simulate its episodes")
     add_json(ve)
 
 
@@ -95,7 +96,12 @@ def verify(args: argparse.Namespace) -> int:
 
         study = load_study(resolve_study(args.study))
     results = verify_episodes(
-        paths, workers=args.workers, fresh_policies=args.fresh_policies, study=study, root=args.root
+        paths,
+        workers=args.workers,
+        fresh_policies=args.fresh_policies,
+        study=study,
+        root=args.root,
+        policies=policies_of(args.policy),
     )
     for result in results:
         path = result.path

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .verbs import Verb, add_json, add_out, add_study, bounded, emit, note, warn
+from .verbs import Verb, add_json, add_out, add_policies, add_study, bounded, emit, note, policies_of, warn
 
 __all__ = ["VERBS"]
 
@@ -56,6 +56,7 @@ def _record_args(p: argparse.ArgumentParser) -> None:
         help="run trials in local processes (default) or as Ray tasks (RAY_ADDRESS joins a cluster; needs the ray "
         "extra and a shared file system for OUT)",
     )
+    add_policies(p, "imported in every worker by name")
 
 
 def record(args: argparse.Namespace) -> int:
@@ -70,6 +71,7 @@ def record(args: argparse.Namespace) -> int:
         seed=args.seed,
         force=args.force,
         foxglove=args.foxglove,
+        policies=policies_of(args.policy),
         run=RunOptions(
             workers=args.workers,
             shard=parse_shard(args.shard) if args.shard else None,

@@ -100,5 +100,37 @@ def add_study(p: argparse.ArgumentParser) -> None:
     add_out(p, "output root; the study goes to OUT/<study> (default: out)")
 
 
+def add_policies(p: argparse.ArgumentParser, purpose: str) -> None:
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        type=_policy_option,
+        metavar="ARM=MODULE:FACTORY",
+        help=f"the code of an arm's external decision-maker ({purpose}): ARM is an arm, a group or the name the "
+        "study declares; MODULE:FACTORY an importable factory(observation_space, action_space, seed) -> agent "
+        "with agent.act(obs) (docs/envs.md). Repeat for several arms. Only this option makes Groundhog import "
+        "code: a study file or dataset never does",
+    )
+
+
+def _policy_option(value: str) -> tuple[str, str]:
+    key, sep, spec = value.partition("=")
+    if not sep or not key or ":" not in spec:
+        raise argparse.ArgumentTypeError(f"expected ARM=MODULE:FACTORY, got {value!r}")
+    return key, spec
+
+
+def policies_of(values: list[tuple[str, str]]) -> dict[str, str]:
+    """``--policy ARM=MODULE:FACTORY`` options as the API's ``policies`` mapping."""
+    out: dict[str, str] = {}
+    for key, spec in values:
+        if key in out and out[key] != spec:
+            print(f"groundhog: error: --policy gives {key!r} two factories", file=sys.stderr)
+            raise SystemExit(2)
+        out[key] = spec
+    return out
+
+
 def add_out(p: argparse.ArgumentParser, help: str = "output root (default: out)") -> None:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=help)

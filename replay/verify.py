@@ -17,7 +17,7 @@ from pathlib import Path
 
 import msgspec
 
-from record.config import SCENARIO_TYPES, Arm, Study, parse_map, scenario_sha256
+from record.config import SCENARIO_TYPES, Arm, ExternalPolicy, Study, parse_map, scenario_sha256
 from record.episode import (
     NS_PER_STEP,
     TRAINING_STREAM,
@@ -33,6 +33,7 @@ from record.episode import (
 )
 from record.errors import EpisodeError, RecordError
 from record.run import Resources, TrialContext, load_virtual_swarm, run_trial
+from record.run.external import Factory, code_for
 
 from .errors import ReplayError
 
@@ -77,10 +78,12 @@ class StudyArms:
         check_arm(path, info, attachments, info.arm, identity)
 
 
-def _verify_one(job: tuple[Path, str | None, StudyArms | None, Path | None]) -> Verification:
-    path, cache_dir, study, root = job
+def _verify_one(
+    job: tuple[Path, str | None, StudyArms | None, Path | None, Mapping[str, str | Factory] | None],
+) -> Verification:
+    path, cache_dir, study, root, policies = job
     try:
-        return verify_episode(path, resources=_process_resources(cache_dir), study=study, root=root)
+        return verify_episode(path, resources=_process_resources(cache_dir), study=study, root=root, policies=policies)
     except (EpisodeError, ReplayError) as exc:
         return Verification(path, False, 0, None, str(exc))
 
@@ -102,6 +105,7 @@ def verify_episodes(
     fresh_policies: bool = False,
     study: Study | None = None,
     root: Path | None = None,
+    policies: Mapping[str, str | Factory] | None = None,
 ) -> Iterator[Verification]:
     """Verify many episodes (in ``workers`` processes), yielding results in the order given.
 
@@ -118,12 +122,14 @@ def verify_episodes(
             relabelled consistently (folders, names and ids swapped), a copy no file alone betrays.
         root: the dataset root the replayed episodes of Groundhog Day episodes are looked up in
             (default: the dataset each episode lies in, ``ROOT/<study>/episodes/<arm>/``).
+        policies: the code of external decision-makers (as :func:`record.run.record_study` takes
+            it), to re-simulate the episodes of arms that declare one.
     """
     paths = [Path(p) for p in paths]
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-policies-") as private:
         cache_dir = private if fresh_policies else None
         arms = StudyArms.of(study) if study is not None else None
-        jobs = [(p, cache_dir, arms, root) for p in paths]
+        jobs = [(p, cache_dir, arms, root, policies) for p in paths]
         if workers <= 1 or len(paths) < 2:
             for job in jobs:
                 yield _verify_one(job)
@@ -179,7 +185,12 @@ def _first_difference(a: object, b: object, where: str) -> str | None:
 
 
 def verify_episode(
-    path: Path, *, resources: Resources | None = None, study: StudyArms | None = None, root: Path | None = None
+    path: Path,
+    *,
+    resources: Resources | None = None,
+    study: StudyArms | None = None,
+    root: Path | None = None,
+    policies: Mapping[str, str | Factory] | None = None,
 ) -> Verification:
     """Re-simulate ``path`` and compare it with what it records (with ``study``: after checking it
     is an episode of one of the study's arms, see :func:`verify_episodes`). A Groundhog Day
@@ -235,8 +246,16 @@ def verify_episode(
         grid=grid,
     )
     replay = tuple(_replayed_paths(path, info.study, info.replayed, root))
+    external = None
+    if isinstance(getattr(scenario, "policy", None), ExternalPolicy):
+        external = code_for(arm, policies or {})
+        if external is None:
+            raise ReplayError(
+                f"{path}: arm {info.arm} has the external decision-maker {scenario.policy.name!r}: name its "
+                f"code to re-simulate it (--policy {info.group}=MODULE:FACTORY; API: policies=)"
+            )
     ctx = TrialContext(
-        info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream
+        info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream, external
     )
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-") as tmp:
         again_path = run_trial(ctx, info.trial, Path(tmp) / "again.mcap", resources or Resources())

@@ -9,7 +9,6 @@ import re
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -24,7 +23,9 @@ def _blocks() -> list[pytest.ParameterSet]:
         for k, code in enumerate(_BLOCK.findall((REPO / doc).read_text(encoding="utf-8"))):
             if "open_dataset" not in code:
                 continue
-            missing = [m for m in re.findall(r"^(?:from|import) (\w+)", code, re.M) if importlib.util.find_spec(m) is None]
+            missing = [
+                m for m in re.findall(r"^(?:from|import) (\w+)", code, re.M) if importlib.util.find_spec(m) is None
+            ]
             marks = [pytest.mark.skip(reason=f"needs {', '.join(missing)}, not a dependency")] if missing else []
             out.append(pytest.param(code, id=f"{doc}#{k}", marks=marks))
     return out
@@ -39,7 +40,7 @@ def fresh(tmp_path, recorded_fsm_vs_mdp):
 
 
 @pytest.mark.parametrize("code", _blocks())
-@pytest.mark.parametrize("how", ["file", "stdin"])
+@pytest.mark.parametrize("how", ["file", pytest.param("stdin", marks=pytest.mark.slow)])
 def test_a_documented_dataset_example_runs_as_a_plain_script(fresh, code, how):
     script = fresh / "example.py"
     script.write_text(code, encoding="utf-8")

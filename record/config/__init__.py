@@ -14,6 +14,7 @@ from .resources import data_dir, resolve_map, resolve_study
 from .scenario import (
     SCENARIO_TYPES,
     AgentGroup,
+    ExternalPolicy,
     FixedTimePolicy,
     FSMPolicy,
     FullMapScenario,
@@ -37,6 +38,7 @@ __all__ = [
     "AgentGroup",
     "Arm",
     "Comparison",
+    "ExternalPolicy",
     "FSMPolicy",
     "FixedTimePolicy",
     "FullMapScenario",

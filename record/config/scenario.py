@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from typing import Any, Literal
 
 import msgspec
@@ -18,6 +19,7 @@ from policies.swarm import AfterDrop, AvoidanceMode, ListenRule, SearchMPMRule, 
 
 __all__ = [
     "SCENARIO_TYPES",
+    "ExternalPolicy",
     "FSMPolicy",
     "FixedTimePolicy",
     "MultiModelPOMDPPolicy",
@@ -133,7 +135,27 @@ class MCTSPolicy(_Solver, tag="mcts", tag_field="kind", kw_only=True, frozen=Tru
             raise ValueError("iterations and depth must be at least 1")
 
 
-PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy | MCTSPolicy
+class ExternalPolicy(_Config, tag="external", tag_field="kind", kw_only=True, frozen=True):
+    """A decision-maker Groundhog does not ship: a trained policy, a planner, a controller of yours.
+
+    A study names it only by ``name`` (a label for tables and the episode's ``policy`` field); the
+    code behind it is named on the command line (``groundhog record STUDY --policy ARM=module:factory``)
+    or in the API (``record_study(..., policies={arm: factory})``), never in a study file or a
+    dataset, so a received study cannot make Groundhog import anything.
+    """
+
+    name: str
+
+    def __post_init__(self) -> None:
+        if not _LABEL.fullmatch(self.name):
+            raise ValueError(
+                f"an external decision-maker's name is 1-64 letters, digits, '.', '_' or '-', got {self.name!r}"
+            )
+
+
+_LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+
+PolicySpec = FSMPolicy | MDPPolicy | MultiModelMDPPolicy | MCTSPolicy | ExternalPolicy
 
 
 class FullMapScenario(_Config, tag="foraging-fullmap", tag_field="world", kw_only=True, frozen=True):
@@ -337,7 +359,7 @@ class MultiModelPOMDPPolicy(_POMDPSolver, tag="mm-pomdp", tag_field="kind", kw_o
             raise ValueError("models must list at least one pair")
 
 
-TrafficPolicySpec = FixedTimePolicy | SinglePOMDPPolicy | MultiModelPOMDPPolicy
+TrafficPolicySpec = FixedTimePolicy | SinglePOMDPPolicy | MultiModelPOMDPPolicy | ExternalPolicy
 
 
 class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True, frozen=True):
@@ -433,6 +455,8 @@ def policy_name(scenario: Scenario) -> str:
     """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
     if isinstance(scenario, TrafficScenario):
         signal = scenario.policy
+        if isinstance(signal, ExternalPolicy):
+            return f"external/{signal.name}"
         if isinstance(signal, FixedTimePolicy):
             return "fixed-time/actuated" if signal.actuated else f"fixed-time/{signal.k}"
         if isinstance(signal, SinglePOMDPPolicy):
@@ -442,6 +466,8 @@ def policy_name(scenario: Scenario) -> str:
         kinds = sorted({"ate" if p >= 16 else "ate-baseline" for p in scenario.personalities})  # 16–18 listen
         return "+".join(kinds)
     spec = scenario.policy
+    if isinstance(spec, ExternalPolicy):
+        return f"external/{spec.name}"
     if isinstance(spec, MultiModelMDPPolicy):
         return f"mm-mdp/{spec.arbitration}"
     if isinstance(spec, MCTSPolicy):

@@ -30,6 +30,7 @@ from .maps import GridMap, load_map
 from .resources import resolve_map, resolve_study
 from .scenario import (
     SCENARIO_TYPES,
+    ExternalPolicy,
     FSMPolicy,
     FullMapScenario,
     Scenario,
@@ -241,7 +242,7 @@ def _layers(path: Path, top: StudyFile) -> tuple[dict[str, str], dict[str, str],
 
 def _check_mdp_size(path: Path, scenario: FullMapScenario, grid: GridMap, where: str) -> None:
     """Refuse a full-map scenario whose MDP would be too large to solve."""
-    if isinstance(scenario.policy, FSMPolicy):
+    if isinstance(scenario.policy, FSMPolicy | ExternalPolicy):
         return
     food = len(grid.food)
     states = grid.width * grid.height * 2 * scenario.battery_size * 2.0**food

@@ -23,6 +23,7 @@ from policies.traffic import FixedTimeController, MultiModelPOMDP, POMDPControll
 from ..config.arms import Arm
 from ..config.maps import GridMap
 from ..config.scenario import (
+    ExternalPolicy,
     FixedTimePolicy,
     FSMPolicy,
     FullMapScenario,
@@ -83,7 +84,7 @@ def prepare_arm(arm: Arm, cache: PolicyCache, *, announce: Callable[[str], None]
         assert arm.grid is not None
         knowledge = fullmap_knowledge(arm.grid, battery_size=sc.battery_size, robot=0)
         prepare_policy(sc.policy, knowledge, cache, reward_fallthrough=sc.reward_fallthrough)
-    elif isinstance(sc, TrafficScenario):
+    elif isinstance(sc, TrafficScenario) and not isinstance(sc.policy, ExternalPolicy):
         cache.announce = announce
         try:
             traffic_controller(sc, cache)
@@ -151,6 +152,8 @@ def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> TrafficContro
     spec = sc.policy
     if isinstance(spec, FixedTimePolicy):
         return FixedTimeController(spec.k, actuated=spec.actuated)
+    if isinstance(spec, ExternalPolicy):
+        raise TypeError("an external controller is built from its factory (record.run.external), not here")
     pairs = [f"{spec.transition}/{spec.observation}"] if isinstance(spec, SinglePOMDPPolicy) else spec.models
     deciders = [_traffic_decider(sc, spec, pair, cache) for pair in pairs]
     model = deciders[0][1]

@@ -27,6 +27,7 @@ from ..episode.layout import StudyLayout
 from ..errors import FewerWorkersWarning, RecordError
 from .decision_makers import prepare_arm
 from .engines import ENGINES, StopRequest, Work, make_engine
+from .external import Factory, resolve_policies
 from .groundhog_day import load_virtual_swarm
 from .plan import plan_trials, remember_recorded
 from .policy_cache import PolicyCache
@@ -132,6 +133,7 @@ def record_study(
     force: bool = False,
     foxglove: bool = False,
     run: RunOptions | None = None,
+    policies: Mapping[str, str | Factory] | None = None,
 ) -> RecordReport:
     """Record the trials of ``study`` under ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap`` — every
     arm, Groundhog Day included: an arm that replays prior episodes first records (or finds) its
@@ -147,6 +149,9 @@ def record_study(
         foxglove: also write the ``/foxglove/grid`` and ``/foxglove/scene`` topics (episodes already
             present are kept as they are).
         run: how the run executes (workers, engine, shard, progress, …; :class:`RunOptions`).
+        policies: the code of the arms that declare an external decision-maker, keyed by arm,
+            group or declared name: ``"module:factory"`` (imported in every worker by name) or the
+            factory itself (:mod:`record.run.external`). Nothing else ever makes Groundhog import code.
 
     Raises:
         RecordError: bad arguments, or existing episodes of another seed/scenario without ``force``.
@@ -174,7 +179,8 @@ def record_study(
         # own; at any other root seed every arm takes that seed (both studies share it then too).
         return arm.seed if arm.seed is not None and root_seed == study.seed else root_seed
 
-    contexts = {a.name: TrialContext(study.name, a, seed_of(a), foxglove) for a in selected}
+    code = resolve_policies(study, selected, policies)
+    contexts = {a.name: TrialContext(study.name, a, seed_of(a), foxglove, external=code.get(a.name)) for a in selected}
     stop = StopRequest()
     with layout.writing(wait=run.wait):
         # Groundhog Day arms: record (or find) their training episodes first, then replay them.

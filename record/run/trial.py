@@ -10,15 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from policies.errors import parameter
+
 from ..config.arms import Arm
 from ..config.maps import GridMap
-from ..config.scenario import SwarmScenario, TrafficScenario
+from ..config.scenario import ExternalPolicy, SwarmScenario, TrafficScenario
 from ..episode.layout import episode_id
 from ..episode.schema import EPISODE_FORMAT, EpisodeInfo
 from ..episode.writer import EpisodeWriter
 from ..errors import RecordError
 from ..version import CODE_VERSION
 from .decision_makers import policy_name
+from .external import ExternalCode, Factory, load_factory
 from .groundhog_day import VirtualAgents, VirtualAgentsLoader
 from .loops import FoxgloveTopics, run_fullmap, run_swarm, run_traffic
 from .resources import Resources
@@ -37,6 +40,8 @@ class TrialContext:
         replay: Groundhog Day — the prior episodes replayed as virtual agents, in virtual-id order;
             ``virtual_agents`` opens them (``replay`` provides it).
         stream: spawn-key offset of the arm index (training stages draw from streams of their own).
+        external: the code of the arm's external decision-maker (``module:factory`` or the factory;
+            :mod:`record.run.external`), for an arm that declares one.
     """
 
     study: str
@@ -46,6 +51,7 @@ class TrialContext:
     replay: tuple[Path, ...] = ()
     virtual_agents: VirtualAgentsLoader | None = None
     stream: int = 0
+    external: str | Factory | None = None
 
 
 def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = None) -> EpisodeInfo:
@@ -94,10 +100,11 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
     attachments = trial_attachments(arm)
     world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.stream_index + ctx.stream, trial, _n_agents(arm))
     sc = arm.scenario
+    external = _external(ctx, resources)
     if isinstance(sc, TrafficScenario):
         info = episode_info(ctx, trial)
         with EpisodeWriter(path, info, attachments=attachments) as writer:
-            summary = run_traffic(arm, sc, writer, world_rng, resources)
+            summary = run_traffic(arm, sc, writer, world_rng, resources, external, agent_rngs[0])
             return writer.finish(summary, defer_commit=defer_commit)
     grid = arm.grid
     assert grid is not None  # every foraging arm has a map (checked when the study is loaded)
@@ -108,7 +115,7 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
         if isinstance(sc, SwarmScenario):
             summary = run_swarm(arm, sc, grid, writer, world_rng, agent_rngs, resources, viz, swarm)
         else:
-            summary = run_fullmap(arm, sc, grid, writer, world_rng, agent_rngs, resources, viz)
+            summary = run_fullmap(arm, sc, grid, writer, world_rng, agent_rngs, resources, viz, external)
         return writer.finish(summary, defer_commit=defer_commit)
 
 
@@ -129,3 +136,20 @@ def _virtual_agents(ctx: TrialContext, sc: SwarmScenario, grid: GridMap, resourc
             allow_short=sc.replay_allow_short,
         ),
     )
+
+
+def _external(ctx: TrialContext, resources: Resources) -> ExternalCode | None:
+    """The factory of the arm's external decision-maker, imported once per process (None when the
+    arm's decision-maker is Groundhog's own)."""
+    if not isinstance(getattr(ctx.arm.scenario, "policy", None), ExternalPolicy):
+        return None
+    code = ctx.external
+    if code is None:
+        raise RecordError(
+            f"arm {ctx.arm.name} declares an external decision-maker and no code was given for it "
+            f"({parameter('policies')})"
+        )
+    factory = resources.built(
+        ("external-factory", code if isinstance(code, str) else id(code)), lambda: load_factory(code)
+    )
+    return ExternalCode(factory, ctx.root_seed)

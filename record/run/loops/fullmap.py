@@ -11,7 +11,7 @@ from functools import partial
 
 import numpy as np
 
-from policies import Arbitration
+from policies import Arbitration, ForagingPolicy, FullMapObservation
 from policies.traffic import TrafficArbitration
 
 from ...config.arms import Arm
@@ -22,6 +22,7 @@ from ...episode.summary import summarize
 from ...episode.writer import EpisodeWriter
 from ...worlds.fullmap import FullMapWorld
 from ..decision_makers import build_policy
+from ..external import ExternalCode, ExternalRobot
 from ..resources import Resources
 from .steps import FoxgloveTopics, write_step
 
@@ -37,7 +38,9 @@ def run_fullmap(
     agent_rngs: list[np.random.Generator],
     resources: Resources,
     viz: FoxgloveTopics | None,
+    external: ExternalCode | None = None,
 ) -> EpisodeSummary:
+    """A full-map trial; ``external``: the code of the arm's external decision-maker, if it has one."""
     n = len(grid.robots)
     world = FullMapWorld(
         grid,
@@ -50,10 +53,19 @@ def run_fullmap(
     for i in range(n):
         # A decision-maker is built once per process and arm; reset() starts a fresh trial.
         knowledge = world.knowledge(i)
-        p = resources.built(
-            (arm.scenario_sha256, grid.sha256, i),
-            partial(build_policy, sc.policy, knowledge, resources.policies, reward_fallthrough=sc.reward_fallthrough),
-        )
+        p: ForagingPolicy[FullMapObservation]
+        if external is not None:
+            p = resources.built(
+                (arm.scenario_sha256, grid.sha256, i, "external", id(external.factory), external.seed),
+                partial(ExternalRobot, arm, external),
+            )
+        else:
+            p = resources.built(
+                (arm.scenario_sha256, grid.sha256, i),
+                partial(
+                    build_policy, sc.policy, knowledge, resources.policies, reward_fallthrough=sc.reward_fallthrough
+                ),
+            )
         p.reset(rng=agent_rngs[i])
         policies.append(p)
     model_names = list(getattr(sc.policy, "models", []))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from policies import TrafficController
 from policies.traffic import MultiModelPOMDP
 
 from ...config.arms import Arm
@@ -17,6 +18,7 @@ from ...episode.schema import SUMMARY_FORMAT, AgentSummary, EpisodeSummary, Traf
 from ...episode.writer import EpisodeWriter
 from ...worlds.traffic import TrafficWorld
 from ..decision_makers import traffic_controller
+from ..external import ExternalCode, ExternalController
 from ..resources import Resources
 from .fullmap import arbitration_message
 
@@ -24,14 +26,33 @@ __all__ = ["run_traffic", "traffic_summary"]
 
 
 def run_traffic(
-    arm: Arm, sc: TrafficScenario, writer: EpisodeWriter, world_rng: np.random.Generator, resources: Resources
+    arm: Arm,
+    sc: TrafficScenario,
+    writer: EpisodeWriter,
+    world_rng: np.random.Generator,
+    resources: Resources,
+    external: ExternalCode | None = None,
+    agent_rng: np.random.Generator | None = None,
 ) -> EpisodeSummary:
-    """A traffic-signal trial: ``/traffic/step`` every step, ``/arbitration`` for the multi-model controller."""
+    """A traffic-signal trial: ``/traffic/step`` every step, ``/arbitration`` for the multi-model
+    controller; ``external``: the code of the arm's external controller and ``agent_rng`` its stream."""
     world = TrafficWorld(
         sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng, boundary=sc.boundary, t4=sc.t4
     )
-    controller = resources.built((arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, resources.policies))
-    controller.reset()
+    controller: TrafficController
+    if external is not None:
+        own = resources.built(
+            (arm.scenario_sha256, "traffic", "external", id(external.factory), external.seed),
+            lambda: ExternalController(arm, external),
+        )
+        assert agent_rng is not None
+        own.start(agent_rng)
+        controller = own
+    else:
+        controller = resources.built(
+            (arm.scenario_sha256, "traffic"), lambda: traffic_controller(sc, resources.policies)
+        )
+        controller.reset()
     multi = controller if isinstance(controller, MultiModelPOMDP) else None
     names = list(multi.names) if multi is not None else []
     total = 0
