@@ -17,7 +17,9 @@ points, so ``EnvSpec.to_json()`` works)::
         done = terminated or truncated
     env.close()                        # out/single-fsm-vs-mdp/episodes/mdp-T2/trial-000000.mcap
 
-``gymnasium.make("envs:groundhog/Forage-v0")`` imports the package itself. See docs/envs.md.
+``gymnasium.make("envs:groundhog/Forage-v0")`` imports the package itself. The swarm worlds are a
+PettingZoo parallel environment, :class:`SwarmParallelEnv` (``envs.swarm.parallel_env(...)``),
+with Groundhog Day's virtual agents. See docs/envs.md.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .bundled import BundledAgent
 from .errors import EnvError
 from .forage import ForageEnv, observation_of
 from .recorder import RecordableEnv, RecordEpisodes
+from .swarm import SwarmParallelEnv
 from .traffic import TrafficSignalEnv
 
 __all__ = [
@@ -37,6 +40,7 @@ __all__ = [
     "ForageEnv",
     "RecordEpisodes",
     "RecordableEnv",
+    "SwarmParallelEnv",
     "TrafficSignalEnv",
     "observation_of",
 ]

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from policies.errors import GroundhogError
+from policies.errors import GroundhogError, GroundhogWarning
 
-__all__ = ["EnvError"]
+__all__ = ["EnvError", "EnvWarning"]
 
 
 class EnvError(GroundhogError, ValueError):
@@ -12,3 +12,7 @@ class EnvError(GroundhogError, ValueError):
     an arm of another world, a trial cut short when recording, an action outside its space).
 
     It is also a :class:`ValueError`, what Gymnasium users catch for a bad argument."""
+
+
+class EnvWarning(GroundhogWarning):
+    """Something an environment ignored (a reset option it does not know)."""
