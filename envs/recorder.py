@@ -12,11 +12,13 @@ instead of stepping it) records no phantom step.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol, SupportsFloat, runtime_checkable
 
 import gymnasium
 
+from record.config import Study
 from record.episode.layout import StudyLayout
 from record.episode.schema import EpisodeInfo, EpisodeSummary
 from record.episode.writer import EpisodeWriter
@@ -29,6 +31,8 @@ __all__ = ["RecordEpisodes", "RecordableEnv"]
 @runtime_checkable
 class RecordableEnv(Protocol):
     """What a Groundhog environment tells its recorder (every bundled world implements it)."""
+
+    study: Study
 
     def episode_header(self) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
         """Study, arm, ``episode`` record and attachments of the trial ``reset`` began."""
@@ -51,12 +55,20 @@ class RecordEpisodes(gymnasium.Wrapper):
         out: the dataset folder (the study's folder is made inside it).
         overwrite: replace an episode that is already there (default: refuse, so a loop run twice
             never silently replaces a recorded trial).
+        trials: which trials to record, drawn one per ``reset`` — for several environments recording
+            one study at once (a vector env's sub-envs share one iterator, e.g. ``iter(range(100))``):
+            each ``reset`` then starts the next trial of the iterator under the study's own seed
+            (the seed a vector env hands each sub-env is not used), and once it is exhausted the
+            environment keeps running unrecorded. Without it, the trial is whatever ``reset``'s
+            ``seed`` and ``options`` choose.
 
     Attributes:
         recorded: the episode files committed so far.
     """
 
-    def __init__(self, env: gymnasium.Env, out: str | Path, *, overwrite: bool = False) -> None:
+    def __init__(
+        self, env: gymnasium.Env, out: str | Path, *, overwrite: bool = False, trials: Iterator[int] | None = None
+    ) -> None:
         super().__init__(env)
         base = env.unwrapped
         if not isinstance(base, RecordableEnv):
@@ -69,9 +81,15 @@ class RecordEpisodes(gymnasium.Wrapper):
         self.recorded: list[Path] = []
         self._writer: EpisodeWriter | None = None
         self._base: RecordableEnv = base  # checked once: a Protocol check costs more than a step
+        self._trials = trials
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         self._discard()
+        if self._trials is not None:
+            trial = next(self._trials, None)
+            if trial is None:  # every trial asked for is taken: run on, unrecorded
+                return self.env.reset(seed=seed, options=options)
+            seed, options = self._base.study.seed, {**(options or {}), "trial": trial}
         obs, info = self.env.reset(seed=seed, options=options)
         study, arm, header, attachments = self._base.episode_header()
         path = StudyLayout.of(self.out, study).episode(arm, header.trial)

@@ -180,3 +180,28 @@ def test_a_dead_robots_grab_and_drop_do_nothing_and_its_episode_validates(tmp_pa
         done, t = terminated or truncated, t + 1
     (path,) = env.recorded
     assert check_episode(path).summary is not None
+
+
+def test_a_sync_vector_env_records_whole_trials_without_phantom_steps(tmp_path):
+    """gymnasium.make_vec(..., "sync") with next-step autoreset: two sub-envs share the trials to
+    record; every episode is one whole trial of the study's seed."""
+    trials = iter(range(6))
+    vec = gymnasium.make_vec(
+        "groundhog/Forage-v0",
+        num_envs=2,
+        vectorization_mode="sync",
+        wrappers=[lambda e: RecordEpisodes(e, tmp_path, trials=trials)],
+        arm="fsm-T1",
+    )
+    vec.reset(seed=123)  # the sub-envs' seeds (123, 124) are not the study's: the recorder uses its own
+    rng = np.random.default_rng(0)
+    for _ in range(5 * 100):
+        vec.step(rng.integers(11, size=2))
+    vec.close()
+    arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "fsm-T1"
+    files = sorted(p.name for p in arm_dir.iterdir())
+    assert files == [f"trial-{k:06d}.mcap" for k in range(6)]
+    study_seed = load_study(STUDIES / "single-fsm-vs-mdp.toml").seed
+    for name in files:
+        ep = check_episode(arm_dir / name)  # exactly `steps` steps: no phantom step at the autoreset
+        assert ep.info.seed_entropy == study_seed
