@@ -12,6 +12,8 @@ instead of stepping it) records no phantom step.
 
 from __future__ import annotations
 
+import queue
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol, SupportsFloat, runtime_checkable
@@ -21,7 +23,7 @@ import gymnasium
 from record.config import Study
 from record.episode.layout import StudyLayout
 from record.episode.schema import EpisodeInfo, EpisodeSummary
-from record.episode.writer import EpisodeWriter
+from record.episode.writer import EpisodeWriter, commit_episodes
 
 from .errors import EnvError
 
@@ -63,7 +65,13 @@ class RecordEpisodes(gymnasium.Wrapper):
             ``seed`` and ``options`` choose.
 
     Attributes:
-        recorded: the episode files committed so far.
+        recorded: the episode files committed so far (:meth:`flush` waits for the last ones).
+
+    A finished trial is committed — its file made durable and renamed — by a thread of the
+    recorder's own while the loop goes on stepping (``fsync`` costs about as much as a whole
+    100-step trial); :meth:`flush` and :meth:`close` wait for it. A process killed before leaves
+    the finished trial as ``.partial``, whole: ``groundhog record`` of the study commits it on
+    resume, ``datasets validate --salvage`` reads it.
     """
 
     def __init__(
@@ -82,6 +90,8 @@ class RecordEpisodes(gymnasium.Wrapper):
         self._writer: EpisodeWriter | None = None
         self._base: RecordableEnv = base  # checked once: a Protocol check costs more than a step
         self._trials = trials
+        self._committer = _Committer(self.recorded)
+        self._submitted: set[Path] = set()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         self._discard()
@@ -93,7 +103,7 @@ class RecordEpisodes(gymnasium.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         study, arm, header, attachments = self._base.episode_header()
         path = StudyLayout.of(self.out, study).episode(arm, header.trial)
-        if path.exists() and not self.overwrite:
+        if (path.exists() or path in self._submitted) and not self.overwrite:
             raise EnvError(f"{path} is already recorded (trial {header.trial} of arm {arm}); pass overwrite=True")
         writer = EpisodeWriter(path, header, attachments=attachments)
         writer.open()
@@ -108,18 +118,72 @@ class RecordEpisodes(gymnasium.Wrapper):
         base = self._base
         base.write_last_step(writer)
         if base.trial_complete():
-            self.recorded.append(writer.finish(base.episode_summary()))
             self._writer = None
+            self._submitted.add(writer.path)
+            self._committer.submit(writer.finish(base.episode_summary(), defer_commit=True))
         elif terminated or truncated:
             self._discard()  # ended before its horizon: not a trial of the study
         return obs, reward, terminated, truncated, info
 
+    def flush(self) -> list[Path]:
+        """Wait until every finished trial is committed; the episodes committed so far."""
+        self._committer.wait()
+        return self.recorded
+
     def close(self) -> None:
         self._discard()
-        super().close()
+        try:
+            self._committer.close()
+        finally:
+            super().close()
 
     def _discard(self) -> None:
         writer, self._writer = self._writer, None
         if writer is not None:
             writer.abort()
             writer.partial.unlink(missing_ok=True)
+
+
+class _Committer:
+    """Commits finished episodes (:func:`record.episode.commit_episodes`) on a thread, in order."""
+
+    def __init__(self, recorded: list[Path]) -> None:
+        self._recorded = recorded
+        self._queue: queue.Queue[Path | None] = queue.Queue()
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+
+    def submit(self, partial: Path) -> None:
+        self._raise()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="groundhog-commit", daemon=True)
+            self._thread.start()
+        self._queue.put(partial)
+
+    def _run(self) -> None:
+        while (partial := self._queue.get()) is not None:
+            try:
+                if self._error is None:
+                    self._recorded.extend(commit_episodes([partial]))
+            except BaseException as exc:  # reported on the recorder's thread
+                self._error = exc
+            finally:
+                self._queue.task_done()
+        self._queue.task_done()
+
+    def wait(self) -> None:
+        if self._thread is not None:
+            self._queue.join()
+        self._raise()
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        self._raise()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error

@@ -26,9 +26,8 @@ def _steps_per_second(make: Callable[[], object], steps: int, seed: int = 0) -> 
         _obs, _r, terminated, truncated, _info = env.step(a)  # type: ignore[attr-defined]
         if terminated or truncated:
             env.reset()  # type: ignore[attr-defined]
-    elapsed = time.perf_counter() - start
-    env.close()  # type: ignore[attr-defined]
-    return steps / elapsed
+    env.close()  # type: ignore[attr-defined] # (a recorder commits its last episodes here: timed too)
+    return steps / (time.perf_counter() - start)
 
 
 def bench_envs(steps: int, repeat: int) -> None:

@@ -150,6 +150,7 @@ def test_the_recorder_commits_only_whole_trials_and_never_replaces_one(tmp_path)
     while not done:
         *_rest, terminated, truncated, _info = env.step(int(rng.integers(11)))
         done = terminated or truncated
+    assert env.flush() == [arm_dir / "trial-000001.mcap"]
     assert [p.name for p in arm_dir.iterdir()] == ["trial-000001.mcap"]
     check_episode(arm_dir / "trial-000001.mcap")  # a random policy's trial is a valid episode of the world,
     assert not verify_episode(arm_dir / "trial-000001.mcap").ok  # but not of the arm's FSM: verify says so
@@ -178,7 +179,7 @@ def test_a_dead_robots_grab_and_drop_do_nothing_and_its_episode_validates(tmp_pa
         obs, reward, terminated, truncated, info = env.step(9 if t % 2 else 10)
         assert reward == 0.0 and info["events"] == []
         done, t = terminated or truncated, t + 1
-    (path,) = env.recorded
+    (path,) = env.flush()
     assert check_episode(path).summary is not None
 
 
