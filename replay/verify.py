@@ -231,7 +231,7 @@ def verify_episode(
     # Fields added to the scenario since the file was written take their defaults (the format's
     # evolution rule), so the stored text, not its re-encoding, is what the hash covers.
     text = stored
-    grid = None if info.world == "traffic" else parse_map(recorded.map_text(), name=info.arm)
+    grid = None if info.world in ("traffic", "gymnasium") else parse_map(recorded.map_text(), name=info.arm)
     stream = TRAINING_STREAM if is_training_arm(info.arm) else 0
     arm = Arm(
         name=info.arm,

@@ -21,6 +21,8 @@ __all__ = [
     "SCENARIO_TYPES",
     "ExternalPolicy",
     "FSMPolicy",
+    "GymnasiumScenario",
+    "RandomPolicy",
     "FixedTimePolicy",
     "MultiModelPOMDPPolicy",
     "SinglePOMDPPolicy",
@@ -397,13 +399,62 @@ class TrafficScenario(_Config, tag="traffic", tag_field="world", kw_only=True, f
             raise ValueError(f"discount must lie in (0, 1), got {self.discount}")
 
 
-Scenario = FullMapScenario | SwarmScenario | TrafficScenario
+class RandomPolicy(_Config, tag="random", tag_field="kind", kw_only=True, frozen=True):
+    """Uniformly random actions (the action space's own sampler, seeded from the agent's stream each
+    trial): the baseline any Gymnasium environment has."""
+
+
+#: A Gymnasium environment's constructor argument as a study file may give it: a scalar.
+GymArgument = bool | int | float | str
+_ENV_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_./-]{0,127}")
+
+
+class GymnasiumScenario(_Config, tag="gymnasium", tag_field="world", kw_only=True, frozen=True):
+    """A trial of any registered Gymnasium environment (the generic world, :mod:`record.worlds.gym_env`).
+
+    Attributes:
+        env_id: a registered id (``CartPole-v1``, ``FrozenLake-v1`` …). An id naming a module
+            (``module:Env-v0``) is refused: a study file never makes Groundhog import code.
+        kwargs: the environment's constructor arguments (scalars), e.g. ``{is_slippery = false}``.
+        policy: ``random`` (the baseline) or ``external`` (your decision-maker).
+        steps: the most steps of a trial; the environment's own time limit or termination may end
+            it earlier (the episode records how many it ran).
+        sticky_action: the probability that the previous action is repeated instead of the one
+            chosen (Gymnasium's ``StickyAction`` wrapper): a perturbation to study resilience under.
+        true_model: a label of the condition, as in the other worlds.
+    """
+
+    env_id: str
+    policy: RandomPolicy | ExternalPolicy
+    kwargs: dict[str, GymArgument] = msgspec.field(default_factory=dict)
+    steps: int = 1000
+    sticky_action: float = 0.0
+    true_model: str = ""
+
+    def __post_init__(self) -> None:
+        _within_limits(self)
+        if not _ENV_ID.fullmatch(self.env_id):
+            raise ValueError(
+                f"env_id must be a registered Gymnasium id (letters, digits, '_', '.', '/', '-'), got {self.env_id!r}"
+            )
+        if self.steps <= 0:
+            raise ValueError(f"steps must be positive, got {self.steps}")
+        if not 0.0 <= self.sticky_action < 1.0:
+            raise ValueError(f"sticky_action must be a probability below 1, got {self.sticky_action}")
+        if len(self.kwargs) > 32 or not all(k.isidentifier() for k in self.kwargs):
+            raise ValueError("kwargs holds at most 32 arguments, each named by a Python identifier")
+        if any(isinstance(v, str) and len(v) > 256 for v in self.kwargs.values()):
+            raise ValueError("a kwargs string is at most 256 characters")
+
+
+Scenario = FullMapScenario | SwarmScenario | TrafficScenario | GymnasiumScenario
 
 #: world name → scenario type.
 SCENARIO_TYPES: dict[str, Any] = {
     "foraging-fullmap": FullMapScenario,
     "foraging-swarm": SwarmScenario,
     "traffic": TrafficScenario,
+    "gymnasium": GymnasiumScenario,
 }
 
 
@@ -453,6 +504,8 @@ def scenario_sha256(text: str) -> str:
 
 def policy_name(scenario: Scenario) -> str:
     """Short name of a scenario's policy for the ``episode`` record (e.g. ``mm-mdp/wmv``, ``ate``)."""
+    if isinstance(scenario, GymnasiumScenario):
+        return f"external/{scenario.policy.name}" if isinstance(scenario.policy, ExternalPolicy) else "random"
     if isinstance(scenario, TrafficScenario):
         signal = scenario.policy
         if isinstance(signal, ExternalPolicy):

@@ -33,6 +33,7 @@ from .scenario import (
     ExternalPolicy,
     FSMPolicy,
     FullMapScenario,
+    GymnasiumScenario,
     Scenario,
     SwarmScenario,
     TrafficScenario,
@@ -285,7 +286,7 @@ def _arm_scenario(
     merged = {**top.defaults, **cl, **gl, "world": world}
     where = f"groups.{group} + columns.{column}"
     scenario = _convert(path, merged, scenario_type, where)
-    if isinstance(scenario, TrafficScenario):
+    if isinstance(scenario, TrafficScenario | GymnasiumScenario):
         return scenario, None
     grid = _scenario_grid(path, scenario, path.parent, maps, where)
     if isinstance(scenario, SwarmScenario):

@@ -27,6 +27,7 @@ from mcap.records import Attachment, Channel, Metadata, Schema
 from ..errors import DatasetPathError, EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .confine import regular_file
 from .container import ScanResult, scan
+from .gym_spaces import REFINED_SCHEMAS, check_gym_schema
 from .metadata import decode_metadata
 from .schema import (
     EPISODE_FORMAT,
@@ -49,7 +50,7 @@ __all__ = [
 ]
 
 #: The topic with one message per step, for worlds whose steps are not ``/step``.
-STEP_TOPICS = {"traffic": "/traffic/step"}
+STEP_TOPICS = {"traffic": "/traffic/step", "gymnasium": "/gym/step"}
 _DECODERS: dict[str, msgspec.json.Decoder[Any]] = {name: msgspec.json.Decoder(typ) for name, typ in SCHEMAS.items()}
 _LIST_DECODERS: dict[str, msgspec.json.Decoder[Any]] = {
     name: msgspec.json.Decoder(GenericAlias(list, (typ,))) for name, typ in SCHEMAS.items()
@@ -147,7 +148,17 @@ class Episode:
         return self.attachments["scenario.toml"].decode("utf-8")
 
     def map_text(self) -> str:
-        return self.attachments["map.txt"].decode("utf-8")
+        """The episode's map (``map.txt``).
+
+        Raises:
+            EpisodeError: the episode has none (a traffic or Gymnasium episode: its world has no map).
+        """
+        data = self.attachments.get("map.txt")
+        if data is None:
+            raise EpisodeError(
+                self.path, f"has no map: a {self.info.world} episode (what needs one draws the foraging worlds)"
+            )
+        return data.decode("utf-8")
 
 
 @dataclass(frozen=True)
@@ -231,7 +242,9 @@ def _episode_info(path: Path, record: Any) -> EpisodeInfo:
 
 
 #: The attachments an episode may hold (each at most once).
-ATTACHMENTS = ("scenario.toml", "map.txt", "import.json")
+ATTACHMENTS = ("scenario.toml", "map.txt", "import.json", "gym.json")
+#: The attachments each world's episodes must hold (the foraging worlds: their scenario and map).
+_REQUIRED = {"traffic": ("scenario.toml",), "gymnasium": ("scenario.toml", "gym.json")}
 #: The most schemas and channels an episode declares (it has one per topic, and a dozen topics).
 MAX_SCHEMAS = 64
 MAX_CHANNELS = 256
@@ -283,12 +296,40 @@ def _check_schema(path: Path, schema: Schema) -> None:
         raise EpisodeError(path, f"embedded schema {schema.name!r} is not a JSON Schema object") from None
     if title != schema.name:
         raise EpisodeError(path, f"embedded schema {schema.name!r} has title {title!r}")
+    if schema.name in REFINED_SCHEMAS:  # checked against the episode's own spaces (check_gym_schema)
+        return
     if not _schema_allows(schema.name, bytes(schema.data)):
         raise EpisodeError(
             path,
             f"embedded schema {schema.name!r} differs from this format's: it allows other messages than "
             "the format does (a reader checking messages against it would be misled)",
         )
+
+
+def _add_schema(path: Path, record: Schema, schemas: dict[int, Schema], refined: bytes | None) -> bytes | None:
+    """Check and keep a schema record; the ``/gym/step`` schema seen so far (it is checked against
+    the episode's own spaces once the attachments are read)."""
+    if len(schemas) >= MAX_SCHEMAS and record.id not in schemas:
+        raise EpisodeError(path, f"more than {MAX_SCHEMAS} schemas: an episode has one per topic")
+    _check_schema(path, record)
+    schemas[record.id] = record
+    if record.name not in REFINED_SCHEMAS:
+        return refined
+    if refined is not None and refined != bytes(record.data):
+        raise EpisodeError(path, f"two different schemas {record.name!r}")
+    return bytes(record.data)
+
+
+def _check_attachments(
+    path: Path, info: EpisodeInfo, attachments: dict[str, bytes], refined: bytes | None, *, partial: bool
+) -> None:
+    """The attachments the episode's world needs are there; a refined schema fits its spaces."""
+    if not partial and info.content != "summary-only":  # a legacy results file records no configuration
+        for name in _REQUIRED.get(info.world, ("scenario.toml", "map.txt")):
+            if name not in attachments:
+                raise EpisodeError(path, f"attachment {name!r} is missing")
+    if refined is not None:
+        check_gym_schema(path, refined, attachments)
 
 
 def _add_attachment(path: Path, record: Attachment, attachments: dict[str, bytes]) -> None:
@@ -321,12 +362,10 @@ def _collect(
     attachments: dict[str, bytes] = {}
     messages = scan.messages
     summary_record: Metadata | None = None
+    refined: bytes | None = None  # the /gym/step schema, built from the spaces in gym.json
     for before, record in scan.records[1:]:
         if isinstance(record, Schema):
-            if len(schemas) >= MAX_SCHEMAS and record.id not in schemas:
-                raise EpisodeError(path, f"more than {MAX_SCHEMAS} schemas: an episode has one per topic")
-            _check_schema(path, record)
-            schemas[record.id] = record
+            refined = _add_schema(path, record, schemas, refined)
         elif isinstance(record, Channel):
             schema = schemas.get(record.schema_id)
             if schema is None:
@@ -378,10 +417,7 @@ def _collect(
             summary = decode_metadata(EpisodeSummary, summary_record.metadata, record_name="summary")
         except ValueError as exc:
             raise EpisodeError(path, str(exc)) from None
-    if not partial and info.content != "summary-only":  # a legacy results file records no configuration
-        for name in ("scenario.toml", "map.txt") if info.world != "traffic" else ("scenario.toml",):
-            if name not in attachments:
-                raise EpisodeError(path, f"attachment {name!r} is missing")
+    _check_attachments(path, info, attachments, refined, partial=partial)
     return info, attachments, topics, messages, channels, summary
 
 

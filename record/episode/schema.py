@@ -40,6 +40,7 @@ __all__ = [
     "FoodPushedEvent",
     "GoalSampled",
     "GrabEvent",
+    "GymStep",
     "HeadingChangedEvent",
     "Interaction",
     "NS_PER_STEP",
@@ -271,6 +272,29 @@ class TrafficStep(_Message, frozen=True):
     reward: Annotated[int, msgspec.Meta(le=0)]
 
 
+class GymStep(_Message, frozen=True):
+    """Topic ``/gym/step``: one step of a Gymnasium environment (the ``gymnasium`` world).
+
+    ``observation`` and ``action`` are values of the spaces in the episode's ``gym.json``
+    attachment (encoded as :mod:`record.episode.gym_spaces` describes); the schema embedded in the
+    episode constrains them to those spaces, and validation checks each value exactly.
+
+    Attributes:
+        step: t.
+        observation: the observation the step began from.
+        action: the action taken.
+        reward: the reward the environment returned.
+        terminated, truncated: whether the episode ended with this step (Gymnasium's two ends).
+    """
+
+    step: Count
+    observation: Any
+    action: Any
+    reward: float
+    terminated: bool
+    truncated: bool
+
+
 class RealPose(_Message, frozen=True):
     """Topic ``/real/pose``: the raw continuous poses a real trial was discretised from (metres).
 
@@ -314,6 +338,7 @@ TOPICS: dict[str, tuple[str, Any]] = {
     "/real/pose": ("groundhog.foraging.RealPose/1", RealPose),
     "/real/outcome": ("groundhog.foraging.RealOutcome/1", RealOutcome),
     "/traffic/step": ("groundhog.traffic.Step/1", TrafficStep),
+    "/gym/step": ("groundhog.gym.Step/1", GymStep),
     # Optional visualisation topics with Foxglove's well-known schemas (embedded unchanged).
     "/foxglove/grid": ("foxglove.Grid", FoxgloveGrid),
     "/foxglove/scene": ("foxglove.SceneUpdate", FoxgloveSceneUpdate),

@@ -30,7 +30,7 @@ from .schema import (
     Step,
 )
 
-__all__ = ["FinalState", "summarize", "summarize_arrays", "summarize_states"]
+__all__ = ["FinalState", "summarize", "summarize_arrays", "summarize_states", "summary_of_return"]
 
 FinalState = tuple[int, int, bool, int]  # x, y, has_food, battery
 
@@ -165,4 +165,25 @@ def summarize_states(
         agents=agents,
         U_total=None,
         food_delivered_total=sum(a.food_delivered for a in agents),
+    )
+
+
+def summary_of_return(steps: int, total: float) -> EpisodeSummary:
+    """The summary of a one-agent episode whose outcome is its return (traffic, Gymnasium): ``U``
+    the sum of its rewards over ``steps`` steps, no foraging counts."""
+    agent = AgentSummary(
+        id=0,
+        U=float(total),
+        food_delivered=0,
+        failed_grabs=None,
+        battery_died=False,
+        home_visits=0,
+        distance=0,
+        final_x=None,
+        final_y=None,
+        final_has_food=None,
+        final_battery=None,
+    )
+    return EpisodeSummary(
+        format=SUMMARY_FORMAT, steps_run=steps, agents=[agent], U_total=float(total), food_delivered_total=0
     )

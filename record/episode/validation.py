@@ -156,7 +156,14 @@ def checked_episode(path: Path, *, compiled: bool = False) -> tuple[Episode, Any
                 path, f"episode declares {info.agents} agents; summary holds {len(episode.summary.agents)}"
             )
         return episode, parsed
-    if expected_step != info.steps or episode.summary.steps_run != info.steps:
+    if info.world == "gymnasium":  # an environment may end a trial before its most steps
+        if expected_step > info.steps or episode.summary.steps_run != expected_step:
+            raise EpisodeError(
+                path,
+                f"episode declares at most {info.steps} steps; {topic} holds {expected_step}, "
+                f"summary says {episode.summary.steps_run}",
+            )
+    elif expected_step != info.steps or episode.summary.steps_run != info.steps:
         raise EpisodeError(
             path,
             f"episode declares {info.steps} steps; /step holds {expected_step}, "

@@ -29,6 +29,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from ..version import CODE_VERSION
 from .confine import open_new_file
 from .container import McapFile
+from .gym_spaces import REFINED_SCHEMAS, gym_note_of, step_schema
 from .layout import final_path, partial_path
 from .metadata import encode_metadata
 from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
@@ -130,9 +131,12 @@ class EpisodeWriter:
         except KeyError:
             raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
         assert self._writer is not None, "open() the writer first"
-        schema_id = self._writer.register_schema(
-            name=name, encoding=SchemaEncoding.JSONSchema, data=json_schema(typ, title=name)
-        )
+        if name in REFINED_SCHEMAS:  # the episode's own spaces refine it (record.episode.gym_spaces)
+            note = gym_note_of(self.path, {k: v for k, (_media, v) in self._attachments.items()})
+            data = step_schema(note["observation_space"], note["action_space"])
+        else:
+            data = json_schema(typ, title=name)
+        schema_id = self._writer.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=data)
         channel_id = self._writer.register_channel(
             topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
         )

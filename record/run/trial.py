@@ -14,16 +14,18 @@ from policies.errors import parameter
 
 from ..config.arms import Arm
 from ..config.maps import GridMap
-from ..config.scenario import ExternalPolicy, SwarmScenario, TrafficScenario
+from ..config.scenario import ExternalPolicy, GymnasiumScenario, SwarmScenario, TrafficScenario
 from ..episode.layout import episode_id
 from ..episode.schema import EPISODE_FORMAT, EpisodeInfo
 from ..episode.writer import EpisodeWriter
 from ..errors import RecordError
 from ..version import CODE_VERSION
+from ..worlds.gym_env import gym_note, make_env
 from .decision_makers import policy_name
 from .external import ExternalCode, Factory, load_factory
 from .groundhog_day import VirtualAgents, VirtualAgentsLoader
 from .loops import FoxgloveTopics, run_fullmap, run_swarm, run_traffic
+from .loops.gym import run_gym
 from .resources import Resources
 from .seeding import trial_generators, trial_spawn_key
 
@@ -101,6 +103,12 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
     world_rng, agent_rngs = trial_generators(ctx.root_seed, arm.stream_index + ctx.stream, trial, _n_agents(arm))
     sc = arm.scenario
     external = _external(ctx, resources)
+    if isinstance(sc, GymnasiumScenario):
+        env = resources.built((arm.scenario_sha256, "gym-env"), lambda: make_env(sc))
+        attachments["gym.json"] = ("application/json", gym_note(sc, env))
+        with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments) as writer:
+            summary = run_gym(arm, sc, env, writer, world_rng, agent_rngs[0], resources, external)
+            return writer.finish(summary, defer_commit=defer_commit)
     if isinstance(sc, TrafficScenario):
         info = episode_info(ctx, trial)
         with EpisodeWriter(path, info, attachments=attachments) as writer:

@@ -56,6 +56,7 @@ from ...errors import EpisodeError
 from ..schema import NS_PER_STEP
 from .attachments import check_named_map, scenario_of
 from .foraging import TABLE_FIELDS, TASK_CODES, StepArrays, check_foraging, step_arrays
+from .gym import check_gym
 from .identity import ArmIdentity, check_arm, check_identity
 from .provenance import SIMULATED_WORLDS, check_provenance, unverifiable
 from .traffic import check_traffic
@@ -101,6 +102,9 @@ def check_content(episode: Any, steps: StepArrays | None, events: Sequence[tuple
     check_provenance(path, info, scenario, episode.topics, episode.attachments, poses, salvaged=salvaged)
     check_named_map(path, scenario, episode.attachments)
     if summary is None or info.content == "summary-only":
+        return
+    if info.world == "gymnasium":
+        check_gym(path, info, summary, episode.decode_all("/gym/step"), episode.attachments)
         return
     if info.world == "traffic":
         traffic = episode.decode_all("/traffic/step")

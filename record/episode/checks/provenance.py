@@ -2,7 +2,8 @@
 real trial — must agree with its provenance record and its scenario, so that no claim a file
 makes about itself can switch a check off.
 
-* **Simulated** (no ``source``): a world Groundhog simulates (full-map, swarm, traffic), content
+* **Simulated** (no ``source``): a world Groundhog simulates (full-map, swarm, traffic, any Gymnasium
+  environment), content
   ``full``; or a **live real trial** (``foraging-real``), which records the robot's tracked pose
   and each step's outcome (``/real/pose``, ``/real/outcome``).
 * **Imported** (``source`` set): an ``import.json`` note naming the same source, from one of the
@@ -28,11 +29,11 @@ from .attachments import import_note
 __all__ = ["SIMULATED_WORLDS", "check_provenance", "unverifiable"]
 
 #: Worlds Groundhog simulates step by step.
-SIMULATED_WORLDS = ("foraging-fullmap", "foraging-swarm", "traffic")
+SIMULATED_WORLDS = ("foraging-fullmap", "foraging-swarm", "traffic", "gymnasium")
 #: Each importer's source prefix: the (world, content) pairs it writes.
 _IMPORTERS = {
     "ros2-bag:": {("foraging-real", "full")},
-    "legacy-npz:": {("foraging-swarm", "states-only")} | {(w, "summary-only") for w in SIMULATED_WORLDS},
+    "legacy-npz:": {("foraging-swarm", "states-only")} | {(w, "summary-only") for w in SIMULATED_WORLDS[:3]},
 }
 
 

@@ -53,7 +53,7 @@ def check_traffic(
         raise EpisodeError(
             path, f"metadata 'summary' field steps_run: records {summary.steps_run}, /traffic/step holds {len(steps)}"
         )
-    _check_no_foraging(path, summary)
+    check_no_foraging(path, summary)
     want = float(total)
     first = agents[0].U if agents else None
     if summary.U_total != want or len(agents) != 1 or first != want:
@@ -79,18 +79,19 @@ _NOT_FORAGING = {
 }
 
 
-def _check_no_foraging(path: Path, summary: EpisodeSummary) -> None:
+def check_no_foraging(path: Path, summary: EpisodeSummary, world: str = "traffic") -> None:
+    """A summary of a world without foraging holds none of its counts (and one agent, id 0)."""
     if summary.food_delivered_total != 0:
         raise EpisodeError(
-            path, f"metadata 'summary' field food_delivered_total: {summary.food_delivered_total} in a traffic episode"
+            path, f"metadata 'summary' field food_delivered_total: {summary.food_delivered_total} in a {world} episode"
         )
     for k, agent in enumerate(summary.agents):
         if agent.id != 0:
-            raise EpisodeError(path, f"metadata 'summary' field agents[{k}].id: {agent.id}, the controller is 0")
+            raise EpisodeError(path, f"metadata 'summary' field agents[{k}].id: {agent.id}, the one agent is 0")
         for name, value in _NOT_FORAGING.items():
             if getattr(agent, name) != value:
                 raise EpisodeError(
                     path,
-                    f"metadata 'summary' field agents[{k}].{name}: {getattr(agent, name)!r} in a traffic episode "
-                    f"(a foraging metric; the traffic world records {value!r})",
+                    f"metadata 'summary' field agents[{k}].{name}: {getattr(agent, name)!r} in a {world} episode "
+                    f"(a foraging metric; the {world} world records {value!r})",
                 )

@@ -14,7 +14,8 @@ from policies.traffic import MultiModelPOMDP
 
 from ...config.arms import Arm
 from ...config.scenario import TrafficScenario
-from ...episode.schema import SUMMARY_FORMAT, AgentSummary, EpisodeSummary, TrafficStep
+from ...episode.schema import EpisodeSummary, TrafficStep
+from ...episode.summary import summary_of_return
 from ...episode.writer import EpisodeWriter
 from ...worlds.traffic import TrafficWorld
 from ..decision_makers import traffic_controller
@@ -75,19 +76,4 @@ def run_traffic(
 
 def traffic_summary(steps: int, total: int) -> EpisodeSummary:
     """The summary of a finished traffic trial of ``steps`` steps and return ``total``."""
-    agent = AgentSummary(
-        id=0,
-        U=float(total),
-        food_delivered=0,
-        failed_grabs=None,
-        battery_died=False,
-        home_visits=0,
-        distance=0,
-        final_x=None,
-        final_y=None,
-        final_has_food=None,
-        final_battery=None,
-    )
-    return EpisodeSummary(
-        format=SUMMARY_FORMAT, steps_run=steps, agents=[agent], U_total=float(total), food_delivered_total=0
-    )
+    return summary_of_return(steps, total)
