@@ -170,6 +170,30 @@ def _split_args(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--force", action="store_true", help="replace an existing split / non-empty --out")
 
 
+def _export_minari_args(ex: argparse.ArgumentParser) -> None:
+    ex.add_argument("root", type=Path, metavar="ROOT", help="the dataset root")
+    ex.add_argument("--where", help="which episodes (the ls --where expression); default: every valid one")
+    ex.add_argument("--dataset-id", required=True, metavar="NAMESPACE/NAME-vN", help="the Minari dataset id to create")
+    ex.add_argument(
+        "--study",
+        metavar="STUDY",
+        help="how the dataset's environment names the study: a bundled name or a .toml path (default: the "
+        "episodes' study name, which only a bundled study resolves)",
+    )
+    ex.add_argument("--description", default="", help="a description to put before Groundhog's own")
+    ex.add_argument("--author-email", help="a contact for the dataset (Minari asks for one)")
+
+
+def export_minari(args: argparse.Namespace) -> int:
+    from analyze import open_dataset
+
+    made = open_dataset(args.root).to_minari(
+        args.dataset_id, args.where, study=args.study, description=args.description, author_email=args.author_email
+    )
+    print(f"{args.dataset_id}: {made.total_episodes} episodes, {made.total_steps} steps (Minari, arrow format)")
+    return 0
+
+
 def split(args: argparse.Namespace) -> int:
     from analyze.datasets.curation import split as split_dataset
 
@@ -423,6 +447,17 @@ VERBS = (
         "is moved or deleted; an existing split or non-empty --out is replaced only with --force.",
         _split_args,
         split,
+    ),
+    Verb(
+        ("datasets", "export-minari"),
+        "export a selection as a Minari dataset (offline RL), replayable exactly",
+        "Create the Minari dataset NAMESPACE/NAME-vN (arrow format) in Minari's local store (MINARI_DATASETS_PATH, "
+        "default ~/.minari/datasets) from the valid single-robot or traffic episodes --where selects (one study). "
+        "Each Minari episode stores its seed and options (arm, trial): recover_environment(), reset(seed=, "
+        "options=) and the stored actions give back every observation and reward. Observations keep their integer "
+        "dtypes (never JPEG-encoded).",
+        _export_minari_args,
+        export_minari,
     ),
     Verb(
         ("datasets", "merge"),

@@ -19,7 +19,7 @@ ALLOWED = {
     "policies": set(),
     "record": {"policies"},
     "replay": {"policies", "record"},
-    "analyze": {"policies", "record"},
+    "analyze": {"policies", "record", "envs"},  # envs: the environment a Minari export names
     "envs": {"policies", "record"},
     "groundhog": {"policies", "record", "replay", "analyze", "envs"},
 }

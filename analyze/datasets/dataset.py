@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import polars as pl
 import pyarrow as pa
@@ -104,6 +104,23 @@ class Dataset:
     def deliveries(self, where: str | None = None) -> pl.LazyFrame:
         """One row per food delivered in the selected swarm episodes: who, when, from where."""
         return self._table("deliveries", where)
+
+    def to_minari(
+        self,
+        dataset_id: str,
+        where: str | None = None,
+        *,
+        study: str | Path | None = None,
+        description: str = "",
+        author_email: str | None = None,
+    ) -> Any:
+        """The valid episodes the ``where`` selects (one study's single-robot or traffic episodes) as
+        a Minari dataset ``dataset_id`` (``NAMESPACE/NAME-vN``) in Minari's local store, each episode
+        replayable from its stored seed and options (:mod:`analyze.datasets.minari_export`)."""
+        from .minari_export import to_minari
+
+        episodes = list(self.episodes(where))
+        return to_minari(episodes, dataset_id, study=study, description=description, author_email=author_email)
 
     def to_arrow(self, table: Table = "steps", where: str | None = None) -> pa.Table:
         """One of the tables of the selected episodes as a pyarrow Table (for Hugging Face ``datasets``,
