@@ -17,9 +17,12 @@ grab events, the final state), in the environment's own spaces and encodings (th
 
 from __future__ import annotations
 
+import contextlib
 import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import numpy as np
 
@@ -148,16 +151,36 @@ def to_minari(
         f"({', '.join(ep.info.episode_id for ep in episodes[:3])}{', ...' if len(episodes) > 3 else ''}). "
         "Each episode's seed and options (arm, trial) replay it through the environment."
     )
-    return minari.create_dataset_from_buffers(
-        dataset_id,
-        buffers,
-        env=env.spec,
-        eval_env=env.spec,
-        author_email=author_email,
-        algorithm_name=", ".join(sorted({ep.info.policy for ep in episodes})),
-        author="groundhog",
-        code_permalink="https://github.com/groundhog",
-        description=(description + "\n\n" if description else "") + text,
-        data_format="arrow",
-        jpeg_encoding=False,
-    )
+    with _sized_once():
+        made = minari.create_dataset_from_buffers(
+            dataset_id,
+            buffers,
+            env=env.spec,
+            eval_env=env.spec,
+            author_email=author_email,
+            algorithm_name=", ".join(sorted({ep.info.policy for ep in episodes})),
+            author="groundhog",
+            description=(description + "\n\n" if description else "") + text,
+            data_format="arrow",
+            jpeg_encoding=False,
+        )
+    made.storage.update_metadata({"dataset_size": made.storage.get_size()})
+    return made
+
+
+@contextlib.contextmanager
+def _sized_once() -> Iterator[None]:
+    """Minari 0.5's arrow storage measures the whole dataset folder (``get_size``) after every
+    episode it adds — quadratic in the episodes (BENCHMARKS.md). While the episodes are written the
+    size is not asked for; the caller measures it once at the end. Where the storage has no such
+    method (another Minari version) nothing is changed."""
+    try:
+        from minari.dataset._storages.arrow_storage import ArrowStorage  # type: ignore[import-untyped]
+    except ImportError:
+        yield
+        return
+    if not callable(getattr(ArrowStorage, "get_size", None)):
+        yield
+        return
+    with mock.patch.object(ArrowStorage, "get_size", lambda self: 0.0):
+        yield
