@@ -417,6 +417,23 @@ def import_npz(args: argparse.Namespace) -> int:
     return 0
 
 
+def _import_minari_args(im: argparse.ArgumentParser) -> None:
+    im.add_argument("source", metavar="DATASET_ID|PATH", help="a dataset id in Minari's local store, or its folder")
+    im.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output root")
+    im.add_argument("--study", default="", help="study name of the episodes (default: the dataset's name)")
+    im.add_argument("--arm", default="imported", help="arm name (default: imported)")
+    im.add_argument("--first-trial", type=bounded(0), default=0, help="index of the first trial written")
+
+
+def import_minari(args: argparse.Namespace) -> int:
+    from record.importers import MinariImportOptions
+    from record.importers import import_minari as import_dataset
+
+    options = MinariImportOptions(study=args.study, arm=args.arm, first_trial=args.first_trial)
+    print("\n".join(import_dataset(args.source, args.out, options).lines()))
+    return 0
+
+
 VERBS = (
     Verb(
         ("datasets", "validate"),
@@ -486,6 +503,16 @@ VERBS = (
         _import_ros2_args,
         import_ros2,
         defaults=True,
+    ),
+    Verb(
+        ("datasets", "import-minari"),
+        "import a local Minari dataset as episodes of the generic Gymnasium world",
+        "Read a Minari dataset from the local store (MINARI_DATASETS_PATH; never downloaded) or a folder and write "
+        "one gymnasium-world episode per Minari episode under OUT/<study>/episodes/<arm>/: each step's observation, "
+        "action, reward and ends, the spaces in gym.json. Every value is checked against the dataset's spaces and "
+        "every array's length against Minari's promise; nothing the dataset names chooses a path.",
+        _import_minari_args,
+        import_minari,
     ),
     Verb(
         ("datasets", "import-npz"),

@@ -23,7 +23,7 @@ from ..config.scenario import GymnasiumScenario
 from ..episode.gym_spaces import GYM_NOTE, SpaceError, describe
 from ..errors import RecordError
 
-__all__ = ["gym_note", "make_env"]
+__all__ = ["gym_note", "gym_note_for", "make_env"]
 
 
 def make_env(sc: GymnasiumScenario) -> Any:
@@ -55,15 +55,23 @@ def make_env(sc: GymnasiumScenario) -> Any:
 
 
 def gym_note(sc: GymnasiumScenario, env: Any) -> bytes:
+    """The ``gym.json`` attachment of an environment's episodes."""
+    limit = env.spec.max_episode_steps if env.spec is not None else None
+    return gym_note_for(sc, env.observation_space, env.action_space, limit)
+
+
+def gym_note_for(
+    sc: GymnasiumScenario, observation_space: Any, action_space: Any, max_episode_steps: int | None
+) -> bytes:
     """The ``gym.json`` attachment: the spaces, what made the environment, the package versions."""
     note = {
         "format": GYM_NOTE,
         "env_id": sc.env_id,
         "kwargs": dict(sorted(sc.kwargs.items())),
         "sticky_action": sc.sticky_action,
-        "observation_space": describe(env.observation_space),
-        "action_space": describe(env.action_space),
-        "max_episode_steps": env.spec.max_episode_steps if env.spec is not None else None,
+        "observation_space": describe(observation_space),
+        "action_space": describe(action_space),
+        "max_episode_steps": max_episode_steps,
         "versions": {name: version(name) for name in ("gymnasium", "numpy")},
     }
     return msgspec.json.encode(note)

@@ -83,3 +83,98 @@ def test_what_cannot_be_exported_is_one_clear_error(recorded_fsm_vs_mdp, tmp_pat
     assert main(["datasets", "export-minari", str(recorded_fsm_vs_mdp), "--dataset-id", "gh/cli-v0",
                  "--where", "arm = 'fsm-T0' AND trial < 2", "--author-email", "x@y.z"]) == 0  # fmt: skip
     assert "gh/cli-v0: 2 episodes, 200 steps" in capsys.readouterr().out
+
+
+def test_an_export_imports_back_step_for_step(recorded_fsm_vs_mdp, tmp_path):
+    """Acceptance 2, first half: the imported episodes hold the originals' steps field by field."""
+    from record.episode import check_episode, read_episode
+    from record.importers import MinariImportOptions, import_minari
+
+    source = open_dataset(recorded_fsm_vs_mdp)
+    source.to_minari("groundhog/round-v0", "arm = 'mdp-T1' AND trial < 3", author_email="x@y.z")
+    report = import_minari("groundhog/round-v0", tmp_path / "in", MinariImportOptions(study="back"))
+    assert len(report.episodes) == 3
+    originals = sorted(source.episodes("arm = 'mdp-T1' AND trial < 3"), key=lambda e: e.info.trial)
+    for path, original in zip(report.episodes, originals, strict=True):
+        imported = check_episode(path)
+        assert imported.info.world == "gymnasium" and imported.info.source.startswith("minari:groundhog-round-v0")
+        ours = imported.decode_all("/gym/step")
+        theirs = original.decode_all("/step")
+        assert len(ours) == len(theirs) == 100
+        for a, b in zip(ours, theirs, strict=True):
+            agent = b.agents[0]
+            obs = a.observation
+            assert (obs["x"], obs["y"], obs["has_food"], obs["battery"]) == (
+                agent.x,
+                agent.y,
+                agent.has_food,
+                agent.battery,
+            )
+            assert a.action == agent.action and a.reward == agent.reward
+        assert imported.summary.U_total == original.summary.U_total
+        assert read_episode(path).attachments["gym.json"]
+
+
+def test_a_datacollector_dataset_imports_validates_and_analyses(tmp_path):
+    """Acceptance 2, second half: Minari's own DataCollector around CartPole-v1."""
+    pytest.importorskip("jax", reason="Minari's DataCollector needs jax (minari[create], in the test extra)")
+    import gymnasium
+
+    from record.episode import check_episode
+    from record.importers import import_minari
+
+    env = minari.DataCollector(gymnasium.make("CartPole-v1"), data_format="arrow")
+    for seed in range(4):
+        env.reset(seed=seed)
+        done = False
+        while not done:
+            *_rest, terminated, truncated, _info = env.step(env.action_space.sample())
+            done = terminated or truncated
+    env.create_dataset("test/cartpole-v0", algorithm_name="random", author_email="x@y.z")
+    report = import_minari("test/cartpole-v0", tmp_path / "in")
+    assert len(report.episodes) == 4
+    for path in report.episodes:
+        check_episode(path)
+    summaries = open_dataset(tmp_path / "in").summaries().collect()
+    assert summaries.height == 4 and (summaries["U"] > 0).all()
+
+
+def test_a_hostile_minari_dataset_is_refused_in_one_line_and_nothing_leaves_out(recorded_fsm_vs_mdp, tmp_path):
+    """Acceptance 3: names with ../, huge declared sizes, arrays that do not match their space."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    from record.errors import ImportSourceError
+    from record.importers import import_minari
+
+    open_dataset(recorded_fsm_vs_mdp).to_minari(
+        "groundhog/base-v0", "arm = 'fsm-T0' AND trial < 2", author_email="x@y.z"
+    )
+    store = tmp_path / "minari" / "groundhog"
+    outside = tmp_path / "outside"
+    outside.mkdir()
+
+    def variant(name: str, change) -> Path:
+        folder = tmp_path / "hostile" / name
+        shutil.copytree(store / "base-v0", folder)
+        meta = folder / "data" / "metadata.json"
+        data = json.loads(meta.read_text())
+        change(data, folder / "data")
+        meta.write_text(json.dumps(data))
+        return folder
+
+    def rename(data, _folder):
+        data["dataset_id"] = "../../outside/evil-v0"
+
+    def huge(data, _folder):
+        data["total_steps"] = 10**12
+
+    def widen(data, folder):  # the declared space is narrower than the stored observations
+        data["observation_space"] = data["observation_space"].replace('"n": 5', '"n": 1')
+
+    for name, change in (("named", rename), ("huge", huge), ("space", widen)):
+        with pytest.raises(ImportSourceError) as caught:
+            import_minari(variant(name, change), tmp_path / f"out-{name}")
+        assert "\n" not in str(caught.value)
+    assert list(outside.iterdir()) == []

@@ -9,7 +9,8 @@ makes about itself can switch a check off.
 * **Imported** (``source`` set): an ``import.json`` note naming the same source, from one of the
   importers — a ROS 2 bag (``ros2-bag:…``: ``foraging-real``, content ``full``, the poses
   recorded) or the original simulator's files (``legacy-npz:…``: a results file becomes
-  ``summary-only`` episodes, a Groundhog Day recording ``states-only`` swarm episodes).
+  ``summary-only`` episodes, a Groundhog Day recording ``states-only`` swarm episodes) or a Minari
+  dataset (``minari:…``: ``gymnasium`` episodes, content ``full``).
 * **The scenario** decides the world (a real trial runs a swarm scenario), the policy named and
   the true model; a simulated trial runs exactly its scenario's steps.
 
@@ -34,6 +35,7 @@ SIMULATED_WORLDS = ("foraging-fullmap", "foraging-swarm", "traffic", "gymnasium"
 _IMPORTERS = {
     "ros2-bag:": {("foraging-real", "full")},
     "legacy-npz:": {("foraging-swarm", "states-only")} | {(w, "summary-only") for w in SIMULATED_WORLDS[:3]},
+    "minari:": {("gymnasium", "full")},
 }
 
 
