@@ -240,6 +240,55 @@ def bench_export(dirs: dict[str, StudyLayout], repeat: int, workers: int | None)
         )
     own, children = _peak_rss_mb()
     print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
+    if "mdp-T1" in dirs:
+        bench_minari(dirs["mdp-T1"], repeat)
+
+
+TARGET_MINARI_SECONDS = 10.0  # issue 24: export and import of 1,000 single-robot episodes, each
+
+
+def bench_minari(layout: StudyLayout, repeat: int) -> None:
+    """Minari export and import of the recorded single-robot arm (a private Minari store)."""
+    from analyze import open_dataset
+    from record.importers import MinariImportOptions, import_minari
+
+    root = layout.root.parent
+    n = sum(1 for _ in layout.arm_dir("mdp-T1").glob("*.mcap"))
+    store = Path(tempfile.mkdtemp(prefix="groundhog-bench-minari-"))
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    os.environ["MINARI_DATASETS_PATH"] = str(store)
+    try:
+        open_dataset(root).catalog()  # the catalog is brought up to date outside the timing
+        runs = [0]
+
+        def export() -> float:
+            runs[0] += 1
+            t0 = time.perf_counter()
+            open_dataset(root).to_minari(f"bench/export-v{runs[0]}", "arm = 'mdp-T1'", author_email="bench@localhost")
+            return time.perf_counter() - t0
+
+        def back() -> float:
+            out = Path(tempfile.mkdtemp(prefix="groundhog-bench-minari-in-"))
+            t0 = time.perf_counter()
+            import_minari("bench/export-v1", out, MinariImportOptions(study="back"))
+            elapsed = time.perf_counter() - t0
+            shutil.rmtree(out, ignore_errors=True)
+            return elapsed
+
+        t_out, t_in = _median(export, repeat), _median(back, repeat)
+    finally:
+        if old is None:
+            os.environ.pop("MINARI_DATASETS_PATH", None)
+        else:
+            os.environ["MINARI_DATASETS_PATH"] = old
+        shutil.rmtree(store, ignore_errors=True)
+    per_1000 = 1000 / max(n, 1)
+    for label, t in (("export", t_out), ("import", t_in)):
+        est = t * per_1000
+        print(
+            f"  Minari {label} of {n} episodes: {t:.2f} s ({n * 100 / t:,.0f} steps/s); 1,000 episodes ≈ {est:.1f} s "
+            f"(target < {TARGET_MINARI_SECONDS:.0f} s: {'met' if est < TARGET_MINARI_SECONDS else 'NOT met'})"
+        )
 
 
 REFERENCE_PERSEUS_SECONDS = 150  # "a reference numpy Perseus took about 2.5 minutes for one policy" (quoted)

@@ -17,8 +17,9 @@ mid-episode) is marked truncated there, and counted.
 
 from __future__ import annotations
 
-import hashlib
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,7 @@ from policies.errors import one_line
 
 from ..config.scenario import ExternalPolicy, GymnasiumScenario, policy_name, scenario_sha256, scenario_toml
 from ..episode.gym_spaces import SpaceError, check_value, describe, encode
+from ..episode.layout import file_sha256
 from ..episode.schema import EPISODE_FORMAT, EpisodeInfo, GymStep
 from ..episode.summary import summary_of_return
 from ..errors import ImportSourceError
@@ -56,10 +58,43 @@ class MinariImportOptions:
     first_trial: int = 0
 
 
+#: The most files a dataset folder may hold (Minari writes a few per episode).
+MAX_FILES = 4_000_000
+_ID = re.compile(r"[-_A-Za-z0-9][-_A-Za-z0-9/]*[-_A-Za-z0-9]/[-_A-Za-z0-9]+-v\d+|[-_A-Za-z0-9]+-v\d+")
+
+
+def _folder_of(source: str | Path) -> Path:
+    """The dataset's folder: the path given, or the id's folder in Minari's local store."""
+    path = Path(source)
+    if path.is_dir():
+        return path
+    if not _ID.fullmatch(str(source)):
+        raise ImportSourceError(path, "is neither a folder nor a Minari dataset id (NAMESPACE/NAME-vN)")
+    store = Path(os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets")
+    return store / str(source)
+
+
+def _check_files(folder: Path) -> None:
+    """Every entry of the dataset's folder is a folder or a regular file (no link, FIFO or device:
+    Minari would follow or block on them), and there are not unboundedly many."""
+    count = 0
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        for name in dirs + files:
+            count += 1
+            entry = Path(root) / name
+            mode = entry.lstat().st_mode
+            if count > MAX_FILES or not (stat.S_ISDIR(mode) or stat.S_ISREG(mode)):
+                what = "more files than any Minari dataset" if count > MAX_FILES else "not a regular file or folder"
+                raise ImportSourceError(folder, f"{entry.relative_to(folder)}: {what}")
+
+
 def _open(source: str | Path) -> tuple[Any, Path]:
     from minari import MinariDataset, load_dataset  # type: ignore[import-untyped]
 
     path = Path(source)
+    folder = _folder_of(source)
+    if folder.is_dir():
+        _check_files(folder)
     try:
         if path.is_dir():
             data = path / "data" if (path / "data").is_dir() else path
@@ -109,7 +144,7 @@ def import_minari(source: str | Path, out: Path, options: MinariImportOptions | 
 def _import(source: str | Path, where: Path, out: Path, options: MinariImportOptions) -> ImportReport:
     dataset, data_path = _open(source)
     metadata = data_path / "metadata.json"
-    digest = hashlib.sha256(metadata.read_bytes()).hexdigest() if metadata.is_file() else "0" * 64
+    digest = file_sha256(metadata) if metadata.is_file() else "0" * 64
     report = ImportReport(where, digest)
     if not 0 <= dataset.total_steps <= MAX_DATASET_STEPS or dataset.total_episodes < 0:
         raise ImportSourceError(

@@ -142,6 +142,7 @@ def test_a_datacollector_dataset_imports_validates_and_analyses(tmp_path):
 def test_a_hostile_minari_dataset_is_refused_in_one_line_and_nothing_leaves_out(recorded_fsm_vs_mdp, tmp_path):
     """Acceptance 3: names with ../, huge declared sizes, arrays that do not match their space."""
     import json
+    import os
     import shutil
     from pathlib import Path
 
@@ -173,8 +174,16 @@ def test_a_hostile_minari_dataset_is_refused_in_one_line_and_nothing_leaves_out(
     def widen(data, folder):  # the declared space is narrower than the stored observations
         data["observation_space"] = data["observation_space"].replace('"n": 5', '"n": 1')
 
-    for name, change in (("named", rename), ("huge", huge), ("space", widen)):
+    def fifo(_data, folder):  # a reader that opened it would wait for a writer forever
+        episode = next(p for p in sorted(folder.iterdir()) if p.is_dir())
+        target = next(episode.iterdir())
+        target.unlink()
+        os.mkfifo(target)
+
+    for name, change in (("named", rename), ("huge", huge), ("space", widen), ("fifo", fifo)):
         with pytest.raises(ImportSourceError) as caught:
             import_minari(variant(name, change), tmp_path / f"out-{name}")
         assert "\n" not in str(caught.value)
+    with pytest.raises(ImportSourceError, match="neither a folder nor a Minari dataset id"):
+        import_minari("../../etc/passwd-v0/..", tmp_path / "out")
     assert list(outside.iterdir()) == []
