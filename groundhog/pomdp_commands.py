@@ -170,7 +170,10 @@ def solve(args: argparse.Namespace) -> int:
 def _bounds(lower: float | None, upper: float) -> str:
     if lower is None:
         return f"the underlying MDP bounds the optimum by {upper:.6f}"
-    return f"the optimum lies in [{lower:.6f}, {upper:.6f}]: this policy's value and the underlying MDP's"
+    return (
+        f"the optimal discounted value at b0 lies in [{lower:.6f}, {upper:.6f}]: this policy's value and the "
+        "underlying MDP's; an endless discounted run, not `pomdp simulate --stop-at-terminal`'s figure"
+    )
 
 
 def _log_path(out: Path) -> Path:
@@ -209,9 +212,15 @@ def simulate(args: argparse.Namespace) -> int:
         stop_at_terminal=args.stop_at_terminal,
     )
     v0 = policy.value(model.start_belief())
+    ends = (
+        "each run ending at its first goal state, so the rewards after it count 0 (a lower figure than V(b0), "
+        "which values an endless run)"
+        if args.stop_at_terminal
+        else f"each run {e.steps} steps long (V(b0) values an endless run: the two agree as the steps grow)"
+    )
     print(
         f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
-        f"{e.standard_error:.4f} (standard error; {e.runs} runs of {e.steps} steps, V(b0) = {v0:.4f})"
+        f"{e.standard_error:.4f} (standard error; {e.runs} runs, {ends}); the policy's own V(b0) = {v0:.4f}"
     )
     return 0
 
@@ -232,8 +241,10 @@ VERBS = (
         ("pomdp", "simulate"),
         "the average discounted reward of an .alpha policy on its model",
         "Simulate RUNS episodes of STEPS steps from the model's start belief, the policy acting on its "
-        "Bayes-updated belief, and print the average discounted reward with its standard error (the figure "
-        "point-based solvers are compared by).",
+        "Bayes-updated belief, and print the average discounted reward (ADR) with its standard error (the figure "
+        "point-based solvers are compared by). ADR is not V(b0), the value `pomdp solve` prints: V(b0) discounts "
+        "an endless run, while a run here lasts STEPS steps — or, with --stop-at-terminal, ends at its first goal "
+        "state (Hallway, Tag), where V(b0) would go on collecting reward after each reset; that ADR is lower.",
         _simulate_args,
         simulate,
         defaults=True,

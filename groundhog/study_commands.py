@@ -99,6 +99,22 @@ def record(args: argparse.Namespace) -> int:
     return 0
 
 
+def _some(items: list[str], limit: int = 6) -> str:
+    """A list for one line of a screen: the first few, and how many more."""
+    shown = ", ".join(items[:limit])
+    return shown if len(items) <= limit else f"{shown} and {len(items) - limit} more"
+
+
+def _counted(result) -> str:
+    """How many trials of each arm were analysed, as they are (not as expected)."""
+    per_arm = [len({t for t in e.trials if t < result.expected}) for e in result.arms.values() if e.episodes]
+    if not per_arm:
+        return "no arm has episodes"
+    low, high = min(per_arm), max(per_arm)
+    each = f"{low} trials of each" if low == high else f"{low}–{high} trials per arm"
+    return f"{each} of {len(per_arm)} arms; {result.expected} expected"
+
+
 def _warn_missing(result, args: argparse.Namespace) -> None:
     """What is missing, in as few lines as say it: arms not recorded, arms with fewer trials than
     expected (and the --trials that matches what was recorded), incomplete and invalid files."""
@@ -106,13 +122,13 @@ def _warn_missing(result, args: argparse.Namespace) -> None:
     absent = [arm for arm, e in result.arms.items() if e.episodes == 0]
     short = {arm: e.episodes for arm, e in result.arms.items() if e.episodes > 0 and result.missing[arm]}
     if absent:
-        warn(f"{len(absent)} arm(s) not recorded: {', '.join(absent)}")
+        warn(f"{len(absent)} arm(s) not recorded: {_some(absent)}")
     if short:
         counts = sorted(set(short.values()))
         hint = f"; pass --trials {counts[0]} to analyse the first {counts[0]} of each" if args.trials is None else ""
         warn(
             f"{len(short)} arm(s) hold fewer than the {expected} trials expected "
-            f"({', '.join(f'{a}: {n}' for a, n in short.items())}){hint}"
+            f"({_some([f'{a}: {n}' for a, n in short.items()])}){hint}"
         )
     for arm, e in result.arms.items():
         if e.incomplete or e.invalid:
@@ -168,10 +184,7 @@ def analyze(args: argparse.Namespace) -> int:
         tables_from=source,
     )
     _warn_missing(result, args)
-    print(
-        f"{study.name}: {result.used} episodes analysed (trials 0–{result.expected - 1} of each arm) in "
-        f"{result.seconds:.1f} s"
-    )
+    print(f"{study.name}: {result.used} episodes analysed ({_counted(result)}) in {result.seconds:.1f} s")
     print(f"  tables:  {result.reports / 'percent_change.md'}")
     print(f"           {result.reports / 'percent_change.csv'}")
     print(f"           {result.reports / 'statistics.md'}")

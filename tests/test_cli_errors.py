@@ -461,8 +461,25 @@ def test_analysis_uses_exactly_the_trials_asked_for(tmp_path, capsys):
     capsys.readouterr()
     assert main(["analyze", "single-fsm-vs-mdp", "--trials", "2", "--no-figures", "--out", out]) == 0
     said = capsys.readouterr().out
-    assert "6 episodes analysed (trials 0–1 of each arm)" in said, said
+    assert "6 episodes analysed (2 trials of each of 3 arms; 2 expected)" in said, said
     import csv
 
     rows = csv.DictReader((tmp_path / "single-fsm-vs-mdp" / "reports" / "statistics.csv").open())
     assert {r["arm"]: r["n"] for r in rows} == {f"fsm-T{k}": "2" for k in range(3)}
+
+
+def test_analyze_says_how_many_trials_it_found_and_keeps_its_warnings_short(tmp_path, capsys):
+    """Issue 25, point 5: 'trials 0–999 of each arm' was printed when 2 per arm existed; a warning
+    listed every arm on one line."""
+    out = str(tmp_path)
+    argv = ["record", "single-fsm-vs-mdp", "--trials", "2", "--workers", "1", "--no-progress"]
+    assert main([*argv, "--arms", "fsm", "mdp", "--out", out]) == 0
+    capsys.readouterr()
+    assert main(["analyze", "single-fsm-vs-mdp", "--no-figures", "--out", out]) == 0
+    captured = capsys.readouterr()
+    assert "12 episodes analysed (2 trials of each of 6 arms; 1000 expected)" in captured.out, captured.out
+    warning = next(line for line in captured.err.splitlines() if "fewer than the 1000 trials" in line)
+    assert warning.count(": 2") == 6 and "more" not in warning
+    from groundhog.study_commands import _some
+
+    assert _some([f"arm-{k}" for k in range(40)]) == "arm-0, arm-1, arm-2, arm-3, arm-4, arm-5 and 34 more"
