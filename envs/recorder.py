@@ -26,6 +26,7 @@ from record.episode.schema import EpisodeInfo, EpisodeSummary
 from record.episode.writer import EpisodeWriter, commit_episodes
 
 from .errors import EnvError
+from .foreign import ForeignTrace
 
 __all__ = ["RecordEpisodes", "RecordableEnv"]
 
@@ -50,10 +51,13 @@ class RecordableEnv(Protocol):
 
 
 class RecordEpisodes(gymnasium.Wrapper):
-    """Record every whole trial of a Groundhog environment under ``out`` (see the module).
+    """Record every whole trial of a Groundhog environment — or every episode of any Gymnasium
+    environment — under ``out`` (see the module).
 
     Args:
-        env: a Groundhog environment (``groundhog/Forage-v0`` …), possibly wrapped.
+        env: a Groundhog environment (``groundhog/Forage-v0`` …), possibly wrapped; or any Gymnasium
+            environment, whose episodes are then filed under ``study`` and ``arm``
+            (:mod:`envs.foreign`: the generic world, provenance ``gym-loop:<env id>``).
         out: the dataset folder (the study's folder is made inside it).
         overwrite: replace an episode that is already there (default: refuse, so a loop run twice
             never silently replaces a recorded trial).
@@ -63,6 +67,8 @@ class RecordEpisodes(gymnasium.Wrapper):
             (the seed a vector env hands each sub-env is not used), and once it is exhausted the
             environment keeps running unrecorded. Without it, the trial is whatever ``reset``'s
             ``seed`` and ``options`` choose.
+        study, arm: for a foreign environment, where its episodes are filed (required then).
+        max_steps: for a foreign environment, the most steps of an episode (default its time limit).
 
     Attributes:
         recorded: the episode files committed so far (:meth:`flush` waits for the last ones).
@@ -75,15 +81,28 @@ class RecordEpisodes(gymnasium.Wrapper):
     """
 
     def __init__(
-        self, env: gymnasium.Env, out: str | Path, *, overwrite: bool = False, trials: Iterator[int] | None = None
+        self,
+        env: gymnasium.Env,
+        out: str | Path,
+        *,
+        overwrite: bool = False,
+        trials: Iterator[int] | None = None,
+        study: str | None = None,
+        arm: str | None = None,
+        max_steps: int | None = None,
     ) -> None:
         super().__init__(env)
-        base = env.unwrapped
+        base: Any = env.unwrapped
+        self._foreign: ForeignTrace | None = None
         if not isinstance(base, RecordableEnv):
-            raise EnvError(
-                f"{type(env.unwrapped).__name__} is not a Groundhog environment: RecordEpisodes records "
-                "groundhog/Forage-v0 and the other bundled worlds"
-            )
+            if study is None or arm is None:
+                raise EnvError(
+                    f"{type(env.unwrapped).__name__} is not a Groundhog environment: name the study and arm its "
+                    "episodes belong to (study=, arm=)"
+                )
+            base = self._foreign = ForeignTrace(env, study, arm, max_steps)
+        elif study is not None or arm is not None:
+            raise EnvError("a Groundhog environment's episodes belong to its own study arm: leave study= and arm= out")
         self.out = Path(out)
         self.overwrite = overwrite
         self.recorded: list[Path] = []
@@ -95,12 +114,18 @@ class RecordEpisodes(gymnasium.Wrapper):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         self._discard()
+        foreign = self._foreign
+        trial = foreign.trial + 1 if foreign is not None else 0
         if self._trials is not None:
-            trial = next(self._trials, None)
-            if trial is None:  # every trial asked for is taken: run on, unrecorded
+            drawn = next(self._trials, None)
+            if drawn is None:  # every trial asked for is taken: run on, unrecorded
                 return self.env.reset(seed=seed, options=options)
-            seed, options = self._base.study.seed, {**(options or {}), "trial": trial}
+            trial = drawn
+            if foreign is None:
+                seed, options = self._base.study.seed, {**(options or {}), "trial": trial}
         obs, info = self.env.reset(seed=seed, options=options)
+        if foreign is not None:
+            foreign.begin(trial, seed, obs)
         study, arm, header, attachments = self._base.episode_header()
         path = StudyLayout.of(self.out, study).episode(arm, header.trial)
         if (path.exists() or path in self._submitted) and not self.overwrite:
@@ -116,6 +141,8 @@ class RecordEpisodes(gymnasium.Wrapper):
         if writer is None:
             return obs, reward, terminated, truncated, info
         base = self._base
+        if self._foreign is not None:
+            self._foreign.record(action, obs, reward, terminated, truncated)
         base.write_last_step(writer)
         if base.trial_complete():
             self._writer = None

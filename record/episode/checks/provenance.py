@@ -10,7 +10,8 @@ makes about itself can switch a check off.
   importers — a ROS 2 bag (``ros2-bag:…``: ``foraging-real``, content ``full``, the poses
   recorded) or the original simulator's files (``legacy-npz:…``: a results file becomes
   ``summary-only`` episodes, a Groundhog Day recording ``states-only`` swarm episodes) or a Minari
-  dataset (``minari:…``: ``gymnasium`` episodes, content ``full``).
+  dataset (``minari:…``) or an agent loop Groundhog did not run (``gym-loop:…``, the recorder around
+  any Gymnasium environment): ``gymnasium`` episodes, content ``full``.
 * **The scenario** decides the world (a real trial runs a swarm scenario), the policy named and
   the true model; a simulated trial runs exactly its scenario's steps.
 
@@ -36,6 +37,7 @@ _IMPORTERS = {
     "ros2-bag:": {("foraging-real", "full")},
     "legacy-npz:": {("foraging-swarm", "states-only")} | {(w, "summary-only") for w in SIMULATED_WORLDS[:3]},
     "minari:": {("gymnasium", "full")},
+    "gym-loop:": {("gymnasium", "full")},
 }
 
 
