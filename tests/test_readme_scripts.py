@@ -27,6 +27,8 @@ def _blocks() -> list[pytest.ParameterSet]:
                 m for m in re.findall(r"^(?:from|import) (\w+)", code, re.M) if importlib.util.find_spec(m) is None
             ]
             marks = [pytest.mark.skip(reason=f"needs {', '.join(missing)}, not a dependency")] if missing else []
+            if doc != "README.md":  # the quick loop runs the README's block; the default run every one
+                marks.append(pytest.mark.slow)
             out.append(pytest.param(code, id=f"{doc}#{k}", marks=marks))
     return out
 

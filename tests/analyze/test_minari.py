@@ -62,6 +62,7 @@ def test_a_single_robot_selection_exports_and_replays_exactly(recorded_fsm_vs_md
     assert "single-fsm-vs-mdp" in description and "groundhog" in description
 
 
+@pytest.mark.slow  # solves the small study's POMDPs first
 def test_a_traffic_selection_exports_and_replays_exactly(tmp_path):
     path = small_study(tmp_path)
     study = load_study(path)
@@ -115,6 +116,7 @@ def test_an_export_imports_back_step_for_step(recorded_fsm_vs_mdp, tmp_path):
         assert read_episode(path).attachments["gym.json"]
 
 
+@pytest.mark.slow  # jax's start-up
 def test_a_datacollector_dataset_imports_validates_and_analyses(tmp_path):
     """Acceptance 2, second half: Minari's own DataCollector around CartPole-v1."""
     pytest.importorskip("jax", reason="Minari's DataCollector needs jax (minari[create], in the test extra)")

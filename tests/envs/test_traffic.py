@@ -46,7 +46,7 @@ def small(tmp_path_factory):
     return path, load_study(path)
 
 
-@pytest.mark.parametrize("arm", ["wmv-T1O0", "pomdp-T0O1", "fsm-T2O0"])
+@pytest.mark.parametrize("arm", [pytest.param("wmv-T1O0", marks=pytest.mark.slow), "pomdp-T0O1", "fsm-T2O0"])
 def test_a_bundled_controller_driven_through_the_env_makes_the_episodes_groundhog_record_writes(tmp_path, small, arm):
     """Acceptance 2 (traffic): the WMV, POMDP and fixed-time controllers, 3 trials each, byte for byte."""
     path, study = small

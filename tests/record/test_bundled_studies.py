@@ -30,7 +30,10 @@ def test_every_table_of_the_swarm_chapters_has_a_study():
     }
 
 
-@pytest.mark.parametrize("name", SWARM_STUDIES)
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n.startswith("diverse-time-varying") else n for n in SWARM_STUDIES],
+)
 def test_study_records_validates_and_analyses(tmp_path, name):
     study = load_study(STUDIES / f"{name}.toml")
     for arm in study.arms:

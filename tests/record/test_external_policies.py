@@ -103,6 +103,7 @@ def recorded(tmp_path_factory):
     return tmp, study
 
 
+@pytest.mark.slow  # records the study twice
 def test_an_external_arm_is_recorded_and_two_workers_give_the_bytes_of_one(recorded):
     tmp, study = recorded
     record_study(study, out=tmp / "two", policies={"q": Q}, run=RunOptions(workers=2, progress=False))
@@ -148,6 +149,7 @@ def test_verify_re_simulates_with_the_factory_and_catches_an_altered_step(record
     assert not v.ok and f"step {where}" in (v.difference or ""), v
 
 
+@pytest.mark.slow  # analyse with the report
 def test_analyze_reports_the_external_arm_beside_the_baselines(recorded):
     from analyze import analyze_study
 

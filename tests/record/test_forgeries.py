@@ -485,15 +485,16 @@ def test_every_forgery_is_rejected_and_the_honest_copies_pass(bases, tmp_path):
         check_episode(copy, compiled=True)
 
 
-def test_analyze_uses_no_episode_validate_rejects(bases, tmp_path):
-    """Validate rejects a third of the corpus (every kind of base), and the conversion behind analyze
-    lists as invalid every forgery validate rejects (and may refuse more: an episode that is not of
-    the study's arm)."""
+@pytest.mark.parametrize("stride", [pytest.param(3, marks=pytest.mark.slow), 11])
+def test_analyze_uses_no_episode_validate_rejects(bases, tmp_path, stride):
+    """Validate rejects a third of the corpus (every kind of base; an eleventh in the quick loop), and
+    the conversion behind analyze lists as invalid every forgery validate rejects (and may refuse
+    more: an episode that is not of the study's arm)."""
     from analyze.tables.conversion import convert
 
     corpus = _corpus(bases)
     root = tmp_path / "dataset"
-    for name, src, forgery in corpus[::3]:  # a third of the corpus, every kind of base
+    for name, src, forgery in corpus[::stride]:  # a third of the corpus in the default run, every kind of base
         dst = _place(root / name, src, forgery)
         v = verdict(dst)
         assert not v.ok or name.endswith(ACCEPTED_BY_VALIDATE), f"a forgery that validated: {name}"

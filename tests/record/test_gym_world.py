@@ -89,6 +89,7 @@ def test_the_episodes_validate_verify_and_analyse(recorded):
     assert "mine vs random" in table and "perturbed" in table
 
 
+@pytest.mark.slow  # records each study again
 def test_two_workers_give_the_bytes_of_one(recorded):
     tmp, study = recorded
     record_study(study, out=tmp / "two", policies=CODE, run=RunOptions(workers=2, progress=False))

@@ -10,6 +10,7 @@ import pytest
 from policies import Decision, ForagingPolicy, PolicyCheckError, TrafficController, check_policy
 from policies.swarm import SwarmObservation
 from record.config import FullMapScenario, SwarmScenario, TrafficScenario, load_study
+from record.config.scenario import policy_name
 from record.run import PolicyCache, build_policy, swarm_policies, traffic_controller
 from record.worlds import FullMapWorld, SwarmRules, SwarmWorld, TrafficWorld, heading_of
 from tests.conftest import STUDIES
@@ -19,6 +20,7 @@ STEPS = 60
 
 def _arms():
     seen: set[str] = set()
+    kinds: set[tuple[str, str, str]] = set()
     for path in sorted(STUDIES.glob("*.toml")):
         for arm in load_study(path).arms:
             sc = arm.scenario
@@ -34,7 +36,12 @@ def _arms():
             key = msgspec.toml.encode(msgspec.structs.replace(sc, steps=1)).decode()
             if key not in seen:
                 seen.add(key)
-                yield pytest.param(arm, sc, id=f"{path.stem}:{arm.name}")
+                # the quick loop checks the first arm of each kind of decision-maker; the default run all
+                policy = getattr(sc, "policy", None)
+                kind = (type(sc).__name__, type(policy).__name__, str(getattr(policy, "arbitration", policy_name(sc))))
+                marks = [pytest.mark.slow] if kind in kinds else []
+                kinds.add(kind)
+                yield pytest.param(arm, sc, id=f"{path.stem}:{arm.name}", marks=marks)
 
 
 def _fullmap(arm, sc: FullMapScenario, cache: PolicyCache) -> tuple[object, list]:
