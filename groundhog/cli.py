@@ -134,6 +134,12 @@ def _run(args: argparse.Namespace) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes stdout at exit
         return 141
+    except (ConnectionError, TimeoutError) as exc:  # a service (a Ray cluster, an object store), not a file
+        if args.debug:
+            traceback.print_exc()
+        detail = one_line(str(exc) or type(exc).__name__)[:500]
+        print(f"groundhog: error: a service refused or could not be reached: {detail}", file=sys.stderr)
+        return 4
     except OSError as exc:
         if args.debug:
             traceback.print_exc()

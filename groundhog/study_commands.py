@@ -174,6 +174,8 @@ def analyze(args: argparse.Namespace) -> int:
     study = _load(args.study, args.training_sets)
     source = ObjectStore(args.tables_from) if args.tables_from else None
     target = ObjectStore(args.tables_to) if args.tables_to else None  # a bad URL fails before the work
+    if target is not None:
+        target.check_reachable()  # and so does a bucket that is not there
     result = analyze_study(
         study,
         out=args.out,

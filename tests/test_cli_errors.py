@@ -483,3 +483,18 @@ def test_analyze_says_how_many_trials_it_found_and_keeps_its_warnings_short(tmp_
     from groundhog.study_commands import _some
 
     assert _some([f"arm-{k}" for k in range(40)]) == "arm-0, arm-1, arm-2, arm-3, arm-4, arm-5 and 34 more"
+
+
+def test_a_service_that_refuses_is_not_called_a_file_system_error(monkeypatch, capsys, tmp_path):
+    """Issue 25, point 5: a Ray authentication failure (ConnectionError, an OSError) was reported as
+    'writing under OUT: …' with the file-system exit code 3."""
+    import record.run
+
+    def refuse(*_args, **_kwargs):
+        raise ConnectionError("Permission denied (publickey) while joining the cluster at 10.0.0.1:6379")
+
+    monkeypatch.setattr(record.run, "record_study", refuse)
+    code = main(["record", "single-fsm-vs-mdp", "--out", str(tmp_path), "--trials", "1"])
+    err = capsys.readouterr().err
+    assert code == 4 and "a service refused or could not be reached: Permission denied" in err, err
+    assert "writing under" not in err

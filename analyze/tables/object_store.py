@@ -25,6 +25,7 @@ from urllib.parse import urlparse
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from policies.errors import one_line
 from record.episode import StudyLayout
 from record.episode.layout import TABLES
 
@@ -69,6 +70,23 @@ class ObjectStore:
         if self.access_key or self.secret_key:
             options.update(access_key=self.access_key, secret_key=self.secret_key)
         return fs.S3FileSystem(**options)
+
+    def check_reachable(self) -> None:
+        """Fail now, in one line, if the bucket cannot be reached or does not exist (before an
+        analysis whose tables would then have nowhere to go).
+
+        Raises:
+            AnalyzeError: the bucket is missing, or the endpoint refused or could not be reached.
+        """
+        from pyarrow import fs
+
+        bucket = urlparse(self.url).netloc
+        try:
+            info = self.filesystem().get_file_info(bucket)
+        except OSError as exc:
+            raise AnalyzeError(f"cannot reach s3://{bucket}: {one_line(str(exc))[:300]}") from None
+        if info.type == fs.FileType.NotFound:
+            raise AnalyzeError(f"s3://{bucket}: no such bucket at the endpoint (create it first)")
 
     def part(self, study: str, table: str, arm: str, part: int = 0) -> str:
         """Where part ``part`` of ``table`` of ``arm`` lives in the store (bucket/key)."""

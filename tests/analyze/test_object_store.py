@@ -132,3 +132,15 @@ def test_a_forged_table_on_the_store_is_refused(endpoint, tmp_path: Path) -> Non
         analyze_study(study, out=tmp_path, figures=False, tables_from=store)
     with pytest.raises(AnalyzeError, match=r"'\.\.' parts"):
         ObjectStore("s3://lab/../etc")
+
+
+def test_a_missing_bucket_is_refused_before_the_analysis(endpoint, tmp_path, capsys) -> None:
+    """Issue 25, point 5: `--tables-to s3://…` with no bucket failed only after the whole analysis."""
+    from groundhog.cli import main
+
+    with pytest.raises(AnalyzeError, match="s3://nowhere: no such bucket"):
+        ObjectStore("s3://nowhere/tables").check_reachable()
+    ObjectStore("s3://lab/tables").check_reachable()
+    code = main(["analyze", "single-fsm-vs-mdp", "--out", str(tmp_path), "--tables-to", "s3://nowhere/x"])
+    err = capsys.readouterr().err
+    assert code != 0 and "no such bucket" in err and "no complete episode" not in err, err
