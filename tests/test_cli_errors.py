@@ -498,3 +498,15 @@ def test_a_service_that_refuses_is_not_called_a_file_system_error(monkeypatch, c
     err = capsys.readouterr().err
     assert code == 4 and "a service refused or could not be reached: Permission denied" in err, err
     assert "writing under" not in err
+
+
+def test_a_misspelled_study_or_kind_gets_a_did_you_mean(tmp_path, capsys):
+    """Issue 25, point 8: case differences (`Single-FSM-vs-MDP`) and a policy `kind` are suggested."""
+    assert main(["record", "Single-FSM-vs-MDP", "--out", str(tmp_path)]) == 2
+    assert "did you mean single-fsm-vs-mdp?" in capsys.readouterr().err
+    study = tmp_path / "s.toml"
+    text = (STUDIES / "single-fsm-vs-mdp.toml").read_text().replace('kind = "mdp", model', 'kind = "MDP", model')
+    study.write_text(text)
+    assert main(["record", str(study), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "expected one of fsm, mdp, mm-mdp, mcts, external; did you mean mdp?" in err and "policy.kind" in err, err

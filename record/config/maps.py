@@ -176,10 +176,10 @@ def load_map(path: Path) -> GridMap:
 
         hint = ""
         if path.parent == data_dir() / "maps":  # a bundled map's name, misspelled
-            import difflib
+            from .resources import suggestions
 
             names = sorted(p.stem for p in path.parent.glob("*.txt"))
-            close = difflib.get_close_matches(path.stem, names, n=3)
+            close = suggestions(path.stem, names)
             hint = f"; did you mean {' or '.join(close)}?" if close else f"; bundled maps: {', '.join(names)}"
         raise MapError(path, f"no such map{hint}") from None
     except OSError as exc:

@@ -61,10 +61,19 @@ def resolve_study(name_or_path: str) -> Path:
         return path
     candidate = data_dir() / "studies" / f"{name_or_path}.toml"
     if not candidate.exists():
-        import difflib
-
         names = sorted(p.stem for p in (data_dir() / "studies").glob("*.toml"))
-        close = difflib.get_close_matches(name_or_path, names, n=3)
+        close = suggestions(name_or_path, names)
         hint = f"did you mean {' or '.join(close)}?" if close else "`groundhog studies` lists them"
         raise ConfigError(name_or_path, f"no study file and no bundled study of that name; {hint}")
     return candidate
+
+
+def suggestions(name: str, choices: list[str], n: int = 3) -> list[str]:
+    """The choices ``name`` most likely meant: one that differs only in case first, then the closest
+    spellings (compared without case: ``Single-FSM-vs-MDP`` finds ``single-fsm-vs-mdp``)."""
+    import difflib
+
+    folded = {c.casefold(): c for c in choices}
+    if name.casefold() in folded:
+        return [folded[name.casefold()]]
+    return [folded[c] for c in difflib.get_close_matches(name.casefold(), list(folded), n=n)]

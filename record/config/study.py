@@ -27,7 +27,7 @@ import msgspec
 from ..errors import ConfigError, MapError
 from .arms import Arm, Study, StudyFile
 from .maps import GridMap, load_map
-from .resources import resolve_map, resolve_study
+from .resources import resolve_map, resolve_study, suggestions
 from .scenario import (
     SCENARIO_TYPES,
     ExternalPolicy,
@@ -82,6 +82,28 @@ def _allowed(typ: Any, field: str, seen: set | None = None) -> list[str]:
     return found
 
 
+def _kinds(typ: Any) -> list[str]:
+    """The ``kind`` tags of the decision-makers a scenario type (or its patch) may name."""
+    import msgspec.inspect as mi
+
+    found: list[str] = []
+
+    def walk(t: Any) -> None:
+        if isinstance(t, mi.UnionType):
+            for u in t.types:
+                walk(u)
+        elif isinstance(t, mi.StructType):
+            if t.tag_field == "kind" and str(t.tag) not in found:
+                found.append(str(t.tag))
+            elif t.tag_field != "kind":
+                for f in t.fields:
+                    if f.name == "policy":
+                        walk(f.type)
+
+    walk(mi.type_info(typ))
+    return found
+
+
 def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
     try:
         return msgspec.convert(data, typ)
@@ -95,6 +117,15 @@ def _convert(path: Path, data: Any, typ: Any, where: str) -> Any:
                 message = message.replace(
                     f"Invalid enum value {bad.group(1)}", f"Invalid value {bad.group(1)}; expected one of {choices}"
                 )
+        tag = re.match(r"Invalid value '(.+?)' - at `\$\.(?:.*\.)?kind`", message)
+        kinds = _kinds(typ) if tag else []
+        if tag and kinds:
+            close = suggestions(tag.group(1), kinds)
+            hint = f"; did you mean {' or '.join(close)}?" if close else ""
+            message = message.replace(
+                f"Invalid value '{tag.group(1)}'",
+                f"Invalid value '{tag.group(1)}'; expected one of {', '.join(kinds)}{hint}",
+            )
         if where:
             message = message.replace("- at `$", f"- at `$.{where}")
             if "- at `$" not in message:
