@@ -100,7 +100,10 @@ def test_layers_merge_defaults_then_column_then_group(tmp_path):
             ('model = "T1"', 'model = "T9"'),
             r"Invalid value 'T9'; expected one of T0, T1, T2, T3, T4 - at `\$.groups.mdp.policy.model`",
         ),
-        (('kind = "fsm"', 'kind = "dqn"'), r"Invalid value 'dqn' - at `\$.groups.fsm.policy.kind`"),
+        (
+            ('kind = "fsm"', 'kind = "dqn"'),
+            r"Invalid value 'dqn'; expected one of fsm, mdp, mm-mdp, mcts, external - at `\$.groups.fsm.policy.kind`",
+        ),
         (("seed = 1", "seed = 1\nextra = true"), r"Object contains unknown field `extra`"),
         (
             ('reproduces = "Table 4.5.2"', 'reproduces = "table 4.5.2"'),
