@@ -9,12 +9,18 @@ through an environment is an episode of that study, checked and analysed with th
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
 
 from record.config import Arm, Study, load_study, resolve_study
+from record.episode.schema import EpisodeInfo
+from record.run.trial import TrialContext, episode_info, trial_attachments
 
 from .errors import EnvError
 
-__all__ = ["study_arm"]
+__all__ = ["next_trial", "study_arm", "study_episode_header"]
 
 
 def study_arm(study: str | Path | Study, arm: str | None, world: type, env: str) -> tuple[Study, Arm]:
@@ -36,3 +42,33 @@ def study_arm(study: str | Path | Study, arm: str | None, world: type, env: str)
     if not isinstance(chosen.scenario, world):
         raise EnvError(f"arm {name} of study {loaded.name} is not of the world {env} simulates")
     return loaded, chosen
+
+
+def next_trial(
+    seed: int | None, options: dict[str, Any], root: int | None, trial: int, study_seed: int
+) -> tuple[int, int]:
+    """The root seed and trial a ``reset`` starts: ``seed`` restarts at ``options["trial"]`` (default
+    0); no seed goes on to the next trial (the first unseeded reset takes the study's seed).
+
+    Raises:
+        EnvError: a ``trial`` option that is not a non-negative integer.
+    """
+    if seed is not None:
+        root, trial = int(seed), -1
+    elif root is None:
+        root = study_seed
+    chosen = options.get("trial", trial + 1)
+    if not isinstance(chosen, int | np.integer) or isinstance(chosen, bool) or chosen < 0:
+        raise EnvError(f"reset option trial must be a non-negative integer, got {chosen!r}")
+    return root, int(chosen)
+
+
+def study_episode_header(
+    study: Study, arm: Arm, root: int | None, trial: int, started: bool
+) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
+    """The study, arm, ``episode`` record and attachments of trial ``trial`` of an arm, as
+    ``groundhog record`` writes them (``started``: a ``reset`` has begun it)."""
+    if root is None or not started:
+        raise gymnasium.error.ResetNeeded("call reset() before recording")
+    ctx = TrialContext(study=study.name, arm=arm, root_seed=root)
+    return study.name, arm.name, episode_info(ctx, trial), trial_attachments(arm)

@@ -43,10 +43,9 @@ from record.episode.writer import EpisodeWriter
 from record.run.external import FoodBits, fullmap_observation, fullmap_spaces
 from record.run.loops import act_fullmap, arbitration_message, fullmap_summary, write_step
 from record.run.seeding import trial_generators
-from record.run.trial import TrialContext, episode_info, trial_attachments
 from record.worlds.fullmap import FullMapWorld
 
-from .arms import study_arm
+from .arms import next_trial, study_arm, study_episode_header
 from .errors import EnvError
 
 __all__ = ["ForageEnv"]
@@ -144,14 +143,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
             raise EnvError(f"unknown reset option {unknown[0]!r}; options: {', '.join(sorted(_OPTIONS))}")
         if "arm" in options:
             self._switch(str(options["arm"]))
-        if seed is not None:
-            self._root, self.trial = int(seed), -1
-        elif self._root is None:
-            self._root = self.study.seed
-        trial = options.get("trial", self.trial + 1)
-        if not isinstance(trial, int | np.integer) or isinstance(trial, bool) or trial < 0:
-            raise EnvError(f"reset option trial must be a non-negative integer, got {trial!r}")
-        self.trial = int(trial)
+        self._root, self.trial = next_trial(seed, options, self._root, self.trial, self.study.seed)
         world_rng, agent_rngs = trial_generators(self._root, self.arm.stream_index, self.trial, 1)
         self._np_random, self.agent_rng = world_rng, agent_rngs[0]
         sc = self.scenario
@@ -220,10 +212,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
     # -- what an episode records (envs.RecordEpisodes) ---------------------------------------
     def episode_header(self) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
         """The study, arm, ``episode`` record and attachments of the trial that ``reset`` began."""
-        if self._root is None or self._world is None:
-            raise gymnasium.error.ResetNeeded("call reset() before recording")
-        ctx = TrialContext(study=self.study.name, arm=self.arm, root_seed=self._root)
-        return self.study.name, self.arm.name, episode_info(ctx, self.trial), trial_attachments(self.arm)
+        return study_episode_header(self.study, self.arm, self._root, self.trial, self._world is not None)
 
     def write_last_step(self, writer: EpisodeWriter) -> None:
         """Write the messages of the step just taken, as ``groundhog record`` writes them."""

@@ -48,7 +48,7 @@ from record.run.groundhog_day import load_virtual_swarm
 from record.run.seeding import trial_generators
 from record.worlds.swarm_world import SwarmWorld
 
-from .arms import study_arm
+from .arms import next_trial, study_arm
 from .errors import EnvError, EnvWarning
 
 __all__ = ["SwarmParallelEnv", "parallel_env"]
@@ -153,14 +153,7 @@ class SwarmParallelEnv(ParallelEnv):
             if arm.grid != self.arm.grid or arm.scenario.personalities != self.scenario.personalities:
                 raise EnvError(f"arm {arm.name} has another map or other robots than arm {self.arm.name}")
             self.arm = arm
-        if seed is not None:
-            self._root, self.trial = int(seed), -1
-        elif self._root is None:
-            self._root = self.study.seed
-        trial = options.get("trial", self.trial + 1)
-        if not isinstance(trial, int | np.integer) or isinstance(trial, bool) or trial < 0:
-            raise EnvError(f"reset option trial must be a non-negative integer, got {trial!r}")
-        self.trial = int(trial)
+        self._root, self.trial = next_trial(seed, options, self._root, self.trial, self.study.seed)
         n = len(self.possible_agents)
         world_rng, _agents = trial_generators(self._root, self.arm.stream_index, self.trial, n)
         self._world = SwarmWorld.for_scenario(self._grid(), self.scenario, world_rng)
