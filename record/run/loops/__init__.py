@@ -4,8 +4,8 @@ Each loop gets the arm, its scenario, an open episode writer and the trial's gen
 steps, writes their messages as they happen and returns the trial's summary.
 """
 
-from .fullmap import act_fullmap, arbitration_message, food_on_map, fullmap_summary, run_fullmap
-from .steps import FoxgloveTopics, write_step
+from .fullmap import act_fullmap, food_on_map, fullmap_summary, run_fullmap
+from .steps import FoxgloveTopics, arbitration_message, write_step
 from .swarm import SwarmKit, run_swarm
 from .traffic import run_traffic, traffic_summary
 

@@ -11,22 +11,21 @@ from functools import partial
 
 import numpy as np
 
-from policies import Arbitration, ForagingPolicy, FullMapObservation
-from policies.traffic import TrafficArbitration
+from policies import ForagingPolicy, FullMapObservation
 
 from ...config.arms import Arm
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
-from ...episode.schema import AgentStep, ArbitrationMsg, EpisodeSummary, Event, Step
+from ...episode.schema import AgentStep, EpisodeSummary, Event, Step
 from ...episode.summary import summarize
 from ...episode.writer import EpisodeWriter
 from ...worlds.fullmap import FullMapWorld
 from ..decision_makers import build_policy
 from ..external import ExternalCode, ExternalRobot
 from ..resources import Resources
-from .steps import FoxgloveTopics, write_step
+from .steps import FoxgloveTopics, arbitration_message, write_step
 
-__all__ = ["act_fullmap", "arbitration_message", "food_on_map", "fullmap_summary", "run_fullmap"]
+__all__ = ["act_fullmap", "food_on_map", "fullmap_summary", "run_fullmap"]
 
 
 def run_fullmap(
@@ -98,29 +97,6 @@ def act_fullmap(world: FullMapWorld, i: int, t: int, action: int, task: str | No
     reward = world.apply(i, action, t, events)
     return AgentStep(
         id=i, x=x, y=y, has_food=has_food, battery=battery, heading=heading, task=task, action=action, reward=reward
-    )
-
-
-def arbitration_message(
-    t: int,
-    i: int,
-    models: list[str],
-    arb: Arbitration | TrafficArbitration,
-    *,
-    beliefs: list[list[float]] | None = None,
-) -> ArbitrationMsg:
-    """The ``/arbitration`` message of a multi-model decision (``beliefs``: the traffic models' own
-    queue beliefs, see :class:`~record.episode.schema.ArbitrationMsg`)."""
-    return ArbitrationMsg(
-        step=t,
-        agent=i,
-        method=arb.method,
-        models=models,
-        votes=list(arb.votes),
-        weights=list(arb.weights),
-        scores=list(arb.scores),
-        chosen=arb.chosen,
-        beliefs=beliefs,
     )
 
 

@@ -1,15 +1,19 @@
-"""Writing a finished world step of a foraging trial: its events, the optional Foxglove topics, ``/step``."""
+"""Writing a finished world step of a foraging trial (its events, the optional Foxglove topics,
+``/step``), and the ``/arbitration`` message every world's multi-model decision-maker writes."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+from policies import Arbitration
+from policies.traffic import TrafficArbitration
+
 from ...config.maps import GridMap
 from ...episode.foxglove import grid_message, scene_message
-from ...episode.schema import AgentStep, Event, Step
+from ...episode.schema import AgentStep, ArbitrationMsg, Event, Step
 from ...episode.writer import EpisodeWriter
 
-__all__ = ["FoxgloveTopics", "write_step"]
+__all__ = ["FoxgloveTopics", "arbitration_message", "write_step"]
 
 
 class FoxgloveTopics:
@@ -47,3 +51,26 @@ def write_step(
     writer.end_step()
     steps.append(step)
     all_events.extend(events)
+
+
+def arbitration_message(
+    t: int,
+    i: int,
+    models: list[str],
+    arb: Arbitration | TrafficArbitration,
+    *,
+    beliefs: list[list[float]] | None = None,
+) -> ArbitrationMsg:
+    """The ``/arbitration`` message of a multi-model decision (``beliefs``: the traffic models' own
+    queue beliefs, see :class:`~record.episode.schema.ArbitrationMsg`)."""
+    return ArbitrationMsg(
+        step=t,
+        agent=i,
+        method=arb.method,
+        models=models,
+        votes=list(arb.votes),
+        weights=list(arb.weights),
+        scores=list(arb.scores),
+        chosen=arb.chosen,
+        beliefs=beliefs,
+    )

@@ -21,7 +21,7 @@ from ...worlds.traffic import TrafficWorld
 from ..decision_makers import traffic_controller
 from ..external import ExternalCode, ExternalController
 from ..resources import Resources
-from .fullmap import arbitration_message
+from .steps import arbitration_message
 
 __all__ = ["run_traffic", "traffic_summary"]
 
