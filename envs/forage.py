@@ -22,12 +22,15 @@ agent loop can drive it one action at a time.
   starts the next trial (the first one, unseeded, uses the study's own seed). The world's
   generator is :attr:`np_random`; the robot's is :attr:`agent_rng`.
 * **Conditions** — the environment is one arm of a study (``make(..., study=, arm=)``;
-  ``reset(options={"arm": ...})`` moves to another arm of the same map size); ``info`` echoes the
-  study, the arm, its resolved scenario, the trial and the root seed.
+  ``reset(options={"arm": ...})`` moves to another arm of the same map size); ``make(...,
+  scenario={...})`` replaces some of its scenario keys (``true_model``, ``grab_probabilities``, the
+  map …, checked as a study file's); ``info`` echoes the study, the arm, its resolved scenario, the
+  trial and the root seed.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -39,9 +42,8 @@ from policies import Arbitration, FullMapObservation
 from policies.fullmap import FullMapKnowledge
 from record.config import Arm, FullMapScenario, GridMap, Study
 from record.episode.schema import EpisodeInfo, EpisodeSummary, Event, Step
-from record.episode.writer import EpisodeWriter
 from record.run.external import FoodBits, fullmap_observation, fullmap_spaces
-from record.run.loops import act_fullmap, arbitration_message, fullmap_summary, write_step
+from record.run.loops import act_fullmap, arbitration_message, fullmap_summary
 from record.run.seeding import trial_generators
 from record.worlds.fullmap import FullMapWorld
 
@@ -61,6 +63,8 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
     Args:
         study: a bundled study's name, a study file, or a loaded :class:`~record.config.Study`.
         arm: the arm (default: the study's first full-map arm).
+        scenario: scenario keys to replace in the arm's scenario (as in a study file, e.g.
+            ``{"true_model": "T2"}``): another condition under the same arm and streams.
         until: ``"horizon"`` (the study's trial: every trial lasts its ``steps``) or ``"terminal"``
             (also end when the battery dies or every food is delivered).
         render_mode: ``"ansi"`` (a text picture of the map) or None.
@@ -73,6 +77,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         study: str | Path | Study = "single-fsm-vs-mdp",
         arm: str | None = None,
         *,
+        scenario: Mapping[str, Any] | None = None,
         until: str = "horizon",
         render_mode: str | None = None,
     ) -> None:
@@ -80,7 +85,8 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
             raise EnvError(f"until must be one of {', '.join(UNTIL)}, got {until!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise EnvError(f"render_mode must be one of {', '.join(self.metadata['render_modes'])} or None")
-        self.study, self.arm = study_arm(study, arm, FullMapScenario, "groundhog/Forage-v0")
+        self._overrides = dict(scenario or {})
+        self.study, self.arm = study_arm(study, arm, FullMapScenario, "groundhog/Forage-v0", self._overrides)
         self.until = until
         self.render_mode = render_mode
         grid = self._grid(self.arm)
@@ -99,7 +105,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         self._annotation: tuple[str | None, Arbitration | None] = (None, None)
         self._steps: list[Step] = []
         self._events: list[Event] = []
-        self._step_events: list[Event] = []
+        self._messages: list[tuple[str, msgspec.Struct, int]] = []
         self._arbitration: Arbitration | None = None
 
     # -- the arm -----------------------------------------------------------------------------
@@ -123,7 +129,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         return world.knowledge(0)
 
     def _switch(self, name: str) -> None:
-        _study, arm = study_arm(self.study, name, FullMapScenario, "groundhog/Forage-v0")
+        _study, arm = study_arm(self.study, name, FullMapScenario, "groundhog/Forage-v0", self._overrides)
         grid = self._grid(arm)
         sc = arm.scenario
         assert isinstance(sc, FullMapScenario)
@@ -156,7 +162,7 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         )
         self.t = 0
         self._annotation = (None, None)
-        self._steps, self._events, self._step_events, self._arbitration = [], [], [], None
+        self._steps, self._events, self._messages = [], [], []
         info = self._info()
         info["scenario"] = msgspec.to_builtins(sc)
         return self._observe(), info
@@ -178,10 +184,17 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         task, arbitration = self._annotation
         self._annotation = (None, None)
         events: list[Event] = []
-        agent = act_fullmap(world, 0, self.t, int(action), task, events)
-        self._steps.append(Step(step=self.t, agents=[agent]))
+        t = self.t
+        agent = act_fullmap(world, 0, t, int(action), task, events)
+        step = Step(step=t, agents=[agent])
+        self._steps.append(step)
         self._events.extend(events)
-        self._step_events, self._arbitration = events, arbitration
+        messages = self._messages  # as groundhog record writes them: the vote, the events, /step
+        if arbitration is not None:
+            models = list(getattr(sc.policy, "models", []))
+            messages.append(("/arbitration", arbitration_message(t, 0, models, arbitration), t))
+        messages.extend(("/events", e, t) for e in events)
+        messages.append(("/step", step, t))
         self.t += 1
         robot = world.robots[0]
         truncated = self.t >= sc.steps
@@ -214,14 +227,9 @@ class ForageEnv(gymnasium.Env[Observation, np.int64]):
         """The study, arm, ``episode`` record and attachments of the trial that ``reset`` began."""
         return study_episode_header(self.study, self.arm, self._root, self.trial, self._world is not None)
 
-    def write_last_step(self, writer: EpisodeWriter) -> None:
-        """Write the messages of the step just taken, as ``groundhog record`` writes them."""
-        step = self._steps[-1]
-        t = step.step
-        if self._arbitration is not None:
-            models = list(getattr(self.scenario.policy, "models", []))
-            writer.write("/arbitration", arbitration_message(t, 0, models, self._arbitration), t)
-        write_step(writer, t, list(step.agents), self._step_events, None, None, [], [])
+    def trial_messages(self) -> list[tuple[str, msgspec.Struct, int]]:
+        """Every message of the trial so far, in file order, as ``groundhog record`` writes them."""
+        return self._messages
 
     def trial_complete(self) -> bool:
         """Whether the trial has run every step its study gives it."""

@@ -24,7 +24,6 @@ from record.config.scenario import policy_name, scenario_sha256, scenario_toml
 from record.episode.gym_spaces import SpaceError, describe, encode
 from record.episode.schema import EPISODE_FORMAT, EpisodeInfo, EpisodeSummary, GymStep
 from record.episode.summary import summary_of_return
-from record.episode.writer import EpisodeWriter
 from record.version import CODE_VERSION
 from record.worlds.gym_env import gym_note_for
 
@@ -138,10 +137,8 @@ class ForeignTrace:
         }
         return self.study.name, self.arm, info, attachments
 
-    def write_last_step(self, writer: EpisodeWriter) -> None:
-        step = self._steps[-1]
-        writer.write("/gym/step", step, step.step)
-        writer.end_step()
+    def trial_messages(self) -> list[tuple[str, msgspec.Struct, int]]:
+        return [("/gym/step", step, step.step) for step in self._steps]
 
     def trial_complete(self) -> bool:
         return self._ended

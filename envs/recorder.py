@@ -4,31 +4,34 @@ Wrap a Groundhog environment and drive it with whatever loop you have — a trai
 planner, a hand-written controller, a vector env: every trial that ``reset`` begins and that runs
 its study's whole horizon becomes ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap``, with the same
 schema, metadata, attachments and summary as ``groundhog record`` writes, committed atomically (a
-``.partial`` file renamed once the summary is written). A trial abandoned by a new ``reset`` or by
-``close`` is not a trial of the study: its ``.partial`` file is removed. Episode boundaries come from
-``reset``, so Gymnasium's next-step autoreset inside a vector env (which calls ``reset`` on the sub-env
-instead of stepping it) records no phantom step.
+``.partial`` file renamed once the summary is written). The environment keeps a trial's messages
+until it is whole; the recorder then writes them in one pass — nothing of a trial is on disk before,
+so a trial abandoned by a new ``reset`` or by ``close`` (not a trial of the study) leaves nothing.
+Episode boundaries come from ``reset``, so Gymnasium's next-step autoreset inside a vector env
+(which calls ``reset`` on the sub-env instead of stepping it) records no phantom step.
 """
 
 from __future__ import annotations
 
 import queue
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, Protocol, SupportsFloat, runtime_checkable
 
 import gymnasium
+import msgspec
 
 from record.config import Study
 from record.episode.layout import StudyLayout
 from record.episode.schema import EpisodeInfo, EpisodeSummary
-from record.episode.writer import EpisodeWriter, commit_episodes
+from record.episode.writer import EpisodeWriter, commit_episodes, write_partial
 
 from .errors import EnvError
 from .foreign import ForeignTrace
 
-__all__ = ["RecordEpisodes", "RecordableEnv"]
+__all__ = ["RecordEpisodes", "RecordableEnv", "Recorder", "Recording"]
 
 
 @runtime_checkable
@@ -40,8 +43,8 @@ class RecordableEnv(Protocol):
     def episode_header(self) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
         """Study, arm, ``episode`` record and attachments of the trial ``reset`` began."""
 
-    def write_last_step(self, writer: EpisodeWriter) -> None:
-        """Write the messages of the step just taken."""
+    def trial_messages(self) -> Sequence[tuple[str, msgspec.Struct, int]]:
+        """Every message of the trial so far — ``(topic, message, step)`` in file order."""
 
     def trial_complete(self) -> bool:
         """Whether the trial has run its whole horizon."""
@@ -50,7 +53,24 @@ class RecordableEnv(Protocol):
         """The summary of the finished trial."""
 
 
-class RecordEpisodes(gymnasium.Wrapper):
+class Recorder:
+    """What every recorder wrapper has (mixed in before the wrapper class): :meth:`flush`, and a
+    :meth:`close` that commits the last trials before closing the environment."""
+
+    _recording: Recording
+
+    def flush(self) -> list[Path]:
+        """Wait until every finished trial is committed; the episodes committed so far."""
+        return self._recording.flush()
+
+    def close(self) -> None:
+        try:
+            self._recording.close()
+        finally:
+            super().close()  # type: ignore[misc]  # the wrapper class this is mixed into
+
+
+class RecordEpisodes(Recorder, gymnasium.Wrapper):
     """Record every whole trial of a Groundhog environment — or every episode of any Gymnasium
     environment — under ``out`` (see the module).
 
@@ -73,11 +93,12 @@ class RecordEpisodes(gymnasium.Wrapper):
     Attributes:
         recorded: the episode files committed so far (:meth:`flush` waits for the last ones).
 
-    A finished trial is committed — its file made durable and renamed — by a thread of the
-    recorder's own while the loop goes on stepping (``fsync`` costs about as much as a whole
-    100-step trial); :meth:`flush` and :meth:`close` wait for it. A process killed before leaves
-    the finished trial as ``.partial``, whole: ``groundhog record`` of the study commits it on
-    resume, ``datasets validate --salvage`` reads it.
+    A finished trial's file is made in memory; a thread of the recorder's own writes it as
+    ``.partial``, makes it durable and renames it (what finished within 50 ms together) while the
+    loop goes on stepping — creating and ``fsync``-ing a file costs about as much as a whole
+    100-step trial. :meth:`flush` and :meth:`close` wait for it. A process killed in between loses
+    the trials not yet written, never leaves half of one; a ``.partial`` file a kill leaves is
+    whole, and ``groundhog record`` of the study commits it on resume.
     """
 
     def __init__(
@@ -103,17 +124,17 @@ class RecordEpisodes(gymnasium.Wrapper):
             base = self._foreign = ForeignTrace(env, study, arm, max_steps)
         elif study is not None or arm is not None:
             raise EnvError("a Groundhog environment's episodes belong to its own study arm: leave study= and arm= out")
-        self.out = Path(out)
-        self.overwrite = overwrite
-        self.recorded: list[Path] = []
-        self._writer: EpisodeWriter | None = None
+        self._recording = Recording(out, overwrite)
+        self.recorded = self._recording.recorded
         self._base: RecordableEnv = base  # checked once: a Protocol check costs more than a step
         self._trials = trials
-        self._committer = _Committer(self.recorded)
-        self._submitted: set[Path] = set()
+
+    @property
+    def out(self) -> Path:
+        return self._recording.out
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
-        self._discard()
+        self._recording.discard()
         foreign = self._foreign
         trial = foreign.trial + 1 if foreign is not None else 0
         if self._trials is not None:
@@ -126,77 +147,119 @@ class RecordEpisodes(gymnasium.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         if foreign is not None:
             foreign.begin(trial, seed, obs)
-        study, arm, header, attachments = self._base.episode_header()
-        path = StudyLayout.of(self.out, study).episode(arm, header.trial)
-        if (path.exists() or path in self._submitted) and not self.overwrite:
-            raise EnvError(f"{path} is already recorded (trial {header.trial} of arm {arm}); pass overwrite=True")
-        writer = EpisodeWriter(path, header, attachments=attachments)
-        writer.open()
-        self._writer = writer
+        self._recording.begin(self._base)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict]:
         obs, reward, terminated, truncated, info = self.env.step(action)
-        writer = self._writer
-        if writer is None:
+        if self._recording.writer is None:
             return obs, reward, terminated, truncated, info
-        base = self._base
         if self._foreign is not None:
             self._foreign.record(action, obs, reward, terminated, truncated)
-        base.write_last_step(writer)
-        if base.trial_complete():
-            self._writer = None
-            self._submitted.add(writer.path)
-            self._committer.submit(writer.finish(base.episode_summary(), defer_commit=True))
-        elif terminated or truncated:
-            self._discard()  # ended before its horizon: not a trial of the study
+        self._recording.stepped(self._base, terminated or truncated)
         return obs, reward, terminated, truncated, info
 
+
+class Recording:
+    """The episode a recorder is writing and the ones it has committed — what the Gymnasium and the
+    PettingZoo recorders share (:mod:`envs.swarm.recorder`).
+
+    Args:
+        out: the dataset folder.
+        overwrite: replace an episode that is already there.
+    """
+
+    def __init__(self, out: str | Path, overwrite: bool) -> None:
+        self.out = Path(out)
+        self.overwrite = overwrite
+        self.recorded: list[Path] = []
+        self.writer: EpisodeWriter | None = None
+        self._committer = _Committer(self.recorded)
+        self._submitted: set[Path] = set()
+
+    def begin(self, base: RecordableEnv) -> None:
+        """Begin the episode of the trial ``base``'s ``reset`` began (refusing one recorded already)."""
+        self.discard()
+        study, arm, header, attachments = base.episode_header()
+        path = StudyLayout.of(self.out, study).episode(arm, header.trial)
+        if (path.exists() or path in self._submitted) and not self.overwrite:
+            raise EnvError(f"{path} is already recorded (trial {header.trial} of arm {arm}); pass overwrite=True")
+        self.writer = EpisodeWriter(path, header, attachments=attachments)
+
+    def stepped(self, base: RecordableEnv, ended: bool) -> None:
+        """After a step of ``base``: write and commit a whole trial; drop one that ``ended`` short."""
+        writer = self.writer
+        if writer is None:
+            return
+        if base.trial_complete():
+            self.writer = None
+            self._submitted.add(writer.path)
+            self._committer.submit(writer.path, _episode_bytes(writer, base.trial_messages(), base.episode_summary()))
+        elif ended:
+            self.discard()  # ended before its horizon: not a trial of the study
+
     def flush(self) -> list[Path]:
-        """Wait until every finished trial is committed; the episodes committed so far."""
         self._committer.wait()
         return self.recorded
 
     def close(self) -> None:
-        self._discard()
-        try:
-            self._committer.close()
-        finally:
-            super().close()
+        self.discard()
+        self._committer.close()
 
-    def _discard(self) -> None:
-        writer, self._writer = self._writer, None
-        if writer is not None:
-            writer.abort()
-            writer.partial.unlink(missing_ok=True)
+    def discard(self) -> None:
+        """Abandon the episode under way (nothing of it is on disk yet)."""
+        self.writer = None
+
+
+#: How long the committer waits for more finished episodes to commit together.
+_GATHER_SECONDS = 0.05
+
+
+def _episode_bytes(
+    writer: EpisodeWriter, messages: Sequence[tuple[str, msgspec.Struct, int]], summary: EpisodeSummary
+) -> bytes:
+    """A whole trial's episode file, made in memory."""
+    writer.open(in_memory=True)
+    writer.write_many(messages)
+    return writer.finish_bytes(summary)
 
 
 class _Committer:
-    """Commits finished episodes (:func:`record.episode.commit_episodes`) on a thread, in order."""
+    """Writes finished episodes (their bytes made in memory) as ``.partial`` files and commits them
+    (:func:`record.episode.commit_episodes`) on a thread, in order — the loop steps on meanwhile,
+    the thread's file system calls run outside the GIL."""
 
     def __init__(self, recorded: list[Path]) -> None:
         self._recorded = recorded
-        self._queue: queue.Queue[Path | None] = queue.Queue()
+        self._queue: queue.Queue[tuple[Path, bytes] | None] = queue.Queue()
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
 
-    def submit(self, partial: Path) -> None:
+    def submit(self, path: Path, data: bytes) -> None:
         self._raise()
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="groundhog-commit", daemon=True)
             self._thread.start()
-        self._queue.put(partial)
+        self._queue.put((path, data))
 
     def _run(self) -> None:
-        while (partial := self._queue.get()) is not None:
+        stop = False
+        while not stop:
+            batch = [self._queue.get()]
+            time.sleep(_GATHER_SECONDS)  # commit what finished meanwhile with it: fewer journal flushes
+            while not self._queue.empty():
+                batch.append(self._queue.get_nowait())
+            episodes = [item for item in batch if item is not None]
+            stop = len(episodes) < len(batch)
             try:
-                if self._error is None:
-                    self._recorded.extend(commit_episodes([partial]))
+                if self._error is None and episodes:
+                    partials = [write_partial(path, data) for path, data in episodes]
+                    self._recorded.extend(commit_episodes(partials))
             except BaseException as exc:  # reported on the recorder's thread
                 self._error = exc
             finally:
-                self._queue.task_done()
-        self._queue.task_done()
+                for _item in batch:
+                    self._queue.task_done()
 
     def wait(self) -> None:
         if self._thread is not None:

@@ -22,6 +22,7 @@ unchanged; this module lets any controller drive it one light at a time.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,6 @@ import numpy as np
 from policies.traffic import TrafficArbitration
 from record.config import Study, TrafficScenario
 from record.episode.schema import EpisodeInfo, EpisodeSummary, TrafficStep
-from record.episode.writer import EpisodeWriter
 from record.run.external import traffic_spaces
 from record.run.loops import arbitration_message, traffic_summary
 from record.run.seeding import trial_generators
@@ -53,17 +53,25 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
     Args:
         study: a bundled study's name, a study file, or a loaded :class:`~record.config.Study`.
         arm: the arm (default: the study's first traffic arm).
+        scenario: scenario keys to replace in the arm's scenario (as in a study file, e.g.
+            ``{"true_model": "T2"}``): another condition under the same arm and streams.
         render_mode: ``"ansi"`` (the queues as text) or None.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}  # noqa: RUF012 - Gymnasium's declaration
 
     def __init__(
-        self, study: str | Path | Study = "traffic-mm-pomdp", arm: str | None = None, *, render_mode: str | None = None
+        self,
+        study: str | Path | Study = "traffic-mm-pomdp",
+        arm: str | None = None,
+        *,
+        scenario: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise EnvError(f"render_mode must be one of {', '.join(self.metadata['render_modes'])} or None")
-        self.study, self.arm = study_arm(study, arm, TrafficScenario, _ID)
+        self._overrides = dict(scenario or {})
+        self.study, self.arm = study_arm(study, arm, TrafficScenario, _ID, self._overrides)
         self.render_mode = render_mode
         self.observation_space, self.action_space = traffic_spaces()  # as an external controller gets them
         self._c_max = self.scenario.c_max
@@ -75,7 +83,7 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         self.agent_rng: np.random.Generator | None = None
         self._total = 0
         self._annotation: tuple[TrafficArbitration | None, list[list[float]] | None] = (None, None)
-        self._last: tuple[TrafficStep, TrafficArbitration | None, list[list[float]] | None] | None = None
+        self._messages: list[tuple[str, msgspec.Struct, int]] = []
 
     @property
     def scenario(self) -> TrafficScenario:
@@ -91,7 +99,7 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         if unknown:
             raise EnvError(f"unknown reset option {unknown[0]!r}; options: {', '.join(sorted(_OPTIONS))}")
         if "arm" in options:
-            _study, arm = study_arm(self.study, str(options["arm"]), TrafficScenario, _ID)
+            _study, arm = study_arm(self.study, str(options["arm"]), TrafficScenario, _ID, self._overrides)
             assert isinstance(arm.scenario, TrafficScenario)
             if arm.scenario.c_max != self._c_max:
                 raise EnvError(f"arm {arm.name} has c_max {arm.scenario.c_max}, this environment {self._c_max}")
@@ -103,7 +111,7 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         self._world = TrafficWorld(
             sc.true_transition, sc.true_observation, c_max=sc.c_max, rng=world_rng, boundary=sc.boundary, t4=sc.t4
         )
-        self.t, self._total, self._last = 0, 0, None
+        self.t, self._total, self._messages = 0, 0, []
         self._annotation = (None, None)
         info = self._info()
         info["scenario"] = msgspec.to_builtins(sc)
@@ -132,7 +140,11 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         )
         arbitration, beliefs = self._annotation
         self._annotation = (None, None)
-        self._last = (step, arbitration, beliefs)
+        self._messages.append(("/traffic/step", step, self.t))
+        if arbitration is not None:
+            models = list(getattr(sc.policy, "models", []))
+            vote = arbitration_message(self.t, 0, models, arbitration, beliefs=beliefs)
+            self._messages.append(("/arbitration", vote, self.t))
         self._total += reward
         self.t += 1
         return np.array([o_ns, o_ew], dtype=np.int64), float(reward), False, self.t >= sc.steps, self._info()
@@ -149,16 +161,9 @@ class TrafficSignalEnv(gymnasium.Env[np.ndarray, np.int64]):
         """The study, arm, ``episode`` record and attachments of the trial that ``reset`` began."""
         return study_episode_header(self.study, self.arm, self._root, self.trial, self._world is not None)
 
-    def write_last_step(self, writer: EpisodeWriter) -> None:
-        """Write the messages of the step just taken, as ``groundhog record`` writes them."""
-        assert self._last is not None
-        step, arbitration, beliefs = self._last
-        t = step.step
-        writer.write("/traffic/step", step, t)
-        if arbitration is not None:
-            models = list(getattr(self.scenario.policy, "models", []))
-            writer.write("/arbitration", arbitration_message(t, 0, models, arbitration, beliefs=beliefs), t)
-        writer.end_step()
+    def trial_messages(self) -> list[tuple[str, msgspec.Struct, int]]:
+        """Every message of the trial so far, in file order, as ``groundhog record`` writes them."""
+        return self._messages
 
     def trial_complete(self) -> bool:
         """Whether the trial has run every step its study gives it."""

@@ -9,6 +9,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,36 +31,71 @@ def _steps_per_second(make: Callable[[], object], steps: int, seed: int = 0) -> 
     return steps / (time.perf_counter() - start)
 
 
+def _turns_per_second(make: Callable[[], object], steps: int, seed: int = 0) -> float:
+    """Agent turns/s of ``steps`` random actions through the turn-based swarm env ``make()``."""
+    env: Any = make()
+    rng = np.random.default_rng(seed)
+    actions = rng.integers(11, size=steps).tolist()
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for a in actions:
+        if not env.agents:
+            env.reset()
+        if env.truncations[env.agent_selection] or env.terminations[env.agent_selection]:
+            env.step(None)
+        else:
+            env.step(a)
+    env.close()
+    return steps / (time.perf_counter() - start)
+
+
 def bench_envs(steps: int, repeat: int) -> None:
     import gymnasium
 
     import envs  # noqa: F401 - registers groundhog/*
-    from envs import RecordEpisodes
+    from envs import RecordAECEpisodes, RecordEpisodes
+    from envs.swarm import env as swarm_env
 
     print(f"\n## environments — a random policy, {steps:,} steps, resets included")
     out = Path(tempfile.mkdtemp(prefix="groundhog-bench-envs-"))
     runs = [0]
 
-    def recorded() -> object:
-        runs[0] += 1
-        return RecordEpisodes(gymnasium.make("groundhog/Forage-v0"), out / str(runs[0]))
+    def recorded(make: Callable[[], Any], wrapper: Any) -> Callable[[], object]:
+        def made() -> object:
+            runs[0] += 1
+            return wrapper(make(), out / str(runs[0]))
 
-    cases: list[tuple[str, Callable[[], object]]] = [
-        ("CartPole-v1 (gymnasium, reference)", lambda: gymnasium.make("CartPole-v1")),
-        ("groundhog/Forage-v0", lambda: gymnasium.make("groundhog/Forage-v0")),
-        ("groundhog/Forage-v0, recorded", recorded),
+        return made
+
+    forage = lambda: gymnasium.make("groundhog/Forage-v0")  # noqa: E731
+    traffic = lambda: gymnasium.make("groundhog/TrafficSignal-v0")  # noqa: E731
+    swarm = lambda: swarm_env(study="swarm-both-ambiguities", arm="ate-b")  # noqa: E731
+    cases: list[tuple[str, Callable[[], object], Callable[..., float]]] = [
+        ("CartPole-v1 (gymnasium, reference)", lambda: gymnasium.make("CartPole-v1"), _steps_per_second),
+        ("groundhog/Forage-v0", forage, _steps_per_second),
+        ("groundhog/Forage-v0, recorded", recorded(forage, RecordEpisodes), _steps_per_second),
+        ("groundhog/TrafficSignal-v0", traffic, _steps_per_second),
+        ("groundhog/TrafficSignal-v0, recorded", recorded(traffic, RecordEpisodes), _steps_per_second),
+        ("swarm, turn-based (agent turns)", swarm, _turns_per_second),
+        ("swarm, turn-based, recorded", recorded(swarm, RecordAECEpisodes), _turns_per_second),
     ]
-    rates = {}
     try:
-        for _label, make in cases:  # warm-up: the compiled world functions load on first use
-            _steps_per_second(make, 1000)
-        for label, make in cases:
-            rates[label] = statistics.median(_steps_per_second(make, steps, seed=k) for k in range(repeat))
+        for _label, make, rate_of in cases:  # warm-up: the compiled world functions load on first use
+            rate_of(make, 1000)
+        measured: dict[str, list[float]] = {label: [] for label, *_ in cases}
+        for k in range(repeat):  # round by round, so that the machine's load falls on every case alike
+            for label, make, rate_of in cases:
+                measured[label].append(rate_of(make, steps, seed=k))
+        rates = {label: statistics.median(values) for label, values in measured.items()}
     finally:
         shutil.rmtree(out, ignore_errors=True)
     reference = rates[cases[0][0]]
     for label, rate in rates.items():
         print(f"  {label:<40} {rate:>12,.0f} steps/s   ×{rate / reference:.2f} CartPole-v1")
+    for name in ("groundhog/TrafficSignal-v0", "swarm, turn-based"):
+        plain = rates[next(label for label, *_ in cases if label.startswith(name))]
+        rec = rates[next(label for label, *_ in cases if label.startswith(name) and label.endswith("recorded"))]
+        print(f"  {name}: recording costs ×{plain / rec:.2f}")
     plain, rec = rates[cases[1][0]], rates[cases[2][0]]
     print(
         f"  Forage-v0 at least as fast as CartPole-v1: {'met' if plain >= reference else 'NOT met'}; "

@@ -14,6 +14,7 @@ renames it to ``NAME.mcap``, so a file under its final name is always complete. 
 
 from __future__ import annotations
 
+import io
 import os
 import typing
 from collections.abc import Mapping, Sequence
@@ -94,11 +95,15 @@ class EpisodeWriter:
         if not self._finished:
             self.abort()
 
-    def open(self) -> None:
-        """Create the ``.partial`` file and write the header, ``episode`` and attachments."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        # never through a link a dataset brought (record.episode.confine)
-        self._stream = os.fdopen(open_new_file(self.partial), "wb")
+    def open(self, *, in_memory: bool = False) -> None:
+        """Create the ``.partial`` file and write the header, ``episode`` and attachments; with
+        ``in_memory`` write them to memory instead (:meth:`finish_bytes` returns the file)."""
+        if in_memory:
+            self._stream = io.BytesIO()
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            # never through a link a dataset brought (record.episode.confine)
+            self._stream = os.fdopen(open_new_file(self.partial), "wb")
         writer = McapFile(self._stream, library=CODE_VERSION, chunk_size=self._chunk_size)
         writer.start(profile="")
         writer.add_metadata("episode", encode_metadata(self.info))
@@ -157,6 +162,34 @@ class EpisodeWriter:
         t = step * NS_PER_STEP
         assert self._writer is not None
         self._writer.add_message(channel_id, t, self._encoder.encode(message))
+
+    def write_many(self, messages: Sequence[tuple[str, msgspec.Struct, int]]) -> None:
+        """Log ``(topic, message, step)`` messages in order, encoded in one pass; the file is the same
+        as from :meth:`write` for each in turn.
+
+        Raises:
+            ValueError: unknown topic.
+            TypeError: a message type is not its topic's type.
+        """
+        if not messages:
+            return
+        allowed: dict[str, tuple[type, ...]] = {}
+        for topic, message, _step in messages:
+            types = allowed.get(topic)
+            if types is None:
+                if topic not in TOPICS:
+                    raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
+                types = allowed[topic] = _allowed_types(TOPICS[topic][1])
+            if not isinstance(message, types):
+                raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
+        topics = list(allowed)  # channels are registered at their first message, as write() does
+        code = {topic: k for k, topic in enumerate(topics)}
+        lines = np.frombuffer(self._encoder.encode_lines([m for _t, m, _s in messages]), dtype=np.uint8)
+        newlines = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one per message
+        ends = newlines - np.arange(newlines.size)
+        codes = np.fromiter((code[t] for t, _m, _s in messages), dtype=np.int64, count=len(messages))
+        steps = np.fromiter((s for _t, _m, s in messages), dtype=np.int64, count=len(messages))
+        self.write_encoded_many(topics, codes, steps, np.delete(lines, newlines), ends)
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
@@ -241,6 +274,26 @@ class EpisodeWriter:
             return self.partial
         os.replace(self.partial, self.path)
         return self.path
+
+    def finish_bytes(self, summary: EpisodeSummary) -> bytes:
+        """Write ``summary`` last and return the whole file (a writer opened ``in_memory``); for
+        :func:`write_partial` to put on disk."""
+        stream = self._stream
+        assert self._writer is not None and isinstance(stream, io.BytesIO), "open(in_memory=True) the writer first"
+        self._writer.add_metadata("summary", encode_metadata(summary))  # closes the open chunk
+        self._writer.finish()
+        self._finished = True
+        return stream.getvalue()
+
+
+def write_partial(path: Path, data: bytes) -> Path:
+    """Write a finished episode's bytes as ``path``'s ``.partial`` file (never through a link), for
+    :func:`commit_episodes`; returns the ``.partial`` path."""
+    partial = partial_path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with os.fdopen(open_new_file(partial), "wb") as stream:
+        stream.write(data)
+    return partial
 
 
 def commit_episodes(partials: list[Path]) -> list[Path]:

@@ -14,6 +14,7 @@ import envs
 from envs import BundledAgent, EnvError, ForageEnv, RecordEpisodes
 from record import load_study
 from record.episode import check_episode, read_episode
+from record.errors import ConfigError
 from record.run import RunOptions, record_study
 from replay.verify import verify_episode
 from tests.conftest import STUDIES
@@ -144,7 +145,7 @@ def test_the_recorder_commits_only_whole_trials_and_never_replaces_one(tmp_path)
         env.step(0)
     env.reset(seed=0, options={"trial": 1})  # trial 0 abandoned: not a trial of the study
     arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
-    assert [p.name for p in arm_dir.iterdir()] == ["trial-000001.mcap.partial"]
+    assert not arm_dir.exists()  # nothing of a trial is on disk before it is whole
     rng = np.random.default_rng(0)
     done = False
     while not done:
@@ -206,3 +207,30 @@ def test_a_sync_vector_env_records_whole_trials_without_phantom_steps(tmp_path):
     for name in files:
         ep = check_episode(arm_dir / name)  # exactly `steps` steps: no phantom step at the autoreset
         assert ep.info.seed_entropy == study_seed
+
+
+def test_make_with_scenario_overrides_runs_another_condition_and_checks_its_keys(tmp_path):
+    base = gymnasium.make("groundhog/Forage-v0", arm="mdp-T2")
+    other = gymnasium.make("groundhog/Forage-v0", arm="mdp-T2", scenario={"true_model": "T0", "steps": 7})
+    _obs, info = other.reset(seed=0)
+    assert info["scenario"]["true_model"] == "T0" and info["arm"] == "mdp-T2"
+    assert base.reset(seed=0)[1]["scenario"]["true_model"] != "T0"
+    assert other.unwrapped.arm.scenario_sha256 != base.unwrapped.arm.scenario_sha256
+    steps = 0
+    while True:
+        *_rest, terminated, truncated, _info = other.step(0)
+        steps += 1
+        if terminated or truncated:
+            break
+    assert steps == 7  # the override's horizon
+    recorder = RecordEpisodes(other, tmp_path)
+    recorder.reset(seed=0)
+    for _ in range(7):
+        recorder.step(0)
+    recorder.close()
+    episode = check_episode(recorder.recorded[0])
+    assert episode.info.scenario_sha256 == other.unwrapped.arm.scenario_sha256  # its own condition, attached
+    with pytest.raises(ConfigError, match=r"scenario= of arm mdp-T2 .*Expected `int`, got `str` - at `\$\.steps`"):
+        gymnasium.make("groundhog/Forage-v0", arm="mdp-T2", scenario={"steps": "many"})
+    with pytest.raises(ConfigError, match="unknown field `colour`"):
+        gymnasium.make("groundhog/Forage-v0", arm="mdp-T2", scenario={"colour": "red"})

@@ -80,3 +80,11 @@ def test_bad_actions_and_arms_are_refused():
     with pytest.raises(EnvError, match="no arm 'fsm-T9O0'"):
         env.reset(options={"arm": "fsm-T9O0"})
     assert np.array_equal(env.reset(seed=0, options={"arm": "wmv-T3O1"})[0], [0, 0])
+
+
+def test_a_scenario_override_sets_the_horizon_and_is_echoed():
+    env = gymnasium.make("groundhog/TrafficSignal-v0", scenario={"steps": 5})
+    _obs, info = env.reset(seed=0)
+    assert info["scenario"]["steps"] == 5
+    truncated = [env.step(0)[3] for _ in range(5)]
+    assert truncated == [False] * 4 + [True]

@@ -3,8 +3,9 @@
 ``mcap.writer.Writer`` spends most of a small episode's write time on per-message Python objects
 and on creating a zstd compressor per chunk. This writer produces the same structure — chunked,
 zstd-compressed, CRCs on chunks, data section and summary, message / chunk / attachment /
-metadata indexes, statistics, summary offsets — serialising every record with ``mcap.records``
-except the messages inside a chunk, which are packed directly. Its files are checked in the
+metadata indexes, statistics, summary offsets — with ``mcap.records``' record types, each
+serialised at once (:mod:`.records`, the bytes ``mcap`` makes), and the messages inside a chunk
+packed directly. Its files are checked in the
 tests by ``mcap``'s own reader and by the TypeScript ``@mcap/core`` reader.
 """
 
@@ -17,7 +18,6 @@ from typing import BinaryIO
 
 import numpy as np
 import zstandard
-from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
@@ -34,6 +34,8 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+
+from .records import pack
 
 __all__ = ["McapFile"]
 
@@ -124,11 +126,7 @@ class McapFile:
         self._crc = zlib.crc32(data, self._crc)
         self._pos += len(data)
 
-    @staticmethod
-    def _record(record: object) -> bytes:
-        builder = RecordBuilder()
-        record.write(builder)  # type: ignore[attr-defined]
-        return builder.end()
+    _record = staticmethod(pack)
 
     # -- records ----------------------------------------------------------------------------------
     def start(self, profile: str = "") -> None:
