@@ -4,17 +4,21 @@ An environment is always one arm of a study: the arm's resolved scenario is the 
 (map and true model, headings, grab table, perception range, traffic T/O model), its index keys the
 random streams, and its name and hash go into every recorded episode — so an episode recorded
 through an environment is an episode of that study, checked and analysed with the rest of it.
+``scenario={...}`` replaces some of the arm's scenario keys (checked as a study file's are): the
+same arm and streams under another condition, whose own scenario and hash its episodes carry (an
+analysis against the study file tells them from the arm's).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import gymnasium
 import numpy as np
 
-from record.config import Arm, Study, load_study, resolve_study
+from record.config import Arm, Study, arm_with, load_study, resolve_study
 from record.episode.schema import EpisodeInfo
 from record.run.trial import TrialContext, episode_info, trial_attachments
 
@@ -23,12 +27,16 @@ from .errors import EnvError
 __all__ = ["next_trial", "study_arm", "study_episode_header"]
 
 
-def study_arm(study: str | Path | Study, arm: str | None, world: type, env: str) -> tuple[Study, Arm]:
-    """The study and its arm ``arm`` (None: the study's first arm of the ``world`` scenario type).
+def study_arm(
+    study: str | Path | Study, arm: str | None, world: type, env: str, scenario: Mapping[str, Any] | None = None
+) -> tuple[Study, Arm]:
+    """The study and its arm ``arm`` (None: the study's first arm of the ``world`` scenario type),
+    with the scenario keys ``scenario`` replaced (:func:`record.config.arm_with`).
 
     Raises:
         EnvError: an arm the study does not have, or an arm of another world than ``env`` simulates.
-        ConfigError: the study file cannot be read.
+        ConfigError: the study file cannot be read; an override that is not one of the world's keys
+            or not of its type.
     """
     loaded = study if isinstance(study, Study) else load_study(resolve_study(str(study)))
     names = [a.name for a in loaded.arms if isinstance(a.scenario, world)]
@@ -41,6 +49,10 @@ def study_arm(study: str | Path | Study, arm: str | None, world: type, env: str)
         raise EnvError(f"study {loaded.name} has no arm {name!r}; its arms for {env}: {', '.join(names)}") from None
     if not isinstance(chosen.scenario, world):
         raise EnvError(f"arm {name} of study {loaded.name} is not of the world {env} simulates")
+    if scenario:
+        if not isinstance(scenario, Mapping):
+            raise EnvError(f"scenario must be a mapping of scenario keys to values, got {type(scenario).__name__}")
+        chosen = arm_with(loaded, chosen, scenario)
     return loaded, chosen
 
 
@@ -64,11 +76,12 @@ def next_trial(
 
 
 def study_episode_header(
-    study: Study, arm: Arm, root: int | None, trial: int, started: bool
+    study: Study, arm: Arm, root: int | None, trial: int, started: bool, replayed: list[str] | None = None
 ) -> tuple[str, str, EpisodeInfo, dict[str, tuple[str, bytes]]]:
     """The study, arm, ``episode`` record and attachments of trial ``trial`` of an arm, as
-    ``groundhog record`` writes them (``started``: a ``reset`` has begun it)."""
+    ``groundhog record`` writes them (``started``: a ``reset`` has begun it; ``replayed``: the
+    episodes its virtual agents replay)."""
     if root is None or not started:
         raise gymnasium.error.ResetNeeded("call reset() before recording")
     ctx = TrialContext(study=study.name, arm=arm, root_seed=root)
-    return study.name, arm.name, episode_info(ctx, trial), trial_attachments(arm)
+    return study.name, arm.name, episode_info(ctx, trial, replayed), trial_attachments(arm)

@@ -8,6 +8,10 @@ gets its own random stream); ``act(obs)`` answers an observation with an action 
 environment what the recorder writes with the step (the FSM task, a multi-model vote). Driven this
 way, a bundled decision-maker makes the same trial as ``groundhog record`` — the baseline an
 external policy is compared with, in the same loop.
+
+``BundledSwarm(env)`` is the same for the turn-based swarm environment (``envs.swarm.env()``): the
+arm's AT&E (or baseline) robots, one per agent, each deciding at its turn from its perception —
+the memories of the robots around it included — and sharing its memory through ``annotate``.
 """
 
 from __future__ import annotations
@@ -18,15 +22,18 @@ import gymnasium
 import numpy as np
 
 from policies import ForagingPolicy, FullMapObservation, TrafficController
+from policies.swarm import SwarmObservation
 from policies.traffic import MultiModelPOMDP
 from record.config import ExternalPolicy
-from record.run.decision_makers import build_policy, traffic_controller
+from record.run.decision_makers import build_policy, swarm_policies, traffic_controller
 from record.run.policy_cache import PolicyCache
 
+from .errors import EnvError
 from .forage import ForageEnv, Observation, observation_of
+from .swarm.turns import SwarmAECEnv
 from .traffic import TrafficSignalEnv
 
-__all__ = ["BundledAgent"]
+__all__ = ["BundledAgent", "BundledSwarm"]
 
 
 class BundledAgent:
@@ -90,3 +97,45 @@ class BundledAgent:
 
     def __call__(self, obs: Observation | np.ndarray) -> int:
         return self.act(obs)
+
+
+class BundledSwarm:
+    """The arm's own robots for the turn-based swarm environment, one per agent.
+
+    Args:
+        env: :class:`envs.swarm.turns.SwarmAECEnv` (possibly wrapped, e.g. in
+            :class:`envs.RecordAECEpisodes`).
+
+    ``reset()`` after each ``env.reset()``; then ``act(agent)`` for the agent whose turn it is.
+    """
+
+    def __init__(self, env: object) -> None:
+        base = getattr(env, "unwrapped", env)
+        if not isinstance(base, SwarmAECEnv):
+            raise TypeError(
+                f"BundledSwarm drives the turn-based swarm environment (envs.swarm.env()), not {type(base).__name__}: "
+                "in a parallel step a robot cannot perceive the moves of the robots before it"
+            )
+        self.env = base
+        sc, grid = base.scenario, base.arm.grid
+        assert grid is not None
+        self._robots: list[ForagingPolicy[SwarmObservation]] = swarm_policies(sc, grid)
+
+    def reset(self) -> None:
+        """Start the trial the environment's last ``reset`` began (each robot on its own stream)."""
+        for robot, rng in zip(self._robots, self.env.agent_rngs, strict=True):
+            robot.reset(rng=rng)
+
+    def act(self, agent: str) -> int:
+        """The action of ``agent`` at its turn (a robot that no longer acts does not decide: STAY)."""
+        env = self.env
+        if agent != env.agent_selection:
+            raise EnvError(f"it is {env.agent_selection}'s turn, not {agent}'s")
+        if not env.acts(agent):
+            return 0
+        decision = self._robots[env.possible_agents.index(agent)].act(env.perception(agent))
+        env.annotate(agent, task=decision.task, memory=decision.memory, notes=decision.notes)
+        return int(decision.action)
+
+    def __call__(self, agent: str) -> int:
+        return self.act(agent)

@@ -33,7 +33,7 @@ from .scenario import (
     scenario_sha256,
     scenario_toml,
 )
-from .study import load_study
+from .study import arm_with, load_study
 
 __all__ = [
     "SCENARIO_TYPES",
@@ -61,6 +61,7 @@ __all__ = [
     "TrafficScenario",
     "data_dir",
     "load_map",
+    "arm_with",
     "load_study",
     "parse_map",
     "resolve_map",

@@ -13,12 +13,13 @@ Decoding is strict: unknown keys, wrong types and bad values are errors naming t
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import re
 import stat
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -370,4 +371,41 @@ def _load_study(path: Path) -> Study:
         sha256=hashlib.sha256(raw_bytes).hexdigest(),
         differences=tuple(top.differences),
         training_sets=top.training_sets,
+    )
+
+
+def arm_with(study: Study, arm: Arm, overrides: Mapping[str, Any], *, source: str = "scenario=") -> Arm:
+    """``arm`` of ``study`` with some of its scenario's keys replaced (``overrides``, a study file's
+    scenario keys and values), checked as a study file's are: the same arm name and random streams,
+    another scenario (its text and hash), a map read again when ``map`` or ``robots`` change.
+
+    Raises:
+        ConfigError: a key the arm's world does not have, a value of the wrong type, another
+            ``world``, a map that cannot be read — named as ``<source> of arm <arm>``.
+    """
+    sc = arm.scenario
+    scenario_type = type(sc)
+    world = scenario_type.__struct_config__.tag
+    label = f"{source} of arm {arm.name} ({study.name})"
+    if overrides.get("world", world) != world:
+        raise ConfigError(label, f"an override cannot change the world ({world}) - at `$.world`")
+    changes = {k: v for k, v in overrides.items() if k != "world"}
+    if not changes:
+        return arm
+    _convert(Path(label), changes, patch_type(scenario_type), "")
+    merged = {**msgspec.to_builtins(sc), **changes}
+    scenario = _convert(Path(label), merged, scenario_type, "")
+    grid = arm.grid
+    if grid is not None and ({"map", "robots"} & set(changes)):
+        grid = _scenario_grid(Path(label), scenario, study.path.parent, {}, "map")
+    if isinstance(scenario, SwarmScenario) and grid is not None:
+        try:
+            scenario = scenario.with_robots(len(grid.robots))
+        except ValueError as exc:
+            raise ConfigError(label, f"{exc} (map {grid.name}) - at `$.agents`") from None
+    elif isinstance(scenario, FullMapScenario) and grid is not None:
+        _check_mdp_size(Path(label), scenario, grid, "")
+    text = scenario_toml(scenario)
+    return dataclasses.replace(
+        arm, scenario=scenario, scenario_toml=text, scenario_sha256=scenario_sha256(text), grid=grid
     )

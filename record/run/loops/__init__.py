@@ -5,7 +5,7 @@ steps, writes their messages as they happen and returns the trial's summary.
 """
 
 from .fullmap import act_fullmap, food_on_map, fullmap_summary, run_fullmap
-from .steps import FoxgloveTopics, arbitration_message, write_step
+from .steps import FoxgloveTopics, arbitration_message, note_message, write_step
 from .swarm import SwarmKit, run_swarm
 from .traffic import run_traffic, traffic_summary
 
@@ -16,6 +16,7 @@ __all__ = [
     "arbitration_message",
     "food_on_map",
     "fullmap_summary",
+    "note_message",
     "run_fullmap",
     "run_swarm",
     "run_traffic",

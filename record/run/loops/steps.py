@@ -1,19 +1,22 @@
 """Writing a finished world step of a foraging trial (its events, the optional Foxglove topics,
-``/step``), and the ``/arbitration`` message every world's multi-model decision-maker writes."""
+``/step``), the ``/arbitration`` message every world's multi-model decision-maker writes, and the
+``/ate`` and ``/interactions`` messages of an AT&E robot's notes."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 from policies import Arbitration
+from policies.swarm import ApproachMPM, ApproachSampled, GoalSampled, Heard, Note, SearchMPM
 from policies.traffic import TrafficArbitration
 
 from ...config.maps import GridMap
+from ...episode import schema
 from ...episode.foxglove import grid_message, scene_message
-from ...episode.schema import AgentStep, ArbitrationMsg, Event, Step
+from ...episode.schema import AgentStep, ArbitrationMsg, ATERecord, Event, Interaction, Step
 from ...episode.writer import EpisodeWriter
 
-__all__ = ["FoxgloveTopics", "arbitration_message", "write_step"]
+__all__ = ["FoxgloveTopics", "arbitration_message", "note_message", "write_step"]
 
 
 class FoxgloveTopics:
@@ -74,3 +77,24 @@ def arbitration_message(
         chosen=arb.chosen,
         beliefs=beliefs,
     )
+
+
+def note_message(t: int, i: int, note: Note) -> tuple[str, ATERecord | Interaction]:
+    """The topic and message of a note robot ``i`` made deciding step ``t`` (the messages the
+    compiled swarm loop encodes: :mod:`record.episode.compiled.swarm_json`)."""
+    if isinstance(note, Heard):
+        return "/interactions", Interaction(
+            step=t, listener=i, speaker=note.speaker, speaker_virtual=note.virtual, heard=note.memory
+        )
+    record: ATERecord
+    if isinstance(note, GoalSampled):
+        record = schema.GoalSampled(step=t, agent=i, x=note.x, y=note.y)
+    elif isinstance(note, ApproachSampled):
+        record = schema.ApproachSampled(step=t, agent=i, direction=note.direction, weights=list(note.weights))
+    elif isinstance(note, SearchMPM):
+        record = schema.SearchMPM(step=t, agent=i, empty_goals=note.empty_goals)
+    elif isinstance(note, ApproachMPM):
+        record = schema.ApproachMPM(step=t, agent=i, x=note.x, y=note.y)
+    else:
+        raise TypeError(f"not an AT&E note: {note!r}")
+    return "/ate", record
