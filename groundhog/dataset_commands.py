@@ -7,6 +7,10 @@ import dataclasses
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from record.episode import Episode
 
 from .verbs import DEFAULT_OUT, Verb, add_json, bounded, emit, note, say
 
@@ -55,7 +59,13 @@ def validate(args: argparse.Namespace) -> int:
     for path in missing:
         say(f"{path}: no such file")
         bad += 1
-    for v in validate_files([p for p in paths if p.exists()], workers=args.workers):
+    present = [p for p in paths if p.exists()]
+    from tqdm import tqdm
+
+    # with --quiet nothing is printed per good file: a bar on stderr (on a terminal) says how far it is
+    bar = tqdm(total=len(present), desc="validate", unit="file", disable=None if args.quiet else True, leave=False)
+    for v in validate_files(present, workers=args.workers):
+        bar.update(1)
         path = v.path
         if path.name.endswith(PARTIAL_SUFFIX):
             try:
@@ -79,6 +89,7 @@ def validate(args: argparse.Namespace) -> int:
         good += 1
         if not args.quiet:
             say(f"{path}: ok")
+    bar.close()
     say(f"{good} valid, {bad} invalid or incomplete")
     return 1 if bad else 0
 
@@ -145,7 +156,15 @@ def ls(args: argparse.Namespace) -> int:
         every = tuple(f.name for f in CATALOG_SCHEMA)
         columns, rows = list_catalog(args.root, where=args.where, split=args.split, columns=every, progress=True)
     else:
-        columns, rows = list_catalog(args.root, where=args.where, split=args.split, progress=True)
+        from analyze.datasets.catalog import LS_COLUMNS
+
+        wanted = (*LS_COLUMNS[:-1], "source", LS_COLUMNS[-1])
+        columns, rows = list_catalog(args.root, where=args.where, split=args.split, columns=wanted, progress=True)
+        k = columns.index("source")
+        if any(r[k] for r in rows):  # where the episodes came from: the source, without its digest
+            rows = [(*r[:k], str(r[k] or "").split(" sha256:")[0], *r[k + 1 :]) for r in rows]
+        else:
+            columns, rows = columns[:k] + columns[k + 1 :], [r[:k] + r[k + 1 :] for r in rows]
     shown = rows if args.limit is None else rows[: args.limit]
     if args.json:
         for r in shown:
@@ -182,15 +201,32 @@ def _export_minari_args(ex: argparse.ArgumentParser) -> None:
     )
     ex.add_argument("--description", default="", help="a description to put before Groundhog's own")
     ex.add_argument("--author-email", help="a contact for the dataset (Minari asks for one)")
+    ex.add_argument(
+        "--swarm",
+        choices=("joint", "per-robot"),
+        default="joint",
+        help="how swarm episodes are exported (Minari has no multi-agent format): 'joint' — one dataset of every "
+        "robot's observation, one action per robot and the team's reward, replayable through groundhog/Swarm-v0 "
+        "(default); 'per-robot' — one dataset per robot, NAMESPACE/NAME-robotK-vN",
+    )
 
 
 def export_minari(args: argparse.Namespace) -> int:
     from analyze import open_dataset
 
     made = open_dataset(args.root).to_minari(
-        args.dataset_id, args.where, study=args.study, description=args.description, author_email=args.author_email
+        args.dataset_id,
+        args.where,
+        study=args.study,
+        description=args.description,
+        author_email=args.author_email,
+        swarm=args.swarm,
     )
-    print(f"{args.dataset_id}: {made.total_episodes} episodes, {made.total_steps} steps (Minari, arrow format)")
+    for dataset in made if isinstance(made, list) else [made]:
+        print(
+            f"{dataset.spec.dataset_id}: {dataset.total_episodes} episodes, {dataset.total_steps} steps "
+            "(Minari, arrow format)"
+        )
     return 0
 
 
@@ -229,7 +265,7 @@ def _merge_args(mg: argparse.ArgumentParser) -> None:
 def merge(args: argparse.Namespace) -> int:
     from analyze.datasets.curation import merge as merge_datasets
 
-    r = merge_datasets(args.a, args.b, out=args.out, force=args.force)
+    r = merge_datasets(args.a, args.b, out=args.out, force=args.force, progress=True)
     print(f"{r.out}: {r.linked} episodes linked, {r.duplicates} identical duplicates kept once")
     return 0
 
@@ -288,9 +324,27 @@ def info(args: argparse.Namespace) -> int:
             )
     say("provenance:")
     say(f"  source: {ep.info.source or 'simulated or recorded live by groundhog'}")
+    exported = _exported_from(ep)
+    if exported:
+        say(f"  exported from: {exported}")
     for r in ep.info.replayed:
         say(f"  replayed: {r}")
     return 0
+
+
+def _exported_from(ep: Episode) -> str:
+    """Where an imported episode was before the dataset it came in (a Groundhog export's study, arm,
+    trial and episode id, as its ``import.json`` notes them; received text, shown as text)."""
+    from record.episode.checks.attachments import import_note
+
+    note = import_note(ep.path, ep.attachments) or {}
+    origin = note.get("exported_from")
+    if not isinstance(origin, dict):
+        return ""
+    keys = ("study", "arm", "trial", "robot", "episode_id", "seed")
+    parts = [f"{key} {origin[key]}" for key in keys if key in origin]
+    by = f" (exported by {origin['by']})" if "by" in origin else ""
+    return ", ".join(str(p) for p in parts)[:400] + by
 
 
 def _import_ros2_args(im: argparse.ArgumentParser) -> None:

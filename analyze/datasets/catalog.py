@@ -279,7 +279,9 @@ def _refresh(root: Path, progress: bool, workers: int | None) -> Refresh:
     return Refresh(path, kept, reread, added, dropped)
 
 
-_COLUMNS = ("study", "arm", "trial", "agents", "steps", "U_total", "U_mean", "size", "status", "path")
+#: The columns ``datasets ls`` shows by default.
+LS_COLUMNS = ("study", "arm", "trial", "agents", "steps", "U_total", "U_mean", "size", "status", "path")
+_COLUMNS = LS_COLUMNS
 
 
 def ls(

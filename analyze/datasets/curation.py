@@ -37,8 +37,8 @@ from .catalog import kept_in, refresh
 __all__ = ["MergeResult", "merge", "split"]
 
 
-def _catalog_rows(root: Path) -> list[dict]:
-    info = refresh(root)
+def _catalog_rows(root: Path, progress: bool = False) -> list[dict]:
+    info = refresh(root, progress=progress)
     return pq.read_table(info.path).to_pylist()
 
 
@@ -149,8 +149,9 @@ class MergeResult:
     duplicates: int
 
 
-def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
-    """Combine the valid episodes of roots ``a`` and ``b`` into ``out`` (hard links; nothing moved).
+def merge(a: Path, b: Path, *, out: Path, force: bool = False, progress: bool = False) -> MergeResult:
+    """Combine the valid episodes of roots ``a`` and ``b`` into ``out`` (hard links; nothing moved;
+    ``progress``: bars on stderr while the catalogs are brought up to date and the files linked).
 
     Raises:
         AnalyzeError: ``out`` exists (without ``force``), an episode id is in both with different
@@ -160,7 +161,7 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
     _outside(out, Path(a), Path(b))
     if out.exists() and any(out.iterdir()) and not force:
         raise AnalyzeError(f"{out} exists and is not empty; use {parameter('force')} or another {parameter('out')}")
-    sources = [(Path(a), _catalog_rows(Path(a))), (Path(b), _catalog_rows(Path(b)))]
+    sources = [(Path(a), _catalog_rows(Path(a), progress)), (Path(b), _catalog_rows(Path(b), progress))]
     by_id: dict[str, tuple[Path, dict]] = {}
     plan: list[tuple[Path, str]] = []
     duplicates = 0
@@ -184,9 +185,12 @@ def merge(a: Path, b: Path, *, out: Path, force: bool = False) -> MergeResult:
     formats = _formats(sources)
     if len(formats) > 1:
         raise AnalyzeError(f"the roots hold episodes of different format versions: {sorted(formats)}")
-    for root, rel in plan:
+    from tqdm import tqdm
+
+    shown = progress and len(plan) > 200
+    for root, rel in tqdm(plan, desc="merge: linking", unit="episode", disable=not shown or None, leave=False):
         _link(root / rel, out / rel, out)
-    refresh(out)
+    refresh(out, progress=progress)
     return MergeResult(out, len(plan), duplicates)
 
 

@@ -113,14 +113,19 @@ class Dataset:
         study: str | Path | None = None,
         description: str = "",
         author_email: str | None = None,
+        swarm: str = "joint",
     ) -> Any:
-        """The valid episodes the ``where`` selects (one study's single-robot or traffic episodes) as
-        a Minari dataset ``dataset_id`` (``NAMESPACE/NAME-vN``) in Minari's local store, each episode
-        replayable from its stored seed and options (:mod:`analyze.datasets.minari_export`)."""
+        """The valid episodes the ``where`` selects (one study's single-robot, traffic or swarm
+        episodes) as a Minari dataset ``dataset_id`` (``NAMESPACE/NAME-vN``) in Minari's local store,
+        each episode replayable from its stored seed and options; swarm episodes ``joint`` (one
+        dataset) or ``per-robot`` (a list of datasets, one per robot) —
+        :mod:`analyze.datasets.minari_export`."""
         from .minari_export import to_minari
 
         episodes = list(self.episodes(where))
-        return to_minari(episodes, dataset_id, study=study, description=description, author_email=author_email)
+        return to_minari(
+            episodes, dataset_id, study=study, description=description, author_email=author_email, swarm=swarm
+        )
 
     def to_arrow(self, table: Table = "steps", where: str | None = None) -> pa.Table:
         """One of the tables of the selected episodes as a pyarrow Table (for Hugging Face ``datasets``,

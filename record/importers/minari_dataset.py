@@ -125,6 +125,40 @@ def _length(tree: Any) -> int:
     return lengths.pop()
 
 
+def _text(value: Any) -> str | None:
+    """A short one-line string of received metadata (None for anything else)."""
+    return one_line(value)[:120] if isinstance(value, str) and value else None
+
+
+def _exported_from(dataset: Any, episode: Any, k: int) -> dict[str, Any]:
+    """Where a Groundhog export's episode came from — study, arm, trial, episode id, the version
+    that exported it — as the dataset's metadata (key ``groundhog_export``) and the episode's options
+    say; empty for any other dataset. Received text: strings cut to one short line, numbers checked,
+    never used as a path or a name."""
+    origin = dataset.storage.metadata.get("groundhog_export")
+    if not isinstance(origin, dict):
+        return {}
+    found: dict[str, Any] = {"by": _text(origin.get("by")), "study": _text(origin.get("study"))}
+    ids = origin.get("episode_ids")
+    if isinstance(ids, list) and 0 <= k < len(ids):
+        found["episode_id"] = _text(ids[k])
+    found["robot"] = _text(origin.get("robot"))
+    try:
+        meta = next(iter(dataset.storage.get_episode_metadata([episode])))
+    except (StopIteration, KeyError, ValueError, TypeError, OSError):
+        meta = {}
+    options = meta.get("options") if isinstance(meta, dict) else None
+    if isinstance(options, dict):
+        found["arm"] = _text(options.get("arm"))
+        trial = options.get("trial")
+        if isinstance(trial, int) and not isinstance(trial, bool) and 0 <= trial < 2**63:
+            found["trial"] = trial
+    seed = meta.get("seed") if isinstance(meta, dict) else None
+    if isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**128:
+        found["seed"] = seed
+    return {key: value for key, value in found.items() if value is not None}
+
+
 def import_minari(source: str | Path, out: Path, options: MinariImportOptions | None = None) -> ImportReport:
     """Import every episode of a local Minari dataset (an id in the local store, or a folder).
 
@@ -252,6 +286,9 @@ def _import(source: str | Path, where: Path, out: Path, options: MinariImportOpt
         )
         path = new_episode_path(where, out, study, options.arm, trial)
         note = {"source": info.source, "kind": "minari episode", "dataset_id": dataset_id, "minari_episode": int(ep.id)}
+        exported = _exported_from(dataset, ep.id, k)
+        if exported:
+            note["exported_from"] = exported
         total = float(sum(rewards.tolist()))
         report.episodes.append(
             write_imported_episode(path, info, attachments, steps, summary_of_return(n, total), note)

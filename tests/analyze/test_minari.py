@@ -1,7 +1,9 @@
-"""Datasets travel (issue 24, first part): a Minari export of single-robot and traffic episodes
-loads with minari.load_dataset, passes Minari's integrity checks and replays exactly."""
+"""Datasets travel (issue 24): a Minari export of single-robot, traffic and swarm episodes loads with
+minari.load_dataset, passes Minari's integrity checks and replays exactly; imports come back."""
 
 from __future__ import annotations
+
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from analyze.errors import AnalyzeError
 from groundhog.cli import main
 from record import load_study
 from record.run import RunOptions, record_study
+from tests.conftest import STUDIES
 from tests.support.studies import small_study
 
 minari = pytest.importorskip("minari")
@@ -25,6 +28,21 @@ def _metadata(dataset, episode_id: int) -> dict:
     return next(iter(dataset.storage.get_episode_metadata([episode_id])))
 
 
+def _at(tree, t: int):
+    """Step ``t`` of a (nested dict of) stacked observations."""
+    return {k: _at(v, t) for k, v in tree.items()} if isinstance(tree, dict) else tree[t]
+
+
+def _equal(a, b) -> bool:
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    return np.array_equal(a, b)
+
+
+def _first(tree):
+    return _first(next(iter(tree.values()))) if isinstance(tree, dict) else tree
+
+
 def _check_and_replay(dataset) -> int:
     """Minari's own integrity checks, then every episode replayed from its seed and options."""
     env = dataset.recover_environment()
@@ -32,21 +50,16 @@ def _check_and_replay(dataset) -> int:
     for ep in dataset.iterate_episodes():
         n = len(ep.actions)
         observations = ep.observations
-        first = observations if not isinstance(observations, dict) else next(iter(observations.values()))
-        assert len(first) == n + 1 and len(ep.rewards) == n  # N + 1 observations for N actions
+        assert len(_first(observations)) == n + 1 and len(ep.rewards) == n  # N + 1 observations for N actions
         for t in range(n + 1):
-            obs = {k: v[t] for k, v in observations.items()} if isinstance(observations, dict) else observations[t]
-            assert dataset.observation_space.contains(obs)
+            assert dataset.observation_space.contains(_at(observations, t))
         meta = _metadata(dataset, ep.id)
         obs, _info = env.reset(seed=meta["seed"], options=meta["options"])
         for t, action in enumerate(ep.actions):
-            expected = {k: v[t] for k, v in observations.items()} if isinstance(observations, dict) else observations[t]
-            if isinstance(obs, dict):
-                assert all(np.array_equal(obs[k], expected[k]) for k in obs), (ep.id, t)
-            else:
-                assert np.array_equal(obs, expected), (ep.id, t)
-            obs, reward, _terminated, _truncated, _info = env.step(int(action))
+            assert _equal(obs, _at(observations, t)), (ep.id, t)
+            obs, reward, _terminated, _truncated, _info = env.step(action if np.ndim(action) else int(action))
             assert reward == ep.rewards[t], (ep.id, t)
+        assert _equal(obs, _at(observations, n))
         steps += n
     assert steps == dataset.total_steps
     return steps
@@ -73,6 +86,20 @@ def test_a_traffic_selection_exports_and_replays_exactly(tmp_path):
     open_dataset(tmp_path / "out").to_minari("groundhog/traffic-v0", study=path, author_email="x@y.z")
     dataset = minari.load_dataset("groundhog/traffic-v0")
     assert _check_and_replay(dataset) == 4 * study.arms[0].scenario.steps
+    # acceptance 2 for the traffic world: imported back, each episode's steps equal the original's
+    from record.episode import check_episode
+    from record.importers import MinariImportOptions, import_minari
+
+    report = import_minari("groundhog/traffic-v0", tmp_path / "in", MinariImportOptions(study="back"))
+    originals = sorted(open_dataset(tmp_path / "out").episodes(), key=lambda e: (e.info.arm, e.info.trial))
+    assert len(report.episodes) == len(originals) == 4
+    for path_in, original in zip(report.episodes, originals, strict=True):
+        ours, theirs = check_episode(path_in).decode_all("/gym/step"), original.decode_all("/traffic/step")
+        assert len(ours) == len(theirs)
+        previous = [0, 0]  # the reset observation
+        for a, b in zip(ours, theirs, strict=True):
+            assert a.observation == previous and a.action == b.action and a.reward == b.reward
+            previous = list(b.observation)
 
 
 def test_what_cannot_be_exported_is_one_clear_error(recorded_fsm_vs_mdp, tmp_path, capsys):
@@ -114,6 +141,23 @@ def test_an_export_imports_back_step_for_step(recorded_fsm_vs_mdp, tmp_path):
             assert a.action == agent.action and a.reward == agent.reward
         assert imported.summary.U_total == original.summary.U_total
         assert read_episode(path).attachments["gym.json"]
+
+
+def test_ls_and_info_say_where_an_imported_export_came_from(recorded_fsm_vs_mdp, tmp_path, capsys):
+    open_dataset(recorded_fsm_vs_mdp).to_minari("groundhog/whence-v0", "arm = 'fsm-T1' AND trial = 2")
+    assert main(["datasets", "import-minari", "groundhog/whence-v0", "--out", str(tmp_path / "in")]) == 0
+    capsys.readouterr()
+    assert main(["datasets", "ls", str(tmp_path / "in")]) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert "source" in table[0].split() and "minari:groundhog-whence-v0" in table[1]
+    path = next((tmp_path / "in").rglob("*.mcap"))
+    assert main(["datasets", "info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "exported from: study single-fsm-vs-mdp, arm fsm-T1, trial 2, episode_id single-fsm-vs-mdp/fsm-T1/000002" in out
+    )
+    assert main(["datasets", "ls", str(recorded_fsm_vs_mdp), "--limit", "1"]) == 0
+    assert "source" not in capsys.readouterr().out.splitlines()[0].split()  # nothing imported: no column
 
 
 @pytest.mark.slow  # jax's start-up
@@ -189,3 +233,79 @@ def test_a_hostile_minari_dataset_is_refused_in_one_line_and_nothing_leaves_out(
     with pytest.raises(ImportSourceError, match="neither a folder nor a Minari dataset id"):
         import_minari("../../etc/passwd-v0/..", tmp_path / "out")
     assert list(outside.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def recorded_swarm(tmp_path_factory):
+    out = tmp_path_factory.mktemp("swarm")
+    study = load_study(STUDIES / "swarm-both-ambiguities.toml")
+    record_study(study, out=out, trials=2, arms=["ate-b", "baseline-b"], run=RunOptions(workers=1, progress=False))
+    return out
+
+
+@pytest.mark.slow  # replays 600 joint steps through Minari
+def test_a_swarm_selection_exports_joint_and_replays_exactly(recorded_swarm):
+    made = open_dataset(recorded_swarm).to_minari("groundhog/swarm-v0", "arm = 'ate-b'", author_email="x@y.z")
+    assert made.total_episodes == 2
+    dataset = minari.load_dataset("groundhog/swarm-v0")
+    assert dataset.spec.env_spec.id == "groundhog/Swarm-v0"
+    assert list(dataset.observation_space.spaces) == [f"robot_{k}" for k in range(8)]
+    assert _check_and_replay(dataset) == 2 * 300
+
+
+def test_a_swarm_selection_exports_one_dataset_per_robot(recorded_swarm, capsys):
+    code = main(
+        ["datasets", "export-minari", str(recorded_swarm), "--where", "arm = 'baseline-b' AND trial = 0",
+         "--dataset-id", "groundhog/swarm-v1", "--swarm", "per-robot", "--author-email", "x@y.z"]
+    )  # fmt: skip
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "groundhog/swarm-robot0-v1: 1 episodes, 300 steps" in out and "groundhog/swarm-robot7-v1" in out
+    joint = open_dataset(recorded_swarm).to_minari("groundhog/swarm-v2", "arm = 'baseline-b' AND trial = 0")
+    whole = next(joint.iterate_episodes())
+    for k in (0, 7):
+        robot = minari.load_dataset(f"groundhog/swarm-robot{k}-v1")
+        ep = next(robot.iterate_episodes())
+        assert robot.observation_space.contains(_at(ep.observations, 0))
+        assert _equal(ep.observations, whole.observations[f"robot_{k}"])
+        assert np.array_equal(ep.actions, whole.actions[:, k])
+    rewards = [next(minari.load_dataset(f"groundhog/swarm-robot{k}-v1").iterate_episodes()).rewards for k in range(8)]
+    assert np.allclose(np.sum(rewards, axis=0), whole.rewards)  # the joint reward is the team's
+
+
+def test_a_swarm_episode_that_does_not_replay_is_not_exported(recorded_swarm, tmp_path):
+    from analyze.datasets.minari_export import to_minari
+    from record.episode import read_episode
+    from tests.support.forgery import at_step, forge
+
+    def other_action(step: dict) -> dict:
+        robot = step["agents"][0]
+        robot["action"] = 0 if robot["action"] != 0 else 3
+        return step
+
+    src = recorded_swarm / "swarm-both-ambiguities" / "episodes" / "ate-b" / "trial-000000.mcap"
+    forged = forge(src, tmp_path / "forged.mcap", payload=at_step("/step", 5, other_action), resummarize=True)
+    with pytest.raises(AnalyzeError, match=r"forged\.mcap: (step \d+|the rewards) do(es)? not replay"):
+        to_minari([read_episode(forged)], "groundhog/forged-v0")
+    assert not (tmp_path / "minari" / "groundhog").exists()
+
+
+def test_a_forged_export_note_is_kept_as_short_text_only():
+    from record.importers.minari_dataset import _exported_from
+
+    class Storage:
+        metadata: ClassVar[dict] = {
+            "groundhog_export": {"by": "x\n" * 500, "study": "../../etc", "episode_ids": [{"a": 1}], "robot": 7}
+        }
+
+        def get_episode_metadata(self, ids):
+            return [{"seed": -1, "options": {"arm": "a\rb", "trial": True}}]
+
+    class Dataset:
+        storage = Storage()
+
+    found = _exported_from(Dataset(), 0, 0)
+    assert found == {"by": found["by"], "study": "../../etc", "arm": found["arm"]}
+    assert "\n" not in found["by"] and len(found["by"]) <= 120 and "\r" not in found["arm"]
+    Storage.metadata = {"groundhog_export": "not a table"}
+    assert _exported_from(Dataset(), 0, 0) == {}
