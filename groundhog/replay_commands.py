@@ -21,12 +21,28 @@ def _render_args(r: argparse.ArgumentParser) -> None:
     )
     r.add_argument("--every", type=bounded(1), default=1, help="draw every N-th step of an animation (default: 1)")
     r.add_argument("--scale", type=bounded(1, 256), default=16, help="pixels per cell in a GIF (default: 16)")
+    r.add_argument(
+        "--palette",
+        choices=("dissertation", "accessible"),
+        default="dissertation",
+        help="colours: the dissertation's (default; home and obstacles both black) or a colour-blind-safe set "
+        "(Okabe-Ito; every colour a reader must tell apart stays apart under protanopia, deuteranopia, tritanopia)",
+    )
 
 
 def render(args: argparse.Namespace) -> int:
     from replay import render_episode
 
-    out = render_episode(args.episode, args.out, step=args.step, scale=args.scale, fps=args.fps, every=args.every)
+    out = render_episode(
+        args.episode,
+        args.out,
+        step=args.step,
+        scale=args.scale,
+        fps=args.fps,
+        every=args.every,
+        palette=args.palette,
+        progress=True,
+    )
     print(f"wrote {out}")
     return 0
 
@@ -156,7 +172,7 @@ def _serve_args(se: argparse.ArgumentParser) -> None:
 
 
 def serve(args: argparse.Namespace) -> int:
-    from replay.serve import build_timeline, layout_path
+    from replay.serve import build_timeline
     from replay.serve import serve as run
 
     timeline = build_timeline(args.paths)  # errors before the server starts
@@ -167,7 +183,9 @@ def serve(args: argparse.Namespace) -> int:
         n = len(timeline.entries)
         print(f"serving {n} episode{'s' if n != 1 else ''} on ws://{args.host}:{server.port} (Ctrl-C stops)")
         print(f"  Foxglove: Open connection → Foxglove WebSocket → ws://localhost:{server.port}")
-        print(f"  layout:   {layout_path()} (Layouts → Import from file)", flush=True)
+        for layout in timeline.layouts:
+            print(f"  layout:   {layout} (Layouts → Import from file)")
+        print("  clients of either subprotocol connect: foxglove.sdk.v1, foxglove.websocket.v1", flush=True)
 
     run(args.paths, host=args.host, port=args.port, speed=args.rate, play=args.play, ready=ready)
     return 0

@@ -4,7 +4,12 @@
 optional extra ``foxglove``) on localhost and plays one episode, or every episode of a folder one
 after another, on a single timeline: episode *k* starts one step after episode *k − 1* ends, and
 one step of simulated time is one second at speed 1. The Foxglove app connects to
-``ws://localhost:8765``; its playback bar pauses, plays, changes the speed and seeks.
+``ws://localhost:8765``; its playback bar pauses, plays, changes the speed and seeks. Clients of
+either subprotocol name connect — ``foxglove.sdk.v1`` (the Foxglove app, the SDKs) and
+``foxglove.websocket.v1`` (``@foxglove/ws-protocol`` and the viewers built on it) — through a thin
+relay in front of the SDK's server (:mod:`.ws_bridge`). A client that subscribes late (while
+playing, paused, or after the end) is sent the current state at once: the latest map, robots and
+progress at the playhead.
 
 Channels, all JSON with JSON Schemas:
 
@@ -46,10 +51,24 @@ from record.errors import EpisodeError
 
 from .errors import ReplayError
 from .world_view import episode_map, world_states
+from .ws_bridge import SubprotocolBridge
 
-__all__ = ["PROGRESS_TOPIC", "EpisodePlayer", "Timeline", "build_timeline", "layout_path", "serve"]
+__all__ = [
+    "LAYOUTS",
+    "PROGRESS_TOPIC",
+    "EpisodePlayer",
+    "Listening",
+    "Timeline",
+    "build_timeline",
+    "layout_path",
+    "serve",
+]
 
 PROGRESS_TOPIC = "/groundhog/progress"
+#: The per-step topics of the one-agent worlds, whose ``reward`` the progress accumulates.
+_REWARD_TOPICS = ("/traffic/step", "/gym/step")
+#: The topics that describe the state at a time (sent again to a client that subscribes late).
+STATE_TOPICS = frozenset({"/foxglove/grid", "/foxglove/scene", PROGRESS_TOPIC})
 _PROGRESS_SCHEMA = json.dumps(
     {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -71,11 +90,30 @@ MAX_EPISODES = 100_000
 _TICK = 0.02
 
 
-def layout_path() -> Path:
-    """The Foxglove layout shipped with the package."""
+#: The shipped layout of each world's episodes.
+LAYOUTS = {
+    "foraging-fullmap": "groundhog.layout.json",
+    "foraging-swarm": "groundhog.layout.json",
+    "foraging-real": "groundhog.layout.json",
+    "traffic": "groundhog-traffic.layout.json",
+    "gymnasium": "groundhog-gymnasium.layout.json",
+}
+
+
+@dataclass(frozen=True)
+class Listening:
+    """Where :func:`serve` listens (what its ``ready`` callback receives)."""
+
+    host: str
+    port: int
+
+
+def layout_path(world: str = "foraging-fullmap") -> Path:
+    """The Foxglove layout shipped with the package for episodes of ``world`` (every foraging world
+    shares one; the traffic and the generic Gymnasium world have their own)."""
     from record.config import data_dir
 
-    return data_dir() / "foxglove" / "groundhog.layout.json"
+    return data_dir() / "foxglove" / LAYOUTS.get(world, LAYOUTS["foraging-fullmap"])
 
 
 @dataclass(frozen=True)
@@ -84,6 +122,7 @@ class _Entry:
     episode_id: str
     start: int
     end: int
+    world: str = ""
 
 
 @dataclass
@@ -98,6 +137,11 @@ class Timeline:
     entries: list[_Entry]
     channels: dict[str, tuple[str, bytes]]
     _cache: dict[int, list[tuple[int, str, bytes]]] = field(default_factory=dict, repr=False)
+
+    @property
+    def layouts(self) -> list[Path]:
+        """The shipped layouts for the worlds of the episodes (:func:`layout_path`)."""
+        return list(dict.fromkeys(layout_path(e.world) for e in self.entries))
 
     @property
     def start(self) -> int:
@@ -169,7 +213,7 @@ def build_timeline(paths: Sequence[Path]) -> Timeline:
             channels.setdefault(topic, (name, json_schema(TOPICS[topic][1], title=name)))
         last = max((m.log_time for m in ep.raw), default=0)
         duration = max(ep.info.steps * NS_PER_STEP, last + NS_PER_STEP)
-        entries.append(_Entry(path, ep.info.episode_id, t, t + duration - NS_PER_STEP))
+        entries.append(_Entry(path, ep.info.episode_id, t, t + duration - NS_PER_STEP, ep.info.world))
         t += duration + NS_PER_STEP
     return Timeline(entries, channels)
 
@@ -200,6 +244,13 @@ def _episode_messages(ep: Episode, offset: int) -> list[tuple[int, str, bytes]]:
                 "U_mean": sum(us) / len(us) if us else 0.0,
             }
             derived.append((t, PROGRESS_TOPIC, encode(progress)))
+    else:  # one agent's reward per step: the traffic world, the generic Gymnasium world
+        topic = next((name for name in _REWARD_TOPICS if name in ep.topics), None)
+        total = 0.0
+        for step in ep.decode_all(topic) if topic is not None else []:
+            total += float(step.reward)
+            progress = {"episode_id": ep.info.episode_id, "step": step.step, "U": [total], "U_mean": total}
+            derived.append((offset + step.step * NS_PER_STEP, PROGRESS_TOPIC, msgspec.json.encode(progress)))
     # derived messages of a step come before the recorded ones of the same time, as the recorder writes them
     merged = sorted(
         [(t, 0, i, topic, data) for i, (t, topic, data) in enumerate(derived)]
@@ -237,6 +288,14 @@ class EpisodePlayer:
         times = [m[0] for m in self.timeline.messages(self._episode)]
         self._index = bisect.bisect_left(times, t)
         self._send_until(t)
+
+    def resend(self, topic: str) -> None:
+        """Send again the latest message of ``topic`` at or before the playhead (its current state)."""
+        messages = self.timeline.messages(self._episode)
+        for when, name, data in reversed(messages[: self._index]):
+            if name == topic:
+                self.log(topic, data, when)
+                return
 
     def advance(self, seconds: float) -> None:
         """Move the playhead ``seconds`` of wall time at the current speed, sending what it passes."""
@@ -348,6 +407,7 @@ def serve(
         raise ReplayError(f"{parameter('speed')} must be positive, got {speed}")
     try:
         import foxglove
+        import websockets  # noqa: F401 - the bridge for clients of the former subprotocol name
         from foxglove.websocket import Capability, PlaybackCommand, PlaybackState, PlaybackStatus, ServerListener
     except ImportError:
         raise ReplayError("replay serve needs the Foxglove SDK: pip install 'groundhog[foxglove]'") from None
@@ -381,6 +441,11 @@ def serve(
         )
 
     class Listener(ServerListener):
+        def on_subscribe(self, client, channel):
+            if channel.topic in STATE_TOPICS:  # a late joiner sees the state at the playhead at once
+                with player.lock:
+                    player.resend(channel.topic)
+
         def on_playback_control_request(self, request):
             with player.lock:
                 if request.playback_speed and request.playback_speed > 0:
@@ -392,22 +457,28 @@ def serve(
                 return state(request.request_id, did_seek)
 
     with _client_log():
-        server = foxglove.start_server(
+        server = foxglove.start_server(  # on a private port: clients reach it through the bridge
             name="groundhog replay",
-            host=host,
-            port=port,
+            host="127.0.0.1",
+            port=0,
             context=context,
             server_listener=Listener(),
             capabilities=[Capability.Time, Capability.PlaybackControl],
             playback_time_range=(timeline.start, timeline.end),
             message_backlog_size=65536,
         )
+        bridge = SubprotocolBridge(host, port, server.port)
+        try:
+            bridge.start()
+        except ReplayError:
+            server.stop()
+            raise
         stop = stop or threading.Event()
         # Ctrl-C (and a polite kill) ends the loop between ticks, so the server always stops cleanly.
         main = threading.current_thread() is threading.main_thread()
         previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
         if ready is not None:
-            ready(server)
+            ready(Listening(host, bridge.port))
         was_playing = player.playing
         last = time.monotonic()
         try:
@@ -422,6 +493,7 @@ def serve(
                     was_playing = player.playing
                 last = now
         finally:
+            bridge.stop()
             server.stop()
             for s, handler in previous.items():
                 signal.signal(s, handler)

@@ -1,4 +1,4 @@
-"""``groundhog replay render`` draws episodes in the dissertation's colours."""
+"""``groundhog replay render`` draws episodes in the dissertation's colours, or colour-blind-safe ones."""
 
 from __future__ import annotations
 
@@ -48,6 +48,7 @@ def test_png_and_gif(tmp_path, swarm_episode, capsys):
 
 def test_animations_mark_carried_food_and_home_under_a_robot_and_count_the_steps(swarm_episode):
     from record.episode import read_episode
+    from replay.palette import PALETTES
     from replay.render import _gif_frame, _legend, _marks
     from replay.world_view import episode_map
 
@@ -58,8 +59,9 @@ def test_animations_mark_carried_food_and_home_under_a_robot_and_count_the_steps
     k = next(i for i, s in enumerate(steps) if any(a.has_food for a in s.agents))
     carrier = next(a for a in steps[k].agents if a.has_food)
     scale = 10
+    legend, dot = _legend(False, PALETTES["dissertation"]), (0.0, 1.0, 0.0)
     marks = _marks(grid_home, steps[k].agents)
-    image = np.asarray(_gif_frame(frames[k], marks, _legend(False), scale, f"step {k}").convert("RGB"))
+    image = np.asarray(_gif_frame(frames[k], marks, legend, scale, f"step {k}", dot).convert("RGB"))
     top = 20  # the caption band
     cx, cy = carrier.x * scale + scale // 2, top + (24 - carrier.y) * scale + scale // 2
     assert tuple(image[cy, cx]) == (0, 255, 0)  # a green dot on the robot's cell
@@ -67,12 +69,19 @@ def test_animations_mark_carried_food_and_home_under_a_robot_and_count_the_steps
     h = next(i for i, s in enumerate(steps) if any((a.x, a.y) in grid_home for a in s.agents))
     at_home = next(a for a in steps[h].agents if (a.x, a.y) in grid_home)
     framed = np.asarray(
-        _gif_frame(frames[h], _marks(grid_home, steps[h].agents), _legend(False), scale, "").convert("RGB")
+        _gif_frame(
+            frames[h],
+            _marks(grid_home, steps[h].agents),
+            legend,
+            scale,
+            "",
+            dot,
+        ).convert("RGB")
     )
     left, upper = at_home.x * scale, top + (24 - at_home.y) * scale
     assert tuple(framed[upper + scale // 2, left]) == (0, 0, 0)  # the cell's frame: home is under the robot
-    a = np.asarray(_gif_frame(frames[0], marks, _legend(False), scale, "step 0").convert("RGB"))
-    b = np.asarray(_gif_frame(frames[0], marks, _legend(False), scale, "step 299").convert("RGB"))
+    a = np.asarray(_gif_frame(frames[0], marks, legend, scale, "step 0", dot).convert("RGB"))
+    b = np.asarray(_gif_frame(frames[0], marks, legend, scale, "step 299", dot).convert("RGB"))
     assert (a[:top] != b[:top]).any() and (a[top:] == b[top:]).all()  # only the counter differs
 
 
@@ -81,3 +90,28 @@ def test_bad_requests_are_clear(tmp_path, swarm_episode):
         render_episode(swarm_episode, tmp_path / "x.jpg")
     with pytest.raises(ReplayError, match=r"step 999 is outside 0\.\.299"):
         render_episode(swarm_episode, tmp_path / "x.png", step=999)
+
+
+def test_the_accessible_palette_keeps_every_colour_apart_under_each_colour_vision_deficiency():
+    from replay.palette import PALETTES, separation
+
+    for vision, (distance, a, b) in separation(PALETTES["accessible"]).items():
+        assert distance >= 15.0, f"{vision}: {a} and {b} are only {distance:.1f} ΔE apart"
+    dissertation = separation(PALETTES["dissertation"])["normal"]
+    assert dissertation[0] == 0.0 and {dissertation[1], dissertation[2]} == {"home", "obstacle"}  # why it exists
+
+
+def test_render_draws_in_the_palette_asked_for(tmp_path, swarm_episode):
+    from replay.palette import PALETTES
+
+    _id, frames = episode_frames(swarm_episode, palette="accessible")
+    first = frames[0]
+    safe = PALETTES["accessible"]
+    assert tuple(first[24 - 14, 13]) == pytest.approx(safe.robot(1, 1, False))  # robot heading E
+    assert tuple(first[24 - 12, 12]) == pytest.approx(safe.home)  # home, no longer the obstacles' black
+    assert safe.home != safe.obstacle
+    out = tmp_path / "safe.png"
+    assert main(["replay", "render", str(swarm_episode), "--out", str(out), "--palette", "accessible"]) == 0
+    assert Image.open(out).size[0] > 300
+    with pytest.raises(ReplayError, match="no palette 'neon'; palettes: dissertation, accessible"):
+        render_episode(swarm_episode, tmp_path / "x.png", palette="neon")

@@ -13,7 +13,7 @@ import pytest
 from record import load_study, resolve_study
 from record.episode import NS_PER_STEP, read_episode
 from record.run import RunOptions, record_study
-from replay.serve import PROGRESS_TOPIC, layout_path, serve
+from replay.serve import PROGRESS_TOPIC, build_timeline, layout_path, serve
 
 pytest.importorskip("foxglove", reason="the Foxglove SDK is the extra 'foxglove'; the test extra installs it")
 sync_client = pytest.importorskip("websockets.sync.client", reason="websockets is in the test extra")
@@ -28,12 +28,10 @@ def _record(out: Path, *, foxglove: bool) -> Path:
 
 
 class _Client:
-    """Just enough of the Foxglove WebSocket protocol (subprotocol foxglove.sdk.v1) to subscribe, play and seek."""
+    """Just enough of the Foxglove WebSocket protocol to subscribe, play and seek (either subprotocol name)."""
 
-    def __init__(self, port: int) -> None:
-        self._connection = sync_client.connect(
-            f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], max_size=None
-        )
+    def __init__(self, port: int, subprotocol: str = "foxglove.sdk.v1") -> None:
+        self._connection = sync_client.connect(f"ws://127.0.0.1:{port}", subprotocols=[subprotocol], max_size=None)
         self.info: dict = {}
         self.channels: dict[int, dict] = {}
         self.topic_of: dict[int, str] = {}
@@ -99,12 +97,108 @@ def server(tmp_path: Path):
     thread.join(10)
 
 
-def test_a_client_gets_the_channels_every_message_in_order_and_can_seek(server, tmp_path: Path) -> None:
+@pytest.mark.parametrize("subprotocol", ["foxglove.sdk.v1", "foxglove.websocket.v1"])
+def test_a_client_gets_the_channels_every_message_in_order_and_can_seek(server, tmp_path: Path, subprotocol) -> None:
+    """Both generations of clients (the SDK's name and @foxglove/ws-protocol's) through one port."""
     path, port = server
     ep = read_episode(path)
     recorded = sorted(((m.topic, m.log_time, m.data) for m in ep.raw), key=lambda m: m[1])
-    with _Client(port) as client:
+    with _Client(port, subprotocol) as client:
+        assert client.ws.subprotocol == subprotocol
         _play_and_seek(client, ep, recorded, tmp_path)
+
+
+def test_a_client_that_joins_after_the_end_gets_the_final_state(server) -> None:
+    path, port = server
+    ep = read_episode(path)
+    steps = ep.info.steps
+    with _Client(port) as first:
+        first.handshake(set(ep.topics) | set(DERIVED) | {PROGRESS_TOPIC})
+        first.control(play=True, speed=1000.0)
+        first.messages(len(ep.raw) + 3 * steps)  # played to the end
+    with _Client(port, "foxglove.websocket.v1") as late:
+        late.handshake(set(DERIVED) | {PROGRESS_TOPIC})
+        got = late.messages(3, timeout=20)
+    assert {topic for topic, _t, _d in got} == {*DERIVED, PROGRESS_TOPIC}
+    last = (steps - 1) * NS_PER_STEP
+    assert {t for _topic, t, _d in got} == {last}
+    progress = next(json.loads(d) for topic, _t, d in got if topic == PROGRESS_TOPIC)
+    assert progress["U"] == [a.U for a in ep.summary.agents]
+
+
+_NODE_CLIENT = r"""
+const { FoxgloveClient } = require("@foxglove/ws-protocol");
+const WebSocket = require("ws");
+const [url, expected] = [process.argv[2], Number(process.argv[3])];
+const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
+const client = new FoxgloveClient({ ws });
+const topics = new Map();
+const got = [];
+let playing = false;
+client.on("advertise", (channels) => {
+  for (const c of channels) topics.set(client.subscribe(c.id), c.topic);
+  if (!playing && [...topics.values()].includes("/step")) {
+    playing = true;
+    const rid = Buffer.from("node");
+    const frame = Buffer.alloc(1 + 1 + 4 + 1 + 8 + 4 + rid.length);
+    frame.writeUInt8(3, 0); frame.writeUInt8(0, 1); frame.writeFloatLE(500, 2); frame.writeUInt8(0, 6);
+    frame.writeBigUInt64LE(0n, 7); frame.writeUInt32LE(rid.length, 15); rid.copy(frame, 19);
+    setTimeout(() => ws.send(frame), 200);
+  }
+});
+client.on("message", ({ subscriptionId, timestamp, data }) => {
+  const bytes = Buffer.from(data.buffer, data.byteOffset, data.byteLength);
+  got.push([topics.get(subscriptionId), timestamp.toString(), bytes.toString("base64")]);
+  if (got.length === expected) process.stdout.write(JSON.stringify(got), () => process.exit(0));
+});
+client.on("error", (e) => { console.error(String(e)); process.exit(2); });
+setTimeout(() => { console.error(`received ${got.length} of ${expected}`); process.exit(3); }, 60000);
+"""
+
+
+def _node_modules(cache: Path) -> Path:
+    """@foxglove/ws-protocol 0.8 and ws, installed once from the npm registry (the test extra's npm step)."""
+    import shutil
+    import subprocess
+
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node and npm are not installed: the @foxglove/ws-protocol client test needs them")
+    folder = cache / "foxglove-ws-protocol-0.8"
+    if not (folder / "node_modules" / "@foxglove" / "ws-protocol").is_dir():
+        folder.mkdir(parents=True, exist_ok=True)
+        subprocess.run(
+            ["npm", "install", "--no-audit", "--no-fund", "--prefix", str(folder), "@foxglove/ws-protocol@0.8", "ws@8"],
+            check=True,
+            capture_output=True,
+            timeout=300,
+        )
+    return folder
+
+
+def test_the_npm_foxglove_client_gets_every_message_in_order(server, tmp_path: Path, pytestconfig) -> None:
+    """Acceptance: @foxglove/ws-protocol's FoxgloveClient (subprotocol foxglove.websocket.v1)."""
+    import base64
+    import subprocess
+
+    cache = getattr(pytestconfig, "cache", None)  # absent under -p no:cacheprovider
+    folder = _node_modules(Path(cache.mkdir("node")) if cache is not None else tmp_path / "node")
+    path, port = server
+    ep = read_episode(path)
+    recorded = sorted(((m.topic, m.log_time, m.data) for m in ep.raw), key=lambda m: m[1])
+    script = folder / "client.js"
+    script.write_text(_NODE_CLIENT)
+    expected = len(recorded) + 3 * ep.info.steps
+    run = subprocess.run(
+        ["node", str(script), f"ws://127.0.0.1:{port}", str(expected)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=folder,
+    )
+    assert run.returncode == 0, run.stderr
+    got = [(topic, int(t), base64.b64decode(d)) for topic, t, d in json.loads(run.stdout)]
+    assert [m for m in got if m[0] in ep.topics] == recorded
+    assert [t for _topic, t, _d in got] == sorted(t for _topic, t, _d in got)
 
 
 def _play_and_seek(client: _Client, ep, recorded: list, tmp_path: Path) -> None:
@@ -158,17 +252,63 @@ def test_client_log_escapes_and_holds_back_a_flood() -> None:
     assert lines[3:] == ["foxglove: 47 more messages about clients held back in the last 60 s"]
 
 
-def test_the_shipped_layout_shows_only_topics_the_server_serves() -> None:
-    layout = json.loads(layout_path().read_text(encoding="utf-8"))
-    panels = layout["configById"]
-    assert set(panels["3D!world"]["topics"]) == set(DERIVED)
-    assert panels["Plot!utility"]["paths"][0]["value"].startswith(PROGRESS_TOPIC + ".")
-    assert panels["RawMessages!ate"]["topicPath"] == "/ate"
+def _layout_topics(layout: dict) -> dict[str, set[str]]:
+    """Each panel's topics: a 3D panel's, a plot's path prefixes, a raw-message panel's path."""
+    found: dict[str, set[str]] = {}
+    for name, panel in layout["configById"].items():
+        if "topics" in panel:
+            found[name] = set(panel["topics"])
+        elif "paths" in panel:
+            found[name] = {p["value"].split(".")[0] for p in panel["paths"]}
+        else:
+            found[name] = {panel["topicPath"].split(".")[0]}
+    return found
+
+
+def _one_episode(tmp_path: Path, world: str) -> Path:
+    if world == "foraging-fullmap":
+        study, arm = load_study(resolve_study("single-fsm-vs-mdp")), "fsm-T1"
+    elif world == "foraging-swarm":
+        study, arm = load_study(resolve_study("swarm-both-ambiguities")), "baseline-b"
+    elif world == "traffic":
+        study, arm = load_study(resolve_study("traffic-mm-pomdp")), "fsm-T0O0"
+    else:
+        text = (
+            'reproduces = "Table 4.5.2"\ntitle = "t"\nseed = 1\ntrials = 1\n[defaults]\nworld = "gymnasium"\n'
+            'env_id = "CartPole-v1"\nsteps = 50\n[columns.plain]\nlabel = "p"\n[groups.random]\nlabel = "r"\n'
+            'policy = { kind = "random" }\n[groups.also]\nlabel = "a"\npolicy = { kind = "random" }\n'
+            '[[comparisons]]\nname = "c"\nbaseline = "random"\nmethods = ["also"]\n'
+        )
+        (tmp_path / "gym-study.toml").write_text(text)
+        study, arm = load_study(tmp_path / "gym-study.toml"), "random-plain"
+    record_study(study, out=tmp_path, trials=1, arms=[arm], run=RunOptions(progress=False, workers=1))
+    return next((tmp_path / study.name / "episodes" / arm).glob("*.mcap"))
+
+
+@pytest.mark.parametrize("world", ["foraging-fullmap", "foraging-swarm", "traffic", "gymnasium"])
+def test_each_panel_of_the_worlds_layout_names_a_topic_and_frame_the_server_publishes(tmp_path: Path, world) -> None:
+    """Acceptance: the shipped layout of each world shows only what is served for it, in its frame."""
+    path = _one_episode(tmp_path, world)
+    timeline = build_timeline([path])
+    assert timeline.layouts == [layout_path(world)]
+    layout = json.loads(layout_path(world).read_text(encoding="utf-8"))
+    for panel, topics in _layout_topics(layout).items():
+        assert topics and topics <= set(timeline.channels), (world, panel, topics)
+    messages = timeline.messages(0)
+    progress = [json.loads(d) for _t, topic, d in messages if topic == PROGRESS_TOPIC]
+    assert len(progress) == read_episode(path).info.steps  # every world's progress is served
+    three_d = [p for name, p in layout["configById"].items() if name.startswith("3D!")]
+    frames = {json.loads(d)["frame_id"] for _t, topic, d in messages if topic == "/foxglove/grid"}
+    frames |= {
+        e["frame_id"] for _t, topic, d in messages if topic == "/foxglove/scene" for e in json.loads(d)["entities"]
+    }
+    for panel in three_d:
+        assert frames == {panel["followTf"]}, (world, frames)
 
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
-    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
 
 
 @pytest.mark.slow
