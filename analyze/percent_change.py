@@ -20,6 +20,8 @@ __all__ = [
     "PercentChangeRow",
     "comparison_key",
     "format_percent",
+    "near_zero",
+    "percent_cell",
     "percent_change",
     "write_csv",
     "write_markdown",
@@ -49,6 +51,22 @@ def format_percent(value: float) -> str:
     if math.isinf(value):
         return "∞" if value > 0 else "−∞"
     return f"{value:+.2f}%"
+
+
+def near_zero(base: float, column_range: float, iqr: float = 0.0) -> bool:
+    """Whether a percent change against ``base`` says nothing: ``|base|`` within 1 % of the
+    column's range of U (or within a tenth of the baseline's inter-quartile range)."""
+    return abs(base) <= max(0.01 * column_range, 0.1 * iqr)
+
+
+def percent_cell(row: PercentChangeRow | None, column_range: float) -> str:
+    """A percent-change table cell: the percent change, or — against a baseline near 0 — "undefined"
+    and the difference in U, the one to read (marked † for the table's note)."""
+    if row is None:
+        return "nan"
+    if not math.isnan(column_range) and near_zero(row.baseline, column_range):
+        return f"undefined† ({row.method - row.baseline:+.1f} U)"
+    return format_percent(row.percent_change)
 
 
 @dataclass(frozen=True)

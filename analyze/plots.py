@@ -64,10 +64,12 @@ def ecdf_points(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([[values[0]], values]), np.concatenate([[0.0], f])
 
 
-def shared_xlim(samples: Sequence[np.ndarray], pad: float = 50.0) -> tuple[float, float]:
+def shared_xlim(samples: Sequence[np.ndarray], pad: float = 0.05) -> tuple[float, float]:
+    """An x range holding every sample, with ``pad`` of its width on either side (at least 1 U)."""
     lo = min(float(np.min(s)) for s in samples if len(s))
     hi = max(float(np.max(s)) for s in samples if len(s))
-    return lo - pad, hi + pad
+    margin = max(pad * (hi - lo), 1.0)
+    return lo - margin, hi + margin
 
 
 def _save(fig, path_stem: Path) -> list[Path]:
@@ -93,7 +95,7 @@ def ecdf_plot(
     title: str,
     xlim: tuple[float, float],
     path_stem: Path,
-    xlabel: str = "Total reward",
+    xlabel: str = "U (total reward)",
 ) -> list[Path]:
     """One eCDF curve per (label, sample); returns the PNG and SVG paths."""
     with plt.rc_context(_STYLE):
@@ -129,7 +131,7 @@ def box_plot(
     title: str,
     xlim: tuple[float, float],
     path_stem: Path,
-    xlabel: str = "Total reward",
+    xlabel: str = "U (total reward)",
 ) -> list[Path]:
     """Horizontal, filled box plots, one per (label, sample), the size of :func:`ecdf_plot`'s figure and
     in the same colours, in the same order (series k in matplotlib's colour Ck). Notched — the
@@ -147,7 +149,7 @@ def box_plot(
             widths=0.5,
             # long group names wrapped, so the labels do not squeeze the axes beside the eCDF
             tick_labels=[
-                f"{textwrap.fill(plot_label(lbl), 18)}\n(n={len(u)})" for (lbl, _), u in zip(series, data, strict=True)
+                f"{textwrap.fill(plot_label(lbl), 30)}\n(n={len(u)})" for (lbl, _), u in zip(series, data, strict=True)
             ],
         )
         for k, box in enumerate(boxes["boxes"]):

@@ -129,8 +129,12 @@ def analyze_study(
     samples = {a: per_trial.filter(pl.col("arm") == a)["U"].to_numpy() for a in result.statistics}
     result.percent_change = percent_change_rows(study, result.statistics)
     spread_html = _write_tables(study, result)
+    from .report import U_PER_ROBOT, U_TOTAL
+
+    several = episodes.height > 0 and bool((episodes["n_agents"] > 1).any())
+    u_label = U_PER_ROBOT if several else U_TOTAL
     if figures:
-        result.files += _figures(study, result, samples, layout.figures)
+        result.files += _figures(study, result, samples, layout.figures, u_label)
     sections = _traffic_vote(study, recorded, layout, expected, workers, result) if source.has_episodes else []
     sections += spread_html
     if report:
@@ -144,6 +148,7 @@ def analyze_study(
             episodes=result.used,
             progress=progress,
             sections=sections,
+            u_label=u_label,
         )
     if source.has_episodes:
         _specialization(study, recorded, layout, expected, result)
@@ -325,9 +330,14 @@ def _write_statistics(study: Study, result: StudyAnalysis, reports: Path, header
     return md_path, csv_path
 
 
-def _figures(study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray], fig_dir: Path) -> list[Path]:
-    present = [s for s in samples.values() if len(s)]
-    xlim = shared_xlim(present)
+def _figures(
+    study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray], fig_dir: Path, u_label: str
+) -> list[Path]:
+    """Per group, its columns on one axis (to compare the conditions); per column, the compared
+    groups on that column's own axis."""
+    from .report import U_PER_ROBOT
+
+    xlabel = "U per robot (Σ U ÷ robots)" if u_label == U_PER_ROBOT else "U (total reward)"
     files: list[Path] = []
     for group, glabel in study.group_labels.items():
         series = [
@@ -335,10 +345,12 @@ def _figures(study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray]
             for col, clabel in study.column_labels.items()
             if study.arm_for(group, col).name in samples
         ]
-        if not series:
+        if not series or not any(len(u) for _label, u in series):
             continue
-        files += ecdf_plot(series, title=f"{study.name}: {glabel}", xlim=xlim, path_stem=fig_dir / f"ecdf_{group}")
-        files += box_plot(series, title=f"{study.name}: {glabel}", xlim=xlim, path_stem=fig_dir / f"box_{group}")
+        xlim = shared_xlim([u for _label, u in series if len(u)])
+        title, stem = f"{study.name}: {glabel}", fig_dir / f"ecdf_{group}"
+        files += ecdf_plot(series, title=title, xlim=xlim, path_stem=stem, xlabel=xlabel)
+        files += box_plot(series, title=title, xlim=xlim, path_stem=fig_dir / f"box_{group}", xlabel=xlabel)
     groups_in_comparisons: list[str] = []
     for comp in study.comparisons:
         for g in (comp.baseline, *comp.methods):
@@ -350,10 +362,13 @@ def _figures(study: Study, result: StudyAnalysis, samples: dict[str, np.ndarray]
             for g in groups_in_comparisons
             if study.arm_for(g, col).name in samples
         ]
-        if not series:
+        if not series or not any(len(u) for _label, u in series):
             continue
-        files += ecdf_plot(series, title=f"{study.name}: {clabel}", xlim=xlim, path_stem=fig_dir / f"ecdf_column-{col}")
-        files += box_plot(series, title=f"{study.name}: {clabel}", xlim=xlim, path_stem=fig_dir / f"box_column-{col}")
+        xlim = shared_xlim([u for _label, u in series if len(u)])
+        title = f"{study.name}: {clabel}"
+        ecdf, box = fig_dir / f"ecdf_column-{col}", fig_dir / f"box_column-{col}"
+        files += ecdf_plot(series, title=title, xlim=xlim, path_stem=ecdf, xlabel=xlabel)
+        files += box_plot(series, title=title, xlim=xlim, path_stem=box, xlabel=xlabel)
     return files
 
 

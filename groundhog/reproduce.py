@@ -44,6 +44,8 @@ class ReproducedStudy:
     notes: list[str] = field(default_factory=list)
     #: What the study changes from the original experiment (:func:`record.config.differences.study_differences`).
     differences: list[str] = field(default_factory=list)
+    #: Whether its resilience report (``report.html``) was written.
+    report: bool = False
 
 
 def _order(study: Study) -> tuple:
@@ -76,9 +78,11 @@ def reproduce(
     workers: int | None = None,
     progress: bool = True,
     figures: bool = True,
+    report: bool = True,
     training_sets: int | None = None,
 ) -> list[ReproducedStudy]:
-    """Record and analyse the bundled studies (``only``: names or reproduced tables), write the index.
+    """Record and analyse the bundled studies (``only``: names or reproduced tables) — each with its
+    resilience report unless ``report`` is False — and write the index, which links them.
 
     ``training_sets`` evaluates every Groundhog Day arm against that many training sets (default: each
     study's own ``training_sets``).
@@ -106,7 +110,8 @@ def reproduce(
         done.append(item)
         if rec.interrupted:
             break
-        result = analyze_study(study, out=out, trials=n, workers=workers, figures=figures)
+        result = analyze_study(study, out=out, trials=n, workers=workers, figures=figures, report=report)
+        item.report = report
         item.analyze_seconds = time.perf_counter() - t1
         for arm, missing in result.missing.items():
             if missing:
@@ -131,7 +136,9 @@ def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
         lines.append(
             f"| {markdown_text(d.reproduces)} | {d.name} — {markdown_text(d.title)} | {d.trials} | "
             f"{d.recorded} ({d.skipped}) | "
-            f"{d.record_seconds:.1f} s | {d.analyze_seconds:.1f} s | [table]({rel}/percent_change.md), "
+            f"{d.record_seconds:.1f} s | {d.analyze_seconds:.1f} s | "
+            + (f"[report]({rel}/report.html), " if d.report else "")
+            + f"[table]({rel}/percent_change.md), "
             f"[statistics]({rel}/statistics.md), [figures]({rel}/figures) |"
             + (" " + markdown_text("; ".join(d.notes)) if d.notes else "")
         )
@@ -152,7 +159,9 @@ def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
     rows = "\n".join(
         f"<tr><td>{html.escape(d.reproduces)}</td><td>{html.escape(d.name)} — {html.escape(d.title)}</td>"
         f"<td>{d.trials}</td><td>{d.recorded} ({d.skipped})</td><td>{d.record_seconds:.1f} s</td>"
-        f"<td>{d.analyze_seconds:.1f} s</td><td><a href='{d.reports.relative_to(out)}/percent_change.md'>table</a> · "
+        f"<td>{d.analyze_seconds:.1f} s</td><td>"
+        + (f"<a href='{d.reports.relative_to(out)}/report.html'>report</a> · " if d.report else "")
+        + f"<a href='{d.reports.relative_to(out)}/percent_change.md'>table</a> · "
         f"<a href='{d.reports.relative_to(out)}/statistics.md'>statistics</a> · "
         f"<a href='{d.reports.relative_to(out)}/figures/'>figures</a></td></tr>"
         for d in done

@@ -208,6 +208,9 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=bounded(1, 1024), help="worker processes (default: one per core)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--no-report", action="store_true", help="skip each study's resilience report (report.html, report.tex)"
+    )
     _add_training_sets(p)
 
 
@@ -221,6 +224,7 @@ def reproduce(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         figures=not args.no_figures,
+        report=not args.no_report,
         training_sets=args.training_sets,
     )
     for d in done:

@@ -36,6 +36,8 @@ from .latex import label_latex, latex_tables
 
 __all__ = [
     "BOOTSTRAP",
+    "U_PER_ROBOT",
+    "U_TOTAL",
     "ColumnEvidence",
     "ComparisonEvidence",
     "bootstrap_ci",
@@ -49,16 +51,25 @@ __all__ = [
 ]
 
 
+#: What a sample value of U is: a one-agent episode's return, or a swarm episode's mean over its robots.
+U_TOTAL = "U, the episode's total reward"
+U_PER_ROBOT = "U, the episode's total reward per robot (Σ U over its robots ÷ their number)"
+
+
+def _axis(u_label: str) -> str:
+    return "U per robot (Σ U ÷ robots)" if u_label == U_PER_ROBOT else "U (total reward)"
+
+
 def _figures(
     study: Study,
     comparisons: list[ComparisonEvidence],
     samples: dict[str, np.ndarray],
     tmp: Path,
     step: Callable[[], None] | None,
+    xlabel: str,
 ) -> dict[str, list[Figure]]:
-    """Each comparison's eCDF and box plot per column, as PNG files under ``tmp``."""
-    present = [s for s in samples.values() if len(s)]
-    xlim = shared_xlim(present) if present else (0.0, 1.0)
+    """Each comparison's eCDF and box plot per column, as PNG files under ``tmp`` — each column on an
+    axis of its own (the two arms compared there share it), so no column is a sliver of another's."""
     out: dict[str, list[Figure]] = {}
     for k, c in enumerate(comparisons):
         mlabel, blabel = study.group_labels[c.method], study.group_labels[c.baseline]
@@ -71,10 +82,13 @@ def _figures(
             if b is None or m is None:
                 continue
             series = [(blabel, b), (mlabel, m)]
+            present = [u for _label, u in series if len(u)]
+            xlim = shared_xlim(present) if present else (0.0, 1.0)
             stem = tmp / f"c{k}-{column}"
             title = f"{study.name}: {clabel}"
-            files = ecdf_plot(series, title=title, xlim=xlim, path_stem=stem.with_name(stem.name + "-ecdf"))
-            files += box_plot(series, title=title, xlim=xlim, path_stem=stem.with_name(stem.name + "-box"))
+            ecdf, box = stem.with_name(stem.name + "-ecdf"), stem.with_name(stem.name + "-box")
+            files = ecdf_plot(series, title=title, xlim=xlim, path_stem=ecdf, xlabel=xlabel)
+            files += box_plot(series, title=title, xlim=xlim, path_stem=box, xlabel=xlabel)
             pngs = tuple(p for p in files if p.suffix == ".png")
             figures.append(Figure(clabel, blabel, mlabel, f"{len(b)} and {len(m)} episodes", pngs))
     return out
@@ -90,10 +104,12 @@ def write_report(
     seed: int = 0,
     progress: bool = False,
     sections: Sequence[str] = (),
+    u_label: str = U_TOTAL,
 ) -> list[Path]:
     """Write ``report.html`` and ``report.tex`` under ``reports``; returns their paths (``progress``:
     a bar on stderr over the comparisons' columns, whose bootstrap intervals and figures take the time;
-    ``sections``: further HTML sections of study-specific analyses, appended in order)."""
+    ``sections``: further HTML sections of study-specific analyses, appended in order; ``u_label``:
+    what each sample value is, for the axes and captions — :data:`U_TOTAL` or :data:`U_PER_ROBOT`)."""
     provenance = (
         f"study file sha256 {study.sha256[:16]} · {episodes} episodes · {CODE_VERSION} · "
         f"{BOOTSTRAP} bootstrap resamples"
@@ -108,8 +124,8 @@ def write_report(
     try:
         comparisons = resilience_evidence(study, samples, percent_rows, seed=seed, step=step)
         with tempfile.TemporaryDirectory(prefix="groundhog-report-") as tmp:
-            figures = _figures(study, comparisons, samples, Path(tmp), step)
-            page = render_html(study, comparisons, samples, figures, provenance, sections)
+            figures = _figures(study, comparisons, samples, Path(tmp), step, _axis(u_label))
+            page = render_html(study, comparisons, samples, figures, provenance, sections, u_label)
     finally:
         if bar is not None:
             bar.close()

@@ -22,7 +22,7 @@ import numpy as np
 
 from record.config import Study
 
-from ..percent_change import PercentChangeRow, comparison_key, format_percent, percent_change
+from ..percent_change import PercentChangeRow, comparison_key, format_percent, near_zero, percent_change
 from ..stats import describe
 
 __all__ = [
@@ -63,12 +63,24 @@ class ColumnEvidence:
     verdict: str = ""
     #: The baseline's median U.
     base_median: float = math.nan
+    #: The baseline's lower quartile of U, and the lower quartile's change in U with its interval.
+    base_lq: float = math.nan
+    lq_diff: float = math.nan
+    lq_diff_ci: tuple[float, float] = (math.nan, math.nan)
+    #: The range of U over both arms of the column (max − min).
+    column_range: float = math.nan
 
     @property
     def near_zero(self) -> bool:
-        """The baseline's median is within a tenth of its inter-quartile range of 0: a percent change
-        then divides by almost nothing and swings wildly, so the difference in U is the one to read."""
-        return abs(self.base_median) <= 0.1 * self.iqr_base
+        """The baseline's median is near 0 — within 1 % of the column's range of U, or within a
+        tenth of its inter-quartile range: a percent change then divides by almost nothing and
+        swings wildly; the report shows it as undefined and the difference in U is the one to read."""
+        return near_zero(self.base_median, self.column_range, self.iqr_base)
+
+    @property
+    def lq_near_zero(self) -> bool:
+        """The same for the baseline's lower quartile."""
+        return near_zero(self.base_lq, self.column_range, self.iqr_base)
 
 
 @dataclass
@@ -145,6 +157,10 @@ def column_evidence(column: str, base: np.ndarray, method: np.ndarray, rng: np.r
         median_diff=float(dm["median"] - db["median"]),
         median_diff_ci=bootstrap_diff_ci(base, method, 0.5, rng),
         base_median=float(db["median"]),
+        base_lq=float(db["lower_quartile"]),
+        lq_diff=float(dm["lower_quartile"] - db["lower_quartile"]),
+        lq_diff_ci=bootstrap_diff_ci(base, method, 0.25, rng),
+        column_range=float(max(np.max(base), np.max(method)) - min(np.min(base), np.min(method))),
     )
 
 
@@ -152,19 +168,32 @@ def _strength(q: float) -> str:
     return "strong" if q < 0.01 else "moderate" if q < 0.05 else "weak"
 
 
+def _change(pct: float, ci: tuple[float, float], diff: float, diff_ci: tuple[float, float], zero: bool) -> str:
+    """A change in words: the percent change with its interval and the change in U — or, against a
+    near-zero baseline, the change in U alone (the percent change is undefined)."""
+    units = f"{diff:+.1f} U [{diff_ci[0]:+.1f}, {diff_ci[1]:+.1f}]"
+    if zero:
+        return f"{units} (percent change undefined: baseline near 0)"
+    return f"{format_percent(pct)} [{format_percent(ci[0])}, {format_percent(ci[1])}] ({units})"
+
+
 def verdict(e: ColumnEvidence, method: str, baseline: str, column: str) -> str:
-    """The reading of one column in words (with the numbers it rests on)."""
-    right = e.median_ci[0] > 0 and e.lq_ci[0] > 0
-    left = e.median_ci[1] < 0 and e.lq_ci[1] < 0
+    """The reading of one column in words (with the numbers it rests on). The direction is read from
+    the 95 % intervals of the median's and lower quartile's changes (in U where the baseline is near
+    0); the strength from the FDR-corrected Mann–Whitney p it quotes — so a significant test is never
+    called "no difference"."""
+    med_lo, med_hi = e.median_diff_ci if e.near_zero else e.median_ci
+    lq_lo, lq_hi = e.lq_diff_ci if e.lq_near_zero else e.lq_ci
+    right = med_lo > 0 and lq_lo > 0
+    left = med_hi < 0 and lq_hi < 0
     steep = e.iqr_method <= e.iqr_base
     shift = (
-        f"median {format_percent(e.median_pct)} [{format_percent(e.median_ci[0])}, "
-        f"{format_percent(e.median_ci[1])}] ({e.median_diff:+.1f} U [{e.median_diff_ci[0]:+.1f}, "
-        f"{e.median_diff_ci[1]:+.1f}]), lower quartile {format_percent(e.lq_pct)} "
-        f"[{format_percent(e.lq_ci[0])}, {format_percent(e.lq_ci[1])}]"
+        f"median {_change(e.median_pct, e.median_ci, e.median_diff, e.median_diff_ci, e.near_zero)}, "
+        f"lower quartile {_change(e.lq_pct, e.lq_ci, e.lq_diff, e.lq_diff_ci, e.lq_near_zero)}"
     )
     spread = f"inter-quartile range {e.iqr_method:.1f} against {e.iqr_base:.1f}"
     p = f"Mann–Whitney p (FDR) = {e.mwu_q:.2g}"
+    differ = e.mwu_q < 0.05
     if right and steep:
         reading = (
             f"{method} is more resilient than {baseline} under {column}: {shift}; {spread}. "
@@ -180,15 +209,17 @@ def verdict(e: ColumnEvidence, method: str, baseline: str, column: str) -> str:
             f"{method} is less resilient than {baseline} under {column}: {shift}; {spread}. "
             f"Evidence: {_strength(e.mwu_q)} ({p})."
         )
+    elif differ:
+        reading = (
+            f"The distributions of U of {method} and {baseline} differ under {column} ({p}), but not as a "
+            f"shift of both the median and the lower quartile one way ({shift}; {spread}): neither is more "
+            "resilient by the dissertation's reading."
+        )
     else:
         reading = (
             f"No clear difference between {method} and {baseline} under {column}: the 95 % intervals of the "
-            f"median and lower-quartile changes include 0 or disagree ({shift}; {spread}; {p})."
-        )
-    if e.near_zero:
-        reading += (
-            f" Caution: the baseline's median ({e.base_median:.1f}) is near 0 against its inter-quartile range "
-            f"({e.iqr_base:.1f}), so the percent changes are unstable; read the difference in U."
+            f"median and lower-quartile changes include 0 or disagree, and the test finds none ({shift}; "
+            f"{spread}; {p})."
         )
     return reading
 

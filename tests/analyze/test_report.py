@@ -10,7 +10,7 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from analyze.report import bootstrap_ci, column_evidence
+from analyze.report import bootstrap_ci, column_evidence, verdict
 from analyze.study import analyze_study
 
 
@@ -44,8 +44,9 @@ def test_the_html_report_holds_every_table_figure_and_verdict(report):
     page.feed(html_path.read_text())
     methods = sum(len(c.methods) for c in study.comparisons)
     columns = len(study.column_labels)
-    assert page.tags["h2"] == methods
-    assert page.tags["table"] == 3 * methods  # percent change, per-arm statistics, evidence
+    assert page.tags["h2"] == methods + 1  # what is compared, then each comparison
+    assert page.tags["table"] == 3 * methods + 2  # conditions, groups; per comparison three tables
+    assert page.tags["caption"] == page.tags["table"]  # every table says what it holds
     assert len(page.images) == 2 * methods * columns  # eCDF and box plot per column
     for src in page.images:
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"  # embedded, self-contained
@@ -55,6 +56,38 @@ def test_the_html_report_holds_every_table_figure_and_verdict(report):
     assert "under T2<sup>t</sup>" in html_path.read_text()  # the dissertation's T2^t, typeset
     assert "median difference in U" in text
     assert "Evidence: strong" in text
+    assert "population standard deviation" in text  # Std is defined
+    assert "true_model = " in text and "Each sample value is U, the episode's total reward" in text
+
+
+def test_a_near_zero_baseline_shows_the_difference_in_u_and_no_percent_change():
+    from analyze.percent_change import PercentChangeRow, percent_cell
+
+    rng = np.random.default_rng(3)
+    base = rng.normal(0.0, 5.0, 300)  # median ≈ 0 against a column range of hundreds
+    method = rng.normal(400.0, 5.0, 300)
+    e = column_evidence("c", base, method, rng)
+    assert e.near_zero and abs(e.base_median) < 0.01 * e.column_range
+    e.mwu_q = e.mwu_p
+    words = verdict(e, "M", "B", "c")
+    assert "percent change undefined: baseline near 0" in words and "more resilient" in words
+    row = PercentChangeRow("M vs B", "c", "median", 0.2, 400.0, 199900.0)
+    assert percent_cell(row, e.column_range) == "undefined† (+399.8 U)"
+    far = PercentChangeRow("M vs B", "c", "median", 200.0, 400.0, 100.0)
+    assert percent_cell(far, e.column_range) == "+100.00%"
+
+
+def test_a_significant_test_is_never_called_no_difference():
+    rng = np.random.default_rng(4)
+    base = rng.normal(100.0, 10.0, 400)
+    method = np.concatenate([base[:240] + 12.0, base[240:] - 45.0])  # median up, lower quartile down
+    e = column_evidence("c", base, method, rng)
+    e.mwu_q = 2e-5
+    words = verdict(e, "M", "B", "c")
+    assert not words.startswith("No clear difference")
+    assert "differ under c (Mann–Whitney p (FDR) = 2e-05)" in words
+    e.mwu_q = 0.6
+    assert verdict(e, "M", "B", "c").startswith("No clear difference")
 
 
 def test_latex_tables(report):
@@ -101,12 +134,12 @@ def test_a_baseline_median_near_zero_is_flagged_and_the_verdict_says_to_read_the
     rng = np.random.default_rng(3)
     near = column_evidence("c", np.array([-40.0, -10.0, 0.0, 2.0, 30.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]), rng)
     assert near.base_median == 0.0 and near.near_zero
-    assert "Caution: the baseline's median (0.0) is near 0" in verdict(near, "M", "B", "c")
+    assert "percent change undefined: baseline near 0" in verdict(near, "M", "B", "c")
     assert "†" in _evidence_page(near) and "read the difference in U" in _evidence_page(near)
     far = column_evidence(
         "c", np.array([90.0, 95.0, 100.0, 105.0, 110.0]), np.array([10.0, 20.0, 30.0, 40.0, 50.0]), rng
     )
-    assert not far.near_zero and "Caution" not in verdict(far, "M", "B", "c") and "†" not in _evidence_page(far)
+    assert not far.near_zero and "undefined" not in verdict(far, "M", "B", "c") and "†" not in _evidence_page(far)
 
 
 def _evidence_page(cell) -> str:
