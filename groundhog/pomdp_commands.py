@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from .verbs import Verb, bounded
+from .verbs import Verb, bounded, warn
 
 __all__ = ["VERBS"]
 
@@ -27,6 +27,14 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--beliefs", type=bounded(1, 100_000), default=1000, help="Perseus: belief points sampled")
     p.add_argument("--seed", type=bounded(0), default=0, help="Perseus: seed of the belief sampling")
+    p.add_argument(
+        "--init",
+        choices=("floor", "blind"),
+        default="floor",
+        help="Perseus: the first vectors — 'floor' (default), the one vector min R / (1 - gamma), or 'blind', each "
+        "action's value when taken for ever (as SARSOP starts): fewer stages, not always a higher value "
+        "(BENCHMARKS.md)",
+    )
     p.add_argument("--tol", type=bounded(1e-12, 1.0, kind=float), default=1e-6, help="convergence threshold")
     p.add_argument("--max-iterations", type=bounded(1, 10**6), default=5000, help="stages or epochs at most")
     p.add_argument(
@@ -99,6 +107,7 @@ def solve(args: argparse.Namespace) -> int:
             progress=progress,
             max_iterations=args.max_iterations,
             time_limit=args.time_limit,
+            initial=args.init,
         )
         policy, iterations, converged = result.policy, result.iterations, result.converged
         detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
@@ -117,7 +126,8 @@ def solve(args: argparse.Namespace) -> int:
         extra = {}
     seconds = time.perf_counter() - started
     write_alpha(policy, args.out)
-    value, upper = policy.value(b0), float(b0 @ mdp_upper_bound(model))
+    # the bound of the value solved for: an H-step solve's by the H-step MDP value
+    value, upper = policy.value(b0), float(b0 @ mdp_upper_bound(model, horizon=args.horizon))
     # Perseus starts below the optimum, so its vectors are values of policies: a lower bound. Exact
     # value iteration starts from 0, which bounds nothing when rewards can be negative.
     lower = value if args.method == "perseus" else None
@@ -222,7 +232,29 @@ def simulate(args: argparse.Namespace) -> int:
         f"{args.model.name} with {args.policy.name}: average discounted reward {e.adr:.4f} ± "
         f"{e.standard_error:.4f} (standard error; {e.runs} runs, {ends}); the policy's own V(b0) = {v0:.4f}"
     )
+    if not args.stop_at_terminal:
+        left, enough = truncation(model.discount, float(np.abs(model.reward.values).max()), e.steps, v0)
+        if enough is not None:
+            warn(
+                f"{e.steps} steps leave up to {left:.4g} of the discounted reward uncounted (γ^{e.steps} · max|R| / "
+                f"(1 − γ)), more than 1 % of |V(b0)|: the average can differ from V(b0) by up to that much; "
+                f"--steps {enough} would bound it below 1 %"
+            )
     return 0
+
+
+def truncation(discount: float, max_reward: float, steps: int, value: float) -> tuple[float, int | None]:
+    """How much discounted reward a run of ``steps`` steps can leave out (γ^H · max|R| / (1 − γ)),
+    and the steps that would make it at most 1 % of ``|value|`` (None: it already is, or γ = 1)."""
+    import math
+
+    if not 0 < discount < 1 or max_reward == 0:
+        return 0.0, None
+    left = discount**steps * max_reward / (1 - discount)
+    target = 0.01 * max(abs(value), 1e-12)
+    if left <= target:
+        return left, None
+    return left, math.ceil(math.log(target * (1 - discount) / max_reward) / math.log(discount))
 
 
 VERBS = (

@@ -9,7 +9,14 @@ from .alpha_vectors import AlphaVectorPolicy
 from .bounds import mdp_upper_bound
 from .exact import ExactSolution, dp_backup, prune, solve_exact
 from .model import POMDP, ObservationModel, RewardModel, TransitionModel, belief_update
-from .perseus import PerseusSolution, check_perseus_policy, point_backup, sample_beliefs, solve_perseus
+from .perseus import (
+    PerseusSolution,
+    blind_policies,
+    check_perseus_policy,
+    point_backup,
+    sample_beliefs,
+    solve_perseus,
+)
 from .simulation import Evaluation, simulate
 
 __all__ = [
@@ -31,4 +38,5 @@ __all__ = [
     "solve_exact",
     "simulate",
     "solve_perseus",
+    "blind_policies",
 ]

@@ -59,15 +59,37 @@ def _dedupe(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.nd
     return vectors[keep], actions[keep]
 
 
+#: Elements of one block of a pairwise comparison (the n × n × S array is never made whole).
+_BLOCK = 1 << 22
+
+
+def _rows_per_block(n: int, width: int) -> int:
+    return max(1, _BLOCK // max(1, n * width))
+
+
 def _pointwise(vectors: np.ndarray, actions: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Drop every vector that another one dominates componentwise."""
-    n = len(vectors)
+    """Drop every vector that another one dominates componentwise (compared a block of rows at a
+    time, so memory stays bounded however many vectors a backup makes)."""
+    n, S = vectors.shape
     if n < 2:
         return vectors, actions
-    ge = np.all(vectors[:, None, :] >= vectors[None, :, :] - tol, axis=2)  # ge[i, j]: i ≥ j everywhere
-    np.fill_diagonal(ge, False)
-    dominated = ge.any(axis=0)
+    dominated = np.zeros(n, dtype=bool)
+    step = _rows_per_block(n, S)
+    for start in range(0, n, step):
+        rows = np.arange(start, min(n, start + step))
+        ge = np.all(vectors[rows, None, :] >= vectors[None, :, :] - tol, axis=2)  # ge[k, j]: rows[k] ≥ j everywhere
+        ge[np.arange(len(rows)), rows] = False
+        dominated |= ge.any(axis=0)
     return vectors[~dominated], actions[~dominated]
+
+
+class _OutOfTime(Exception):
+    """The time limit passed in the middle of an epoch."""
+
+
+def _check(deadline: float | None) -> None:
+    if deadline is not None and time.perf_counter() >= deadline:
+        raise _OutOfTime
 
 
 def _witness(alpha: np.ndarray, others: np.ndarray) -> tuple[float, np.ndarray]:
@@ -154,8 +176,11 @@ def _prune_two_states(vectors: np.ndarray, actions: np.ndarray, tol: float) -> t
     return vectors[keep], actions[keep]
 
 
-def prune(vectors: np.ndarray, actions: np.ndarray, *, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """The parsimonious subset: vectors best by more than ``tol`` at some belief (Lark's filter)."""
+def prune(
+    vectors: np.ndarray, actions: np.ndarray, *, tol: float = 1e-6, deadline: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The parsimonious subset: vectors best by more than ``tol`` at some belief (Lark's filter);
+    ``deadline`` (``time.perf_counter()``): raise ``_OutOfTime`` once it passes."""
     vectors = np.asarray(vectors, dtype=float)
     actions = np.asarray(actions, dtype=np.int64)
     vectors, actions = _dedupe(vectors, actions, tol)
@@ -177,6 +202,7 @@ def prune(vectors: np.ndarray, actions: np.ndarray, *, tol: float = 1e-6) -> tup
             kept.append(k)
             todo.remove(k)
     while todo:
+        _check(deadline)
         i = todo[-1]
         margin, b = _witness(vectors[i], vectors[kept])
         if margin <= tol:
@@ -204,8 +230,11 @@ def _cross_sum(a: tuple[np.ndarray, np.ndarray], b: np.ndarray) -> tuple[np.ndar
     return (va[:, None, :] + b[None, :, :]).reshape(-1, va.shape[1]), np.repeat(aa, len(b))
 
 
-def dp_backup(model: POMDP, policy: AlphaVectorPolicy, *, tol: float = 1e-6) -> AlphaVectorPolicy:
-    """One exact dynamic-programming backup of ``policy`` by incremental pruning."""
+def dp_backup(
+    model: POMDP, policy: AlphaVectorPolicy, *, tol: float = 1e-6, deadline: float | None = None
+) -> AlphaVectorPolicy:
+    """One exact dynamic-programming backup of ``policy`` by incremental pruning (``deadline``: as
+    :func:`prune`)."""
     T, O, R, gamma = model.T, model.O, model.R, model.discount
     A, _S, Z = O.shape
     V = policy.vectors
@@ -215,20 +244,29 @@ def dp_backup(model: POMDP, policy: AlphaVectorPolicy, *, tol: float = 1e-6) -> 
         for o in range(Z):
             M = T[a] * O[a, :, o][None, :]  # (s, s')
             G = R[a][None, :] / Z + gamma * (V @ M.T)
-            G, _ = prune(G, np.full(len(G), a), tol=tol)
-            acc = (G, np.full(len(G), a)) if acc is None else prune(*_cross_sum(acc, G), tol=tol)
+            _check(deadline)
+            G, _ = prune(G, np.full(len(G), a), tol=tol, deadline=deadline)
+            acc = (G, np.full(len(G), a)) if acc is None else prune(*_cross_sum(acc, G), tol=tol, deadline=deadline)
         assert acc is not None
         all_vectors.append(acc[0])
         all_actions.append(acc[1])
-    vectors, actions = prune(np.vstack(all_vectors), np.concatenate(all_actions), tol=tol)
+    vectors, actions = prune(np.vstack(all_vectors), np.concatenate(all_actions), tol=tol, deadline=deadline)
     return AlphaVectorPolicy(vectors, actions)
 
 
 def _same(a: AlphaVectorPolicy, b: AlphaVectorPolicy, tol: float) -> bool:
+    """Every vector of each set within ``tol`` (sup-norm) of one of the other (compared in blocks)."""
     if len(a) != len(b):
         return False
-    d = np.max(np.abs(a.vectors[:, None, :] - b.vectors[None, :, :]), axis=2)
-    return bool(d.min(axis=1).max() <= tol and d.min(axis=0).max() <= tol)
+    va, vb = a.vectors, b.vectors
+    column_min = np.full(len(vb), np.inf)
+    step = _rows_per_block(len(vb), va.shape[1])
+    for start in range(0, len(va), step):
+        d = np.max(np.abs(va[start : start + step, None, :] - vb[None, :, :]), axis=2)
+        if d.min(axis=1).max() > tol:
+            return False
+        column_min = np.minimum(column_min, d.min(axis=0))
+    return bool(column_min.max() <= tol)
 
 
 def solve_exact(
@@ -249,7 +287,8 @@ def solve_exact(
         tol: convergence threshold on the vector sets (sup-norm).
         prune_tol: margin below which a vector counts as not useful.
         progress: called with (epoch, number of vectors) after every epoch.
-        time_limit: seconds after which no new epoch starts (the result is then not ``converged``).
+        time_limit: seconds after which the solve stops — between epochs, or in the middle of one,
+            which is then dropped: the result is the last whole epoch's, not ``converged``.
     """
     if horizon is None and not model.discount < 1:
         raise ModelError(
@@ -260,8 +299,12 @@ def solve_exact(
     policy = AlphaVectorPolicy(np.zeros((1, model.n_states)), np.zeros(1, dtype=np.int64))
     counts: list[int] = []
     limit = horizon if horizon is not None else max_epochs
+    deadline = started + time_limit if time_limit is not None else None
     for epoch in range(1, limit + 1):
-        new = dp_backup(model, policy, tol=prune_tol)
+        try:
+            new = dp_backup(model, policy, tol=prune_tol, deadline=deadline)
+        except _OutOfTime:
+            return ExactSolution(policy, epoch - 1, False, counts)
         counts.append(len(new))
         if progress is not None:
             progress(epoch, len(new))

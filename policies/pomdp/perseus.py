@@ -27,7 +27,14 @@ from ..errors import ModelError
 from .alpha_vectors import AlphaVectorPolicy
 from .model import POMDP, belief_update
 
-__all__ = ["PerseusSolution", "check_perseus_policy", "point_backup", "sample_beliefs", "solve_perseus"]
+__all__ = [
+    "PerseusSolution",
+    "blind_policies",
+    "check_perseus_policy",
+    "point_backup",
+    "sample_beliefs",
+    "solve_perseus",
+]
 
 
 @dataclass(frozen=True)
@@ -159,6 +166,14 @@ class _Backup:
         return alpha, action.astype(np.int64)
 
 
+def blind_policies(model: POMDP) -> AlphaVectorPolicy:
+    """One α-vector per action: the discounted value of taking it at every step (γ < 1)."""
+    T, R, gamma = model.T, model.R, model.discount
+    eye = np.eye(model.n_states)
+    vectors = np.array([np.linalg.solve(eye - gamma * T[a], R[a]) for a in range(model.n_actions)])
+    return AlphaVectorPolicy(vectors, np.arange(model.n_actions, dtype=np.int64))
+
+
 def point_backup(model: POMDP, policy: AlphaVectorPolicy, beliefs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The point-based backup of every belief: its new α-vector (N, S) and that vector's action (N,)."""
     return _Backup(model, beliefs)(policy)
@@ -176,8 +191,9 @@ def solve_perseus(
     progress: Callable[[int, int, float], None] | None = None,
     stopping: Literal["residual", "stage"] = "residual",
     time_limit: float | None = None,
+    initial: Literal["floor", "blind"] = "floor",
 ) -> PerseusSolution:
-    """Perseus from the lower bound min R / (1 − γ).
+    """Perseus from a lower bound: min R / (1 − γ), or the blind policies' values.
 
     Args:
         beliefs: the belief set (N, S); default: :func:`sample_beliefs` with ``n_beliefs`` and ``seed``.
@@ -191,6 +207,11 @@ def solve_perseus(
             0, and a first vector worth 0 at every belief ends the solve at V = 0 (``cheese.95``).
         time_limit: seconds after which no new stage starts (the result is then not ``converged``;
             its vectors are still a lower bound of the optimal value).
+        initial: the first vector set — ``floor``, the one vector min R / (1 − γ) (what the traffic
+            study's policies were solved from), or ``blind``, one vector per action a: the value of
+            taking a for ever whatever is observed, α_a = (I − γ T_a)⁻¹ R_a (as SARSOP starts): a
+            lower bound as well, and much nearer the optimum where rewards are mostly costs (Tag),
+            so the first stages do not crawl up from the floor.
     """
     if not model.discount < 1:
         raise ModelError(
@@ -204,8 +225,13 @@ def solve_perseus(
         beliefs = sample_beliefs(model, n_beliefs, rng, start=start)
     b_start = model.start_belief() if start is None else np.asarray(start, dtype=float)
     gamma = model.discount
-    floor = float(model.R.min()) / (1.0 - gamma) if gamma < 1 else float(model.R.min())
-    policy = AlphaVectorPolicy(np.full((1, model.n_states), floor), np.zeros(1, dtype=np.int64))
+    if initial == "blind":
+        policy = blind_policies(model)
+    elif initial == "floor":
+        floor = float(model.R.min()) / (1.0 - gamma) if gamma < 1 else float(model.R.min())
+        policy = AlphaVectorPolicy(np.full((1, model.n_states), floor), np.zeros(1, dtype=np.int64))
+    else:
+        raise ValueError(f"initial must be 'floor' or 'blind', got {initial!r}")
     history: list[float] = []
     values = beliefs @ policy.vectors.T
     old = values.max(axis=1)

@@ -41,12 +41,14 @@ def _draw(probabilities: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def terminal_states(model: POMDP, *, atol: float = 1e-9) -> np.ndarray:
     """The states a run ends in when asked to stop at the goal: those from which every action resets
     to the start belief (Hallway's goal: the files encode "episode over" as a reset), and absorbing
-    states without reward (Tag's "tagged")."""
+    states whose best reward is 0 — no action leaves them and none earns anything, so the best a
+    policy can do there is nothing for ever (Tag's "tagged", where every reward is 0; TagAvoid's,
+    where moving still costs 1 and ``Catch`` costs nothing)."""
     T, R = model.T, model.R
     start = model.start_belief()
     resets = np.all(np.abs(T - start[None, None, :]).max(axis=2) <= atol, axis=0)
     stay = np.all(np.abs(np.diagonal(T, axis1=1, axis2=2) - 1.0) <= atol, axis=0)
-    absorbing = stay & np.all(np.abs(R) <= atol, axis=0)
+    absorbing = stay & (np.abs(R.max(axis=0)) <= atol)
     return resets | absorbing
 
 

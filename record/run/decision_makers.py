@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import json
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 from policies import ForagingPolicy, FullMapObservation, TrafficController
 from policies.fullmap import (
@@ -41,7 +45,16 @@ from ..worlds.fullmap import fullmap_knowledge
 from ..worlds.swarm import listens
 from .policy_cache import PolicyCache
 
-__all__ = ["build_policy", "policy_name", "prepare_arm", "prepare_policy", "swarm_policies", "traffic_controller"]
+__all__ = [
+    "build_policy",
+    "policy_name",
+    "prepare_arm",
+    "prepare_policy",
+    "solve_traffic_policies",
+    "swarm_policies",
+    "traffic_controller",
+    "traffic_requests",
+]
 
 
 def _solve(
@@ -127,24 +140,87 @@ def build_policy(
     raise TypeError(f"unknown policy spec {type(spec).__name__}")
 
 
+def _traffic_options(sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy) -> dict[str, Any]:
+    return {
+        "c_max": sc.c_max,
+        "discount": sc.discount,
+        "boundary": sc.boundary,
+        "t4": sc.t4,
+        "with_light": spec.with_light,
+        "solve_observations": spec.solve_observations,
+        "beliefs": spec.beliefs,
+        "solver_seed": spec.solver_seed,
+        "tolerance": spec.tolerance,
+    }
+
+
 def _traffic_decider(
     sc: TrafficScenario, spec: SinglePOMDPPolicy | MultiModelPOMDPPolicy, pair: str, cache: PolicyCache
 ) -> tuple[str, POMDP, AlphaVectorPolicy]:
     t, _, o = pair.partition("/")
-    model, policy = cache.traffic_policy(
-        t,
-        o,
-        c_max=sc.c_max,
-        discount=sc.discount,
-        boundary=sc.boundary,
-        t4=sc.t4,
-        with_light=spec.with_light,
-        solve_observations=spec.solve_observations,
-        beliefs=spec.beliefs,
-        solver_seed=spec.solver_seed,
-        tolerance=spec.tolerance,
-    )
+    model, policy = cache.traffic_policy(t, o, **_traffic_options(sc, spec))
     return pair, model, policy
+
+
+def traffic_requests(arms: Sequence[Arm]) -> list[tuple[str, str, dict[str, Any]]]:
+    """The distinct traffic POMDP policies the arms' controllers need: (transition, observation, options)."""
+    found: dict[str, tuple[str, str, dict[str, Any]]] = {}
+    for arm in arms:
+        sc = arm.scenario
+        if not isinstance(sc, TrafficScenario):
+            continue
+        spec = sc.policy
+        if not isinstance(spec, SinglePOMDPPolicy | MultiModelPOMDPPolicy):
+            continue
+        pairs = [f"{spec.transition}/{spec.observation}"] if isinstance(spec, SinglePOMDPPolicy) else spec.models
+        for pair in pairs:
+            t, _, o = pair.partition("/")
+            options = _traffic_options(sc, spec)
+            found.setdefault(json.dumps([t, o, options], sort_keys=True), (t, o, options))
+    return list(found.values())
+
+
+def _solve_traffic(root: str, transition: str, observation: str, options: dict[str, Any]) -> tuple[str, int, float]:
+    """Solve one traffic policy into the cache at ``root`` (in a worker process, on one BLAS thread:
+    the processes are the parallelism; each with the machine's BLAS threads would spin against the
+    others — measured: the eight solves took 2.1 times as long)."""
+    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
+
+    started = time.perf_counter()
+    with threadpool_limits(limits=1):
+        _model, policy = PolicyCache(Path(root)).traffic_policy(transition, observation, **options)
+    return f"{transition}/{observation}", len(policy), time.perf_counter() - started
+
+
+def solve_traffic_policies(arms: Sequence[Arm], cache: PolicyCache, *, workers: int, progress: bool = False) -> int:
+    """Solve, several at once (``workers`` processes), the traffic policies the arms need and the
+    cache lacks — each is an independent Perseus solve of a minute or less — with a progress bar and
+    an estimate when ``progress``; returns how many were solved. With one worker, or one policy to
+    solve, nothing is done here: :func:`prepare_arm` solves it as it comes."""
+    missing = [r for r in traffic_requests(arms) if not cache.has_traffic_policy(r[0], r[1], **r[2])]
+    if workers < 2 or len(missing) < 2:
+        return 0
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from ..workers import worker_context
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(missing), desc="solving traffic POMDPs", unit="policy", dynamic_ncols=True)
+    try:
+        with ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=worker_context()) as pool:
+            futures = [pool.submit(_solve_traffic, str(cache.root), t, o, options) for t, o, options in missing]
+            for future in as_completed(futures):
+                pair, vectors, seconds = future.result()
+                if bar is not None:
+                    bar.set_postfix_str(f"{pair}: {vectors} vectors in {seconds:.0f} s")
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return len(missing)
 
 
 def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> TrafficController:

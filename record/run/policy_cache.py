@@ -171,6 +171,38 @@ def _short(value: object) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+def _traffic_spec(
+    transition: str,
+    observation: str,
+    *,
+    c_max: int,
+    discount: float,
+    boundary: str = "saturate",
+    t4: str = "corrected",
+    with_light: bool = False,
+    solve_observations: str = "normalised",
+    beliefs: int = 1000,
+    solver_seed: int = 0,
+    tolerance: float = 1e-6,
+) -> dict[str, Any]:
+    """What a traffic policy is a function of: its cache key's content."""
+    return {
+        "model": _TRAFFIC_VERSION,
+        "transition": transition,
+        "observation": observation,
+        "c_max": c_max,
+        "discount": discount,
+        "boundary": boundary,
+        "t4": t4,
+        "with_light": with_light,
+        "solve_observations": solve_observations,
+        "solver": "perseus",
+        "beliefs": beliefs,
+        "solver_seed": solver_seed,
+        "tolerance": tolerance,
+    }
+
+
 def _write(path: Path, key: str, spec: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
     """Write a cache file atomically (temporary file, then rename); warn, not fail, when it cannot be written."""
     manifest = {
@@ -313,21 +345,33 @@ class PolicyCache:
         The belief set is half from random walks from the start state and half from the uniform
         belief (the policy must serve both the point start and well-mixed beliefs).
         """
-        spec = {
-            "model": _TRAFFIC_VERSION,
-            "transition": transition,
-            "observation": observation,
-            "c_max": c_max,
-            "discount": discount,
-            "boundary": boundary,
-            "t4": t4,
-            "with_light": with_light,
-            "solve_observations": solve_observations,
-            "solver": "perseus",
-            "beliefs": beliefs,
-            "solver_seed": solver_seed,
-            "tolerance": tolerance,
-        }
+        spec = _traffic_spec(
+            transition,
+            observation,
+            c_max=c_max,
+            discount=discount,
+            boundary=boundary,
+            t4=t4,
+            with_light=with_light,
+            solve_observations=solve_observations,
+            beliefs=beliefs,
+            solver_seed=solver_seed,
+            tolerance=tolerance,
+        )
+        return self._traffic_policy(spec)
+
+    def has_traffic_policy(self, transition: str, observation: str, **options: Any) -> bool:
+        """Whether :meth:`traffic_policy` with these arguments would find a file to load (not
+        whether the file passes its checks: loading decides that)."""
+        spec = _traffic_spec(transition, observation, **options)
+        key = _key(spec)
+        return key in self._traffic or (self.root / "policies" / f"traffic-{key}.npz").is_file()
+
+    def _traffic_policy(self, spec: dict[str, Any]) -> tuple[POMDP, AlphaVectorPolicy]:
+        transition, observation = str(spec["transition"]), str(spec["observation"])
+        c_max, discount, boundary, t4 = spec["c_max"], spec["discount"], spec["boundary"], spec["t4"]
+        with_light, solve_observations = spec["with_light"], spec["solve_observations"]
+        beliefs, solver_seed, tolerance = spec["beliefs"], spec["solver_seed"], spec["tolerance"]
         key = _key(spec)
         model = traffic_pomdp(
             transition,

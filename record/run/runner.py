@@ -25,7 +25,7 @@ from ..config.arms import Arm, Study
 from ..config.scenario import Scenario, SwarmScenario
 from ..episode.layout import StudyLayout
 from ..errors import FewerWorkersWarning, RecordError
-from .decision_makers import prepare_arm
+from .decision_makers import prepare_arm, solve_traffic_policies
 from .engines import ENGINES, StopRequest, Work, make_engine
 from .external import Factory, resolve_policies
 from .groundhog_day import load_virtual_swarm
@@ -199,9 +199,11 @@ def record_study(
         report.recovered = plan.recovered
 
         announce = (lambda line: print(line, file=sys.stderr, flush=True)) if run.progress else None
-        for arm in selected:
-            if arm.name in plan.todo:
-                prepare_arm(arm, resources.policies, announce=announce)
+        needing = [arm for arm in selected if arm.name in plan.todo]
+        solver_workers = max(1, run.workers if run.workers is not None else (os.cpu_count() or 1))
+        solve_traffic_policies(needing, resources.policies, workers=solver_workers, progress=run.progress)
+        for arm in needing:
+            prepare_arm(arm, resources.policies, announce=announce)
 
         _check_space(layout, plan.todo, contexts, announce)
         n_workers = max(1, run.workers if run.workers is not None else (os.cpu_count() or 1))

@@ -323,4 +323,106 @@ def test_pomdp_solve_and_simulate_from_the_command_line(tmp_path, capsys):
     policy = read_alpha(tmp_path / "t.alpha", 2)
     assert len(policy) == 9
     assert main(["pomdp", "simulate", str(model), str(tmp_path / "t.alpha"), "--runs", "500", "--steps", "100"]) == 0
-    assert "average discounted reward" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "average discounted reward" in captured.out
+    # 100 steps at γ = 0.95 leave up to 0.95^100 · 100 / 0.05 ≈ 11.8 uncounted: more than 1 % of V(b0), said
+    assert "100 steps leave up to 11.84 of the discounted reward uncounted" in captured.err
+    assert "--steps 181 would bound it below 1 %" in captured.err  # 0.95^181 · 2000 ≤ 0.19 < 0.95^180 · 2000
+    assert main(["pomdp", "simulate", str(model), str(tmp_path / "t.alpha"), "--runs", "50", "--steps", "300"]) == 0
+    assert "uncounted" not in capsys.readouterr().err  # 0.95^300 · 2000 ≈ 4e-4: nothing to say
+
+
+def test_the_truncation_bound_of_a_simulation_horizon():
+    from groundhog.pomdp_commands import truncation
+
+    left, enough = truncation(0.999, 1.0, 250, 530.9)  # aloha-10max's case: most of the value is beyond 250 steps
+    assert left == pytest.approx(0.999**250 * 1000) and enough is not None and 0.999**enough * 1000 <= 5.309
+    assert truncation(0.95, 10.0, 1000, 19.37) == (pytest.approx(0.95**1000 * 200), None)
+    assert truncation(1.0, 5.0, 10, 1.0) == (0.0, None)  # undiscounted: no bound to state
+
+
+def test_the_upper_bound_of_a_finite_horizon_solve_is_the_mdps_value_over_that_horizon():
+    """Also found (issue 27): bridge-repair at discount 1, horizon 5, got an "upper bound" of −22
+    million below V(b0) — infinite-horizon sweeps of an undiscounted MDP with costs. Now the H-step
+    MDP value bounds the H-step POMDP value, for any discount."""
+    import dataclasses
+
+    from policies.pomdp import mdp_upper_bound, solve_exact
+
+    undiscounted = dataclasses.replace(tiger(), discount=1.0)
+    b0 = undiscounted.start_belief()
+    for horizon in (1, 3, 5):
+        value = solve_exact(undiscounted, horizon=horizon).policy.value(b0)
+        upper = float(b0 @ mdp_upper_bound(undiscounted, horizon=horizon))
+        assert value <= upper + 1e-9 <= 10 * horizon + 1e-9, (horizon, value, upper)  # at most +10 a step
+    # one step: the MDP knows where the tiger is and opens the other door (+10); listening costs 1
+    assert float(b0 @ mdp_upper_bound(undiscounted, horizon=1)) == pytest.approx(10.0)
+
+
+@pytest.mark.parametrize(("catch", "terminal"), [(0.0, [1]), (1.0, [])])
+def test_an_absorbing_state_is_terminal_when_its_best_reward_is_zero(tmp_path, catch, terminal):
+    """TagAvoid's shape: state 1 absorbs every action; moving there costs 1 and catching pays
+    ``catch`` — terminal when that best reward is 0, not when staying still earns something."""
+    from policies.pomdp.simulation import terminal_states
+    from record.importers import read_pomdp
+
+    text = (
+        "discount: 0.95\nvalues: reward\nstates: 2\nactions: move catch\nobservations: 1\n"
+        "T: move\n0 1\n0 1\nT: catch\n0 1\n0 1\nO: * : * : 0 1.0\n"
+        f"R: move : * : * : * -1\nR: catch : 0 : * : * -1\nR: catch : 1 : * : * {catch}\n"
+    )
+    path = tmp_path / "absorbing.pomdp"
+    path.write_text(text)
+    assert np.flatnonzero(terminal_states(read_pomdp(path))).tolist() == terminal
+
+
+def test_a_time_limit_stops_an_exact_solve_in_the_middle_of_an_epoch():
+    """Also found (issue 27): --time-limit was checked between epochs only (4x3.95 ran past 600 s
+    in one epoch, nothing written). Now a solve stops inside an epoch and returns the last whole one."""
+    import time
+
+    from policies.pomdp import solve_exact
+
+    started = time.perf_counter()
+    cut = solve_exact(tiger(), time_limit=0.0)
+    assert not cut.converged and cut.epochs == 0 and len(cut.policy) == 1  # Γ0 = {0}: no whole epoch
+    assert time.perf_counter() - started < 1.0
+    some = solve_exact(tiger(), time_limit=0.3)
+    full = solve_exact(tiger(), horizon=some.epochs)
+    assert not some.converged and np.allclose(
+        np.sort(some.policy.vectors, axis=0), np.sort(full.policy.vectors, axis=0)
+    )
+
+
+def test_pairwise_pruning_in_blocks_keeps_the_same_vectors(monkeypatch):
+    import policies.pomdp.exact as exact
+
+    rng = np.random.default_rng(7)
+    vectors = rng.normal(size=(300, 4)).round(1)
+    actions = rng.integers(3, size=300)
+    whole = exact._pointwise(vectors, actions, 1e-9)
+    monkeypatch.setattr(exact, "_BLOCK", 16)  # a few rows at a time
+    blocked = exact._pointwise(vectors, actions, 1e-9)
+    assert np.array_equal(whole[0], blocked[0]) and np.array_equal(whole[1], blocked[1])
+    a = exact.AlphaVectorPolicy(vectors[:50], actions[:50])
+    b = exact.AlphaVectorPolicy(vectors[:50][::-1] + 1e-10, actions[:50][::-1])
+    assert exact._same(a, b, 1e-9) and not exact._same(a, exact.AlphaVectorPolicy(vectors[50:100], actions[:50]), 1e-9)
+
+
+def test_perseus_can_start_from_the_blind_policies():
+    """Also found (issue 27): on Tag the floor min R / (1 − γ) makes the first stages crawl; SARSOP
+    starts from the blind policies' values — each action taken for ever — a lower bound too."""
+    from policies.pomdp import blind_policies, solve_perseus
+
+    model = tiger()
+    blind = blind_policies(model)
+    assert np.allclose(blind.vectors[0], -1.0 / (1 - model.discount))  # action 0, listening, for ever: −20
+    floor = model.R.min() / (1 - model.discount)
+    assert (blind.vectors.max(axis=0) >= floor).all()  # never below the floor
+    a = solve_perseus(model, n_beliefs=300, seed=1, tol=1e-6, initial="floor")
+    b = solve_perseus(model, n_beliefs=300, seed=1, tol=1e-6, initial="blind")
+    b0 = model.start_belief()
+    assert b.policy.value(b0) == pytest.approx(a.policy.value(b0), abs=1e-3) == pytest.approx(19.3713684, abs=1e-3)
+    assert b.iterations < a.iterations  # fewer stages to the same value
+    with pytest.raises(ValueError, match="initial must be 'floor' or 'blind'"):
+        solve_perseus(model, n_beliefs=10, initial="zero")  # type: ignore[arg-type]

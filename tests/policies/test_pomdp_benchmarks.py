@@ -90,6 +90,19 @@ def test_hallways_goal_states_are_its_terminal_states():
     assert np.flatnonzero(terminal_states(model)).tolist() == [56, 57, 58, 59]
 
 
+def test_tagavoids_tagged_states_are_terminal_though_moving_there_still_costs():
+    """Also found (issue 27): TagAvoid's 29 tagged states absorb every action, and there the moves
+    cost 1 and Catch nothing — a best reward of 0: terminal, as Tag's all-zero tagged state is."""
+    import numpy as np
+
+    from policies.pomdp.simulation import terminal_states
+
+    model = read_pomdp(_file("TagAvoid.pomdp"))
+    terminal = np.flatnonzero(terminal_states(model))
+    assert len(terminal) == 29 and terminal[:3].tolist() == [29, 59, 89]
+    assert (model.R[:, terminal].max(axis=0) == 0).all() and (model.R[:4, terminal] == -1).all()
+
+
 def _example_files() -> list[Path]:
     if not BENCHMARKS.is_dir():
         pytest.skip(f"{BENCHMARKS} is not here (the standard .pomdp files are read from the shared folder, not copied)")

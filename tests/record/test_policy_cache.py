@@ -269,3 +269,22 @@ def test_a_policy_file_that_is_a_link_or_fifo_is_not_read(tmp_path, knowledge_5x
     with pytest.warns(PolicyCacheWarning, match="not a regular file"):
         _, sol = PolicyCache(tmp_path).solve(knowledge_5x5, grab_model("T1"))
     assert policy_hash(sol.pi) == "ea90fa83ca980021"
+
+
+def test_the_traffic_policies_a_run_needs_are_solved_several_at_once_into_the_cache(tmp_path):
+    """Issue 25/27: the eight traffic POMDPs solved in parallel (one BLAS thread each), then only loaded."""
+    from record import load_study
+    from record.run.decision_makers import prepare_arm, solve_traffic_policies, traffic_requests
+    from tests.support.studies import small_study
+
+    study = load_study(small_study(tmp_path))
+    requests = traffic_requests(study.arms)
+    assert len(requests) == 8  # T0-T3 × O0-O1, each once however many arms use it
+    cache = PolicyCache(tmp_path / "cache")
+    assert solve_traffic_policies(study.arms, cache, workers=2) == 8
+    assert all(cache.has_traffic_policy(t, o, **options) for t, o, options in requests)
+    said: list[str] = []
+    for arm in study.arms:
+        prepare_arm(arm, PolicyCache(tmp_path / "cache"), announce=said.append)
+    assert not said  # nothing left to solve: every policy loads from the cache
+    assert solve_traffic_policies(study.arms, cache, workers=2) == 0
