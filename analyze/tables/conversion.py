@@ -1,7 +1,10 @@
 """Converting episodes into table rows: one slice of an arm's episodes per call, in a worker.
 
 Each episode goes through exactly what ``datasets validate`` does
-(:func:`record.episode.checked_episode`: every CRC, every message decoded, every content check),
+(:func:`record.episode.checked_episode`: every CRC, every message decoded, every content check) —
+unless this user's own ``record`` wrote it or already checked it so in full, as its sealed resume
+cache says of the file's unchanged identity (size, mtime, inode, ctime): it is then read, every CRC
+checked, without the content checks again (:func:`record.episode.trusted_episode`) —
 its ``/step`` messages parsed into columns once (by the compiled parser,
 :mod:`record.episode.compiled.step_columns`; the strict decoder for any other encoding), checked
 against the columns' ranges, and only then turned into rows: the episode's summary rows, its
@@ -11,6 +14,7 @@ that fails any check is listed as invalid with the reason, never counted.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +31,7 @@ from record.episode import (
     check_arm,
     checked_episode,
     field_ranges,
+    trusted_episode,
     unverifiable,
 )
 from record.errors import EpisodeError
@@ -52,13 +57,31 @@ class ConvertedPart:
     rows: int
     #: Episodes whose numbers no check can recompute (summary-only imports).
     unverifiable: int = 0
+    #: Episodes read without their content checks: this user's ``record`` wrote or checked them.
+    trusted: int = 0
+
+
+def _identity(path: Path) -> list[int] | None:
+    from record.run.plan import file_identity  # only where tables are built: record.run loads the compiler
+
+    try:
+        return file_identity(path.stat())
+    except OSError:
+        return None
 
 
 def convert(
-    files: list[tuple[str, int, int]], steps_path: Path, arm: str = "", identity: ArmIdentity | None = None
+    files: list[tuple[str, int, int]],
+    steps_path: Path,
+    arm: str = "",
+    identity: ArmIdentity | None = None,
+    trusted: Mapping[str, list[int]] | None = None,
 ) -> ConvertedPart:
     """Read ``files`` and write their step rows to ``steps_path``; return their episode rows. With
-    ``identity``, an episode that is not of the study's arm ``arm`` is invalid (a relabelled copy)."""
+    ``identity``, an episode that is not of the study's arm ``arm`` is invalid (a relabelled copy).
+    ``trusted``: file name → file identity of the episodes this user's ``record`` wrote or checked
+    in full for this arm (:func:`record.run.plan.trusted_files`); a file whose identity is unchanged
+    is read without its content checks again (every CRC is still checked)."""
     ep_cols: dict[str, list] = {name: [] for name in EPISODES_SCHEMA.names}
     dl_cols: dict[str, list] = {name: [] for name in DELIVERIES_SCHEMA.names}
     part = ConvertedPart(episodes=ep_cols, deliveries=dl_cols, trials=[], invalid=[], rows=0)
@@ -69,10 +92,15 @@ def convert(
             for path_text, size, _mtime in files:
                 path = Path(path_text)
                 try:
-                    # exactly what `datasets validate` accepts (the same function), /step parsed once
-                    ep, parsed = checked_episode(path, compiled=True)
-                    if identity is not None:
-                        check_arm(path, ep.info, ep.attachments, arm, identity)
+                    known = trusted.get(path.name) if trusted else None
+                    if known is not None and known == _identity(path):
+                        ep, parsed = trusted_episode(path)
+                        part.trusted += 1
+                    else:
+                        # exactly what `datasets validate` accepts (the same function), /step parsed once
+                        ep, parsed = checked_episode(path, compiled=True)
+                        if identity is not None:
+                            check_arm(path, ep.info, ep.attachments, arm, identity)
                     cols, personalities, tasks = steps_of(ep, parsed)
                     first = cols[0] == cols[0, 0] if cols.shape[1] else np.zeros(0, dtype=bool)  # step 0's agents
                     personality = {

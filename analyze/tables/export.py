@@ -23,7 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -203,6 +203,7 @@ def export_arms(
     *,
     workers: int | None = None,
     identities: Mapping[str, ArmIdentity] | None = None,
+    trusted: Mapping[str, Mapping[str, list[int]]] | Callable[[str], Mapping[str, list[int]]] | None = None,
 ) -> list[ArmExport]:
     """Bring the tables of several arms of a study up to date, converting in parallel.
 
@@ -213,28 +214,39 @@ def export_arms(
             into one ``part-<k>.parquet`` file of the arm's steps partition.
         identities: per arm, what binds an episode to it (:class:`ArmIdentity`: an episode of
             another scenario or stream index — another arm's, relabelled — is invalid).
+        trusted: per arm, the files this user's ``record`` wrote or checked in full for it, by file
+            identity (:func:`record.run.plan.trusted_files`): read without their content checks — a
+            mapping, or a function of the arm's name, asked only for the arms whose tables are built.
     """
     with folders_removed_on_error(layout.tables):
         layout.derived(layout.tables)  # a real folder with no links in it: nothing written there can escape
-        return _export_arms(layout, arms, workers, identities or {})
+        known = trusted if callable(trusted) else (lambda arm: (trusted or {}).get(arm, {}))
+        return _export_arms(layout, arms, workers, identities or {}, known)
 
 
 def _export_arms(
-    layout: StudyLayout, arms: Sequence[str], workers: int | None, identities: Mapping[str, ArmIdentity]
+    layout: StudyLayout,
+    arms: Sequence[str],
+    workers: int | None,
+    identities: Mapping[str, ArmIdentity],
+    trusted: Callable[[str], Mapping[str, list[int]]],
 ) -> list[ArmExport]:
     planned = [_plan(layout, a, identities.get(a)) for a in arms]
     plans = [p for p in planned if isinstance(p, _Plan)]
-    jobs: list[tuple[int, list[tuple[str, int, int]], Path, str, ArmIdentity | None]] = []
+    jobs: list[tuple[int, list[tuple[str, int, int]], Path, str, ArmIdentity | None, Mapping[str, list[int]]]] = []
     for index, plan in enumerate(plans):
         steps_dir = plan.layout.table_dir("steps", plan.arm)
         if steps_dir.is_dir():
             for stale in steps_dir.glob("part-*.parquet"):
                 stale.unlink()
         steps_dir.mkdir(parents=True, exist_ok=True)
-        jobs.extend((index, files, path, plan.arm, plan.identity) for files, path in _slices(plan))
+        known = trusted(plan.arm)
+        for files, path in _slices(plan):
+            mine = {Path(f).name: known[Path(f).name] for f, _size, _mtime in files if Path(f).name in known}
+            jobs.append((index, files, path, plan.arm, plan.identity, mine))
     n = min(len(jobs), workers if workers is not None else (os.cpu_count() or 1))
     if n <= 1:
-        parts = [convert(files, path, arm, identity) for _, files, path, arm, identity in jobs]
+        parts = [convert(files, path, arm, identity, mine) for _, files, path, arm, identity, mine in jobs]
     else:
         if FORK:  # forked workers then share the parser's machine code (LLVM is loaded once, here)
             from record.episode.compiled.step_columns import load_parser

@@ -86,7 +86,19 @@ class LocalTables:
                 f"study {study.name}: no episodes under {layout.episodes}: record the study into {layout.out} first"
             )
         identities = {a.name: ArmIdentity.of(a) for a in study.arms}
-        exports = export_arms(layout, arms, workers=workers, identities=identities)
+
+        def trusted(name: str) -> dict[str, list[int]]:
+            """The episodes this user's `record` wrote or checked in full for the arm, at the study's
+            seed (asked only when the arm's tables are built: record.run loads the compiler)."""
+            from record.run.plan import trusted_files
+            from record.run.trial import TrialContext
+
+            arm = study.arm(name)
+            return trusted_files(
+                layout, TrialContext(study.name, arm, arm.seed if arm.seed is not None else study.seed)
+            )
+
+        exports = export_arms(layout, arms, workers=workers, identities=identities, trusted=trusted)
         frames = {
             e.arm: pl.read_parquet(layout.table_part("episodes", e.arm)).with_columns(pl.lit(e.arm).alias("arm"))
             for e in exports

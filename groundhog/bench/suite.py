@@ -194,28 +194,41 @@ def bench_replay(trials: int, repeat: int) -> None:
     shutil.rmtree(work, ignore_errors=True)
 
 
+def _trusted(layout: StudyLayout, arm: str) -> dict[str, dict[str, list[int]]]:
+    """What ``analyze`` trusts of an arm this bench recorded (:func:`record.run.plan.trusted_files`)."""
+    from record.config import load_study, resolve_study
+    from record.run.plan import trusted_files
+    from record.run.trial import TrialContext
+
+    study = load_study(resolve_study(layout.root.name))
+    a = study.arm(arm)
+    return {arm: trusted_files(layout, TrialContext(study.name, a, a.seed if a.seed is not None else study.seed))}
+
+
 def bench_export(dirs: dict[str, StudyLayout], repeat: int, workers: int | None) -> None:
-    from analyze.tables.export import export_arm, export_arms
+    from analyze.tables.export import export_arms
 
     print("\n## MCAP → Parquet conversion (episodes and steps tables)")
     for arm, layout in dirs.items():
         rows = 0
+        for label, trusted in (("every check", {}), ("as analyze runs", _trusted(layout, arm))):
 
-        def once(arm: str = arm, layout: StudyLayout = layout) -> float:
-            nonlocal rows
-            shutil.rmtree(layout.tables, ignore_errors=True)
-            t0 = time.perf_counter()
-            result = export_arm(layout, arm)
-            elapsed = time.perf_counter() - t0
-            rows = result.rows
-            return elapsed
+            def once(arm: str = arm, layout: StudyLayout = layout, trusted: dict = trusted) -> float:
+                nonlocal rows
+                shutil.rmtree(layout.tables, ignore_errors=True)
+                t0 = time.perf_counter()
+                result = export_arms(layout, [arm], workers=1, trusted=trusted)[0]
+                elapsed = time.perf_counter() - t0
+                rows = result.rows
+                return elapsed
 
-        t = _median(once, repeat)
-        rate = rows / t
-        print(
-            f"  {arm:8s} {rows:8,d} rows: {rate:9,.0f} agent-rows/s (1 process)   ×{rate / TARGET_ROWS:.2f} of the "
-            f"{TARGET_ROWS:,} target: {'met' if rate >= TARGET_ROWS else 'NOT met'}"
-        )
+            t = _median(once, repeat)
+            rate = rows / t
+            verdict = "met" if rate >= TARGET_ROWS else "NOT met"
+            print(
+                f"  {arm:8s} {rows:8,d} rows: {rate:9,.0f} agent-rows/s (1 process, {label:15s})   "
+                f"×{rate / TARGET_ROWS:.2f} of the {TARGET_ROWS:,} target: {verdict}"
+            )
     n_workers = workers or os.cpu_count() or 1
     if n_workers > 1 and len(dirs) > 1:
         total = 0
@@ -227,7 +240,7 @@ def bench_export(dirs: dict[str, StudyLayout], repeat: int, workers: int | None)
             for layout in dirs.values():
                 shutil.rmtree(layout.tables, ignore_errors=True)
             for arm, layout in dirs.items():  # each arm lies in its own study folder
-                results += export_arms(layout, [arm], workers=n_workers)
+                results += export_arms(layout, [arm], workers=n_workers, trusted=_trusted(layout, arm))
             elapsed = time.perf_counter() - t0
             total = sum(r.rows for r in results)
             return elapsed

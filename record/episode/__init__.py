@@ -80,7 +80,16 @@ from .schema import (
     schema_name,
 )
 from .summary import FinalState, summarize, summarize_arrays
-from .validation import Verdict, check_episode, checked_episode, mark_duplicates, validate_files, verdict, verdicts
+from .validation import (
+    Verdict,
+    check_episode,
+    checked_episode,
+    mark_duplicates,
+    trusted_episode,
+    validate_files,
+    verdict,
+    verdicts,
+)
 from .writer import EpisodeWriter, commit_episodes
 
 __all__ = [
@@ -133,6 +142,7 @@ __all__ = [
     "Salvage",
     "check_episode",
     "checked_episode",
+    "trusted_episode",
     "commit_episodes",
     "decode_metadata",
     "encode_metadata",

@@ -32,7 +32,16 @@ from .layout import PARTIAL_SUFFIX
 from .reader import STEP_TOPICS, Episode, read_episode
 from .schema import CONTENTS, NS_PER_STEP, EpisodeInfo, EpisodeSummary, Step
 
-__all__ = ["Verdict", "check_episode", "checked_episode", "mark_duplicates", "validate_files", "verdict", "verdicts"]
+__all__ = [
+    "Verdict",
+    "check_episode",
+    "checked_episode",
+    "mark_duplicates",
+    "trusted_episode",
+    "validate_files",
+    "verdict",
+    "verdicts",
+]
 
 
 @dataclass(frozen=True)
@@ -203,6 +212,19 @@ def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
     codes = (TASK_CODES.get(a.task or "", 0) for a in agents)
     table["task"] = np.fromiter(codes, dtype=np.int64, count=len(agents)).reshape(len(steps), width)
     return table
+
+
+def trusted_episode(path: Path) -> tuple[Episode, Any]:
+    """An episode this user's own ``record`` wrote or already checked in full (the caller knows it
+    by its sealed file identity): read — every CRC still checked — and its ``/step`` messages parsed,
+    as :func:`checked_episode` returns it, without the content checks again.
+
+    Raises:
+        EpisodeError: the file does not read (it is then not the file that was checked).
+    """
+    episode = read_episode(Path(path))
+    step_topic = STEP_TOPICS.get(episode.info.world, "/step")
+    return episode, _parsed_steps(episode) if step_topic == "/step" else None
 
 
 def _parsed_steps(episode: Episode) -> Any:

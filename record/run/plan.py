@@ -27,7 +27,7 @@ from ..seal import is_sealed, seal_file
 from .seeding import trial_spawn_key
 from .trial import TrialContext
 
-__all__ = ["Plan", "existing_status", "plan_trials", "remember_recorded"]
+__all__ = ["Plan", "existing_status", "file_identity", "plan_trials", "remember_recorded", "trusted_files"]
 
 Status = Literal["valid", "broken", "foreign"]
 
@@ -64,8 +64,10 @@ class _Verified:
     modification time, as ``tar`` and ``rsync`` leave it, has a new inode and ctime) and the context
     it was valid for; any change to the file or to the context makes it miss, and the file is read
     and checked in full. The cache file is sealed with this user's key (:mod:`record.seal`), so one
-    that came with a dataset is ignored. It decides only what ``record`` skips: ``validate`` and
-    ``analyze`` check every episode's content themselves.
+    that came with a dataset is ignored. An entry is made only for a file this user's ``record``
+    wrote itself or read and found valid in full (``datasets validate``'s checks and this
+    context's seed, streams and scenario): ``record`` skips such files, and ``analyze`` reads them
+    without checking their content again (:func:`trusted_files`); ``validate`` checks every file.
     """
 
     _VERSION = 2
@@ -207,6 +209,18 @@ def plan_trials(
             f"(first: {foreign[0]}); use another {parameter('out')}, or {parameter('force')} to overwrite them"
         )
     return plan
+
+
+def file_identity(st: os.stat_result) -> list[int]:
+    """What the resume cache knows a file by: size, modification time, inode, status-change time."""
+    return _Verified._identity(st)
+
+
+def trusted_files(layout: StudyLayout, ctx: TrialContext) -> dict[str, list[int]]:
+    """The episode files of ``ctx``'s arm that this user's ``record`` wrote or found valid in full for
+    ``ctx`` (file name → :func:`file_identity`), from the sealed resume cache; empty when there is
+    none, it is not sealed by this user, or it was made for another context."""
+    return dict(_Verified(layout.verified(ctx.arm.name), ctx).entries)
 
 
 def remember_recorded(layout: StudyLayout, contexts: Mapping[str, TrialContext], todo: Mapping[str, list[int]]) -> None:

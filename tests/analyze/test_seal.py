@@ -123,3 +123,34 @@ def test_a_resume_cache_that_came_with_a_dataset_is_not_used(tmp_path, fsm_vs_md
     verified.write_text(json.dumps(data))
     record_study(fsm_vs_mdp, out=tmp_path, trials=2, arms=["fsm-T0"], run=RunOptions(workers=1, progress=False))
     assert episode.read_bytes() == original
+
+
+def test_analysis_skips_the_content_checks_only_of_episodes_this_users_record_wrote_unchanged(tmp_path, fsm_vs_mdp):
+    """The conversion reads an episode this user's `record` wrote (its sealed resume cache names the
+    file's identity) without checking its content again; a file changed since — even to the same
+    bytes, same size and mtime — or a cache not sealed by this user is checked in full."""
+    from analyze.tables.conversion import convert
+    from record.run.plan import trusted_files
+    from record.run.trial import TrialContext
+
+    record_study(fsm_vs_mdp, out=tmp_path, trials=3, arms=["mdp-T1"], run=RunOptions(workers=1, progress=False))
+    layout = StudyLayout.of(tmp_path, fsm_vs_mdp.name)
+    arm = fsm_vs_mdp.arm("mdp-T1")
+    trusted = trusted_files(layout, TrialContext(fsm_vs_mdp.name, arm, fsm_vs_mdp.seed))
+    files = sorted(layout.arm_dir("mdp-T1").glob("*.mcap"))
+    assert sorted(trusted) == [f.name for f in files]
+    rows = [(str(f), f.stat().st_size, f.stat().st_mtime_ns) for f in files]
+    part = convert(rows, tmp_path / "a.parquet", "mdp-T1", None, trusted)
+    assert part.trusted == 3 and not part.invalid and part.rows == 300
+    full = convert(rows, tmp_path / "b.parquet", "mdp-T1", None, None)
+    assert full.trusted == 0 and full.episodes == part.episodes  # the same rows either way
+    assert pq.read_table(tmp_path / "a.parquet").equals(pq.read_table(tmp_path / "b.parquet"))
+    st = files[1].stat()
+    files[1].write_bytes(files[1].read_bytes())  # the same bytes written again: a new status-change time
+    os.utime(files[1], ns=(st.st_atime_ns, st.st_mtime_ns))
+    again = convert(rows, tmp_path / "c.parquet", "mdp-T1", None, trusted)
+    assert again.trusted == 2  # that one is checked in full
+    other = TrialContext(fsm_vs_mdp.name, arm, fsm_vs_mdp.seed + 1)
+    assert trusted_files(layout, other) == {}  # made for another context: nothing trusted
+    seal_path(layout.verified("mdp-T1")).write_text("0" * 64 + "\n")  # not sealed by this user
+    assert trusted_files(layout, TrialContext(fsm_vs_mdp.name, arm, fsm_vs_mdp.seed)) == {}
