@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 __all__ = ["box_plot", "ecdf_plot", "ecdf_points", "shared_xlim"]
 
@@ -72,6 +73,14 @@ def shared_xlim(samples: Sequence[np.ndarray], pad: float = 0.05) -> tuple[float
     return lo - margin, hi + margin
 
 
+def _x_axis(ax, xlim: tuple[float, float], xlabel: str) -> None:
+    """The U axis: its range, its label, and at most 7 ticks (four-digit values in the bold face
+    would otherwise run into each other, e.g. −2000−1750−1500 on a 7-inch axis)."""
+    ax.set_xlim(*xlim)
+    ax.set_xlabel(xlabel)
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
+
+
 def _save(fig, path_stem: Path) -> list[Path]:
     path_stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
@@ -105,9 +114,8 @@ def ecdf_plot(
                 continue
             x, f = ecdf_points(u)
             ax.step(x, f, where="post", label=f"{plot_label(label)} (n={len(u)})", linewidth=2)
-        ax.set_xlim(*xlim)
+        _x_axis(ax, xlim, xlabel)
         ax.set_ylim(0.0, 1.02)
-        ax.set_xlabel(xlabel)
         # the empirical CDF of U, as the dissertation labels it: F̂ₙ(U) in plain Unicode (mathtext would
         # look for bold Computer Modern and STIX faces, which do not exist, and warn on every figure)
         ax.set_ylabel(ECDF_LABEL)
@@ -157,8 +165,7 @@ def box_plot(
             box.set_alpha(0.7)
         for median in boxes["medians"]:
             median.set_color("black")
-        ax.set_xlim(*xlim)
-        ax.set_xlabel(xlabel)
+        _x_axis(ax, xlim, xlabel)
         ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
         return _save(fig, path_stem)

@@ -20,7 +20,7 @@ import msgspec
 import numpy as np
 from markupsafe import Markup, escape
 
-from record.config import Study
+from record.config import AgentGroup, Study
 from record.errors import RecordError
 
 from ..percent_change import format_percent, percent_cell
@@ -135,7 +135,12 @@ def conditions(study: Study) -> tuple[list[tuple[str, list[tuple[str, str]]]], l
         columns.append((label, rows))
     methods = []
     for group, label in study.group_labels.items():
-        sc = msgspec.to_builtins(groups[group].scenario) if group in groups else {}
+        scenario = groups[group].scenario if group in groups else None
+        sc = msgspec.to_builtins(scenario) if scenario is not None else {}
+        robots = getattr(scenario, "agents", None)
+        if "policy" not in sc and isinstance(robots, list) and all(isinstance(g, AgentGroup) for g in robots):
+            methods.append((label, "; ".join(g.words() for g in robots)))
+            continue
         maker = sc.get("policy") if "policy" in sc else sc.get("agents")
         methods.append((label, _value(maker) if maker is not None else ""))
     return columns, methods

@@ -206,6 +206,13 @@ class AgentGroup(_Config, kw_only=True, frozen=True):
         if self.count is not None and self.count <= 0:
             raise ValueError(f"count must be positive, got {self.count}")
 
+    def words(self) -> str:
+        """The group in words: ``8 robots: AT&E search FSM with local interactions, heading E (personality 16)``."""
+        who = f"{self.count} robot{'s' if self.count != 1 else ''}" if self.count else "the layout's other robots"
+        local = "without" if self.personality <= 15 else "with"
+        heading = "ENW"[(self.personality - 13) % 3]
+        return f"{who}: AT&E search FSM {local} local interactions, heading {heading} (personality {self.personality})"
+
 
 #: Swarm-world switches (see :mod:`record.worlds.swarm`); the first value is the code at HEAD.
 HeadingChange = Literal["plus2", "plus4"]

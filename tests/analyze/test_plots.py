@@ -45,3 +45,17 @@ def test_figures_draw_without_font_warnings(tmp_path, caplog):
         ecdf_plot(series, title="T1^t", xlim=(0, 90), path_stem=tmp_path / "ecdf")
         box_plot(series, title="T1^t", xlim=(0, 90), path_stem=tmp_path / "box")
     assert [r.getMessage() for r in caplog.records if r.name.startswith("matplotlib")] == []
+
+
+def test_four_digit_ticks_do_not_run_into_each_other():
+    """A U axis from −2044 to 203 (single-fsm-vs-mdp's T2 column) gets at most 7 labelled ticks."""
+    import matplotlib.pyplot as plt
+
+    from analyze.plots import _x_axis
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
+    _x_axis(ax, (-2044.0, 203.0), "U (total reward)")
+    fig.canvas.draw()
+    shown = [t for t in ax.get_xticks() if -2044.0 <= t <= 203.0]
+    plt.close(fig)
+    assert 3 <= len(shown) <= 7, shown

@@ -113,19 +113,29 @@ def test_intervals_and_tests_behave():
 @pytest.mark.skipif(
     shutil.which("chromium") is None, reason="headless Chromium is not installed (apt-get install chromium)"
 )
-def test_the_report_renders_in_headless_chromium(report):
+def test_the_report_renders_in_headless_chromium(report, tmp_path):
     html_path, _tex, _study = report
+    # flags for a closed network: no background connections, a fresh profile
+    quiet = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+    quiet += ["--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}"]
     done = subprocess.run(
-        ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom", html_path.as_uri()],
-        capture_output=True,
-        text=True,
-        timeout=120,
+        ["chromium", *quiet, "--dump-dom", html_path.as_uri()], capture_output=True, text=True, timeout=120
     )
     source = html_path.read_text()
     assert done.returncode == 0
     # The rendered document keeps every table and figure (none failed to parse or load).
     assert done.stdout.count("<table") == source.count("<table") > 0
     assert done.stdout.count("<img") == source.count("<img") > 0
+    shot = tmp_path / "report.png"
+    subprocess.run(
+        ["chromium", *quiet, "--window-size=1400,4000", f"--screenshot={shot}", html_path.as_uri()],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    with open(shot, "rb") as f:
+        head = f.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[16:24] == (1400).to_bytes(4, "big") + (4000).to_bytes(4, "big")
 
 
 def test_a_baseline_median_near_zero_is_flagged_and_the_verdict_says_to_read_the_difference_in_u():
@@ -152,3 +162,15 @@ def _evidence_page(cell) -> str:
     study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
     comparison = ComparisonEvidence("", "mdp", "fsm", "M against B", cells=[cell])
     return render_html(study, [comparison], {}, {}, "provenance")
+
+
+def test_a_swarm_reports_groups_say_which_robots_they_are():
+    """The 'What is compared' table names each group's robots in words, not as a Python list."""
+    from analyze.report.document import conditions
+    from record.config import load_study
+    from tests.conftest import STUDIES
+
+    _columns, methods = conditions(load_study(STUDIES / "swarm-both-ambiguities.toml"))
+    said = dict(methods)
+    assert said["AT&E"] == "8 robots: AT&E search FSM with local interactions, heading E (personality 16)"
+    assert all("[(" not in text for text in said.values()), said
