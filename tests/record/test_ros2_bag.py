@@ -14,7 +14,7 @@ from record.errors import ImportSourceError
 from record.importers import Ros2ImportOptions, Ros2Topics, import_ros2_bag
 from record.run import LiveTrial
 from tests.conftest import STUDIES
-from tests.support.bags import NS, BagWriter, record_bag
+from tests.support.bags import NS, BagWriter, record_bag, sample_bag
 
 
 def _live(path: Path, steps: int, seed: int = 3) -> LiveTrial:
@@ -188,3 +188,20 @@ def test_a_bag_without_chunk_crcs_is_refused_unless_asked_for(tmp_path):
     report = import_ros2_bag(bag, tmp_path / "out", dataclasses.replace(Ros2ImportOptions(), unchecked_crcs=True))
     assert report.counts["records whose writer left the CRC 0 (content not checked)"] >= 1
     assert len(report.episodes) == 1
+
+
+def test_the_shipped_sample_bag_is_what_its_generator_writes_and_imports(tmp_path):
+    """data/ros2/sample-run.mcap (the README's import-ros2 example) imports into the same steps as
+    a bag made afresh by tests/support/bags.sample_bag, and those are the live trial's commanded steps."""
+    shipped = Path(__file__).parents[2] / "data" / "ros2" / "sample-run.mcap"
+    fresh = tmp_path / "sample-run.mcap"
+    published = sample_bag(fresh, tmp_path / "live" / "trial-000000.mcap")
+    got = []
+    for name, bag in (("shipped", shipped), ("fresh", fresh)):
+        report = import_ros2_bag(bag, tmp_path / name)
+        assert len(report.episodes) == 1
+        ep = check_episode(report.episodes[0])
+        got.append([[getattr(s.agents[0], f) for f in FIELDS] for s in ep.steps()])
+    assert got[0] == got[1] and len(got[0]) == len(published) > 100
+    live_steps = read_episode(tmp_path / "live" / "trial-000000.mcap").steps()
+    assert got[0] == [[getattr(live_steps[k].agents[0], f) for f in FIELDS] for k in published]

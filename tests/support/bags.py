@@ -202,3 +202,19 @@ def record_bag(
         emit(end)
         trial.finish()
     return published, end
+
+
+def sample_bag(path: Path, live: Path, steps: int = 120) -> list[int]:
+    """The bag shipped as ``data/ros2/sample-run.mcap``: ``steps`` live steps of air-hockey-sim's
+    ``baseline-air`` arm at seed 3, the stand-in robot's noise drawn at seed 0. Returns the
+    commanded steps (see :func:`record_bag`)."""
+    import msgspec
+
+    from record.config import load_study, resolve_study
+
+    arm = load_study(resolve_study("air-hockey-sim")).arm("baseline-air")
+    trial = LiveTrial(live, grid=arm.grid, scenario=msgspec.structs.replace(arm.scenario, steps=steps), seed=3)
+    bag = BagWriter(path)
+    published, _ = record_bag(bag, trial)
+    bag.close()
+    return published
