@@ -13,6 +13,7 @@ Episode boundaries come from ``reset``, so Gymnasium's next-step autoreset insid
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
@@ -47,7 +48,8 @@ class RecordableEnv(Protocol):
         """Every message of the trial so far — ``(topic, message, step)`` in file order."""
 
     def trial_complete(self) -> bool:
-        """Whether the trial has run its whole horizon."""
+        """Whether the trial has run its whole horizon (asked only after a step that ended the
+        episode: the horizon must end it, as a truncation)."""
 
     def episode_summary(self) -> EpisodeSummary:
         """The summary of the finished trial."""
@@ -174,26 +176,40 @@ class Recording:
         self.overwrite = overwrite
         self.recorded: list[Path] = []
         self.writer: EpisodeWriter | None = None
-        self._committer = _Committer(self.recorded)
-        self._submitted: set[Path] = set()
+        self._committer = _Committer(self.recorded, overwrite)
+        self._taken: dict[Path, set[str]] = {}  # per folder: the episodes there or on their way
 
     def begin(self, base: RecordableEnv) -> None:
         """Begin the episode of the trial ``base``'s ``reset`` began (refusing one recorded already)."""
         self.discard()
         study, arm, header, attachments = base.episode_header()
         path = StudyLayout.of(self.out, study).episode(arm, header.trial)
-        if (path.exists() or path in self._submitted) and not self.overwrite:
-            raise EnvError(f"{path} is already recorded (trial {header.trial} of arm {arm}); pass overwrite=True")
+        if not self.overwrite and path.name in self._names(path.parent):
+            raise EnvError(_recorded_already(path, header.trial, arm))
         self.writer = EpisodeWriter(path, header, attachments=attachments)
 
+    def _names(self, folder: Path) -> set[str]:
+        """The episode names in ``folder``, listed once (a ``stat`` per trial waits on the commit
+        thread's ``fsync``s); what another process adds later is caught when the file is committed."""
+        names = self._taken.get(folder)
+        if names is None:
+            try:
+                names = {n for n in os.listdir(folder) if n.endswith(".mcap")}
+            except FileNotFoundError:
+                names = set()
+            self._taken[folder] = names
+        return names
+
     def stepped(self, base: RecordableEnv, ended: bool) -> None:
-        """After a step of ``base``: write and commit a whole trial; drop one that ``ended`` short."""
+        """After a step of ``base``: write and commit a whole trial; drop one that ``ended`` short.
+        A trial is whole only at a step that ends its episode (its horizon truncates it), so nothing
+        is asked of ``base`` before then."""
         writer = self.writer
-        if writer is None:
+        if writer is None or not ended:
             return
         if base.trial_complete():
             self.writer = None
-            self._submitted.add(writer.path)
+            self._names(writer.path.parent).add(writer.path.name)
             self._committer.submit(writer.path, _episode_bytes(writer, base.trial_messages(), base.episode_summary()))
         elif ended:
             self.discard()  # ended before its horizon: not a trial of the study
@@ -224,13 +240,19 @@ def _episode_bytes(
     return writer.finish_bytes(summary)
 
 
+def _recorded_already(path: Path, trial: int, arm: str) -> str:
+    return f"{path} is already recorded (trial {trial} of arm {arm}); pass overwrite=True"
+
+
 class _Committer:
     """Writes finished episodes (their bytes made in memory) as ``.partial`` files and commits them
     (:func:`record.episode.commit_episodes`) on a thread, in order — the loop steps on meanwhile,
-    the thread's file system calls run outside the GIL."""
+    the thread's file system calls run outside the GIL. Without ``overwrite`` an episode that
+    appeared under the same name meanwhile (another process) is not replaced: the recorder raises."""
 
-    def __init__(self, recorded: list[Path]) -> None:
+    def __init__(self, recorded: list[Path], overwrite: bool) -> None:
         self._recorded = recorded
+        self._overwrite = overwrite
         self._queue: queue.Queue[tuple[Path, bytes] | None] = queue.Queue()
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
@@ -253,6 +275,10 @@ class _Committer:
             stop = len(episodes) < len(batch)
             try:
                 if self._error is None and episodes:
+                    if not self._overwrite:
+                        for path, _data in episodes:
+                            if path.exists():
+                                raise EnvError(f"{path} was recorded by someone else meanwhile: not replaced")
                     partials = [write_partial(path, data) for path, data in episodes]
                     self._recorded.extend(commit_episodes(partials))
             except BaseException as exc:  # reported on the recorder's thread

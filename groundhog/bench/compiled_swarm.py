@@ -15,10 +15,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["REFERENCE_COMMIT", "bench_swarm"]
+__all__ = ["REFERENCE_COMMIT", "REFERENCE_RATE_AT_TARGETS", "bench_swarm", "reference_rate"]
 
 #: The last commit before the compiled trial loops: ``bench swarm`` measures it as the reference.
 REFERENCE_COMMIT = "59d13a7"
+#: The reference's rate (agent-steps/s, AT&E, 8 agents) on the machine where issue 27 set its targets
+#: (quoted): a run elsewhere is judged by its own reference rate against this one.
+REFERENCE_RATE_AT_TARGETS = 33_900
 TARGET_COMPILED_SWARM = 250_000  # agent-steps/s per core, 8 AT&E agents, recording included
 TARGET_WORKER_RSS_MB = 150  # peak RSS of one worker recording them
 _SWARM_CASES = (
@@ -166,4 +169,21 @@ def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path |
             )
         print(line)
     if tree is not None and reference is None:
+        shutil.rmtree(tree, ignore_errors=True)
+
+
+def reference_rate(trials: int = 4, repeat: int = 1) -> float | None:
+    """The reference code's swarm rate on this machine now — agent-steps/s of AT&E with 8 agents,
+    recording included, as :func:`bench_swarm` measures it — or None outside a git checkout."""
+    from record.config import load_study, resolve_study
+
+    tree = _reference_tree(None)
+    if tree is None:
+        return None
+    try:
+        grid = load_study(resolve_study("swarm-both-ambiguities")).arm("ate-b").grid
+        assert grid is not None
+        ref = _measure("swarm-both-ambiguities", "ate-b", trials, repeat, source=tree)
+        return trials * 300 * len(grid.robots) / statistics.median(ref["runs"])
+    finally:
         shutil.rmtree(tree, ignore_errors=True)

@@ -396,7 +396,7 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
 
 
 ORIGINAL_REPRODUCE_MINUTES = 85  # every bundled study at 1000 trials before the compiled loops (issue 11, quoted)
-TARGET_REPRODUCE_MINUTES = 15
+TARGET_REPRODUCE_MINUTES = 10  # issue 27: every bundled study at 1000 trials, cold, 2 cores (was 15, issue 11)
 TARGET_REPRODUCE_RSS_MB = 1500
 
 
@@ -442,6 +442,17 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
         f"(target < {TARGET_REPRODUCE_MINUTES} min: {verdict}; ×{ORIGINAL_REPRODUCE_MINUTES / scaled:.1f} "
         f"against ~{ORIGINAL_REPRODUCE_MINUTES} min before the compiled loops, quoted)"
     )
+    from .compiled_swarm import REFERENCE_RATE_AT_TARGETS, reference_rate
+
+    rate = reference_rate()
+    if rate is None:
+        print("  reference swarm rate: not measured (no git checkout with the reference commit)")
+    else:
+        print(
+            f"  this machine runs the reference swarm code (bench swarm's) at {rate:,.0f} agent-steps/s now, "
+            f"{REFERENCE_RATE_AT_TARGETS:,} where the targets were set (quoted): judged there, this run's "
+            f"{scaled:.1f} min at 1000 trials would be ≈ {scaled * rate / REFERENCE_RATE_AT_TARGETS:.1f} min"
+        )
     peak = memory.peak_sum / 2**20
     rss_verdict = "met" if peak < TARGET_REPRODUCE_RSS_MB else "NOT met"
     print(

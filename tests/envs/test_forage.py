@@ -161,6 +161,24 @@ def test_the_recorder_commits_only_whole_trials_and_never_replaces_one(tmp_path)
     assert [p.name for p in arm_dir.iterdir()] == ["trial-000001.mcap"]
 
 
+def test_an_episode_another_process_commits_meanwhile_is_not_replaced(tmp_path):
+    """The recorder lists an arm's folder once; a file that appears there afterwards under a trial's
+    name is caught when that trial is committed (the error surfaces at flush)."""
+    env = RecordEpisodes(gymnasium.make("groundhog/Forage-v0", arm="fsm-T0"), tmp_path)
+    env.reset(seed=0, options={"trial": 2})
+    arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
+    arm_dir.mkdir(parents=True)
+    (arm_dir / "trial-000002.mcap").write_bytes(b"theirs")
+    done = False
+    while not done:
+        *_rest, terminated, truncated, _info = env.step(0)
+        done = terminated or truncated
+    with pytest.raises(EnvError, match="recorded by someone else meanwhile: not replaced"):
+        env.flush()
+    assert (arm_dir / "trial-000002.mcap").read_bytes() == b"theirs"
+    env.close()
+
+
 def test_the_recorder_refuses_a_foreign_environment(tmp_path: Path):
     with pytest.raises(EnvError, match="not a Groundhog environment"):
         RecordEpisodes(gymnasium.make("CartPole-v1"), tmp_path)

@@ -18,7 +18,6 @@ from record.episode.container import McapFile
     chunk_size=st.sampled_from([64, 500, 4096, 32 * 1024]),
 )
 def test_batches_write_the_same_file(messages, cuts, chunk_size):
-    messages.sort(key=lambda m: m[1])
 
     def start() -> tuple[io.BytesIO, McapFile]:
         out = io.BytesIO()
@@ -41,7 +40,11 @@ def test_batches_write_the_same_file(messages, cuts, chunk_size):
     channels = np.array([m[0] for m in messages], dtype=np.int64)
     times = np.array([m[1] for m in messages], dtype=np.int64)
     bounds = sorted({0, len(messages), *(c for c in cuts if c <= len(messages))})
-    for a, b in pairwise(bounds):
-        many.add_messages(channels[a:b], times[a:b], data, starts[a:b], ends[a:b])
+    for k, (a, b) in enumerate(pairwise(bounds)):
+        if k % 2:  # batches and single messages mixed in one chunk: the indexes keep the file's order
+            for channel, t, payload in messages[a:b]:
+                many.add_message(channel, t, payload)
+        else:
+            many.add_messages(channels[a:b], times[a:b], data, starts[a:b], ends[a:b])
     many.finish()
     assert many_out.getvalue() == one_out.getvalue()

@@ -44,15 +44,37 @@ _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence,
 _ZSTD = zstandard.ZstdCompressor(level=3)
 
 
+#: Schema and Channel records already packed, by their fields: (record, its bytes). A record's
+#: fields are its key (a schema's bytes hash once: json_schema hands out the same object), and the
+#: records are never changed after they are made, so sharing them between files is safe.
+_SCHEMAS: dict[tuple[int, str, str, bytes], bytes] = {}
+_CHANNELS: dict[tuple[int, str, str, int], bytes] = {}
+_ATTACHMENTS: dict[tuple[str, str, bytes, int, int], bytes] = {}
+_REMEMBERED = 256  # distinct records kept (a run writes a few worlds' dozen topics)
+_SMALL = 64 * 1024  # attachments up to this size are remembered
+
+
+def _remember(cache: dict, key: tuple, record: Schema | Channel) -> bytes:
+    if len(cache) >= _REMEMBERED:
+        cache.clear()
+    packed = cache[key] = pack(record)
+    return packed
+
+
 _RECORD_HEAD = 31  # opcode, record length, channel, sequence, log time, publish time
 
 
-def _pack_messages(channel_ids, log_times, data, starts, ends, out) -> None:
-    """Message records (publish time = log time, sequence 0) of every message, one after another,
-    integers little-endian (the compiled form is :func:`_packer`'s)."""
+def _pack_messages(channel_ids, log_times, data, starts, ends, chunk_len, chunk_size, out, offsets, closes) -> int:
+    """Message records (publish time = log time, sequence 0) of every message, one after another in
+    ``out``, integers little-endian; ``offsets[m]``: where message m's record starts in its chunk,
+    whose bytes are ``chunk_len`` before the first. A chunk closes after the message that takes it
+    past ``chunk_size`` (as :meth:`McapFile.add_message` does): ``closes[j]`` counts the messages
+    packed when chunk j closed. Returns how many chunks closed (the compiled form is :func:`_packer`'s)."""
     pos = 0
+    n_closes = 0
     for m in range(starts.shape[0]):
         size = ends[m] - starts[m]
+        offsets[m] = chunk_len
         out[pos] = 0x05  # MESSAGE
         fields = (22 + size, channel_ids[m], 0, log_times[m], log_times[m])
         widths = (8, 2, 4, 8, 8)
@@ -65,6 +87,12 @@ def _pack_messages(channel_ids, log_times, data, starts, ends, out) -> None:
         for k in range(size):
             out[pos + k] = data[starts[m] + k]
         pos += size
+        chunk_len += _RECORD_HEAD + size
+        if chunk_len > chunk_size:
+            closes[n_closes] = m + 1
+            n_closes += 1
+            chunk_len = 0
+    return n_closes
 
 
 _COMPILED: list = []
@@ -79,7 +107,7 @@ def _packer():  # -> the compiled _pack_messages
     return _COMPILED[0]
 
 
-def _message_index(channel_id: int, times: list[int], offsets: list[int]) -> bytes:
+def _message_index(channel_id: int, times: np.ndarray, offsets: np.ndarray) -> bytes:
     """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``, packed at once)."""
     n = len(times)
     flat = np.empty(2 * n, dtype="<u8")
@@ -103,8 +131,8 @@ class McapFile:
         self._chunk_size = chunk_size
         self._pos = 0
         self._crc = 0
-        self._schemas: list[Schema] = []
-        self._channels: list[Channel] = []
+        self._schemas: list[bytes] = []  # the records, packed
+        self._channels: list[bytes] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._chunk_indexes: list[ChunkIndex] = []
@@ -115,9 +143,10 @@ class McapFile:
         # the open chunk
         self._chunk: list[bytes] = []
         self._chunk_len = 0
-        self._chunk_index: dict[int, tuple[list[int], list[int]]] = {}  # channel → log times, offsets
-        self._chunk_start = 0
-        self._chunk_end = 0
+        # the open chunk's messages for its indexes: channel, log time, offset in the chunk — of
+        # messages added one by one (lists) and of batches (arrays)
+        self._one: tuple[list[int], list[int], list[int]] = ([], [], [])
+        self._batches: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._chunk_messages = 0
 
     # -- raw output -----------------------------------------------------------------------------
@@ -144,9 +173,15 @@ class McapFile:
         self, name: str, media_type: str, data: bytes, *, log_time: int = 0, create_time: int = 0
     ) -> None:
         self.flush()
-        body = self._record(
-            Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
-        )
+        key = (name, media_type, data, log_time, create_time)
+        body = _ATTACHMENTS.get(key) if len(data) <= _SMALL else None
+        if body is None:  # an arm's attachments are the same in each of its episodes: packed once
+            record = Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data)
+            body = self._record(record)
+            if len(data) <= _SMALL:
+                if len(_ATTACHMENTS) >= _REMEMBERED:
+                    _ATTACHMENTS.clear()
+                _ATTACHMENTS[key] = body
         self._attachment_indexes.append(
             AttachmentIndex(
                 offset=self._pos,
@@ -161,22 +196,25 @@ class McapFile:
         self._emit(body)
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
-        self._schemas.append(schema)
-        self._chunk_append(self._record(schema))
-        return schema.id
+        key = (len(self._schemas) + 1, name, encoding, data)
+        packed = _SCHEMAS.get(key)
+        if packed is None:  # the same schemas in every episode of a world: each packed once
+            packed = _remember(_SCHEMAS, key, Schema(id=key[0], name=name, encoding=encoding, data=data))
+        self._schemas.append(packed)
+        self._chunk_append(packed)
+        return key[0]
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
-        channel = Channel(
-            id=len(self._channels) + 1,
-            topic=topic,
-            message_encoding=message_encoding,
-            schema_id=schema_id,
-            metadata={},
-        )
-        self._channels.append(channel)
-        self._chunk_append(self._record(channel))
-        return channel.id
+        key = (len(self._channels) + 1, topic, message_encoding, schema_id)
+        packed = _CHANNELS.get(key)
+        if packed is None:
+            channel = Channel(
+                id=key[0], topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata={}
+            )
+            packed = _remember(_CHANNELS, key, channel)
+        self._channels.append(packed)
+        self._chunk_append(packed)
+        return key[0]
 
     def _chunk_append(self, data: bytes) -> None:
         self._chunk.append(data)
@@ -184,21 +222,14 @@ class McapFile:
 
     def add_message(self, channel_id: int, log_time: int, data: bytes) -> None:
         """Append a message (publish time = log time) to the open chunk."""
-        index = self._chunk_index.get(channel_id)
-        if index is None:
-            index = self._chunk_index[channel_id] = ([], [])
-        index[0].append(log_time)
-        index[1].append(self._chunk_len)
+        channels, times, offsets = self._one
+        channels.append(channel_id)
+        times.append(log_time)
+        offsets.append(self._chunk_len)
         record = _MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, 0, log_time, log_time)
         self._chunk.append(record)
         self._chunk.append(data)
         self._chunk_len += len(record) + len(data)
-        self._channel_counts[channel_id] += 1
-        self._message_count += 1
-        if self._chunk_messages == 0 or log_time < self._chunk_start:
-            self._chunk_start = log_time
-        if log_time > self._chunk_end:
-            self._chunk_end = log_time
         self._chunk_messages += 1
         if self._chunk_len > self._chunk_size:
             self.flush()
@@ -209,39 +240,29 @@ class McapFile:
         """Append many messages at once (message m is ``data[starts[m]:ends[m]]``); the file is the
         same as from :meth:`add_message` called for each in turn."""
         total = int(starts.shape[0])
-        sizes = (ends - starts + _RECORD_HEAD).astype(np.int64)
-        i = 0
-        while i < total:
-            grown = self._chunk_len + np.cumsum(sizes[i:])
-            over = np.flatnonzero(grown > self._chunk_size)
-            k = i + int(over[0]) if over.size else total - 1  # the message that closes the chunk (or the last)
-            n = k + 1 - i
-            records = np.empty(int(grown[n - 1]) - self._chunk_len, dtype=np.uint8)
-            _packer()(channel_ids[i : k + 1], log_times[i : k + 1], data, starts[i : k + 1], ends[i : k + 1], records)
-            offsets = self._chunk_len + np.concatenate(([0], np.cumsum(sizes[i:k])))
-            channels = channel_ids[i : k + 1]
-            times = log_times[i : k + 1]
-            listed = channels.tolist()
-            for ch in dict.fromkeys(listed):  # channels in the order they first appear
-                mine = channels == ch
-                index = self._chunk_index.get(ch)
-                if index is None:
-                    index = self._chunk_index[ch] = ([], [])
-                index[0].extend(times[mine].tolist())
-                index[1].extend(offsets[mine].tolist())
-            self._channel_counts.update(listed)
-            self._chunk.append(records.tobytes())
-            self._chunk_len += records.size
-            self._message_count += n
-            low, high = int(times.min()), int(times.max())
-            if self._chunk_messages == 0 or low < self._chunk_start:
-                self._chunk_start = low
-            if high > self._chunk_end:
-                self._chunk_end = high
-            self._chunk_messages += n
-            if self._chunk_len > self._chunk_size:
+        if total == 0:
+            return
+        channel_ids = channel_ids.astype(np.int64, copy=False)
+        log_times = log_times.astype(np.int64, copy=False)
+        records = np.empty(int((ends - starts).sum()) + _RECORD_HEAD * total, dtype=np.uint8)
+        offsets = np.empty(total, dtype=np.int64)
+        closes = np.empty(total, dtype=np.int64)
+        n_closes = _packer()(
+            channel_ids, log_times, data, starts, ends, self._chunk_len, self._chunk_size, records, offsets, closes
+        )
+        sizes = ends - starts + _RECORD_HEAD
+        at = np.concatenate(([0], np.cumsum(sizes)))  # where each message's record starts in records
+        bounds = [0, *closes[:n_closes].tolist()]
+        if bounds[-1] != total:
+            bounds.append(total)
+        for j in range(len(bounds) - 1):
+            a, b = bounds[j], bounds[j + 1]
+            self._chunk.append(records[at[a] : at[b]].tobytes())
+            self._chunk_len = int(offsets[b - 1] + sizes[b - 1])
+            self._batches.append((channel_ids[a:b], log_times[a:b], offsets[a:b]))
+            self._chunk_messages += b - a
+            if j < n_closes:  # this message took the chunk past its size
                 self.flush()
-            i = k + 1
 
     def flush(self) -> None:
         """Close the open chunk (if it holds a message) and write it with its message indexes."""
@@ -249,7 +270,8 @@ class McapFile:
             return
         raw = b"".join(self._chunk)
         compressed = _ZSTD.compress(raw)
-        start, end = self._chunk_start, self._chunk_end
+        channels, times, offsets = self._chunk_messages_in_order()
+        start, end = int(times.min()), max(0, int(times.max()))
         chunk = self._record(
             Chunk(
                 compression="zstd",
@@ -266,11 +288,15 @@ class McapFile:
         index_start = self._pos
         parts = []
         offset = index_start
-        for channel_id, (times, offsets) in self._chunk_index.items():
-            body = _message_index(channel_id, times, offsets)
+        seen, first = np.unique(channels, return_index=True)
+        for channel_id in seen[np.argsort(first)].tolist():  # channels in the order they first appear
+            mine = channels == channel_id
+            body = _message_index(channel_id, times[mine], offsets[mine])
             index_offsets[channel_id] = offset
             offset += len(body)
             parts.append(body)
+            self._channel_counts[channel_id] += int(np.count_nonzero(mine))
+        self._message_count += self._chunk_messages
         indexes = b"".join(parts)
         self._emit(indexes)
         self._chunk_indexes.append(
@@ -291,37 +317,46 @@ class McapFile:
         self._end_time = max(self._end_time, end)
         self._chunk = []
         self._chunk_len = 0
-        self._chunk_index = {}
+        self._one = ([], [], [])
+        self._batches = []
         self._chunk_messages = 0
-        self._chunk_end = 0
+
+    def _chunk_messages_in_order(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Channel, log time and offset of every message of the open chunk, in chunk order."""
+        one_channels, one_times, one_offsets = self._one
+        parts = [*self._batches]
+        if one_channels:
+            parts.append((np.array(one_channels), np.array(one_times), np.array(one_offsets)))
+        if len(parts) == 1:
+            return parts[0]
+        channels, times, offsets = (np.concatenate([p[k] for p in parts]) for k in range(3))
+        order = np.argsort(offsets, kind="stable")  # offsets are distinct: the messages' order
+        return channels[order], times[order], offsets[order]
 
     def finish(self) -> None:
         """Close the data section and write the summary section, footer and closing magic."""
         self.flush()
         self._emit(self._record(DataEnd(data_section_crc=self._crc)))
         summary_start = self._pos
-        groups: list[tuple[Opcode, list[object]]] = [
-            (Opcode.SCHEMA, list(self._schemas)),
-            (Opcode.CHANNEL, list(self._channels)),
-            (
-                Opcode.STATISTICS,
-                [
-                    Statistics(
-                        message_count=self._message_count,
-                        schema_count=len(self._schemas),
-                        channel_count=len(self._channels),
-                        attachment_count=len(self._attachment_indexes),
-                        metadata_count=len(self._metadata_indexes),
-                        chunk_count=len(self._chunk_indexes),
-                        message_start_time=self._start_time or 0,
-                        message_end_time=self._end_time,
-                        channel_message_counts=dict(self._channel_counts),
-                    )
-                ],
-            ),
-            (Opcode.CHUNK_INDEX, list(self._chunk_indexes)),
-            (Opcode.ATTACHMENT_INDEX, list(self._attachment_indexes)),
-            (Opcode.METADATA_INDEX, list(self._metadata_indexes)),
+        statistics = Statistics(
+            message_count=self._message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time or 0,
+            message_end_time=self._end_time,
+            channel_message_counts=dict(self._channel_counts),
+        )
+        # the summary's groups, each its records packed (schemas and channels were packed already)
+        groups: list[tuple[Opcode, list[bytes]]] = [
+            (Opcode.SCHEMA, self._schemas),
+            (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [self._record(statistics)]),
+            (Opcode.CHUNK_INDEX, [self._record(r) for r in self._chunk_indexes]),
+            (Opcode.ATTACHMENT_INDEX, [self._record(r) for r in self._attachment_indexes]),
+            (Opcode.METADATA_INDEX, [self._record(r) for r in self._metadata_indexes]),
         ]
         summary_parts: list[bytes] = []
         offsets: list[SummaryOffset] = []
@@ -329,7 +364,7 @@ class McapFile:
         for opcode, records in groups:
             if not records:
                 continue
-            body = b"".join(self._record(r) for r in records)
+            body = b"".join(records)
             offsets.append(SummaryOffset(group_opcode=opcode, group_start=position, group_length=len(body)))
             summary_parts.append(body)
             position += len(body)
