@@ -57,9 +57,17 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _sha256(path: Path) -> str:
+    """The model file's sha256 (hashlib directly: the episode package, which has the dataset's file
+    hash, takes longer to import than a small model takes to solve)."""
+    import hashlib
+
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
 def solve(args: argparse.Namespace) -> int:
     from policies.pomdp import mdp_upper_bound, solve_exact, solve_perseus
-    from record.episode import file_sha256
     from record.importers import read_pomdp, write_alpha
     from record.replacing import replacing
 
@@ -133,7 +141,7 @@ def solve(args: argparse.Namespace) -> int:
     lower = value if args.method == "perseus" else None
     record = {
         "model": str(args.model),
-        "model_sha256": file_sha256(args.model),
+        "model_sha256": _sha256(args.model),
         "method": args.method,
         "settings": {
             "beliefs": args.beliefs,

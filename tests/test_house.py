@@ -85,6 +85,19 @@ def test_reading_and_analysing_do_not_load_the_compiler_or_the_recorder():
     assert out.stdout.strip() == "[]", out.stdout
 
 
+def test_pomdp_solve_starts_without_the_compiler_or_the_episode_package(tmp_path):
+    """``pomdp solve`` of a small model starts in well under a second (issue 27): it loads neither
+    numba (through the episode importers) nor the episode package."""
+    model = REPO / "data" / "pomdp" / "tiger.95.pomdp"
+    code = (
+        "import sys; from groundhog.cli import main; "
+        f"code = main(['pomdp', 'solve', {str(model)!r}, '--out', {str(tmp_path / 't.alpha')!r}, '--no-progress']); "
+        "print(code, sorted(m for m in ('numba', 'record.episode', 'record.worlds') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip().splitlines()[-1] == "0 []", out.stdout
+
+
 def test_no_module_outside_record_imports_a_private_record_module():
     private = re.compile(r"^record(\.\w+)*\._[A-Za-z]")
     offenders = [

@@ -309,6 +309,42 @@ TARGET_TRAFFIC_SOLVE_SECONDS = 600  # the 8 traffic policies at c_max = 5, in al
 TARGET_TRAFFIC_STUDY_SECONDS = 300  # the 40,000-trial study on 2 cores
 
 
+TARGET_POMDP_STARTUP_SECONDS = 1.0  # `pomdp solve`'s own start, the interpreter's included (issue 27)
+
+
+def _pomdp_startup(model: Path, repeat: int) -> None:
+    """``groundhog pomdp solve`` on a small model in a fresh process: its wall time less the solve
+    time it reports — the command's start (interpreter, imports, reading, writing) — beside a bare
+    interpreter's start, medians of ``repeat`` (at least 3)."""
+    import json
+    import subprocess
+    import sys
+
+    folder = Path(tempfile.mkdtemp(prefix="groundhog-bench-startup-"))
+    starts, bare = [], []
+    try:
+        for k in range(max(3, repeat)):
+            out = folder / f"m{k}.alpha"
+            command = [sys.executable, "-m", "groundhog", "pomdp", "solve", str(model), "--out", str(out)]
+            t0 = time.perf_counter()
+            subprocess.run([*command, "--no-progress"], check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            log = json.loads(out.with_name(out.name + ".json").read_text())
+            starts.append(wall - float(log["seconds"]))
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", "pass"], check=True)
+            bare.append(time.perf_counter() - t0)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    start = statistics.median(starts)
+    verdict = "met" if start < TARGET_POMDP_STARTUP_SECONDS else "NOT met"
+    print(
+        f"  `pomdp solve {model.name}` start-up (wall less its solve): {start:.2f} s "
+        f"(a bare `python -c pass` {statistics.median(bare):.2f} s); target < {TARGET_POMDP_STARTUP_SECONDS:.0f} s: "
+        f"{verdict}"
+    )
+
+
 def bench_pomdp(repeat: int) -> Path:
     """Tiger exactly, then the eight traffic decision-makers at c_max = 5 (fresh cache each run)."""
     from policies.pomdp import solve_exact
@@ -317,7 +353,9 @@ def bench_pomdp(repeat: int) -> Path:
     from record.run import PolicyCache
 
     print("\n## POMDP solvers")
-    tiger = read_pomdp(data_dir() / "pomdp" / "tiger.95.pomdp")
+    tiger_file = data_dir() / "pomdp" / "tiger.95.pomdp"
+    _pomdp_startup(tiger_file, repeat)
+    tiger = read_pomdp(tiger_file)
     t0 = time.perf_counter()
     sol = solve_exact(tiger, tol=1e-9)
     print(
