@@ -49,6 +49,13 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds after which no new stage or epoch starts (the policy so far is written; exit 1)",
     )
+    p.add_argument(
+        "--gap",
+        type=bounded(0.0, 10**12, kind=float),
+        metavar="G",
+        help="Perseus: stop once V(b0) is within G of the upper bound (the fast informed bound, or the "
+        "MDP's where the model is too large for it): the policy is then within G of the optimum at b0",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     p.add_argument(
         "--allow-unnormalized",
@@ -67,7 +74,7 @@ def _sha256(path: Path) -> str:
 
 
 def solve(args: argparse.Namespace) -> int:
-    from policies.pomdp import mdp_upper_bound, solve_exact, solve_perseus
+    from policies.pomdp import solve_exact, solve_perseus
     from record.importers import read_pomdp, write_alpha
     from record.replacing import replacing
 
@@ -106,6 +113,13 @@ def solve(args: argparse.Namespace) -> int:
                 flush=True,
             )
 
+    upper, bound = _upper_bound(model, b0, args.horizon)
+    if args.gap is not None and args.method != "perseus":
+        print(
+            "groundhog: error: --gap goes with --method perseus (exact value iteration bounds nothing)", file=sys.stderr
+        )
+        return 2
+    reached = False
     if args.method == "perseus":
         result = solve_perseus(
             model,
@@ -116,8 +130,9 @@ def solve(args: argparse.Namespace) -> int:
             max_iterations=args.max_iterations,
             time_limit=args.time_limit,
             initial=args.init,
+            target=upper - args.gap if args.gap is not None else None,
         )
-        policy, iterations, converged = result.policy, result.iterations, result.converged
+        policy, iterations, converged, reached = result.policy, result.iterations, result.converged, result.reached
         detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
         extra = {"beliefs": result.beliefs, "residual": result.residual}
     else:
@@ -134,8 +149,7 @@ def solve(args: argparse.Namespace) -> int:
         extra = {}
     seconds = time.perf_counter() - started
     write_alpha(policy, args.out)
-    # the bound of the value solved for: an H-step solve's by the H-step MDP value
-    value, upper = policy.value(b0), float(b0 @ mdp_upper_bound(model, horizon=args.horizon))
+    value = policy.value(b0)
     # Perseus starts below the optimum, so its vectors are values of policies: a lower bound. Exact
     # value iteration starts from 0, which bounds nothing when rewards can be negative.
     lower = value if args.method == "perseus" else None
@@ -159,7 +173,9 @@ def solve(args: argparse.Namespace) -> int:
         "seconds": round(seconds, 3),
         "vectors": len(policy),
         "value_b0": value,
-        "bounds_b0": {"lower": lower, "upper": upper},
+        "bounds_b0": {"lower": lower, "upper": upper, "upper_by": bound},
+        "gap": args.gap,
+        "gap_reached": reached,
         **extra,
         "log": log,
     }
@@ -168,6 +184,8 @@ def solve(args: argparse.Namespace) -> int:
     state = (
         "converged"
         if converged
+        else f"stopped within the gap {args.gap:g} of the upper bound"
+        if reached
         else "NOT converged ("
         + (
             f"time limit {args.time_limit:g} s"
@@ -179,18 +197,35 @@ def solve(args: argparse.Namespace) -> int:
     print(
         f"{args.model.name}: {model.n_states} states, {model.n_actions} actions, {model.n_observations} "
         f"observations; {args.method} {state} after {iterations} iterations in {seconds:.1f} s ({detail}); "
-        f"{len(policy)} vectors, V(b0) = {value:.6f} ({_bounds(lower, upper)}) → {args.out}, log "
+        f"{len(policy)} vectors, V(b0) = {value:.6f} ({_bounds(lower, upper, bound)}) → {args.out}, log "
         f"{_log_path(args.out)}"
     )
-    return 0 if converged else 1
+    return 0 if converged or reached else 1
 
 
-def _bounds(lower: float | None, upper: float) -> str:
+#: What bounds the optimum from above, in words (``bounds_b0.upper_by`` in the log).
+_BOUNDS = {"informed": "the fast informed bound", "mdp": "the underlying MDP's value"}
+
+
+def _upper_bound(model, b0, horizon: int | None) -> tuple[float, str]:
+    """The tighter upper bound at ``b0`` of the value solved for (an H-step solve's by H-step
+    bounds) and which it is: the fast informed bound where the model is small enough, else the MDP's."""
+    from policies.pomdp import informed_upper_bound, mdp_upper_bound
+
+    upper, bound = float(b0 @ mdp_upper_bound(model, horizon=horizon)), "mdp"
+    if model.discount < 1 or horizon is not None:
+        Q = informed_upper_bound(model, horizon=horizon)
+        if Q is not None and float((b0 @ Q).max()) < upper:
+            upper, bound = float((b0 @ Q).max()), "informed"
+    return upper, bound
+
+
+def _bounds(lower: float | None, upper: float, bound: str) -> str:
     if lower is None:
-        return f"the underlying MDP bounds the optimum by {upper:.6f}"
+        return f"{_BOUNDS[bound]} bounds the optimum by {upper:.6f}"
     return (
-        f"the optimal discounted value at b0 lies in [{lower:.6f}, {upper:.6f}]: this policy's value and the "
-        "underlying MDP's; an endless discounted run, not `pomdp simulate --stop-at-terminal`'s figure"
+        f"the optimal discounted value at b0 lies in [{lower:.6f}, {upper:.6f}]: this policy's value and "
+        f"{_BOUNDS[bound]}; an endless discounted run, not `pomdp simulate --stop-at-terminal`'s figure"
     )
 
 

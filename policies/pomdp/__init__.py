@@ -6,7 +6,7 @@ A :class:`POMDP` holds dense transition, observation and reward arrays; a solved
 """
 
 from .alpha_vectors import AlphaVectorPolicy
-from .bounds import mdp_upper_bound
+from .bounds import INFORMED_BOUND_WORK, informed_upper_bound, mdp_upper_bound
 from .exact import ExactSolution, dp_backup, prune, solve_exact
 from .model import POMDP, ObservationModel, RewardModel, TransitionModel, belief_update
 from .perseus import (
@@ -31,6 +31,8 @@ __all__ = [
     "belief_update",
     "check_perseus_policy",
     "mdp_upper_bound",
+    "informed_upper_bound",
+    "INFORMED_BOUND_WORK",
     "dp_backup",
     "point_backup",
     "prune",

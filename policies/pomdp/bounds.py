@@ -1,11 +1,19 @@
-"""An upper bound on the optimal value of a POMDP, to report beside a solver's lower bound.
+"""Upper bounds on the optimal value of a POMDP, to report beside a solver's lower bound.
 
-The value of the fully observable MDP underlying a POMDP bounds the POMDP's optimal value from
-above at every belief: V*(b) ≤ Σ_s b(s) V_MDP(s) (knowing the state can only help). Point-based
-solvers such as Perseus, started below the optimum, give lower bounds (every α-vector is the value
-of some policy), so the two together bracket V*(b0) — the interval ``groundhog pomdp solve``
-reports. The bound is loose where information matters (Tiger: the MDP never has to listen), tight
-where it does not.
+* :func:`mdp_upper_bound` — the value of the fully observable MDP underlying the POMDP bounds its
+  optimal value from above at every belief: V*(b) ≤ Σ_s b(s) V_MDP(s) (knowing the state can only
+  help). Loose where information matters (Tiger: the MDP never has to listen), tight where it does
+  not.
+* :func:`informed_upper_bound` — the fast informed bound (Hauskrecht, "Value-function
+  approximations for partially observable Markov decision processes", JAIR 2000): one vector per
+  action, Q(s, a) = R(a, s) + γ Σ_z max_a' Σ_s' T(a, s, s') O(a, s', z) Q(s', a'), and
+  V*(b) ≤ max_a Σ_s b(s) Q(s, a). It lets the decision after each observation depend on that
+  observation only, not on the whole belief — an optimism between the MDP's and the truth, never
+  above the MDP bound (with observations that reveal the state the two are equal).
+
+Point-based solvers such as Perseus, started below the optimum, give lower bounds (every α-vector
+is the value of some policy), so a lower and an upper bound bracket V*(b0) — the interval
+``groundhog pomdp solve`` reports.
 """
 
 from __future__ import annotations
@@ -14,7 +22,11 @@ import numpy as np
 
 from .model import POMDP
 
-__all__ = ["mdp_upper_bound"]
+__all__ = ["INFORMED_BOUND_WORK", "informed_upper_bound", "mdp_upper_bound"]
+
+#: The largest A·Z·S² for which :func:`informed_upper_bound` is computed (its tables take 8 bytes
+#: each, and each sweep A times as many operations): Hallway2 needs 7.2e5, Tag 1.1e8.
+INFORMED_BOUND_WORK = 4_000_000
 
 
 def mdp_upper_bound(
@@ -43,3 +55,39 @@ def mdp_upper_bound(
         if delta <= tol and gamma < 1:
             return V + gamma * delta / (1.0 - gamma)
     return V
+
+
+def informed_upper_bound(
+    model: POMDP, *, tol: float = 1e-9, max_iterations: int = 100_000, horizon: int | None = None
+) -> np.ndarray | None:
+    """The fast informed bound: ``Q`` of shape (S, A) with V*(b) ≤ max_a (b · Q[:, a]) for every
+    belief b, or None for a model past :data:`INFORMED_BOUND_WORK` (the MDP bound is then all there is).
+
+    Iterated from 0 as :func:`mdp_upper_bound` is, stopped when the sup-norm change δ is at most
+    ``tol`` and raised by γδ/(1 − γ), so it bounds the fixed point even before convergence; with
+    ``horizon`` H, exactly H sweeps: the bound of the H-step optimum (any discount).
+    """
+    A, S, Z = model.n_actions, model.n_states, model.n_observations
+    if A * Z * S * S > INFORMED_BOUND_WORK:
+        return None
+    gamma = model.discount
+    # M[a, z, s, s'] = T(a, s, s') O(a, s', z): where action a from s leads, seen as observation z
+    M = (model.T[:, None, :, :] * np.moveaxis(model.O, 2, 1)[:, :, None, :]).reshape(A * Z * S, S)
+    reward = model.R.T  # (S, A)
+
+    def sweep(Q: np.ndarray) -> np.ndarray:
+        best = (M @ Q).reshape(A, Z, S, A).max(axis=3)  # each observation's best next action
+        return reward + gamma * best.sum(axis=1).T
+
+    Q = np.zeros((S, A))
+    if horizon is not None:
+        for _ in range(horizon):
+            Q = sweep(Q)
+        return Q
+    for _ in range(max_iterations):
+        new = sweep(Q)
+        delta = float(np.abs(new - Q).max())
+        Q = new
+        if delta <= tol and gamma < 1:
+            return Q + gamma * delta / (1.0 - gamma)
+    return Q

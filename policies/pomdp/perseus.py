@@ -50,6 +50,8 @@ class PerseusSolution:
     #: The largest gain a full backup of every belief point would still bring (the Bellman
     #: residual on the belief set) in the last iteration: at most ``tol`` when ``converged``.
     residual: float = float("nan")
+    #: Whether the start belief's value reached the ``target`` the solve was given (and stopped there).
+    reached: bool = False
 
 
 def sample_beliefs(
@@ -192,6 +194,7 @@ def solve_perseus(
     stopping: Literal["residual", "stage"] = "residual",
     time_limit: float | None = None,
     initial: Literal["floor", "blind"] = "floor",
+    target: float | None = None,
 ) -> PerseusSolution:
     """Perseus from a lower bound: min R / (1 − γ), or the blind policies' values.
 
@@ -212,6 +215,9 @@ def solve_perseus(
             taking a for ever whatever is observed, α_a = (I − γ T_a)⁻¹ R_a (as SARSOP starts): a
             lower bound as well, and much nearer the optimum where rewards are mostly costs (Tag),
             so the first stages do not crawl up from the floor.
+        target: stop as soon as the start belief's value reaches it — an upper bound less the gap
+            wanted (:func:`~policies.pomdp.bounds.informed_upper_bound`): the policy is then within
+            that gap of the optimum at the start belief (``reached``), whether or not it converged.
     """
     if not model.discount < 1:
         raise ModelError(
@@ -267,7 +273,20 @@ def solve_perseus(
         # nothing because one backed-up vector happened to cover every belief is not a fixed point
         # (with rewards ≥ 0 the floor is 0, and a first vector worth 0 everywhere ended the solve).
         if improvement <= tol and (residual <= tol or stopping == "stage"):
-            return PerseusSolution(policy, iteration, True, history, len(beliefs), time.perf_counter() - t0, residual)
+            return PerseusSolution(
+                policy,
+                iteration,
+                True,
+                history,
+                len(beliefs),
+                time.perf_counter() - t0,
+                residual,
+                target is not None and history[-1] >= target,
+            )
+        if target is not None and history[-1] >= target:
+            return PerseusSolution(
+                policy, iteration, False, history, len(beliefs), time.perf_counter() - t0, residual, True
+            )
         if time_limit is not None and time.perf_counter() - t0 >= time_limit:
             return PerseusSolution(policy, iteration, False, history, len(beliefs), time.perf_counter() - t0, residual)
     return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0, residual)

@@ -426,3 +426,76 @@ def test_perseus_can_start_from_the_blind_policies():
     assert b.iterations < a.iterations  # fewer stages to the same value
     with pytest.raises(ValueError, match="initial must be 'floor' or 'blind'"):
         solve_perseus(model, n_beliefs=10, initial="zero")  # type: ignore[arg-type]
+
+
+@settings(max_examples=40, deadline=None)
+@given(pomdps(), st.integers(1, 4))
+def test_the_fast_informed_bound_lies_between_the_h_step_optimum_and_the_mdps(model, horizon):
+    """For any model and horizon: V*_H(b0) (exact) ≤ the H-step fast informed bound ≤ the H-step MDP
+    value — and at b0 of every belief the FIB is below the MDP bound."""
+    from policies.pomdp import informed_upper_bound, mdp_upper_bound
+
+    b0 = model.start_belief()
+    exact = solve_exact(model, horizon=horizon).policy.value(b0)
+    Q = informed_upper_bound(model, horizon=horizon)
+    assert Q is not None
+    fib, mdp = float((b0 @ Q).max()), float(b0 @ mdp_upper_bound(model, horizon=horizon))
+    slack = 1e-9 * (1 + abs(mdp))
+    assert exact <= fib + slack and fib <= mdp + slack, (exact, fib, mdp)
+
+
+def test_the_fast_informed_bound_equals_the_mdps_when_observations_reveal_the_state():
+    rng = np.random.default_rng(5)
+    S, A = 4, 3
+    T = rng.dirichlet(np.ones(S), size=(A, S))
+    O = np.repeat(np.eye(S)[None], A, axis=0)  # observation z = the state reached
+    model = POMDP.from_arrays(T, O, rng.normal(0, 5, (A, S)), 0.9)
+    from policies.pomdp import informed_upper_bound, mdp_upper_bound
+
+    Q = informed_upper_bound(model, tol=1e-12)
+    assert Q is not None
+    np.testing.assert_allclose(Q.max(axis=1), mdp_upper_bound(model, tol=1e-12), rtol=0, atol=1e-8)
+
+
+def test_tiger_is_bracketed_much_tighter_by_the_informed_bound(converged):
+    """Tiger: the MDP bound (200: it never needs to listen) against the FIB (87.18) around the exact
+    optimum 19.3713684; too large a model gets None (the MDP bound is all there is)."""
+    from policies.pomdp import INFORMED_BOUND_WORK, informed_upper_bound, mdp_upper_bound
+
+    m = tiger()
+    Q = informed_upper_bound(m)
+    assert Q is not None
+    fib, mdp = float((B0 @ Q).max()), float(B0 @ mdp_upper_bound(m))
+    optimum = converged.policy.value(B0)
+    assert optimum == pytest.approx(19.3713684, abs=1e-6) and optimum < fib < 0.5 * mdp
+    assert fib == pytest.approx(87.179487, abs=1e-5) and mdp == pytest.approx(200.0)
+    S = int(np.sqrt(INFORMED_BOUND_WORK)) + 1  # one action, one observation: A·Z·S² past the limit
+    big = POMDP.from_arrays(np.full((1, S, S), 1.0 / S), np.ones((1, S, 1)), np.zeros((1, S)), 0.9)
+    assert informed_upper_bound(big) is None
+
+
+def test_perseus_stops_once_the_start_value_reaches_its_target():
+    """A target (an upper bound less a gap) ends the solve early, its value at b0 at least the target."""
+    m = tiger()
+    full = solve_perseus(m, n_beliefs=200, seed=1)
+    early = solve_perseus(m, n_beliefs=200, seed=1, target=full.history[-1] - 1.0)
+    assert early.reached and not early.converged and early.iterations < full.iterations
+    assert early.history[-1] >= full.history[-1] - 1.0
+    assert not full.reached
+
+
+def test_pomdp_solve_gap_and_its_bound_in_the_log(tmp_path, capsys):
+    import json
+
+    from groundhog.cli import main
+
+    model = data_dir() / "pomdp" / "tiger.95.pomdp"
+    assert main(["pomdp", "solve", str(model), "--out", str(tmp_path / "t.alpha"), "--no-progress", "--gap", "70"]) == 0
+    said = capsys.readouterr().out
+    assert "stopped within the gap 70 of the upper bound" in said and "the fast informed bound" in said
+    log = json.loads((tmp_path / "t.alpha.json").read_text())
+    assert log["gap_reached"] and log["bounds_b0"]["upper_by"] == "informed"
+    assert log["bounds_b0"]["upper"] - log["value_b0"] <= 70
+    assert (
+        main(["pomdp", "solve", str(model), "--out", str(tmp_path / "e.alpha"), "--method", "exact", "--gap", "1"]) == 2
+    )
