@@ -81,10 +81,14 @@ def _x_axis(ax, xlim: tuple[float, float], xlabel: str) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
 
 
-def _save(fig, path_stem: Path) -> list[Path]:
+#: The files a figure is saved as: PNG for screens and the report, SVG for a paper.
+FORMATS = ("png", "svg")
+
+
+def _save(fig, path_stem: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
     path_stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
-    for ext in ("png", "svg"):
+    for ext in formats:
         p = path_stem.with_suffix(f".{ext}")
         fig.savefig(p, bbox_inches="tight", pad_inches=0.05, dpi=150, metadata=_metadata(ext))
         out.append(p)
@@ -105,8 +109,9 @@ def ecdf_plot(
     xlim: tuple[float, float],
     path_stem: Path,
     xlabel: str = "U (total reward)",
+    formats: Sequence[str] = FORMATS,
 ) -> list[Path]:
-    """One eCDF curve per (label, sample); returns the PNG and SVG paths."""
+    """One eCDF curve per (label, sample); returns the paths of the files saved (``formats``)."""
     with plt.rc_context(_STYLE):
         fig, ax = plt.subplots(figsize=(7.0, 4.5))
         for label, u in series:
@@ -122,7 +127,7 @@ def ecdf_plot(
         ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
         ax.legend(loc="best", fontsize=10)
-        return _save(fig, path_stem)
+        return _save(fig, path_stem, formats)
 
 
 def _notch_inside(u: np.ndarray) -> bool:
@@ -140,6 +145,7 @@ def box_plot(
     xlim: tuple[float, float],
     path_stem: Path,
     xlabel: str = "U (total reward)",
+    formats: Sequence[str] = FORMATS,
 ) -> list[Path]:
     """Horizontal, filled box plots, one per (label, sample), the size of :func:`ecdf_plot`'s figure and
     in the same colours, in the same order (series k in matplotlib's colour Ck). Notched — the
@@ -168,4 +174,4 @@ def box_plot(
         _x_axis(ax, xlim, xlabel)
         ax.set_title(plot_label(title))
         ax.grid(True, alpha=0.4)
-        return _save(fig, path_stem)
+        return _save(fig, path_stem, formats)

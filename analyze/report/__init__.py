@@ -87,9 +87,10 @@ def _figures(
             stem = tmp / f"c{k}-{column}"
             title = f"{study.name}: {clabel}"
             ecdf, box = stem.with_name(stem.name + "-ecdf"), stem.with_name(stem.name + "-box")
-            files = ecdf_plot(series, title=title, xlim=xlim, path_stem=ecdf, xlabel=xlabel)
-            files += box_plot(series, title=title, xlim=xlim, path_stem=box, xlabel=xlabel)
-            pngs = tuple(p for p in files if p.suffix == ".png")
+            # PNG only: the page embeds them (the study's figures folder has the SVGs for a paper)
+            files = ecdf_plot(series, title=title, xlim=xlim, path_stem=ecdf, xlabel=xlabel, formats=("png",))
+            files += box_plot(series, title=title, xlim=xlim, path_stem=box, xlabel=xlabel, formats=("png",))
+            pngs = tuple(files)
             figures.append(Figure(clabel, blabel, mlabel, f"{len(b)} and {len(m)} episodes", pngs))
     return out
 
