@@ -33,10 +33,24 @@ def _blocks() -> list[pytest.ParameterSet]:
     return out
 
 
+@pytest.fixture(scope="module")
+def swarm_arm(tmp_path_factory):
+    """A few trials of the swarm arm the Hugging Face and PyTorch examples select (``ate-b`` of
+    swarm-both-ambiguities), so those examples have rows to work on."""
+    from record import load_study, resolve_study
+    from record.run import RunOptions, record_study
+
+    out = tmp_path_factory.mktemp("swarm")
+    study = load_study(resolve_study("swarm-both-ambiguities"))
+    record_study(study, out=out, trials=3, arms=["ate-b"], run=RunOptions(workers=1, progress=False))
+    return out
+
+
 @pytest.fixture
-def fresh(tmp_path, recorded_fsm_vs_mdp):
-    """A copy of a recorded study (360 episodes) that no catalog has seen."""
+def fresh(tmp_path, recorded_fsm_vs_mdp, swarm_arm):
+    """A copy of a recorded study (360 episodes) and of a swarm arm that no catalog has seen."""
     shutil.copytree(recorded_fsm_vs_mdp, tmp_path / "out", ignore=shutil.ignore_patterns(".groundhog"))
+    shutil.copytree(swarm_arm, tmp_path / "out", ignore=shutil.ignore_patterns(".groundhog"), dirs_exist_ok=True)
     assert sum(1 for _ in (tmp_path / "out").rglob("*.mcap")) >= 200
     return tmp_path
 
