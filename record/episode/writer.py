@@ -38,6 +38,8 @@ from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json
 __all__ = ["EpisodeWriter", "commit_episodes"]
 
 DEFAULT_CHUNK_SIZE = 32 * 1024
+#: The most messages a ``batch`` writer holds before writing them (a long trial's memory stays small).
+BATCH_MESSAGES = 4096
 
 
 def _allowed_types(typ: Any) -> tuple[type, ...]:
@@ -56,6 +58,10 @@ class EpisodeWriter:
         flush_every_step: close a chunk after every step, so a crash loses at most the
             unfinished step (for live recording; costs compression).
         partial: where to write until the episode is complete (default ``NAME.mcap.partial``).
+        batch: keep the messages of :meth:`write` and encode and frame them together
+            (:meth:`write_many`) every :data:`BATCH_MESSAGES` messages, before anything else is
+            written and when the episode finishes — the same file, with less work per message
+            (not with ``flush_every_step``, whose point is to write each step at once).
     """
 
     def __init__(
@@ -67,7 +73,10 @@ class EpisodeWriter:
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         flush_every_step: bool = False,
         partial: Path | None = None,
+        batch: bool = False,
     ) -> None:
+        if batch and flush_every_step:
+            raise ValueError("batch and flush_every_step exclude each other: a batch is written when it is full")
         self.path = Path(path)
         self.partial = Path(partial) if partial is not None else partial_path(self.path)
         self.info = info
@@ -80,6 +89,7 @@ class EpisodeWriter:
         self._types: dict[str, tuple[type, ...]] = {}
         self._encoder = msgspec.json.Encoder()
         self._finished = False
+        self._pending: list[tuple[str, msgspec.Struct, int]] | None = [] if batch else None
 
     # -- lifecycle ---------------------------------------------------------------------------
     def __enter__(self) -> EpisodeWriter:
@@ -156,12 +166,32 @@ class EpisodeWriter:
             ValueError: unknown topic.
             TypeError: the message type is not the topic's type.
         """
+        pending = self._pending
+        if pending is not None:  # refused at once, as without a batch; written with the batch
+            types = self._types.get(topic)
+            if types is None:
+                if topic not in TOPICS:
+                    raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
+                types = self._types[topic] = _allowed_types(TOPICS[topic][1])
+            if not isinstance(message, types):
+                raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
+            pending.append((topic, message, step))
+            if len(pending) >= BATCH_MESSAGES:
+                self._write_pending()
+            return
         channel_id = self._channel(topic, message)
         if not isinstance(message, self._types[topic]):
             raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
         t = step * NS_PER_STEP
         assert self._writer is not None
         self._writer.add_message(channel_id, t, self._encoder.encode(message))
+
+    def _write_pending(self) -> None:
+        """Write the messages a ``batch`` writer holds (before anything else goes into the file)."""
+        pending = self._pending
+        if pending:
+            self._pending = []
+            self.write_many(pending)
 
     def write_many(self, messages: Sequence[tuple[str, msgspec.Struct, int]]) -> None:
         """Log ``(topic, message, step)`` messages in order, encoded in one pass; the file is the same
@@ -173,6 +203,8 @@ class EpisodeWriter:
         """
         if not messages:
             return
+        if self._pending:
+            self._write_pending()
         allowed: dict[str, tuple[type, ...]] = {}
         for topic, message, _step in messages:
             types = allowed.get(topic)
@@ -194,6 +226,7 @@ class EpisodeWriter:
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
         what the topic's type encodes; :mod:`record.episode.compiled.swarm_json`)."""
+        self._write_pending()
         channel_id = self._channels.get(topic)
         if channel_id is None:
             channel_id = self._register(topic)
@@ -208,6 +241,7 @@ class EpisodeWriter:
         ``steps[m]``. The file is the same as from :meth:`write_encoded` for each in turn."""
         if self._flush_every_step:
             raise ValueError("write_encoded_many cannot close a chunk after every step")
+        self._write_pending()
         assert self._writer is not None
         starts = np.concatenate(([0], ends[:-1])).astype(np.int64)
         channel_of = np.zeros(len(topics), dtype=np.int64)
@@ -240,6 +274,7 @@ class EpisodeWriter:
         if not more_agents_json:
             self.write("/step", step, t)
             return
+        self._write_pending()
         channel_id = self._channel("/step", step)
         if not isinstance(step, Step) or not step.agents:
             raise TypeError("write_step needs a Step with at least one agent")
@@ -263,6 +298,7 @@ class EpisodeWriter:
         before that leaves ``.partial`` files, never a half episode under a real name).
         """
         assert self._writer is not None and self._stream is not None, "open() the writer first"
+        self._write_pending()
         self._writer.add_metadata("summary", encode_metadata(summary))  # closes the open chunk
         self._writer.finish()
         self._stream.flush()
@@ -280,6 +316,7 @@ class EpisodeWriter:
         :func:`write_partial` to put on disk."""
         stream = self._stream
         assert self._writer is not None and isinstance(stream, io.BytesIO), "open(in_memory=True) the writer first"
+        self._write_pending()
         self._writer.add_metadata("summary", encode_metadata(summary))  # closes the open chunk
         self._writer.finish()
         self._finished = True

@@ -106,19 +106,19 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
     if isinstance(sc, GymnasiumScenario):
         env = resources.built((arm.scenario_sha256, "gym-env"), lambda: make_env(sc))
         attachments["gym.json"] = ("application/json", gym_note(sc, env))
-        with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments) as writer:
+        with EpisodeWriter(path, episode_info(ctx, trial), attachments=attachments, batch=True) as writer:
             summary = run_gym(arm, sc, env, writer, world_rng, agent_rngs[0], resources, external)
             return writer.finish(summary, defer_commit=defer_commit)
     if isinstance(sc, TrafficScenario):
         info = episode_info(ctx, trial)
-        with EpisodeWriter(path, info, attachments=attachments) as writer:
+        with EpisodeWriter(path, info, attachments=attachments, batch=True) as writer:
             summary = run_traffic(arm, sc, writer, world_rng, resources, external, agent_rngs[0])
             return writer.finish(summary, defer_commit=defer_commit)
     grid = arm.grid
     assert grid is not None  # every foraging arm has a map (checked when the study is loaded)
     swarm = _virtual_agents(ctx, sc, grid, resources) if isinstance(sc, SwarmScenario) else None
     info = episode_info(ctx, trial, list(swarm.sources) if swarm is not None else None)
-    with EpisodeWriter(path, info, attachments=attachments) as writer:
+    with EpisodeWriter(path, info, attachments=attachments, batch=True) as writer:
         viz = FoxgloveTopics(writer, grid) if ctx.foxglove else None
         if isinstance(sc, SwarmScenario):
             summary = run_swarm(arm, sc, grid, writer, world_rng, agent_rngs, resources, viz, swarm)

@@ -64,3 +64,48 @@ def test_write_many_refuses_a_message_on_the_wrong_topic(tmp_path):
         _write(tmp_path / "a.mcap", [("/events", step, 0)], many=True)
     with pytest.raises(ValueError, match="unknown topic '/nope'"):
         _write(tmp_path / "b.mcap", [("/nope", step, 0)], many=True)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 1), st.integers(0, 10**6)), max_size=120),
+    st.lists(st.integers(0, 120), max_size=4),
+    st.sampled_from([1, 7, 4096]),
+)
+def test_a_batch_writer_writes_what_write_writes(tmp_path_factory, kinds, encoded_at, batch_size):
+    """``batch=True`` (what `groundhog record` uses) holds write()'s messages and writes them together —
+    in pieces of BATCH_MESSAGES and before a pre-encoded message — and the file is the same."""
+    import msgspec
+
+    from record.episode import writer as module
+
+    messages = [_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
+    d = tmp_path_factory.mktemp("b")
+    files = []
+    old = module.BATCH_MESSAGES
+    module.BATCH_MESSAGES = batch_size
+    try:
+        for name, batch in (("a.mcap", True), ("b.mcap", False)):
+            ctx = TrialContext(study=_STUDY.name, arm=_ARM, root_seed=_STUDY.seed)
+            info = episode_info(ctx, 0)
+            with EpisodeWriter(d / name, info, attachments=trial_attachments(_ARM), chunk_size=2048, batch=batch) as w:
+                for k, (topic, message, t) in enumerate(messages):
+                    if k in encoded_at and topic == "/step":  # a pre-encoded message between the others
+                        w.write_encoded(topic, msgspec.json.encode(message), t)
+                    else:
+                        w.write(topic, message, t)
+                files.append(w.finish(_SUMMARY).read_bytes())
+    finally:
+        module.BATCH_MESSAGES = old
+    assert files[0] == files[1]
+
+
+def test_a_batch_writer_refuses_a_bad_message_at_once(tmp_path):
+    ctx = TrialContext(study=_STUDY.name, arm=_ARM, root_seed=_STUDY.seed)
+    with EpisodeWriter(tmp_path / "a.mcap", episode_info(ctx, 0), attachments=trial_attachments(_ARM), batch=True) as w:
+        with pytest.raises(TypeError, match="topic /events carries"):
+            w.write("/events", _message(0, 0, 1)[1], 0)
+        with pytest.raises(ValueError, match="unknown topic '/nope'"):
+            w.write("/nope", _message(0, 0, 1)[1], 0)
+    with pytest.raises(ValueError, match="exclude each other"):
+        EpisodeWriter(tmp_path / "b.mcap", episode_info(ctx, 0), attachments={}, batch=True, flush_every_step=True)
