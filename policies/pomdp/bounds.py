@@ -24,9 +24,10 @@ from .model import POMDP
 
 __all__ = ["INFORMED_BOUND_WORK", "informed_upper_bound", "mdp_upper_bound"]
 
-#: The largest A·Z·S² for which :func:`informed_upper_bound` is computed (its tables take 8 bytes
-#: each, and each sweep A times as many operations): Hallway2 needs 7.2e5, Tag 1.1e8.
-INFORMED_BOUND_WORK = 4_000_000
+#: The most entries :func:`informed_upper_bound` keeps: nonzero entries of its (A·Z·S, S) table of
+#: T(a, s, s') O(a, s', z) — at most nnz(T)·Z — and of its (A·Z·S, A) table of each sweep (8 bytes
+#: each). TagAvoid needs 2.8e5 and 6.5e5; a dense model of S states S² of the first.
+INFORMED_BOUND_WORK = 20_000_000
 
 
 def mdp_upper_bound(
@@ -61,22 +62,30 @@ def informed_upper_bound(
     model: POMDP, *, tol: float = 1e-9, max_iterations: int = 100_000, horizon: int | None = None
 ) -> np.ndarray | None:
     """The fast informed bound: ``Q`` of shape (S, A) with V*(b) ≤ max_a (b · Q[:, a]) for every
-    belief b, or None for a model past :data:`INFORMED_BOUND_WORK` (the MDP bound is then all there is).
+    belief b, or None for a model whose tables pass :data:`INFORMED_BOUND_WORK` entries (the MDP
+    bound is then all there is).
 
     Iterated from 0 as :func:`mdp_upper_bound` is, stopped when the sup-norm change δ is at most
     ``tol`` and raised by γδ/(1 − γ), so it bounds the fixed point even before convergence; with
     ``horizon`` H, exactly H sweeps: the bound of the H-step optimum (any discount).
     """
+    from scipy import sparse
+
     A, S, Z = model.n_actions, model.n_states, model.n_observations
-    if A * Z * S * S > INFORMED_BOUND_WORK:
+    if int(np.count_nonzero(model.T)) * Z > INFORMED_BOUND_WORK or A * Z * S * A > INFORMED_BOUND_WORK:
         return None
     gamma = model.discount
-    # M[a, z, s, s'] = T(a, s, s') O(a, s', z): where action a from s leads, seen as observation z
-    M = (model.T[:, None, :, :] * np.moveaxis(model.O, 2, 1)[:, :, None, :]).reshape(A * Z * S, S)
+    # M[(a, z, s), s'] = T(a, s, s') O(a, s', z): where action a from s leads, seen as observation z
+    # (sparse: a state leads to few others in most models)
+    blocks = []
+    for a in range(A):
+        Ta = sparse.csr_matrix(model.T[a])
+        blocks += [Ta.multiply(model.O[a][:, z][None, :]) for z in range(Z)]
+    M = sparse.vstack(blocks, format="csr")
     reward = model.R.T  # (S, A)
 
     def sweep(Q: np.ndarray) -> np.ndarray:
-        best = (M @ Q).reshape(A, Z, S, A).max(axis=3)  # each observation's best next action
+        best = np.asarray(M @ Q).reshape(A, Z, S, A).max(axis=3)  # each observation's best next action
         return reward + gamma * best.sum(axis=1).T
 
     Q = np.zeros((S, A))

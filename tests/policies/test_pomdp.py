@@ -469,7 +469,7 @@ def test_tiger_is_bracketed_much_tighter_by_the_informed_bound(converged):
     optimum = converged.policy.value(B0)
     assert optimum == pytest.approx(19.3713684, abs=1e-6) and optimum < fib < 0.5 * mdp
     assert fib == pytest.approx(87.179487, abs=1e-5) and mdp == pytest.approx(200.0)
-    S = int(np.sqrt(INFORMED_BOUND_WORK)) + 1  # one action, one observation: A·Z·S² past the limit
+    S = int(np.sqrt(INFORMED_BOUND_WORK)) + 1  # a dense T of one action, one observation: S² entries
     big = POMDP.from_arrays(np.full((1, S, S), 1.0 / S), np.ones((1, S, 1)), np.zeros((1, S)), 0.9)
     assert informed_upper_bound(big) is None
 
