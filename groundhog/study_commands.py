@@ -10,7 +10,20 @@ from .verbs import Verb, add_json, add_out, add_policies, add_study, bounded, em
 
 __all__ = ["VERBS"]
 
-BENCHMARKS = ("vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "envs", "reproduce", "validate", "all")
+BENCHMARKS = (
+    "vi",
+    "record",
+    "export",
+    "swarm",
+    "replay",
+    "pomdp",
+    "traffic",
+    "envs",
+    "reproduce",
+    "validate",
+    "traffic-equivalence",
+    "all",
+)
 
 
 def _load(study: str, training_sets: int | None = None):  # -> record.config.Study
@@ -282,8 +295,9 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
         metavar="|".join(BENCHMARKS),
         help="what to measure (default: all; 'reproduce' — every bundled study at --trials, in a "
         "subprocess, with the peak memory of all its processes together — and 'validate' — "
-        "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — only when "
-        "named)",
+        "datasets validate on 14 swarm arms × --trials episodes (715: 10,010) — and "
+        "'traffic-equivalence' — the traffic study recorded at --trials by the code before its "
+        "compiled trial (or --reference DIR) and by this code, compared arm by arm — only when named)",
     )
     p.add_argument("--trials", type=bounded(1), default=500, help="trials per measurement (default: 500)")
     p.add_argument("--repeat", type=bounded(1, 100), default=3, help="repeats; medians are reported (default: 3)")
@@ -305,8 +319,8 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--reference",
         type=Path,
-        help="a source tree of the code to compare the swarm trials with (default: the last commit before the "
-        "compiled loops, from this checkout's git history)",
+        help="a source tree of the code to compare with (swarm: default the last commit before the compiled "
+        "loops; traffic-equivalence: the last before the compiled traffic trial; from this checkout's git history)",
     )
 
 

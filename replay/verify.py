@@ -34,6 +34,7 @@ from record.episode import (
 from record.errors import EpisodeError, RecordError
 from record.run import Resources, TrialContext, load_virtual_swarm, run_trial
 from record.run.external import Factory, code_for
+from record.version import NUMPY_TRAFFIC_VERSIONS
 
 from .errors import ReplayError
 
@@ -255,7 +256,15 @@ def verify_episode(
                 f"code to re-simulate it (--policy {info.group}=MODULE:FACTORY; API: policies=)"
             )
     ctx = TrialContext(
-        info.study, arm, info.seed_entropy, False, replay, load_virtual_swarm if replay else None, stream, external
+        info.study,
+        arm,
+        info.seed_entropy,
+        False,
+        replay,
+        load_virtual_swarm if replay else None,
+        stream,
+        external,
+        reference=info.world == "traffic" and info.code_version in NUMPY_TRAFFIC_VERSIONS,
     )
     with tempfile.TemporaryDirectory(prefix="groundhog-verify-") as tmp:
         again_path = run_trial(ctx, info.trial, Path(tmp) / "again.mcap", resources or Resources())

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["REFERENCE_COMMIT", "REFERENCE_RATE_AT_TARGETS", "bench_swarm", "reference_rate"]
+__all__ = ["REFERENCE_COMMIT", "REFERENCE_RATE_AT_TARGETS", "bench_swarm", "reference_rate", "reference_tree"]
 
 #: The last commit before the compiled trial loops: ``bench swarm`` measures it as the reference.
 REFERENCE_COMMIT = "59d13a7"
@@ -76,9 +76,9 @@ print(json.dumps({"first": first, **worker, "rss_alone": alone}))
 """
 
 
-def _reference_tree(reference: Path | None) -> Path | None:
-    """A source tree of the reference code: ``reference`` as given, or the reference commit extracted
-    from this checkout's git history (None outside a git checkout)."""
+def reference_tree(reference: Path | None, commit: str = REFERENCE_COMMIT) -> Path | None:
+    """A source tree of the reference code: ``reference`` as given, or ``commit`` extracted from
+    this checkout's git history into a temporary folder (None outside a git checkout)."""
     import subprocess
 
     if reference is not None:
@@ -90,7 +90,7 @@ def _reference_tree(reference: Path | None) -> Path | None:
         top = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True
         ).stdout.strip()
-        archive = subprocess.run(["git", "-C", top, "archive", REFERENCE_COMMIT], capture_output=True, check=True)
+        archive = subprocess.run(["git", "-C", top, "archive", commit], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", str(target)], input=archive.stdout, check=True)
     except (OSError, subprocess.CalledProcessError):
         shutil.rmtree(target, ignore_errors=True)
@@ -130,7 +130,7 @@ def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path |
     from record.config import load_study, resolve_study
 
     print(f"\n## Swarm trials, one worker, recording included ({trials} trials of 300 steps per measurement)")
-    tree = _reference_tree(reference)
+    tree = reference_tree(reference)
     if tree is None:
         print("  reference: not measured (no git checkout with the reference commit; pass --reference DIR)")
     else:
@@ -177,7 +177,7 @@ def reference_rate(trials: int = 4, repeat: int = 1) -> float | None:
     recording included, as :func:`bench_swarm` measures it — or None outside a git checkout."""
     from record.config import load_study, resolve_study
 
-    tree = _reference_tree(None)
+    tree = reference_tree(None)
     if tree is None:
         return None
     try:

@@ -573,7 +573,8 @@ def run_benchmarks(
     reference: Path | None = None,
 ) -> None:
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
-    ``traffic``, ``envs`` or ``all``; ``reproduce`` and ``validate`` only when named); print the figures."""
+    ``traffic``, ``envs`` or ``all``; ``reproduce``, ``validate`` and ``traffic-equivalence`` only when
+    named); print the figures."""
     chosen = {"vi", "record", "export", "swarm", "replay", "pomdp", "traffic", "envs"} if "all" in what else set(what)
     print(f"# groundhog bench — {time.strftime('%Y-%m-%d')} — {_machine()}")
     print(f"medians of {repeat} runs; numpy {np.__version__}")
@@ -597,6 +598,10 @@ def run_benchmarks(
         bench_reproduce(trials, workers)
     if "validate" in what:
         bench_validate(trials, workers)
+    if "traffic-equivalence" in what:
+        from .traffic_equivalence import bench_traffic_equivalence
+
+        bench_traffic_equivalence(trials, workers, reference)
     if solved is not None:
         shutil.rmtree(solved, ignore_errors=True)
     for d in dirs.values():

@@ -26,6 +26,7 @@ from ..bum import bum_update
 from ..errors import ModelError
 from ..pomdp.alpha_vectors import AlphaVectorPolicy
 from ..pomdp.model import POMDP
+from . import compiled
 
 __all__ = ["FixedTimeController", "MultiModelPOMDP", "POMDPController", "TrafficArbitration", "queue_means"]
 
@@ -72,27 +73,54 @@ class FixedTimeController:
 
 
 class POMDPController:
-    """One POMDP decision-maker: its belief, updated by eq. 3.11, and its α-vector policy."""
+    """One POMDP decision-maker: its belief, updated by eq. 3.11, and its α-vector policy.
 
-    def __init__(self, model: POMDP, policy: AlphaVectorPolicy, *, start: np.ndarray | None = None) -> None:
+    The arithmetic is :mod:`.compiled`'s (fixed summation order); ``reference=True`` keeps
+    Groundhog 0.1's NumPy products, to re-simulate episodes recorded with them.
+    """
+
+    def __init__(
+        self,
+        model: POMDP,
+        policy: AlphaVectorPolicy,
+        *,
+        start: np.ndarray | None = None,
+        reference: bool = False,
+    ) -> None:
         if policy.n_states != model.n_states:
             raise ModelError(f"policy has {policy.n_states} states, the model {model.n_states}")
         self.model, self.policy = model, policy
-        self._start = model.start_belief() if start is None else np.asarray(start, dtype=float)
+        self.reference = reference
+        self.start = model.start_belief() if start is None else np.asarray(start, dtype=float)
+        self.deciders = compiled.deciders([model], [policy])
+        self._votes = np.zeros(1, dtype=np.int64)
+        self._acc = np.zeros(len(policy), dtype=np.float32)
+        self._likelihood = np.zeros(1)
         self.reset()
 
     def reset(self) -> None:
-        self.belief = self._start.copy()
+        self.B = self.start[None, :].copy()
+
+    @property
+    def belief(self) -> np.ndarray:
+        """The controller's belief over the states."""
+        return self.B[0]
 
     def act(self) -> int:
-        return self.policy.action(self.belief)
+        if self.reference:
+            return self.policy.action(self.B[0])
+        compiled.best_actions(self.deciders, self.B, self._votes, self._acc)
+        return int(self._votes[0])
 
     def observe(self, action: int, observation: int) -> float:
         """Update the belief; returns P(o | b, a) (0: the observation is impossible, belief kept)."""
-        joint = (self.belief @ self.model.T[action]) * self.model.O[action, :, observation]
+        if not self.reference:
+            compiled.update_beliefs(self.deciders, self.B, action, observation, self._likelihood)
+            return float(self._likelihood[0])
+        joint = (self.B[0] @ self.model.T[action]) * self.model.O[action, :, observation]
         p = float(joint.sum())
         if p > 0.0:
-            self.belief = joint / p
+            self.B[0] = joint / p
         return p
 
 
@@ -110,11 +138,11 @@ class TrafficArbitration:
 class MultiModelPOMDP:
     """A multi-model POMDP (Alg. 4.3 / 4.4) over named (model, policy) decision-makers.
 
-    The decision-makers' beliefs are one (k, S) array and their models and α-vectors are stacked,
-    so a step costs a few batched numpy operations whatever the number of models. The vote reads
-    the stacked α-vectors in single precision (half the memory traffic, which bounds this step):
-    values agree with double precision to about 1e-6 relative, so only actions whose values tie
-    at that level can be decided differently — where either is as good as the other.
+    The decision-makers' beliefs are one (k, S) array and their models and α-vectors are stacked
+    (:class:`.compiled.Deciders`); votes, beliefs and the BUM are :mod:`.compiled`'s arithmetic, in
+    double precision and a fixed order. ``reference=True`` keeps Groundhog 0.1's NumPy arithmetic
+    (the vote in single precision, the products in BLAS order), to re-simulate episodes recorded
+    with it.
     """
 
     def __init__(
@@ -123,6 +151,7 @@ class MultiModelPOMDP:
         *,
         arbitration: str,
         start: np.ndarray | None = None,
+        reference: bool = False,
     ) -> None:
         if arbitration not in TRAFFIC_ARBITRATIONS:
             raise ModelError(f"arbitration must be one of {TRAFFIC_ARBITRATIONS}, got {arbitration!r}")
@@ -147,23 +176,38 @@ class MultiModelPOMDP:
         for j, (_n, _m, p) in enumerate(deciders):
             self._V[j, : len(p)] = p.vectors
             self._A[j, : len(p)] = p.actions
-        self._start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
+        self.start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
         self._rows = np.arange(len(deciders))
         self._counts: tuple[int, np.ndarray] | None = None
+        self.reference = reference
+        self.deciders = compiled.deciders(self.models, [p for _n, _m, p in deciders])
+        self._votes = np.zeros(len(deciders), dtype=np.int64)
+        self._acc = np.zeros(k_max, dtype=np.float32)
+        self._likelihoods = np.zeros(len(deciders))
+        self._scores = np.zeros(self.n_actions)
         self.reset()
 
     def reset(self) -> None:
         k = len(self.models)
-        self.B = np.repeat(self._start[None, :], k, axis=0)
-        self.weights: tuple[float, ...] = tuple([1.0 / k] * k)
+        self.B = np.repeat(self.start[None, :], k, axis=0)
+        self._w = np.full(k, 1.0 / k)
+        self.weights: tuple[float, ...] = tuple(self._w.tolist())
         self.last: TrafficArbitration | None = None
 
     def votes(self) -> tuple[int, ...]:
+        """Each decision-maker's action at its own belief."""
+        if not self.reference:
+            compiled.best_actions(self.deciders, self.B, self._votes, self._acc)
+            return tuple(self._votes.tolist())
         values = np.matmul(self._V, self.B.astype(np.float32)[:, :, None])[:, :, 0]
         return tuple(self._A[self._rows, values.argmax(axis=1)].tolist())
 
     def act(self) -> int:
         votes = self.votes()
+        if not self.reference:
+            chosen = compiled.tally(self._votes, self._w, self.arbitration == "wmv", self._scores)
+            self.last = TrafficArbitration(self.arbitration, votes, self.weights, tuple(self._scores.tolist()), chosen)
+            return chosen
         scores = [0.0] * self.n_actions
         for v, w in zip(votes, self.weights, strict=True):
             scores[v] += w if self.arbitration == "wmv" else 1.0
@@ -172,6 +216,11 @@ class MultiModelPOMDP:
         return chosen
 
     def observe(self, action: int, observation: int) -> None:
+        if not self.reference:
+            compiled.update_beliefs(self.deciders, self.B, action, observation, self._likelihoods)
+            compiled.bum_update(self._w, self._likelihoods)
+            self.weights = tuple(self._w.tolist())
+            return
         predicted = np.matmul(self.B[:, None, :], self._T[action])[:, 0, :]
         joint = predicted * self._O[action][observation]
         likelihoods = joint.sum(axis=1)
@@ -186,7 +235,9 @@ class MultiModelPOMDP:
     def queue_means(self, c_max: int) -> np.ndarray:
         """E[m], E[n] of every decision-maker's belief, shape (k, 2)."""
         if self._counts is None or self._counts[0] != c_max:
-            side = c_max + 1
-            idx = np.arange(self.B.shape[1]) % (side * side)
-            self._counts = (c_max, np.stack([idx // side, idx % side], axis=1).astype(float))
+            self._counts = (c_max, compiled.queue_counts(self.B.shape[1], c_max))
+        if not self.reference:
+            out = np.empty((self.B.shape[0], 2))
+            compiled.queue_means(self._counts[1], self.B, out)
+            return out
         return self.B @ self._counts[1]

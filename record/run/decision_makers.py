@@ -223,8 +223,9 @@ def solve_traffic_policies(arms: Sequence[Arm], cache: PolicyCache, *, workers: 
     return len(missing)
 
 
-def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> TrafficController:
-    """The signal controller of a traffic scenario (solving or loading its POMDP policies)."""
+def traffic_controller(sc: TrafficScenario, cache: PolicyCache, *, reference: bool = False) -> TrafficController:
+    """The signal controller of a traffic scenario (solving or loading its POMDP policies;
+    ``reference``: POMDP controllers with Groundhog 0.1's NumPy arithmetic)."""
     spec = sc.policy
     if isinstance(spec, FixedTimePolicy):
         return FixedTimeController(spec.k, actuated=spec.actuated)
@@ -235,8 +236,8 @@ def traffic_controller(sc: TrafficScenario, cache: PolicyCache) -> TrafficContro
     model = deciders[0][1]
     start = model.uniform_belief() if sc.initial_belief == "uniform" else model.start_belief()
     if isinstance(spec, SinglePOMDPPolicy):
-        return POMDPController(model, deciders[0][2], start=start)
-    return MultiModelPOMDP(deciders, arbitration=spec.arbitration, start=start)
+        return POMDPController(model, deciders[0][2], start=start, reference=reference)
+    return MultiModelPOMDP(deciders, arbitration=spec.arbitration, start=start, reference=reference)
 
 
 def swarm_policies(scenario: SwarmScenario, grid: GridMap) -> list[ForagingPolicy[SwarmObservation]]:

@@ -44,6 +44,8 @@ class TrialContext:
         stream: spawn-key offset of the arm index (training stages draw from streams of their own).
         external: the code of the arm's external decision-maker (``module:factory`` or the factory;
             :mod:`record.run.external`), for an arm that declares one.
+        reference: POMDP traffic controllers with Groundhog 0.1's NumPy arithmetic (to re-simulate
+            traffic episodes recorded by a version in :data:`record.version.NUMPY_TRAFFIC_VERSIONS`).
     """
 
     study: str
@@ -54,6 +56,7 @@ class TrialContext:
     virtual_agents: VirtualAgentsLoader | None = None
     stream: int = 0
     external: str | Factory | None = None
+    reference: bool = False
 
 
 def episode_info(ctx: TrialContext, trial: int, replayed: list[str] | None = None) -> EpisodeInfo:
@@ -112,7 +115,9 @@ def run_trial(ctx: TrialContext, trial: int, path: Path, resources: Resources, *
     if isinstance(sc, TrafficScenario):
         info = episode_info(ctx, trial)
         with EpisodeWriter(path, info, attachments=attachments, batch=True) as writer:
-            summary = run_traffic(arm, sc, writer, world_rng, resources, external, agent_rngs[0])
+            summary = run_traffic(
+                arm, sc, writer, world_rng, resources, external, agent_rngs[0], reference=ctx.reference
+            )
             return writer.finish(summary, defer_commit=defer_commit)
     grid = arm.grid
     assert grid is not None  # every foraging arm has a map (checked when the study is loaded)
