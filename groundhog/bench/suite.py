@@ -307,6 +307,8 @@ def bench_minari(layout: StudyLayout, repeat: int) -> None:
 REFERENCE_PERSEUS_SECONDS = 150  # "a reference numpy Perseus took about 2.5 minutes for one policy" (quoted)
 TARGET_TRAFFIC_SOLVE_SECONDS = 600  # the 8 traffic policies at c_max = 5, in all
 TARGET_TRAFFIC_STUDY_SECONDS = 300  # the 40,000-trial study on 2 cores
+TARGET_TRAFFIC_TRIAL_MS = 1.0  # issue 27: a multi-model traffic trial, compiled
+TRAFFIC_KINDS = (("fixed-time", "fsm-T0O0"), ("single POMDP", "pomdp-T1O1"), ("MM-POMDP, WMV", "wmv-T4O1"))
 
 
 TARGET_POMDP_STARTUP_SECONDS = 1.0  # `pomdp solve`'s own start, the interpreter's included (issue 27)
@@ -430,7 +432,34 @@ def bench_traffic(trials: int, workers: int | None, cache_dir: Path | None) -> N
     )
     own, children = _peak_rss_mb()
     print(f"  peak RSS: {own:,.0f} MB (largest worker {children:,.0f} MB)")
+    _traffic_trials(study, work, max(10, trials // 4))
     shutil.rmtree(work, ignore_errors=True)
+
+
+def _traffic_trials(study: Any, work: Path, trials: int) -> None:
+    """Per trial in one process, compiled against the reference (0.1's NumPy arithmetic, step by
+    step), the medians of ``trials`` trials of each kind of controller, measured side by side."""
+    from record.run import Resources, TrialContext, run_trial
+
+    print(f"  per trial, one process (medians of {trials}; reference: Groundhog 0.1's step-by-step NumPy trial):")
+    resources = Resources()
+    for label, arm in TRAFFIC_KINDS:
+        times: dict[bool, list[float]] = {False: [], True: []}
+        for reference in (False, True):
+            ctx = TrialContext(study.name, study.arm(arm), study.seed, reference=reference)
+            run_trial(ctx, 0, work / f"warm-{reference}.mcap", resources)  # compile or load, build the controller
+            for t in range(trials):
+                t0 = time.perf_counter()
+                run_trial(ctx, t, work / f"{arm}-{reference}-{t}.mcap", resources)
+                times[reference].append(time.perf_counter() - t0)
+        new, old = statistics.median(times[False]) * 1000, statistics.median(times[True]) * 1000
+        verdict = (
+            f" (target ≤ {TARGET_TRAFFIC_TRIAL_MS:g} ms: {'met' if new <= TARGET_TRAFFIC_TRIAL_MS else 'NOT met'})"
+        )
+        print(
+            f"    {label:14s} {new:6.2f} ms, reference {old:6.2f} ms: ×{old / new:.1f}"
+            + (verdict if "MM" in label else "")
+        )
 
 
 ORIGINAL_REPRODUCE_MINUTES = 85  # every bundled study at 1000 trials before the compiled loops (issue 11, quoted)

@@ -209,4 +209,6 @@ def bench_traffic_equivalence(trials: int, workers: int | None, reference: Path 
         f"the other's interval; vote figures at most {worst:.2f} points apart — "
         f"{'equivalent' if ok else 'NOT shown equivalent'}"
     )
+    if 100 / trials > 1.0:
+        print(f"  (one trial is {100 / trials:.1f} points of a vote figure at {trials} trials: judge at --trials 1000)")
     return ok
