@@ -40,11 +40,11 @@ _SWARM_CASES = (
 _MEASURE = """
 import json, os, pathlib, resource, shutil, sys, tempfile, time
 from record import load_study, resolve_study
-from record.run import record_study
-try:  # how a run executes: one option record today, keywords in the reference code
-    from record.run import RunOptions
-    ONE = {"run": RunOptions(**ONE)}
+try:  # one entry point and one option record today; replay's entry point and keywords in the reference
+    from record.run import RunOptions, record_study
+    ONE = {"run": RunOptions(workers=1, progress=False)}
 except ImportError:
+    from replay import record_study
     ONE = {"workers": 1, "progress": False}
 study, arm, trials, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 s = load_study(resolve_study(study))

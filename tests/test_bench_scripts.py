@@ -1,0 +1,27 @@
+"""The benchmarks' measuring scripts run on today's code and on the reference code they compare with.
+
+The figures themselves are measured, not asserted (BENCHMARKS.md); what is tested is that the
+scripts still run on both trees, which the public API's changes can break unnoticed.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from groundhog.bench import compiled_swarm
+
+
+@pytest.mark.slow
+def test_the_swarm_measurement_runs_on_this_code_and_on_the_reference_commit():
+    mine = compiled_swarm._measure("swarm-both-ambiguities", "ate-b", 1, 1)
+    assert len(mine["runs"]) == 1 and mine["runs"][0] > 0 and mine["rss"] > 0
+    tree = compiled_swarm.reference_tree(None)
+    if tree is None:
+        pytest.skip(f"no git history with the reference commit {compiled_swarm.REFERENCE_COMMIT} in this checkout")
+    try:
+        theirs = compiled_swarm._measure("swarm-both-ambiguities", "ate-b", 1, 1, source=tree)
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+    assert len(theirs["runs"]) == 1 and theirs["runs"][0] > 0
