@@ -172,9 +172,11 @@ def bench_swarm(trials: int, repeat: int, workers: int | None, reference: Path |
         shutil.rmtree(tree, ignore_errors=True)
 
 
-def reference_rate(trials: int = 4, repeat: int = 1) -> float | None:
+def reference_rate(trials: int = 20, repeat: int = 1) -> float | None:
     """The reference code's swarm rate on this machine now — agent-steps/s of AT&E with 8 agents,
-    recording included, as :func:`bench_swarm` measures it — or None outside a git checkout."""
+    recording included, as :func:`bench_swarm` measures it — or None outside a git checkout. (4
+    trials read 11,130/s where 100 trials, the median of 3, read 19,542/s in the same hour: the
+    first trials of the reference are not its steady rate, so take 20.)"""
     from record.config import load_study, resolve_study
 
     tree = reference_tree(None)
