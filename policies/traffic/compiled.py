@@ -4,8 +4,8 @@ A POMDP controller (one model) and a multi-model controller (k models) do the sa
 each step, and both do them here, on one :class:`Deciders` record of stacked arrays:
 
 * **vote** (:func:`best_actions`) — each model's best α-vector at its own belief, α · b summed
-  state by state in state order, in single precision (reading the α-vectors is what bounds a
-  step, and single precision halves it; values agree with double precision to about 1e-6
+  state by state in state order, in single precision (the vote is most of a step's cost, and
+  single precision halves it; values agree with double precision to about 1e-6
   relative, so only actions whose values tie at that level, where either is as good as the
   other, can be decided differently); the first of equal values wins (NumPy's ``argmax`` rule).
   A state the belief gives probability 0 adds exactly ``±0`` and is skipped.
