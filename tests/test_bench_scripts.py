@@ -25,3 +25,18 @@ def test_the_swarm_measurement_runs_on_this_code_and_on_the_reference_commit():
     finally:
         shutil.rmtree(tree, ignore_errors=True)
     assert len(theirs["runs"]) == 1 and theirs["runs"][0] > 0
+
+
+@pytest.mark.slow
+def test_the_traffic_equivalence_records_both_codes_and_verifies_the_old_episodes(capsys):
+    from groundhog.bench.traffic_equivalence import REFERENCE_COMMIT, bench_traffic_equivalence
+
+    tree = compiled_swarm.reference_tree(None, REFERENCE_COMMIT)
+    if tree is None:
+        pytest.skip(f"no git history with the reference commit {REFERENCE_COMMIT} in this checkout")
+    try:
+        bench_traffic_equivalence(2, 2, tree)
+    finally:
+        shutil.rmtree(tree, ignore_errors=True)
+    out = capsys.readouterr().out
+    assert "40 of 40 reproduced" in out and "40 arms: 0 with a corrected p < 0.05" in out

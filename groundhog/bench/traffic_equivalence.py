@@ -14,10 +14,13 @@ git history, commit :data:`REFERENCE_COMMIT`, or ``--reference DIR``), analyses 
   each median lies in the other's interval;
 * two-sample Kolmogorov–Smirnov and Mann–Whitney p-values, Benjamini–Hochberg corrected over the
   arms, and the share of trials whose U is identical;
-* for the multi-model arms, the vote analysis (``traffic_vote.csv``) of both, in points.
+* for the multi-model arms, the vote analysis (``traffic_vote.csv``) of both, in points;
+
+and whether this code's ``replay verify`` reproduces the reference's episodes (trial 0 of every
+arm: an older version's traffic episodes re-simulate with that version's arithmetic).
 
 The verdict line says whether no corrected p-value is below 0.05, every median lies in the other's
-interval and every vote figure is within 1 point.
+interval, every vote figure is within 1 point and every reference episode re-simulated.
 """
 
 from __future__ import annotations
@@ -160,6 +163,18 @@ def _analysed(out: Path, trials: int, workers: int) -> tuple[dict[str, np.ndarra
     return u, votes
 
 
+def _verify_old(out: Path) -> tuple[int, int]:
+    """Re-simulate trial 0 of every arm recorded under ``out`` with this code (an episode of an
+    older version with that version's arithmetic); how many reproduce, of how many."""
+    from record.episode import StudyLayout
+    from record.run import Resources
+    from replay.verify import verify_episode
+
+    resources = Resources()
+    paths = sorted(StudyLayout.of(out, STUDY).episodes.glob("*/trial-000000.mcap"))
+    return sum(verify_episode(p, resources=resources).ok for p in paths), len(paths)
+
+
 def bench_traffic_equivalence(trials: int, workers: int | None, reference: Path | None = None) -> bool:
     """Record, analyse and compare (see the module); print the table; True when equivalent."""
     n_workers = workers or os.cpu_count() or 1
@@ -173,6 +188,11 @@ def bench_traffic_equivalence(trials: int, workers: int | None, reference: Path 
         t_ref = _record(work / "reference", trials, n_workers, tree)
         t_new = _record(work / "candidate", trials, n_workers, None)
         print(f"  recorded: reference {t_ref:.0f} s, this code {t_new:.0f} s ({n_workers} processes)")
+        verified, checked = _verify_old(work / "reference")
+        print(
+            f"  replay verify by this code of trial 0 of every arm the reference recorded: {verified} of {checked} "
+            "reproduced"
+        )
         u_ref, v_ref = _analysed(work / "reference", trials, n_workers)
         u_new, v_new = _analysed(work / "candidate", trials, n_workers)
     finally:
@@ -204,6 +224,7 @@ def bench_traffic_equivalence(trials: int, workers: int | None, reference: Path 
     significant = [r.arm for r in rows if min(r.ks_q, r.mw_q) < 0.05]
     outside = [r.arm for r in rows if not r.medians_agree]
     ok = not significant and not outside and worst <= 1.0 and len(rows) == len(u_ref) == len(u_new)
+    ok = ok and verified == checked > 0
     print(
         f"\n  {len(rows)} arms: {len(significant)} with a corrected p < 0.05, {len(outside)} with a median outside "
         f"the other's interval; vote figures at most {worst:.2f} points apart — "
