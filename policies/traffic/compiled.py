@@ -81,6 +81,23 @@ def queue_counts(n_states: int, c_max: int) -> np.ndarray:
 
 
 @njit
+def fixed_time_light(light: int, t: int, period: int, actuated: bool, last: int) -> int:
+    """The fixed-time controller's light at step ``t``: switched every ``period`` steps, or — when
+    ``actuated`` — when the closed direction's sensor read high and the open one's none at the last
+    step (``last``: its joint observation 3 · o_NS + o_EW, −1 before the first)."""
+    if actuated:
+        if last >= 0:
+            ns, ew = last // 3, last % 3
+            open_, closed = (ns, ew) if light == 0 else (ew, ns)
+            if closed == 2 and open_ == 0:
+                return 1 - light
+        return light
+    if t > 0 and t % period == 0:
+        return 1 - light
+    return light
+
+
+@njit
 def best_actions(d: Deciders, B: np.ndarray, votes: np.ndarray, acc: np.ndarray) -> None:
     """``votes[j]``: the action of model j's best α-vector at its belief ``B[j]`` (``acc``: scratch of
     at least max(n) single-precision values)."""

@@ -56,14 +56,8 @@ class FixedTimeController:
         self.last: int | None = None
 
     def act(self) -> int:
-        if self.actuated:
-            if self.last is not None:
-                ns, ew = divmod(self.last, 3)
-                open_, closed = (ns, ew) if self.light == 0 else (ew, ns)
-                if closed == 2 and open_ == 0:
-                    self.light = 1 - self.light
-        elif self.t > 0 and self.t % self.k == 0:
-            self.light = 1 - self.light
+        last = -1 if self.last is None else self.last
+        self.light = compiled.fixed_time_light(self.light, self.t, self.k, self.actuated, last)
         return self.light
 
     def observe(self, action: int, observation: int) -> None:
@@ -164,18 +158,19 @@ class MultiModelPOMDP:
         self.arbitration = arbitration
         self.models = [m for _n, m, _p in deciders]
         self.n_actions = self.models[0].n_actions
-        T = np.stack([m.T for m in self.models])  # (k, A, S, S)
-        O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
-        self._T = [np.ascontiguousarray(T[:, a]) for a in range(T.shape[1])]  # per action (k, S, S)
-        self._O = [np.ascontiguousarray(np.moveaxis(O[:, a], 2, 0)) for a in range(O.shape[1])]  # (Z, k, S)
         k_max = max(len(p) for _n, _m, p in deciders)
-        S = self.models[0].n_states
-        # Shorter vector sets are padded with vectors worth -1e30 at every belief (never the best).
-        self._V = np.full((len(deciders), k_max, S), -1e30, dtype=np.float32)
-        self._A = np.zeros((len(deciders), k_max), dtype=np.int64)
-        for j, (_n, _m, p) in enumerate(deciders):
-            self._V[j, : len(p)] = p.vectors
-            self._A[j, : len(p)] = p.actions
+        if reference:  # 0.1's stacked arrays, for its NumPy arithmetic only
+            T = np.stack([m.T for m in self.models])  # (k, A, S, S)
+            O = np.stack([m.O for m in self.models])  # (k, A, S, Z)
+            self._T = [np.ascontiguousarray(T[:, a]) for a in range(T.shape[1])]  # per action (k, S, S)
+            self._O = [np.ascontiguousarray(np.moveaxis(O[:, a], 2, 0)) for a in range(O.shape[1])]  # (Z, k, S)
+            S = self.models[0].n_states
+            # Shorter vector sets are padded with vectors worth -1e30 at every belief (never the best).
+            self._V = np.full((len(deciders), k_max, S), -1e30, dtype=np.float32)
+            self._A = np.zeros((len(deciders), k_max), dtype=np.int64)
+            for j, (_n, _m, p) in enumerate(deciders):
+                self._V[j, : len(p)] = p.vectors
+                self._A[j, : len(p)] = p.actions
         self.start = self.models[0].start_belief() if start is None else np.asarray(start, dtype=float)
         self._rows = np.arange(len(deciders))
         self._counts: tuple[int, np.ndarray] | None = None

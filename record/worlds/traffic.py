@@ -10,15 +10,14 @@ printed ones: :mod:`policies.traffic.models`.
 
 Random draws, in order per step: one uniform for the (Δm, Δn) cell, one per sensor.
 
-:class:`TrafficWorld` steps the intersection from Python (the Gymnasium environment, an external
-controller); :func:`world_step` is the same step compiled, over the :class:`TrafficTables` and the
-trial's uniforms drawn beforehand (a compiled trial, :mod:`record.run.loops.traffic`): both draw
-the same numbers and do the same arithmetic, so they move the queues alike.
+:func:`world_step` is the step, compiled, over the :class:`TrafficTables` and the step's uniforms:
+a compiled trial (:mod:`record.run.loops.traffic`) calls it with the trial's uniforms drawn
+beforehand, :class:`TrafficWorld` (the Gymnasium environment, an external controller) with three
+fresh ones per step — the same numbers either way.
 """
 
 from __future__ import annotations
 
-from bisect import bisect_right
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -27,8 +26,6 @@ from policies import njit
 from policies.traffic import category, observation_table, transition_table
 
 __all__ = ["TrafficTables", "TrafficWorld", "world_step"]
-
-_DELTAS = [(dm, dn) for dm in (-1, 0, 1) for dn in (-1, 0, 1)]
 
 
 class TrafficWorld:
@@ -47,51 +44,38 @@ class TrafficWorld:
         self.c_max = c_max
         self.rng = rng
         self.boundary = boundary
-        # Cumulative tables as Python lists: bisect on a list is ~10× cheaper than numpy on 9 numbers.
-        self._cum = [np.cumsum(transition_table(transition, a, t4=t4).reshape(9)).tolist() for a in (0, 1)]
-        self._probs = [transition_table(transition, a, t4=t4).reshape(9) for a in (0, 1)]
-        self._sensor = np.cumsum(observation_table(observation), axis=1).tolist()
-        self._category = [int(category(k)) for k in range(c_max + 1)]
-        self.light, self.m, self.n = 0, 0, 0
+        probs = np.stack([transition_table(transition, a, t4=t4).reshape(9) for a in (0, 1)])
+        self._tables = TrafficTables(
+            np.cumsum(probs, axis=1),
+            probs,
+            np.cumsum(observation_table(observation), axis=1),
+            np.array([int(category(k)) for k in range(c_max + 1)], dtype=np.int64),
+            np.array([c_max, int(boundary == "renormalise")], dtype=np.int64),
+        )
+        self._state = np.zeros(3, dtype=np.int64)  # light, m, n
+
+    @property
+    def light(self) -> int:
+        return int(self._state[0])
+
+    @property
+    def m(self) -> int:
+        return int(self._state[1])
+
+    @property
+    def n(self) -> int:
+        return int(self._state[2])
 
     def tables(self) -> TrafficTables:
         """The world's tables as arrays, for :func:`world_step`."""
-        return TrafficTables(
-            np.array(self._cum),
-            np.array(self._probs),
-            np.array(self._sensor),
-            np.array(self._category, dtype=np.int64),
-            np.array([self.c_max, int(self.boundary == "renormalise")], dtype=np.int64),
-        )
-
-    def _move(self, action: int) -> tuple[int, int]:
-        c = self.c_max
-        if self.boundary == "saturate":
-            cum = self._cum[action]
-            k = bisect_right(cum, self.rng.random() * cum[-1])
-            dm, dn = _DELTAS[min(k, 8)]
-            return min(max(self.m + dm, 0), c), min(max(self.n + dn, 0), c)
-        p = self._probs[action].copy()
-        for k, (dm, dn) in enumerate(_DELTAS):
-            if not (0 <= self.m + dm <= c and 0 <= self.n + dn <= c):
-                p[k] = 0.0
-        cum = np.cumsum(p)
-        k = int(np.searchsorted(cum, self.rng.random() * cum[-1], side="right"))
-        dm, dn = _DELTAS[min(k, 8)]
-        return self.m + dm, self.n + dn
-
-    def _read(self, count: int) -> int:
-        row = self._sensor[self._category[count]]
-        return min(bisect_right(row, self.rng.random() * row[-1]), 2)
+        return self._tables
 
     def step(self, action: int) -> tuple[int, tuple[int, int]]:
         """Set the light; returns the reward −(m + n) and the sensors' readings of the new queues."""
         if action not in (0, 1):
             raise ValueError(f"action must be 0 or 1, got {action}")
-        reward = -(self.m + self.n)
-        self.m, self.n = self._move(action)
-        self.light = action
-        return reward, (self._read(self.m), self._read(self.n))
+        reward, o_ns, o_ew = world_step(self._tables, self._state, action, self.rng.random(3), 0)
+        return int(reward), (int(o_ns), int(o_ew))
 
 
 class TrafficTables(NamedTuple):
@@ -116,8 +100,9 @@ def _bisect_right(row: np.ndarray, x: float) -> int:
 
 @njit
 def world_step(w: TrafficTables, state: np.ndarray, action: int, u: np.ndarray, t: int) -> tuple[int, int, int]:
-    """:meth:`TrafficWorld.step` on ``state`` = [light, m, n] (updated in place) with the uniforms
-    ``u[3t … 3t + 2]``; returns the reward and the two readings."""
+    """One step on ``state`` = [light, m, n] (updated in place) with the uniforms ``u[3t … 3t + 2]``:
+    the move drawn from the action's (Δm, Δn) table, then each sensor's reading; returns the reward
+    and the two readings."""
     c, m, n = w.rules[0], state[1], state[2]
     reward = -(m + n)
     if w.rules[1] == 0:

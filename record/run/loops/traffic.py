@@ -24,6 +24,7 @@ from policies.traffic.compiled import (
     Deciders,
     best_actions,
     bum_update,
+    fixed_time_light,
     queue_counts,
     queue_means,
     tally,
@@ -165,16 +166,8 @@ def _trial(
     light, last = 0, -1
     for t in range(logs.action.shape[0]):
         logs.state[t] = state
-        if kind == FIXED_TIME:
-            if t > 0 and t % period == 0:
-                light = 1 - light
-            action = light
-        elif kind == ACTUATED:
-            if last >= 0:
-                ns, ew = last // 3, last % 3
-                open_, closed = (ns, ew) if light == 0 else (ew, ns)
-                if closed == 2 and open_ == 0:
-                    light = 1 - light
+        if kind in (FIXED_TIME, ACTUATED):
+            light = fixed_time_light(light, t, period, kind == ACTUATED, last)
             action = light
         elif kind == SINGLE_POMDP:
             best_actions(d, B, votes, acc)
