@@ -320,7 +320,8 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
         "--reference",
         type=Path,
         help="a source tree of the code to compare with (swarm: default the last commit before the compiled "
-        "loops; traffic-equivalence: the last before the compiled traffic trial; from this checkout's git history)",
+        "loops; traffic-equivalence: the last before the compiled traffic trial; export: the code of 2026-12-21 "
+        "that issue 27 set its conversion target on; from this checkout's git history)",
     )
 
 

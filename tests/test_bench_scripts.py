@@ -40,3 +40,22 @@ def test_the_traffic_equivalence_records_both_codes_and_verifies_the_old_episode
         shutil.rmtree(tree, ignore_errors=True)
     out = capsys.readouterr().out
     assert "40 of 40 reproduced" in out and "40 arms: 0 with a corrected p < 0.05" in out
+
+
+@pytest.mark.slow
+def test_the_conversion_measurement_runs_on_this_code_and_on_the_reference_commit():
+    from groundhog.bench import conversion
+
+    layout = conversion._record("swarm-both-ambiguities", "ate-b", 2)
+    tree = compiled_swarm.reference_tree(None, conversion.REFERENCE_COMMIT)
+    try:
+        mine = conversion._measure(layout.root, "ate-b", 1, "trusted", None)
+        assert mine["mode"] == "trusted" and mine["rows"] == 2 * 300 * 8 and mine["times"][0] > 0
+        if tree is None:
+            pytest.skip(f"no git history with the reference commit {conversion.REFERENCE_COMMIT} in this checkout")
+        theirs = conversion._measure(layout.root, "ate-b", 1, "trusted", tree)
+        assert theirs["mode"] == "checked" and theirs["rows"] == mine["rows"]  # it reads today's episodes
+    finally:
+        shutil.rmtree(layout.root.parent, ignore_errors=True)
+        if tree is not None:
+            shutil.rmtree(tree, ignore_errors=True)

@@ -43,6 +43,8 @@ __all__ = ["ConvertedPart", "convert", "steps_of"]
 
 
 _ROW_GROUP = 256 * 1024
+#: The topics a trusted episode's rows come from (the others' chunks are still checked by their CRCs).
+_TOPICS = ("/step", "/events")
 
 
 @dataclass
@@ -87,14 +89,14 @@ def convert(
     part = ConvertedPart(episodes=ep_cols, deliveries=dl_cols, trials=[], invalid=[], rows=0)
     buffer = _StepBuffer()
     with paused_gc(), replacing(steps_path) as tmp:
-        writer = pq.ParquetWriter(tmp, STEPS_SCHEMA, compression="zstd")
+        writer = pq.ParquetWriter(tmp, WRITTEN_SCHEMA, compression="zstd", store_schema=False)
         try:
             for path_text, size, _mtime in files:
                 path = Path(path_text)
                 try:
                     known = trusted.get(path.name) if trusted else None
                     if known is not None and known == _identity(path):
-                        ep, parsed = trusted_episode(path)
+                        ep, parsed = trusted_episode(path, topics=_TOPICS)
                         part.trusted += 1
                     else:
                         # exactly what `datasets validate` accepts (the same function), /step parsed once
@@ -186,28 +188,44 @@ class _StepBuffer:
         if not n:
             return 0
         counts = [c.shape[1] for _e, _t, c, _k in self.parts]
-        owner = pa.array(np.repeat(np.arange(len(counts)), counts))
         cols = np.concatenate([c for _e, _t, c, _k in self.parts], axis=1)
-        tasks = pa.concat_arrays(
-            [
-                pa.array([*k, None], type=pa.string()).take(pa.array(np.where(c[7] < 0, len(k), c[7])))
-                for _e, _t, c, k in self.parts
-            ]
-        )
+        # The two string columns as dictionaries (an episode's id, a task's name held once): the
+        # Parquet file is the same — its strings are dictionary-encoded either way — at a fifth
+        # of the cost of making a string per row.
+        names: dict[str, int] = {}
+        codes = []
+        for _e, _t, c, tasks in self.parts:
+            own = np.array([-1 if t is None else names.setdefault(t, len(names)) for t in tasks] + [-1], dtype=np.int32)
+            codes.append(own[np.where(c[7] < 0, len(tasks), c[7])])  # −1 (null) → the last
+        code = np.concatenate(codes)
         arrays = [
-            pa.array([e for e, _t, _c, _k in self.parts], type=pa.string()).take(owner),
-            pa.array([t for _e, t, _c, _k in self.parts], type=pa.int32()).take(owner),
+            pa.DictionaryArray.from_arrays(
+                pa.array(np.repeat(np.arange(len(counts), dtype=np.int32), counts)),
+                pa.array([e for e, _t, _c, _k in self.parts], type=pa.string()),
+            ),
+            pa.array(np.repeat(np.array([t for _e, t, _c, _k in self.parts], dtype=np.int32), counts)),
         ]
         for k, column in enumerate(list(STEPS_SCHEMA)[2:]):
             if column.name == "task":
-                arrays.append(tasks)
+                dictionary = pa.array(list(names), type=pa.string())
+                arrays.append(pa.DictionaryArray.from_arrays(pa.array(code, mask=code < 0), dictionary))
             elif pa.types.is_boolean(column.type):
                 arrays.append(pa.array(cols[k] != 0))
             else:
                 arrays.append(pa.array(cols[k].astype(column.type.to_pandas_dtype())))
-        writer.write_table(pa.Table.from_arrays(arrays, schema=STEPS_SCHEMA))
+        writer.write_table(pa.Table.from_arrays(arrays, schema=WRITTEN_SCHEMA))
         self.clear()
         return n
+
+
+#: :data:`STEPS_SCHEMA` as the steps are written: its string columns as dictionaries, written without
+#: the Arrow schema (``store_schema=False``), so the file reads back as ``STEPS_SCHEMA`` exactly.
+WRITTEN_SCHEMA = pa.schema(
+    [
+        pa.field(f.name, pa.dictionary(pa.int32(), pa.string())) if pa.types.is_string(f.type) else f
+        for f in STEPS_SCHEMA
+    ]
+)
 
 
 def _column_ranges() -> dict[str, tuple[int, int]]:

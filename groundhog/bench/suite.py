@@ -613,7 +613,10 @@ def run_benchmarks(
     if "record" in chosen or "export" in chosen:
         dirs = bench_record(trials, repeat, workers)
     if "export" in chosen:
+        from .conversion import bench_conversion
+
         bench_export(dirs, repeat, workers)
+        bench_conversion(max(50, trials // 5), repeat, reference)
     if "swarm" in chosen:
         bench_swarm(max(20, trials // 5), repeat, workers, reference)
     if "replay" in chosen:

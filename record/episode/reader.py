@@ -421,7 +421,9 @@ def _collect(
     return info, attachments, topics, messages, channels, summary
 
 
-def read_episode(path: Path, *, allow_incomplete: bool = False, topics: Iterable[str] | None = None) -> Episode:
+def read_episode(
+    path: Path, *, allow_incomplete: bool = False, topics: Iterable[str] | None = None, compiled: bool = False
+) -> Episode:
     """Read an episode file strictly.
 
     Args:
@@ -430,6 +432,8 @@ def read_episode(path: Path, *, allow_incomplete: bool = False, topics: Iterable
         topics: keep only the messages of these topics (the others are checked by their chunks'
             CRCs, not decoded or kept: a reader that needs two topics of a swarm episode saves
             half the work); None keeps every message.
+        compiled: walk the chunks' records by compiled code (the same episode, or the same error;
+            :func:`record.episode.container.scan`): worth the compiler's start-up only for many files.
 
     Raises:
         UnsupportedFormatError: unknown episode, summary or schema version.
@@ -438,7 +442,7 @@ def read_episode(path: Path, *, allow_incomplete: bool = False, topics: Iterable
     """
     path = Path(path)
     with _contents(path) as data:
-        result = scan(data, topics=None if topics is None else frozenset(topics))
+        result = scan(data, topics=None if topics is None else frozenset(topics), compiled=compiled)
     if result.error is not None:
         # A readable prefix may still tell us the format version: refuse that first.
         if result.records and result.records[0][0] == 0:

@@ -84,7 +84,7 @@ def checked_episode(path: Path, *, compiled: bool = False) -> tuple[Episode, Any
     (None otherwise): what :mod:`analyze` converts, so that it uses exactly the episodes validation
     accepts and parses their steps once."""
     path = Path(path)
-    episode = read_episode(path)
+    episode = read_episode(path, compiled=compiled)
     info = episode.info
     if info.content not in CONTENTS:
         raise EpisodeError(path, f"metadata 'episode' key 'content': {info.content!r} is not one of {list(CONTENTS)}")
@@ -214,15 +214,16 @@ def _agent_table(steps: list[Step]) -> dict[str, np.ndarray] | None:
     return table
 
 
-def trusted_episode(path: Path) -> tuple[Episode, Any]:
+def trusted_episode(path: Path, *, topics: Iterable[str] | None = None) -> tuple[Episode, Any]:
     """An episode this user's own ``record`` wrote or already checked in full (the caller knows it
-    by its sealed file identity): read — every CRC still checked — and its ``/step`` messages parsed,
-    as :func:`checked_episode` returns it, without the content checks again.
+    by its sealed file identity): read — every CRC still checked, the chunks walked by compiled
+    code — and its ``/step`` messages parsed, as :func:`checked_episode` returns it, without the
+    content checks again. ``topics``: keep only these topics' messages (:func:`read_episode`).
 
     Raises:
         EpisodeError: the file does not read (it is then not the file that was checked).
     """
-    episode = read_episode(Path(path))
+    episode = read_episode(Path(path), topics=topics, compiled=True)
     step_topic = STEP_TOPICS.get(episode.info.world, "/step")
     return episode, _parsed_steps(episode) if step_topic == "/step" else None
 

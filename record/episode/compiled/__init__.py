@@ -1,5 +1,6 @@
-"""Groundhog's own JSON, written and read by compiled code where decoding or encoding one message
-object at a time would cost more than the trial: the swarm world's message encoder
-(:mod:`.swarm_json`) and the ``/step`` parser (:mod:`.step_columns`). Each produces or accepts
-exactly the bytes the message types of :mod:`record.episode.schema` encode, and is tested against
-msgspec's own encoder and strict decoder."""
+"""Groundhog's own episodes, written and read by compiled code where doing it one message object
+at a time would cost more than the trial: the swarm world's message encoder (:mod:`.swarm_json`),
+the ``/step`` parser (:mod:`.step_columns`) and the walk of a file's decompressed chunks that finds
+the messages it parses (:mod:`.chunk_walk`). Each produces or accepts exactly what its pure-Python
+counterpart does — msgspec's own encoder and strict decoder, the scanner's Python walk — and is
+tested against it."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies import njit
+from policies import njit, njit_inline
 
 __all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_steps", "step_columns"]
 
@@ -56,7 +56,7 @@ _MEMORY_KEYS = (
 _TRUE, _FALSE, _NULL = _text("true"), _text("false"), _text("null")
 
 
-@njit
+@njit_inline
 def _expect(data, pos, end, text) -> int:
     """Position after ``text`` at ``pos``, or −1 when the bytes differ."""
     n = text.shape[0]
@@ -68,7 +68,7 @@ def _expect(data, pos, end, text) -> int:
     return pos + n
 
 
-@njit
+@njit_inline
 def _int(data, pos, end) -> tuple[int, int]:
     """A canonical JSON integer at ``pos``: (position after it, value); position −1 if not one."""
     negative = False
@@ -87,7 +87,7 @@ def _int(data, pos, end) -> tuple[int, int]:
     return pos, -value if negative else value
 
 
-@njit
+@njit_inline
 def _bool(data, pos, end) -> tuple[int, int]:
     p = _expect(data, pos, end, _TRUE)
     if p >= 0:
@@ -96,7 +96,7 @@ def _bool(data, pos, end) -> tuple[int, int]:
     return p, 0
 
 
-@njit
+@njit_inline
 def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
     """A task string (letters, digits, '_') or null: (position after it, code in the table, −1 for null)."""
     p = _expect(data, pos, end, _NULL)
@@ -133,7 +133,7 @@ def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
     return pos + 1, t
 
 
-@njit
+@njit_inline
 def _personality(data, pos, end) -> tuple[int, int]:
     """A personality: a non-negative int or null (−1); ``(−1, 0)`` on anything else."""
     p = _expect(data, pos, end, _NULL)
@@ -145,49 +145,102 @@ def _personality(data, pos, end) -> tuple[int, int]:
     return pos, v
 
 
-@njit
+_M_SUCCESS_X, _M_SUCCESS_Y, _M_FAILURE_X, _M_FAILURE_Y, _M_APPROACH = _MEMORY_KEYS
+
+
+@njit_inline
+def _skip_int(data, pos, end, key) -> int:
+    """``key`` and an integer after it (not kept); the position after them (−1: not that)."""
+    pos = _expect(data, pos, end, key)
+    if pos < 0:
+        return -1
+    return _int(data, pos, end)[0]
+
+
+@njit_inline
 def _memory(data, pos, end) -> int:
     """A memory: an object of the five integer fields, or null; the position after it (−1: not that)."""
     p = _expect(data, pos, end, _NULL)
     if p >= 0:
         return p
-    for j in range(5):
-        pos = _expect(data, pos, end, _MEMORY_KEYS[j])
-        if pos < 0:
-            return -1
-        pos, _v = _int(data, pos, end)
-        if pos < 0:
-            return -1
-    if pos >= end or data[pos] != 125:  # '}'
+    pos = _skip_int(data, pos, end, _M_SUCCESS_X)
+    if pos >= 0:
+        pos = _skip_int(data, pos, end, _M_SUCCESS_Y)
+    if pos >= 0:
+        pos = _skip_int(data, pos, end, _M_FAILURE_X)
+    if pos >= 0:
+        pos = _skip_int(data, pos, end, _M_FAILURE_Y)
+    if pos >= 0:
+        pos = _skip_int(data, pos, end, _M_APPROACH)
+    if pos < 0 or pos >= end or data[pos] != 125:  # '}'
         return -1
     return pos + 1
 
 
-@njit
+_K_ID, _K_X, _K_Y, _K_HAS_FOOD, _K_BATTERY, _K_HEADING, _K_TASK, _K_ACTION, _K_REWARD, _K_VIRTUAL = _KEYS[:10]
+_K_PERSONALITY, _K_MEMORY = _KEYS[10:]
+
+
+@njit_inline
+def _field(data, pos, end, key, cols, column, row) -> int:
+    """``key`` and the integer after it at ``pos`` into ``cols[column, row]``; the position after it."""
+    pos = _expect(data, pos, end, key)
+    if pos < 0:
+        return -1
+    pos, v = _int(data, pos, end)
+    cols[column, row] = v
+    return pos
+
+
+@njit_inline
+def _flag(data, pos, end, key, cols, column, row) -> int:
+    """``key`` and the boolean after it into ``cols[column, row]`` (1 or 0); the position after it."""
+    pos = _expect(data, pos, end, key)
+    if pos < 0:
+        return -1
+    pos, v = _bool(data, pos, end)
+    cols[column, row] = v
+    return pos
+
+
+@njit_inline
 def _agent(data, pos, end, step, row, cols, personality, table, lengths, count) -> int:
-    """One agent object at ``pos`` into row ``row``; the position after it (−1: not canonical)."""
+    """One agent object at ``pos`` into row ``row``; the position after it (−1: not canonical).
+    The fields one after another, in their order (each helper inlined: a call per field would cost
+    more than reading it)."""
     cols[0, row] = step
-    for k in range(12):
-        pos = _expect(data, pos, end, _KEYS[k])
-        if pos < 0:
-            return -1
-        if k == 3 or k == 9:  # has_food, virtual
-            pos, v = _bool(data, pos, end)
-            cols[4 if k == 3 else 10, row] = v
-        elif k == 6:  # task
-            pos, v = _task(data, pos, end, table, lengths, count)
-            cols[7, row] = v
-        elif k == 10:  # personality: int or null
-            pos, v = _personality(data, pos, end)
-            personality[row] = v
-        elif k == 11:  # memory: object of five ints, or null
-            pos = _memory(data, pos, end)
-        else:  # id, x, y, battery, heading, action, reward
-            pos, v = _int(data, pos, end)
-            cols[(1, 2, 3, 0, 5, 6, 0, 8, 9)[k], row] = v
-        if pos < 0:
-            return -1
-    if pos >= end or data[pos] != 125:  # '}' ends the agent
+    pos = _field(data, pos, end, _K_ID, cols, 1, row)
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_X, cols, 2, row)
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_Y, cols, 3, row)
+    if pos >= 0:
+        pos = _flag(data, pos, end, _K_HAS_FOOD, cols, 4, row)
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_BATTERY, cols, 5, row)
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_HEADING, cols, 6, row)
+    if pos >= 0:
+        pos = _expect(data, pos, end, _K_TASK)
+    if pos >= 0:
+        pos, v = _task(data, pos, end, table, lengths, count)
+        cols[7, row] = v
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_ACTION, cols, 8, row)
+    if pos >= 0:
+        pos = _field(data, pos, end, _K_REWARD, cols, 9, row)
+    if pos >= 0:
+        pos = _flag(data, pos, end, _K_VIRTUAL, cols, 10, row)
+    if pos >= 0:
+        pos = _expect(data, pos, end, _K_PERSONALITY)
+    if pos >= 0:
+        pos, v = _personality(data, pos, end)
+        personality[row] = v
+    if pos >= 0:
+        pos = _expect(data, pos, end, _K_MEMORY)
+    if pos >= 0:
+        pos = _memory(data, pos, end)
+    if pos < 0 or pos >= end or data[pos] != 125:  # '}' ends the agent
         return -1
     return pos + 1
 
@@ -292,8 +345,8 @@ def parse_steps(payloads: list[bytes]) -> StepColumns | None:
     starts = ends - lengths
     # a /step message of n agents is at least 150 bytes per agent: this bounds the rows
     capacity = int(data.size // 100 + len(payloads) + 1)
-    cols = np.zeros((len(COLUMNS), capacity), dtype=np.int64)
-    personality = np.zeros(capacity, dtype=np.int64)
+    cols = np.empty((len(COLUMNS), capacity), dtype=np.int64)  # every row that counts is written in full
+    personality = np.empty(capacity, dtype=np.int64)
     table = np.zeros((_MAX_TASKS, _MAX_TASK_LEN), dtype=np.uint8)
     task_lengths = np.zeros(_MAX_TASKS, dtype=np.int64)
     count = np.zeros(1, dtype=np.int64)
@@ -314,6 +367,10 @@ def step_columns(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, list[st
 
 
 def load_parser() -> None:
-    """Load (or compile) the parser's machine code in this process, so that worker processes forked
-    afterwards share it instead of each loading numba's compiler and LLVM again."""
+    """Load (or compile) the machine code of the parser and of the chunk walk that feeds it
+    (:mod:`.chunk_walk`) in this process, so that worker processes forked afterwards share it
+    instead of each loading numba's compiler and LLVM again."""
+    from .chunk_walk import walk_chunks
+
     parse_steps([b"{}"])  # not a /step message: parsed (and refused) at once
+    walk_chunks([(0, b"")], set(), lambda raw, pos: pos, [])

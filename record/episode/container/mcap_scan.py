@@ -33,6 +33,7 @@ _RECORD_MESSAGE = struct.Struct("<xQH4xQQ")  # record length, channel id, log ti
 _CHUNK_HEAD = struct.Struct("<QQQI")
 _FOOTER = struct.Struct("<QQI")
 _ZSTD = zstandard.ZstdDecompressor()
+_MESSAGE_INDEX, _CHUNK = int(Opcode.MESSAGE_INDEX), int(Opcode.CHUNK)
 #: A whole file, read into memory or mapped.
 Buffer = bytes | mmap.mmap
 
@@ -72,6 +73,10 @@ class ScanResult:
     missing_crcs: list[str] = field(default_factory=list)
     #: Bytes the scan may still decompress (see :data:`MAX_EXPANSION`).
     budget: int = 0
+    #: The chunks' records are walked by compiled code (the same decisions; see :func:`scan`).
+    compiled: bool = False
+    #: Decompressed chunks (with their records' positions) the compiled walk has still to read.
+    pending: list[tuple[int, bytes]] = field(default_factory=list, repr=False)
 
 
 _U32 = struct.Struct("<I")
@@ -231,7 +236,36 @@ def _chunk(
         result.missing_crcs.append(f"the chunk at byte {pos}")
     elif zlib.crc32(raw) != crc:
         raise _Stop(f"CRC mismatch in the chunk at byte {pos}: its data is corrupted")
-    _inner(result, raw, topics, skip)
+    if result.compiled:
+        result.pending.append((pos, raw))  # walked together with the chunks after it (_flush)
+    else:
+        _inner(result, raw, topics, skip)
+
+
+def _flush(result: ScanResult, topics: frozenset[str] | None, skip: set[int]) -> None:
+    """Walk the pending chunks by compiled code (:mod:`record.episode.compiled.chunk_walk`): what
+    :func:`_inner` would have read of each, in order, and the first defect it would have raised."""
+    from ..compiled.chunk_walk import ChunkDefect, walk_chunks  # compiled: loaded only when asked for
+
+    chunks, result.pending = result.pending, []
+    records, messages = result.records, result.messages
+
+    def record(raw: bytes, pos: int) -> int:
+        opcode, length = _RECORD.unpack_from(raw, pos)
+        start, stop = pos + 9, pos + 9 + length
+        if opcode == Opcode.SCHEMA:
+            records.append((len(messages), _schema(raw[start:stop])))
+        else:
+            _declare(result, _channel(raw[start:stop]), topics, skip)
+        return stop
+
+    try:
+        walk_chunks(chunks, skip, record, messages)
+    except ChunkDefect as defect:
+        raise _corrupted(defect.position, defect.cause) from None
+    if len(messages) > MAX_MESSAGES:
+        reason = f"more than {MAX_MESSAGES:,} messages, beyond any episode of the world's limits"
+        raise _corrupted(chunks[-1][0], ValueError(reason))
 
 
 def _attachment_record(result: ScanResult, body: bytes, pos: int) -> None:
@@ -291,6 +325,8 @@ def _record(
 ) -> bool:
     """Read the data-section record at ``span`` (its position, body start and end); True at DataEnd."""
     pos, start, stop = span
+    if result.pending and opcode != _CHUNK:
+        _flush(result, topics, skip)  # the chunks before this record come before it
     if opcode == Opcode.CHUNK:
         _chunk(result, data, pos, start, topics, skip)
     elif opcode == Opcode.MESSAGE:
@@ -324,6 +360,15 @@ def _record(
 def _data_section(result: ScanResult, data: Buffer, topics: frozenset[str] | None) -> tuple[int, int]:
     """Every record of the data section, in order; the position and the end of its DataEnd record."""
     skip: set[int] = set()
+    try:
+        return _records(result, data, topics, skip)
+    except _Stop:
+        if result.pending:  # a defect in an earlier chunk comes first
+            _flush(result, topics, skip)
+        raise
+
+
+def _records(result: ScanResult, data: Buffer, topics: frozenset[str] | None, skip: set[int]) -> tuple[int, int]:
     pos, end = len(MAGIC), len(data)
     unpack_record = _RECORD.unpack_from
     while True:
@@ -334,6 +379,9 @@ def _data_section(result: ScanResult, data: Buffer, topics: frozenset[str] | Non
         stop = start + length
         if stop > end:
             raise _Stop(f"the file ends inside a record (opcode {opcode:#04x}) at byte {pos}")
+        if opcode == _MESSAGE_INDEX:  # one per channel after each chunk: nothing to read in it
+            pos = stop
+            continue
         try:
             if _record(result, data, opcode, (pos, start, stop), topics, skip):
                 return pos, stop
@@ -344,14 +392,17 @@ def _data_section(result: ScanResult, data: Buffer, topics: frozenset[str] | Non
         pos = stop
 
 
-def scan(data: Buffer, *, topics: frozenset[str] | None = None) -> ScanResult:
+def scan(data: Buffer, *, topics: frozenset[str] | None = None, compiled: bool = False) -> ScanResult:
     """Scan ``data`` (a whole MCAP file, in memory or mapped). Never raises on bad content: see ``error``.
 
     With ``topics``, the messages of channels declared with another topic are left out of
     ``messages`` (their chunks are still decompressed and every CRC checked; a message on a channel
-    not declared before it is kept, for the reader to refuse).
+    not declared before it is kept, for the reader to refuse). ``compiled``: walk the records of
+    each decompressed chunk by compiled code (:mod:`record.episode.compiled.chunk_walk`) — the
+    same result, about ×3 faster on an episode of many small messages, at the cost of loading the
+    compiler in a process that would otherwise not need it.
     """
-    result = ScanResult(budget=max(MIN_DECOMPRESSED_BUDGET, MAX_EXPANSION * len(data)))
+    result = ScanResult(budget=max(MIN_DECOMPRESSED_BUDGET, MAX_EXPANSION * len(data)), compiled=compiled)
     if data[: len(MAGIC)] != MAGIC:
         result.error = "not an MCAP file (bad magic)"
         return result
