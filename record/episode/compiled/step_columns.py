@@ -340,7 +340,7 @@ def parse_steps(payloads: list[bytes]) -> StepColumns | None:
     """The ``/step`` messages ``payloads`` as columns, or None when one is not in Groundhog's own
     encoding (the caller then decodes them strictly)."""
     data = np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8)
-    lengths = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads))
+    lengths = np.array(list(map(len, payloads)), dtype=np.int64)
     ends = np.cumsum(lengths)
     starts = ends - lengths
     # a /step message of n agents is at least 150 bytes per agent: this bounds the rows
