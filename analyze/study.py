@@ -235,7 +235,8 @@ def _traffic_vote(
         return []
     from .traffic_vote import vote_html, vote_summary, write_vote_analysis
 
-    votes = vote_summary(layout, voting, trials=trials, workers=workers)
+    invalid = {arm: {path.name for path, _reason in export.invalid} for arm, export in result.arms.items()}
+    votes = vote_summary(layout, voting, trials=trials, workers=workers, invalid=invalid)
     if not votes:
         return []
     labels = {a.name: f"{a.group_label}, {a.column_label}" for a in study.arms}

@@ -22,11 +22,12 @@ decision-maker and are left out.
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from record.episode import StudyLayout, read_episode
@@ -64,10 +65,29 @@ class VoteSummary:
         return self.reached / self.trials if self.trials else float("nan")
 
 
+class _Vote(msgspec.Struct, frozen=True, gc=False):
+    """The fields of an ``/arbitration`` message (:class:`record.episode.ArbitrationMsg`) the vote
+    analysis reads; the others are passed over unread. Only episodes the conversion accepted are
+    read this way — checked in full, or written by this user's ``record`` — so the strict type has
+    already held for every field."""
+
+    models: list[str]
+    votes: list[int]
+    weights: list[float]
+    chosen: int
+
+
+_VOTES = msgspec.json.Decoder(list[_Vote])
+
+
 def trial_vote(path: Path, true_pair: str) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """One episode: the true pair's BUM weight per step, whether each step chose its vote, and
     whether it leads the BUM at the end — or None when no decision-maker has that pair."""
-    steps = [msg for _t, msg in read_episode(path, topics=("/arbitration",)).timed("/arbitration")]
+    payloads = read_episode(path, topics=("/arbitration",), compiled=True).payloads("/arbitration")
+    try:
+        steps = _VOTES.decode(b"[" + b",".join(payloads) + b"]")
+    except msgspec.DecodeError as exc:  # not what the conversion accepted: the file changed since
+        raise EpisodeError(path, f"an /arbitration message does not decode: {exc}", topic="/arbitration") from None
     if not steps or true_pair not in steps[0].models:
         return None
     j = steps[0].models.index(true_pair)
@@ -82,7 +102,7 @@ def _arm_votes(files: list[str], true_pair: str) -> list[tuple[np.ndarray, np.nd
     for f in files:
         try:
             got = trial_vote(Path(f), true_pair)
-        except EpisodeError:  # analysis reads only valid episodes; an invalid one is reported elsewhere
+        except EpisodeError:  # the file changed since the conversion accepted it: left out, as it would be
             continue
         if got is not None:
             out.append(got)
@@ -90,15 +110,27 @@ def _arm_votes(files: list[str], true_pair: str) -> list[tuple[np.ndarray, np.nd
 
 
 def vote_summary(
-    layout: StudyLayout, arms: Sequence[tuple[str, str, str]], *, trials: int, workers: int | None = None
+    layout: StudyLayout,
+    arms: Sequence[tuple[str, str, str]],
+    *,
+    trials: int,
+    workers: int | None = None,
+    invalid: Mapping[str, Collection[str]] | None = None,
 ) -> list[VoteSummary]:
-    """Summaries of ``arms`` — ``(arm name, method, true pair)`` — over trials ``0 … trials − 1``."""
+    """Summaries of ``arms`` — ``(arm name, method, true pair)`` — over trials ``0 … trials − 1``.
+
+    ``invalid``: per arm, the names of the files the conversion found invalid (:class:`ArmExport`'s
+    ``invalid``): left out, so the vote rests on the same episodes as the statistics. Call it after
+    the conversion: the other files are read as the episodes it accepted."""
     from record.episode import trial_of_file
 
     jobs: list[tuple[int, list[str], str]] = []
     for index, (arm, _method, pair) in enumerate(arms):
         folder = layout.arm_dir(arm)
-        files = sorted(str(p) for p in folder.glob("*.mcap") if (trial_of_file(p.name) or 0) < trials)
+        refused = set((invalid or {}).get(arm, ()))
+        files = sorted(
+            str(p) for p in folder.glob("*.mcap") if (trial_of_file(p.name) or 0) < trials and p.name not in refused
+        )
         for start in range(0, len(files), 100):
             jobs.append((index, files[start : start + 100], pair))
     results: list[list[tuple[np.ndarray, np.ndarray, bool]]] = [[] for _ in arms]

@@ -397,9 +397,8 @@ def _collect(
             # rewritten by MCAP tools (re-chunked, recovered) may hold it before its last chunk.
             summary_record = record
     # Every message must be on a channel declared before it (one pass: each channel's first message).
-    first_at: dict[int, int] = {}
-    for k, m in enumerate(messages):
-        first_at.setdefault(m[0], k)
+    present = {m[0] for m in messages}  # (a set comprehension: a pass at C speed; then a short search each)
+    first_at = {c: next(k for k, m in enumerate(messages) if m[0] == c) for c in present}
     undeclared = [c for c, k in first_at.items() if c not in channel_start or k < channel_start[c]]
     if undeclared:
         channel_id = min(undeclared)
