@@ -25,7 +25,7 @@ from .interfaces import ForagingPolicy, TrafficController
 if TYPE_CHECKING:
     from .checks import check_policy
     from .geometry import chebyshev, move_toward
-    from .jit import njit, njit_inline
+    from .jit import njit
     from .sampling import weighted_index
 
 _LAZY = {
@@ -33,7 +33,6 @@ _LAZY = {
     "chebyshev": "geometry",
     "move_toward": "geometry",
     "njit": "jit",
-    "njit_inline": "jit",
     "weighted_index": "sampling",
 }
 
@@ -73,5 +72,4 @@ __all__ = [
     "weighted_index",
     # compiling rules
     "njit",
-    "njit_inline",
 ]

@@ -14,7 +14,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 
-__all__ = ["njit", "njit_inline"]
+__all__ = ["njit"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -22,9 +22,3 @@ F = TypeVar("F", bound=Callable[..., Any])
 def njit(function: F) -> F:
     """``function`` compiled in nopython mode, cached on disk."""
     return cast(F, numba.njit(cache=True)(function))
-
-
-def njit_inline(function: F) -> F:
-    """:func:`njit`, and inlined into every compiled caller (numba's ``inline="always"``): for the
-    small helpers of a hot loop, whose calls would otherwise cost more than their bodies."""
-    return cast(F, numba.njit(cache=True, inline="always")(function))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies import njit, njit_inline
+from policies import njit
 
 __all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_steps", "step_columns"]
 
@@ -32,31 +32,43 @@ def _text(s: str) -> np.ndarray:
 
 _STEP = _text('{"step":')
 _AGENTS = _text(',"agents":[')
-_KEYS = (
-    _text('{"id":'),
-    _text(',"x":'),
-    _text(',"y":'),
-    _text(',"has_food":'),
-    _text(',"battery":'),
-    _text(',"heading":'),
-    _text(',"task":'),
-    _text(',"action":'),
-    _text(',"reward":'),
-    _text(',"virtual":'),
-    _text(',"personality":'),
-    _text(',"memory":'),
+
+
+def _table(keys: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """The keys' bytes one after another, and where each starts (one more entry: the end)."""
+    texts = [k.encode() for k in keys]
+    return np.frombuffer(b"".join(texts), dtype=np.uint8).copy(), np.cumsum([0, *map(len, texts)]).astype(np.int64)
+
+
+# The agent object, key by key: the key's bytes (with the ',' or '{' before it) and what follows it.
+_INT, _BOOL, _TASK, _PERSONALITY, _MEMORY, _MEMORY_INT = 0, 1, 2, 3, 4, 5
+_FIELDS = (
+    ('{"id":', _INT, 1),
+    (',"x":', _INT, 2),
+    (',"y":', _INT, 3),
+    (',"has_food":', _BOOL, 4),
+    (',"battery":', _INT, 5),
+    (',"heading":', _INT, 6),
+    (',"task":', _TASK, 7),
+    (',"action":', _INT, 8),
+    (',"reward":', _INT, 9),
+    (',"virtual":', _BOOL, 10),
+    (',"personality":', _PERSONALITY, -1),
+    (',"memory":', _MEMORY, -1),
+    ('{"last_success_x":', _MEMORY_INT, -1),
+    (',"last_success_y":', _MEMORY_INT, -1),
+    (',"last_failure_x":', _MEMORY_INT, -1),
+    (',"last_failure_y":', _MEMORY_INT, -1),
+    (',"last_approach_dir":', _MEMORY_INT, -1),
 )
-_MEMORY_KEYS = (
-    _text('{"last_success_x":'),
-    _text(',"last_success_y":'),
-    _text(',"last_failure_x":'),
-    _text(',"last_failure_y":'),
-    _text(',"last_approach_dir":'),
-)
+_KEY_BYTES, _KEY_AT = _table([f[0] for f in _FIELDS])
+_KIND = np.array([f[1] for f in _FIELDS], dtype=np.int64)
+_COLUMN = np.array([f[2] for f in _FIELDS], dtype=np.int64)
+_N_FIELDS = len(_FIELDS)
 _TRUE, _FALSE, _NULL = _text("true"), _text("false"), _text("null")
 
 
-@njit_inline
+@njit
 def _expect(data, pos, end, text) -> int:
     """Position after ``text`` at ``pos``, or −1 when the bytes differ."""
     n = text.shape[0]
@@ -68,7 +80,7 @@ def _expect(data, pos, end, text) -> int:
     return pos + n
 
 
-@njit_inline
+@njit
 def _int(data, pos, end) -> tuple[int, int]:
     """A canonical JSON integer at ``pos``: (position after it, value); position −1 if not one."""
     negative = False
@@ -87,7 +99,7 @@ def _int(data, pos, end) -> tuple[int, int]:
     return pos, -value if negative else value
 
 
-@njit_inline
+@njit
 def _bool(data, pos, end) -> tuple[int, int]:
     p = _expect(data, pos, end, _TRUE)
     if p >= 0:
@@ -96,12 +108,9 @@ def _bool(data, pos, end) -> tuple[int, int]:
     return p, 0
 
 
-@njit_inline
+@njit
 def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
-    """A task string (letters, digits, '_') or null: (position after it, code in the table, −1 for null)."""
-    p = _expect(data, pos, end, _NULL)
-    if p >= 0:
-        return p, -1
+    """A task string (letters, digits, '_'): (position after it, its code in the table)."""
     if pos >= end or data[pos] != 34:  # '"'
         return -1, 0
     start = pos + 1
@@ -133,114 +142,70 @@ def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
     return pos + 1, t
 
 
-@njit_inline
-def _personality(data, pos, end) -> tuple[int, int]:
-    """A personality: a non-negative int or null (−1); ``(−1, 0)`` on anything else."""
-    p = _expect(data, pos, end, _NULL)
-    if p >= 0:
-        return p, -1
-    pos, v = _int(data, pos, end)
-    if v < 0:
-        return -1, 0  # a negative personality would read as null
-    return pos, v
-
-
-_M_SUCCESS_X, _M_SUCCESS_Y, _M_FAILURE_X, _M_FAILURE_Y, _M_APPROACH = _MEMORY_KEYS
-
-
-@njit_inline
-def _skip_int(data, pos, end, key) -> int:
-    """``key`` and an integer after it (not kept); the position after them (−1: not that)."""
-    pos = _expect(data, pos, end, key)
-    if pos < 0:
-        return -1
-    return _int(data, pos, end)[0]
-
-
-@njit_inline
-def _memory(data, pos, end) -> int:
-    """A memory: an object of the five integer fields, or null; the position after it (−1: not that)."""
-    p = _expect(data, pos, end, _NULL)
-    if p >= 0:
-        return p
-    pos = _skip_int(data, pos, end, _M_SUCCESS_X)
-    if pos >= 0:
-        pos = _skip_int(data, pos, end, _M_SUCCESS_Y)
-    if pos >= 0:
-        pos = _skip_int(data, pos, end, _M_FAILURE_X)
-    if pos >= 0:
-        pos = _skip_int(data, pos, end, _M_FAILURE_Y)
-    if pos >= 0:
-        pos = _skip_int(data, pos, end, _M_APPROACH)
-    if pos < 0 or pos >= end or data[pos] != 125:  # '}'
-        return -1
-    return pos + 1
-
-
-_K_ID, _K_X, _K_Y, _K_HAS_FOOD, _K_BATTERY, _K_HEADING, _K_TASK, _K_ACTION, _K_REWARD, _K_VIRTUAL = _KEYS[:10]
-_K_PERSONALITY, _K_MEMORY = _KEYS[10:]
-
-
-@njit_inline
-def _field(data, pos, end, key, cols, column, row) -> int:
-    """``key`` and the integer after it at ``pos`` into ``cols[column, row]``; the position after it."""
-    pos = _expect(data, pos, end, key)
-    if pos < 0:
-        return -1
-    pos, v = _int(data, pos, end)
-    cols[column, row] = v
-    return pos
-
-
-@njit_inline
-def _flag(data, pos, end, key, cols, column, row) -> int:
-    """``key`` and the boolean after it into ``cols[column, row]`` (1 or 0); the position after it."""
-    pos = _expect(data, pos, end, key)
-    if pos < 0:
-        return -1
-    pos, v = _bool(data, pos, end)
-    cols[column, row] = v
-    return pos
-
-
-@njit_inline
+@njit
 def _agent(data, pos, end, step, row, cols, personality, table, lengths, count) -> int:
     """One agent object at ``pos`` into row ``row``; the position after it (−1: not canonical).
-    The fields one after another, in their order (each helper inlined: a call per field would cost
-    more than reading it)."""
+
+    One pass over the fields in their order (:data:`_FIELDS`), each value read where its key ends,
+    in one function: a call per field would cost more than reading it, and numba's inlining of
+    helpers costs more to compile than it saves (half a minute and a gigabyte, measured)."""
     cols[0, row] = step
-    pos = _field(data, pos, end, _K_ID, cols, 1, row)
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_X, cols, 2, row)
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_Y, cols, 3, row)
-    if pos >= 0:
-        pos = _flag(data, pos, end, _K_HAS_FOOD, cols, 4, row)
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_BATTERY, cols, 5, row)
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_HEADING, cols, 6, row)
-    if pos >= 0:
-        pos = _expect(data, pos, end, _K_TASK)
-    if pos >= 0:
-        pos, v = _task(data, pos, end, table, lengths, count)
-        cols[7, row] = v
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_ACTION, cols, 8, row)
-    if pos >= 0:
-        pos = _field(data, pos, end, _K_REWARD, cols, 9, row)
-    if pos >= 0:
-        pos = _flag(data, pos, end, _K_VIRTUAL, cols, 10, row)
-    if pos >= 0:
-        pos = _expect(data, pos, end, _K_PERSONALITY)
-    if pos >= 0:
-        pos, v = _personality(data, pos, end)
-        personality[row] = v
-    if pos >= 0:
-        pos = _expect(data, pos, end, _K_MEMORY)
-    if pos >= 0:
-        pos = _memory(data, pos, end)
-    if pos < 0 or pos >= end or data[pos] != 125:  # '}' ends the agent
+    memory = False  # the memory is an object (not null): its '}' closes it after its fields
+    k = 0
+    while k < _N_FIELDS:
+        start, n = _KEY_AT[k], _KEY_AT[k + 1] - _KEY_AT[k]
+        if pos + n > end:
+            return -1
+        for q in range(n):
+            if data[pos + q] != _KEY_BYTES[start + q]:
+                return -1
+        pos += n
+        kind = _KIND[k]
+        k += 1
+        if kind >= _TASK and kind <= _MEMORY and _expect(data, pos, end, _NULL) >= 0:
+            pos += 4
+            if kind == _TASK:
+                cols[7, row] = -1
+            elif kind == _PERSONALITY:
+                personality[row] = -1
+            else:
+                k = _N_FIELDS  # no memory fields
+            continue
+        if kind == _MEMORY:
+            memory = True  # its fields follow: the next key opens the object
+        elif kind == _BOOL:
+            pos, flag = _bool(data, pos, end)
+            if pos < 0:
+                return -1
+            cols[_COLUMN[k - 1], row] = flag
+        elif kind == _TASK:
+            pos, code = _task(data, pos, end, table, lengths, count)
+            if pos < 0:
+                return -1
+            cols[7, row] = code
+        else:  # a canonical JSON integer (:func:`_int`, written out here: it is read 14 times an agent)
+            negative = pos < end and data[pos] == 45  # '-'
+            pos += negative
+            digits = pos
+            value = 0
+            while pos < end and 48 <= data[pos] <= 57:
+                value = value * 10 + (data[pos] - 48)
+                pos += 1
+                if value > _INT_MAX:
+                    return -1
+            if pos == digits or (data[digits] == 48 and pos - digits > 1) or (negative and value == 0):
+                return -1
+            if kind == _INT:
+                cols[_COLUMN[k - 1], row] = -value if negative else value
+            elif kind == _PERSONALITY:
+                if negative:  # a negative personality would read as null
+                    return -1
+                personality[row] = value
+    if memory:
+        if pos >= end or data[pos] != 125:  # '}' closes the memory
+            return -1
+        pos += 1
+    if pos >= end or data[pos] != 125:  # '}' ends the agent
         return -1
     return pos + 1
 

@@ -107,6 +107,56 @@ def _packer():  # -> the compiled _pack_messages
     return _COMPILED[0]
 
 
+def _index_messages(channels, times, offsets, out, ids, counts) -> int:
+    """The MessageIndex records of a chunk's messages (channel, log time, offset in the chunk, in
+    chunk order) packed one after another in ``out`` — one per channel, in the order the channels
+    first appear, each listing its messages in order (the bytes :func:`_message_index` makes for
+    each) — the channels in ``ids`` and their message counts in ``counts``; returns how many
+    channels (the records' total length is ``sum(15 + 16 * counts)``; the compiled form is
+    :func:`_indexer`'s)."""
+    n = channels.shape[0]
+    k = 0
+    for m in range(n):
+        j = 0
+        while j < k and ids[j] != channels[m]:
+            j += 1
+        if j == k:
+            ids[k] = channels[m]
+            counts[k] = 0
+            k += 1
+        counts[j] += 1
+    pos = 0
+    for j in range(k):
+        c, cnt = ids[j], counts[j]
+        out[pos] = 0x07  # MESSAGE_INDEX
+        fields = (6 + 16 * cnt, c, 16 * cnt)
+        widths = (8, 2, 4)
+        pos += 1
+        for f in range(3):
+            for b in range(widths[f]):
+                out[pos + b] = (fields[f] >> (8 * b)) & 0xFF
+            pos += widths[f]
+        for m in range(n):
+            if channels[m] == c:
+                for b in range(8):
+                    out[pos + b] = (times[m] >> (8 * b)) & 0xFF
+                for b in range(8):
+                    out[pos + 8 + b] = (offsets[m] >> (8 * b)) & 0xFF
+                pos += 16
+    return k
+
+
+def _indexer():  # -> the compiled _index_messages
+    """:func:`_index_messages` compiled (on first use, by a file whose messages came in batches:
+    the compiler is loaded then already)."""
+    if len(_COMPILED) < 2:
+        from policies import njit
+
+        _packer()
+        _COMPILED.append(njit(_index_messages))
+    return _COMPILED[1]
+
+
 def _message_index(channel_id: int, times: np.ndarray, offsets: np.ndarray) -> bytes:
     """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``, packed at once)."""
     n = len(times)
@@ -285,19 +335,30 @@ class McapFile:
         chunk_offset = self._pos
         self._emit(chunk)
         index_offsets: dict[int, int] = {}
-        index_start = self._pos
-        parts = []
-        offset = index_start
-        seen, first = np.unique(channels, return_index=True)
-        for channel_id in seen[np.argsort(first)].tolist():  # channels in the order they first appear
-            mine = channels == channel_id
-            body = _message_index(channel_id, times[mine], offsets[mine])
-            index_offsets[channel_id] = offset
-            offset += len(body)
-            parts.append(body)
-            self._channel_counts[channel_id] += int(np.count_nonzero(mine))
+        offset = self._pos
+        if self._batches:  # the compiler is loaded: the indexes packed at once
+            out = np.empty(len(channels) * 31, dtype=np.uint8)  # at most one record per message
+            ids = np.empty(len(channels), dtype=np.int64)
+            counts = np.empty(len(channels), dtype=np.int64)
+            as_int = [a.astype(np.int64, copy=False) for a in (channels, times, offsets)]
+            k = _indexer()(*as_int, out, ids, counts)
+            for channel_id, count in zip(ids[:k].tolist(), counts[:k].tolist(), strict=True):
+                index_offsets[channel_id] = offset
+                offset += 15 + 16 * count
+                self._channel_counts[channel_id] += count
+            indexes = out[: offset - self._pos].tobytes()
+        else:
+            parts = []
+            seen, first = np.unique(channels, return_index=True)
+            for channel_id in seen[np.argsort(first)].tolist():  # channels in the order they first appear
+                mine = channels == channel_id
+                body = _message_index(channel_id, times[mine], offsets[mine])
+                index_offsets[channel_id] = offset
+                offset += len(body)
+                parts.append(body)
+                self._channel_counts[channel_id] += int(np.count_nonzero(mine))
+            indexes = b"".join(parts)
         self._message_count += self._chunk_messages
-        indexes = b"".join(parts)
         self._emit(indexes)
         self._chunk_indexes.append(
             ChunkIndex(
