@@ -158,7 +158,7 @@ def _declare(result: ScanResult, channel: Channel, topics: frozenset[str] | None
 
 
 def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: set[int]) -> None:
-    records, messages = result.records, result.messages
+    messages = result.messages
     append = messages.append
     pos, end = 0, len(raw)
     unpack_record, unpack_message = _RECORD.unpack_from, _RECORD_MESSAGE.unpack_from
@@ -182,15 +182,20 @@ def _inner(result: ScanResult, raw: bytes, topics: frozenset[str] | None, skip: 
         stop = start + length
         if stop > end:
             raise ValueError("a record inside a chunk overruns the chunk")
-        if opcode == Opcode.SCHEMA:
-            records.append((len(messages), _schema(raw[start:stop])))
-        elif opcode == Opcode.CHANNEL:
-            _declare(result, _channel(raw[start:stop]), topics, skip)
-        else:  # a chunk holds schemas, channels and messages only
-            raise ValueError(f"a record of opcode {opcode:#04x} inside a chunk (only schemas, channels, messages)")
+        _chunk_record(result, opcode, raw[start:stop], topics, skip)
         pos = stop
     if len(messages) > MAX_MESSAGES:
         raise ValueError(f"more than {MAX_MESSAGES:,} messages, beyond any episode of the world's limits")
+
+
+def _chunk_record(result: ScanResult, opcode: int, body: bytes, topics: frozenset[str] | None, skip: set[int]) -> None:
+    """A record other than a message inside a chunk: a schema or a channel (a chunk holds nothing else)."""
+    if opcode == Opcode.SCHEMA:
+        result.records.append((len(result.messages), _schema(body)))
+    elif opcode == Opcode.CHANNEL:
+        _declare(result, _channel(body), topics, skip)
+    else:
+        raise ValueError(f"a record of opcode {opcode:#04x} inside a chunk (only schemas, channels, messages)")
 
 
 class _Stop(Exception):
@@ -248,16 +253,12 @@ def _flush(result: ScanResult, topics: frozenset[str] | None, skip: set[int]) ->
     from ..compiled.chunk_walk import ChunkDefect, walk_chunks  # compiled: loaded only when asked for
 
     chunks, result.pending = result.pending, []
-    records, messages = result.records, result.messages
+    messages = result.messages
 
     def record(raw: bytes, pos: int) -> int:
         opcode, length = _RECORD.unpack_from(raw, pos)
-        start, stop = pos + 9, pos + 9 + length
-        if opcode == Opcode.SCHEMA:
-            records.append((len(messages), _schema(raw[start:stop])))
-        else:
-            _declare(result, _channel(raw[start:stop]), topics, skip)
-        return stop
+        _chunk_record(result, opcode, raw[pos + 9 : pos + 9 + length], topics, skip)
+        return pos + 9 + length
 
     try:
         walk_chunks(chunks, skip, record, messages)
@@ -399,8 +400,8 @@ def scan(data: Buffer, *, topics: frozenset[str] | None = None, compiled: bool =
     ``messages`` (their chunks are still decompressed and every CRC checked; a message on a channel
     not declared before it is kept, for the reader to refuse). ``compiled``: walk the records of
     each decompressed chunk by compiled code (:mod:`record.episode.compiled.chunk_walk`) — the
-    same result, about ×3 faster on an episode of many small messages, at the cost of loading the
-    compiler in a process that would otherwise not need it.
+    same result, a tenth less time on a 300-step swarm episode (decompression and CRCs stay), at
+    the cost of loading the compiler in a process that would otherwise not need it.
     """
     result = ScanResult(budget=max(MIN_DECOMPRESSED_BUDGET, MAX_EXPANSION * len(data)), compiled=compiled)
     if data[: len(MAGIC)] != MAGIC:
