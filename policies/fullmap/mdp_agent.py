@@ -1,7 +1,8 @@
 """The single MDP robot of Table 4.5.2 (personality 7; docs/models.md, “MDP and value iteration”).
 
 Each step it encodes its true state (the food bitmask refreshed from the map) and plays the solved
-policy's action. Its hidden heading is invisible to it.
+policy's action. Its hidden heading is invisible to it. A lone robot's recorded trial makes the
+same lookup compiled (:mod:`.compiled`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ class MDPAgent:
         if pi.shape != (mdp.num_states,):
             raise ValueError(f"policy must have shape ({mdp.num_states},), got {pi.shape}")
         self.mdp = mdp
+        #: The solved policy: the action of every state.
+        self.pi = pi
         self._pi = [int(a) for a in pi]
 
     def reset(self, *, rng: np.random.Generator) -> None:

@@ -11,6 +11,9 @@ Every model T_k is solved offline into a policy; at run time each step
    actions as 0, as the original does, so they can pick GRAB while carrying.
 
 The dissertation reports MV and WMV only; HP and WHP are extra arms.
+
+A lone robot's recorded trial runs these rules compiled (:mod:`.compiled`), the same operations
+in the same order; this class is the step-by-step face the environments drive.
 """
 
 from __future__ import annotations

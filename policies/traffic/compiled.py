@@ -12,7 +12,8 @@ each step, and both do them here, on one :class:`Deciders` record of stacked arr
 * **belief update** (:func:`update_beliefs`, eq. 3.11) — b'(s') ∝ O(o | s', a) Σ_s b(s) T(s' | s, a),
   sums in state order; the normaliser is the model's likelihood P(o | b, a); a model for which the
   observation is impossible keeps its belief.
-* **BUM and tally** (:func:`bum_update`, :func:`tally`) — b'(ξ) ∝ b(ξ) · P(o | b_ξ, a; ξ) in model
+* **BUM and tally** (:func:`bum_update`, :func:`tally`, shared with the multi-model MDP robot in
+  :mod:`policies.tally`) — b'(ξ) ∝ b(ξ) · P(o | b_ξ, a; ξ) in model
   order, unchanged when every product is 0 (as :func:`policies.bum.bum_update`, bit for bit); plain
   (``mv``) or BUM-weighted (``wmv``) votes per action, the lowest action index on ties.
 
@@ -32,6 +33,7 @@ import numpy as np
 from ..jit import njit
 from ..pomdp.alpha_vectors import AlphaVectorPolicy
 from ..pomdp.model import POMDP
+from ..tally import bum_update, tally
 
 __all__ = [
     "Deciders",
@@ -144,34 +146,6 @@ def update_beliefs(d: Deciders, B: np.ndarray, action: int, observation: int, li
         if total > 0.0:
             for s2 in range(S):
                 B[j, s2] = pred[s2] / total
-
-
-@njit
-def bum_update(weights: np.ndarray, likelihoods: np.ndarray) -> None:
-    """``b'_k = b_k l_k / Σ_j b_j l_j`` in place, summed in model order; unchanged if every
-    product is zero."""
-    total = 0.0
-    for j in range(weights.shape[0]):
-        total += weights[j] * likelihoods[j]
-    if total <= 0.0:
-        return
-    for j in range(weights.shape[0]):
-        weights[j] = weights[j] * likelihoods[j] / total
-
-
-@njit
-def tally(votes: np.ndarray, weights: np.ndarray, weighted: bool, scores: np.ndarray) -> int:
-    """``scores[a]``: the votes for action a (each weighted by its model's BUM weight when
-    ``weighted``); returns the action with the highest score, the lowest index on ties."""
-    for a in range(scores.shape[0]):
-        scores[a] = 0.0
-    for j in range(votes.shape[0]):
-        scores[votes[j]] += weights[j] if weighted else 1.0
-    best = 0
-    for a in range(1, scores.shape[0]):
-        if scores[a] > scores[best]:
-            best = a
-    return best
 
 
 @njit

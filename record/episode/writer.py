@@ -159,6 +159,11 @@ class EpisodeWriter:
         self._types[topic] = _allowed_types(typ)
         return channel_id
 
+    @property
+    def flushes_every_step(self) -> bool:
+        """Whether :meth:`end_step` closes a chunk (``flush_every_step``)."""
+        return self._flush_every_step
+
     def write(self, topic: str, message: msgspec.Struct, step: int) -> None:
         """Log ``message`` on ``topic`` at simulated time ``step`` seconds.
 
@@ -205,23 +210,26 @@ class EpisodeWriter:
             return
         if self._pending:
             self._write_pending()
-        allowed: dict[str, tuple[type, ...]] = {}
-        for topic, message, _step in messages:
-            types = allowed.get(topic)
-            if types is None:
+        allowed: dict[str, tuple[tuple[type, ...], int]] = {}  # topic → its types, its code
+        structs, codes, steps = [], [], []
+        for topic, message, step in messages:  # one pass: check, and sort out topics and steps
+            known = allowed.get(topic)
+            if known is None:
                 if topic not in TOPICS:
                     raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
-                types = allowed[topic] = _allowed_types(TOPICS[topic][1])
-            if not isinstance(message, types):
+                known = allowed[topic] = (_allowed_types(TOPICS[topic][1]), len(allowed))
+            if not isinstance(message, known[0]):
                 raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
+            structs.append(message)
+            codes.append(known[1])
+            steps.append(step)
         topics = list(allowed)  # channels are registered at their first message, as write() does
-        code = {topic: k for k, topic in enumerate(topics)}
-        lines = np.frombuffer(self._encoder.encode_lines([m for _t, m, _s in messages]), dtype=np.uint8)
+        lines = np.frombuffer(self._encoder.encode_lines(structs), dtype=np.uint8)
         newlines = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one per message
         ends = newlines - np.arange(newlines.size)
-        codes = np.fromiter((code[t] for t, _m, _s in messages), dtype=np.int64, count=len(messages))
-        steps = np.fromiter((s for _t, _m, s in messages), dtype=np.int64, count=len(messages))
-        self.write_encoded_many(topics, codes, steps, np.delete(lines, newlines), ends)
+        self.write_encoded_many(
+            topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), np.delete(lines, newlines), ends
+        )
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly

@@ -16,22 +16,38 @@ Rules (docs/models.md, “Full-map foraging world”; dissertation §4.4–4.7, 
 * robots act one after another in id order and do not collide (only single robots are studied).
 
 The world draws its random numbers (grab outcomes) from its own generator; one uniform draw per
-GRAB that can succeed.
+GRAB on a cell that still holds food.
+
+:class:`FullMapWorld` applies these rules step by step (the environments and every decision-maker
+use it); :func:`apply_compiled` is the same rules on arrays, for the compiled trial of the table
+robots (:mod:`record.run.loops.fullmap_tables`) — the same draws from the same generator, the
+same rewards and events (the golden episodes and a test compare the two).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from policies import DELTAS, Action, FullMapObservation, HomeArea, njit
+from policies import DELTAS, DX, DY, Action, FullMapObservation, HomeArea, njit
 from policies.fullmap import FullMapKnowledge
 
 from ..config.maps import GridMap
 from ..episode.schema import BatteryDiedEvent, DeliveryEvent, Event, GrabEvent
 
-__all__ = ["FullMapWorld", "fullmap_knowledge", "true_grab_probability"]
+__all__ = [
+    "E_DIED",
+    "E_DELIVERY",
+    "E_GRAB",
+    "FullMapRules",
+    "FullMapWorld",
+    "apply_compiled",
+    "fullmap_knowledge",
+    "full_map_rules",
+    "true_grab_probability",
+]
 
 # P(grab) by heading difference −4..4.
 _P_GRAB = np.array([0.0, 0.0, 0.1, 0.5, 0.9, 0.5, 0.1, 0.0, 0.0])
@@ -46,6 +62,105 @@ def true_grab_probability(robot_heading: int, food_heading: int) -> float:
     elif diff < -4:
         diff += 8
     return float(_P_GRAB[diff + 4])
+
+
+#: Columns of a robot's state row in :func:`apply_compiled`.
+R_X, R_Y, R_HAS_FOOD, R_BATTERY, R_HEADING, R_MASK = range(6)
+#: Event kinds of :func:`apply_compiled`'s log (columns: step, kind, agent, x, y, success, food heading or −1).
+E_DIED, E_GRAB, E_DELIVERY = range(3)
+
+
+class FullMapRules(NamedTuple):
+    """A map's rules as arrays: ``home_x[x] & home_y[y]`` the home test (:class:`HomeArea`),
+    ``food_at[x, y]`` the food index of a cell or −1, ``food_heading[i]``, and ``sizes`` =
+    (width, height, battery size, reward of the fall-through row)."""
+
+    home_x: np.ndarray
+    home_y: np.ndarray
+    food_at: np.ndarray
+    food_heading: np.ndarray
+    sizes: np.ndarray
+
+
+def full_map_rules(grid: GridMap, *, battery_size: int, reward_fallthrough: int) -> FullMapRules:
+    """The arrays of :class:`FullMapRules` for ``grid``."""
+    home_x = np.zeros(grid.width, dtype=np.bool_)
+    home_y = np.zeros(grid.height, dtype=np.bool_)
+    for x, y in grid.home:
+        home_x[x] = True
+        home_y[y] = True
+    food_at = np.full((grid.width, grid.height), -1, dtype=np.int64)
+    for i, (x, y, _h) in enumerate(grid.food):
+        food_at[x, y] = i  # the last of two foods on one cell wins, as FullMapWorld's index
+    heading = np.array([h for _x, _y, h in grid.food], dtype=np.int64)
+    sizes = np.array([grid.width, grid.height, battery_size, reward_fallthrough], dtype=np.int64)
+    return FullMapRules(home_x, home_y, food_at, heading, sizes)
+
+
+@njit
+def apply_compiled(
+    rules: FullMapRules,
+    robot: np.ndarray,
+    agent: int,
+    action: int,
+    step: int,
+    rng: np.random.Generator,
+    events: np.ndarray,
+    n_events: int,
+) -> tuple[int, int]:
+    """:meth:`FullMapWorld.apply` on a robot's state row (``R_…`` columns, the food mask
+    included), its events appended to ``events`` from row ``n_events``; returns the reward and
+    the new number of events."""
+    width, height, battery_size, fallthrough = rules.sizes[0], rules.sizes[1], rules.sizes[2], rules.sizes[3]
+    x, y, battery = robot[R_X], robot[R_Y], robot[R_BATTERY]
+    if action <= 8:
+        if battery > 0 and action > 0:
+            nx, ny = x + DX[action], y + DY[action]
+            if 0 <= nx < width and 0 <= ny < height:
+                robot[R_X], robot[R_Y] = nx, ny
+        moved = robot[R_X] != x or robot[R_Y] != y
+        if rules.home_x[robot[R_X]] and rules.home_y[robot[R_Y]]:
+            robot[R_BATTERY] = battery_size - 1
+        elif moved:
+            robot[R_BATTERY] = battery - 1
+        if robot[R_BATTERY] == 0:
+            if battery > 0:
+                _event(events, n_events, step, E_DIED, agent, robot[R_X], robot[R_Y], 0, -1)
+                return -1000, n_events + 1
+            return 0, n_events
+        return (-1 if action > 0 else 0), n_events
+    if battery == 0:
+        return 0, n_events
+    if action == 9:  # GRAB
+        if robot[R_HAS_FOOD]:
+            return fallthrough, n_events
+        i = rules.food_at[x, y]
+        if i >= 0 and (robot[R_MASK] >> i) & 1:
+            heading = rules.food_heading[i]
+            success = rng.random() < true_grab_probability(robot[R_HEADING], heading)
+            _event(events, n_events, step, E_GRAB, agent, x, y, 1 if success else 0, heading)
+            if success:
+                robot[R_HAS_FOOD] = 1
+                robot[R_MASK] &= ~(1 << i)
+                return 20, n_events + 1
+            return -20, n_events + 1
+        _event(events, n_events, step, E_GRAB, agent, x, y, 0, -1)
+        return -20, n_events + 1
+    if action != 10:
+        raise ValueError("unknown action")
+    if robot[R_HAS_FOOD] and rules.home_x[x] and rules.home_y[y]:
+        robot[R_HAS_FOOD] = 0
+        _event(events, n_events, step, E_DELIVERY, agent, x, y, 0, -1)
+        return 100, n_events + 1
+    return fallthrough, n_events
+
+
+@njit
+def _event(
+    events: np.ndarray, n: int, step: int, kind: int, agent: int, x: int, y: int, success: int, heading: int
+) -> None:
+    row = events[n]
+    row[0], row[1], row[2], row[3], row[4], row[5], row[6] = step, kind, agent, x, y, success, heading
 
 
 def fullmap_knowledge(grid: GridMap, *, battery_size: int, robot: int) -> FullMapKnowledge:

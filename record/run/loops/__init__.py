@@ -1,4 +1,5 @@
-"""The trial loop of each world: full-map (:mod:`.fullmap`), swarm, compiled (:mod:`.swarm`), traffic (:mod:`.traffic`).
+"""The trial loop of each world: full-map (:mod:`.fullmap`; a lone MDP or multi-model MDP robot's
+trial compiled, :mod:`.fullmap_tables`), swarm, compiled (:mod:`.swarm`), traffic (:mod:`.traffic`).
 
 Each loop gets the arm, its scenario, an open episode writer and the trial's generators, runs the
 steps, writes their messages as they happen and returns the trial's summary.

@@ -12,6 +12,7 @@ from functools import partial
 import numpy as np
 
 from policies import ForagingPolicy, FullMapObservation
+from policies.fullmap.compiled import table_robot
 
 from ...config.arms import Arm
 from ...config.maps import GridMap
@@ -19,10 +20,11 @@ from ...config.scenario import FullMapScenario
 from ...episode.schema import AgentStep, EpisodeSummary, Event, Step
 from ...episode.summary import summarize
 from ...episode.writer import EpisodeWriter
-from ...worlds.fullmap import FullMapWorld
+from ...worlds.fullmap import FullMapWorld, full_map_rules
 from ..decision_makers import build_policy
 from ..external import ExternalCode, ExternalRobot
 from ..resources import Resources
+from .fullmap_tables import TableTrial, run_table_trial
 from .steps import FoxgloveTopics, arbitration_message, write_step
 
 __all__ = ["act_fullmap", "food_on_map", "fullmap_summary", "run_fullmap"]
@@ -67,6 +69,12 @@ def run_fullmap(
             )
         p.reset(rng=agent_rngs[i])
         policies.append(p)
+    if external is None and viz is None and n == 1 and len(grid.food) < 63 and not writer.flushes_every_step:
+        kit = resources.built(
+            (arm.scenario_sha256, grid.sha256, 0, "tables"), partial(_table_trial, sc, grid, policies[0])
+        )
+        if kit is not None:
+            return run_table_trial(kit, writer, world_rng)
     model_names = list(getattr(sc.policy, "models", []))
     steps: list[Step] = []
     all_events: list[Event] = []
@@ -81,6 +89,15 @@ def run_fullmap(
                 writer.write("/arbitration", arbitration_message(t, i, model_names, decision.arbitration), t)
         write_step(writer, t, agents, events, viz, food, steps, all_events)
     return fullmap_summary(world, steps, all_events)
+
+
+def _table_trial(sc: FullMapScenario, grid: GridMap, policy: object) -> TableTrial | None:
+    """The compiled trial of a table robot (the MDP or multi-model MDP robot), or None for another."""
+    robot = table_robot(policy)
+    if robot is None:
+        return None
+    rules = full_map_rules(grid, battery_size=sc.battery_size, reward_fallthrough=sc.reward_fallthrough)
+    return TableTrial(sc, grid, rules, robot)
 
 
 def food_on_map(world: FullMapWorld) -> dict[tuple[int, int], int]:
