@@ -63,15 +63,15 @@ def sample_beliefs(
     out = [*np.eye(S), b0, model.uniform_belief()]  # rows of one identity (a fresh one per row held S² each)
     T, O = model.T, model.O
     b = b0
-    s = int(rng.choice(S, p=b))
+    s = draw(rng, b)
     k = 0
     while len(out) < n + S + 2:
         if k == walk:
             b, k = b0, 0
-            s = int(rng.choice(S, p=b))
+            s = draw(rng, b)
         a = int(rng.integers(A))
-        s = int(rng.choice(S, p=T[a, s]))
-        o = int(rng.choice(O.shape[2], p=O[a, s]))
+        s = draw(rng, T[a, s])
+        o = draw(rng, O[a, s])
         b, _ = belief_update(model, b, a, o)
         out.append(b)
         k += 1
@@ -79,11 +79,24 @@ def sample_beliefs(
     return beliefs
 
 
+def draw(rng: np.random.Generator, p: np.ndarray) -> int:
+    """An index drawn with probabilities ``p`` (a valid distribution): the draw of
+    ``rng.choice(len(p), p=p)`` — NumPy's algorithm (the cumulative sums, scaled by the last, and one
+    uniform searched from the right), the same number and the same state after, without ``choice``'s
+    checks of ``p``, which cost most of its time."""
+    cdf = p.cumsum()
+    cdf /= cdf[-1]
+    return int(cdf.searchsorted(rng.random(), side="right"))
+
+
 #: Models with at least this many states whose transitions are at most this dense are backed up
 #: through sparse matrices (Tag: 870 states, 0.25 % of T non-zero). Smaller or denser models — the
 #: traffic POMDPs among them — keep the dense products, whose rounding their recorded policies have.
 SPARSE_STATES = 200
 SPARSE_DENSITY = 0.05
+#: A dense model's per-(action, observation) matrices are kept for the solve up to this many entries
+#: in all (32 MB); larger ones are made anew for each stage.
+DENSE_PREPARED = 4_000_000
 
 
 class _Backup:
@@ -109,11 +122,18 @@ class _Backup:
             # b T(a) ∘ O(a, ·, o) for every belief — the unnormalised successor beliefs — fixed for the solve:
             # b · g_ao^k = γ (b T(a) ∘ O(a, ·, o)) · α_k, one sparse-dense product per (a, o) and stage.
             self.successors = [[(self.points @ self.weights[a][o]).tocsr() for o in range(Z)] for a in range(A)]
+        # The dense products' right-hand sides (T(a) ∘ O(a, ·, o))ᵀ, made once where they are small:
+        # the same arrays every stage, so the same products as making them anew each time.
+        self.dense: list[list[np.ndarray]] | None = None
+        if not self.sparse and A * Z * S * S <= DENSE_PREPARED:
+            self.dense = [[(T[a] * O[a, :, o][None, :]).T for o in range(Z)] for a in range(A)]
 
     def projection(self, V: np.ndarray, a: int, o: int) -> np.ndarray:
         gamma = self.model.discount
         if self.sparse:
             return gamma * np.ascontiguousarray((self.weights[a][o] @ V.T).T)
+        if self.dense is not None:
+            return gamma * (V @ self.dense[a][o])
         T, O = self.model.T, self.model.O
         return gamma * (V @ (T[a] * O[a, :, o][None, :]).T)  # (K, S): γ Σ_s' T O α_k(s')
 
@@ -133,7 +153,7 @@ class _Backup:
             alpha = np.repeat(R[a][None, :], N, axis=0)
             for o in range(Z):
                 G = self.projection(V, a, o)
-                k = np.argmax(points @ G.T, axis=1)
+                k = (points @ G.T).argmax(axis=1)
                 alpha += G[k]
             v = np.einsum("ns,ns->n", beliefs, alpha)
             better = v > best_val
@@ -251,7 +271,8 @@ def solve_perseus(
         current = np.full(len(beliefs), -np.inf)
         vectors, actions = [], []
         while todo.any():
-            i = int(rng.choice(np.flatnonzero(todo)))
+            left = todo.nonzero()[0]
+            i = int(left[rng.integers(left.size)])  # rng.choice(left)'s draw, without its checks
             if backed[i] >= old[i]:
                 alpha, action = new_alpha[i], int(new_action[i])
             else:

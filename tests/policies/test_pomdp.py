@@ -499,3 +499,36 @@ def test_pomdp_solve_gap_and_its_bound_in_the_log(tmp_path, capsys):
     assert (
         main(["pomdp", "solve", str(model), "--out", str(tmp_path / "e.alpha"), "--method", "exact", "--gap", "1"]) == 2
     )
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    weights=st.lists(st.one_of(st.just(0.0), st.floats(1e-6, 1.0)), min_size=1, max_size=12),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_a_belief_walk_draws_what_generator_choice_draws(weights, seed):
+    """The sampler's draw is ``rng.choice(n, p=p)``'s number, leaving the generator in its state."""
+    from policies.pomdp.perseus import draw
+
+    total = sum(weights)
+    p = np.array(weights) / total if total > 0 else np.eye(len(weights))[0]
+    ours, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
+    for _ in range(5):
+        assert draw(ours, p) == int(numpy.choice(len(p), p=p))
+    assert ours.random() == numpy.random()
+
+
+def test_prepared_projection_matrices_give_the_same_solution_bit_for_bit(monkeypatch):
+    """The dense models' per-(action, observation) matrices made once or anew each stage: the same
+    products, so the same vectors (the traffic study's cached policies depend on it)."""
+    import policies.pomdp.perseus as perseus
+    from policies.traffic import traffic_pomdp
+
+    for model in (tiger(), traffic_pomdp("T2", "O1", c_max=2)):
+        prepared = solve_perseus(model, n_beliefs=200, seed=1, tol=1e-4)
+        monkeypatch.setattr(perseus, "DENSE_PREPARED", 0)
+        anew = solve_perseus(model, n_beliefs=200, seed=1, tol=1e-4)
+        monkeypatch.undo()
+        assert prepared.iterations == anew.iterations
+        assert prepared.policy.vectors.tobytes() == anew.policy.vectors.tobytes()
+        assert prepared.policy.actions.tolist() == anew.policy.actions.tolist()
