@@ -469,7 +469,9 @@ TARGET_REPRODUCE_RSS_MB = 1500
 
 def bench_reproduce(trials: int, workers: int | None) -> None:
     """``groundhog reproduce --trials N`` in a fresh output folder, timed, with the peak resident
-    memory of the whole process tree (sampled 4× a second) and of its largest process."""
+    memory of the whole process tree (sampled 4× a second) and of its largest process, and the
+    reference swarm code's rate on this machine measured before and after the run, so a slow or
+    busy machine's time can be judged by the ratio (the range the two readings give)."""
     import subprocess
     import sys
 
@@ -488,6 +490,11 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
         "--no-progress",
     ] + (["--workers", str(workers)] if workers else [])
     print(f"\n## Every bundled study, `groundhog reproduce --trials {trials}` ({workers or os.cpu_count()} workers)")
+    from .compiled_swarm import REFERENCE_RATE_AT_TARGETS, reference_rate
+
+    # The machine's speed before and after the run: one reading alone, taken at one moment of a
+    # 20-minute run on a shared machine, judged two runs of the same code 40 % apart.
+    before = reference_rate(repeat=3)
     t0 = time.perf_counter()
     cpu0 = os.times()
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
@@ -509,16 +516,17 @@ def bench_reproduce(trials: int, workers: int | None) -> None:
         f"(target < {TARGET_REPRODUCE_MINUTES} min: {verdict}; ×{ORIGINAL_REPRODUCE_MINUTES / scaled:.1f} "
         f"against ~{ORIGINAL_REPRODUCE_MINUTES} min before the compiled loops, quoted)"
     )
-    from .compiled_swarm import REFERENCE_RATE_AT_TARGETS, reference_rate
-
-    rate = reference_rate()
-    if rate is None:
+    after = reference_rate(repeat=3)
+    if before is None or after is None:
         print("  reference swarm rate: not measured (no git checkout with the reference commit)")
     else:
+        judged = sorted(scaled * r / REFERENCE_RATE_AT_TARGETS for r in (before, after))
         print(
-            f"  this machine runs the reference swarm code (bench swarm's) at {rate:,.0f} agent-steps/s now, "
-            f"{REFERENCE_RATE_AT_TARGETS:,} where the targets were set (quoted): judged there, this run's "
-            f"{scaled:.1f} min at 1000 trials would be ≈ {scaled * rate / REFERENCE_RATE_AT_TARGETS:.1f} min"
+            f"  this machine runs the reference swarm code (bench swarm's; medians of 3) at {before:,.0f} "
+            f"agent-steps/s before the run and {after:,.0f} after, {REFERENCE_RATE_AT_TARGETS:,} where the targets "
+            f"were set (quoted): judged there, this run's {scaled:.1f} min at 1000 trials would be "
+            f"≈ {judged[0]:.1f}–{judged[1]:.1f} min (target < {TARGET_REPRODUCE_MINUTES} min by that ratio: "
+            f"{'met' if judged[1] < TARGET_REPRODUCE_MINUTES else 'NOT met'})"
         )
     peak = memory.peak_sum / 2**20
     rss_verdict = "met" if peak < TARGET_REPRODUCE_RSS_MB else "NOT met"
