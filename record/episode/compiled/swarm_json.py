@@ -132,6 +132,14 @@ def _put(buf, pos, text) -> int:
 
 
 @njit
+def _put_block(buf, pos, text) -> int:
+    """:func:`_put` for long texts: one block copy (a byte loop is faster for the short keys)."""
+    end = pos + text.shape[0]
+    buf[pos:end] = text
+    return end
+
+
+@njit
 def _put_int(buf, pos, v) -> int:
     if v < 0:
         buf[pos] = 45  # '-'
@@ -372,7 +380,7 @@ def encode_trial(
             pos = _put_agent(buf, pos, agent_ids[k], steps[t, k])
         if ve > vs:
             pos = _put(buf, pos, _COMMA)
-            pos = _put(buf, pos, virtual_json[vs:ve])
+            pos = _put_block(buf, pos, virtual_json[vs:ve])
         pos = _put(buf, pos, _CLOSE_LIST)
         msg_topic[m], msg_step[m], msg_end[m] = TOPIC_STEP, t, pos
         m += 1
