@@ -307,7 +307,7 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="DIR",
         help="with 'pomdp': solve and simulate every .pomdp file of DIR instead (time, vectors, V(b0), "
-        "ADR; published Perseus results beside)",
+        "ADR; published Perseus results and SARSOP's figures quoted in issue 27 beside)",
     )
     p.add_argument(
         "--time-limit",

@@ -59,3 +59,17 @@ def test_the_conversion_measurement_runs_on_this_code_and_on_the_reference_commi
         shutil.rmtree(layout.root.parent, ignore_errors=True)
         if tree is not None:
             shutil.rmtree(tree, ignore_errors=True)
+
+
+def test_the_pomdp_file_bench_sets_perseus_beside_sarsops_quoted_figures(tmp_path, capsys):
+    from groundhog.bench.pomdp_files import SARSOP, bench_pomdp_files
+    from record.importers import write_pomdp
+    from tests.support.models import tiger
+
+    write_pomdp(tiger(), tmp_path / "Tiger.pomdp")
+    (row,) = bench_pomdp_files(tmp_path, runs=50, exact_limit=20)
+    out = capsys.readouterr().out
+    assert row["sarsop_seconds"] == SARSOP["tiger"].seconds and row["sarsop_lower"] is None
+    ratio = float(row["seconds"]) / SARSOP["tiger"].seconds
+    assert f"SARSOP (quoted, issue 27): 0.01 s; Perseus took ×{ratio:.1f} its time" in out
+    assert ("within 10×: yes" in out) == (ratio <= 10)

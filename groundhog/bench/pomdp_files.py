@@ -4,7 +4,8 @@ For every file: how long it takes to read (or the reader's reason for refusing i
 solve (time, stages, vectors, V(b0), the residual it stopped at), the average discounted reward
 (ADR) of the policy in simulation with its standard error, and — for models small enough — the
 exact solver's V(b0), which Perseus's lower bound must not exceed. Where the field has published
-Perseus results (Spaan & Vlassis 2005) they are printed beside ours.
+Perseus results (Spaan & Vlassis 2005) they are printed beside ours, and so are SARSOP's time and
+lower bound where issue 27 quotes them (:data:`SARSOP`; not re-measured here).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PUBLISHED", "Published", "bench_pomdp_files"]
+__all__ = ["PUBLISHED", "SARSOP", "Published", "Sarsop", "bench_pomdp_files"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +40,30 @@ PUBLISHED = {
     "hallway": Published(0.51, 35.0, True),
     "hallway2": Published(0.35, 10.0, True),
     "tagavoid": Published(-6.17, 1670.0, True),
+}
+
+
+@dataclass(frozen=True)
+class Sarsop:
+    """SARSOP's result on a standard file as issue 27 quotes it: its solve time (seconds) and, for
+    the large files, the lower bound at b0 it had reached by then."""
+
+    seconds: float
+    lower: float | None = None
+
+
+#: SARSOP (AdaCompNUS/sarsop, built from its public source by the planners and run on the machine
+#: issue 27's targets were set on), by file stem — quoted, not re-measured here. The issue asks of
+#: the small files a solve within 10× SARSOP's time, of the large ones a lower bound within 1 % of
+#: the best known value no later than SARSOP's.
+SARSOP = {
+    "tiger": Sarsop(0.01),
+    "shuttle.95": Sarsop(0.01),
+    "4x3.95": Sarsop(1.2),
+    "hallway": Sarsop(213.0, 0.999),
+    "hallway2": Sarsop(201.0, 0.374),
+    "tiger-grid": Sarsop(315.0, 2.27),
+    "tagavoid": Sarsop(208.0, -6.16),
 }
 
 #: Models up to this many states are also solved exactly (with a time limit).
@@ -143,6 +168,10 @@ def bench_pomdp_files(
             quoted = f"; published time {known.seconds:g} s (2005 hardware)" if known.seconds else ""
             print(f"    published Perseus ADR {known.adr:g}: ours is {gap:+.1f} SE from it ({within} 2 SE){quoted}")
             row.update(published_adr=known.adr, published_seconds=known.seconds)
+        sarsop = SARSOP.get(path.stem.lower())
+        if sarsop is not None:
+            print("    " + _beside_sarsop(sarsop, solution.seconds, value))
+            row.update(sarsop_seconds=sarsop.seconds, sarsop_lower=sarsop.lower)
         if S <= EXACT_STATES:
             t0 = time.perf_counter()
             exact = _exact_within(path, exact_limit)
@@ -161,3 +190,13 @@ def bench_pomdp_files(
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  {len(rows)} files, {sum('refused' in r for r in rows)} refused; peak RSS {peak:.0f} MB")
     return rows
+
+
+def _beside_sarsop(sarsop: Sarsop, seconds: float, value: float) -> str:
+    """Perseus's time and lower bound set beside SARSOP's quoted ones."""
+    ratio = seconds / sarsop.seconds
+    line = f"SARSOP (quoted, issue 27): {sarsop.seconds:g} s; Perseus took ×{ratio:.1f} its time"
+    if sarsop.lower is None:
+        return line + f" (within 10×: {'yes' if ratio <= 10 else 'NO'})"
+    better = "above" if value > sarsop.lower else "below"
+    return line + f", its lower bound {value:.4f} {better} SARSOP's {sarsop.lower:g}"

@@ -20,8 +20,8 @@ from collections.abc import Sequence
 import msgspec
 import numpy as np
 
-from policies import HomeArea, njit
-from policies.fullmap.compiled import TableRobot, decide
+from policies import Action, HomeArea, njit
+from policies.fullmap.compiled import METHODS, TableRobot, decide
 
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
@@ -53,7 +53,7 @@ __all__ = ["TableTrial", "run_table_trial"]
 
 #: Columns of a step row: the state before the step, the action, the reward.
 _X, _Y, _HAS_FOOD, _BATTERY, _ACTION, _REWARD = range(6)
-_NUM_ACTIONS = 11
+_NUM_ACTIONS = len(Action)
 
 
 class TableTrial:
@@ -129,7 +129,7 @@ def run_table_trial(kit: TableTrial, writer: EpisodeWriter, world_rng: np.random
     events = [_event(e) for e in log[:n_events].tolist()]
     messages: list[tuple[str, msgspec.Struct, int]] = []
     arbitration = robot.method > 0
-    method, names = ("", "mv", "wmv", "hp", "whp")[robot.method], list(robot.names)
+    method, names = METHODS[robot.method], list(robot.names)
     heading = sc.heading
     at, n = 0, len(events)
     table, vote_rows, weight_rows, score_rows = rows.tolist(), votes.tolist(), weights.tolist(), scores.tolist()
