@@ -86,11 +86,15 @@ FORMATS = ("png", "svg")
 
 
 def _save(fig, path_stem: Path, formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Write ``fig`` in every format and close it. The same figure gives the same bytes: no date,
+    and the SVG's element ids salted by a constant (matplotlib salts them with a random UUID unless
+    told; the salt is read when the file is written, so it is set here for every figure)."""
     path_stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
     for ext in formats:
         p = path_stem.with_suffix(f".{ext}")
-        fig.savefig(p, bbox_inches="tight", pad_inches=0.05, dpi=150, metadata=_metadata(ext))
+        with plt.rc_context({"svg.hashsalt": _STYLE["svg.hashsalt"]}):
+            fig.savefig(p, bbox_inches="tight", pad_inches=0.05, dpi=150, metadata=_metadata(ext))
         out.append(p)
     plt.close(fig)
     return out

@@ -1,28 +1,37 @@
 """``groundhog reproduce``: every bundled study recorded, analysed and indexed in one command.
 
-Studies run one after another in the order of what they reproduce (Groundhog Day studies record
-their own training episodes before their evaluation arms). Recording skips every episode already
+Studies record one after another in the order of what they reproduce (Groundhog Day studies
+record their own training episodes before their evaluation arms); each study is analysed in a
+background process while the next one records (:mod:`groundhog.analysis_lane`; ``overlap=False``
+analyses each right after its recording, in this process). Recording skips every episode already
 present and valid, so a second run — or a run after an interruption — only does what is missing.
 The index (``OUT/index.md`` and ``OUT/index.html``) lists each study with the table or figure it
-reproduces, its episode count, its record and analysis times and links to its reports.
+reproduces, its episode count, its record and analysis times (which overlap: the total it states
+is the run's wall time) and links to its reports.
 """
 
 from __future__ import annotations
 
 import html
+import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from analyze.escaping import markdown_text
-from analyze.study import analyze_study
 from record.config import Study, data_dir, load_study
 from record.config.differences import study_differences
 from record.episode import StudyLayout
 from record.errors import ConfigError
 from record.run import RunOptions, record_study
 from record.version import CODE_VERSION
+
+from .analysis_lane import Analysed, AnalysisLane
+
+if TYPE_CHECKING:
+    from analyze.study import StudyAnalysis
 
 __all__ = ["ReproducedStudy", "reproduce"]
 
@@ -46,6 +55,8 @@ class ReproducedStudy:
     differences: list[str] = field(default_factory=list)
     #: Whether its resilience report (``report.html``) was written.
     report: bool = False
+    #: Whether it was analysed (a run stopped early may leave a recorded study unanalysed).
+    analysed: bool = False
 
 
 def _order(study: Study) -> tuple:
@@ -80,53 +91,128 @@ def reproduce(
     figures: bool = True,
     report: bool = True,
     training_sets: int | None = None,
+    overlap: bool | None = None,
 ) -> list[ReproducedStudy]:
     """Record and analyse the bundled studies (``only``: names or reproduced tables) — each with its
     resilience report unless ``report`` is False — and write the index, which links them.
 
     ``training_sets`` evaluates every Groundhog Day arm against that many training sets (default: each
     study's own ``training_sets``).
+
+    ``overlap``: analyse each study in a background process while the next one records
+    (:mod:`groundhog.analysis_lane`), or (False) here, right after its recording; the files are the
+    same either way. By default the studies overlap when it is safe: when this process has not
+    loaded polars, whose thread pool a forked process cannot use if its parent started it (a
+    notebook that has already analysed something analyses here). True overlaps regardless: for a
+    caller that knows it has run no polars query.
     """
     out = Path(out)
+    started = time.perf_counter()
     done: list[ReproducedStudy] = []
-    for study in _studies(only, training_sets):
-        n = trials if trials is not None else study.trials
-        t0 = time.perf_counter()
-        rec = record_study(study, out=out, trials=n, run=RunOptions(workers=workers, progress=progress))
-        t1 = time.perf_counter()
-        item = ReproducedStudy(
-            study.name,
-            study.reproduces,
-            study.title,
-            n,
-            rec.recorded,
-            rec.skipped,
-            t1 - t0,
-            0.0,
-            StudyLayout.of(out, study.name).reports,
-            rec.interrupted,
-            differences=study_differences(study),
-        )
-        done.append(item)
-        if rec.interrupted:
-            break
-        result = analyze_study(study, out=out, trials=n, workers=workers, figures=figures, report=report)
-        item.report = report
-        item.analyze_seconds = time.perf_counter() - t1
-        for arm, missing in result.missing.items():
-            if missing:
-                item.notes.append(f"arm {arm}: {missing} trials missing")
-        _write_index(out, done)
-    _write_index(out, done)
+    studies = {s.name: s for s in _studies(only, training_sets)}
+    if overlap is None:
+        overlap = "polars" not in sys.modules
+    lane = (
+        AnalysisLane(_analyze_study, out, workers=workers, figures=figures, report=report, training_sets=training_sets)
+        if overlap
+        else None
+    )
+    if lane is not None:
+        lane.start()  # forked now, before this process records anything
+
+    def here(item: ReproducedStudy) -> None:
+        _analyse_here(studies[item.name], item, out, workers, figures, report)
+
+    def analysed(results: list[Analysed]) -> None:
+        nonlocal lane
+        for a in results:
+            item = next(d for d in done if d.name == a.name)
+            if a.error is None:
+                _fill(item, a.seconds, a.missing, report)
+                continue
+            # Analysed again here, so that the error is raised as a foreground analysis raises it;
+            # if it is not raised again, the rest of the run analyses here.
+            assert lane is not None
+            rest = [d for d in done if d.name in lane.pending]
+            lane.close()
+            lane = None
+            for d in [item, *rest]:
+                here(d)
+        if results:
+            _write_index(out, done, time.perf_counter() - started, bool(overlap))
+
+    try:
+        for study in studies.values():
+            n = trials if trials is not None else study.trials
+            t0 = time.perf_counter()
+            rec = record_study(study, out=out, trials=n, run=RunOptions(workers=workers, progress=progress))
+            item = ReproducedStudy(
+                study.name,
+                study.reproduces,
+                study.title,
+                n,
+                rec.recorded,
+                rec.skipped,
+                time.perf_counter() - t0,
+                0.0,
+                StudyLayout.of(out, study.name).reports,
+                rec.interrupted,
+                differences=study_differences(study),
+            )
+            done.append(item)
+            if rec.interrupted:
+                break
+            if lane is None:
+                here(item)
+                _write_index(out, done, time.perf_counter() - started, bool(overlap))
+            else:
+                lane.submit(study, n)
+                analysed(lane.ready())
+        while lane is not None and lane.pending:
+            analysed(lane.wait())
+    finally:
+        if lane is not None:
+            lane.close()
+    for item in done:
+        if not item.interrupted and not item.analysed:
+            item.notes.append("not analysed: the run stopped first")
+    _write_index(out, done, time.perf_counter() - started, bool(overlap))
     return done
 
 
-def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
-    total = sum(d.record_seconds + d.analyze_seconds for d in done)
+def _analyze_study(study: Study, **options: Any) -> StudyAnalysis:
+    from analyze.study import analyze_study  # loads polars: not in this process while the lane may fork
+
+    return analyze_study(study, **options)
+
+
+def _analyse_here(
+    study: Study, item: ReproducedStudy, out: Path, workers: int | None, figures: bool, report: bool
+) -> None:
+    t0 = time.perf_counter()
+    result = _analyze_study(study, out=out, trials=item.trials, workers=workers, figures=figures, report=report)
+    _fill(item, time.perf_counter() - t0, result.missing, report)
+
+
+def _fill(item: ReproducedStudy, seconds: float, missing: Mapping[str, int], report: bool) -> None:
+    item.analysed = True
+    item.report = report
+    item.analyze_seconds = seconds
+    for arm, n in missing.items():
+        if n:
+            item.notes.append(f"arm {arm}: {n} trials missing")
+
+
+def _write_index(out: Path, done: list[ReproducedStudy], total: float, overlapped: bool) -> None:
+    how = (
+        "each study analysed in the background while the next one recorded"
+        if overlapped
+        else "each study analysed after its recording"
+    )
     lines = [
         "# Reproduced studies",
         "",
-        f"{CODE_VERSION}; {len(done)} studies; {total / 60:.1f} minutes in all.",
+        f"{CODE_VERSION}; {len(done)} studies; {total / 60:.1f} minutes in all ({how}).",
         "",
         "| reproduces | study | trials per arm | episodes recorded (already present) | record | analyse | reports |",
         "|---|---|---:|---:|---:|---:|---|",
@@ -179,7 +265,8 @@ def _write_index(out: Path, done: list[ReproducedStudy]) -> None:
         "<!doctype html><html><head><meta charset='utf-8'><title>Reproduced studies</title>"
         "<style>body{font-family:sans-serif}td,th{padding:4px 8px;border-bottom:1px solid #ddd}</style></head>"
         f"<body><h1>Reproduced studies</h1><p>{html.escape(CODE_VERSION)}; {len(done)} studies; "
-        f"{total / 60:.1f} minutes in all.</p><table><tr><th>reproduces</th><th>study</th><th>trials per arm</th>"
+        f"{total / 60:.1f} minutes in all ({how}).</p>"
+        "<table><tr><th>reproduces</th><th>study</th><th>trials per arm</th>"
         f"<th>recorded (present)</th><th>record</th><th>analyse</th><th>reports</th></tr>{rows}</table>"
         f"<h2>Differences from the original experiments</h2>{differences}</body></html>\n"
     )

@@ -224,6 +224,12 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-report", action="store_true", help="skip each study's resilience report (report.html, report.tex)"
     )
+    p.add_argument(
+        "--no-overlap",
+        action="store_true",
+        help="analyse each study in this process right after its recording (default: in a background process "
+        "while the next study records, which keeps both cores busy; the files written are the same)",
+    )
     _add_training_sets(p)
 
 
@@ -239,6 +245,7 @@ def reproduce(args: argparse.Namespace) -> int:
         figures=not args.no_figures,
         report=not args.no_report,
         training_sets=args.training_sets,
+        overlap=not args.no_overlap,
     )
     for d in done:
         print(

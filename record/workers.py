@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 from multiprocessing import get_context
-from multiprocessing.context import BaseContext
+from multiprocessing.context import ForkContext, SpawnContext
 
 __all__ = ["FORK", "worker_context"]
 
@@ -21,6 +21,6 @@ __all__ = ["FORK", "worker_context"]
 FORK = sys.platform.startswith("linux")
 
 
-def worker_context() -> BaseContext:
-    """The multiprocessing context every Groundhog pool uses (see the module)."""
-    return get_context("fork" if FORK else "spawn")
+def worker_context() -> ForkContext | SpawnContext:
+    """The multiprocessing context every Groundhog pool and process uses (see the module)."""
+    return get_context("fork") if FORK else get_context("spawn")

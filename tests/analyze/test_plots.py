@@ -59,3 +59,20 @@ def test_four_digit_ticks_do_not_run_into_each_other():
     shown = [t for t in ax.get_xticks() if -2044.0 <= t <= 203.0]
     plt.close(fig)
     assert 3 <= len(shown) <= 7, shown
+
+
+def test_every_figure_gives_the_same_bytes_twice(tmp_path):
+    """The SVG's ids are salted by a constant for every figure saved, including the ones drawn under
+    their own style (the specialisation bars: matplotlib salts by a random UUID when not told)."""
+    from analyze.specialization import specialization_plot
+
+    rows = [("ate", 13, "NE", 10, 4, 2.5), ("ate", 14, "SW", 6, 4, 1.5), ("base", 13, "NE", 3, 4, 0.75)]
+    series = [("FSM (baseline)", np.arange(40.0)), ("MDP", np.arange(40.0) * 2)]
+    made = []
+    for k in range(2):
+        made.append(
+            specialization_plot(rows, labels={}, path_stem=tmp_path / f"s{k}" / "spec")
+            + ecdf_plot(series, title="T1", xlim=(0, 90), path_stem=tmp_path / f"s{k}" / "ecdf")
+        )
+    for first, second in zip(*made, strict=True):
+        assert first.read_bytes() == second.read_bytes(), first.name
