@@ -1,13 +1,15 @@
 """``groundhog reproduce``: every bundled study recorded, analysed and indexed in one command.
 
-Studies record one after another in the order of what they reproduce (Groundhog Day studies
-record their own training episodes before their evaluation arms); each study is analysed in a
-background process while the next one records (:mod:`groundhog.analysis_lane`; ``overlap=False``
-analyses each right after its recording, in this process). Recording skips every episode already
-present and valid, so a second run — or a run after an interruption — only does what is missing.
-The index (``OUT/index.md`` and ``OUT/index.html``) lists each study with the table or figure it
-reproduces, its episode count, its record and analysis times (which overlap: the total it states
-is the run's wall time) and links to its reports.
+Studies record one after another (Groundhog Day studies record their own training episodes
+before their evaluation arms), and each is analysed in a background process while the next one
+records (:mod:`groundhog.analysis_lane`), the studies with the most episodes first, so that the
+analysis left running alone at the end is a short one; with ``overlap=False``, each is analysed
+right after its recording, in this process, in the order of what they reproduce. Recording skips
+every episode already present and valid, so a second run — or a run after an interruption — only
+does what is missing. The index (``OUT/index.md`` and ``OUT/index.html``) lists each study, in the
+order of what they reproduce, with the table or figure it reproduces, its episode count, its
+record and analysis times (which overlap: the total it states is the run's wall time) and links
+to its reports.
 """
 
 from __future__ import annotations
@@ -110,6 +112,7 @@ def reproduce(
     started = time.perf_counter()
     done: list[ReproducedStudy] = []
     studies = {s.name: s for s in _studies(only, training_sets)}
+    rank = {name: k for k, name in enumerate(studies)}  # the tables' order: the index's and the result's
     if overlap is None:
         overlap = "polars" not in sys.modules
     lane = (
@@ -142,7 +145,7 @@ def reproduce(
             _write_index(out, done, time.perf_counter() - started, bool(overlap))
 
     try:
-        for study in studies.values():
+        for study in _recording_order(list(studies.values()), trials) if overlap else studies.values():
             n = trials if trials is not None else study.trials
             t0 = time.perf_counter()
             rec = record_study(study, out=out, trials=n, run=RunOptions(workers=workers, progress=progress))
@@ -160,6 +163,7 @@ def reproduce(
                 differences=study_differences(study),
             )
             done.append(item)
+            done.sort(key=lambda d: rank[d.name])
             if rec.interrupted:
                 break
             if lane is None:
@@ -178,6 +182,12 @@ def reproduce(
             item.notes.append("not analysed: the run stopped first")
     _write_index(out, done, time.perf_counter() - started, bool(overlap))
     return done
+
+
+def _recording_order(studies: list[Study], trials: int | None) -> list[Study]:
+    """The studies with the most episodes first (in the tables' order among equals): the last
+    analysis runs beside no recording, so the longest ones go where a recording follows them."""
+    return sorted(studies, key=lambda s: -len(s.arms) * (trials if trials is not None else s.trials))
 
 
 def _analyze_study(study: Study, **options: Any) -> StudyAnalysis:
