@@ -159,6 +159,7 @@ class AnalysisLane:
 def _lane(conn: Connection, analyse: Analyse, options: _Options) -> None:
     """The lane's loop: a child per submitted study, until told to stop or the caller is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    caller = os.getppid()
     importlib.import_module("analyze.study")  # loaded once (never used here), shared by every child
     from record.episode.compiled.step_columns import load_parser
 
@@ -177,15 +178,26 @@ def _lane(conn: Connection, analyse: Analyse, options: _Options) -> None:
         child.start()
         sender.close()
         conn.send(("started", child.pid))
-        try:
-            payload = results.recv()
-        except EOFError:
-            payload = None
+        payload = _result(results, child, caller)
         child.join()
         results.close()
         if payload is None:
             payload = {"name": name, "error": f"the analysis process ended with exit code {child.exitcode}"}
         conn.send(("done", payload))
+
+
+def _result(results: Connection, child: BaseProcess, caller: int) -> dict | None:
+    """The child's result, or None if it ended without one. If the caller is gone (killed: the lane
+    is then another process's child), the child is stopped and so is the lane: nobody is waiting."""
+    while not results.poll(1.0):
+        if os.getppid() != caller:
+            child.terminate()
+            child.join()
+            raise SystemExit(1)
+    try:
+        return results.recv()
+    except EOFError:
+        return None
 
 
 def _analyse_one(sender: Connection, analyse: Analyse, options: _Options, path: str, name: str, trials: int) -> None:

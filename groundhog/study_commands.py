@@ -245,7 +245,7 @@ def reproduce(args: argparse.Namespace) -> int:
         figures=not args.no_figures,
         report=not args.no_report,
         training_sets=args.training_sets,
-        overlap=not args.no_overlap,
+        overlap=False if args.no_overlap else None,  # by default, when it is safe (see reproduce)
     )
     for d in done:
         print(

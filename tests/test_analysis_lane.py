@@ -72,3 +72,45 @@ def test_a_failed_background_analysis_raises_its_own_error(tmp_path, monkeypatch
         )
     tried = pids.read_text().split()
     assert len(tried) == 2 and tried[0] != str(os.getpid()) and tried[1] == str(os.getpid())  # there, then here
+
+
+def test_a_killed_caller_leaves_no_analysis_running(tmp_path):
+    """The caller killed outright (no ``close``): the lane notices, stops its child and exits."""
+    import signal
+    import subprocess
+    import sys
+
+    script = """
+import sys, time
+from groundhog.analysis_lane import AnalysisLane
+from record.config import load_study, resolve_study
+
+def slow(study, **options):
+    time.sleep(120)
+
+lane = AnalysisLane(slow, sys.argv[1])
+lane.submit(load_study(resolve_study("swarm-map-d")), 2)
+while lane._child is None:
+    lane.ready()
+    time.sleep(0.05)
+print(lane._process.pid, lane._child, flush=True)
+time.sleep(120)
+"""
+    caller = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in caller.stdout.readline().split()]
+    finally:
+        caller.send_signal(signal.SIGKILL)
+        caller.wait()
+    assert len(pids) == 2
+    deadline = time.monotonic() + 20
+    while any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{p}").exists() and "Z" not in _state(p) for p in pids)
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return "Z"
