@@ -111,14 +111,25 @@ class AnalysisLane:
         return out
 
     def close(self) -> None:
-        """Stop the lane: a child still analysing is interrupted (as Ctrl-C would) and waited for."""
+        """Stop the lane. With analyses still pending (a run that stops early), the one in progress
+        is interrupted (as Ctrl-C would) and waited for, and the rest are dropped."""
         if self._conn is None:
             return
-        if self.pending and self._child is not None:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(self._child, signal.SIGINT)
-        with contextlib.suppress(OSError):  # the lane is gone already
-            self._conn.send(None)
+        if self.pending:
+            with contextlib.suppress(OSError, EOFError):
+                while self._conn.poll():  # a child started since the last look
+                    self._receive()
+        if self.pending and self._process is not None:
+            child = self._child
+            if child is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(child, signal.SIGINT)
+            self._process.terminate()  # the lane stops at once: no queued analysis starts
+            if child is not None:
+                _wait_gone(child, timeout=120)
+        else:
+            with contextlib.suppress(OSError):  # the lane is gone already
+                self._conn.send(None)
         self._conn.close()
         self._conn = None
         if self._process is not None:
@@ -186,6 +197,19 @@ def _lane(conn: Connection, analyse: Analyse, options: _Options) -> None:
         conn.send(("done", payload))
 
 
+def _wait_gone(pid: int, *, timeout: float) -> None:
+    """Wait until process ``pid`` (not a child of this one) has exited."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+        except (OSError, IndexError):
+            return  # gone (or no /proc: nothing to wait on)
+        if state in ("Z", "X"):
+            return
+        time.sleep(0.05)
+
+
 def _result(results: Connection, child: BaseProcess, caller: int) -> dict | None:
     """The child's result, or None if it ended without one. If the caller is gone (killed: the lane
     is then another process's child), the child is stopped and so is the lane: nobody is waiting."""
@@ -217,5 +241,6 @@ def _analyse_one(sender: Connection, analyse: Analyse, options: _Options, path: 
         payload: dict = {"name": name, "seconds": time.perf_counter() - started, "missing": missing}
     except BaseException as exc:  # reported, then raised again by the caller in its own process
         payload = {"name": name, "error": f"{type(exc).__name__}: {exc}"}
-    sender.send(payload)
+    with contextlib.suppress(OSError):  # the lane was stopped: nobody reads it
+        sender.send(payload)
     sender.close()

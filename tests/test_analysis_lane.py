@@ -21,7 +21,8 @@ def _missing_by_name(study, *, out, trials, workers, figures, report):
     return SimpleNamespace(missing={study.arms[0].name: trials - 1})
 
 
-def _slow(study, **_options):
+def _slow(study, *, out, **_options):
+    (Path(out) / f"{study.name}.started").touch()
     time.sleep(60)
 
 
@@ -42,18 +43,21 @@ def test_studies_are_analysed_in_order_and_reported(tmp_path):
     assert (tmp_path / "swarm-map-d.analysed").read_text() == "3 1 False True"  # the options reach the child
 
 
-def test_closing_interrupts_the_analysis_in_progress(tmp_path):
+def test_closing_interrupts_the_analysis_in_progress_and_drops_the_rest(tmp_path):
     lane = AnalysisLane(_slow, tmp_path)
     lane.submit(load_study(resolve_study("swarm-map-d")), 2)
+    lane.submit(load_study(resolve_study("diverse-swarm-map-d")), 2)
     deadline = time.monotonic() + 30
-    while lane._child is None and time.monotonic() < deadline:  # the child has started
+    while lane._child is None and time.monotonic() < deadline:  # the first child has started
         lane.ready()
         time.sleep(0.05)
     child = lane._child
     t0 = time.monotonic()
     lane.close()
     assert time.monotonic() - t0 < 30  # interrupted, not waited out
-    assert child is not None and not Path(f"/proc/{child}").exists()
+    assert child is not None and _state(child) == "Z"  # exited (its new parent may reap it later)
+    time.sleep(0.5)
+    assert (tmp_path / "swarm-map-d.started").exists() and not (tmp_path / "diverse-swarm-map-d.started").exists()
 
 
 @pytest.mark.slow  # a study recorded
@@ -110,6 +114,7 @@ time.sleep(120)
 
 
 def _state(pid: int) -> str:
+    """The process's state letter; "Z" for one that has exited (reaped or not)."""
     try:
         return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
     except OSError:
