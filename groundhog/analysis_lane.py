@@ -120,13 +120,9 @@ class AnalysisLane:
                 while self._conn.poll():  # a child started since the last look
                     self._receive()
         if self.pending and self._process is not None:
-            child = self._child
-            if child is not None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(child, signal.SIGINT)
             self._process.terminate()  # the lane stops at once: no queued analysis starts
-            if child is not None:
-                _wait_gone(child, timeout=120)
+            if self._child is not None:
+                _stop_group(self._child)
         else:
             with contextlib.suppress(OSError):  # the lane is gone already
                 self._conn.send(None)
@@ -197,6 +193,18 @@ def _lane(conn: Connection, analyse: Analyse, options: _Options) -> None:
         conn.send(("done", payload))
 
 
+def _stop_group(pid: int, *, grace: float = 10.0) -> None:
+    """Stop the analysis child ``pid`` and its conversion workers (its process group): interrupted
+    first, as Ctrl-C would, so it cleans up; whatever is left after ``grace`` seconds (a pool can
+    hang when Ctrl-C reaches its workers mid-call) is killed."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pid, signal.SIGINT)
+        _wait_gone(pid, timeout=grace)
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(pid, signal.SIGKILL)
+    _wait_gone(pid, timeout=grace)
+
+
 def _wait_gone(pid: int, *, timeout: float) -> None:
     """Wait until process ``pid`` (not a child of this one) has exited."""
     deadline = time.monotonic() + timeout
@@ -215,7 +223,8 @@ def _result(results: Connection, child: BaseProcess, caller: int) -> dict | None
     is then another process's child), the child is stopped and so is the lane: nobody is waiting."""
     while not results.poll(1.0):
         if os.getppid() != caller:
-            child.terminate()
+            if child.pid is not None:
+                _stop_group(child.pid)
             child.join()
             raise SystemExit(1)
     try:
@@ -225,6 +234,9 @@ def _result(results: Connection, child: BaseProcess, caller: int) -> dict | None
 
 
 def _analyse_one(sender: Connection, analyse: Analyse, options: _Options, path: str, name: str, trials: int) -> None:
+    # A process group of its own, with its conversion workers: the terminal's Ctrl-C does not reach
+    # them (the caller stops them, :func:`_stop_group`), and they can be stopped together.
+    os.setpgid(0, 0)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     started = time.perf_counter()
     try:
