@@ -12,9 +12,13 @@ exits, so what a large study's analysis holds is given back before the next. pol
 is started in those children only, and that is the lane's one condition: a process forked from one
 that had started the pool inherits the pool without its threads, and its first query hangs — so
 the lane must be forked from a process that has run no polars query (the recording never does;
-:func:`groundhog.reproduce.reproduce` overlaps only when polars is not even loaded). The lane ignores
-Ctrl-C (the terminal's interrupt reaches the child analysing, which stops as a foreground analysis
-would); :meth:`AnalysisLane.close` interrupts the child of a run that stops early and waits for it.
+:func:`groundhog.reproduce.reproduce` overlaps only when polars is not even loaded).
+
+Interrupts. The lane ignores Ctrl-C, and each child runs in a process group of its own with its
+conversion workers, out of reach of the terminal's Ctrl-C. :meth:`AnalysisLane.close`, called by a
+run that stops early, stops the lane at once (queued analyses are dropped), interrupts the child's
+group and kills what is left of it after a grace period (a process pool can hang when Ctrl-C
+reaches its workers mid-call). A lane whose caller is killed outright does the same and exits.
 
 An analysis that fails in the lane is reported by the study's name and the error's text only; the
 caller runs it again in its own process to raise the error itself (:func:`groundhog.reproduce.reproduce`
@@ -112,7 +116,7 @@ class AnalysisLane:
 
     def close(self) -> None:
         """Stop the lane. With analyses still pending (a run that stops early), the one in progress
-        is interrupted (as Ctrl-C would) and waited for, and the rest are dropped."""
+        is stopped with its workers (:func:`_stop_group`) and the rest are dropped."""
         if self._conn is None:
             return
         if self.pending:

@@ -172,7 +172,7 @@ def reproduce(
             else:
                 lane.submit(study, n)
                 analysed(lane.ready())
-        while lane is not None and lane.pending and not (done and any(d.interrupted for d in done)):
+        while lane is not None and lane.pending and not any(d.interrupted for d in done):
             analysed(lane.wait())  # (an interrupted run does not wait: the lane is stopped below)
     finally:
         if lane is not None:
