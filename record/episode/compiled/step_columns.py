@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies import njit
+from policies.jit import borrowed
 
 __all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_steps", "step_columns"]
 
@@ -215,6 +216,9 @@ def _parse(data, starts, ends, cols, personality, table, lengths, count, message
     """Parse every message ``data[starts[m]:ends[m]]`` into rows of ``cols`` (one column per
     :data:`COLUMNS` entry) and ``personality`` (−1: null), and each message's step number and number
     of agents; return the rows, or −1 at the first deviation from the canonical encoding."""
+    data, starts, ends, cols, personality, table, lengths, count, message_steps, message_rows = borrowed(
+        (data, starts, ends, cols, personality, table, lengths, count, message_steps, message_rows)
+    )
     row = 0
     for m in range(starts.shape[0]):
         pos, end = starts[m], ends[m]

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from policies import njit
+from policies.jit import borrowed
 from policies.swarm.notes import APPROACH_MPM, APPROACH_SAMPLED, GOAL_SAMPLED, HEARD, N_A, N_AGENT, N_B, N_MEMORY
 from policies.swarm.notes import N_KIND as NOTE_KIND
 from policies.swarm.notes import N_STEP as NOTE_STEP
@@ -340,6 +341,9 @@ def encode_trial(
     Returns the number of messages, or −1 when ``out`` is too small, −2 for a θ_A weight that is
     not a whole number.
     """
+    steps, agent_ids, notes, weights, notes_end, events, events_end, virtual_json, virtual_start, out = borrowed(
+        (steps, agent_ids, notes, weights, notes_end, events, events_end, virtual_json, virtual_start, out)
+    )
     buf, msg_topic, msg_step, msg_end = out.buf, out.topic, out.step, out.end
     pos = 0
     m = 0

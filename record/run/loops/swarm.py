@@ -24,6 +24,7 @@ import numpy as np
 
 from policies import HomeArea, njit
 from policies.draws import Draws, new_streams
+from policies.jit import borrowed
 from policies.swarm import ENTRY_FIELDS, NoteLog, Sight, SwarmState, act
 from policies.swarm.ate import EXHAUSTED, LOG_FULL, STUCK, Scratch
 from policies.swarm.state import S_MEMORY, ATEArrays
@@ -122,6 +123,9 @@ def _trial(
 ) -> int:
     """One whole trial (see the module); 0, or the code of what ran short (EXHAUSTED, LOG_FULL) or
     went wrong (STUCK)."""
+    world, ate, draws, virtual, notes, events, log, entries, scratch = borrowed(
+        (world, ate, draws, virtual, notes, events, log, entries, scratch)
+    )
     robots, memory, params, cells = world.robots, world.memory, world.params, world.cells
     n = robots.shape[0]
     pad = params[P_PAD]

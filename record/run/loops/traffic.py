@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from policies import TrafficController, njit
+from policies.jit import borrowed
 from policies.traffic import FixedTimeController, MultiModelPOMDP, POMDPController
 from policies.traffic.compiled import (
     Deciders,
@@ -158,11 +159,32 @@ def _trial(
     B = np.empty((k, start.shape[0]))
     for j in range(k):
         B[j] = start
-    w = np.full(k, 1.0 / k)
-    acc = np.zeros(d.V.shape[2], dtype=np.float32)
-    votes = np.zeros(k, dtype=np.int64)
-    likelihoods = np.zeros(k)
-    state = np.zeros(3, dtype=np.int64)
+    scratch = (
+        B,
+        np.full(k, 1.0 / k),
+        np.zeros(d.V.shape[2], dtype=np.float32),
+        np.zeros(k, dtype=np.int64),
+        np.zeros(k),
+        np.zeros(3, dtype=np.int64),
+    )
+    _steps(world, u, kind, period, d, counts, logs, scratch)
+
+
+@njit
+def _steps(
+    world: TrafficTables,
+    u: np.ndarray,
+    kind: int,
+    period: int,
+    d: Deciders,
+    counts: np.ndarray,
+    logs: TrafficLogs,
+    scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """The steps of :func:`_trial`, on its beliefs ``B``, BUM weights ``w`` and scratch arrays
+    (which it holds for this call: borrowed here)."""
+    world, u, d, counts, logs, scratch = borrowed((world, u, d, counts, logs, scratch))
+    B, w, acc, votes, likelihoods, state = scratch
     light, last = 0, -1
     for t in range(logs.action.shape[0]):
         logs.state[t] = state
