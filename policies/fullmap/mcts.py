@@ -44,7 +44,7 @@ import numpy as np
 
 from ..decision import Decision, FullMapObservation
 from ..draws import STREAM_LEN, STREAM_POS, Draws, Streams, next_double, next_index
-from ..jit import njit
+from ..jit import borrowed, njit
 from .fsm import FSMArrays, fsm_act, fsm_reset
 from .model import FullMapMDP
 
@@ -376,6 +376,7 @@ def _iterate(
 ) -> tuple[int, int]:
     """Run up to ``iterations`` simulations: (status, simulations run). Stops early, before a
     simulation, when the tree has no room for a node or the stream fewer than ``need`` words."""
+    knobs, model, rollout, tree, path, draws = borrowed((knobs, model, rollout, tree, path, draws))
     streams = draws.state
     for it in range(iterations):
         if tree.meta[_COUNT] >= tree.state.shape[0]:
