@@ -57,6 +57,16 @@ def _with_text(label: str, values: np.ndarray) -> int:
     return len(label) + values.shape[0]
 
 
+@numba.njit
+def _swap_sum(pair: tuple[np.ndarray, np.ndarray]) -> float:
+    a, b = borrowed(pair)  # a tuple of one array type (numba's UniTuple)
+    total = 0.0
+    for i in range(a.shape[0]):
+        a[i], b[i] = b[i], a[i]
+        total += a[i] - b[i]
+    return total
+
+
 def test_python_identity() -> None:
     pair = Pair(np.zeros(3), np.zeros(3, dtype=np.bool_))
     assert borrowed(pair) is pair
@@ -73,6 +83,14 @@ def test_writes_reach_the_callers_arrays_and_counts_are_unchanged() -> None:
     assert (sys.getrefcount(values), sys.getrefcount(flags)) == before
     assert values.tolist() == list(range(-2, 6))
     assert flags.tolist() == [v > 0 for v in range(-2, 6)]
+
+
+def test_a_tuple_of_one_array_type() -> None:
+    a, b = np.arange(5.0), np.arange(5.0) * 10
+    before = sys.getrefcount(a), sys.getrefcount(b)
+    assert _swap_sum((a, b)) == float((np.arange(5.0) * 9).sum())
+    assert a.tolist() == [0.0, 10.0, 20.0, 30.0, 40.0] and b.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert (sys.getrefcount(a), sys.getrefcount(b)) == before
 
 
 def test_other_members_keep_their_references() -> None:
