@@ -37,7 +37,11 @@ from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json
 
 __all__ = ["EpisodeWriter", "commit_episodes"]
 
-DEFAULT_CHUNK_SIZE = 32 * 1024
+#: Uncompressed bytes of messages after which a chunk is closed. A trial's file is written whole
+#: (or, live, a chunk closed after every step), so the size does not decide what a crash loses; it
+#: decides the per-chunk costs of writing and reading — 256 KiB is where zstd compressed a swarm
+#: trial fastest (measured against 32 KiB, 128 KiB and 1 MiB: BENCHMARKS.md, "Chunks of 256 KiB").
+DEFAULT_CHUNK_SIZE = 256 * 1024
 #: The most messages a ``batch`` writer holds before writing them (a long trial's memory stays small).
 BATCH_MESSAGES = 4096
 
@@ -54,7 +58,7 @@ class EpisodeWriter:
         path: final path of the episode (``.mcap``).
         info: the ``episode`` metadata record.
         attachments: name → (media type, bytes), written in the given order.
-        chunk_size: bytes of messages per chunk (smaller chunks lose less on a crash).
+        chunk_size: uncompressed bytes of messages after which a chunk is closed.
         flush_every_step: close a chunk after every step, so a crash loses at most the
             unfinished step (for live recording; costs compression).
         partial: where to write until the episode is complete (default ``NAME.mcap.partial``).

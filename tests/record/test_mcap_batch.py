@@ -15,7 +15,7 @@ from record.episode.container import McapFile
 @given(
     messages=st.lists(st.tuples(st.integers(1, 3), st.integers(0, 50), st.binary(max_size=300)), max_size=60),
     cuts=st.lists(st.integers(0, 60), max_size=5),
-    chunk_size=st.sampled_from([64, 500, 4096, 32 * 1024]),
+    chunk_size=st.sampled_from([64, 500, 4096, 32 * 1024, 256 * 1024]),
 )
 def test_batches_write_the_same_file(messages, cuts, chunk_size):
 

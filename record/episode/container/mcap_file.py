@@ -174,7 +174,7 @@ class McapFile:
         chunk_size: uncompressed bytes after which a chunk is closed.
     """
 
-    def __init__(self, stream: BinaryIO, *, library: str, chunk_size: int = 32 * 1024) -> None:
+    def __init__(self, stream: BinaryIO, *, library: str, chunk_size: int = 256 * 1024) -> None:
         self._stream = stream
         self._library = library
         self._chunk_size = chunk_size
