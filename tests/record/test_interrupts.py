@@ -86,7 +86,9 @@ def _same_tree(a: Path, b: Path, study: str = STUDY) -> None:
 
 
 def test_random_kills_of_the_process_group_lose_nothing_and_end_byte_identical(tmp_path):
-    trials, study = 1500, SINGLE[0]  # the run gains 50–200 trials a round: 10 kills or more before it ends
+    # A round gains 50–250 trials on this machine, more on a faster one (1,500 trials once ended
+    # after 8 kills): 12 kills, then the last run finishes the rest.
+    trials, study = 6000, SINGLE[0]
     most = 12  # then the last run is left to finish (a slow machine would otherwise kill 30 times)
     reference = tmp_path / "reference"
     subprocess.run(_command(reference, trials, study=SINGLE), env=ENV, check=True, capture_output=True, timeout=600)
