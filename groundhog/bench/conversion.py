@@ -100,7 +100,8 @@ def bench_conversion(trials: int, repeat: int, reference: Path | None = None) ->
 
     tree = reference_tree(reference, REFERENCE_COMMIT)
     print(
-        f"\n## MCAP → Parquet, agent-rows per CPU-second (one process; {trials} episodes per case, medians of {repeat})"
+        f"\n## MCAP → Parquet, agent-rows per CPU-second (one process; {trials} episodes per case; medians of "
+        f"{repeat} rounds, each measuring every run once; the ratio is the median of the rounds' ratios)"
     )
     if tree is None:
         print(f"  (no reference: not a git checkout with {REFERENCE_COMMIT}; give one with --reference)")
@@ -108,21 +109,30 @@ def bench_conversion(trials: int, repeat: int, reference: Path | None = None) ->
         for study_name, arm, label in CASES:
             layout = _record(study_name, arm, trials)
             try:
-                figures = {}
-                for name, mode, source in (("this code", "trusted", None), ("every check", "checked", None)) + (
+                runs = (("this code", "trusted", None), ("every check", "checked", None)) + (
                     (("reference", "trusted", tree),) if tree is not None else ()
-                ):
-                    got = _measure(layout.root, arm, repeat, mode, source)
-                    figures[name] = (got["rows"] / statistics.median(got["times"]), got["rows"])
-                rate, rows = figures["this code"]
+                )
+                # Round by round (each round measures every run once): a change of the machine's
+                # speed falls on all of them alike, and the ratio is taken within each round.
+                rates: dict[str, list[float]] = {name: [] for name, _m, _s in runs}
+                counted: dict[str, int] = {}
+                for _round in range(repeat):
+                    for name, mode, source in runs:
+                        got = _measure(layout.root, arm, 1, mode, source)
+                        rates[name].append(got["rows"] / got["times"][0])
+                        counted[name] = got["rows"]
+                rate, rows = statistics.median(rates["this code"]), counted["this code"]
                 line = f"  {label:34s} {rate:10,.0f} rows/CPU-s ({rows:,} rows)"
-                if "reference" in figures:
-                    ref, ref_rows = figures["reference"]
+                if "reference" in rates:
+                    pairs = zip(rates["this code"], rates["reference"], strict=True)
+                    ratio = statistics.median(a / b for a, b in pairs)
+                    ref_rows = counted["reference"]
                     same = "" if ref_rows == rows else f"; the reference converted {ref_rows:,} rows"
-                    line += f"   reference {ref:10,.0f} (×{rate / ref:.2f}{same})"
+                    line += f"   reference {statistics.median(rates['reference']):10,.0f} (×{ratio:.2f}{same})"
                 verdict = "met" if rate >= TARGET_ROWS_PER_CPU_SECOND else "NOT met"
                 print(f"{line}   target {TARGET_ROWS_PER_CPU_SECOND:,}: {verdict}")
-                print(f"  {'':34s} {figures['every check'][0]:10,.0f} rows/CPU-s checking every episode in full")
+                every = statistics.median(rates["every check"])
+                print(f"  {'':34s} {every:10,.0f} rows/CPU-s checking every episode in full")
             finally:
                 shutil.rmtree(layout.root.parent, ignore_errors=True)
     finally:
