@@ -12,8 +12,9 @@ entry and decrefs them on exit, one atomic instruction each. Its pruning pass re
 except in a function that calls another compiled function which is not inlined — the error path
 after such a call returns without the decrefs, and the pass does not recognise it as a raise. A
 trial loop is all such calls (perceive, act, apply, … per robot and step, each with a dozen arrays),
-so before this the swarm trial spent about half its time counting references. A borrowed array is
-the same array without its owner record (a null meminfo): the counting is skipped at a null test.
+so before this a swarm recording spent a third of its time (more than half of the compiled loop's)
+counting references. A borrowed array is the same array without its owner record (a null
+meminfo): the counting is skipped at a null test.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from ..version import CODE_VERSION
 from .confine import open_new_file
-from .container import McapFile
+from .container import CHUNK_SIZE, McapFile
 from .gym_spaces import REFINED_SCHEMAS, gym_note_of, step_schema
 from .layout import final_path, partial_path
 from .metadata import encode_metadata
@@ -37,11 +37,6 @@ from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json
 
 __all__ = ["EpisodeWriter", "commit_episodes"]
 
-#: Uncompressed bytes of messages after which a chunk is closed. A trial's file is written whole
-#: (or, live, a chunk closed after every step), so the size does not decide what a crash loses; it
-#: decides the per-chunk costs of writing and reading — 256 KiB is where zstd compressed a swarm
-#: trial fastest (measured against 32 KiB, 128 KiB and 1 MiB: BENCHMARKS.md, "Chunks of 256 KiB").
-DEFAULT_CHUNK_SIZE = 256 * 1024
 #: The most messages a ``batch`` writer holds before writing them (a long trial's memory stays small).
 BATCH_MESSAGES = 4096
 
@@ -74,7 +69,7 @@ class EpisodeWriter:
         info: EpisodeInfo,
         *,
         attachments: Mapping[str, tuple[str, bytes]],
-        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        chunk_size: int = CHUNK_SIZE,
         flush_every_step: bool = False,
         partial: Path | None = None,
         batch: bool = False,

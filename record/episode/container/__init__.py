@@ -2,7 +2,7 @@
 linear scanner (:mod:`.mcap_scan`), both building and walking the records with ``struct`` where the
 ``mcap`` library's per-message objects would cost more than the episode itself."""
 
-from .mcap_file import McapFile
+from .mcap_file import CHUNK_SIZE, McapFile
 from .mcap_scan import MAGIC, ScanResult, scan
 
-__all__ = ["MAGIC", "McapFile", "ScanResult", "scan"]
+__all__ = ["CHUNK_SIZE", "MAGIC", "McapFile", "ScanResult", "scan"]

@@ -37,11 +37,16 @@ from mcap.records import (
 
 from .records import pack
 
-__all__ = ["McapFile"]
+__all__ = ["CHUNK_SIZE", "McapFile"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _ZSTD = zstandard.ZstdCompressor(level=3)
+#: Uncompressed bytes of messages after which a chunk is closed. An episode's file is written whole
+#: (or, live, a chunk closed after every step), so the size does not decide what a crash loses; it
+#: decides the per-chunk costs of writing and reading — 256 KiB is where zstd compressed a swarm
+#: trial fastest (measured against 32 KiB, 128 KiB and 1 MiB: BENCHMARKS.md, "Chunks of 256 KiB").
+CHUNK_SIZE = 256 * 1024
 
 
 #: Schema and Channel records already packed, by their fields: (record, its bytes). A record's
@@ -174,7 +179,7 @@ class McapFile:
         chunk_size: uncompressed bytes after which a chunk is closed.
     """
 
-    def __init__(self, stream: BinaryIO, *, library: str, chunk_size: int = 256 * 1024) -> None:
+    def __init__(self, stream: BinaryIO, *, library: str, chunk_size: int = CHUNK_SIZE) -> None:
         self._stream = stream
         self._library = library
         self._chunk_size = chunk_size
