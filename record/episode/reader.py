@@ -22,11 +22,13 @@ from types import GenericAlias
 from typing import Any, NamedTuple
 
 import msgspec
+import numpy as np
 from mcap.records import Attachment, Channel, Metadata, Schema
 
 from ..errors import DatasetPathError, EpisodeError, IncompleteEpisodeError, UnsupportedFormatError
 from .confine import regular_file
 from .container import ScanResult, scan
+from .container.message_list import MessageList
 from .gym_spaces import REFINED_SCHEMAS, check_gym_schema
 from .metadata import decode_metadata
 from .schema import (
@@ -84,7 +86,7 @@ class Episode:
     summary: EpisodeSummary | None
     attachments: dict[str, bytes]
     topics: dict[str, str]
-    _messages: list[tuple[int, int, bytes]] = field(repr=False)
+    _messages: MessageList = field(repr=False)
     _channel_topics: dict[int, str] = field(repr=False)
     #: Records and sections whose CRC field is 0 (not computed, so not checked).
     missing_crcs: tuple[str, ...] = ()
@@ -97,8 +99,15 @@ class Episode:
 
     def payloads(self, topic: str) -> list[bytes]:
         """The JSON payloads of ``topic`` in file order."""
-        ids = {c for c, t in self._channel_topics.items() if t == topic}
-        return [d for c, _t, d in self._messages if c in ids]
+        return self._messages.payloads(self._channels(topic))
+
+    def payload_spans(self, topic: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The JSON payloads of ``topic`` in file order as ``(bytes as uint8, starts, ends)``: spans
+        of the decompressed chunks where the compiled walk found them (no copy), else joined."""
+        return self._messages.spans(self._channels(topic))
+
+    def _channels(self, topic: str) -> set[int]:
+        return {c for c, t in self._channel_topics.items() if t == topic}
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """``(topic, log_time_ns, message)`` in file order, decoded strictly."""
@@ -124,8 +133,7 @@ class Episode:
 
     def timed(self, topic: str) -> list[tuple[int, Any]]:
         """``(log time, message)`` of every message of ``topic``, decoded strictly in one pass."""
-        ids = {c for c, t in self._channel_topics.items() if t == topic}
-        times = [t for c, t, _d in self._messages if c in ids]
+        times = self._messages.times(self._channels(topic)).tolist()
         return list(zip(times, self.decode_all(topic), strict=True))
 
     def steps(self) -> list[Step]:
@@ -346,7 +354,7 @@ def _collect(
     EpisodeInfo,
     dict[str, bytes],
     dict[str, str],
-    list[tuple[int, int, bytes]],
+    MessageList,
     dict[int, str],
     EpisodeSummary | None,
 ]:
@@ -396,9 +404,8 @@ def _collect(
             # Groundhog writes it last, but where it sits is the container's business: a file
             # rewritten by MCAP tools (re-chunked, recovered) may hold it before its last chunk.
             summary_record = record
-    # Every message must be on a channel declared before it (one pass: each channel's first message).
-    present = {m[0] for m in messages}  # (a set comprehension: a pass at C speed; then a short search each)
-    first_at = {c: next(k for k, m in enumerate(messages) if m[0] == c) for c in present}
+    # Every message must be on a channel declared before it (each channel's first message).
+    first_at = messages.first_indexes()
     undeclared = [c for c, k in first_at.items() if c not in channel_start or k < channel_start[c]]
     if undeclared:
         channel_id = min(undeclared)

@@ -95,23 +95,26 @@ def checked_episode(path: Path, *, compiled: bool = False) -> tuple[Episode, Any
     # parse that accepts only what the strict decoder accepts, and reads the same values.
     parsed = _parsed_steps(episode) if compiled and step_topic == "/step" else None
     decoded = {topic: episode.decode_all(topic) for topic in episode.topics if parsed is None or topic != "/step"}
-    messages, topic_of = episode._messages, episode._channel_topics
-    times_of: dict[str, list[int]] = {topic: [] for topic in episode.topics}
-    for c, log_time, _data in messages:
-        times_of[topic_of[c]].append(log_time)
-        if log_time % NS_PER_STEP:
-            raise EpisodeError(path, "log time is not a whole step", topic=topic_of[c], log_time=log_time)
-    events = list(zip(times_of.get("/events", []), decoded.get("/events", []), strict=True))
+    channels, log_times = episode._messages.channels(), episode._messages.log_times()
+    off_step = np.flatnonzero(log_times % np.uint64(NS_PER_STEP))
+    if off_step.size:
+        k = int(off_step[0])
+        topic_name = episode._channel_topics[int(channels[k])]
+        raise EpisodeError(path, "log time is not a whole step", topic=topic_name, log_time=int(log_times[k]))
+    times_of = {topic: episode._messages.times(episode._channels(topic)) for topic in episode.topics}
+    events = list(zip(times_of.get("/events", np.zeros(0)).tolist(), decoded.get("/events", []), strict=True))
     if step_topic != "/step" and decoded.get("/step") and decoded.get(step_topic):
         raise EpisodeError(path, f"holds both /step and {step_topic} messages", topic="/step")
     topic = step_topic if decoded.get(step_topic) else "/step"
     steps = decoded.get(topic, [])
-    times = np.array(times_of.get(topic, []), dtype=np.int64)
+    times = times_of.get(topic, np.zeros(0, dtype=np.uint64))
     if parsed is not None:
         numbers = parsed.message_steps
     else:
         numbers = np.fromiter((m.step for m in steps), dtype=np.int64, count=len(steps))
-    wrong = np.flatnonzero((numbers != np.arange(len(numbers))) | (times != numbers * NS_PER_STEP))
+    wrong = np.flatnonzero(
+        (numbers != np.arange(len(numbers))) | (times != numbers.astype(np.uint64) * np.uint64(NS_PER_STEP))
+    )
     if wrong.size:
         k = int(wrong[0])
         raise EpisodeError(
@@ -232,9 +235,9 @@ def _parsed_steps(episode: Episode) -> Any:
     """The ``/step`` messages by the compiled parser, if they are in Groundhog's own encoding, every
     value in its declared range and every step of as many agents as the first (else None: the
     strict decoder then reads them and names what is wrong)."""
-    from .compiled.step_columns import parse_steps
+    from .compiled.step_columns import parse_spans
 
-    parsed = parse_steps(episode.payloads("/step"))
+    parsed = parse_spans(*episode.payload_spans("/step"))
     if parsed is None or not parsed.within_declared_ranges():
         return None
     if parsed.message_rows.size and (parsed.message_rows != parsed.message_rows[0]).any():

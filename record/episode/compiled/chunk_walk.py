@@ -6,8 +6,9 @@ chunks. :func:`walk_chunks` does the same walk as the scanner's Python loop
 (:func:`record.episode.container.mcap_scan.scan`) and makes the same decisions — a message that
 overruns its chunk, a message whose publish time is not its log time, a record cut short or of an
 opcode a chunk may not hold are refused with the same reasons — but finds every message's channel,
-log time and payload span in one compiled pass over all of a file's chunks, so the Python left is
-one slice per kept message.
+log time and payload span in one compiled pass over all of a file's chunks, and hands them over as
+such (:class:`record.episode.container.message_list.MessageList`): no payload is cut out of the
+chunks until someone asks for it.
 Schema and channel records (rare inside a chunk) are handed back to the scanner, which parses them
 and resumes the walk after them: a channel declared mid-chunk is known to the messages after it.
 """
@@ -15,10 +16,14 @@ and resumes the walk after them: a channel declared mid-chunk is known to the me
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from policies import njit
+
+if TYPE_CHECKING:
+    from ..container.message_list import MessageList
 
 __all__ = ["ChunkDefect", "walk_chunks"]
 
@@ -90,12 +95,13 @@ def walk_chunks(
     chunks: list[tuple[int, bytes]],
     skip: set[int],
     record: Callable[[bytes, int], int],
-    messages: list[tuple[int, int, bytes]],
+    messages: MessageList,
 ) -> None:
-    """Append the kept messages of the decompressed ``chunks`` (each with the file position of its
-    record), in order, to ``messages`` as ``(channel id, log time, payload)``; ``skip``: the
+    """Add the kept messages of the decompressed ``chunks`` (each with the file position of its
+    record), in order, to ``messages`` — as spans of the chunks' bytes, which it then holds, unless
+    most of those bytes belong to messages left out (:meth:`MessageList.settle`); ``skip``: the
     channels whose messages are left out (``record(raw, position)`` may add to it: it is called for
-    every schema or channel record, in order — the messages before it already appended — with the
+    every schema or channel record, in order — the messages before it already added — with the
     chunks' concatenated bytes, and returns the position after it).
 
     Raises:
@@ -111,12 +117,9 @@ def walk_chunks(
         mask[list(skip)] = True
         n, chunk, pos, status = _walk(array, ends, chunk, pos, mask, out)
         if n:
-            if (out[:n, 1] < 0).any():  # a log time past 2**63 ns wraps in int64: read it unsigned
-                out_rows = [(c, t % 2**64, s, e) for c, t, s, e in out[:n].tolist()]
-                messages.extend([(c, t, raw[s:e]) for c, t, s, e in out_rows])
-            else:
-                messages.extend([(c, t, raw[s:e]) for c, t, s, e in out[:n].tolist()])
+            messages.add_rows(raw, out[:n].copy())
         if status == _END:
+            messages.settle()
             return
         if status == _RECORD:
             try:

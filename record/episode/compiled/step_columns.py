@@ -18,7 +18,7 @@ import numpy as np
 from policies import njit
 from policies.jit import borrowed
 
-__all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_steps", "step_columns"]
+__all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_spans", "parse_steps", "step_columns"]
 
 #: The columns :func:`step_columns` returns, in order.
 COLUMNS = ("step", "agent", "x", "y", "has_food", "battery", "heading", "task", "action", "reward", "virtual")
@@ -308,19 +308,24 @@ _RANGES, _STEP_RANGE, _PERSONALITY_RANGE = _declared_ranges()
 def parse_steps(payloads: list[bytes]) -> StepColumns | None:
     """The ``/step`` messages ``payloads`` as columns, or None when one is not in Groundhog's own
     encoding (the caller then decodes them strictly)."""
-    data = np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8)
     lengths = np.array(list(map(len, payloads)), dtype=np.int64)
     ends = np.cumsum(lengths)
-    starts = ends - lengths
+    return parse_spans(np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8), ends - lengths, ends)
+
+
+def parse_spans(data: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> StepColumns | None:
+    """:func:`parse_steps` of the messages ``data[starts[m]:ends[m]]`` (bytes as ``uint8``; the
+    spans :meth:`record.episode.Episode.payload_spans` gives, read where they lie)."""
+    messages = starts.shape[0]
     # a /step message of n agents is at least 150 bytes per agent: this bounds the rows
-    capacity = int(data.size // 100 + len(payloads) + 1)
+    capacity = int((ends - starts).sum() // 100 + messages + 1)
     cols = np.empty((len(COLUMNS), capacity), dtype=np.int64)  # every row that counts is written in full
     personality = np.empty(capacity, dtype=np.int64)
     table = np.zeros((_MAX_TASKS, _MAX_TASK_LEN), dtype=np.uint8)
     task_lengths = np.zeros(_MAX_TASKS, dtype=np.int64)
     count = np.zeros(1, dtype=np.int64)
-    message_steps = np.zeros(len(payloads), dtype=np.int64)
-    message_rows = np.zeros(len(payloads), dtype=np.int64)
+    message_steps = np.zeros(messages, dtype=np.int64)
+    message_rows = np.zeros(messages, dtype=np.int64)
     rows = _parse(data, starts, ends, cols, personality, table, task_lengths, count, message_steps, message_rows)
     if rows < 0:
         return None
@@ -339,7 +344,8 @@ def load_parser() -> None:
     """Load (or compile) the machine code of the parser and of the chunk walk that feeds it
     (:mod:`.chunk_walk`) in this process, so that worker processes forked afterwards share it
     instead of each loading numba's compiler and LLVM again."""
+    from ..container.message_list import MessageList
     from .chunk_walk import walk_chunks
 
     parse_steps([b"{}"])  # not a /step message: parsed (and refused) at once
-    walk_chunks([(0, b"")], set(), lambda raw, pos: pos, [])
+    walk_chunks([(0, b"")], set(), lambda raw, pos: pos, MessageList())

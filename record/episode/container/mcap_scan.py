@@ -4,7 +4,7 @@
 of reading many small episodes. This scanner walks the records with ``struct.unpack_from``,
 decompresses chunks (zstd, lz4 or none), checks every CRC the file carries (chunks, attachments,
 data section and summary) and notes every one that is missing (0), and returns messages as plain
-``(channel id, log time, payload)`` tuples; every other
+``(channel id, log time, payload)`` (a :class:`.message_list.MessageList`); every other
 record is parsed by ``mcap.records``. It stops at the end of the data section: what follows is the
 summary section, whose CRC is checked against the footer.
 
@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import zstandard
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Footer, Header, Metadata, Schema
+
+from .message_list import MessageList
 
 __all__ = ["MAGIC", "ScanResult", "scan"]
 
@@ -54,7 +56,8 @@ class ScanResult:
         header: the Header record.
         records: the other data-section records in order — ``Schema``, ``Channel``,
             ``Attachment`` and ``Metadata`` objects — each as ``(messages before it, record)``.
-        messages: the messages in order, as ``(channel_id, log_time, payload)`` tuples.
+        messages: the messages in order, as ``(channel_id, log_time, payload)``
+            (:class:`.message_list.MessageList`).
         data_end: a DataEnd record was reached.
         footer: the Footer, when the file is complete.
         error: why the scan stopped early (None when it read the whole file).
@@ -66,7 +69,7 @@ class ScanResult:
 
     header: Header | None = None
     records: list[tuple[int, object]] = field(default_factory=list)
-    messages: list[tuple[int, int, bytes]] = field(default_factory=list)
+    messages: MessageList = field(default_factory=MessageList)
     data_end: bool = False
     footer: Footer | None = None
     error: str | None = None
