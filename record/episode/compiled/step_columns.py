@@ -35,45 +35,34 @@ _STEP = _text('{"step":')
 _AGENTS = _text(',"agents":[')
 
 
-def _table(keys: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    """The keys' bytes one after another, and where each starts (one more entry: the end)."""
-    texts = [k.encode() for k in keys]
-    return np.frombuffer(b"".join(texts), dtype=np.uint8).copy(), np.cumsum([0, *map(len, texts)]).astype(np.int64)
-
-
-# The agent object, key by key: the key's bytes (with the ',' or '{' before it) and what follows it.
-_INT, _BOOL, _TASK, _PERSONALITY, _MEMORY, _MEMORY_INT = 0, 1, 2, 3, 4, 5
-_FIELDS = (
-    ('{"id":', _INT, 1),
-    (',"x":', _INT, 2),
-    (',"y":', _INT, 3),
-    (',"has_food":', _BOOL, 4),
-    (',"battery":', _INT, 5),
-    (',"heading":', _INT, 6),
-    (',"task":', _TASK, 7),
-    (',"action":', _INT, 8),
-    (',"reward":', _INT, 9),
-    (',"virtual":', _BOOL, 10),
-    (',"personality":', _PERSONALITY, -1),
-    (',"memory":', _MEMORY, -1),
-    ('{"last_success_x":', _MEMORY_INT, -1),
-    (',"last_success_y":', _MEMORY_INT, -1),
-    (',"last_failure_x":', _MEMORY_INT, -1),
-    (',"last_failure_y":', _MEMORY_INT, -1),
-    (',"last_approach_dir":', _MEMORY_INT, -1),
+# The agent object's keys in their order, each with the ',' or '{' before it.
+_ID, _X, _Y, _HAS_FOOD, _BATTERY, _HEADING = (
+    _text(k) for k in ('{"id":', ',"x":', ',"y":', ',"has_food":', ',"battery":', ',"heading":')
 )
-_KEY_BYTES, _KEY_AT = _table([f[0] for f in _FIELDS])
-_KIND = np.array([f[1] for f in _FIELDS], dtype=np.int64)
-_COLUMN = np.array([f[2] for f in _FIELDS], dtype=np.int64)
-_N_FIELDS = len(_FIELDS)
+_TASK, _ACTION, _REWARD, _VIRTUAL = (_text(k) for k in (',"task":', ',"action":', ',"reward":', ',"virtual":'))
+_PERSONALITY, _MEMORY = _text(',"personality":'), _text(',"memory":')
+_MEMORY_KEYS = (
+    '{"last_success_x":',
+    ',"last_success_y":',
+    ',"last_failure_x":',
+    ',"last_failure_y":',
+    ',"last_approach_dir":',
+)
+_SUCCESS_X, _SUCCESS_Y, _FAILURE_X, _FAILURE_Y, _APPROACH = (_text(k) for k in _MEMORY_KEYS)
 _TRUE, _FALSE, _NULL = _text("true"), _text("false"), _text("null")
+
+# Each reader below takes a position and returns the position after what it read, −1 when the
+# bytes there are not what it reads — and passes a −1 it is given on, so that a field is read as
+# one chain of calls and checked once at the end of the agent. numba compiles each into the
+# agent's code with its key as constant bytes (about twice as fast as one loop over a table of
+# keys and kinds, measured; the same compile time).
 
 
 @njit
 def _expect(data, pos, end, text) -> int:
     """Position after ``text`` at ``pos``, or −1 when the bytes differ."""
     n = text.shape[0]
-    if pos + n > end:
+    if pos < 0 or pos + n > end:
         return -1
     for k in range(n):
         if data[pos + k] != text[k]:
@@ -84,10 +73,10 @@ def _expect(data, pos, end, text) -> int:
 @njit
 def _int(data, pos, end) -> tuple[int, int]:
     """A canonical JSON integer at ``pos``: (position after it, value); position −1 if not one."""
-    negative = False
-    if pos < end and data[pos] == 45:  # '-'
-        negative = True
-        pos += 1
+    if pos < 0:
+        return -1, 0
+    negative = pos < end and data[pos] == 45  # '-'
+    pos += negative
     start = pos
     value = 0
     while pos < end and 48 <= data[pos] <= 57:
@@ -105,8 +94,12 @@ def _bool(data, pos, end) -> tuple[int, int]:
     p = _expect(data, pos, end, _TRUE)
     if p >= 0:
         return p, 1
-    p = _expect(data, pos, end, _FALSE)
-    return p, 0
+    return _expect(data, pos, end, _FALSE), 0
+
+
+@njit
+def _null(data, pos, end) -> bool:
+    return _expect(data, pos, end, _NULL) >= 0
 
 
 @njit
@@ -147,66 +140,44 @@ def _task(data, pos, end, table, lengths, count) -> tuple[int, int]:
 def _agent(data, pos, end, step, row, cols, personality, table, lengths, count) -> int:
     """One agent object at ``pos`` into row ``row``; the position after it (−1: not canonical).
 
-    One pass over the fields in their order (:data:`_FIELDS`), each value read where its key ends,
-    in one function: a call per field would cost more than reading it, and numba's inlining of
-    helpers costs more to compile than it saves (half a minute and a gigabyte, measured)."""
+    The keys of :class:`record.episode.AgentStep` in their order, each value read where its key
+    ends: ``task``, ``personality`` and ``memory`` may be null; the memory's fields are read (they
+    must be canonical integers) but not kept."""
     cols[0, row] = step
-    memory = False  # the memory is an object (not null): its '}' closes it after its fields
-    k = 0
-    while k < _N_FIELDS:
-        start, n = _KEY_AT[k], _KEY_AT[k + 1] - _KEY_AT[k]
-        if pos + n > end:
+    pos, cols[1, row] = _int(data, _expect(data, pos, end, _ID), end)
+    pos, cols[2, row] = _int(data, _expect(data, pos, end, _X), end)
+    pos, cols[3, row] = _int(data, _expect(data, pos, end, _Y), end)
+    pos, cols[4, row] = _bool(data, _expect(data, pos, end, _HAS_FOOD), end)
+    pos, cols[5, row] = _int(data, _expect(data, pos, end, _BATTERY), end)
+    pos, cols[6, row] = _int(data, _expect(data, pos, end, _HEADING), end)
+    pos = _expect(data, pos, end, _TASK)
+    if _null(data, pos, end):
+        pos, cols[7, row] = pos + 4, -1
+    elif pos >= 0:
+        pos, cols[7, row] = _task(data, pos, end, table, lengths, count)
+    pos, cols[8, row] = _int(data, _expect(data, pos, end, _ACTION), end)
+    pos, cols[9, row] = _int(data, _expect(data, pos, end, _REWARD), end)
+    pos, cols[10, row] = _bool(data, _expect(data, pos, end, _VIRTUAL), end)
+    pos = _expect(data, pos, end, _PERSONALITY)
+    if _null(data, pos, end):
+        pos, personality[row] = pos + 4, -1
+    elif pos >= 0:
+        if pos < end and data[pos] == 45:  # a negative personality would read as null
             return -1
-        for q in range(n):
-            if data[pos + q] != _KEY_BYTES[start + q]:
-                return -1
-        pos += n
-        kind = _KIND[k]
-        k += 1
-        if kind >= _TASK and kind <= _MEMORY and _expect(data, pos, end, _NULL) >= 0:
-            pos += 4
-            if kind == _TASK:
-                cols[7, row] = -1
-            elif kind == _PERSONALITY:
-                personality[row] = -1
-            else:
-                k = _N_FIELDS  # no memory fields
-            continue
-        if kind == _MEMORY:
-            memory = True  # its fields follow: the next key opens the object
-        elif kind == _BOOL:
-            pos, flag = _bool(data, pos, end)
-            if pos < 0:
-                return -1
-            cols[_COLUMN[k - 1], row] = flag
-        elif kind == _TASK:
-            pos, code = _task(data, pos, end, table, lengths, count)
-            if pos < 0:
-                return -1
-            cols[7, row] = code
-        else:  # a canonical JSON integer (:func:`_int`, written out here: it is read 14 times an agent)
-            negative = pos < end and data[pos] == 45  # '-'
-            pos += negative
-            digits = pos
-            value = 0
-            while pos < end and 48 <= data[pos] <= 57:
-                value = value * 10 + (data[pos] - 48)
-                pos += 1
-                if value > _INT_MAX:
-                    return -1
-            if pos == digits or (data[digits] == 48 and pos - digits > 1) or (negative and value == 0):
-                return -1
-            if kind == _INT:
-                cols[_COLUMN[k - 1], row] = -value if negative else value
-            elif kind == _PERSONALITY:
-                if negative:  # a negative personality would read as null
-                    return -1
-                personality[row] = value
-    if memory:
-        if pos >= end or data[pos] != 125:  # '}' closes the memory
+        pos, personality[row] = _int(data, pos, end)
+    pos = _expect(data, pos, end, _MEMORY)
+    if _null(data, pos, end):
+        pos += 4
+    elif pos >= 0:
+        pos, _value = _int(data, _expect(data, pos, end, _SUCCESS_X), end)
+        pos, _value = _int(data, _expect(data, pos, end, _SUCCESS_Y), end)
+        pos, _value = _int(data, _expect(data, pos, end, _FAILURE_X), end)
+        pos, _value = _int(data, _expect(data, pos, end, _FAILURE_Y), end)
+        pos, _value = _int(data, _expect(data, pos, end, _APPROACH), end)
+        if pos < 0 or pos >= end or data[pos] != 125:  # '}' closes the memory
             return -1
         pos += 1
-    if pos >= end or data[pos] != 125:  # '}' ends the agent
+    if pos < 0 or pos >= end or data[pos] != 125:  # '}' ends the agent
         return -1
     return pos + 1
 
