@@ -53,9 +53,9 @@ _TRUE, _FALSE, _NULL = _text("true"), _text("false"), _text("null")
 
 # Each reader below takes a position and returns the position after what it read, −1 when the
 # bytes there are not what it reads — and passes a −1 it is given on, so that a field is read as
-# one chain of calls and checked once at the end of the agent. numba compiles each into the
-# agent's code with its key as constant bytes (about twice as fast as one loop over a table of
-# keys and kinds, measured; the same compile time).
+# one chain of calls and checked once at the end of the agent: 1.7× as fast as the one loop over
+# a table of keys and kinds it replaced (measured), at the same compile time. (The helpers stay
+# calls; compiling them into the agent with numba's inlining was no faster and took 2–8 s more.)
 
 
 @njit
