@@ -6,8 +6,6 @@ where that folder is read-only (an installed package), in the user's cache folde
 (``~/.cache/numba``, or ``NUMBA_CACHE_DIR``). ``NUMBA_DISABLE_JIT=1`` runs every rule as plain
 Python, slowly and with the same results, for debugging.
 
-:func:`njit_inlined` compiles a small helper into each of its callers.
-
 :func:`borrowed` takes the reference counting out of a compiled loop's arrays. Numba counts
 references to every array a compiled function holds: a function increfs its array arguments on
 entry and decrefs them on exit, one atomic instruction each. Its pruning pass removes those pairs
@@ -26,7 +24,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 
-__all__ = ["borrowed", "njit", "njit_inlined"]
+__all__ = ["borrowed", "njit"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")
@@ -35,15 +33,6 @@ T = TypeVar("T")
 def njit(function: F) -> F:
     """``function`` compiled in nopython mode, cached on disk."""
     return cast(F, numba.njit(cache=True)(function))
-
-
-def njit_inlined(function: F) -> F:
-    """:func:`njit`, compiled into each compiled caller instead of called (numba's own inlining:
-    ``inline="always"``): for a helper of a few lines called from many places with constant
-    arguments — a key written into a buffer — where the call costs more than the work. Each call
-    site adds to the caller's compile time: measured, not assumed (the swarm JSON encoder: ×1.56
-    faster for 6 s more of a one-time compile)."""
-    return cast(F, numba.njit(cache=True, inline="always")(function))
 
 
 def borrowed(value: T) -> T:

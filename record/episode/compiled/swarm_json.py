@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from policies import njit
-from policies.jit import borrowed, njit_inlined
+from policies.jit import borrowed
 from policies.swarm.notes import APPROACH_MPM, APPROACH_SAMPLED, GOAL_SAMPLED, HEARD, N_A, N_AGENT, N_B, N_MEMORY
 from policies.swarm.notes import N_KIND as NOTE_KIND
 from policies.swarm.notes import N_STEP as NOTE_STEP
@@ -125,7 +125,7 @@ _COMMA = _text(",")
 _POINT_ZERO = _text(".0")
 
 
-@njit_inlined  # called ~60 times a message with a constant key: inlined, the key's bytes are constants
+@njit
 def _put(buf, pos, text) -> int:
     for k in range(text.shape[0]):
         buf[pos + k] = text[k]
@@ -140,7 +140,7 @@ def _put_block(buf, pos, text) -> int:
     return end
 
 
-@njit_inlined
+@njit
 def _put_int(buf, pos, v) -> int:
     if v < 0:
         buf[pos] = 45  # '-'
