@@ -8,6 +8,7 @@ batches run. After Ctrl-C (:class:`StopRequest`) no new batch starts; running on
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
 import math
@@ -186,11 +187,13 @@ def _pool_batch(arm: str, trials: list[int]) -> int:
 class PoolEngine:
     """Batches in ``workers`` local processes (forked on Linux).
 
-    On Linux the runner first records the first trial of every arm itself, which loads the arm's
-    compiled trial loop and builds its decision-makers, and only then forks the workers: they
-    inherit the loaded machine code and the built objects instead of each loading LLVM and building
-    them again (a forked swarm worker peaks near 100 MB RSS, a process that loads the compiled loops
-    itself near 180 MB; see BENCHMARKS.md). Elsewhere workers are spawned and load their own.
+    On Linux a forked child first records the first trial of every arm (compiling, into numba's
+    cache, whatever machine code is not there yet), then the runner records the second itself,
+    which loads the arm's compiled trial loop from the cache and builds its decision-makers, and
+    only then forks the workers: they inherit the loaded machine code and the built objects instead
+    of each loading LLVM and building them again (a forked swarm worker peaks near 100 MB RSS, a
+    process that loads the compiled loops itself near 180 MB, one that compiled them 650 MB; see
+    BENCHMARKS.md). Elsewhere workers are spawned and load their own.
 
     After the first Ctrl-C no batch starts; the running ones stop after their current trial and
     commit what they finished. A second Ctrl-C ends the workers at once. A worker that dies
@@ -266,17 +269,72 @@ class PoolEngine:
 
 
 def warm_up(work: Work, resources: Resources, done: Callable[[int], None], stop: StopRequest) -> Work:
-    """Record the first trial of every arm in this process; return the work that is left.
+    """Record the first trial of every arm in a forked child, then the next one in this process;
+    return the work that is left.
 
-    This loads each arm's compiled loop and builds its decision-makers here, once, so that workers
-    forked afterwards share them.
+    The trials in this process load each arm's compiled loop and build its decision-makers here,
+    once, so that workers forked afterwards share them. The child's trials come first
+    (:func:`_first_trials_in_child`) so that this process never compiles: where an arm's machine
+    code is not in numba's cache yet, the child compiles it, writes it to the cache and exits, and
+    this process loads it from there. A process that compiled keeps the compiler's working set for
+    its lifetime — measured: 658 MB after compiling the swarm loops, 192 MB after loading them —
+    and the workers forked from it would share it.
     """
+    work = _first_trials_in_child(work, resources, done, stop)
     todo: dict[str, list[int]] = {}
     for arm, trials in work.todo.items():
         if trials and not stop.requested:
             done(run_batch(work.contexts[arm], trials[:1], work.study_root, resources, stop))
             trials = trials[1:]
         todo[arm] = list(trials)
+    return dataclasses.replace(work, todo=todo)
+
+
+def _child_trials(work: Work, arms: list[str], resources: Resources, stop: StopRequest, report: int) -> int:
+    """In the child: the first trial of each of ``arms``, the counts committed written to ``report``;
+    the exit code (1: something went wrong, which the parent finds again on its own)."""
+    try:
+        _die_with_parent()
+        counts = []
+        for arm in arms:
+            if stop.requested:
+                break
+            counts.append(run_batch(work.contexts[arm], work.todo[arm][:1], work.study_root, resources, stop))
+        os.write(report, " ".join(map(str, counts)).encode())
+    except BaseException:  # the parent records these trials itself and reports the error as its own
+        return 1
+    return 0
+
+
+def _first_trials_in_child(work: Work, resources: Resources, done: Callable[[int], None], stop: StopRequest) -> Work:
+    """The first trial of every arm recorded (and committed) by a forked child; the work left.
+
+    Whatever goes wrong in the child — an error, a kill — leaves the work as it was: this process
+    then records those trials itself, and reports the error as any trial's (an episode the child
+    committed is recorded again, the same bytes)."""
+    arms = [arm for arm, trials in work.todo.items() if trials]
+    if not arms or stop.requested:
+        return work
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: record, report the counts, exit without this process's exit handlers
+        os.close(read_end)
+        os._exit(_child_trials(work, arms, resources, stop, write_end))
+    os.close(write_end)
+    try:
+        with os.fdopen(read_end, "rb") as pipe:
+            report = pipe.read().decode()
+        _pid, status = os.waitpid(pid, 0)
+    except BaseException:  # a second Ctrl-C: the child goes too
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        raise
+    if os.waitstatus_to_exitcode(status) != 0:
+        return work
+    counts = dict(zip(arms, map(int, report.split()), strict=False))
+    done(sum(counts.values()))
+    todo = {arm: list(trials[counts.get(arm, 0) :]) for arm, trials in work.todo.items()}
     return dataclasses.replace(work, todo=todo)
 
 

@@ -63,7 +63,24 @@ def test_a_pool_run_forks_its_workers_after_recording_each_arms_first_trial(tmp_
     record_study(study, out=tmp_path / "two", trials=10, arms=arms, run=RunOptions(workers=2, progress=False))
     assert _files(tmp_path / "two") == _files(tmp_path / "one") and len(_files(tmp_path / "one")) == 20
     batches = [line.split() for line in log.read_text().splitlines()]
+    child = batches[0][0]  # a child forked first records each arm's first trial (it compiles, if anything)
+    assert [(arm, trials) for pid, arm, *trials in batches if pid == child] == [("fsm-T1", ["0"]), ("mdp-T0", ["0"])]
     here = [(arm, trials) for pid, arm, *trials in batches if int(pid) == os.getpid()]
-    assert here == [("fsm-T1", ["0"]), ("mdp-T0", ["0"])]  # the warm-up, then the workers did the rest
-    done = sorted((arm, int(t)) for pid, arm, *trials in batches if int(pid) != os.getpid() for t in trials)
-    assert done == sorted((arm, t) for arm in arms for t in range(1, 10))
+    assert here == [("fsm-T1", ["1"]), ("mdp-T0", ["1"])]  # the warm-up, then the workers did the rest
+    done = sorted(
+        (arm, int(t)) for pid, arm, *trials in batches if pid != child and int(pid) != os.getpid() for t in trials
+    )
+    assert done == sorted((arm, t) for arm in arms for t in range(2, 10))
+
+
+def test_when_the_warm_up_child_fails_the_runner_records_its_trials(tmp_path, monkeypatch):
+    """Whatever ends the child early (here: it reports failure at once), the runner records the
+    first trials itself: the same episodes."""
+    from record.run import engines
+
+    study = load_study(STUDIES / "single-fsm-vs-mdp.toml")
+    arms = ["fsm-T1", "mdp-T0"]
+    record_study(study, out=tmp_path / "one", trials=6, arms=arms, run=RunOptions(workers=1, progress=False))
+    monkeypatch.setattr(engines, "_child_trials", lambda *args: 1)
+    record_study(study, out=tmp_path / "two", trials=6, arms=arms, run=RunOptions(workers=2, progress=False))
+    assert _files(tmp_path / "two") == _files(tmp_path / "one") and len(_files(tmp_path / "one")) == 12
