@@ -28,6 +28,7 @@ from ..errors import EpisodeError, IncompleteEpisodeError
 from ..workers import worker_context
 from .checks import TABLE_FIELDS, TASK_CODES, check_content, step_arrays
 from .confine import NOT_IN_DATASET, is_link
+from .container.message_list import on_channels
 from .layout import PARTIAL_SUFFIX
 from .reader import STEP_TOPICS, Episode, read_episode
 from .schema import CONTENTS, NS_PER_STEP, EpisodeInfo, EpisodeSummary, Step
@@ -101,7 +102,7 @@ def checked_episode(path: Path, *, compiled: bool = False) -> tuple[Episode, Any
         k = int(off_step[0])
         topic_name = episode._channel_topics[int(channels[k])]
         raise EpisodeError(path, "log time is not a whole step", topic=topic_name, log_time=int(log_times[k]))
-    times_of = {topic: episode._messages.times(episode._channels(topic)) for topic in episode.topics}
+    times_of = {topic: log_times[on_channels(channels, episode._channels(topic))] for topic in episode.topics}
     events = list(zip(times_of.get("/events", np.zeros(0)).tolist(), decoded.get("/events", []), strict=True))
     if step_topic != "/step" and decoded.get("/step") and decoded.get(step_topic):
         raise EpisodeError(path, f"holds both /step and {step_topic} messages", topic="/step")

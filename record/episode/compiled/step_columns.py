@@ -18,6 +18,8 @@ import numpy as np
 from policies import njit
 from policies.jit import borrowed
 
+from ..container.message_list import MessageList, joined
+
 __all__ = ["COLUMNS", "StepColumns", "load_parser", "parse_spans", "parse_steps", "step_columns"]
 
 #: The columns :func:`step_columns` returns, in order.
@@ -279,9 +281,7 @@ _RANGES, _STEP_RANGE, _PERSONALITY_RANGE = _declared_ranges()
 def parse_steps(payloads: list[bytes]) -> StepColumns | None:
     """The ``/step`` messages ``payloads`` as columns, or None when one is not in Groundhog's own
     encoding (the caller then decodes them strictly)."""
-    lengths = np.array(list(map(len, payloads)), dtype=np.int64)
-    ends = np.cumsum(lengths)
-    return parse_spans(np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8), ends - lengths, ends)
+    return parse_spans(*joined(payloads))
 
 
 def parse_spans(data: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> StepColumns | None:
@@ -315,7 +315,6 @@ def load_parser() -> None:
     """Load (or compile) the machine code of the parser and of the chunk walk that feeds it
     (:mod:`.chunk_walk`) in this process, so that worker processes forked afterwards share it
     instead of each loading numba's compiler and LLVM again."""
-    from ..container.message_list import MessageList
     from .chunk_walk import walk_chunks
 
     parse_steps([b"{}"])  # not a /step message: parsed (and refused) at once

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MessageList"]
+__all__ = ["MessageList", "joined", "on_channels"]
 
 Message = tuple[int, int, bytes]
 
@@ -42,7 +42,14 @@ class _Block:
         ]
 
 
-def _on(channel_ids: np.ndarray, channels: set[int]) -> np.ndarray:
+def joined(payloads: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``payloads`` back to back as ``(bytes as uint8, starts, ends)``: the spans of copied messages."""
+    lengths = np.array(list(map(len, payloads)), dtype=np.int64)
+    ends = np.cumsum(lengths)
+    return np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8), ends - lengths, ends
+
+
+def on_channels(channel_ids: np.ndarray, channels: set[int]) -> np.ndarray:
     """Which of ``channel_ids`` are in ``channels`` (a topic has one channel: one comparison)."""
     if len(channels) == 1:
         return channel_ids == next(iter(channels))
@@ -150,7 +157,7 @@ class MessageList:
         out: list[bytes] = []
         for s in self._segments:
             if isinstance(s, _Block):
-                rows = s.rows[_on(s.rows[:, 0], channels)]
+                rows = s.rows[on_channels(s.rows[:, 0], channels)]
                 raw = s.raw
                 out.extend([raw[a:b] for a, b in rows[:, 2:].tolist()])
             else:
@@ -159,7 +166,7 @@ class MessageList:
 
     def times(self, channels: set[int]) -> np.ndarray:
         """The log times (uint64) of the messages on ``channels``, in order."""
-        return self.log_times()[_on(self.channels(), channels)]
+        return self.log_times()[on_channels(self.channels(), channels)]
 
     def spans(self, channels: set[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The payloads of the messages on ``channels`` as ``(bytes as uint8, starts, ends)``: where
@@ -167,7 +174,7 @@ class MessageList:
         picked = []
         for s in self._segments:
             if isinstance(s, _Block):
-                rows = s.rows[_on(s.rows[:, 0], channels)]
+                rows = s.rows[on_channels(s.rows[:, 0], channels)]
                 if rows.shape[0]:
                     picked.append((s.raw, rows))
             elif any(c in channels for c, _t, _d in s):
@@ -177,7 +184,4 @@ class MessageList:
             if picked and all(raw is picked[0][0] for raw, _r in picked):
                 rows = np.concatenate([r for _raw, r in picked]) if len(picked) > 1 else picked[0][1]
                 return np.frombuffer(picked[0][0], dtype=np.uint8), rows[:, 2].copy(), rows[:, 3].copy()
-        payloads = self.payloads(channels)
-        lengths = np.array([len(p) for p in payloads], dtype=np.int64)
-        ends = np.cumsum(lengths)
-        return np.frombuffer(b"".join(payloads) or b" ", dtype=np.uint8), ends - lengths, ends
+        return joined(self.payloads(channels))
