@@ -26,6 +26,19 @@ def _solve_args(p: argparse.ArgumentParser) -> None:
         help="point-based Perseus (any size) or exact value iteration with incremental pruning (small)",
     )
     p.add_argument("--beliefs", type=bounded(1, 100_000), default=1000, help="Perseus: belief points sampled")
+    p.add_argument(
+        "--grow",
+        action="store_true",
+        help="Perseus: an anytime solve — once the --beliefs set converges, sample twice as many (the same walks "
+        "and more) and go on from the vectors found, until --time-limit, --gap or --max-beliefs; ends with "
+        "exit 0 when a set converged before the stop",
+    )
+    p.add_argument(
+        "--max-beliefs",
+        type=bounded(1, 1_000_000),
+        default=100_000,
+        help="Perseus with --grow: the largest belief set",
+    )
     p.add_argument("--seed", type=bounded(0), default=0, help="Perseus: seed of the belief sampling")
     p.add_argument(
         "--init",
@@ -74,7 +87,7 @@ def _sha256(path: Path) -> str:
 
 
 def solve(args: argparse.Namespace) -> int:
-    from policies.pomdp import solve_exact, solve_perseus
+    from policies.pomdp import grow_perseus, solve_exact, solve_perseus
     from record.importers import read_pomdp, write_alpha
     from record.replacing import replacing
 
@@ -119,10 +132,15 @@ def solve(args: argparse.Namespace) -> int:
             "groundhog: error: --gap goes with --method perseus (exact value iteration bounds nothing)", file=sys.stderr
         )
         return 2
-    reached = False
+    if args.grow and (args.method != "perseus" or args.max_beliefs < args.beliefs):
+        print(
+            "groundhog: error: --grow goes with --method perseus and a --max-beliefs of at least --beliefs",
+            file=sys.stderr,
+        )
+        return 2
+    reached = grown = False
     if args.method == "perseus":
-        result = solve_perseus(
-            model,
+        settings = dict(
             n_beliefs=args.beliefs,
             seed=args.seed,
             tol=args.tol,
@@ -132,9 +150,20 @@ def solve(args: argparse.Namespace) -> int:
             initial=args.init,
             target=upper - args.gap if args.gap is not None else None,
         )
+        if args.grow:
+            result = grow_perseus(model, max_beliefs=args.max_beliefs, **settings)
+        else:
+            result = solve_perseus(model, **settings)
         policy, iterations, converged, reached = result.policy, result.iterations, result.converged, result.reached
         detail = f"{result.beliefs} beliefs, residual {result.residual:.3g}"
-        extra = {"beliefs": result.beliefs, "residual": result.residual}
+        extra: dict[str, object] = {"beliefs": result.beliefs, "residual": result.residual}
+        if args.grow:
+            grown = any(r[4] for r in result.rounds)  # a set converged before the stop
+            detail += f", {len(result.rounds)} belief sets from {args.beliefs}"
+            extra["rounds"] = [
+                {"beliefs": b, "stages": k, "value": v, "seconds": round(t, 3), "converged": c}
+                for b, k, v, t, c in result.rounds
+            ]
     else:
         exact = solve_exact(
             model,
@@ -159,6 +188,8 @@ def solve(args: argparse.Namespace) -> int:
         "method": args.method,
         "settings": {
             "beliefs": args.beliefs,
+            "grow": args.grow,
+            "max_beliefs": args.max_beliefs if args.grow else None,
             "seed": args.seed,
             "tol": args.tol,
             "max_iterations": args.max_iterations,
@@ -181,26 +212,29 @@ def solve(args: argparse.Namespace) -> int:
     }
     with replacing(_log_path(args.out)) as tmp:
         tmp.write_text(json.dumps(record, indent=1) + "\n")
-    state = (
-        "converged"
-        if converged
-        else f"stopped within the gap {args.gap:g} of the upper bound"
-        if reached
-        else "NOT converged ("
-        + (
-            f"time limit {args.time_limit:g} s"
-            if args.time_limit and seconds >= args.time_limit
-            else f"{args.max_iterations} iterations"
-        )
-        + ")"
-    )
+    if grown:
+        stop = "the gap" if reached else "the time limit" if not converged else "--max-beliefs or --max-iterations"
+        state = f"grew its belief set to {result.beliefs} and stopped at {stop}"
+    else:
+        state = _state(args, converged, reached, seconds)
     print(
         f"{args.model.name}: {model.n_states} states, {model.n_actions} actions, {model.n_observations} "
         f"observations; {args.method} {state} after {iterations} iterations in {seconds:.1f} s ({detail}); "
         f"{len(policy)} vectors, V(b0) = {value:.6f} ({_bounds(lower, upper, bound)}) → {args.out}, log "
         f"{_log_path(args.out)}"
     )
-    return 0 if converged or reached else 1
+    return 0 if converged or reached or grown else 1
+
+
+def _state(args: argparse.Namespace, converged: bool, reached: bool, seconds: float) -> str:
+    """How a solve on one belief set (or an exact one) ended, in words."""
+    if converged:
+        return "converged"
+    if reached:
+        return f"stopped within the gap {args.gap:g} of the upper bound"
+    if args.time_limit and seconds >= args.time_limit:
+        return f"NOT converged (time limit {args.time_limit:g} s)"
+    return f"NOT converged ({args.max_iterations} iterations)"
 
 
 #: What bounds the optimum from above, in words (``bounds_b0.upper_by`` in the log).

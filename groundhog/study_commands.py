@@ -324,6 +324,13 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
         help="with --files: seconds each solve may take (default: 600)",
     )
     p.add_argument(
+        "--grow",
+        action="store_true",
+        help="with --files: solve on a growing belief set from the blind policies (`pomdp solve --grow --init "
+        "blind`), a file SARSOP's lower bound is quoted for as long as SARSOP took, and say when V(b0) came "
+        "within 1 %% of that bound",
+    )
+    p.add_argument(
         "--reference",
         type=Path,
         help="a source tree of the code to compare with (swarm: default the last commit before the compiled "
@@ -351,7 +358,7 @@ def bench(args: argparse.Namespace) -> int:
         if not args.files.is_dir():
             print(f"groundhog: error: {args.files}: not a folder of .pomdp files", file=sys.stderr)
             return 2
-        bench_pomdp_files(args.files, time_limit=args.time_limit)
+        bench_pomdp_files(args.files, time_limit=args.time_limit, grow=args.grow)
         return 0
     run_benchmarks(
         args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers, reference=args.reference

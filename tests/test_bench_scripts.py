@@ -73,3 +73,25 @@ def test_the_pomdp_file_bench_sets_perseus_beside_sarsops_quoted_figures(tmp_pat
     ratio = float(row["seconds"]) / SARSOP["tiger"].seconds
     assert f"SARSOP (quoted, issue 27): 0.01 s; Perseus took ×{ratio:.1f} its time" in out
     assert ("within 10×: yes" in out) == (ratio <= 10)
+
+
+def test_the_pomdp_file_bench_grows_the_belief_set_and_says_when_it_came_within_1_percent(
+    tmp_path, capsys, monkeypatch
+):
+    import groundhog.bench.pomdp_files as bench
+    from record.importers import write_pomdp
+    from tests.support.models import tiger
+
+    write_pomdp(tiger(), tmp_path / "Tiger.pomdp")
+    # a quoted lower bound below Tiger's optimum 19.37: met within 1 % (≥ 18.81) before "SARSOP's" 30 s
+    monkeypatch.setitem(bench.SARSOP, "tiger", bench.Sarsop(30.0, 19.0))
+    (row,) = bench.bench_pomdp_files(tmp_path, beliefs=20, runs=50, exact_limit=20, grow=True)
+    out = capsys.readouterr().out
+    assert "growing (doubled whenever a set converges), from the blind policies" in out
+    assert float(row["value"]) <= 19.3713684 + 1e-6 and float(row["seconds"]) <= 30.0 + 5
+    when = row["within_1pc_seconds"]
+    assert when is not None and 0 < float(when) <= float(row["seconds"])
+    assert f"V(b0) within 1 % of SARSOP's 19 (≥ 18.8100): after {float(when):.1f} s — no later than" in out
+    monkeypatch.setitem(bench.SARSOP, "tiger", bench.Sarsop(30.0, 25.0))  # above the optimum: never reached
+    (row,) = bench.bench_pomdp_files(tmp_path, beliefs=20, runs=50, exact_limit=20, grow=True)
+    assert row["within_1pc_seconds"] is None and "NOT reached in" in capsys.readouterr().out

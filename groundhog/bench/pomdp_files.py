@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from multiprocessing import Queue, get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -109,15 +110,25 @@ def bench_pomdp_files(
     steps: int = 251,
     seed: int = 0,
     exact_limit: float = 60.0,
+    grow: bool = False,
 ) -> list[dict[str, object]]:
-    """Solve and simulate every ``.pomdp`` file of ``folder``; print one block per file; return the rows."""
+    """Solve and simulate every ``.pomdp`` file of ``folder``; print one block per file; return the rows.
+
+    With ``grow`` each file is solved on a growing belief set from the blind policies
+    (:func:`~policies.pomdp.grow_perseus`, from ``beliefs``): a file SARSOP's lower bound is quoted
+    for, for as long as SARSOP took, with the time V(b0) first came within 1 % of that bound.
+    """
     from policies.errors import GroundhogError
-    from policies.pomdp import simulate, solve_perseus
+    from policies.pomdp import simulate
     from record.importers import read_pomdp
 
     print(f"\n## POMDP files in {folder}")
     print(
-        f"  Perseus: {beliefs} beliefs, tolerance {tol:g}, at most {time_limit:g} s; ADR: {runs} runs of "
+        f"  Perseus: {beliefs} beliefs"
+        + (" growing (doubled whenever a set converges), from the blind policies" if grow else "")
+        + f", tolerance {tol:g}, at most {time_limit:g} s"
+        + (" (files with SARSOP's lower bound quoted: SARSOP's time)" if grow else "")
+        + f"; ADR: {runs} runs of "
         f"{steps} steps, seed {seed}; exact for models of ≤ {EXACT_STATES} states, at most "
         f"{exact_limit:g} s"
     )
@@ -135,8 +146,11 @@ def bench_pomdp_files(
         row["read_seconds"] = time.perf_counter() - t0
         S, A, Z = model.n_states, model.n_actions, model.n_observations
         b0 = model.start_belief()
+        sarsop = SARSOP.get(path.stem.lower())
+        limit = sarsop.seconds if grow and sarsop is not None and sarsop.lower is not None else time_limit
+        trace: list[tuple[float, float]] = []  # (seconds, V(b0)) after each stage
         try:
-            solution = solve_perseus(model, n_beliefs=beliefs, seed=seed, tol=tol, time_limit=time_limit)
+            solution = _solve(model, beliefs, seed, tol, limit, grow, trace)
         except GroundhogError as exc:
             row["refused"] = str(exc)
             print(f"  {path.name}: {S} states, {A} actions, {Z} observations; not solved — {exc}")
@@ -168,10 +182,22 @@ def bench_pomdp_files(
             quoted = f"; published time {known.seconds:g} s (2005 hardware)" if known.seconds else ""
             print(f"    published Perseus ADR {known.adr:g}: ours is {gap:+.1f} SE from it ({within} 2 SE){quoted}")
             row.update(published_adr=known.adr, published_seconds=known.seconds)
-        sarsop = SARSOP.get(path.stem.lower())
         if sarsop is not None:
             print("    " + _beside_sarsop(sarsop, solution.seconds, value))
             row.update(sarsop_seconds=sarsop.seconds, sarsop_lower=sarsop.lower)
+            if sarsop.lower is not None:
+                near = sarsop.lower - 0.01 * abs(sarsop.lower)
+                when = next((t for t, v in trace if v >= near), None)
+                row.update(within_1pc_seconds=when)
+                print(
+                    f"    V(b0) within 1 % of SARSOP's {sarsop.lower:g} (≥ {near:.4f}): "
+                    + (
+                        f"after {when:.1f} s — {'no later' if when <= sarsop.seconds else 'LATER'} than SARSOP's "
+                        f"{sarsop.seconds:g} s"
+                        if when is not None
+                        else f"NOT reached in {solution.seconds:.1f} s"
+                    )
+                )
         if S <= EXACT_STATES:
             t0 = time.perf_counter()
             exact = _exact_within(path, exact_limit)
@@ -190,6 +216,25 @@ def bench_pomdp_files(
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"  {len(rows)} files, {sum('refused' in r for r in rows)} refused; peak RSS {peak:.0f} MB")
     return rows
+
+
+def _solve(
+    model: Any, beliefs: int, seed: int, tol: float, limit: float, grow: bool, trace: list[tuple[float, float]]
+) -> Any:
+    """Perseus on ``beliefs`` beliefs, or on a set growing from them (from the blind policies);
+    ``trace`` gets (seconds, V(b0)) after every stage."""
+    from policies.pomdp import grow_perseus, solve_perseus
+
+    t0 = time.perf_counter()
+
+    def stage(iteration: int, vectors: int, value: float) -> None:
+        trace.append((time.perf_counter() - t0, value))
+
+    if grow:
+        return grow_perseus(
+            model, n_beliefs=beliefs, seed=seed, tol=tol, time_limit=limit, initial="blind", progress=stage
+        )
+    return solve_perseus(model, n_beliefs=beliefs, seed=seed, tol=tol, time_limit=limit, progress=stage)
 
 
 def _beside_sarsop(sarsop: Sarsop, seconds: float, value: float) -> str:

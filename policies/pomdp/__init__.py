@@ -2,7 +2,7 @@
 
 A :class:`POMDP` holds dense transition, observation and reward arrays; a solved policy is a set of
 α-vectors (:class:`AlphaVectorPolicy`). Solvers: exact value iteration with incremental pruning
-(:func:`solve_exact`) and point-based Perseus (:func:`solve_perseus`).
+(:func:`solve_exact`) and point-based Perseus (:func:`solve_perseus`; on a growing belief set, :func:`grow_perseus`).
 """
 
 from .alpha_vectors import AlphaVectorPolicy
@@ -13,6 +13,7 @@ from .perseus import (
     PerseusSolution,
     blind_policies,
     check_perseus_policy,
+    grow_perseus,
     point_backup,
     sample_beliefs,
     solve_perseus,
@@ -30,6 +31,7 @@ __all__ = [
     "TransitionModel",
     "belief_update",
     "check_perseus_policy",
+    "grow_perseus",
     "mdp_upper_bound",
     "informed_upper_bound",
     "INFORMED_BOUND_WORK",

@@ -9,6 +9,10 @@ yet improved and adds the backed-up vector of each (or keeps the old best one wh
 no better), until every belief's value has not decreased. Iterations stop when no belief's value
 rises by more than ``tol``.
 
+:func:`grow_perseus` solves on a belief set that doubles each time it converges, starting each
+set from the vectors of the one before (which are lower bounds on it too): an anytime solve, stopped
+by a time limit or a target as SARSOP is, with no belief-set size to choose beforehand.
+
 Beliefs (:func:`sample_beliefs`) come from random walks with uniformly random actions from the
 start belief, observations drawn from the model; the corners of the simplex and the start and
 uniform beliefs are always included.
@@ -19,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Literal
 
 import numpy as np
@@ -31,6 +36,7 @@ __all__ = [
     "PerseusSolution",
     "blind_policies",
     "check_perseus_policy",
+    "grow_perseus",
     "point_backup",
     "sample_beliefs",
     "solve_perseus",
@@ -52,6 +58,9 @@ class PerseusSolution:
     residual: float = float("nan")
     #: Whether the start belief's value reached the ``target`` the solve was given (and stopped there).
     reached: bool = False
+    #: A growing solve's rounds (:func:`grow_perseus`), one per belief set: its size, the stages run
+    #: on it, V(b0) after them, the seconds since the solve began, and whether that set converged.
+    rounds: tuple[tuple[int, int, float, float, bool], ...] = ()
 
 
 def sample_beliefs(
@@ -213,7 +222,7 @@ def solve_perseus(
     progress: Callable[[int, int, float], None] | None = None,
     stopping: Literal["residual", "stage"] = "residual",
     time_limit: float | None = None,
-    initial: Literal["floor", "blind"] = "floor",
+    initial: Literal["floor", "blind"] | AlphaVectorPolicy = "floor",
     target: float | None = None,
 ) -> PerseusSolution:
     """Perseus from a lower bound: min R / (1 − γ), or the blind policies' values.
@@ -251,7 +260,9 @@ def solve_perseus(
         beliefs = sample_beliefs(model, n_beliefs, rng, start=start)
     b_start = model.start_belief() if start is None else np.asarray(start, dtype=float)
     gamma = model.discount
-    if initial == "blind":
+    if isinstance(initial, AlphaVectorPolicy):
+        policy = initial
+    elif initial == "blind":
         policy = blind_policies(model)
     elif initial == "floor":
         floor = float(model.R.min()) / (1.0 - gamma) if gamma < 1 else float(model.R.min())
@@ -311,6 +322,83 @@ def solve_perseus(
         if time_limit is not None and time.perf_counter() - t0 >= time_limit:
             return PerseusSolution(policy, iteration, False, history, len(beliefs), time.perf_counter() - t0, residual)
     return PerseusSolution(policy, max_iterations, False, history, len(beliefs), time.perf_counter() - t0, residual)
+
+
+def grow_perseus(
+    model: POMDP,
+    *,
+    n_beliefs: int = 1000,
+    max_beliefs: int = 100_000,
+    seed: int = 0,
+    tol: float = 1e-5,
+    max_iterations: int = 5000,
+    progress: Callable[[int, int, float], None] | None = None,
+    time_limit: float | None = None,
+    initial: Literal["floor", "blind"] = "floor",
+    target: float | None = None,
+) -> PerseusSolution:
+    """Perseus on a growing belief set: ``n_beliefs`` sampled, solved until it converges, then twice
+    as many (the same walks and more: :func:`sample_beliefs` with the same ``seed``) solved from the
+    vectors found — and so on up to ``max_beliefs`` (or until the walks reach no new beliefs), until
+    ``time_limit`` seconds, ``target`` at the start belief or ``max_iterations`` stages in all.
+
+    Every vector stays a lower bound of the optimal value whichever set it was backed up on, so the
+    policy at any stop is a lower bound, and a larger set only adds to it. ``converged`` is whether
+    the last set converged; ``rounds`` lists each set's size, stages, V(b0), seconds since the start
+    and whether it converged; ``history`` and ``progress`` count stages over all sets.
+    """
+    if n_beliefs < 1 or max_beliefs < n_beliefs:
+        raise ValueError(f"need 1 <= n_beliefs <= max_beliefs, got {n_beliefs} and {max_beliefs}")
+    t0 = time.perf_counter()
+    policy: Literal["floor", "blind"] | AlphaVectorPolicy = initial
+    history: list[float] = []
+    rounds: list[tuple[int, int, float, float, bool]] = []
+    n, stages = n_beliefs, 0
+    solution: PerseusSolution | None = None
+    while True:
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        beliefs = sample_beliefs(model, n, np.random.default_rng(seed))
+        if solution is not None and len(beliefs) <= solution.beliefs:
+            break  # the walks reach no new beliefs (a small model): nothing to grow
+        solution = solve_perseus(
+            model,
+            beliefs=beliefs,
+            seed=seed,
+            tol=tol,
+            max_iterations=max_iterations - stages,
+            progress=None if progress is None else partial(_after, progress, stages),
+            time_limit=left,
+            initial=policy,
+            target=target,
+        )
+        stages += solution.iterations
+        history += solution.history
+        policy = solution.policy
+        rounds.append(
+            (solution.beliefs, solution.iterations, solution.history[-1], time.perf_counter() - t0, solution.converged)
+        )
+        out_of_time = time_limit is not None and time.perf_counter() - t0 >= time_limit
+        if n >= max_beliefs or stages >= max_iterations or out_of_time or not solution.converged or solution.reached:
+            break
+        n = min(2 * n, max_beliefs)
+    return PerseusSolution(
+        solution.policy,
+        stages,
+        solution.converged,
+        history,
+        solution.beliefs,
+        time.perf_counter() - t0,
+        solution.residual,
+        solution.reached,
+        tuple(rounds),
+    )
+
+
+def _after(
+    progress: Callable[[int, int, float], None], before: int, iteration: int, vectors: int, value: float
+) -> None:
+    """``progress`` told a stage's number counted over every belief set, not within its own."""
+    progress(before + iteration, vectors, value)
 
 
 def check_perseus_policy(model: POMDP, policy: AlphaVectorPolicy) -> str | None:

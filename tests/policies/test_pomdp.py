@@ -532,3 +532,65 @@ def test_prepared_projection_matrices_give_the_same_solution_bit_for_bit(monkeyp
         assert prepared.iterations == anew.iterations
         assert prepared.policy.vectors.tobytes() == anew.policy.vectors.tobytes()
         assert prepared.policy.actions.tolist() == anew.policy.actions.tolist()
+
+
+def test_a_growing_belief_set_goes_on_from_the_vectors_of_the_last():
+    """``grow_perseus`` doubles its belief set each time one converges and starts the next from the
+    vectors found: V(b0) never falls, stays below the fast informed bound, and the stages add up."""
+    from policies.pomdp import grow_perseus, informed_upper_bound, sample_beliefs
+    from policies.traffic import traffic_pomdp
+
+    model = traffic_pomdp("T2", "O1", c_max=2)
+    b0 = model.start_belief()
+    told: list[int] = []
+    grown = grow_perseus(
+        model, n_beliefs=40, max_beliefs=320, seed=1, tol=1e-4, progress=lambda i, k, v: told.append(i)
+    )
+    sizes = [r[0] for r in grown.rounds]
+    values = [r[2] for r in grown.rounds]
+    assert len(sizes) == 4 and sizes == sorted(set(sizes))  # 40, 80, 160, 320 asked: each set larger
+    assert all(r[4] for r in grown.rounds) and grown.converged and not grown.reached
+    assert values == sorted(values) and values[-1] == grown.history[-1] == grown.policy.value(b0)
+    assert grown.history == sorted(grown.history)  # b0 is in every set: its value never falls
+    assert grown.iterations == sum(r[1] for r in grown.rounds) == len(grown.history)
+    assert told == list(range(1, grown.iterations + 1))  # stages counted over every set
+    Q = informed_upper_bound(model)
+    assert Q is not None and grown.policy.value(b0) <= float((b0 @ Q).max()) + 1e-9
+    walks = sample_beliefs(model, 40, np.random.default_rng(1))
+    first = solve_perseus(model, beliefs=walks, seed=1, tol=1e-4)
+    assert first.history[-1] == values[0] and first.iterations == grown.rounds[0][1]  # a plain solve of that set
+
+    once = grow_perseus(model, n_beliefs=40, seed=1, time_limit=1e-9)  # out of time after one stage
+    assert len(once.rounds) == 1 and once.iterations == 1 and not once.converged
+    with pytest.raises(ValueError, match="n_beliefs <= max_beliefs"):
+        grow_perseus(model, n_beliefs=50, max_beliefs=10)
+
+
+def test_a_growing_set_stops_where_the_walks_find_no_new_beliefs():
+    """Tiger's walks reach a few hundred beliefs at most: asking for more grows nothing more."""
+    from policies.pomdp import grow_perseus
+
+    model = tiger()
+    grown = grow_perseus(model, n_beliefs=200, max_beliefs=100_000, seed=1, tol=1e-6)
+    assert grown.converged and grown.rounds[-1][0] < 100_000
+    assert grown.policy.value(model.start_belief()) == pytest.approx(19.3713684, abs=1e-3)
+
+
+def test_pomdp_solve_grow_writes_its_rounds_to_the_log(tmp_path, capsys):
+    import json
+
+    from groundhog.cli import main
+
+    model = data_dir() / "pomdp" / "tiger.95.pomdp"
+    out = tmp_path / "g.alpha"
+    argv = ["pomdp", "solve", str(model), "--out", str(out), "--no-progress", "--beliefs", "20", "--grow"]
+    assert main([*argv, "--max-beliefs", "80"]) == 0
+    said = capsys.readouterr().out
+    assert "grew its belief set to" in said and "belief sets from 20" in said
+    log = json.loads((tmp_path / "g.alpha.json").read_text())
+    assert log["settings"]["grow"] and log["settings"]["max_beliefs"] == 80
+    assert [r["converged"] for r in log["rounds"]] == [True] * len(log["rounds"]) and len(log["rounds"]) >= 2
+    assert log["iterations"] == sum(r["stages"] for r in log["rounds"])
+    assert main([*argv, "--method", "exact"]) == 2
+    assert main([*argv, "--max-beliefs", "10"]) == 2
+    assert "--grow goes with --method perseus" in capsys.readouterr().err
