@@ -6,7 +6,8 @@ it decides (:func:`policies.fullmap.compiled.decide`: the policy lookup, or the 
 vote) and the world applies the action (:func:`record.worlds.fullmap.apply_compiled`, the grab
 draws from the world's generator as :class:`~record.worlds.fullmap.FullMapWorld` draws them). The
 loop keeps every step's row, vote, weights and scores as arrays; the episode's messages are then
-built from them and written in one pass, in the order the step-by-step loop
+encoded from them by compiled code (:mod:`record.episode.compiled.fullmap_json`, msgspec writing
+only the floats) and written in one pass, in the order the step-by-step loop
 (:func:`record.run.loops.fullmap.run_fullmap`) writes them — each step's ``/arbitration``, its
 ``/events``, its ``/step`` — so the file is the same bytes. That loop stays the one for every
 other case (several robots, the FSM and UCT robots, an external decision-maker, the Foxglove
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import msgspec
 import numpy as np
 
 from policies import Action, HomeArea, njit
@@ -25,15 +25,20 @@ from policies.fullmap.compiled import METHODS, TableRobot, decide
 
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
+from ...episode.compiled.fullmap_json import (
+    TOPICS,
+    arbitration_head,
+    encode_table_trial,
+    float_text,
+    swarm_events,
+)
+from ...episode.compiled.swarm_json import Messages
 from ...episode.schema import (
-    AgentStep,
-    ArbitrationMsg,
     BatteryDiedEvent,
     DeliveryEvent,
     EpisodeSummary,
     Event,
     GrabEvent,
-    Step,
 )
 from ...episode.summary import summarize_arrays
 from ...episode.writer import EpisodeWriter
@@ -54,6 +59,7 @@ __all__ = ["TableTrial", "run_table_trial"]
 #: Columns of a step row: the state before the step, the action, the reward.
 _X, _Y, _HAS_FOOD, _BATTERY, _ACTION, _REWARD = range(6)
 _NUM_ACTIONS = len(Action)
+_NOTHING = np.zeros(0, dtype=np.uint8)  # no text: no /arbitration, no floats
 
 
 class TableTrial:
@@ -66,6 +72,27 @@ class TableTrial:
         if robot.num_states != states:  # the compiled trial indexes the tables unchecked
             raise ValueError(f"the robot's tables hold {robot.num_states} states, the map {grid.name} has {states}")
         self.home = HomeArea(grid.home)
+        self.head = arbitration_head(METHODS[robot.method], list(robot.names)) if robot.method > 0 else _NOTHING
+
+    def encode(
+        self, rows: np.ndarray, votes: np.ndarray, weights: np.ndarray, scores: np.ndarray, log: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A trial's messages as :meth:`~record.episode.writer.EpisodeWriter.write_encoded_many` takes
+        them (topic codes into :data:`~record.episode.compiled.fullmap_json.TOPICS`, steps, bytes, ends)."""
+        steps = rows.shape[0]
+        if self.robot.method == 0:
+            votes, floats = votes[:, :0], _NOTHING
+        else:
+            floats = float_text(np.concatenate((weights, scores), axis=1))
+        events = swarm_events(log, E_DIED, E_DELIVERY)
+        count = (2 if votes.shape[1] else 1) * steps + events.shape[0]
+        size = floats.shape[0] + steps * (1024 + self.head.shape[0] + 48 * votes.shape[1])
+        while True:
+            out = Messages.empty(size, count)
+            m = encode_table_trial(rows, self.sc.heading, votes, floats, self.head, events, out)
+            if m >= 0:
+                return out.topic[:m], out.step[:m], out.buf, out.end[:m]
+            size *= 2
 
 
 @njit
@@ -127,47 +154,7 @@ def run_table_trial(kit: TableTrial, writer: EpisodeWriter, world_rng: np.random
         kit.rules, state, steps, kit.num_masks, robot.method, robot.tables, world_rng, rows, votes, weights, scores, log
     )
     events = [_event(e) for e in log[:n_events].tolist()]
-    messages: list[tuple[str, msgspec.Struct, int]] = []
-    arbitration = robot.method > 0
-    method, names = METHODS[robot.method], list(robot.names)
-    heading = sc.heading
-    at, n = 0, len(events)
-    table, vote_rows, weight_rows, score_rows = rows.tolist(), votes.tolist(), weights.tolist(), scores.tolist()
-    for t in range(steps):
-        x, y, has_food, battery, action, reward = table[t]
-        if arbitration:
-            messages.append(
-                (
-                    "/arbitration",
-                    ArbitrationMsg(
-                        step=t,
-                        agent=0,
-                        method=method,
-                        models=names,
-                        votes=vote_rows[t],
-                        weights=weight_rows[t],
-                        scores=score_rows[t],
-                        chosen=action,
-                    ),
-                    t,
-                )
-            )
-        while at < n and events[at].step == t:
-            messages.append(("/events", events[at], t))
-            at += 1
-        agent = AgentStep(
-            id=0,
-            x=x,
-            y=y,
-            has_food=bool(has_food),
-            battery=battery,
-            heading=heading,
-            task=None,
-            action=action,
-            reward=reward,
-        )
-        messages.append(("/step", Step(step=t, agents=[agent]), t))
-    writer.write_many(messages)
+    writer.write_encoded_many(TOPICS, *kit.encode(rows, votes, weights, scores, log[:n_events]))
     final = [(int(state[R_X]), int(state[R_Y]), bool(state[R_HAS_FOOD]), int(state[R_BATTERY]))]
     return summarize_arrays(
         [0], rows[:, _X : _X + 1], rows[:, _Y : _Y + 1], rows[:, _REWARD : _REWARD + 1], events, final, kit.home
