@@ -326,9 +326,9 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--grow",
         action="store_true",
-        help="with --files: solve on a growing belief set from the blind policies (`pomdp solve --grow --init "
-        "blind`), a file SARSOP's lower bound is quoted for as long as SARSOP took, and say when V(b0) came "
-        "within 1 %% of that bound",
+        help="with --files: solve each file SARSOP's lower bound is quoted for (the large ones) on a growing "
+        "belief set from the blind policies (`pomdp solve --grow --init blind`) for as long as SARSOP took, and "
+        "say when V(b0) came within 1 %% of that bound",
     )
     p.add_argument(
         "--reference",

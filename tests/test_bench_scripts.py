@@ -87,7 +87,7 @@ def test_the_pomdp_file_bench_grows_the_belief_set_and_says_when_it_came_within_
     monkeypatch.setitem(bench.SARSOP, "tiger", bench.Sarsop(30.0, 19.0))
     (row,) = bench.bench_pomdp_files(tmp_path, beliefs=20, runs=50, exact_limit=20, grow=True)
     out = capsys.readouterr().out
-    assert "growing (doubled whenever a set converges), from the blind policies" in out
+    assert "a growing set (doubled whenever one converges) from the blind policies" in out
     assert float(row["value"]) <= 19.3713684 + 1e-6 and float(row["seconds"]) <= 30.0 + 5
     when = row["within_1pc_seconds"]
     assert when is not None and 0 < float(when) <= float(row["seconds"])

@@ -114,9 +114,11 @@ def bench_pomdp_files(
 ) -> list[dict[str, object]]:
     """Solve and simulate every ``.pomdp`` file of ``folder``; print one block per file; return the rows.
 
-    With ``grow`` each file is solved on a growing belief set from the blind policies
-    (:func:`~policies.pomdp.grow_perseus`, from ``beliefs``): a file SARSOP's lower bound is quoted
-    for, for as long as SARSOP took, with the time V(b0) first came within 1 % of that bound.
+    With ``grow`` each file SARSOP's lower bound is quoted for (the large ones, which the issue
+    judges by the bound reached in SARSOP's time) is solved on a growing belief set from the blind
+    policies (:func:`~policies.pomdp.grow_perseus`, from ``beliefs``) for as long as SARSOP took,
+    with the time V(b0) first came within 1 % of that bound; the others as without ``grow`` (the
+    small ones are judged by the time of a whole solve).
     """
     from policies.errors import GroundhogError
     from policies.pomdp import simulate
@@ -125,9 +127,13 @@ def bench_pomdp_files(
     print(f"\n## POMDP files in {folder}")
     print(
         f"  Perseus: {beliefs} beliefs"
-        + (" growing (doubled whenever a set converges), from the blind policies" if grow else "")
         + f", tolerance {tol:g}, at most {time_limit:g} s"
-        + (" (files with SARSOP's lower bound quoted: SARSOP's time)" if grow else "")
+        + (
+            "; the files SARSOP's lower bound is quoted for: a growing set (doubled whenever one converges) from "
+            "the blind policies, for SARSOP's time"
+            if grow
+            else ""
+        )
         + f"; ADR: {runs} runs of "
         f"{steps} steps, seed {seed}; exact for models of ≤ {EXACT_STATES} states, at most "
         f"{exact_limit:g} s"
@@ -147,10 +153,11 @@ def bench_pomdp_files(
         S, A, Z = model.n_states, model.n_actions, model.n_observations
         b0 = model.start_belief()
         sarsop = SARSOP.get(path.stem.lower())
-        limit = sarsop.seconds if grow and sarsop is not None and sarsop.lower is not None else time_limit
+        grows = grow and sarsop is not None and sarsop.lower is not None
+        limit = sarsop.seconds if grows and sarsop is not None else time_limit
         trace: list[tuple[float, float]] = []  # (seconds, V(b0)) after each stage
         try:
-            solution = _solve(model, beliefs, seed, tol, limit, grow, trace)
+            solution = _solve(model, beliefs, seed, tol, limit, grows, trace)
         except GroundhogError as exc:
             row["refused"] = str(exc)
             print(f"  {path.name}: {S} states, {A} actions, {Z} observations; not solved — {exc}")
