@@ -18,6 +18,8 @@ is the value of some policy), so a lower and an upper bound bracket V*(b0) — t
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .model import POMDP
@@ -28,6 +30,9 @@ __all__ = ["INFORMED_BOUND_WORK", "informed_upper_bound", "mdp_upper_bound"]
 #: T(a, s, s') O(a, s', z) — at most nnz(T)·Z — and of its (A·Z·S, A) table of each sweep (8 bytes
 #: each). TagAvoid needs 2.8e5 and 6.5e5; a dense model of S states S² of the first.
 INFORMED_BOUND_WORK = 20_000_000
+#: Up to this many entries (1.6 MB: the small models) that table is kept dense instead of sparse — as fast
+#: there, and a small solve then does without scipy.sparse, whose import takes 0.1–0.3 s.
+DENSE_INFORMED = 200_000
 
 
 def mdp_upper_bound(
@@ -69,19 +74,22 @@ def informed_upper_bound(
     ``tol`` and raised by γδ/(1 − γ), so it bounds the fixed point even before convergence; with
     ``horizon`` H, exactly H sweeps: the bound of the H-step optimum (any discount).
     """
-    from scipy import sparse
-
     A, S, Z = model.n_actions, model.n_states, model.n_observations
     if int(np.count_nonzero(model.T)) * Z > INFORMED_BOUND_WORK or A * Z * S * A > INFORMED_BOUND_WORK:
         return None
     gamma = model.discount
     # M[(a, z, s), s'] = T(a, s, s') O(a, s', z): where action a from s leads, seen as observation z
-    # (sparse: a state leads to few others in most models)
-    blocks = []
-    for a in range(A):
-        Ta = sparse.csr_matrix(model.T[a])
-        blocks += [Ta.multiply(model.O[a][:, z][None, :]) for z in range(Z)]
-    M = sparse.vstack(blocks, format="csr")
+    M: Any
+    if A * Z * S * S <= DENSE_INFORMED:
+        M = (model.T[:, None, :, :] * np.moveaxis(model.O, 2, 1)[:, :, None, :]).reshape(A * Z * S, S)
+    else:  # sparse: a state leads to few others in most models (and scipy.sparse takes 0.1-0.3 s to import)
+        from scipy import sparse
+
+        blocks = []
+        for a in range(A):
+            Ta = sparse.csr_matrix(model.T[a])
+            blocks += [Ta.multiply(model.O[a][:, z][None, :]) for z in range(Z)]
+        M = sparse.vstack(blocks, format="csr")
     reward = model.R.T  # (S, A)
 
     def sweep(Q: np.ndarray) -> np.ndarray:

@@ -594,3 +594,33 @@ def test_pomdp_solve_grow_writes_its_rounds_to_the_log(tmp_path, capsys):
     assert main([*argv, "--method", "exact"]) == 2
     assert main([*argv, "--max-beliefs", "10"]) == 2
     assert "--grow goes with --method perseus" in capsys.readouterr().err
+
+
+def test_the_informed_bound_is_the_same_from_its_dense_and_its_sparse_table(monkeypatch):
+    """Small models keep the bound's table dense (no scipy.sparse to import for a small solve)."""
+    import policies.pomdp.bounds as bounds
+    from policies.pomdp import informed_upper_bound
+    from policies.traffic import traffic_pomdp
+
+    for model in (tiger(), traffic_pomdp("T2", "O1", c_max=2)):
+        dense = informed_upper_bound(model)
+        monkeypatch.setattr(bounds, "DENSE_INFORMED", 0)
+        sparse = informed_upper_bound(model)
+        monkeypatch.undo()
+        assert dense is not None and sparse is not None
+        assert np.allclose(dense, sparse, rtol=0, atol=1e-12 * (1 + np.abs(sparse).max()))
+
+
+def test_pomdp_solve_of_a_small_model_does_not_import_scipy_sparse(tmp_path):
+    """Its 0.1–0.3 s import was half of `pomdp solve`'s start-up on Tiger."""
+    import subprocess
+    import sys
+
+    model = data_dir() / "pomdp" / "tiger.95.pomdp"
+    script = (
+        "import sys\nfrom groundhog.cli import main\n"
+        f"code = main(['pomdp', 'solve', {str(model)!r}, '--out', {str(tmp_path / 't.alpha')!r}, '--no-progress'])\n"
+        "assert code == 0, code\nassert 'scipy.sparse' not in sys.modules, 'scipy.sparse imported'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
