@@ -331,6 +331,13 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
         "say when V(b0) came within 1 %% of that bound",
     )
     p.add_argument(
+        "--episodes-dir",
+        type=Path,
+        metavar="DIR",
+        help="with 'envs': record the episodes under DIR (a temporary folder inside it, removed after; default: "
+        "the system's temporary folder) — recording's cost includes that file system's, which the bench names",
+    )
+    p.add_argument(
         "--reference",
         type=Path,
         help="a source tree of the code to compare with (swarm: default the last commit before the compiled "
@@ -349,6 +356,9 @@ def bench(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.episodes_dir is not None and not args.episodes_dir.is_dir():
+        print(f"groundhog: error: --episodes-dir {args.episodes_dir}: not a folder", file=sys.stderr)
+        return 2
     if args.files is not None:
         from .bench import bench_pomdp_files
 
@@ -361,7 +371,12 @@ def bench(args: argparse.Namespace) -> int:
         bench_pomdp_files(args.files, time_limit=args.time_limit, grow=args.grow)
         return 0
     run_benchmarks(
-        args.what or ["all"], trials=args.trials, repeat=args.repeat, workers=args.workers, reference=args.reference
+        args.what or ["all"],
+        trials=args.trials,
+        repeat=args.repeat,
+        workers=args.workers,
+        reference=args.reference,
+        episodes_dir=args.episodes_dir,
     )
     return 0
 

@@ -95,3 +95,19 @@ def test_the_pomdp_file_bench_grows_the_belief_set_and_says_when_it_came_within_
     monkeypatch.setitem(bench.SARSOP, "tiger", bench.Sarsop(30.0, 25.0))  # above the optimum: never reached
     (row,) = bench.bench_pomdp_files(tmp_path, beliefs=20, runs=50, exact_limit=20, grow=True)
     assert row["within_1pc_seconds"] is None and "NOT reached in" in capsys.readouterr().out
+
+
+def test_the_environment_bench_records_where_it_is_told_and_names_that_file_system(tmp_path, capsys):
+    from pathlib import Path
+
+    from groundhog.bench.envs import bench_envs, file_system
+    from groundhog.cli import main
+
+    bench_envs(300, 1, tmp_path)
+    out = capsys.readouterr().out
+    assert f"recorded episodes in {tmp_path} ({file_system(tmp_path)})" in out
+    assert "groundhog/Forage-v0, recorded" in out and "recording costs" in out
+    assert list(tmp_path.iterdir()) == []  # its own folder removed afterwards
+    assert file_system(tmp_path) != "unknown" and file_system(Path("/proc/self")) == "proc"
+    assert main(["bench", "envs", "--episodes-dir", str(tmp_path / "missing")]) == 2
+    assert "--episodes-dir" in capsys.readouterr().err

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["bench_envs"]
+__all__ = ["bench_envs", "file_system"]
 
 
 def _steps_per_second(make: Callable[[], object], steps: int, seed: int = 0) -> float:
@@ -49,15 +49,40 @@ def _turns_per_second(make: Callable[[], object], steps: int, seed: int = 0) -> 
     return steps / (time.perf_counter() - start)
 
 
-def bench_envs(steps: int, repeat: int) -> None:
+def file_system(path: Path) -> str:
+    """The type of the file system ``path`` lies on (``ext4``, ``tmpfs``, …), from the mount table;
+    ``unknown`` where there is none to read (not Linux)."""
+    try:
+        mounts = Path("/proc/self/mounts").read_text().splitlines()
+    except OSError:
+        return "unknown"
+    where, best = str(path.resolve()), ("", "unknown")
+    for line in mounts:
+        fields = line.split()
+        if len(fields) < 3:
+            continue
+        point = fields[1].replace("\\040", " ")
+        inside = where == point or where.startswith(point.rstrip("/") + "/")
+        if inside and len(point) >= len(best[0]):
+            best = (point, fields[2])
+    return best[1]
+
+
+def bench_envs(steps: int, repeat: int, episodes_dir: Path | None = None) -> None:
+    """Print the steps/s of every case; recorded episodes go to a temporary folder inside
+    ``episodes_dir`` (default: the system's temporary folder), removed afterwards — recording's cost
+    includes that file system's, so the bench says which it is."""
     import gymnasium
 
     import envs  # noqa: F401 - registers groundhog/*
     from envs import RecordAECEpisodes, RecordEpisodes
     from envs.swarm import env as swarm_env
 
-    print(f"\n## environments — a random policy, {steps:,} steps, resets included")
-    out = Path(tempfile.mkdtemp(prefix="groundhog-bench-envs-"))
+    out = Path(tempfile.mkdtemp(prefix="groundhog-bench-envs-", dir=episodes_dir))
+    print(
+        f"\n## environments — a random policy, {steps:,} steps, resets included; recorded episodes in {out.parent} "
+        f"({file_system(out)})"
+    )
     runs = [0]
 
     def recorded(make: Callable[[], Any], wrapper: Any) -> Callable[[], object]:

@@ -608,6 +608,7 @@ def run_benchmarks(
     repeat: int = 3,
     workers: int | None = None,
     reference: Path | None = None,
+    episodes_dir: Path | None = None,
 ) -> None:
     """Run the selected benchmarks (``vi``, ``record``, ``export``, ``swarm``, ``replay``, ``pomdp``,
     ``traffic``, ``envs`` or ``all``; ``reproduce``, ``validate`` and ``traffic-equivalence`` only when
@@ -633,7 +634,7 @@ def run_benchmarks(
     if "traffic" in chosen:
         bench_traffic(max(10, trials * 2), workers, solved)
     if "envs" in chosen:
-        bench_envs(max(10_000, trials * 100), repeat)
+        bench_envs(max(10_000, trials * 100), repeat, episodes_dir)
     if "reproduce" in what:
         bench_reproduce(trials, workers)
     if "validate" in what:
