@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import queue
 import threading
-import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, Protocol, SupportsFloat, runtime_checkable
@@ -256,6 +255,8 @@ class _Committer:
         self._queue: queue.Queue[tuple[Path, bytes] | None] = queue.Queue()
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
+        # set while someone waits for the commits (wait, close): gather no more, commit at once
+        self._hurry = threading.Event()
 
     def submit(self, path: Path, data: bytes) -> None:
         self._raise()
@@ -268,7 +269,8 @@ class _Committer:
         stop = False
         while not stop:
             batch = [self._queue.get()]
-            time.sleep(_GATHER_SECONDS)  # commit what finished meanwhile with it: fewer journal flushes
+            # commit what finishes meanwhile with it (fewer journal flushes) — unless someone waits
+            self._hurry.wait(_GATHER_SECONDS)
             while not self._queue.empty():
                 batch.append(self._queue.get_nowait())
             episodes = [item for item in batch if item is not None]
@@ -289,14 +291,20 @@ class _Committer:
 
     def wait(self) -> None:
         if self._thread is not None:
-            self._queue.join()
+            self._hurry.set()
+            try:
+                self._queue.join()
+            finally:
+                self._hurry.clear()
         self._raise()
 
     def close(self) -> None:
         if self._thread is not None:
+            self._hurry.set()
             self._queue.put(None)
             self._thread.join()
             self._thread = None
+            self._hurry.clear()
         self._raise()
 
     def _raise(self) -> None:
