@@ -224,10 +224,12 @@ class EpisodeWriter:
             steps.append(step)
         topics = list(allowed)  # channels are registered at their first message, as write() does
         lines = np.frombuffer(self._encoder.encode_lines(structs), dtype=np.uint8)
-        newlines = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one per message
-        ends = newlines - np.arange(newlines.size)
+        ends = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one ends each message
+        starts = np.empty_like(ends)
+        starts[0] = 0
+        starts[1:] = ends[:-1] + 1  # the messages read where they lie, between the newlines
         self.write_encoded_many(
-            topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), np.delete(lines, newlines), ends
+            topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), lines, ends, starts=starts
         )
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
@@ -241,16 +243,25 @@ class EpisodeWriter:
         self._writer.add_message(channel_id, step * NS_PER_STEP, data)
 
     def write_encoded_many(
-        self, topics: Sequence[str], topic_codes: np.ndarray, steps: np.ndarray, data: np.ndarray, ends: np.ndarray
+        self,
+        topics: Sequence[str],
+        topic_codes: np.ndarray,
+        steps: np.ndarray,
+        data: np.ndarray,
+        ends: np.ndarray,
+        *,
+        starts: np.ndarray | None = None,
     ) -> None:
         """Log many messages already encoded as JSON, in order: message m is
-        ``data[ends[m - 1]:ends[m]]`` (from 0 for the first), on topic ``topics[topic_codes[m]]``, at step
-        ``steps[m]``. The file is the same as from :meth:`write_encoded` for each in turn."""
+        ``data[ends[m - 1]:ends[m]]`` (from 0 for the first) — or ``data[starts[m]:ends[m]]`` — on topic
+        ``topics[topic_codes[m]]``, at step ``steps[m]``. The file is the same as from
+        :meth:`write_encoded` for each in turn."""
         if self._flush_every_step:
             raise ValueError("write_encoded_many cannot close a chunk after every step")
         self._write_pending()
         assert self._writer is not None
-        starts = np.concatenate(([0], ends[:-1])).astype(np.int64)
+        if starts is None:
+            starts = np.concatenate(([0], ends[:-1])).astype(np.int64)
         channel_of = np.zeros(len(topics), dtype=np.int64)
         first = {}
         for code in range(len(topics)):
