@@ -243,7 +243,10 @@ def solve_perseus(
             study's policies were solved from), or ``blind``, one vector per action a: the value of
             taking a for ever whatever is observed, α_a = (I − γ T_a)⁻¹ R_a (as SARSOP starts): a
             lower bound as well, and much nearer the optimum where rewards are mostly costs (Tag),
-            so the first stages do not crawl up from the floor.
+            so the first stages do not crawl up from the floor; or an :class:`AlphaVectorPolicy` to
+            go on from — vectors that are already lower bounds, such as an earlier solve's of the
+            same model (:func:`grow_perseus` passes each belief set's to the next); any other
+            vectors void the guarantee that the result is a lower bound.
         target: stop as soon as the start belief's value reaches it — an upper bound less the gap
             wanted (:func:`~policies.pomdp.bounds.informed_upper_bound`): the policy is then within
             that gap of the optimum at the start belief (``reached``), whether or not it converged.
