@@ -20,10 +20,13 @@ import numpy as np
 
 from policies import njit
 
+from .swarm_json import _BATTERY as _BATTERY_KEY
 from .swarm_json import (
+    _COMMA,
     _EV_DELIVERY,
     _EV_DIED,
     _EV_GRAB,
+    _STEP_OPEN,
     Messages,
     _put,
     _put_block,
@@ -32,30 +35,41 @@ from .swarm_json import (
     _put_int,
     _text,
 )
+from .swarm_json import _HAS_FOOD as _HAS_FOOD_KEY
+from .swarm_json import _HEADING as _HEADING_KEY
+from .swarm_json import _REWARD as _REWARD_KEY
+from .swarm_json import _Y as _Y_KEY
 
-__all__ = ["TOPICS", "arbitration_head", "encode_table_trial", "float_text", "swarm_events"]
+__all__ = [
+    "STEP_ACTION",
+    "STEP_BATTERY",
+    "STEP_HAS_FOOD",
+    "STEP_REWARD",
+    "STEP_X",
+    "STEP_Y",
+    "TOPICS",
+    "arbitration_head",
+    "encode_table_trial",
+    "float_text",
+    "swarm_events",
+]
 
 #: Topics by the codes :func:`encode_table_trial` gives its messages.
 TOPICS = ("/step", "/events", "/arbitration")
 _TOPIC_STEP, _TOPIC_EVENTS, _TOPIC_ARBITRATION = 0, 1, 2
 
-# columns of a step row (record.run.loops.fullmap_tables)
-_X, _Y, _HAS_FOOD, _BATTERY, _ACTION, _REWARD = range(6)
+#: Columns of a step row (the compiled trial's, :mod:`record.run.loops.fullmap_tables`): the state
+#: before the step, the action, the reward.
+STEP_X, STEP_Y, STEP_HAS_FOOD, STEP_BATTERY, STEP_ACTION, STEP_REWARD = range(6)
 
-_STEP_OPEN = _text('{"step":')
+# the keys the swarm's messages share are swarm_json's; these are the full-map world's own
 _AGENT_OPEN = _text(',"agents":[{"id":0,"x":')
-_Y_KEY = _text(',"y":')
-_HAS_FOOD_KEY = _text(',"has_food":')
-_BATTERY_KEY = _text(',"battery":')
-_HEADING_KEY = _text(',"heading":')
 _ACTION_KEY = _text(',"task":null,"action":')
-_REWARD_KEY = _text(',"reward":')
 _AGENT_CLOSE = _text(',"virtual":false,"personality":null,"memory":null}]}')
 _WEIGHTS_KEY = _text('],"weights":[')
 _SCORES_KEY = _text('],"scores":[')
 _CHOSEN_KEY = _text('],"chosen":')
 _ARBITRATION_CLOSE = _text(',"beliefs":null}')
-_COMMA = _text(",")
 
 _ENCODER = msgspec.json.Encoder()
 
@@ -136,7 +150,7 @@ def encode_table_trial(
                     pos = _put(buf, pos, _COMMA)
                 pos, at = _copy_float(buf, pos, floats, at)
             pos = _put(buf, pos, _CHOSEN_KEY)
-            pos = _put_int(buf, pos, row[_ACTION])
+            pos = _put_int(buf, pos, row[STEP_ACTION])
             pos = _put(buf, pos, _ARBITRATION_CLOSE)
             out.topic[m], out.step[m], out.end[m] = _TOPIC_ARBITRATION, t, pos
             m += 1
@@ -150,19 +164,19 @@ def encode_table_trial(
         pos = _put(buf, pos, _STEP_OPEN)
         pos = _put_int(buf, pos, t)
         pos = _put(buf, pos, _AGENT_OPEN)
-        pos = _put_int(buf, pos, row[_X])
+        pos = _put_int(buf, pos, row[STEP_X])
         pos = _put(buf, pos, _Y_KEY)
-        pos = _put_int(buf, pos, row[_Y])
+        pos = _put_int(buf, pos, row[STEP_Y])
         pos = _put(buf, pos, _HAS_FOOD_KEY)
-        pos = _put_bool(buf, pos, row[_HAS_FOOD])
+        pos = _put_bool(buf, pos, row[STEP_HAS_FOOD])
         pos = _put(buf, pos, _BATTERY_KEY)
-        pos = _put_int(buf, pos, row[_BATTERY])
+        pos = _put_int(buf, pos, row[STEP_BATTERY])
         pos = _put(buf, pos, _HEADING_KEY)
         pos = _put_int(buf, pos, heading)
         pos = _put(buf, pos, _ACTION_KEY)
-        pos = _put_int(buf, pos, row[_ACTION])
+        pos = _put_int(buf, pos, row[STEP_ACTION])
         pos = _put(buf, pos, _REWARD_KEY)
-        pos = _put_int(buf, pos, row[_REWARD])
+        pos = _put_int(buf, pos, row[STEP_REWARD])
         pos = _put(buf, pos, _AGENT_CLOSE)
         out.topic[m], out.step[m], out.end[m] = _TOPIC_STEP, t, pos
         m += 1

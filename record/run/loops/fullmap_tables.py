@@ -25,6 +25,12 @@ from policies.fullmap.compiled import METHODS, TableRobot, decide
 
 from ...config.maps import GridMap
 from ...config.scenario import FullMapScenario
+from ...episode.compiled.fullmap_json import STEP_ACTION as _ACTION
+from ...episode.compiled.fullmap_json import STEP_BATTERY as _BATTERY
+from ...episode.compiled.fullmap_json import STEP_HAS_FOOD as _HAS_FOOD
+from ...episode.compiled.fullmap_json import STEP_REWARD as _REWARD
+from ...episode.compiled.fullmap_json import STEP_X as _X
+from ...episode.compiled.fullmap_json import STEP_Y as _Y
 from ...episode.compiled.fullmap_json import (
     TOPICS,
     arbitration_head,
@@ -56,8 +62,6 @@ from ...worlds.fullmap import (
 
 __all__ = ["TableTrial", "run_table_trial"]
 
-#: Columns of a step row: the state before the step, the action, the reward.
-_X, _Y, _HAS_FOOD, _BATTERY, _ACTION, _REWARD = range(6)
 _NUM_ACTIONS = len(Action)
 _NOTHING = np.zeros(0, dtype=np.uint8)  # no text: no /arbitration, no floats
 
