@@ -14,9 +14,7 @@ Episode boundaries come from ``reset``, so Gymnasium's next-step autoreset insid
 from __future__ import annotations
 
 import os
-import queue
-import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Protocol, SupportsFloat, runtime_checkable
 
@@ -26,7 +24,9 @@ import msgspec
 from record.config import Study
 from record.episode.layout import StudyLayout
 from record.episode.schema import EpisodeInfo, EpisodeSummary
-from record.episode.writer import EpisodeWriter, commit_episodes, write_partial
+from record.episode.writer import EpisodeWriter
+from record.errors import RecordError
+from record.writer_process import episode_parts, writer_channel
 
 from .errors import EnvError
 from .foreign import ForeignTrace
@@ -94,12 +94,15 @@ class RecordEpisodes(Recorder, gymnasium.Wrapper):
     Attributes:
         recorded: the episode files committed so far (:meth:`flush` waits for the last ones).
 
-    A finished trial's file is made in memory; a thread of the recorder's own writes it as
-    ``.partial``, makes it durable and renames it (what finished within 50 ms together) while the
-    loop goes on stepping — creating and ``fsync``-ing a file costs about as much as a whole
-    100-step trial. :meth:`flush` and :meth:`close` wait for it. A process killed in between loses
-    the trials not yet written, never leaves half of one; a ``.partial`` file a kill leaves is
-    whole, and ``groundhog record`` of the study commits it on resume.
+    A finished trial's messages are encoded here, in the loop; the file around them is made and
+    committed by the process's episode writer (:mod:`record.writer_process`: a helper process of
+    its own, shared by every recorder in this one) while the loop goes on stepping — building,
+    creating and ``fsync``-ing a file costs about as much as a whole 100-step trial. :meth:`flush`
+    and :meth:`close` wait for it. Killing the loop's process loses only the finished trials still
+    waiting in its memory for the pipe — none unless the helper had fallen a megabyte behind (the
+    helper commits everything it was sent, then ends); a trial is never left half written under
+    its name, and a ``.partial`` file a kill of the helper leaves is whole — ``groundhog record``
+    of the study commits it on resume.
     """
 
     def __init__(
@@ -175,7 +178,7 @@ class Recording:
         self.overwrite = overwrite
         self.recorded: list[Path] = []
         self.writer: EpisodeWriter | None = None
-        self._committer = _Committer(self.recorded, overwrite)
+        self._channel = writer_channel(self.recorded)  # the process's episode writer (or inline)
         self._taken: dict[Path, set[str]] = {}  # per folder: the episodes there or on their way
 
     def begin(self, base: RecordableEnv) -> None:
@@ -188,8 +191,8 @@ class Recording:
         self.writer = EpisodeWriter(path, header, attachments=attachments)
 
     def _names(self, folder: Path) -> set[str]:
-        """The episode names in ``folder``, listed once (a ``stat`` per trial waits on the commit
-        thread's ``fsync``s); what another process adds later is caught when the file is committed."""
+        """The episode names in ``folder``, listed once (a ``stat`` per trial costs more than a
+        step); what another process adds later is caught when the file is committed."""
         names = self._taken.get(folder)
         if names is None:
             try:
@@ -200,114 +203,41 @@ class Recording:
         return names
 
     def stepped(self, base: RecordableEnv, ended: bool) -> None:
-        """After a step of ``base``: write and commit a whole trial; drop one that ``ended`` short.
-        A trial is whole only at a step that ends its episode (its horizon truncates it), so nothing
-        is asked of ``base`` before then."""
+        """After a step of ``base``: send a whole trial to be written and committed; drop one that
+        ``ended`` short. A trial is whole only at a step that ends its episode (its horizon
+        truncates it), so nothing is asked of ``base`` before then."""
         writer = self.writer
         if writer is None or not ended:
             return
         if base.trial_complete():
             self.writer = None
             self._names(writer.path.parent).add(writer.path.name)
-            self._committer.submit(writer.path, _episode_bytes(writer, base.trial_messages(), base.episode_summary()))
-        elif ended:
+            parts = episode_parts(writer, base.trial_messages(), base.episode_summary(), overwrite=self.overwrite)
+            _as_env_error(self._channel.submit, parts)
+        else:
             self.discard()  # ended before its horizon: not a trial of the study
 
     def flush(self) -> list[Path]:
-        self._committer.wait()
+        _as_env_error(self._channel.wait)
         return self.recorded
 
     def close(self) -> None:
         self.discard()
-        self._committer.close()
+        _as_env_error(self._channel.wait)
 
     def discard(self) -> None:
         """Abandon the episode under way (nothing of it is on disk yet)."""
         self.writer = None
 
 
-#: How long the committer waits for more finished episodes to commit together.
-_GATHER_SECONDS = 0.05
-
-
-def _episode_bytes(
-    writer: EpisodeWriter, messages: Sequence[tuple[str, msgspec.Struct, int]], summary: EpisodeSummary
-) -> bytes:
-    """A whole trial's episode file, made in memory."""
-    writer.open(in_memory=True)
-    writer.write_many(messages)
-    return writer.finish_bytes(summary)
+def _as_env_error(call: Callable[..., None], *args: object) -> None:
+    """What the episode writer reports (an episode another process recorded meanwhile, a full disk,
+    the writer process gone) as the environments' own error."""
+    try:
+        call(*args)
+    except RecordError as exc:
+        raise EnvError(str(exc)) from None
 
 
 def _recorded_already(path: Path, trial: int, arm: str) -> str:
     return f"{path} is already recorded (trial {trial} of arm {arm}); pass overwrite=True"
-
-
-class _Committer:
-    """Writes finished episodes (their bytes made in memory) as ``.partial`` files and commits them
-    (:func:`record.episode.commit_episodes`) on a thread, in order — the loop steps on meanwhile,
-    the thread's file system calls run outside the GIL. Without ``overwrite`` an episode that
-    appeared under the same name meanwhile (another process) is not replaced: the recorder raises."""
-
-    def __init__(self, recorded: list[Path], overwrite: bool) -> None:
-        self._recorded = recorded
-        self._overwrite = overwrite
-        self._queue: queue.Queue[tuple[Path, bytes] | None] = queue.Queue()
-        self._error: BaseException | None = None
-        self._thread: threading.Thread | None = None
-        # set while someone waits for the commits (wait, close): gather no more, commit at once
-        self._hurry = threading.Event()
-
-    def submit(self, path: Path, data: bytes) -> None:
-        self._raise()
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="groundhog-commit", daemon=True)
-            self._thread.start()
-        self._queue.put((path, data))
-
-    def _run(self) -> None:
-        stop = False
-        while not stop:
-            batch = [self._queue.get()]
-            # commit what finishes meanwhile with it (fewer journal flushes) — unless someone waits
-            self._hurry.wait(_GATHER_SECONDS)
-            while not self._queue.empty():
-                batch.append(self._queue.get_nowait())
-            episodes = [item for item in batch if item is not None]
-            stop = len(episodes) < len(batch)
-            try:
-                if self._error is None and episodes:
-                    if not self._overwrite:
-                        for path, _data in episodes:
-                            if path.exists():
-                                raise EnvError(f"{path} was recorded by someone else meanwhile: not replaced")
-                    partials = [write_partial(path, data) for path, data in episodes]
-                    self._recorded.extend(commit_episodes(partials))
-            except BaseException as exc:  # reported on the recorder's thread
-                self._error = exc
-            finally:
-                for _item in batch:
-                    self._queue.task_done()
-
-    def wait(self) -> None:
-        if self._thread is not None:
-            self._hurry.set()
-            try:
-                self._queue.join()
-            finally:
-                self._hurry.clear()
-        self._raise()
-
-    def close(self) -> None:
-        if self._thread is not None:
-            self._hurry.set()
-            self._queue.put(None)
-            self._thread.join()
-            self._thread = None
-            self._hurry.clear()
-        self._raise()
-
-    def _raise(self) -> None:
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise error

@@ -5,8 +5,9 @@ The PettingZoo counterparts of :class:`envs.RecordEpisodes`: wrap the turn-based
 and drive it with any loop; each trial that ``reset`` begins and that runs its study's horizon is
 written as ``OUT/<study>/episodes/<arm>/trial-NNNNNN.mcap`` — the world step by step (each robot's
 state, action and reward, the events, the AT&E notes an agent's decision-maker annotated, the
-replayed agents), the study's metadata and attachments, the summary — and committed atomically on
-the recorder's own thread. A trial left by a new ``reset`` or by ``close`` is removed.
+replayed agents), the study's metadata and attachments, the summary — and committed atomically by
+the process's episode writer (:mod:`record.writer_process`), while the loop steps on. A trial left
+by a new ``reset`` or by ``close`` leaves nothing.
 """
 
 from __future__ import annotations

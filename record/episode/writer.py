@@ -35,7 +35,7 @@ from .layout import final_path, partial_path
 from .metadata import encode_metadata
 from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
 
-__all__ = ["EpisodeWriter", "commit_episodes"]
+__all__ = ["EpisodeWriter", "commit_episodes", "message_bounds", "write_partial"]
 
 #: The most messages a ``batch`` writer holds before writing them (a long trial's memory stays small).
 BATCH_MESSAGES = 4096
@@ -138,18 +138,27 @@ class EpisodeWriter:
             raise TypeError(f"topic {topic} carries {name}, got a {type(message).__name__} message")
         return self._register(topic)
 
-    def _register(self, topic: str) -> int:
-        """Register the schema and channel of ``topic`` (at its first message)."""
+    def schema(self, topic: str) -> tuple[str, bytes]:
+        """The name and JSON Schema of ``topic``'s channel in this episode (a Gymnasium episode's
+        own spaces refine its step schema).
+
+        Raises:
+            ValueError: unknown topic.
+        """
         try:
             name, typ = TOPICS[topic]
         except KeyError:
             raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}") from None
-        assert self._writer is not None, "open() the writer first"
         if name in REFINED_SCHEMAS:  # the episode's own spaces refine it (record.episode.gym_spaces)
             note = gym_note_of(self.path, {k: v for k, (_media, v) in self._attachments.items()})
-            data = step_schema(note["observation_space"], note["action_space"])
-        else:
-            data = json_schema(typ, title=name)
+            return name, step_schema(note["observation_space"], note["action_space"])
+        return name, json_schema(typ, title=name)
+
+    def _register(self, topic: str) -> int:
+        """Register the schema and channel of ``topic`` (at its first message)."""
+        name, data = self.schema(topic)
+        typ = TOPICS[topic][1]
+        assert self._writer is not None, "open() the writer first"
         schema_id = self._writer.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=data)
         channel_id = self._writer.register_channel(
             topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
@@ -157,6 +166,16 @@ class EpisodeWriter:
         self._channels[topic] = channel_id
         self._types[topic] = _allowed_types(typ)
         return channel_id
+
+    @property
+    def attachments(self) -> dict[str, tuple[str, bytes]]:
+        """The episode's attachments: name → (media type, bytes), in the order they are written."""
+        return self._attachments
+
+    @property
+    def chunk_size(self) -> int:
+        """Uncompressed bytes of messages after which a chunk is closed."""
+        return self._chunk_size
 
     @property
     def flushes_every_step(self) -> bool:
@@ -209,6 +228,22 @@ class EpisodeWriter:
             return
         if self._pending:
             self._write_pending()
+        topics, codes, steps, text = self.encode(messages)
+        lines, ends, starts = message_bounds(text)
+        self.write_encoded_many(topics, codes, steps, lines, ends, starts=starts)
+
+    def encode(
+        self, messages: Sequence[tuple[str, msgspec.Struct, int]]
+    ) -> tuple[list[str], np.ndarray, np.ndarray, bytes]:
+        """``(topic, message, step)`` messages checked and encoded in one pass, as
+        :meth:`write_many` writes them: the topics in the order they first appear, each message's
+        topic code and step, and the JSON text, each message ended by a newline
+        (:func:`message_bounds`).
+
+        Raises:
+            ValueError: an unknown topic.
+            TypeError: a message type is not its topic's type.
+        """
         allowed: dict[str, tuple[tuple[type, ...], int]] = {}  # topic → its types, its code
         structs, codes, steps = [], [], []
         for topic, message, step in messages:  # one pass: check, and sort out topics and steps
@@ -223,14 +258,8 @@ class EpisodeWriter:
             codes.append(known[1])
             steps.append(step)
         topics = list(allowed)  # channels are registered at their first message, as write() does
-        lines = np.frombuffer(self._encoder.encode_lines(structs), dtype=np.uint8)
-        ends = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one ends each message
-        starts = np.empty_like(ends)
-        starts[0] = 0
-        starts[1:] = ends[:-1] + 1  # the messages read where they lie, between the newlines
-        self.write_encoded_many(
-            topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), lines, ends, starts=starts
-        )
+        text = self._encoder.encode_lines(structs)
+        return topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), text
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
@@ -339,6 +368,18 @@ class EpisodeWriter:
         self._writer.finish()
         self._finished = True
         return stream.getvalue()
+
+
+def message_bounds(text: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Messages encoded one per line (:meth:`EpisodeWriter.encode`): the text as bytes, and where
+    each message ends (its newline) and starts — they are read where they lie, between the newlines."""
+    lines = np.frombuffer(text, dtype=np.uint8)
+    ends = np.flatnonzero(lines == 10)  # JSON text never holds a raw newline: one ends each message
+    starts = np.empty_like(ends)
+    if ends.size:
+        starts[0] = 0
+        starts[1:] = ends[:-1] + 1
+    return lines, ends, starts
 
 
 def write_partial(path: Path, data: bytes) -> Path:

@@ -252,27 +252,3 @@ def test_make_with_scenario_overrides_runs_another_condition_and_checks_its_keys
         gymnasium.make("groundhog/Forage-v0", arm="mdp-T2", scenario={"steps": "many"})
     with pytest.raises(ConfigError, match="unknown field `colour`"):
         gymnasium.make("groundhog/Forage-v0", arm="mdp-T2", scenario={"colour": "red"})
-
-
-def test_flush_and_close_commit_at_once_without_waiting_to_gather_more(tmp_path, monkeypatch):
-    """The commit thread gathers finished trials for a while to commit them together — but not
-    while someone waits for them: flush() and close() end as soon as the files are committed."""
-    import time
-
-    import envs.recorder as recorder
-
-    monkeypatch.setattr(recorder, "_GATHER_SECONDS", 60.0)  # would hold each flush a minute
-    env = RecordEpisodes(gymnasium.make("groundhog/Forage-v0", arm="fsm-T0"), tmp_path)
-    rng = np.random.default_rng(0)
-    started = time.monotonic()
-    for trial in range(2):
-        env.reset(seed=0, options={"trial": trial})
-        done = False
-        while not done:
-            *_rest, terminated, truncated, _info = env.step(int(rng.integers(11)))
-            done = terminated or truncated
-        assert [p.name for p in env.flush()][-1] == f"trial-{trial:06d}.mcap"
-    env.close()
-    assert time.monotonic() - started < 30.0  # not the 60 s gathers
-    arm_dir = tmp_path / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
-    assert sorted(p.name for p in arm_dir.iterdir()) == ["trial-000000.mcap", "trial-000001.mcap"]

@@ -1,0 +1,192 @@
+"""The recorders' episode writer (`record.writer_process`): the file it assembles — in a process of
+its own — is the file `EpisodeWriter` writes, byte for byte; what it does when an episode is there
+already, when its helper process dies, when the loop's process is killed."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import record.writer_process as wp
+from record import load_study
+from record.episode.summary import summary_of_return
+from record.episode.writer import EpisodeWriter
+from record.errors import RecordError
+from record.run.trial import TrialContext, episode_info, trial_attachments
+from tests.conftest import STUDIES
+from tests.record.test_write_many import _message
+
+_STUDY = load_study(STUDIES / "single-fsm-vs-mdp.toml")
+_ARM = _STUDY.arms[0]
+
+
+def _writer(path: Path, trial: int = 0, chunk_size: int = 2048) -> EpisodeWriter:
+    ctx = TrialContext(study=_STUDY.name, arm=_ARM, root_seed=_STUDY.seed)
+    return EpisodeWriter(path, episode_info(ctx, trial), attachments=trial_attachments(_ARM), chunk_size=chunk_size)
+
+
+def _written(path: Path, messages, trial: int = 0) -> bytes:
+    """What EpisodeWriter itself writes for ``messages``."""
+    with _writer(path, trial) as w:
+        w.write_many(messages)
+        return w.finish(summary_of_return(len(messages), -1.5)).read_bytes()
+
+
+def _parts(path: Path, messages, trial: int = 0, overwrite: bool = False) -> wp.EpisodeParts:
+    summary = summary_of_return(len(messages), -1.5)
+    return wp.episode_parts(_writer(path, trial), messages, summary, overwrite=overwrite)
+
+
+def _trial(n: int, seed: int = 0):
+    return [_message((k * 7 + seed) % 3 % 2, k, k * 31 + seed) for k in range(n)]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 1), st.integers(0, 10**6)), max_size=150))
+def test_assemble_writes_what_the_episode_writer_writes(tmp_path_factory, kinds):
+    """Whatever the mix of topics and however many chunks (2 KiB here), and through MessagePack."""
+    messages = [_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
+    d = tmp_path_factory.mktemp("a")
+    parts = _parts(d / "a.mcap", messages)
+    again = wp.msgspec.msgpack.decode(wp.msgspec.msgpack.encode(parts), type=wp.EpisodeParts)
+    assert wp.assemble(again) == _written(d / "b.mcap", messages)
+
+
+def test_assemble_refuses_parts_that_do_not_fit_together(tmp_path):
+    parts = _parts(tmp_path / "a.mcap", _trial(5))
+    with pytest.raises(ValueError, match="5 messages, 4 channel codes, 5 steps"):
+        wp.assemble(wp.msgspec.structs.replace(parts, codes=parts.codes[:-8]))
+    with pytest.raises(ValueError, match="channel code is not one of its 2 channels"):
+        wp.assemble(wp.msgspec.structs.replace(parts, codes=(7).to_bytes(8, "little") * 5))
+
+
+def _dedicated() -> wp.WriterProcess:
+    """A helper of the test's own (not the process's shared one, which other tests use)."""
+    return wp.WriterProcess()
+
+
+def test_the_writer_process_commits_each_trial_and_answers_for_it(tmp_path):
+    writer = _dedicated()
+    try:
+        recorded: list[Path] = []
+        channel = wp.WriterChannel(recorded, writer)
+        arm = tmp_path / "study" / "episodes" / "arm"
+        for trial in range(4):
+            channel.submit(_parts(arm / f"trial-{trial:06d}.mcap", _trial(60 + trial, trial), trial))
+        channel.wait()
+        assert recorded == [arm / f"trial-{trial:06d}.mcap" for trial in range(4)]
+        for trial in range(4):
+            expected = _written(tmp_path / "b.mcap", _trial(60 + trial, trial), trial)
+            assert recorded[trial].read_bytes() == expected
+        assert sorted(p.name for p in arm.iterdir()) == [f"trial-{t:06d}.mcap" for t in range(4)]  # no .partial
+    finally:
+        writer.close()
+    assert writer.ended is not None and "it ended" in writer.ended
+
+
+def test_inline_commits_the_same_file_in_the_loops_own_thread(tmp_path, monkeypatch):
+    monkeypatch.setenv("GROUNDHOG_EPISODE_WRITER", "inline")
+    recorded: list[Path] = []
+    channel = wp.writer_channel(recorded)
+    channel.submit(_parts(tmp_path / "x" / "trial-000000.mcap", _trial(30)))
+    assert recorded == [tmp_path / "x" / "trial-000000.mcap"]  # at once: no helper to wait for
+    channel.wait()
+    assert recorded[0].read_bytes() == _written(tmp_path / "b.mcap", _trial(30))
+
+
+@pytest.mark.parametrize("inline", [False, True])
+def test_an_episode_already_there_is_not_replaced_and_the_error_names_it(tmp_path, inline):
+    target = tmp_path / "trial-000000.mcap"
+    target.write_bytes(b"theirs")
+    writer = None if inline else _dedicated()
+    try:
+        channel = wp.WriterChannel([], writer)
+        with pytest.raises(RecordError, match=r"trial-000000.mcap was recorded by someone else meanwhile"):
+            channel.submit(_parts(target, _trial(10)))
+            channel.wait()
+        assert target.read_bytes() == b"theirs"
+        channel.submit(_parts(target, _trial(10), overwrite=True))  # unless the recorder may overwrite
+        channel.wait()
+        assert target.read_bytes() == _written(tmp_path / "b.mcap", _trial(10))
+    finally:
+        if writer is not None:
+            writer.close()
+
+
+def test_a_helper_killed_is_reported_with_the_trials_it_did_not_commit(tmp_path):
+    writer = _dedicated()
+    os.kill(writer.pid, signal.SIGKILL)
+    channel = wp.WriterChannel([], writer)
+    channel.submit(_parts(tmp_path / "trial-000003.mcap", _trial(10)))
+    with pytest.raises(RecordError, match=r"trial-000003.mcap was not recorded: the episode writer process \(pid "):
+        channel.wait()
+    assert writer.ended is not None and "exit code -9" in writer.ended
+    assert not (tmp_path / "trial-000003.mcap").exists()
+    assert writer.alive() is not writer  # the next trial goes to a new helper
+
+
+def test_a_helper_of_another_version_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(wp, "CODE_VERSION", "0.0.0-test")  # this process's side only
+    writer = _dedicated()
+    channel = wp.WriterChannel([], writer)
+    channel.submit(_parts(tmp_path / "trial-000000.mcap", _trial(5)))
+    with pytest.raises(RecordError, match=r"it runs Groundhog .+, this process 0\.0\.0-test"):
+        channel.wait()
+
+
+def test_a_full_backlog_makes_the_loop_wait_not_lose(tmp_path, monkeypatch):
+    monkeypatch.setattr(wp, "MAX_BACKLOG", 1)  # every trial waits until the pipe took it
+    writer = _dedicated()
+    try:
+        recorded: list[Path] = []
+        channel = wp.WriterChannel(recorded, writer)
+        for trial in range(20):
+            channel.submit(_parts(tmp_path / f"trial-{trial:06d}.mcap", _trial(200, trial), trial))
+        channel.wait()
+        assert len(recorded) == 20
+    finally:
+        writer.close()
+
+
+_KILLED_LOOP = textwrap.dedent(
+    """
+    import os, signal, sys
+    import gymnasium
+    import envs  # registers the environments
+    from envs import RecordEpisodes
+
+    env = RecordEpisodes(gymnasium.make("groundhog/Forage-v0", arm="fsm-T0"), sys.argv[1])
+    for trial in range(3):
+        env.reset(seed=0, options={"trial": trial})
+        done = False
+        while not done:
+            *_rest, terminated, truncated, _info = env.step(trial % 11)
+            done = terminated or truncated
+    os.kill(os.getpid(), signal.SIGKILL)  # no flush, no close
+    """
+)
+
+
+def test_killing_the_loops_process_loses_no_trial_it_had_sent(tmp_path):
+    """The helper commits what it was sent, then ends on its own (its input closed by the kill)."""
+    from record.episode import check_episode
+
+    done = subprocess.run([sys.executable, "-c", _KILLED_LOOP, str(tmp_path)], check=False, timeout=300)
+    assert done.returncode == -signal.SIGKILL
+    arm = tmp_path / "single-fsm-vs-mdp" / "episodes" / "fsm-T0"
+    expected = [f"trial-{t:06d}.mcap" for t in range(3)]
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not arm.is_dir() or sorted(p.name for p in arm.iterdir()) != expected):
+        time.sleep(0.1)
+    assert sorted(p.name for p in arm.iterdir()) == expected
+    for name in expected:
+        assert check_episode(arm / name).summary is not None
