@@ -22,7 +22,7 @@ import gymnasium
 import msgspec
 
 from record.config import Study
-from record.episode.layout import StudyLayout
+from record.episode.layout import StudyLayout, episode_file_name
 from record.episode.schema import EpisodeInfo, EpisodeSummary
 from record.episode.writer import EpisodeWriter
 from record.errors import RecordError
@@ -155,13 +155,15 @@ class RecordEpisodes(Recorder, gymnasium.Wrapper):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        if self._recording.writer is None:
-            return obs, reward, terminated, truncated, info
+        result = self.env.step(action)
+        recording = self._recording
+        if recording.writer is None:
+            return result
         if self._foreign is not None:
-            self._foreign.record(action, obs, reward, terminated, truncated)
-        self._recording.stepped(self._base, terminated or truncated)
-        return obs, reward, terminated, truncated, info
+            self._foreign.record(action, *result[:4])
+        if result[2] or result[3]:  # a trial can only be whole at the end of an episode
+            recording.stepped(self._base, True)
+        return result
 
 
 class Recording:
@@ -179,28 +181,33 @@ class Recording:
         self.recorded: list[Path] = []
         self.writer: EpisodeWriter | None = None
         self._channel = writer_channel(self.recorded)  # the process's episode writer (or inline)
-        self._taken: dict[Path, set[str]] = {}  # per folder: the episodes there or on their way
+        self._folders: dict[tuple[str, str], tuple[Path, set[str]]] = {}  # per (study, arm): its folder,
+        # the episodes there or on their way
+        self._names: set[str] = set()  # those of the folder of the episode under way
 
     def begin(self, base: RecordableEnv) -> None:
         """Begin the episode of the trial ``base``'s ``reset`` began (refusing one recorded already)."""
         self.discard()
         study, arm, header, attachments = base.episode_header()
-        path = StudyLayout.of(self.out, study).episode(arm, header.trial)
-        if not self.overwrite and path.name in self._names(path.parent):
-            raise EnvError(_recorded_already(path, header.trial, arm))
-        self.writer = EpisodeWriter(path, header, attachments=attachments)
+        folder, names = self._folder(study, arm)
+        name = episode_file_name(header.trial)
+        if not self.overwrite and name in names:
+            raise EnvError(_recorded_already(folder / name, header.trial, arm))
+        self.writer = EpisodeWriter(folder / name, header, attachments=attachments)
+        self._names = names
 
-    def _names(self, folder: Path) -> set[str]:
-        """The episode names in ``folder``, listed once (a ``stat`` per trial costs more than a
-        step); what another process adds later is caught when the file is committed."""
-        names = self._taken.get(folder)
-        if names is None:
+    def _folder(self, study: str, arm: str) -> tuple[Path, set[str]]:
+        """An arm's folder and the episode names in it, listed once (a ``stat`` per trial costs more
+        than a step); what another process adds later is caught when the file is committed."""
+        known = self._folders.get((study, arm))
+        if known is None:
+            folder = StudyLayout.of(self.out, study).arm_dir(arm)
             try:
                 names = {n for n in os.listdir(folder) if n.endswith(".mcap")}
             except FileNotFoundError:
                 names = set()
-            self._taken[folder] = names
-        return names
+            known = self._folders[(study, arm)] = (folder, names)
+        return known
 
     def stepped(self, base: RecordableEnv, ended: bool) -> None:
         """After a step of ``base``: send a whole trial to be written and committed; drop one that
@@ -211,7 +218,7 @@ class Recording:
             return
         if base.trial_complete():
             self.writer = None
-            self._names(writer.path.parent).add(writer.path.name)
+            self._names.add(writer.path.name)
             parts = episode_parts(writer, base.trial_messages(), base.episode_summary(), overwrite=self.overwrite)
             _as_env_error(self._channel.submit, parts)
         else:

@@ -55,9 +55,12 @@ def summarize(
     ids = [a.id for a in steps[0].agents if not a.virtual] if steps else list(range(len(final)))
     n = len(ids)
     # the real agents come first in every step; replayed ones after them are not scored
-    rows = [(a.x, a.y, a.reward) for s in steps for a in s.agents[:n]]  # one pass over the steps
-    table = np.array(rows, dtype=np.int64).reshape(len(steps), n, 3)
-    return summarize_arrays(ids, table[:, :, 0], table[:, :, 1], table[:, :, 2], events, final, home, salvaged=salvaged)
+    scored = [a for s in steps for a in s.agents[:n]]  # one pass over the steps, then a column each
+    shape = (len(steps), n)
+    x = np.array([a.x for a in scored], dtype=np.int64).reshape(shape)
+    y = np.array([a.y for a in scored], dtype=np.int64).reshape(shape)
+    reward = np.array([a.reward for a in scored], dtype=np.int64).reshape(shape)
+    return summarize_arrays(ids, x, y, reward, events, final, home, salvaged=salvaged)
 
 
 def summarize_arrays(

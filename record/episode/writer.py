@@ -244,22 +244,19 @@ class EpisodeWriter:
             ValueError: an unknown topic.
             TypeError: a message type is not its topic's type.
         """
-        allowed: dict[str, tuple[tuple[type, ...], int]] = {}  # topic → its types, its code
-        structs, codes, steps = [], [], []
-        for topic, message, step in messages:  # one pass: check, and sort out topics and steps
-            known = allowed.get(topic)
-            if known is None:
-                if topic not in TOPICS:
-                    raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
-                known = allowed[topic] = (_allowed_types(TOPICS[topic][1]), len(allowed))
-            if not isinstance(message, known[0]):
-                raise TypeError(f"topic {topic} carries {TOPICS[topic][0]}, got a {type(message).__name__} message")
-            structs.append(message)
-            codes.append(known[1])
-            steps.append(step)
-        topics = list(allowed)  # channels are registered at their first message, as write() does
+        if not messages:
+            return [], np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), b""
+        names, structs, steps = zip(*messages, strict=True)  # three columns, at C speed
+        code_of = {topic: code for code, topic in enumerate(dict.fromkeys(names))}  # first-appearance order
+        for topic, kind in dict.fromkeys(zip(names, map(type, structs), strict=True)):  # each topic's types, once
+            declared = TOPICS.get(topic)
+            if declared is None:
+                raise ValueError(f"unknown topic {topic!r}; known topics: {', '.join(TOPICS)}")
+            if not issubclass(kind, _allowed_types(declared[1])):
+                raise TypeError(f"topic {topic} carries {declared[0]}, got a {kind.__name__} message")
+        codes = np.fromiter(map(code_of.__getitem__, names), dtype=np.int64, count=len(names))
         text = self._encoder.encode_lines(structs)
-        return topics, np.array(codes, dtype=np.int64), np.array(steps, dtype=np.int64), text
+        return list(code_of), codes, np.array(steps, dtype=np.int64), text
 
     def write_encoded(self, topic: str, data: bytes, step: int) -> None:
         """Log a message of ``topic`` already encoded as JSON (by compiled code that writes exactly
