@@ -42,6 +42,7 @@ import sys
 import threading
 from collections import deque
 from collections.abc import Sequence
+from itertools import pairwise
 from pathlib import Path
 from typing import ClassVar
 
@@ -128,7 +129,7 @@ def assemble(parts: EpisodeParts) -> bytes:
         ValueError: the parts do not fit together (counts of codes, steps and messages; a code
             naming no channel).
     """
-    _lines, ends, starts = message_bounds(parts.text)
+    lines, ends, starts = message_bounds(parts.text)
     codes = np.frombuffer(parts.codes, dtype="<i8")
     steps = np.frombuffer(parts.steps, dtype="<i8")
     if not (codes.size == steps.size == ends.size):
@@ -141,17 +142,20 @@ def assemble(parts: EpisodeParts) -> bytes:
     mcap.add_metadata("episode", parts.episode)
     for name, media_type, data in parts.attachments:
         mcap.add_attachment(name, media_type, data)
-    channel_ids = [0] * len(parts.channels)  # MCAP ids start at 1: 0 is "not registered yet"
-    text = parts.text
-    for code, step, start, end in zip(codes.tolist(), steps.tolist(), starts.tolist(), ends.tolist(), strict=True):
-        channel_id = channel_ids[code]
-        if channel_id == 0:
-            topic, name, schema = parts.channels[code]
-            schema_id = mcap.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=schema)
-            channel_id = channel_ids[code] = mcap.register_channel(
-                topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
-            )
-        mcap.add_message(channel_id, step * NS_PER_STEP, text[start:end])
+    # a channel is registered at its first message, as EpisodeWriter does: the messages go in runs
+    # between first appearances, each run packed at once (by NumPy: the helper loads no compiler)
+    firsts = np.unique(codes, return_index=True)[1] if codes.size else np.zeros(0, dtype=np.int64)
+    bounds = [*sorted(firsts.tolist()), int(codes.size)]
+    channel_of = np.zeros(len(parts.channels), dtype=np.int64)
+    for a, b in pairwise(bounds):
+        topic, name, schema = parts.channels[int(codes[a])]
+        schema_id = mcap.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=schema)
+        channel_of[int(codes[a])] = mcap.register_channel(
+            topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
+        )
+        mcap.add_messages(
+            channel_of[codes[a:b]], steps[a:b] * NS_PER_STEP, lines, starts[a:b], ends[a:b], compiled=False
+        )
     mcap.add_metadata("summary", parts.summary)  # closes the open chunk
     mcap.finish()
     return stream.getvalue()

@@ -14,8 +14,10 @@ renames it to ``NAME.mcap``, so a file under its final name is always complete. 
 
 from __future__ import annotations
 
+import ctypes
 import io
 import os
+import sys
 import typing
 from collections.abc import Mapping, Sequence
 from itertools import pairwise
@@ -390,25 +392,74 @@ def write_partial(path: Path, data: bytes) -> Path:
 
 
 def commit_episodes(partials: list[Path]) -> list[Path]:
-    """Make finished ``.partial`` episodes durable (``fsync`` of each file), then rename each to its
-    final name and make the renames durable (``fsync`` of their folders)."""
+    """Make finished ``.partial`` episodes durable, then rename each to its final name and make the
+    renames durable.
+
+    Each file is ``fsync``-ed, then renamed, then each folder ``fsync``-ed — or, for a batch of at
+    least :data:`SYNCFS_BATCH` files on one Linux file system, the whole file system is synced
+    once before the renames and once after (``syncfs``, which reports write-back errors since Linux
+    5.8): on ext4 a third of the cost per file from a batch of five (BENCHMARKS.md)."""
     if not partials:
         return []
+    folders = list(dict.fromkeys(p.parent for p in partials))
+    syncfs = _syncfs() if len(partials) >= SYNCFS_BATCH else None
+    if syncfs is not None and len({os.stat(folder).st_dev for folder in folders}) == 1:
+        fd = os.open(folders[0], os.O_RDONLY)
+        try:
+            _check(syncfs(fd))  # every file's data and size on disk, then the names
+            done = _rename(partials)
+            _check(syncfs(fd))
+        finally:
+            os.close(fd)
+        return done
     for partial in partials:
         fd = os.open(partial, os.O_RDONLY)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
-    done = []
-    for partial in partials:
-        final = final_path(partial)
-        os.replace(partial, final)
-        done.append(final)
-    for folder in {p.parent for p in done}:
+    done = _rename(partials)
+    for folder in folders:
         fd = os.open(folder, os.O_RDONLY)
         try:
             os.fsync(fd)
         finally:
             os.close(fd)
+    return done
+
+
+#: The smallest batch :func:`commit_episodes` syncs as a whole file system (below it, a ``fsync``
+#: per file costs less: measured on ext4, 844 µs against 1,056 µs for one file, 477 against 222 µs
+#: a file for five).
+SYNCFS_BATCH = 4
+_SYNCFS: list = []
+
+
+def _syncfs() -> Any:
+    """libc's ``syncfs`` (Linux), or None."""
+    if not _SYNCFS:
+        function = None
+        if sys.platform.startswith("linux"):
+            try:
+                function = ctypes.CDLL(None, use_errno=True).syncfs
+                function.argtypes = [ctypes.c_int]
+                function.restype = ctypes.c_int
+            except (OSError, AttributeError):
+                function = None
+        _SYNCFS.append(function)
+    return _SYNCFS[0]
+
+
+def _check(result: int) -> None:
+    if result != 0:
+        error = ctypes.get_errno()
+        raise OSError(error, f"syncfs: {os.strerror(error)}")
+
+
+def _rename(partials: list[Path]) -> list[Path]:
+    done = []
+    for partial in partials:
+        final = final_path(partial)
+        os.replace(partial, final)
+        done.append(final)
     return done

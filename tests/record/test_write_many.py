@@ -10,33 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from record import load_study
-from record.episode.schema import AgentStep, GrabEvent, Step
 from record.episode.summary import summary_of_return
 from record.episode.writer import EpisodeWriter
 from record.run.trial import TrialContext, episode_info, trial_attachments
 from tests.conftest import STUDIES
+from tests.support.episodes import mixed_message
 
 _STUDY = load_study(STUDIES / "single-fsm-vs-mdp.toml")
 _ARM = _STUDY.arms[0]
 _SUMMARY = summary_of_return(1, 0.0)
-
-
-def _message(kind: int, t: int, k: int):
-    if kind == 0:
-        task = None if k % 3 else "SEARCH"
-        agent = AgentStep(
-            id=0,
-            x=k % 7,
-            y=k % 5,
-            has_food=bool(k % 2),
-            battery=k % 90,
-            heading=1 + k % 8,
-            task=task,
-            action=k % 11,
-            reward=-k,
-        )
-        return "/step", Step(step=t, agents=[agent]), t
-    return "/events", GrabEvent(step=t, agent=0, x=k % 7, y=k % 5, success=bool(k % 2), food_heading=None), t
 
 
 def _write(path: Path, messages, many: bool) -> bytes:
@@ -53,13 +35,13 @@ def _write(path: Path, messages, many: bool) -> bytes:
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 1), st.integers(0, 10**6)), max_size=120))
 def test_write_many_writes_what_write_writes(tmp_path_factory, kinds):
-    messages = [_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
+    messages = [mixed_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
     d = tmp_path_factory.mktemp("w")
     assert _write(d / "a.mcap", messages, many=True) == _write(d / "b.mcap", messages, many=False)
 
 
 def test_write_many_refuses_a_message_on_the_wrong_topic(tmp_path):
-    step = _message(0, 0, 1)[1]
+    step = mixed_message(0, 0, 1)[1]
     with pytest.raises(TypeError, match="topic /events carries"):
         _write(tmp_path / "a.mcap", [("/events", step, 0)], many=True)
     with pytest.raises(ValueError, match="unknown topic '/nope'"):
@@ -79,7 +61,7 @@ def test_a_batch_writer_writes_what_write_writes(tmp_path_factory, kinds, encode
 
     from record.episode import writer as module
 
-    messages = [_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
+    messages = [mixed_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
     d = tmp_path_factory.mktemp("b")
     files = []
     old = module.BATCH_MESSAGES
@@ -104,8 +86,8 @@ def test_a_batch_writer_refuses_a_bad_message_at_once(tmp_path):
     ctx = TrialContext(study=_STUDY.name, arm=_ARM, root_seed=_STUDY.seed)
     with EpisodeWriter(tmp_path / "a.mcap", episode_info(ctx, 0), attachments=trial_attachments(_ARM), batch=True) as w:
         with pytest.raises(TypeError, match="topic /events carries"):
-            w.write("/events", _message(0, 0, 1)[1], 0)
+            w.write("/events", mixed_message(0, 0, 1)[1], 0)
         with pytest.raises(ValueError, match="unknown topic '/nope'"):
-            w.write("/nope", _message(0, 0, 1)[1], 0)
+            w.write("/nope", mixed_message(0, 0, 1)[1], 0)
     with pytest.raises(ValueError, match="exclude each other"):
         EpisodeWriter(tmp_path / "b.mcap", episode_info(ctx, 0), attachments={}, batch=True, flush_every_step=True)

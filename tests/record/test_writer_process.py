@@ -23,7 +23,7 @@ from record.episode.writer import EpisodeWriter
 from record.errors import RecordError
 from record.run.trial import TrialContext, episode_info, trial_attachments
 from tests.conftest import STUDIES
-from tests.record.test_write_many import _message
+from tests.support.episodes import mixed_message
 
 _STUDY = load_study(STUDIES / "single-fsm-vs-mdp.toml")
 _ARM = _STUDY.arms[0]
@@ -47,14 +47,14 @@ def _parts(path: Path, messages, trial: int = 0, overwrite: bool = False) -> wp.
 
 
 def _trial(n: int, seed: int = 0):
-    return [_message((k * 7 + seed) % 3 % 2, k, k * 31 + seed) for k in range(n)]
+    return [mixed_message((k * 7 + seed) % 3 % 2, k, k * 31 + seed) for k in range(n)]
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 1), st.integers(0, 10**6)), max_size=150))
 def test_assemble_writes_what_the_episode_writer_writes(tmp_path_factory, kinds):
     """Whatever the mix of topics and however many chunks (2 KiB here), and through MessagePack."""
-    messages = [_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
+    messages = [mixed_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
     d = tmp_path_factory.mktemp("a")
     parts = _parts(d / "a.mcap", messages)
     again = wp.msgspec.msgpack.decode(wp.msgspec.msgpack.encode(parts), type=wp.EpisodeParts)
@@ -190,3 +190,45 @@ def test_killing_the_loops_process_loses_no_trial_it_had_sent(tmp_path):
     assert sorted(p.name for p in arm.iterdir()) == expected
     for name in expected:
         assert check_episode(arm / name).summary is not None
+
+
+def _partials(folder: Path, n: int) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    return [wp.write_partial(folder / f"trial-{k:06d}.mcap", b"x" * (k + 1)) for k in range(n)]
+
+
+def test_a_batch_is_committed_by_syncing_its_file_system_before_and_after_the_renames(tmp_path, monkeypatch):
+    import record.episode.writer as writer
+
+    real = writer._syncfs()
+    if real is None:
+        pytest.skip("no syncfs on this system: every batch is committed file by file")
+    calls: list[list[str]] = []
+
+    def counted(fd: int) -> int:
+        calls.append(sorted(p.name for p in (tmp_path / "a").iterdir()))
+        return real(fd)
+
+    monkeypatch.setattr(writer, "_SYNCFS", [counted])
+    done = writer.commit_episodes(_partials(tmp_path / "a", writer.SYNCFS_BATCH))
+    names = [f"trial-{k:06d}.mcap" for k in range(writer.SYNCFS_BATCH)]
+    assert [p.name for p in done] == names
+    assert calls == [sorted(n + ".partial" for n in names), names]  # the data first, then the names
+    writer.commit_episodes(_partials(tmp_path / "b", writer.SYNCFS_BATCH - 1))  # smaller: fsync per file
+    assert len(calls) == 2
+
+
+def test_a_failed_syncfs_commits_nothing_and_says_why(tmp_path, monkeypatch):
+    import ctypes
+
+    import record.episode.writer as writer
+
+    def failing(fd: int) -> int:
+        ctypes.set_errno(5)
+        return -1
+
+    monkeypatch.setattr(writer, "_SYNCFS", [failing])
+    partials = _partials(tmp_path, 6)
+    with pytest.raises(OSError, match="syncfs: Input/output error"):
+        writer.commit_episodes(partials)
+    assert all(p.exists() for p in partials)  # still .partial: a resumed run commits them

@@ -14,7 +14,7 @@ import numpy as np
 
 from policies import HomeArea
 from record.config import FSMPolicy, FullMapScenario, parse_map, scenario_sha256, scenario_toml
-from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, Event, Step, summarize
+from record.episode import EPISODE_FORMAT, AgentStep, EpisodeInfo, EpisodeWriter, Event, GrabEvent, Step, summarize
 
 MAP = "...\n.H.\na..\n"
 BATTERY = 10
@@ -120,3 +120,23 @@ def write_episode(
         return writer.partial
     summary = summarize(all_steps, [e for _t, e in events], final, HomeArea(parse_map(MAP).home))
     return writer.finish(summary)
+
+
+def mixed_message(kind: int, t: int, k: int) -> tuple[str, Step | GrabEvent, int]:
+    """Message ``t`` of a mixed trial: a ``/step`` (``kind`` 0) or a grab ``/events`` message, its
+    fields drawn from ``k``."""
+    if kind == 0:
+        task = None if k % 3 else "SEARCH"
+        agent = AgentStep(
+            id=0,
+            x=k % 7,
+            y=k % 5,
+            has_food=bool(k % 2),
+            battery=k % 90,
+            heading=1 + k % 8,
+            task=task,
+            action=k % 11,
+            reward=-k,
+        )
+        return "/step", Step(step=t, agents=[agent]), t
+    return "/events", GrabEvent(step=t, agent=0, x=k % 7, y=k % 5, success=bool(k % 2), food_heading=None), t

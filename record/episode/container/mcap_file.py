@@ -41,6 +41,9 @@ __all__ = ["CHUNK_SIZE", "McapFile"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+_MESSAGE_HEAD = np.dtype(  # the same, as a packed NumPy record (31 bytes)
+    [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log", "<u8"), ("publish", "<u8")]
+)
 _ZSTD = zstandard.ZstdCompressor(level=3)
 #: Uncompressed bytes of messages after which a chunk is closed. An episode's file is written whole
 #: (or, live, a chunk closed after every step), so the size does not decide what a crash loses; it
@@ -289,15 +292,26 @@ class McapFile:
             self.flush()
 
     def add_messages(
-        self, channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
+        self,
+        channel_ids: np.ndarray,
+        log_times: np.ndarray,
+        data: np.ndarray,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        *,
+        compiled: bool = True,
     ) -> None:
         """Append many messages at once (message m is ``data[starts[m]:ends[m]]``); the file is the
-        same as from :meth:`add_message` called for each in turn."""
+        same as from :meth:`add_message` called for each in turn. ``compiled=False`` packs them
+        with NumPy alone (a process that should not load the compiler: the recorders' writer)."""
         total = int(starts.shape[0])
         if total == 0:
             return
         channel_ids = channel_ids.astype(np.int64, copy=False)
         log_times = log_times.astype(np.int64, copy=False)
+        if not compiled:
+            self._add_messages_numpy(channel_ids, log_times, data, starts.astype(np.int64), ends.astype(np.int64))
+            return
         records = np.empty(int((ends - starts).sum()) + _RECORD_HEAD * total, dtype=np.uint8)
         offsets = np.empty(total, dtype=np.int64)
         closes = np.empty(total, dtype=np.int64)
@@ -316,6 +330,52 @@ class McapFile:
             self._batches.append((channel_ids[a:b], log_times[a:b], offsets[a:b]))
             self._chunk_messages += b - a
             if j < n_closes:  # this message took the chunk past its size
+                self.flush()
+
+    def _add_messages_numpy(
+        self, channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
+    ) -> None:
+        """:meth:`add_messages` by NumPy: a chunk's worth of message records at a time, their
+        headers laid out as one packed array and scattered with the message bytes into place."""
+        sizes = ends - starts
+        records = sizes + _RECORD_HEAD
+        at = 0
+        total = int(sizes.shape[0])
+        while at < total:
+            # the chunk closes after the first message that takes it past its size
+            reach = self._chunk_len + np.cumsum(records[at:])
+            over = np.flatnonzero(reach > self._chunk_size)
+            stop = at + int(over[0]) + 1 if over.size else total
+            part = slice(at, stop)
+            n = stop - at
+            rel = np.zeros(n, dtype=np.int64)
+            np.cumsum(records[part][:-1], out=rel[1:])
+            head = np.zeros(n, dtype=_MESSAGE_HEAD)
+            head["opcode"] = Opcode.MESSAGE
+            head["length"] = sizes[part] + 22
+            head["channel"] = channel_ids[part]
+            head["log"] = log_times[part]
+            head["publish"] = log_times[part]
+            size = int(records[part].sum())
+            out = np.empty(size, dtype=np.uint8)
+            where = (rel[:, None] + np.arange(_RECORD_HEAD)).ravel()
+            out[where] = head.view(np.uint8)
+            body = np.ones(size, dtype=bool)
+            body[where] = False
+            count = int(sizes[part].sum())
+            before = np.zeros(n, dtype=np.int64)
+            np.cumsum(sizes[part][:-1], out=before[1:])
+            out[body] = data[np.repeat(starts[part] - before, sizes[part]) + np.arange(count)]
+            offsets = self._chunk_len + rel
+            self._chunk.append(out.tobytes())
+            self._chunk_len = int(offsets[-1] + records[stop - 1])
+            channels, times, places = self._one
+            channels.extend(channel_ids[part].tolist())
+            times.extend(log_times[part].tolist())
+            places.extend(offsets.tolist())
+            self._chunk_messages += n
+            at = stop
+            if over.size:
                 self.flush()
 
     def flush(self) -> None:
