@@ -12,14 +12,16 @@ import textwrap
 import time
 from pathlib import Path
 
+import msgspec
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import record.writer_process as wp
+import record.writer_process.client as client
 from record import load_study
 from record.episode.summary import summary_of_return
-from record.episode.writer import EpisodeWriter
+from record.episode.writer import EpisodeWriter, write_partial
 from record.errors import RecordError
 from record.run.trial import TrialContext, episode_info, trial_attachments
 from tests.conftest import STUDIES
@@ -57,16 +59,16 @@ def test_assemble_writes_what_the_episode_writer_writes(tmp_path_factory, kinds)
     messages = [mixed_message(kind, t, k) for t, (kind, k) in enumerate(kinds)]
     d = tmp_path_factory.mktemp("a")
     parts = _parts(d / "a.mcap", messages)
-    again = wp.msgspec.msgpack.decode(wp.msgspec.msgpack.encode(parts), type=wp.EpisodeParts)
+    again = msgspec.msgpack.decode(msgspec.msgpack.encode(parts), type=wp.EpisodeParts)
     assert wp.assemble(again) == _written(d / "b.mcap", messages)
 
 
 def test_assemble_refuses_parts_that_do_not_fit_together(tmp_path):
     parts = _parts(tmp_path / "a.mcap", _trial(5))
     with pytest.raises(ValueError, match="5 messages, 4 channel codes, 5 steps"):
-        wp.assemble(wp.msgspec.structs.replace(parts, codes=parts.codes[:-8]))
+        wp.assemble(msgspec.structs.replace(parts, codes=parts.codes[:-8]))
     with pytest.raises(ValueError, match="channel code is not one of its 2 channels"):
-        wp.assemble(wp.msgspec.structs.replace(parts, codes=(7).to_bytes(8, "little") * 5))
+        wp.assemble(msgspec.structs.replace(parts, codes=(7).to_bytes(8, "little") * 5))
 
 
 def _dedicated() -> wp.WriterProcess:
@@ -135,7 +137,7 @@ def test_a_helper_killed_is_reported_with_the_trials_it_did_not_commit(tmp_path)
 
 
 def test_a_helper_of_another_version_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(wp, "CODE_VERSION", "0.0.0-test")  # this process's side only
+    monkeypatch.setattr(client, "CODE_VERSION", "0.0.0-test")  # this process's side only
     writer = _dedicated()
     channel = wp.WriterChannel([], writer)
     channel.submit(_parts(tmp_path / "trial-000000.mcap", _trial(5)))
@@ -144,7 +146,7 @@ def test_a_helper_of_another_version_is_refused(tmp_path, monkeypatch):
 
 
 def test_a_full_backlog_makes_the_loop_wait_not_lose(tmp_path, monkeypatch):
-    monkeypatch.setattr(wp, "MAX_BACKLOG", 1)  # every trial waits until the pipe took it
+    monkeypatch.setattr(client, "MAX_BACKLOG", 1)  # every trial waits until the pipe took it
     writer = _dedicated()
     try:
         recorded: list[Path] = []
@@ -194,7 +196,7 @@ def test_killing_the_loops_process_loses_no_trial_it_had_sent(tmp_path):
 
 def _partials(folder: Path, n: int) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
-    return [wp.write_partial(folder / f"trial-{k:06d}.mcap", b"x" * (k + 1)) for k in range(n)]
+    return [write_partial(folder / f"trial-{k:06d}.mcap", b"x" * (k + 1)) for k in range(n)]
 
 
 def test_a_batch_is_committed_by_syncing_its_file_system_before_and_after_the_renames(tmp_path, monkeypatch):

@@ -1,0 +1,136 @@
+"""A finished trial's episode file in parts, and the file built from them — by the helper, or by the
+loop's own thread when there is no helper. The parts are what the loop's process must compute (it
+holds the messages); everything else about the file is :func:`assemble`'s."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from itertools import pairwise
+from pathlib import Path
+
+import msgspec
+import numpy as np
+from mcap.well_known import MessageEncoding, SchemaEncoding
+
+from ..episode.container import McapFile
+from ..episode.metadata import encode_metadata
+from ..episode.schema import NS_PER_STEP, EpisodeSummary
+from ..episode.writer import EpisodeWriter, commit_episodes, message_bounds, write_partial
+from ..errors import RecordError
+from ..version import CODE_VERSION
+
+__all__ = ["EpisodeParts", "assemble", "commit_parts", "episode_parts"]
+
+
+class EpisodeParts(msgspec.Struct, array_like=True, frozen=True, forbid_unknown_fields=True):
+    """A finished trial's episode file in parts — what :func:`assemble` needs to write it."""
+
+    path: str  #: the episode's final path
+    overwrite: bool  #: whether an episode already there may be replaced
+    library: str  #: the MCAP header's library string
+    chunk_size: int
+    episode: dict[str, str]  #: the ``episode`` metadata record
+    attachments: list[tuple[str, str, bytes]]  #: name, media type, bytes — in file order
+    channels: list[tuple[str, str, bytes]]  #: topic, schema name, JSON Schema — in first-message order
+    codes: bytes  #: each message's channel (index into ``channels``), int64 little-endian
+    steps: bytes  #: each message's step, int64 little-endian
+    text: bytes  #: the messages' JSON, each ended by a newline
+    summary: dict[str, str]  #: the ``summary`` metadata record
+
+
+def episode_parts(
+    writer: EpisodeWriter,
+    messages: Sequence[tuple[str, msgspec.Struct, int]],
+    summary: EpisodeSummary,
+    *,
+    overwrite: bool,
+) -> EpisodeParts:
+    """The parts of the file ``writer`` (not opened) would write for ``messages`` and ``summary``
+    — the messages checked against their topics and encoded here, in the caller's process.
+
+    Raises:
+        ValueError: an unknown topic.
+        TypeError: a message type is not its topic's type.
+    """
+    topics, codes, steps, text = writer.encode(messages)
+    return EpisodeParts(
+        path=str(writer.path),
+        overwrite=overwrite,
+        library=CODE_VERSION,
+        chunk_size=writer.chunk_size,
+        episode=encode_metadata(writer.info),
+        attachments=[(name, media, data) for name, (media, data) in writer.attachments.items()],
+        channels=[(topic, *writer.schema(topic)) for topic in topics],
+        codes=codes.astype("<i8", copy=False).tobytes(),
+        steps=steps.astype("<i8", copy=False).tobytes(),
+        text=text,
+        summary=encode_metadata(summary),
+    )
+
+
+def assemble(parts: EpisodeParts) -> bytes:
+    """The episode file of ``parts`` — byte for byte what :class:`EpisodeWriter` writes for the
+    same messages (channels registered at their first message, messages in order).
+
+    Raises:
+        ValueError: the parts do not fit together (counts of codes, steps and messages; a code
+            naming no channel).
+    """
+    lines, ends, starts = message_bounds(parts.text)
+    codes = np.frombuffer(parts.codes, dtype="<i8")
+    steps = np.frombuffer(parts.steps, dtype="<i8")
+    if not (codes.size == steps.size == ends.size):
+        raise ValueError(f"{parts.path}: {ends.size} messages, {codes.size} channel codes, {steps.size} steps")
+    if codes.size and (int(codes.min()) < 0 or int(codes.max()) >= len(parts.channels)):
+        raise ValueError(f"{parts.path}: a message's channel code is not one of its {len(parts.channels)} channels")
+    stream = io.BytesIO()
+    mcap = McapFile(stream, library=parts.library, chunk_size=parts.chunk_size)
+    mcap.start(profile="")
+    mcap.add_metadata("episode", parts.episode)
+    for name, media_type, data in parts.attachments:
+        mcap.add_attachment(name, media_type, data)
+    # a channel is registered at its first message, as EpisodeWriter does: the messages go in runs
+    # between first appearances, each run packed at once (by NumPy: the helper loads no compiler)
+    firsts = np.unique(codes, return_index=True)[1] if codes.size else np.zeros(0, dtype=np.int64)
+    bounds = [*sorted(firsts.tolist()), int(codes.size)]
+    channel_of = np.zeros(len(parts.channels), dtype=np.int64)
+    for a, b in pairwise(bounds):
+        topic, name, schema = parts.channels[int(codes[a])]
+        schema_id = mcap.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=schema)
+        channel_of[int(codes[a])] = mcap.register_channel(
+            topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
+        )
+        mcap.add_messages(
+            channel_of[codes[a:b]], steps[a:b] * NS_PER_STEP, lines, starts[a:b], ends[a:b], compiled=False
+        )
+    mcap.add_metadata("summary", parts.summary)  # closes the open chunk
+    mcap.finish()
+    return stream.getvalue()
+
+
+def commit_parts(batch: Sequence[tuple[int, EpisodeParts]]) -> list[tuple[str, int, str]]:
+    """Write and commit the episodes of ``batch`` (``(seq, parts)``) together; a reply for each:
+    ``("done", seq, path)`` or ``("failed", seq, why)``."""
+    replies: list[tuple[str, int, str]] = []
+    partials: list[tuple[int, Path]] = []
+    for seq, parts in batch:
+        try:
+            path = Path(parts.path)
+            if not parts.overwrite and path.exists():
+                raise RecordError(f"{path} was recorded by someone else meanwhile: not replaced")
+            partials.append((seq, write_partial(path, assemble(parts))))
+        except (OSError, ValueError, RecordError) as exc:
+            replies.append(("failed", seq, _why(exc)))
+    if partials:
+        try:
+            done = commit_episodes([partial for _seq, partial in partials])
+        except OSError as exc:
+            replies.extend(("failed", seq, _why(exc)) for seq, _partial in partials)
+        else:
+            replies.extend(("done", seq, str(path)) for (seq, _partial), path in zip(partials, done, strict=True))
+    return replies
+
+
+def _why(exc: BaseException) -> str:
+    return str(exc) if isinstance(exc, RecordError) else f"{type(exc).__name__}: {exc}"
