@@ -43,13 +43,14 @@ class WriterChannel:
         self.failures: list[str] = []
 
     def submit(self, parts: EpisodeParts) -> None:
-        """Send a finished trial to be written and committed (returns at once)."""
+        """Send a finished trial to be written and committed (returns at once). A trial that could
+        not be committed is raised by the next :meth:`submit` or :meth:`wait` — also when the
+        channel commits in this thread, so a recorder behaves alike either way."""
         self._raise()
         writer = self._writer = self._writer.alive() if self._writer is not None else None
         if writer is None:
             for kind, _seq, detail in commit_parts([(0, parts)]):
                 self.answer(kind, detail)
-            self._raise()
         else:
             writer.submit(self, parts)
 

@@ -112,8 +112,8 @@ def test_an_episode_already_there_is_not_replaced_and_the_error_names_it(tmp_pat
     writer = None if inline else _dedicated()
     try:
         channel = wp.WriterChannel([], writer)
+        channel.submit(_parts(target, _trial(10)))  # said at the next call, as from the helper
         with pytest.raises(RecordError, match=r"trial-000000.mcap was recorded by someone else meanwhile"):
-            channel.submit(_parts(target, _trial(10)))
             channel.wait()
         assert target.read_bytes() == b"theirs"
         channel.submit(_parts(target, _trial(10), overwrite=True))  # unless the recorder may overwrite
