@@ -26,6 +26,15 @@ __all__ = ["MAX_BACKLOG", "WriterChannel", "WriterProcess", "writer_channel"]
 #: waits for the pipe (the memory a fast loop takes stays bounded).
 MAX_BACKLOG = 64 * 1024 * 1024
 _ENVIRONMENT = "GROUNDHOG_EPISODE_WRITER"
+#: The helper's program: this very package (its folder put first on the path only where the
+#: interpreter would not find it — never in front of the standard library otherwise), then
+#: ``python -m record.writer_process``'s main. A helper of another version is refused at its
+#: first answer.
+_ROOT = str(Path(__file__).resolve().parent.parent.parent)
+_HELPER = (
+    f"import sys\nif {_ROOT!r} not in sys.path: sys.path.insert(0, {_ROOT!r})\n"
+    "from record.writer_process.helper import main\nmain()\n"
+)
 
 
 class WriterChannel:
@@ -92,14 +101,10 @@ class WriterProcess:
     _shared_lock: ClassVar[threading.Lock] = threading.Lock()
 
     def __init__(self) -> None:
-        env = dict(os.environ)
-        root = str(Path(__file__).resolve().parent.parent.parent)  # the helper imports this very package
-        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "record.writer_process"],
+            [sys.executable, "-c", _HELPER],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
-            env=env,
             close_fds=True,
         )
         stdin, stdout = self._process.stdin, self._process.stdout
