@@ -114,7 +114,10 @@ def commit_parts(batch: Sequence[tuple[int, EpisodeParts]]) -> list[tuple[str, i
     ``("done", seq, path)`` or ``("failed", seq, why)``."""
     replies: list[tuple[str, int, str]] = []
     partials: list[tuple[int, Path]] = []
+    last = {parts.path: seq for seq, parts in batch}  # the same trial twice (overwrite): the later one
     for seq, parts in batch:
+        if last[parts.path] != seq:
+            continue
         try:
             path = Path(parts.path)
             if not parts.overwrite and path.exists():
@@ -129,6 +132,13 @@ def commit_parts(batch: Sequence[tuple[int, EpisodeParts]]) -> list[tuple[str, i
             replies.extend(("failed", seq, _why(exc)) for seq, _partial in partials)
         else:
             replies.extend(("done", seq, str(path)) for (seq, _partial), path in zip(partials, done, strict=True))
+    committed = {detail for kind, _seq, detail in replies if kind == "done"}
+    for seq, parts in batch:  # a trial written again in the same batch: the path holds the later file
+        if last[parts.path] != seq:
+            if parts.path in committed:
+                replies.append(("done", seq, parts.path))
+            else:
+                replies.append(("failed", seq, f"{parts.path} was not recorded: its later copy failed too"))
     return replies
 
 

@@ -234,3 +234,12 @@ def test_a_failed_syncfs_commits_nothing_and_says_why(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="syncfs: Input/output error"):
         writer.commit_episodes(partials)
     assert all(p.exists() for p in partials)  # still .partial: a resumed run commits them
+
+
+def test_the_same_trial_twice_in_one_batch_leaves_the_later_file(tmp_path):
+    path = tmp_path / "trial-000000.mcap"
+    first, second = _parts(path, _trial(10), overwrite=True), _parts(path, _trial(12, 1), overwrite=True)
+    replies = wp.commit_parts([(1, first), (2, second)])
+    assert sorted(replies) == [("done", 1, str(path)), ("done", 2, str(path))]
+    assert path.read_bytes() == wp.assemble(second)
+    assert [p.name for p in tmp_path.iterdir()] == ["trial-000000.mcap"]
