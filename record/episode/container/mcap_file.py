@@ -35,15 +35,13 @@ from mcap.records import (
     SummaryOffset,
 )
 
+from .message_records import RECORD_HEAD, indexer, message_index, pack_messages_numpy, packer
 from .records import pack
 
 __all__ = ["CHUNK_SIZE", "McapFile"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
-_MESSAGE_HEAD = np.dtype(  # the same, as a packed NumPy record (31 bytes)
-    [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log", "<u8"), ("publish", "<u8")]
-)
 _ZSTD = zstandard.ZstdCompressor(level=3)
 #: Uncompressed bytes of messages after which a chunk is closed. An episode's file is written whole
 #: (or, live, a chunk closed after every step), so the size does not decide what a crash loses; it
@@ -67,110 +65,6 @@ def _remember(cache: dict, key: tuple, record: Schema | Channel) -> bytes:
         cache.clear()
     packed = cache[key] = pack(record)
     return packed
-
-
-_RECORD_HEAD = 31  # opcode, record length, channel, sequence, log time, publish time
-
-
-def _pack_messages(channel_ids, log_times, data, starts, ends, chunk_len, chunk_size, out, offsets, closes) -> int:
-    """Message records (publish time = log time, sequence 0) of every message, one after another in
-    ``out``, integers little-endian; ``offsets[m]``: where message m's record starts in its chunk,
-    whose bytes are ``chunk_len`` before the first. A chunk closes after the message that takes it
-    past ``chunk_size`` (as :meth:`McapFile.add_message` does): ``closes[j]`` counts the messages
-    packed when chunk j closed. Returns how many chunks closed (the compiled form is :func:`_packer`'s)."""
-    pos = 0
-    n_closes = 0
-    for m in range(starts.shape[0]):
-        size = ends[m] - starts[m]
-        offsets[m] = chunk_len
-        out[pos] = 0x05  # MESSAGE
-        fields = (22 + size, channel_ids[m], 0, log_times[m], log_times[m])
-        widths = (8, 2, 4, 8, 8)
-        pos += 1
-        for f in range(5):
-            value = fields[f]
-            for k in range(widths[f]):
-                out[pos + k] = (value >> (8 * k)) & 0xFF
-            pos += widths[f]
-        out[pos : pos + size] = data[starts[m] : ends[m]]  # one block copy (a byte loop took 2.5× as long)
-        pos += size
-        chunk_len += _RECORD_HEAD + size
-        if chunk_len > chunk_size:
-            closes[n_closes] = m + 1
-            n_closes += 1
-            chunk_len = 0
-    return n_closes
-
-
-_COMPILED: list = []
-
-
-def _packer():  # -> the compiled _pack_messages
-    """:func:`_pack_messages` compiled (on first use: reading episodes never loads the compiler)."""
-    if not _COMPILED:
-        from policies import njit
-
-        _COMPILED.append(njit(_pack_messages))
-    return _COMPILED[0]
-
-
-def _index_messages(channels, times, offsets, out, ids, counts) -> int:
-    """The MessageIndex records of a chunk's messages (channel, log time, offset in the chunk, in
-    chunk order) packed one after another in ``out`` — one per channel, in the order the channels
-    first appear, each listing its messages in order (the bytes :func:`_message_index` makes for
-    each) — the channels in ``ids`` and their message counts in ``counts``; returns how many
-    channels (the records' total length is ``sum(15 + 16 * counts)``; the compiled form is
-    :func:`_indexer`'s)."""
-    n = channels.shape[0]
-    k = 0
-    for m in range(n):
-        j = 0
-        while j < k and ids[j] != channels[m]:
-            j += 1
-        if j == k:
-            ids[k] = channels[m]
-            counts[k] = 0
-            k += 1
-        counts[j] += 1
-    pos = 0
-    for j in range(k):
-        c, cnt = ids[j], counts[j]
-        out[pos] = 0x07  # MESSAGE_INDEX
-        fields = (6 + 16 * cnt, c, 16 * cnt)
-        widths = (8, 2, 4)
-        pos += 1
-        for f in range(3):
-            for b in range(widths[f]):
-                out[pos + b] = (fields[f] >> (8 * b)) & 0xFF
-            pos += widths[f]
-        for m in range(n):
-            if channels[m] == c:
-                for b in range(8):
-                    out[pos + b] = (times[m] >> (8 * b)) & 0xFF
-                for b in range(8):
-                    out[pos + 8 + b] = (offsets[m] >> (8 * b)) & 0xFF
-                pos += 16
-    return k
-
-
-def _indexer():  # -> the compiled _index_messages
-    """:func:`_index_messages` compiled (on first use, by a file whose messages came in batches:
-    the compiler is loaded then already)."""
-    if len(_COMPILED) < 2:
-        from policies import njit
-
-        _packer()
-        _COMPILED.append(njit(_index_messages))
-    return _COMPILED[1]
-
-
-def _message_index(channel_id: int, times: np.ndarray, offsets: np.ndarray) -> bytes:
-    """A MessageIndex record (same bytes as ``mcap.records.MessageIndex.write``, packed at once)."""
-    n = len(times)
-    flat = np.empty(2 * n, dtype="<u8")
-    flat[0::2] = times
-    flat[1::2] = offsets
-    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n) + flat.tobytes()
 
 
 class McapFile:
@@ -312,13 +206,13 @@ class McapFile:
         if not compiled:
             self._add_messages_numpy(channel_ids, log_times, data, starts.astype(np.int64), ends.astype(np.int64))
             return
-        records = np.empty(int((ends - starts).sum()) + _RECORD_HEAD * total, dtype=np.uint8)
+        records = np.empty(int((ends - starts).sum()) + RECORD_HEAD * total, dtype=np.uint8)
         offsets = np.empty(total, dtype=np.int64)
         closes = np.empty(total, dtype=np.int64)
-        n_closes = _packer()(
+        n_closes = packer()(
             channel_ids, log_times, data, starts, ends, self._chunk_len, self._chunk_size, records, offsets, closes
         )
-        sizes = ends - starts + _RECORD_HEAD
+        sizes = ends - starts + RECORD_HEAD
         at = np.concatenate(([0], np.cumsum(sizes)))  # where each message's record starts in records
         bounds = [0, *closes[:n_closes].tolist()]
         if bounds[-1] != total:
@@ -335,45 +229,24 @@ class McapFile:
     def _add_messages_numpy(
         self, channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
     ) -> None:
-        """:meth:`add_messages` by NumPy: a chunk's worth of message records at a time, their
-        headers laid out as one packed array and scattered with the message bytes into place."""
-        sizes = ends - starts
-        records = sizes + _RECORD_HEAD
+        """:meth:`add_messages` by NumPy, a chunk's worth of messages at a time."""
+        records = ends - starts + RECORD_HEAD
         at = 0
-        total = int(sizes.shape[0])
+        total = int(starts.shape[0])
         while at < total:
             # the chunk closes after the first message that takes it past its size
-            reach = self._chunk_len + np.cumsum(records[at:])
-            over = np.flatnonzero(reach > self._chunk_size)
+            over = np.flatnonzero(self._chunk_len + np.cumsum(records[at:]) > self._chunk_size)
             stop = at + int(over[0]) + 1 if over.size else total
             part = slice(at, stop)
-            n = stop - at
-            rel = np.zeros(n, dtype=np.int64)
-            np.cumsum(records[part][:-1], out=rel[1:])
-            head = np.zeros(n, dtype=_MESSAGE_HEAD)
-            head["opcode"] = Opcode.MESSAGE
-            head["length"] = sizes[part] + 22
-            head["channel"] = channel_ids[part]
-            head["log"] = log_times[part]
-            head["publish"] = log_times[part]
-            size = int(records[part].sum())
-            out = np.empty(size, dtype=np.uint8)
-            where = (rel[:, None] + np.arange(_RECORD_HEAD)).ravel()
-            out[where] = head.view(np.uint8)
-            body = np.ones(size, dtype=bool)
-            body[where] = False
-            count = int(sizes[part].sum())
-            before = np.zeros(n, dtype=np.int64)
-            np.cumsum(sizes[part][:-1], out=before[1:])
-            out[body] = data[np.repeat(starts[part] - before, sizes[part]) + np.arange(count)]
+            packed, rel = pack_messages_numpy(channel_ids[part], log_times[part], data, starts[part], ends[part])
             offsets = self._chunk_len + rel
-            self._chunk.append(out.tobytes())
+            self._chunk.append(packed)
             self._chunk_len = int(offsets[-1] + records[stop - 1])
             channels, times, places = self._one
             channels.extend(channel_ids[part].tolist())
             times.extend(log_times[part].tolist())
             places.extend(offsets.tolist())
-            self._chunk_messages += n
+            self._chunk_messages += stop - at
             at = stop
             if over.size:
                 self.flush()
@@ -405,7 +278,7 @@ class McapFile:
             ids = np.empty(len(channels), dtype=np.int64)
             counts = np.empty(len(channels), dtype=np.int64)
             as_int = [a.astype(np.int64, copy=False) for a in (channels, times, offsets)]
-            k = _indexer()(*as_int, out, ids, counts)
+            k = indexer()(*as_int, out, ids, counts)
             for channel_id, count in zip(ids[:k].tolist(), counts[:k].tolist(), strict=True):
                 index_offsets[channel_id] = offset
                 offset += 15 + 16 * count
@@ -416,7 +289,7 @@ class McapFile:
             seen, first = np.unique(channels, return_index=True)
             for channel_id in seen[np.argsort(first)].tolist():  # channels in the order they first appear
                 mine = channels == channel_id
-                body = _message_index(channel_id, times[mine], offsets[mine])
+                body = message_index(channel_id, times[mine], offsets[mine])
                 index_offsets[channel_id] = offset
                 offset += len(body)
                 parts.append(body)
