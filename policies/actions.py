@@ -68,11 +68,17 @@ DX = np.array([d[0] for d in DELTAS], dtype=np.int64)
 DY = np.array([d[1] for d in DELTAS], dtype=np.int64)
 
 
+_FEW = 8  # allowed values up to which comparing with each beats building a table
+
+
 def _members(values: np.ndarray, allowed: frozenset[int]) -> np.ndarray:
-    """Whether each integer of ``values`` is in ``allowed`` (a lookup table: ``np.isin`` costs more
-    than the summary it serves on arrays this small)."""
+    """Whether each integer of ``values`` is in ``allowed`` (compared with each allowed value when
+    they are few, as a home's are, else a lookup table: ``np.isin`` costs more than the summary it
+    serves on arrays this small)."""
     if values.size == 0 or not allowed:
         return np.zeros(values.shape, dtype=bool)
+    if len(allowed) <= _FEW:
+        return (values[..., None] == np.fromiter(allowed, dtype=np.int64, count=len(allowed))).any(axis=-1)
     low = min(int(values.min()), min(allowed))
     table = np.zeros(max(int(values.max()), max(allowed)) - low + 1, dtype=bool)
     table[[a - low for a in allowed]] = True

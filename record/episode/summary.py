@@ -91,8 +91,11 @@ def summarize_arrays(
     U = reward.sum(axis=0).tolist() if len(reward) else [0] * n
     # every agent at once: its cells, then the cell after the last step (none without steps)
     if len(x):
-        xs = np.vstack([x, np.array([[f[0] for f in final]], dtype=x.dtype).reshape(1, n)])
-        ys = np.vstack([y, np.array([[f[1] for f in final]], dtype=y.dtype).reshape(1, n)])
+        xs = np.empty((len(x) + 1, n), dtype=x.dtype)
+        ys = np.empty((len(y) + 1, n), dtype=y.dtype)
+        xs[:-1], ys[:-1] = x, y
+        xs[-1] = [f[0] for f in final]
+        ys[-1] = [f[1] for f in final]
     else:
         xs, ys = x, y
     moved = (xs[1:] != xs[:-1]) | (ys[1:] != ys[:-1])
