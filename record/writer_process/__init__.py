@@ -14,12 +14,15 @@ here instead, in a helper process — ``python -m record.writer_process`` — fe
   channels and steps — without waiting for the helper (what the pipe does not take yet waits in
   memory, up to :data:`MAX_BACKLOG` bytes; then the loop waits);
 * the helper builds each file exactly as :class:`~record.episode.writer.EpisodeWriter` writes it
-  (:func:`assemble` — the same bytes; the tests compare them), writes it as ``.partial``, commits
-  what arrived together (:func:`~record.episode.writer.commit_episodes`: ``fsync`` each file,
-  rename, ``fsync`` the folder) and answers for each trial: committed, or why not.
+  (:func:`assemble` — the same bytes; the tests compare them) and writes it as ``.partial`` as soon
+  as it arrives, commits what arrived within 50 ms of the first together
+  (:func:`~record.episode.writer.commit_episodes`: two file-system syncs for a batch, or an
+  ``fsync`` per file for a few) — at once when the loop's side waits (:meth:`WriterChannel.wait`)
+  — and answers for each trial: committed, or why not.
 
 Frames, both ways, are a little-endian u32 length and a MessagePack array: ``[seq, parts]`` to the
-helper; ``["ready", pid, version]``, ``["done", seq, path]`` and ``["failed", seq, message]`` back.
+helper (an empty frame: commit now); ``["ready", pid, version]``, ``["done", seq, path]`` and
+``["failed", seq, message]`` back.
 
 Kills: the helper ignores SIGINT (Ctrl-C reaches the whole process group: the loop's process closes
 its recorders, and the helper commits what it was sent) and ends at the end of its input — when the

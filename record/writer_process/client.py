@@ -17,7 +17,8 @@ import msgspec
 
 from ..errors import RecordError
 from ..version import CODE_VERSION
-from .frames import LENGTH, Frames
+from .frames import HURRY, LENGTH, Frames
+from .helper import GATHER_SECONDS
 from .parts import EpisodeParts, commit_parts
 
 __all__ = ["MAX_BACKLOG", "WriterChannel", "WriterProcess", "writer_channel"]
@@ -33,7 +34,7 @@ _ENVIRONMENT = "GROUNDHOG_EPISODE_WRITER"
 _ROOT = str(Path(__file__).resolve().parent.parent.parent)
 _HELPER = (
     f"import sys\nif {_ROOT!r} not in sys.path: sys.path.insert(0, {_ROOT!r})\n"
-    "from record.writer_process.helper import main\nmain()\n"
+    "from record.writer_process.helper import main\nmain(float(sys.argv[1]))\n"
 )
 
 
@@ -100,9 +101,9 @@ class WriterProcess:
     _shared: ClassVar[WriterProcess | None] = None
     _shared_lock: ClassVar[threading.Lock] = threading.Lock()
 
-    def __init__(self) -> None:
+    def __init__(self, gather: float = GATHER_SECONDS) -> None:
         self._process = subprocess.Popen(
-            [sys.executable, "-c", _HELPER],
+            [sys.executable, "-c", _HELPER, repr(float(gather))],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             close_fds=True,
@@ -163,8 +164,13 @@ class WriterProcess:
                 self._await()
 
     def wait(self, channel: WriterChannel) -> None:
-        """Until every trial ``channel`` sent is answered (or the helper is gone)."""
+        """Until every trial ``channel`` sent is answered (or the helper is gone); the helper is
+        told to commit at once instead of gathering more."""
         with self._lock:
+            if channel.pending and self.ended is None:
+                hurry = memoryview(LENGTH.pack(len(HURRY)) + HURRY)
+                self._backlog.append(hurry)
+                self._backlog_bytes += len(hurry)
             self._pump()
             while channel.pending and self.ended is None:
                 self._await()

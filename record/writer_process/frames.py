@@ -8,9 +8,11 @@ import struct
 
 import msgspec
 
-__all__ = ["LENGTH", "Frames", "frame"]
+__all__ = ["HURRY", "LENGTH", "Frames", "frame"]
 
 LENGTH = struct.Struct("<I")
+#: An empty frame: the loop's side waits for its trials — commit what has come, gather no more.
+HURRY = b""
 
 
 class Frames:

@@ -20,7 +20,7 @@ from ..episode.writer import EpisodeWriter, commit_episodes, message_bounds, wri
 from ..errors import RecordError
 from ..version import CODE_VERSION
 
-__all__ = ["EpisodeParts", "assemble", "commit_parts", "episode_parts"]
+__all__ = ["Batch", "EpisodeParts", "assemble", "commit_parts", "episode_parts"]
 
 
 class EpisodeParts(msgspec.Struct, array_like=True, frozen=True, forbid_unknown_fields=True):
@@ -91,7 +91,7 @@ def assemble(parts: EpisodeParts) -> bytes:
     for name, media_type, data in parts.attachments:
         mcap.add_attachment(name, media_type, data)
     # a channel is registered at its first message, as EpisodeWriter does: the messages go in runs
-    # between first appearances, each run packed at once (by NumPy: the helper loads no compiler)
+    # between first appearances, each run packed at once by compiled code (as EpisodeWriter packs a batch)
     firsts = np.unique(codes, return_index=True)[1] if codes.size else np.zeros(0, dtype=np.int64)
     bounds = [*sorted(firsts.tolist()), int(codes.size)]
     channel_of = np.zeros(len(parts.channels), dtype=np.int64)
@@ -101,45 +101,60 @@ def assemble(parts: EpisodeParts) -> bytes:
         channel_of[int(codes[a])] = mcap.register_channel(
             topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
         )
-        mcap.add_messages(
-            channel_of[codes[a:b]], steps[a:b] * NS_PER_STEP, lines, starts[a:b], ends[a:b], compiled=False
-        )
+        mcap.add_messages(channel_of[codes[a:b]], steps[a:b] * NS_PER_STEP, lines, starts[a:b], ends[a:b])
     mcap.add_metadata("summary", parts.summary)  # closes the open chunk
     mcap.finish()
     return stream.getvalue()
 
 
-def commit_parts(batch: Sequence[tuple[int, EpisodeParts]]) -> list[tuple[str, int, str]]:
-    """Write and commit the episodes of ``batch`` (``(seq, parts)``) together; a reply for each:
-    ``("done", seq, path)`` or ``("failed", seq, why)``."""
-    replies: list[tuple[str, int, str]] = []
-    partials: list[tuple[int, Path]] = []
-    last = {parts.path: seq for seq, parts in batch}  # the same trial twice (overwrite): the later one
-    for seq, parts in batch:
-        if last[parts.path] != seq:
-            continue
+class Batch:
+    """Trials written as ``.partial`` files as they come, then committed together (two file-system
+    syncs for the lot: :func:`~record.episode.writer.commit_episodes`)."""
+
+    def __init__(self) -> None:
+        self._written: dict[str, tuple[list[int], Path]] = {}  # final path → its trials' seqs, its partial
+        self._replies: list[tuple[str, int, str]] = []
+
+    def __len__(self) -> int:
+        return len(self._written) + len(self._replies)
+
+    def write(self, seq: int, parts: EpisodeParts) -> None:
+        """Build and write trial ``seq``'s file as ``.partial`` (a trial written again before the
+        commit replaces the earlier file: the path holds the later one)."""
+        again = self._written.pop(parts.path, None)
+        seqs = [*again[0], seq] if again is not None else [seq]
         try:
             path = Path(parts.path)
             if not parts.overwrite and path.exists():
                 raise RecordError(f"{path} was recorded by someone else meanwhile: not replaced")
-            partials.append((seq, write_partial(path, assemble(parts))))
+            self._written[parts.path] = (seqs, write_partial(path, assemble(parts)))
         except (OSError, ValueError, RecordError) as exc:
-            replies.append(("failed", seq, _why(exc)))
-    if partials:
-        try:
-            done = commit_episodes([partial for _seq, partial in partials])
-        except OSError as exc:
-            replies.extend(("failed", seq, _why(exc)) for seq, _partial in partials)
-        else:
-            replies.extend(("done", seq, str(path)) for (seq, _partial), path in zip(partials, done, strict=True))
-    committed = {detail for kind, _seq, detail in replies if kind == "done"}
-    for seq, parts in batch:  # a trial written again in the same batch: the path holds the later file
-        if last[parts.path] != seq:
-            if parts.path in committed:
-                replies.append(("done", seq, parts.path))
+            if again is not None:  # its partial may be half rewritten: neither copy is committed
+                again[1].unlink(missing_ok=True)
+            self._replies.extend(("failed", s, _why(exc)) for s in seqs)
+
+    def commit(self) -> list[tuple[str, int, str]]:
+        """Commit what was written; a reply for each trial: ``("done", seq, path)`` or
+        ``("failed", seq, why)``."""
+        replies, self._replies = self._replies, []
+        written, self._written = list(self._written.items()), {}
+        if written:
+            try:
+                done = commit_episodes([partial for _path, (_seqs, partial) in written])
+            except OSError as exc:
+                replies.extend(("failed", s, _why(exc)) for _path, (seqs, _partial) in written for s in seqs)
             else:
-                replies.append(("failed", seq, f"{parts.path} was not recorded: its later copy failed too"))
-    return replies
+                for (_path, (seqs, _partial)), final in zip(written, done, strict=True):
+                    replies.extend(("done", s, str(final)) for s in seqs)
+        return replies
+
+
+def commit_parts(batch: Sequence[tuple[int, EpisodeParts]]) -> list[tuple[str, int, str]]:
+    """Write and commit the episodes of ``batch`` (``(seq, parts)``) together (:class:`Batch`)."""
+    written = Batch()
+    for seq, parts in batch:
+        written.write(seq, parts)
+    return written.commit()
 
 
 def _why(exc: BaseException) -> str:

@@ -16,11 +16,8 @@ from record.episode.container import McapFile
     messages=st.lists(st.tuples(st.integers(1, 3), st.integers(0, 50), st.binary(max_size=300)), max_size=60),
     cuts=st.lists(st.integers(0, 60), max_size=5),
     chunk_size=st.sampled_from([64, 500, 4096, 32 * 1024, 256 * 1024]),
-    compiled=st.booleans(),
 )
-def test_batches_write_the_same_file(messages, cuts, chunk_size, compiled):
-    """Compiled or by NumPy (``compiled=False``, the recorders' writer process), mixed with single
-    messages, across chunk boundaries."""
+def test_batches_write_the_same_file(messages, cuts, chunk_size):
 
     def start() -> tuple[io.BytesIO, McapFile]:
         out = io.BytesIO()
@@ -48,6 +45,6 @@ def test_batches_write_the_same_file(messages, cuts, chunk_size, compiled):
             for channel, t, payload in messages[a:b]:
                 many.add_message(channel, t, payload)
         else:
-            many.add_messages(channels[a:b], times[a:b], data, starts[a:b], ends[a:b], compiled=compiled)
+            many.add_messages(channels[a:b], times[a:b], data, starts[a:b], ends[a:b])
     many.finish()
     assert many_out.getvalue() == one_out.getvalue()

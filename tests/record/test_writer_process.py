@@ -243,3 +243,20 @@ def test_the_same_trial_twice_in_one_batch_leaves_the_later_file(tmp_path):
     assert sorted(replies) == [("done", 1, str(path)), ("done", 2, str(path))]
     assert path.read_bytes() == wp.assemble(second)
     assert [p.name for p in tmp_path.iterdir()] == ["trial-000000.mcap"]
+
+
+def test_a_wait_makes_the_helper_commit_at_once_instead_of_gathering(tmp_path):
+    """The helper gathers trials that arrive together before committing them (two file-system
+    syncs a batch) — but not while the loop waits for them."""
+    writer = wp.WriterProcess(gather=60.0)  # would hold every batch a minute
+    try:
+        recorded: list[Path] = []
+        channel = wp.WriterChannel(recorded, writer)
+        started = time.monotonic()
+        for trial in range(2):
+            channel.submit(_parts(tmp_path / f"trial-{trial:06d}.mcap", _trial(20, trial), trial))
+            channel.wait()
+            assert len(recorded) == trial + 1
+        assert time.monotonic() - started < 30.0
+    finally:
+        writer.close()

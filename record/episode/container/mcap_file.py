@@ -35,7 +35,7 @@ from mcap.records import (
     SummaryOffset,
 )
 
-from .message_records import RECORD_HEAD, indexer, message_index, pack_messages_numpy, packer
+from .message_records import RECORD_HEAD, indexer, message_index, packer
 from .records import pack
 
 __all__ = ["CHUNK_SIZE", "McapFile"]
@@ -192,20 +192,14 @@ class McapFile:
         data: np.ndarray,
         starts: np.ndarray,
         ends: np.ndarray,
-        *,
-        compiled: bool = True,
     ) -> None:
         """Append many messages at once (message m is ``data[starts[m]:ends[m]]``); the file is the
-        same as from :meth:`add_message` called for each in turn. ``compiled=False`` packs them
-        with NumPy alone (a process that should not load the compiler: the recorders' writer)."""
+        same as from :meth:`add_message` called for each in turn."""
         total = int(starts.shape[0])
         if total == 0:
             return
         channel_ids = channel_ids.astype(np.int64, copy=False)
         log_times = log_times.astype(np.int64, copy=False)
-        if not compiled:
-            self._add_messages_numpy(channel_ids, log_times, data, starts.astype(np.int64), ends.astype(np.int64))
-            return
         records = np.empty(int((ends - starts).sum()) + RECORD_HEAD * total, dtype=np.uint8)
         offsets = np.empty(total, dtype=np.int64)
         closes = np.empty(total, dtype=np.int64)
@@ -224,31 +218,6 @@ class McapFile:
             self._batches.append((channel_ids[a:b], log_times[a:b], offsets[a:b]))
             self._chunk_messages += b - a
             if j < n_closes:  # this message took the chunk past its size
-                self.flush()
-
-    def _add_messages_numpy(
-        self, channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
-    ) -> None:
-        """:meth:`add_messages` by NumPy, a chunk's worth of messages at a time."""
-        records = ends - starts + RECORD_HEAD
-        at = 0
-        total = int(starts.shape[0])
-        while at < total:
-            # the chunk closes after the first message that takes it past its size
-            over = np.flatnonzero(self._chunk_len + np.cumsum(records[at:]) > self._chunk_size)
-            stop = at + int(over[0]) + 1 if over.size else total
-            part = slice(at, stop)
-            packed, rel = pack_messages_numpy(channel_ids[part], log_times[part], data, starts[part], ends[part])
-            offsets = self._chunk_len + rel
-            self._chunk.append(packed)
-            self._chunk_len = int(offsets[-1] + records[stop - 1])
-            channels, times, places = self._one
-            channels.extend(channel_ids[part].tolist())
-            times.extend(log_times[part].tolist())
-            places.extend(offsets.tolist())
-            self._chunk_messages += stop - at
-            at = stop
-            if over.size:
                 self.flush()
 
     def flush(self) -> None:

@@ -1,8 +1,7 @@
-"""The message records of an MCAP chunk and their message indexes, packed at once — by compiled code
-(:func:`packer`, :func:`indexer`: a file whose messages come in batches) or by NumPy alone
-(:func:`pack_messages_numpy`: a process that should not load the compiler, the recorders' writer).
-Each makes the bytes :class:`~record.episode.container.McapFile.add_message` makes one message at a
-time (publish time = log time, sequence 0, integers little-endian); the tests hold them to it."""
+"""The message records of an MCAP chunk and their message indexes, packed at once by compiled code
+(:func:`packer`, :func:`indexer`: a file whose messages come in batches) — the bytes
+:meth:`~record.episode.container.McapFile.add_message` makes one message at a time (publish time =
+log time, sequence 0, integers little-endian); the tests hold them to it."""
 
 from __future__ import annotations
 
@@ -11,15 +10,9 @@ import struct
 import numpy as np
 from mcap.opcode import Opcode
 
-__all__ = ["RECORD_HEAD", "indexer", "message_index", "pack_messages_numpy", "packer"]
+__all__ = ["RECORD_HEAD", "indexer", "message_index", "packer"]
 
-#: A message record's header (opcode, record length, channel, sequence, log time, publish time), as a
-#: packed NumPy record.
-_HEAD = np.dtype(
-    [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"), ("log", "<u8"), ("publish", "<u8")]
-)
-
-RECORD_HEAD = _HEAD.itemsize  # 31 bytes
+RECORD_HEAD = 31  # opcode, record length, channel, sequence, log time, publish time
 
 
 def _pack_messages(channel_ids, log_times, data, starts, ends, chunk_len, chunk_size, out, offsets, closes) -> int:
@@ -121,31 +114,3 @@ def message_index(channel_id: int, times: np.ndarray, offsets: np.ndarray) -> by
     flat[0::2] = times
     flat[1::2] = offsets
     return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, channel_id, 16 * n) + flat.tobytes()
-
-
-def pack_messages_numpy(
-    channel_ids: np.ndarray, log_times: np.ndarray, data: np.ndarray, starts: np.ndarray, ends: np.ndarray
-) -> tuple[bytes, np.ndarray]:
-    """The message records of messages ``data[starts[m]:ends[m]]`` one after another, and where each
-    starts among them: the headers laid out as one packed array, scattered with the messages' bytes
-    into place."""
-    sizes = ends - starts
-    n = int(sizes.shape[0])
-    records = sizes + RECORD_HEAD
-    rel = np.zeros(n, dtype=np.int64)
-    np.cumsum(records[:-1], out=rel[1:])
-    head = np.zeros(n, dtype=_HEAD)
-    head["opcode"] = Opcode.MESSAGE
-    head["length"] = sizes + 22
-    head["channel"] = channel_ids
-    head["log"] = log_times
-    head["publish"] = log_times
-    out = np.empty(int(records.sum()), dtype=np.uint8)
-    where = (rel[:, None] + np.arange(RECORD_HEAD)).ravel()
-    out[where] = head.view(np.uint8)
-    body = np.ones(out.shape[0], dtype=bool)
-    body[where] = False
-    before = np.zeros(n, dtype=np.int64)
-    np.cumsum(sizes[:-1], out=before[1:])
-    out[body] = data[np.repeat(starts - before, sizes) + np.arange(int(sizes.sum()))]
-    return out.tobytes(), rel
