@@ -20,7 +20,6 @@ import os
 import sys
 import typing
 from collections.abc import Mapping, Sequence
-from itertools import pairwise
 from pathlib import Path
 from types import TracebackType
 from typing import Any, BinaryIO
@@ -37,7 +36,7 @@ from .layout import final_path, partial_path
 from .metadata import encode_metadata
 from .schema import NS_PER_STEP, TOPICS, EpisodeInfo, EpisodeSummary, Step, json_schema
 
-__all__ = ["EpisodeWriter", "commit_episodes", "message_bounds", "write_partial"]
+__all__ = ["EpisodeWriter", "commit_episodes", "first_message_runs", "message_bounds", "write_partial"]
 
 #: The most messages a ``batch`` writer holds before writing them (a long trial's memory stays small).
 BATCH_MESSAGES = 4096
@@ -291,24 +290,12 @@ class EpisodeWriter:
         if starts is None:
             starts = np.concatenate(([0], ends[:-1])).astype(np.int64)
         channel_of = np.zeros(len(topics), dtype=np.int64)
-        first = {}
-        for code in range(len(topics)):
-            hits = np.flatnonzero(topic_codes == code)
-            if hits.size:
-                first[int(hits[0])] = code
-        cuts = sorted(first)
-        bounds = [*cuts, len(ends)]
-        if not cuts or cuts[0] != 0:
-            bounds.insert(0, 0)
-        for a, b in pairwise(bounds):
-            if a in first:
-                code = first[a]
-                topic = topics[code]
-                channel = self._channels.get(topic)
-                channel_of[code] = channel if channel is not None else self._register(topic)
-            if b > a:
-                channels = channel_of[topic_codes[a:b]]
-                self._writer.add_messages(channels, steps[a:b] * NS_PER_STEP, data, starts[a:b], ends[a:b])
+        for a, b, code in first_message_runs(topic_codes):
+            topic = topics[code]
+            channel = self._channels.get(topic)
+            channel_of[code] = channel if channel is not None else self._register(topic)
+            channels = channel_of[topic_codes[a:b]]
+            self._writer.add_messages(channels, steps[a:b] * NS_PER_STEP, data, starts[a:b], ends[a:b])
 
     def write_step(self, step: Step, t: int, more_agents_json: bytes = b"") -> None:
         """Log a ``/step`` message whose agent list continues with pre-encoded entries.
@@ -379,6 +366,17 @@ def message_bounds(text: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         starts[0] = 0
         starts[1:] = ends[:-1] + 1
     return lines, ends, starts
+
+
+def first_message_runs(codes: np.ndarray) -> list[tuple[int, int, int]]:
+    """Messages (by their topic codes) in runs that each begin at a code's first message — where
+    its channel is registered, as :meth:`EpisodeWriter.write` does — as ``(start, stop, code)``."""
+    if not codes.size:
+        return []
+    values, firsts = np.unique(codes, return_index=True)
+    order = np.argsort(firsts)
+    cuts = firsts[order].tolist()
+    return list(zip(cuts, [*cuts[1:], int(codes.size)], values[order].tolist(), strict=True))
 
 
 def write_partial(path: Path, data: bytes) -> Path:

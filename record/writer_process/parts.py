@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import io
 from collections.abc import Sequence
-from itertools import pairwise
 from pathlib import Path
 
 import msgspec
@@ -16,7 +15,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from ..episode.container import McapFile
 from ..episode.metadata import encode_metadata
 from ..episode.schema import NS_PER_STEP, EpisodeSummary
-from ..episode.writer import EpisodeWriter, commit_episodes, message_bounds, write_partial
+from ..episode.writer import EpisodeWriter, commit_episodes, first_message_runs, message_bounds, write_partial
 from ..errors import RecordError
 from ..version import CODE_VERSION
 
@@ -90,15 +89,12 @@ def assemble(parts: EpisodeParts) -> bytes:
     mcap.add_metadata("episode", parts.episode)
     for name, media_type, data in parts.attachments:
         mcap.add_attachment(name, media_type, data)
-    # a channel is registered at its first message, as EpisodeWriter does: the messages go in runs
-    # between first appearances, each run packed at once by compiled code (as EpisodeWriter packs a batch)
-    firsts = np.unique(codes, return_index=True)[1] if codes.size else np.zeros(0, dtype=np.int64)
-    bounds = [*sorted(firsts.tolist()), int(codes.size)]
+    # a channel is registered at its first message, as EpisodeWriter does; each run packed at once
     channel_of = np.zeros(len(parts.channels), dtype=np.int64)
-    for a, b in pairwise(bounds):
-        topic, name, schema = parts.channels[int(codes[a])]
+    for a, b, code in first_message_runs(codes):
+        topic, name, schema = parts.channels[code]
         schema_id = mcap.register_schema(name=name, encoding=SchemaEncoding.JSONSchema, data=schema)
-        channel_of[int(codes[a])] = mcap.register_channel(
+        channel_of[code] = mcap.register_channel(
             topic=topic, message_encoding=MessageEncoding.JSON, schema_id=schema_id
         )
         mcap.add_messages(channel_of[codes[a:b]], steps[a:b] * NS_PER_STEP, lines, starts[a:b], ends[a:b])
